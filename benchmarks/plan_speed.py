@@ -1,0 +1,104 @@
+#!/usr/bin/env python3
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Wall time of one plan per algorithm and forest, and the share spent in the objective.
+
+    bash run.sh python benchmarks/plan_speed.py [--runs 50] [--core 0]
+
+Runs pinned to one core (``--core``, default 0) with BLAS threads set to 1. Prints a
+Markdown table: median and p95 of ``PlanResult.seconds`` (the optimisation's wall time) over
+``--runs`` seeds, the median time inside the objective and its share, and the optimiser's
+own overhead (the rest). A benchmark, not a test: the machine is shared and noisy.
+"""
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+os.environ.setdefault('OMP_NUM_THREADS', '1')
+
+import numpy as np  # noqa: E402
+
+from grkoa_planner import cost as cost_module, plan, Scenario  # noqa: E402
+from grkoa_planner.resources import config_path  # noqa: E402
+
+
+class ObjectiveTimer:
+    """Wraps PathCost.__call__ to add up the time spent inside it."""
+
+    def __init__(self):
+        self.seconds = 0.0
+        self._orig = cost_module.PathCost.__call__
+        timer = self
+
+        def timed(self_, X):
+            t0 = time.perf_counter()
+            try:
+                return timer._orig(self_, X)
+            finally:
+                timer.seconds += time.perf_counter() - t0
+        cost_module.PathCost.__call__ = timed
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--runs', type=int, default=50)
+    ap.add_argument('--core', type=int, default=0, help='CPU to pin to; -1 to not pin')
+    ap.add_argument('--algorithms', default='grkoa,koa,pso,woa')
+    args = ap.parse_args(argv)
+    if args.core >= 0 and hasattr(os, 'sched_setaffinity'):
+        os.sched_setaffinity(0, {args.core})
+    timer = ObjectiveTimer()
+    print(f'machine: {platform.machine()}, {os.cpu_count()} cores, '
+          f'{_cpu_model()}; Python {platform.python_version()}, numpy {np.__version__}; '
+          f'pinned to core {args.core}; {args.runs} runs each, pop 30 x 50 iterations')
+    print()
+    print('| forest | algorithm | median ms | p95 ms | objective ms (median) | objective share '
+          '| optimiser overhead ms |')
+    print('|---|---|---|---|---|---|---|')
+    for forest in ('simple_forest', 'complex_forest'):
+        scenario = Scenario.from_yaml(config_path(f'{forest}.yaml'))
+        for algo in args.algorithms.split(','):
+            plan(scenario, algorithm=algo, seed=10_000)          # warm-up
+            total, inside = [], []
+            for seed in range(args.runs):
+                timer.seconds = 0.0
+                r = plan(scenario, algorithm=algo, seed=seed)
+                total.append(r.seconds)
+                inside.append(timer.seconds)
+            total, inside = np.array(total) * 1e3, np.array(inside) * 1e3
+            med, p95, obj = np.median(total), np.percentile(total, 95), np.median(inside)
+            print(f'| {forest.split("_")[0]} | {algo} | {med:.1f} | {p95:.1f} | {obj:.1f} | '
+                  f'{np.median(inside / total):.0%} | {np.median(total - inside):.1f} |')
+            sys.stdout.flush()
+    return 0
+
+
+def _cpu_model():
+    try:
+        with open('/proc/cpuinfo') as fh:
+            for line in fh:
+                if line.startswith('model name'):
+                    return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or 'unknown CPU'
+
+
+if __name__ == '__main__':
+    sys.exit(main())

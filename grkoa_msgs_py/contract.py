@@ -1,0 +1,45 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The ROS contract of DESIGN.md §4: names and QoS profiles, in one place.
+
+Relative names, so that a namespace per UAV gives a fleet. Node, demo, tests and stress
+scripts import these instead of spelling topic names again.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+NODE_NAME = 'grkoa_planner'
+
+GOAL_TOPIC = 'goal_pose'          # geometry_msgs/PoseStamped (RViz "2D Goal Pose")
+START_TOPIC = 'start_pose'        # geometry_msgs/PoseStamped
+PATH_TOPIC = 'planned_path'       # nav_msgs/Path, latched
+COST_TOPIC = '~/cost'             # std_msgs/Float64, best cost after every iteration
+STATUS_TOPIC = '~/status'         # diagnostic_msgs/DiagnosticStatus, one per state change
+GET_PLAN_SERVICE = '~/get_plan'   # nav_msgs/srv/GetPlan
+
+# Reliable + volatile: what RViz's goal tool publishes with. A transient-local
+# subscription would be incompatible with it and silently receive nothing.
+POSE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# "Latched": late joiners (RViz, rosbag2, a second node) get the last path.
+PATH_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                      history=HistoryPolicy.KEEP_LAST)
+# Default profile (reliable, volatile, depth 10) for progress and status. The cost topic
+# keeps a deeper queue so that a recorder keeps every iteration of a 50-iteration plan.
+COST_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)

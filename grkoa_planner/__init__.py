@@ -1,0 +1,28 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""grkoa_planner: GRKOA 3-D UAV trajectory planning over forested, hilly terrain.
+
+The core (this package minus ``node.py``) imports no ROS module::
+
+    from grkoa_planner import Scenario, plan, PlanResult
+    scenario = Scenario.from_yaml('config/complex_forest.yaml')
+    result = plan(scenario, algorithm='grkoa', seed=0)
+"""
+
+from .planner import plan, PlanResult
+from .scenario import Scenario
+
+__all__ = ['Scenario', 'plan', 'PlanResult']
+__version__ = '0.1.0'

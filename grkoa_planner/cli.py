@@ -1,0 +1,108 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Command-line entry points: ``grkoa-plan`` and ``grkoa-experiment`` (DESIGN.md §3)."""
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .resources import config_path
+
+
+def _plan_parser():
+    p = argparse.ArgumentParser(
+        prog='grkoa-plan',
+        description='Plan one smoothed 3-D UAV path over a forest scenario.')
+    p.add_argument('--config', default='complex_forest.yaml',
+                   help='ROS parameters file of the scenario (default: the bundled '
+                        'complex forest)')
+    p.add_argument('--start', nargs=3, type=float, metavar=('X', 'Y', 'Z'),
+                   help='start (default: the scenario file\'s start)')
+    p.add_argument('--goal', nargs=3, type=float, metavar=('X', 'Y', 'Z'),
+                   help='goal (default: the scenario file\'s goal)')
+    p.add_argument('--algorithm', default=None,
+                   help='grkoa | koa | pso | woa, or an ablation variant '
+                        '(default: planner.algorithm of the file, else grkoa)')
+    p.add_argument('--seed', type=int, default=0, help='random seed; -1 for a fresh one')
+    p.add_argument('--population', type=int, default=None)
+    p.add_argument('--iterations', type=int, default=None)
+    p.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    p.add_argument('--plot', metavar='OUT.png', help='write a PNG of the path over the terrain')
+    return p
+
+
+def plan_main(argv=None):
+    """Entry point of ``grkoa-plan``."""
+    from .planner import plan
+    from .scenario import Scenario
+    args = _plan_parser().parse_args(argv)
+    try:
+        scenario = Scenario.from_yaml(config_path(args.config))
+        ex = scenario.extra
+        result = plan(scenario, start=args.start, goal=args.goal,
+                      algorithm=args.algorithm or ex.get('planner.algorithm', 'grkoa'),
+                      population=(args.population if args.population is not None
+                                  else ex.get('planner.population', 30)),
+                      iterations=(args.iterations if args.iterations is not None
+                                  else ex.get('planner.iterations', 50)),
+                      seed=args.seed)
+    except ValueError as exc:
+        print(f'grkoa-plan: error: {exc}', file=sys.stderr)
+        return 2
+    if args.plot:
+        from .plotting import plot_paths
+        plot_paths(scenario, {f'{result.algorithm} (length {result.length:.2f})':
+                              result.path}, args.plot,
+                   title=f'{args.config}: feasible={result.feasible}')
+    if args.json:
+        print(json.dumps(result_to_dict(result)))
+    else:
+        print(f'algorithm   {result.algorithm} (seed {result.seed})')
+        print(f'length      {result.length:.3f}')
+        print(f'cost        {result.cost:.3f}')
+        print(f'feasible    {result.feasible}' + (f'  ({result.reason})'
+                                                  if not result.feasible else ''))
+        print(f'evaluations {result.evaluations}')
+        print(f'seconds     {result.seconds:.4f}')
+        print('waypoints   ' + '; '.join(' '.join(f'{v:.2f}' for v in w)
+                                          for w in result.waypoints))
+        if args.plot:
+            print(f'plot        {args.plot}')
+    return 0
+
+
+def result_to_dict(result):
+    """A JSON-ready dict of a PlanResult."""
+    return {
+        'algorithm': result.algorithm, 'seed': result.seed,
+        'length': result.length, 'cost': result.cost, 'feasible': result.feasible,
+        'reason': result.reason, 'seconds': result.seconds,
+        'evaluations': result.evaluations, 'stopped': result.stopped,
+        'waypoints': np.asarray(result.waypoints).tolist(),
+        'path': np.asarray(result.path).tolist(),
+        'history': np.asarray(result.history).tolist(),
+    }
+
+
+def experiment_main(argv=None):
+    """Entry point of ``grkoa-experiment`` (the paper's trials; see experiment.py)."""
+    from .experiment import main
+    return main(argv)
+
+
+if __name__ == '__main__':  # pragma: no cover
+    sys.exit(plan_main())

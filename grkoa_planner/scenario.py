@@ -1,0 +1,272 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The world a plan lives in: Gaussian-hill terrain, threat cylinders and box bounds.
+
+A ``Scenario`` is a frozen value, validated once at construction. It loads from the ROS
+parameters file of DESIGN.md §4 (the same file the node takes with ``--params-file``),
+whose keys may be dotted (``terrain.hills.x``) or nested (``terrain: {hills: {x: ...}}``),
+under the node name ``grkoa_planner`` or the wildcard ``/**``.
+
+Terrain (ALGORITHMS.md §5.2, the seed's form)::
+
+    z(x, y) = sum_i h_i exp(-((x - x_i) / sx_i)^2 - ((y - y_i) / sy_i)^2)
+
+Threats are vertical cylinders ``(x_k, y_k, R_k)`` of unbounded height.
+"""
+
+from dataclasses import dataclass, field
+import math
+from typing import Any, Mapping, Optional, Tuple
+
+import numpy as np
+
+NODE_KEYS = ('grkoa_planner', '/**', '/grkoa_planner')
+
+# Scenario fields <-> dotted parameter names of DESIGN.md §4.
+_ARRAY_KEYS = {
+    'hills_x': 'terrain.hills.x',
+    'hills_y': 'terrain.hills.y',
+    'hills_height': 'terrain.hills.height',
+    'hills_spread_x': 'terrain.hills.spread_x',
+    'hills_spread_y': 'terrain.hills.spread_y',
+    'threats_x': 'threats.x',
+    'threats_y': 'threats.y',
+    'threats_radius': 'threats.radius',
+}
+_VECTOR_KEYS = {'bounds_min': 'bounds.min', 'bounds_max': 'bounds.max',
+                'start': 'start', 'goal': 'goal'}
+_SCALAR_KEYS = {'uav_diameter': 'uav.diameter', 'safety_margin': 'uav.safety_margin',
+                'clearance': 'uav.clearance'}
+PARAMETER_NAMES = {**_ARRAY_KEYS, **_VECTOR_KEYS, **_SCALAR_KEYS}
+
+
+def _vec(name: str, value: Any, size: Optional[int] = None) -> np.ndarray:
+    """Convert to a read-only float vector, or raise ValueError naming the field."""
+    try:
+        a = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name}={value!r} is not a list of numbers') from None
+    if size is not None and a.size != size:
+        raise ValueError(f'{name}={value!r} must have {size} numbers, not {a.size}')
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f'{name}={value!r} has a non-finite number')
+    a.setflags(write=False)
+    return a
+
+
+def _num(name: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f'{name}={value!r} must be a number')
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name}={value!r} must be a number') from None
+    if not math.isfinite(v):
+        raise ValueError(f'{name}={value!r} must be finite')
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Terrain, threats, bounds and UAV geometry; validated at construction."""
+
+    hills_x: Any
+    hills_y: Any
+    hills_height: Any
+    hills_spread_x: Any
+    hills_spread_y: Any
+    threats_x: Any = ()
+    threats_y: Any = ()
+    threats_radius: Any = ()
+    bounds_min: Any = (0.0, 0.0, 0.0)
+    bounds_max: Any = (100.0, 100.0, 250.0)
+    uav_diameter: float = 1.0        # D: a threat axis must be farther than R_k + D
+    safety_margin: float = 5.0       # S: width of the threat-cost band beyond R_k + D
+    clearance: float = 2.0           # minimum height above the terrain
+    start: Any = (10.0, 10.0, 50.0)
+    goal: Any = (94.0, 89.0, 150.0)
+    frame_id: str = 'map'
+    extra: Mapping[str, Any] = field(default_factory=dict)  # other params (planner.*)
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        for f in _ARRAY_KEYS:
+            set_(self, f, _vec(PARAMETER_NAMES[f], getattr(self, f)))
+        for f in ('bounds_min', 'bounds_max'):
+            set_(self, f, _vec(PARAMETER_NAMES[f], getattr(self, f), 3))
+        for f in _SCALAR_KEYS:
+            set_(self, f, _num(PARAMETER_NAMES[f], getattr(self, f)))
+        self._check_lengths('terrain.hills', ('hills_x', 'hills_y', 'hills_height',
+                                              'hills_spread_x', 'hills_spread_y'))
+        self._check_lengths('threats', ('threats_x', 'threats_y', 'threats_radius'))
+        for f in ('hills_spread_x', 'hills_spread_y', 'threats_radius'):
+            a = getattr(self, f)
+            if np.any(a <= 0):
+                i = int(np.argmax(a <= 0))
+                raise ValueError(f'{PARAMETER_NAMES[f]}[{i}]={a[i]} must be > 0')
+        if np.any(self.hills_height < 0):
+            i = int(np.argmax(self.hills_height < 0))
+            raise ValueError(f'terrain.hills.height[{i}]={self.hills_height[i]} must be >= 0')
+        lo, hi = self.bounds_min, self.bounds_max
+        for j, axis in enumerate('xyz'):
+            if not lo[j] < hi[j]:
+                raise ValueError(f'bounds.min {axis}={lo[j]} must be below '
+                                 f'bounds.max {axis}={hi[j]}')
+        if self.uav_diameter <= 0:
+            raise ValueError(f'uav.diameter={self.uav_diameter} must be > 0')
+        if self.safety_margin < 0:
+            raise ValueError(f'uav.safety_margin={self.safety_margin} must be >= 0')
+        if self.clearance < 0:
+            raise ValueError(f'uav.clearance={self.clearance} must be >= 0')
+        if not isinstance(self.frame_id, str) or not self.frame_id:
+            raise ValueError(f'frame_id={self.frame_id!r} must be a non-empty string')
+        set_(self, 'extra', dict(self.extra))
+        set_(self, 'start', self.check_point('start', self.start))
+        set_(self, 'goal', self.check_point('goal', self.goal))
+
+    def _check_lengths(self, group: str, fields: Tuple[str, ...]):
+        sizes = {PARAMETER_NAMES[f]: getattr(self, f).size for f in fields}
+        if len(set(sizes.values())) > 1:
+            listed = ', '.join(f'{k} has {v}' for k, v in sizes.items())
+            raise ValueError(f'{group} arrays must have equal lengths: {listed}')
+
+    # ---- geometry -----------------------------------------------------------------------
+    @property
+    def n_hills(self) -> int:
+        return int(self.hills_x.size)
+
+    @property
+    def n_threats(self) -> int:
+        return int(self.threats_x.size)
+
+    def terrain_height(self, x, y) -> np.ndarray:
+        """Terrain z at points (x, y) of any matching shape; vectorised over hills."""
+        x = np.asarray(x, dtype=float)[..., None]
+        y = np.asarray(y, dtype=float)[..., None]
+        u = (x - self.hills_x) / self.hills_spread_x
+        v = (y - self.hills_y) / self.hills_spread_y
+        return np.exp(-(u * u) - v * v) @ self.hills_height
+
+    def terrain_curvature_bound(self) -> float:
+        """Upper bound on |d^2 z / ds^2| along any horizontal line, over the whole map.
+
+        For one hill h exp(-(u^2 + v^2)), the second derivative along a unit direction is
+        bounded by 2 h / min(sx, sy)^2 (the bound of d^2/du^2 exp(-u^2) is 2, and the
+        cross terms only lower it). Summing over hills bounds the terrain. Used to turn a
+        check at discrete points of a straight segment into a check of the whole segment.
+        """
+        s = np.minimum(self.hills_spread_x, self.hills_spread_y)
+        return float(np.sum(2.0 * self.hills_height / (s * s)))
+
+    def check_point(self, name: str, point: Any) -> np.ndarray:
+        """Validate a start or goal; return it as a read-only (3,) array.
+
+        Raises ValueError naming ``name`` when a number is not finite, the point lies
+        outside the bounds, below the terrain plus clearance, or within R_k + D of a
+        threat axis.
+        """
+        p = _vec(name, point, 3)
+        for j, axis in enumerate('xyz'):
+            if not self.bounds_min[j] <= p[j] <= self.bounds_max[j]:
+                raise ValueError(f'{name} {axis}={p[j]:g} is outside the bounds '
+                                 f'[{self.bounds_min[j]:g}, {self.bounds_max[j]:g}]')
+        ground = float(self.terrain_height(p[0], p[1]))
+        if p[2] < ground + self.clearance:
+            raise ValueError(f'{name} z={p[2]:g} is below the terrain ({ground:.2f}) plus '
+                             f'clearance {self.clearance:g}')
+        if self.n_threats:
+            d = np.hypot(p[0] - self.threats_x, p[1] - self.threats_y)
+            reach = self.threats_radius + self.uav_diameter
+            if np.any(d <= reach):
+                k = int(np.argmax(d <= reach))
+                raise ValueError(f'{name} ({p[0]:g}, {p[1]:g}) is inside threat {k} at '
+                                 f'({self.threats_x[k]:g}, {self.threats_y[k]:g}): '
+                                 f'distance {d[k]:.2f} <= radius {self.threats_radius[k]:g} '
+                                 f'+ UAV diameter {self.uav_diameter:g}')
+        return p
+
+    # ---- loading ------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, params: Mapping[str, Any]) -> 'Scenario':
+        """Build from a parameter mapping (dotted or nested keys, optionally node-wrapped)."""
+        flat = flatten_parameters(params)
+        missing = [PARAMETER_NAMES[f] for f in ('hills_x', 'hills_y', 'hills_height',
+                                                'hills_spread_x', 'hills_spread_y')
+                   if PARAMETER_NAMES[f] not in flat]
+        if missing:
+            raise ValueError(f'scenario is missing {", ".join(missing)}')
+        kwargs = {}
+        for f, key in PARAMETER_NAMES.items():
+            if key in flat:
+                kwargs[f] = flat.pop(key)
+        if 'frame_id' in flat:
+            kwargs['frame_id'] = flat.pop('frame_id')
+        return cls(**kwargs, extra=flat)
+
+    @classmethod
+    def from_yaml(cls, path) -> 'Scenario':
+        """Load a ROS parameters file (DESIGN.md §4)."""
+        import yaml  # deferred: only loading needs it
+        try:
+            with open(path, 'r', encoding='utf-8') as fh:
+                data = yaml.safe_load(fh)
+        except OSError as exc:
+            raise ValueError(f'config file {str(path)!r} cannot be read: {exc.strerror}') \
+                from None
+        except yaml.YAMLError as exc:
+            raise ValueError(f'config file {str(path)!r} is not valid YAML: {exc}') from None
+        if not isinstance(data, Mapping):
+            raise ValueError(f'config file {str(path)!r} does not hold a mapping')
+        try:
+            return cls.from_dict(data)
+        except ValueError as exc:
+            raise ValueError(f'{path}: {exc}') from None
+
+    def to_parameters(self) -> dict:
+        """The dotted-name parameter mapping of this scenario (inverse of from_dict)."""
+        out = {key: [float(v) for v in getattr(self, f)] for f, key in
+               {**_ARRAY_KEYS, **_VECTOR_KEYS}.items()}
+        out.update({key: float(getattr(self, f)) for f, key in _SCALAR_KEYS.items()})
+        out['frame_id'] = self.frame_id
+        out.update(self.extra)
+        return out
+
+    def replace(self, **changes) -> 'Scenario':
+        """Return a copy with some fields changed (validated again)."""
+        kwargs = {f: getattr(self, f) for f in (*PARAMETER_NAMES, 'frame_id', 'extra')}
+        kwargs.update(changes)
+        return Scenario(**kwargs)
+
+
+def flatten_parameters(params: Mapping[str, Any]) -> dict:
+    """Unwrap ``<node>: ros__parameters:`` and flatten nested keys into dotted names."""
+    params = dict(params)
+    for key in NODE_KEYS:
+        if key in params and isinstance(params[key], Mapping):
+            params = dict(params[key])
+            break
+    if 'ros__parameters' in params and isinstance(params['ros__parameters'], Mapping):
+        params = dict(params['ros__parameters'])
+    flat = {}
+
+    def walk(prefix, node):
+        for k, v in node.items():
+            name = f'{prefix}.{k}' if prefix else str(k)
+            if isinstance(v, Mapping):
+                walk(name, v)
+            else:
+                flat[name] = v
+    walk('', params)
+    return flat

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# One entry point that sets everything up on a fresh Debian/Ubuntu machine with Python >= 3.10:
+#   bash run.sh demo          start the ROS 2 node on the default scenario, plan, record a bag
+#   bash run.sh test          run every test (real rclpy over Fast DDS included)
+#   bash run.sh plan ...      grkoa-plan with the given arguments
+#   bash run.sh experiment .. grkoa-experiment with the given arguments
+#   bash run.sh python ...    the venv's python
+# The first call creates .venv and installs the package with ROS 2 Jazzy's rclpy wheels.
+set -euo pipefail
+cd "$(dirname "$0")"
+PY=${PYTHON:-python3}
+VENV=${VENV:-.venv}
+STAMP="$VENV/.installed"
+
+bootstrap() {
+  if ! "$PY" -c 'import sys; sys.exit(sys.version_info < (3, 10))' 2>/dev/null; then
+    echo "run.sh: needs Python >= 3.10 as '$PY' (set PYTHON=...)" >&2; exit 1
+  fi
+  if [ ! -x "$VENV/bin/python" ]; then
+    if ! "$PY" -m venv "$VENV" 2>/dev/null; then
+      rm -rf "$VENV"
+      # Debian and Ubuntu ship venv separately; install it when we may.
+      if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        ver=$("$PY" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')
+        apt-get update -qq && (apt-get install -y -qq "python${ver}-venv" \
+          || apt-get install -y -qq python3-venv)
+        "$PY" -m venv "$VENV"
+      else
+        echo "run.sh: '$PY -m venv' failed; install python3-venv (sudo apt install python3-venv)" >&2
+        exit 1
+      fi
+    fi
+  fi
+  if [ ! -f "$STAMP" ] || [ setup.py -nt "$STAMP" ] || [ package.xml -nt "$STAMP" ]; then
+    "$VENV/bin/python" -m pip install -q --disable-pip-version-check -U pip 'setuptools<80' wheel
+    "$VENV/bin/python" -m pip install -q --disable-pip-version-check -e '.[ros,test]'
+    touch "$STAMP"
+  fi
+}
+
+cmd=${1:-demo}
+[ $# -gt 0 ] && shift
+bootstrap
+export PATH="$PWD/$VENV/bin:$PATH"
+case "$cmd" in
+  demo)       exec "$VENV/bin/python" -m grkoa_planner.demo "$@" ;;
+  test)       exec "$VENV/bin/python" -m pytest "$@" ;;
+  plan)       exec "$VENV/bin/grkoa-plan" "$@" ;;
+  experiment) exec "$VENV/bin/grkoa-experiment" "$@" ;;
+  python)     exec "$VENV/bin/python" "$@" ;;
+  setup)      echo "set up in $VENV" ;;
+  *) echo "run.sh: unknown command '$cmd' (demo | test | plan | experiment | python | setup)" >&2
+     exit 2 ;;
+esac

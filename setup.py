@@ -1,0 +1,65 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+from glob import glob
+import os
+
+from setuptools import find_packages, setup
+
+package_name = 'grkoa_planner'
+
+# ROS 2 Jazzy's own rclpy and message packages, as PyPI wheels (DESIGN.md §5). On a ROS
+# install these come from package.xml (rosdep) instead, so they are an extra, not a must.
+ROS_JAZZY = [
+    'ros-rclpy[fastrtps]==7.1.6',
+    'ros-nav-msgs==5.3.6',
+    'ros-geometry-msgs==5.3.6',
+    'ros-std-msgs==5.3.6',
+    'ros-diagnostic-msgs==5.3.6',
+]
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        (os.path.join('share', package_name, 'config'),
+         glob('config/*.yaml') + glob('config/*.rviz')),
+        (os.path.join('share', package_name, 'launch'), glob('launch/*launch.py')),
+    ],
+    python_requires='>=3.10',
+    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'pyyaml', 'matplotlib'],
+    extras_require={
+        'ros': ROS_JAZZY + ['rosbags>=0.10'],
+        'test': ['pytest', 'pytest-timeout', 'rosbags>=0.10',
+                 'colcon-core', 'colcon-ros', 'colcon-python-setup-py',
+                 'colcon-package-selection', 'setuptools<80'],
+        'bench': ['pyswarms==1.3.0', 'ompl==2.0.1'],
+    },
+    zip_safe=True,
+    maintainer='grkoa_planner developers',
+    maintainer_email='dev@grkoa-planner.invalid',
+    description='GRKOA 3-D UAV trajectory planner as a ROS 2 Jazzy node',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'planner = grkoa_planner.node:main',
+            'grkoa-plan = grkoa_planner.cli:plan_main',
+            'grkoa-experiment = grkoa_planner.cli:experiment_main',
+        ],
+    },
+)

@@ -1,0 +1,160 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Cost: length, threat band, violations; and the exact verdict of check_path."""
+
+import numpy as np
+import pytest
+
+from grkoa_planner.cost import check_path, PathCost, segment_axis_distance
+from grkoa_planner.resources import config_path
+from grkoa_planner.scenario import Scenario
+
+COMPLEX = Scenario.from_yaml(config_path('complex_forest.yaml'))
+SIMPLE = Scenario.from_yaml(config_path('simple_forest.yaml'))
+
+
+def flat_world(**kw):
+    """A 100 x 100 x 100 box with one low, wide hill and one threat at (50, 50)."""
+    base = dict(hills_x=[20.0], hills_y=[80.0], hills_height=[30.0], hills_spread_x=[10.0],
+                hills_spread_y=[10.0], threats_x=[50.0], threats_y=[50.0],
+                threats_radius=[5.0], bounds_max=(100.0, 100.0, 100.0), uav_diameter=1.0,
+                safety_margin=4.0, clearance=2.0, start=(5.0, 50.0, 40.0),
+                goal=(95.0, 50.0, 40.0))
+    base.update(kw)
+    return Scenario(**base)
+
+
+def straight(start, goal, n):
+    return np.linspace(start, goal, n + 2)[1:-1].reshape(1, -1)
+
+
+def test_clear_straight_path_in_simple_forest_is_feasible_and_costs_its_length():
+    c = PathCost(SIMPLE, SIMPLE.start, SIMPLE.goal)
+    t = c.terms(straight(SIMPLE.start, SIMPLE.goal, 5))
+    assert t.length[0] == pytest.approx(152.6335, abs=1e-3)
+    assert t.violations[0] == 0 and t.threat[0] == 0.0
+    assert t.cost[0] == pytest.approx(t.length[0])
+    assert check_path(SIMPLE, c.path(straight(SIMPLE.start, SIMPLE.goal, 5)[0])).feasible
+
+
+def test_straight_line_in_complex_forest_hits_terrain_where_expected():
+    c = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal)
+    x = straight(COMPLEX.start, COMPLEX.goal, 5)
+    t = c.terms(x)
+    assert t.violations[0] > 0 and t.penalty[0] >= 1e3 * t.violations[0]
+    check = check_path(COMPLEX, c.path(x[0]))
+    assert not check.feasible
+    # It dives into the ridge of hills 3-4 (centres (38,40) and (52,52)), not elsewhere.
+    pts = check.terrain_points
+    assert len(pts) > 0
+    assert pts[:, 0].min() > 25.0 and pts[:, 0].max() < 80.0
+    assert np.all(COMPLEX.terrain_height(pts[:, 0], pts[:, 1]) + COMPLEX.clearance
+                  > pts[:, 2] - 0.1)
+
+
+def test_path_through_a_threat_is_a_violation_at_that_threat():
+    s = flat_world()
+    c = PathCost(s, s.start, s.goal, n_waypoints=3)
+    x = straight(s.start, s.goal, 3)     # y = 50: straight through the threat axis
+    t = c.terms(x)
+    assert t.violations[0] > 0
+    check = check_path(s, c.path(x[0]))
+    assert not check.feasible and check.threat_hits
+    assert {k for _, k in check.threat_hits} == {0}
+    assert check.min_threat_distance == pytest.approx(0.0, abs=1e-9)
+    assert len(check.terrain_points) == 0
+
+
+def test_threat_band_cost_is_the_integral_of_phung_cost():
+    # A polyline parallel to the x axis at y = 50 + 8: distance 8 from the axis, inside
+    # the band (R + D = 6, R + D + S = 10), so T = (10 - 8) * (length within the band).
+    lifted = flat_world(start=(5.0, 58.0, 40.0), goal=(95.0, 58.0, 40.0))
+    c = PathCost(lifted, lifted.start, lifted.goal, n_waypoints=3, samples=2001)
+    t = c.terms(straight(lifted.start, lifted.goal, 3))
+    # Along the line, d(x) = sqrt((x-50)^2 + 64); T_k = 10 - d for d < 10, i.e. |x-50| < 6.
+    xs = np.linspace(44, 56, 200001)
+    expected = np.trapz(10 - np.sqrt((xs - 50) ** 2 + 64), xs) if hasattr(np, 'trapz') \
+        else np.trapezoid(10 - np.sqrt((xs - 50) ** 2 + 64), xs)
+    # Each segment is charged at its nearest point, so the sum over-estimates the integral,
+    # by at most (segment length / 2) x (total variation of T_k = 4): here ~0.07 of 15.6.
+    assert expected <= t.threat[0] <= expected + 0.1
+    assert t.violations[0] == 0
+    assert t.cost[0] == pytest.approx(t.length[0] + t.threat[0])
+
+
+def test_segment_that_dips_into_a_hill_between_samples_is_infeasible():
+    # A narrow, tall hill; a two-point polyline whose end points clear it easily but whose
+    # straight segment passes through its peak.
+    s = Scenario(hills_x=[50.0], hills_y=[50.0], hills_height=[60.0], hills_spread_x=[3.0],
+                 hills_spread_y=[3.0], bounds_max=(100.0, 100.0, 100.0),
+                 start=(40.0, 50.0, 30.0), goal=(60.0, 50.0, 30.0))
+    path = np.array([s.start, s.goal])
+    ends = s.terrain_height(path[:, 0], path[:, 1])
+    assert np.all(path[:, 2] > ends + s.clearance)   # both samples are clear
+    check = check_path(s, path)
+    assert not check.feasible
+    assert np.all(np.abs(check.terrain_points[:, 0] - 50.0) < 3.0)
+    # The cost sees it through the segment midpoint.
+    c = PathCost(s, s.start, s.goal, n_waypoints=1, samples=2)
+    assert c.terms(np.array([[50.0, 50.0, 30.0]])).violations[0] > 0
+
+
+def test_margin_makes_the_segment_check_exact_near_a_grazing_point():
+    # A segment that clears the terrain by 1 mm at its lowest point passes; one that misses
+    # by 1 mm fails, however far apart its end points are.
+    s = Scenario(hills_x=[50.0], hills_y=[50.0], hills_height=[60.0], hills_spread_x=[10.0],
+                 hills_spread_y=[10.0], bounds_max=(100.0, 100.0, 100.0), clearance=0.0,
+                 start=(10.0, 50.0, 70.0), goal=(90.0, 50.0, 70.0))
+    ok = np.array([[0.0, 50.0, 60.5], [100.0, 50.0, 60.5]])
+    bad = np.array([[0.0, 50.0, 59.95], [100.0, 50.0, 59.95]])
+    assert check_path(s, ok).feasible
+    assert not check_path(s, bad).feasible
+
+
+def test_out_of_bounds_waypoint_is_a_violation():
+    s = flat_world()
+    c = PathCost(s, s.start, s.goal, n_waypoints=3)
+    x = np.array([[30.0, 20.0, 40.0, 50.0, 20.0, 400.0, 70.0, 20.0, 40.0]])
+    assert c.terms(x).violations[0] > 0
+    assert check_path(s, c.path(x[0])).out_of_bounds
+
+
+def test_vectorised_cost_equals_row_by_row():
+    c = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal)
+    X = np.random.default_rng(7).uniform(c.lb, c.ub, (30, 15))
+    full = c(X)
+    rows = np.array([c(X[i:i + 1])[0] for i in range(30)])
+    np.testing.assert_allclose(full, rows, rtol=1e-12)
+    assert full.shape == (30,) and np.all(np.isfinite(full))
+
+
+def test_segment_distance_matches_brute_force():
+    rng = np.random.default_rng(2)
+    A, B, C = rng.uniform(0, 10, (50, 2)), rng.uniform(0, 10, (50, 2)), rng.uniform(0, 10,
+                                                                                     (3, 2))
+    d = segment_axis_distance(A, B, C)     # (3, 50)
+    t = np.linspace(0, 1, 20001)
+    for k in range(3):
+        for i in range(50):
+            pts = A[i] + t[:, None] * (B[i] - A[i])
+            assert d[k, i] == pytest.approx(np.hypot(*(pts - C[k]).T).min(), abs=1e-3)
+
+
+@pytest.mark.parametrize('kw, field', [(dict(subdivisions=0), 'cost.subdivisions'),
+                                       (dict(penalty=-1.0), 'cost.penalty'),
+                                       (dict(threat_weight=float('nan')), 'cost.threat_weight')])
+def test_bad_cost_options_raise(kw, field):
+    with pytest.raises(ValueError, match=field):
+        PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, **kw)

@@ -1,0 +1,105 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""plan(): feasible paths on both forests, determinism, stopping, and its errors."""
+
+import numpy as np
+import pytest
+
+from grkoa_planner import plan, PlanResult, Scenario
+from grkoa_planner.cost import check_path
+from grkoa_planner.resources import config_path
+
+SIMPLE = Scenario.from_yaml(config_path('simple_forest.yaml'))
+COMPLEX = Scenario.from_yaml(config_path('complex_forest.yaml'))
+
+
+@pytest.mark.parametrize('scenario', [SIMPLE, COMPLEX], ids=['simple', 'complex'])
+def test_grkoa_plans_a_feasible_path_on_both_forests_for_ten_seeds(scenario):
+    for seed in range(10):
+        r = plan(scenario, algorithm='grkoa', seed=seed)
+        assert isinstance(r, PlanResult)
+        assert r.feasible, f'seed {seed}: {r.reason}'
+        # Re-check with the independent verdict, and the contract of each field.
+        assert check_path(scenario, r.path).feasible
+        assert r.path.shape == (100, 3) and r.waypoints.shape == (5, 3)
+        np.testing.assert_allclose(r.path[0], scenario.start)
+        np.testing.assert_allclose(r.path[-1], scenario.goal)
+        assert r.length == pytest.approx(np.linalg.norm(np.diff(r.path, axis=0), axis=1).sum())
+        assert r.length >= 152.63   # never shorter than the straight line
+        assert r.evaluations == 30 * 51
+        assert r.history.shape == (51,) and np.all(np.diff(r.history) <= 0)
+        assert r.cost == pytest.approx(r.history[-1])
+        assert r.seconds > 0
+
+
+def test_simple_forest_paths_end_near_the_straight_line():
+    lengths = [plan(SIMPLE, seed=s).length for s in range(5)]
+    assert max(lengths) < 175.0   # measured: 154-157 with grkoa at 30 x 50
+
+
+def test_same_seed_same_path_bit_for_bit_and_seed_minus_one_is_fresh():
+    a = plan(COMPLEX, seed=3)
+    b = plan(COMPLEX, seed=3)
+    assert np.array_equal(a.path, b.path) and a.cost == b.cost
+    c = plan(COMPLEX, seed=4)
+    assert not np.array_equal(a.path, c.path)
+    d, e = plan(COMPLEX, seed=-1, iterations=2), plan(COMPLEX, seed=-1, iterations=2)
+    assert d.seed != e.seed and d.seed >= 0
+
+
+def test_on_iteration_sees_every_iteration_and_should_stop_ends_early():
+    seen = []
+    r = plan(COMPLEX, seed=0, iterations=10, on_iteration=lambda k, best: seen.append((k, best)))
+    assert [k for k, _ in seen] == list(range(11))
+    assert [b for _, b in seen] == r.history.tolist()
+    calls = []
+
+    def stop():
+        calls.append(1)
+        return len(calls) >= 4
+    s = plan(COMPLEX, seed=0, iterations=50, should_stop=stop)
+    assert s.stopped and s.history.size == 4 and s.evaluations == 30 * 4
+
+
+@pytest.mark.parametrize('kwargs, field', [
+    (dict(goal=(94.0, 89.0, float('nan'))), 'goal'),
+    (dict(goal=(94.0, 89.0, 300.0)), 'goal z=300 is outside the bounds'),
+    (dict(start=(52.0, 52.0, 10.0)), 'start z=10 is below the terrain'),
+    (dict(goal=(45.0, 30.0, 200.0)), 'goal (45, 30) is inside threat 0'),
+    (dict(goal=(10.0, 10.0, 50.0)), 'equals start'),
+    (dict(algorithm='nope'), 'nope'),
+    (dict(population=1), 'population=1'),
+    (dict(population=2.5), 'population=2.5'),
+    (dict(iterations=-1), 'iterations=-1'),
+    (dict(seed=-7), 'seed=-7'),
+    (dict(waypoints=0), 'waypoints=0'),
+    (dict(samples=1), 'samples=1'),
+])
+def test_invalid_input_raises_naming_the_field(kwargs, field):
+    with pytest.raises(ValueError) as err:
+        plan(COMPLEX, **kwargs)
+    assert field in str(err.value)
+
+
+def test_infeasible_result_says_why():
+    # Two iterations of a tiny population cannot cross the complex forest reliably; find a
+    # seed whose best path is infeasible and check the reason names the violation.
+    for seed in range(40):
+        r = plan(COMPLEX, population=2, iterations=0, seed=seed)
+        if not r.feasible:
+            assert 'below terrain' in r.reason or 'threat' in r.reason
+            assert not check_path(COMPLEX, r.path).feasible
+            return
+    pytest.fail('no infeasible random path in 40 seeds')
