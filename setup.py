@@ -47,14 +47,13 @@ setup(
         'test': ['pytest', 'pytest-timeout', 'rosbags>=0.10',
                  'colcon-core', 'colcon-ros', 'colcon-python-setup-py',
                  'colcon-package-selection', 'setuptools<80'],
-        'bench': ['pyswarms==1.3.0', 'ompl==2.0.1'],
+        'bench': ['pyswarms==1.3.0', 'ompl==2.0.1', 'pandas>=1.2'],  # + mealpy, see peers.py
     },
     zip_safe=True,
     maintainer='grkoa_planner developers',
     maintainer_email='dev@grkoa-planner.invalid',
     description='GRKOA 3-D UAV trajectory planner as a ROS 2 Jazzy node',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'planner = grkoa_planner.node:main',

@@ -27,9 +27,11 @@ vectorised over the population, ``(N, 3n) -> (N,)``::
   length. It is the integral of T_k along the path, so it does not depend on M.
 - violations, each costing the finite ``P`` (KOA's masses need finite costs, §1.9-6) plus
   its depth so that the optimiser feels which way is out:
-  a check point below terrain + clearance; a segment within ``R_k + D`` of a threat axis
-  (analytic); a sample outside the box. Terrain is checked at the samples and at
-  ``subdivisions - 1`` evenly spaced points inside each segment.
+  a check point below terrain + clearance + margin; a segment within ``R_k + D`` of a
+  threat axis (analytic); a sample outside the box. Terrain check points lie at most
+  ``check_spacing`` apart along every segment, and each carries the margin
+  ``kappa h^2 / 8`` (kappa the terrain's curvature bound, h the horizontal spacing) that
+  proves the whole piece clear: so a path the cost finds clear is one check_path accepts.
 
 ``check_path`` is the independent, exact verdict on one path, used for ``feasible``: threats
 and bounds are exact for a polyline, and the terrain is checked at a fine spacing with a
@@ -44,6 +46,11 @@ import numpy as np
 
 from .scenario import Scenario
 from .trajectory import Trajectory
+
+# Spacing of check_path's terrain check points: its margin, kappa h^2 / 8, is then a few
+# millimetres on these forests.
+VERDICT_SPACING = 0.05
+BOUNDS_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -61,10 +68,10 @@ class PathCost:
     """The UAV objective for one scenario, start and goal; callable on a population."""
 
     def __init__(self, scenario: Scenario, start, goal, n_waypoints: int = 5,
-                 samples: int = 100, subdivisions: int = 2, threat_weight: float = 1.0,
+                 samples: int = 100, check_spacing: float = 1.0, threat_weight: float = 1.0,
                  penalty: float = 1e3):
-        if int(subdivisions) != subdivisions or subdivisions < 1:
-            raise ValueError(f'cost.subdivisions={subdivisions!r} must be an integer >= 1')
+        if not np.isfinite(check_spacing) or check_spacing <= 0:
+            raise ValueError(f'cost.check_spacing={check_spacing!r} must be finite and > 0')
         if not np.isfinite(threat_weight) or threat_weight < 0:
             raise ValueError(f'cost.threat_weight={threat_weight!r} must be finite and >= 0')
         if not np.isfinite(penalty) or penalty <= 0:
@@ -77,9 +84,13 @@ class PathCost:
         self.penalty_weight = float(penalty)
         self.lb = np.tile(scenario.bounds_min, int(n_waypoints))   # (3n,)
         self.ub = np.tile(scenario.bounds_max, int(n_waypoints))   # (3n,)
-        # Fractions of a segment where the terrain is checked, besides its end points.
-        self._fractions = np.arange(1, int(subdivisions)) / float(subdivisions)  # (s - 1,)
+        self.check_spacing = float(check_spacing)
         s = scenario
+        # Margin of the terrain check: kappa h^2 / 8 covers a piece of horizontal length h
+        # between two check points; the extra is check_path's own margin, so that a path
+        # the cost finds clear is one that check_path accepts.
+        self._kappa = s.curvature_bound
+        self._slack = self._kappa * VERDICT_SPACING ** 2 / 8.0
         self._reach = s.threats_radius + s.uav_diameter                          # (Kt,)
         self._band = self._reach + s.safety_margin                               # (Kt,)
         self._threat_xy = np.stack([s.threats_x, s.threats_y], axis=-1)          # (Kt, 2)
@@ -114,18 +125,19 @@ class PathCost:
         seg_len = np.sqrt(dx * dx + dy * dy + dz * dz)      # (N, M-1)
         length = seg_len.sum(axis=1)                        # (N,)
 
-        # Terrain, at the samples and at interior points of every segment.
-        xc = np.concatenate([x] + [x[:, :-1] + f * dx for f in self._fractions], axis=1)
-        yc = np.concatenate([y] + [y[:, :-1] + f * dy for f in self._fractions], axis=1)
-        zc = np.concatenate([z] + [z[:, :-1] + f * dz for f in self._fractions], axis=1)
-        deficit = self._terrain(xc, yc)                     # (N, Mc)
-        deficit += self.scenario.clearance
-        deficit -= zc                                       # > 0 is a violation
-        viol = deficit > 0
+        # Terrain: the samples, plus check points along every segment that the curvature
+        # bound cannot prove clear from its ends alone (terrain_deficits, check_path).
+        f, owner, fi = terrain_deficits(self._terrain, x, y, z, dx, dy, seg_len,
+                                        self.scenario.clearance + self._slack,
+                                        self.check_spacing, self._kappa)
+        viol = f > 0                                        # (N, M)
         n_viol = viol.sum(axis=1)
-        deficit += 1.0
-        deficit *= viol
-        pen = deficit.sum(axis=1)
+        pen = ((f + 1.0) * viol).sum(axis=1)
+        if fi.size:
+            bad = fi > 0                                    # (T,)
+            cand = owner[bad] // dx.shape[1]
+            n_viol += np.bincount(cand, minlength=N)
+            pen += np.bincount(cand, weights=fi[bad] + 1.0, minlength=N)
 
         # Bounds. The spline lies in its control points' convex hull, and the box is
         # convex, so only rows whose waypoints leave the box can put samples outside it.
@@ -158,7 +170,7 @@ class PathCost:
                          penalty=penalty, cost=cost)
 
     def _terrain(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Terrain height at points x, y (N, Mc) -> (N, Mc).
+        """Terrain height at points x, y of any shape (contiguous) -> the same shape.
 
         Each hill's exponent -((x-x0)/sx)^2 - ((y-y0)/sy)^2 is a linear form in the features
         (x^2, x, y^2, y, 1), so the exponents of all points and hills are one small matrix
@@ -167,11 +179,12 @@ class PathCost:
         three times faster than broadcasting (N*Mc, Kh) differences.
         """
         xf, yf = x.reshape(-1), y.reshape(-1)
-        if self._work is None or self._work[0].shape[0] != xf.size:
+        if self._work is None or self._work[0].shape[0] < xf.size:
             # Reused between calls: fresh arrays this size (~0.5 MB) are mapped anew by
             # malloc on every call, and the page faults cost more than the arithmetic.
-            self._work = (np.empty((xf.size, 5)), np.empty((xf.size, self._exponent.shape[1])))
-        F, E = self._work                                   # (N*Mc, 5), (N*Mc, Kh)
+            size = int(xf.size * 1.5)                       # room for the next, longer batch
+            self._work = (np.empty((size, 5)), np.empty((size, self._exponent.shape[1])))
+        F, E = (w[:xf.size] for w in self._work)           # (T, 5), (T, Kh)
         np.multiply(xf, xf, out=F[:, 0])
         F[:, 1] = xf
         np.multiply(yf, yf, out=F[:, 2])
@@ -226,32 +239,35 @@ class PathCheck:
     min_threat_distance: float      # smallest horizontal distance to a threat axis (inf)
 
 
-def check_path(scenario: Scenario, path: np.ndarray, spacing: float = 0.05) -> PathCheck:
+def check_path(scenario: Scenario, path: np.ndarray,
+               spacing: float = None) -> PathCheck:
     """Check a polyline (M, 3) against terrain, threats and bounds, segments included.
 
-    Terrain: every segment is split into pieces no longer than ``spacing``; between two
-    check points the terrain differs from its chord by at most ``kappa * h^2 / 8`` (h the
-    piece's horizontal length, kappa the curvature bound), so each check point must clear
-    ``clearance + kappa h^2 / 8``. That makes the check exact for the whole segment.
+    Terrain: see terrain_deficits; with ``spacing`` 0.05 the margins it adds at check points
+    are a few millimetres, and the check holds for every point of every segment.
+    Threats (horizontal distance from each axis to each segment) and bounds are exact.
     """
+    spacing = VERDICT_SPACING if spacing is None else float(spacing)
     P = np.asarray(path, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 2:
         raise ValueError(f'path shape {P.shape} must be (M >= 2, 3)')
     if not np.all(np.isfinite(P)):
         return PathCheck(False, P[~np.isfinite(P).all(axis=1)], (), (), -np.inf, 0.0)
-    seg = np.diff(P, axis=0)                                       # (M-1, 3)
-    pieces = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=1) / spacing)).astype(int)
-    idx = np.repeat(np.arange(seg.shape[0]), pieces)               # segment of each point
-    frac = (np.arange(idx.size) - np.repeat(np.cumsum(pieces) - pieces, pieces)) / \
-        np.repeat(pieces, pieces)
-    Q = np.vstack([P[idx] + frac[:, None] * seg[idx], P[-1:]])     # (q, 3)
-    h_piece = np.linalg.norm(seg[:, :2], axis=1) / pieces          # (M-1,)
-    margin = scenario.terrain_curvature_bound() * h_piece ** 2 / 8.0
-    margin = np.append(margin[idx], 0.0)                           # last point: exact
-    height = Q[:, 2] - scenario.terrain_height(Q[:, 0], Q[:, 1])
-    bad_t = height - margin < scenario.clearance
+    x, y, z = (np.ascontiguousarray(P[None, :, j]) for j in range(3))   # (1, M) each
+    dx, dy, dz = np.diff(x, axis=1), np.diff(y, axis=1), np.diff(z, axis=1)
+    seg_len = np.sqrt(dx * dx + dy * dy + dz * dz)
+    f, owner, fi, pts = terrain_deficits(scenario.terrain_height, x, y, z, dx, dy, seg_len,
+                                         scenario.clearance, spacing,
+                                         scenario.curvature_bound, points=True)
+    terrain_points = np.vstack([P[f[0] > 0], pts[fi > 0]])
+    heights = P[:, 2] - scenario.terrain_height(P[:, 0], P[:, 1])
+    if len(pts):
+        heights = np.concatenate([heights, pts[:, 2] - scenario.terrain_height(pts[:, 0],
+                                                                                 pts[:, 1])])
 
-    out = np.flatnonzero(np.any((P < scenario.bounds_min) | (P > scenario.bounds_max), axis=1))
+    # A spline on the box faces may leave it by a rounding error; that is not a violation.
+    out = np.flatnonzero(np.any((P < scenario.bounds_min - BOUNDS_TOLERANCE)
+                                | (P > scenario.bounds_max + BOUNDS_TOLERANCE), axis=1))
     hits = ()
     dmin = np.inf
     if scenario.n_threats:
@@ -260,7 +276,52 @@ def check_path(scenario: Scenario, path: np.ndarray, spacing: float = 0.05) -> P
         reach = scenario.threats_radius + scenario.uav_diameter
         hits = tuple((int(i), int(k)) for k, i in zip(*np.nonzero(d <= reach[:, None])))
         dmin = float(d.min())
-    feasible = not (bad_t.any() or hits or out.size)
-    return PathCheck(feasible=bool(feasible), terrain_points=Q[bad_t],
+    feasible = not (len(terrain_points) or hits or out.size)
+    return PathCheck(feasible=bool(feasible), terrain_points=terrain_points,
                      threat_hits=hits, out_of_bounds=tuple(int(i) for i in out),
-                     min_clearance=float(height.min()), min_threat_distance=dmin)
+                     min_clearance=float(heights.min()), min_threat_distance=dmin)
+
+
+def terrain_deficits(terrain, x, y, z, dx, dy, seg_len, clearance, spacing, kappa,
+                     points=False):
+    """Terrain deficits of N polylines, proven for every point of every segment.
+
+    ``f = terrain(x, y) + clearance - z`` is > 0 where a point is too low. Along a straight
+    segment of horizontal length h, the terrain departs from the chord between its ends by
+    at most ``kappa h^2 / 8`` (kappa bounds its second derivative), while z is linear; so
+    ``max(f_a, f_b) + kappa h^2 / 8 <= 0`` proves the whole segment clear from its two ends.
+    A segment that this does not prove is split into ceil(length / spacing) equal pieces,
+    and f is evaluated at their inner points too, each with its piece's margin; the ends
+    take the larger margin of their two segments. Start and goal (validated on their own)
+    have margin 0.
+
+    Inputs: x, y, z (N, M) samples; dx, dy, seg_len (N, M-1). Returns f (N, M) at the
+    samples with margins included, owner (T,) flat segment index i * (M-1) + j of each
+    inner check point, fi (T,) their deficits with margins; and with ``points`` also their
+    coordinates (T, 3).
+    """
+    N, M = x.shape
+    f = terrain(x, y) + clearance - z                                   # (N, M)
+    h2 = dx * dx + dy * dy                                              # (N, M-1)
+    m_full = kappa * h2 / 8.0
+    unsafe = np.maximum(f[:, :-1], f[:, 1:]) + m_full > 0              # (N, M-1)
+    pieces = np.where(unsafe, np.maximum(np.ceil(seg_len / spacing), 1.0), 1.0)
+    m_seg = m_full / (pieces * pieces)                                  # (N, M-1)
+    f[:, 1:-1] += np.maximum(m_seg[:, :-1], m_seg[:, 1:])
+    idx = np.flatnonzero(pieces.ravel() > 1)                            # segments to split
+    if not idx.size:
+        empty = np.zeros(0)
+        return (f, idx, empty, np.zeros((0, 3))) if points else (f, idx, empty)
+    p = pieces.ravel()[idx].astype(np.intp)
+    inner = p - 1
+    owner = np.repeat(idx, inner)                                       # (T,)
+    k = np.arange(owner.size) - np.repeat(np.cumsum(inner) - inner, inner) + 1
+    frac = k / np.repeat(p, inner)                                      # (T,) in (0, 1)
+    i, j = np.divmod(owner, M - 1)
+    px = x[i, j] + frac * dx[i, j]
+    py = y[i, j] + frac * dy[i, j]
+    pz = z[i, j] + frac * (z[i, j + 1] - z[i, j])
+    fi = terrain(px, py) + clearance - pz + m_seg[i, j]
+    if points:
+        return f, owner, fi, np.stack([px, py, pz], axis=-1)
+    return f, owner, fi

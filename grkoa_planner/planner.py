@@ -90,7 +90,7 @@ def plan(scenario: Scenario, start=None, goal=None, algorithm: str = 'grkoa',
     ``start``/``goal`` default to the scenario's. ``waypoints`` and ``samples`` default to
     the scenario file's ``planner.waypoints``/``planner.samples`` (else 5 and 100).
     ``hyper`` holds the algorithm's hyper-parameters; ``cost_options`` the keyword
-    arguments of ``PathCost`` (``subdivisions``, ``threat_weight``, ``penalty``).
+    arguments of ``PathCost`` (``check_spacing``, ``threat_weight``, ``penalty``).
     Invalid input raises ValueError naming the field and value.
     """
     if not isinstance(scenario, Scenario):

@@ -27,6 +27,7 @@ Threats are vertical cylinders ``(x_k, y_k, R_k)`` of unbounded height.
 """
 
 from dataclasses import dataclass, field
+from functools import cached_property
 import math
 from typing import Any, Mapping, Optional, Tuple
 
@@ -159,16 +160,35 @@ class Scenario:
         v = (y - self.hills_y) / self.hills_spread_y
         return np.exp(-(u * u) - v * v) @ self.hills_height
 
-    def terrain_curvature_bound(self) -> float:
-        """Upper bound on |d^2 z / ds^2| along any horizontal line, over the whole map.
+    @cached_property
+    def curvature_bound(self) -> float:
+        """Upper bound on |d^2 z / ds^2| along any horizontal line, over the whole box.
 
-        For one hill h exp(-(u^2 + v^2)), the second derivative along a unit direction is
-        bounded by 2 h / min(sx, sy)^2 (the bound of d^2/du^2 exp(-u^2) is 2, and the
-        cross terms only lower it). Summing over hills bounds the terrain. Used to turn a
-        check at discrete points of a straight segment into a check of the whole segment.
+        For one hill h g(u, v), g = exp(-(u^2 + v^2)), u = (x - x0)/sx, v = (y - y0)/sy, the
+        second derivative along a unit direction is h c g (4 (u a + v b)^2 - 2 c') with
+        a^2 + b^2 = c' <= c = 1 / min(sx, sy)^2, so its size is at most h c psi(r), where
+        psi(r) = exp(-r^2) max(2, 4 r^2 - 2) and r^2 = u^2 + v^2. The bound of the sum is
+        the maximum over the box of sum_i h_i c_i psi_hat(r_i), where psi_hat is psi's
+        non-increasing envelope; it is taken over grid cells, each hill evaluated at the
+        cell's nearest possible distance (centre distance minus the cell's half-diagonal),
+        so it is a true upper bound and not a sampled estimate. It turns a check at
+        discrete points of a straight segment into a check of the whole segment (cost.py).
         """
-        s = np.minimum(self.hills_spread_x, self.hills_spread_y)
-        return float(np.sum(2.0 * self.hills_height / (s * s)))
+        step = 0.5
+        lo, hi = self.bounds_min, self.bounds_max
+        gx = np.arange(lo[0] + step / 2, hi[0] + step, step)
+        gy = np.arange(lo[1] + step / 2, hi[1] + step, step)
+        X, Y = np.meshgrid(gx, gy)                                   # cell centres
+        smin = np.minimum(self.hills_spread_x, self.hills_spread_y)  # (Kh,)
+        r = np.sqrt(((X[..., None] - self.hills_x) / self.hills_spread_x) ** 2
+                    + ((Y[..., None] - self.hills_y) / self.hills_spread_y) ** 2)
+        r = np.maximum(r - (step / np.sqrt(2)) / smin, 0.0)          # nearest in the cell
+        return float((_psi_envelope(r) @ (self.hills_height / smin ** 2)).max()) \
+            if self.n_hills else 0.0
+
+    def terrain_curvature_bound(self) -> float:
+        """Return ``curvature_bound`` (kept as a method for callers that expect one)."""
+        return self.curvature_bound
 
     def check_point(self, name: str, point: Any) -> np.ndarray:
         """Validate a start or goal; return it as a read-only (3,) array.
@@ -248,6 +268,17 @@ class Scenario:
         kwargs = {f: getattr(self, f) for f in (*PARAMETER_NAMES, 'frame_id', 'extra')}
         kwargs.update(changes)
         return Scenario(**kwargs)
+
+
+def _psi_envelope(r: np.ndarray) -> np.ndarray:
+    """Non-increasing envelope of psi(r) = exp(-r^2) max(2, 4 r^2 - 2), r >= 0.
+
+    psi falls from 2 at r = 0, rises to its second maximum 4 exp(-1.5) at r^2 = 1.5, then
+    falls for good; the envelope holds that second maximum flat where psi dips below it.
+    """
+    r2 = r * r
+    psi = np.exp(-r2) * np.maximum(2.0, 4.0 * r2 - 2.0)
+    return np.where(r2 < 1.5, np.maximum(psi, 4.0 * math.exp(-1.5)), psi)
 
 
 def flatten_parameters(params: Mapping[str, Any]) -> dict:

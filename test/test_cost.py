@@ -106,7 +106,7 @@ def test_segment_that_dips_into_a_hill_between_samples_is_infeasible():
     check = check_path(s, path)
     assert not check.feasible
     assert np.all(np.abs(check.terrain_points[:, 0] - 50.0) < 3.0)
-    # The cost sees it through the segment midpoint.
+    # The cost sees it too: it checks points along the segment, not only its ends.
     c = PathCost(s, s.start, s.goal, n_waypoints=1, samples=2)
     assert c.terms(np.array([[50.0, 50.0, 30.0]])).violations[0] > 0
 
@@ -152,9 +152,31 @@ def test_segment_distance_matches_brute_force():
             assert d[k, i] == pytest.approx(np.hypot(*(pts - C[k]).T).min(), abs=1e-3)
 
 
-@pytest.mark.parametrize('kw, field', [(dict(subdivisions=0), 'cost.subdivisions'),
+@pytest.mark.parametrize('kw, field', [(dict(check_spacing=0.0), 'cost.check_spacing'),
                                        (dict(penalty=-1.0), 'cost.penalty'),
                                        (dict(threat_weight=float('nan')), 'cost.threat_weight')])
 def test_bad_cost_options_raise(kw, field):
     with pytest.raises(ValueError, match=field):
         PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, **kw)
+
+
+def test_what_the_cost_finds_clear_check_path_accepts():
+    # The optimiser must never believe in a path that the verdict rejects. Candidates with
+    # waypoints on the box faces make long, fast spline segments, the case that once got
+    # through a cost that checked only fixed points of each segment.
+    c = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal)
+    rng = np.random.default_rng(11)
+    X = rng.uniform(c.lb, c.ub, (4000, 15))
+    faces = rng.random(X.shape) < 0.3
+    X[faces] = np.where(rng.random(faces.sum()) < 0.5, c.lb[np.nonzero(faces)[1]],
+                        c.ub[np.nonzero(faces)[1]])
+    X[:, 2::3] = np.maximum(X[:, 2::3], 150.0)    # high enough that some clear the hills
+    t = c.terms(X)
+    clear = np.flatnonzero(t.violations == 0)
+    assert clear.size > 100
+    for i in clear:
+        check = check_path(COMPLEX, c.path(X[i]))
+        assert check.feasible, (i, check.min_clearance)
+    # And the other way: most of what the verdict rejects, the cost penalises.
+    rejected = [i for i in range(300) if not check_path(COMPLEX, c.path(X[i])).feasible]
+    assert all(t.violations[i] > 0 for i in rejected)
