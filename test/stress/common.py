@@ -1,0 +1,584 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""What every stress scenario shares: a private domain, the node, probes, figures.
+
+- ``Session``: picks a private ROS_DOMAIN_ID (LOCALHOST discovery) unless given one,
+  starts the node (``Planner``) and client processes (``ClientProcess``), and ends every
+  one of them on ``close()``, on error, and (through PR_SET_PDEATHSIG) if the script dies.
+- ``Planner``: the node as a subprocess, with RSS and thread count from /proc/<pid>/status,
+  a background sampler of both, and its log read incrementally.
+- ``tally``: counts of ~/status messages by state and refusals by reason.
+- ``Report``: figures and PASS/FAIL criteria, printed and optionally saved as JSON.
+- ``script_main``: runs a scenario as a command, bounded by a watchdog.
+"""
+
+import contextlib
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from typing import Callable, Dict, Iterable, List, Optional, Sequence
+
+from grkoa_msgs_py.convert import msg_to_path
+import numpy as np
+from ros_util import (_die_with_parent, NodeProcess, pick_domain_id, PROBE_FRAME, RosClient,
+                      wait_until)
+from stress.feasibility import World
+import yaml
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+CONFIG = os.path.join(REPO, 'config', 'complex_forest.yaml')
+CLIENT_SCRIPT = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'client_proc.py')
+RSS_GROWTH_LIMIT_MB = 20.0
+_LIVE: List[subprocess.Popen] = []      # every process started, for the watchdog
+
+
+# ---- the node -----------------------------------------------------------------------------
+def proc_status(pid: int) -> Optional[Dict[str, float]]:
+    """{'rss_mb', 'threads'} of a live process from /proc/<pid>/status (None if gone)."""
+    try:
+        with open(f'/proc/{pid}/status', 'r', encoding='ascii') as fh:
+            text = fh.read()
+    except OSError:
+        return None
+    rss = re.search(r'^VmRSS:\s+(\d+) kB', text, re.M)
+    threads = re.search(r'^Threads:\s+(\d+)', text, re.M)
+    if not rss or not threads:
+        return None                      # a zombie has no VmRSS
+    return {'rss_mb': int(rss.group(1)) / 1024.0, 'threads': int(threads.group(1))}
+
+
+class Planner:
+    """The planner node as a subprocess, probed from /proc while it runs."""
+
+    def __init__(self, ros_args: Sequence[str]):
+        self.node = NodeProcess(ros_args)
+        _LIVE.append(self.node.proc)
+        self.samples: List[Dict[str, float]] = []
+        self._offset = 0
+        self._partial = ''
+        self._stop_sampling = threading.Event()
+        self._sampler = threading.Thread(target=self._sample, daemon=True)
+        self._sampler.start()
+        self._log_mark = 0
+        self.exit_code: Optional[int] = None
+        self.exit_seconds: Optional[float] = None
+
+    @property
+    def pid(self) -> int:
+        return self.node.pid
+
+    def alive(self) -> bool:
+        return self.node.proc.poll() is None
+
+    def probe(self) -> Optional[Dict[str, float]]:
+        return proc_status(self.pid)
+
+    def _sample(self, period: float = 0.25) -> None:
+        while not self._stop_sampling.wait(period):
+            s = self.probe()
+            if s is not None:
+                self.samples.append(s)
+
+    def mark(self) -> None:
+        """From now on: peak figures and ``log_since_mark`` start here."""
+        self.samples.clear()
+        self._log_mark = len(self.log())
+
+    def log_since_mark(self) -> str:
+        return self.log()[self._log_mark:]
+
+    def peak(self) -> Dict[str, float]:
+        """Min and max of RSS and threads over the samples taken so far."""
+        rows = list(self.samples) or [{'rss_mb': float('nan'), 'threads': -1}]
+        return {'rss_max': max(r['rss_mb'] for r in rows),
+                'threads_min': min(r['threads'] for r in rows),
+                'threads_max': max(r['threads'] for r in rows)}
+
+    def wait_ready(self, timeout: float = 30.0) -> bool:
+        return self.node.wait_log('ready:', timeout)
+
+    def log(self) -> str:
+        return self.node.log()
+
+    def new_lines(self) -> List[str]:
+        """Log lines written since the last call (complete lines only)."""
+        with open(self.node.log_file.name, 'r', encoding='utf-8', errors='replace') as fh:
+            fh.seek(self._offset)
+            chunk = fh.read()
+            self._offset = fh.tell()
+        text = self._partial + chunk
+        lines = text.split('\n')
+        self._partial = lines.pop()
+        return lines
+
+    def wait_line(self, text: str, timeout: float) -> Optional[str]:
+        """Wait for a new log line containing ``text``; return it (None on timeout)."""
+        found = []
+
+        def check():
+            found.extend(line for line in self.new_lines() if text in line)
+            return bool(found)
+        return found[0] if wait_until(check, timeout, period=0.005) else None
+
+    def signal(self, sig: int) -> None:
+        self.node.signal(sig)
+
+    def wait_exit(self, timeout: float) -> Optional[int]:
+        t0 = time.monotonic()
+        code = self.node.wait(timeout)
+        if code is not None:
+            self.exit_code, self.exit_seconds = code, time.monotonic() - t0
+        return code
+
+    def stop(self) -> Optional[int]:
+        """SIGINT (SIGKILL after 5 s, as ros_util does); record exit code and seconds."""
+        self._stop_sampling.set()
+        t0 = time.monotonic()
+        running = self.alive()
+        code = self.node.stop()           # also closes the log file
+        if self.exit_code is None:
+            self.exit_code = code
+            self.exit_seconds = time.monotonic() - t0 if running else 0.0
+        return self.exit_code
+
+    def close(self) -> None:
+        self.stop()
+        self.node.remove_log()
+
+
+# ---- clients in processes of their own ----------------------------------------------------
+class ClientProcess:
+    """``client_proc.py COMMAND ...`` in a process of its own; its JSON lines collected."""
+
+    def __init__(self, args: Sequence[str], namespace: str = ''):
+        cmd = [sys.executable, CLIENT_SCRIPT] + (['--namespace', namespace] if namespace
+                                                 else []) + list(args)
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     stdin=subprocess.DEVNULL, text=True,
+                                     env=dict(os.environ), preexec_fn=_die_with_parent)
+        _LIVE.append(self.proc)
+        self.events: List[dict] = []
+        self.stderr = ''
+        self._lock = threading.Lock()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        self._err = threading.Thread(target=self._read_err, daemon=True)
+        self._err.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            with contextlib.suppress(ValueError):
+                with self._lock:
+                    self.events.append(json.loads(line))
+
+    def _read_err(self) -> None:
+        for line in self.proc.stderr:
+            self.stderr += line
+
+    def event(self, name: str, timeout: float) -> Optional[dict]:
+        found = []
+
+        def check():
+            with self._lock:
+                found[:] = [e for e in self.events if e.get('event') == name]
+            return bool(found) or self.proc.poll() is not None and not self._reader.is_alive()
+        wait_until(check, timeout)
+        return found[0] if found else None
+
+    def events_named(self, name: str) -> List[dict]:
+        with self._lock:
+            return [e for e in self.events if e.get('event') == name]
+
+    def kill9(self) -> None:
+        self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait(5.0)
+
+    def wait(self, timeout: float) -> Optional[int]:
+        try:
+            code = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+        self._reader.join(2.0)
+        self._err.join(2.0)
+        return code
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(5.0)
+
+
+# ---- the session ----------------------------------------------------------------------------
+class Session:
+    """A private domain, the node, the observer client and every process; all ended on close.
+
+    ``domain``: use this ROS_DOMAIN_ID (pytest's fixture has set it already); None picks a
+    free one and sets it, with LOCALHOST discovery, for this process and its children.
+    """
+
+    def __init__(self, domain: Optional[int] = None, namespace: str = '',
+                 config: str = CONFIG):
+        if domain is None:
+            ambient = os.environ.get('ROS_DOMAIN_ID', '')
+            domain = pick_domain_id([int(ambient)] if ambient.isdigit() else [])
+        os.environ['ROS_DOMAIN_ID'] = str(domain)
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        os.environ['PYTHONUNBUFFERED'] = '1'
+        os.environ['RCUTILS_COLORIZED_OUTPUT'] = '0'
+        self.domain = int(domain)
+        self.namespace = namespace.strip('/')
+        self.config = config
+        self.world = World.from_file(config)
+        self.planners: List[Planner] = []
+        self.clients: List[ClientProcess] = []
+        self.observers: List[RosClient] = []
+        self._files: List[str] = []
+
+    def __enter__(self) -> 'Session':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def params_file(self, overrides: Optional[dict] = None) -> str:
+        """Write the scenario file under the wildcard node key, with overrides; return its path."""
+        params = dict(self.world.params)
+        params.update(overrides or {})
+        fh = tempfile.NamedTemporaryFile('w', prefix='grkoa_stress_', suffix='.yaml',
+                                         delete=False)
+        with fh:
+            yaml.safe_dump({'/**': {'ros__parameters': params}}, fh)
+        self._files.append(fh.name)
+        return fh.name
+
+    def start_planner(self, overrides: Optional[dict] = None, namespace: Optional[str] = None
+                      ) -> Planner:
+        ns = self.namespace if namespace is None else namespace.strip('/')
+        args = ['--params-file', self.params_file(overrides)]
+        if ns:
+            args += ['-r', f'__ns:=/{ns}']
+        planner = Planner(args)
+        self.planners.append(planner)
+        return planner
+
+    def observer(self, namespace: Optional[str] = None, name: str = 'grkoa_stress_observer'
+                 ) -> RosClient:
+        ns = self.namespace if namespace is None else namespace
+        client = RosClient(self.domain, namespace=ns, name=name)
+        self.observers.append(client)
+        return client
+
+    def client(self, *args: str, namespace: Optional[str] = None) -> ClientProcess:
+        ns = self.namespace if namespace is None else namespace
+        proc = ClientProcess(args, ns)
+        self.clients.append(proc)
+        return proc
+
+    def close(self) -> None:
+        for client in self.clients:
+            client.close()
+        for observer in self.observers:
+            with contextlib.suppress(Exception):
+                observer.close()
+        self.observers.clear()
+        for planner in self.planners:
+            planner.close()
+        for path in self._files:
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+        self._files.clear()
+
+
+def warm_up(session: Session, planner: Planner, observer: RosClient,
+            timeout: float = 30.0) -> Dict[str, float]:
+    """Wait for discovery and one plan to the default goal; return the node's probe then.
+
+    The first plan loads the rest of the planner (lazily imported scipy modules, numpy
+    buffers), so 'start' figures are taken after it: growth from then on is what a long
+    run adds.
+    """
+    if not planner.wait_ready(timeout):
+        raise RuntimeError('the node did not start; its log:\n' + planner.log())
+    if not observer.wait_for_planner(timeout):
+        raise RuntimeError('the node was not discovered; its log:\n' + planner.log())
+    goal = np.array(session.world.params['goal'], dtype=float)
+    since = observer.mark()
+    observer.publish_goal(goal)
+    if observer.wait_path(lambda m: ends_at(m, goal), since, timeout) is None:
+        raise RuntimeError('no path for the warm-up goal; its log:\n' + planner.log())
+    time.sleep(0.5)
+    planner.mark()
+    return planner.probe()
+
+
+def ends_at(msg, goal, atol: float = 1e-9) -> bool:
+    P = msg_to_path(msg)
+    return len(P) > 0 and bool(np.allclose(P[-1], goal, rtol=0.0, atol=atol))
+
+
+def path_problems(world: World, msg, start=None, goal=None) -> List[str]:
+    """Independent verdict on a received Path: geometry plus the message's own promises."""
+    P = msg_to_path(msg)
+    problems = list(world.check(P).problems) if len(P) else ['empty path']
+    if msg.header.frame_id != world.frame_id:
+        problems.append(f'frame_id {msg.header.frame_id!r}')
+    if msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0:
+        problems.append('zero stamp')
+    if any(p.header != msg.header for p in msg.poses):
+        problems.append('a pose header differs from the path header')
+    if start is not None and len(P) and not np.allclose(P[0], start, atol=1e-9):
+        problems.append(f'first pose {P[0].tolist()} is not the start {list(start)}')
+    if goal is not None and len(P) and not np.allclose(P[-1], goal, atol=1e-9):
+        problems.append(f'last pose {P[-1].tolist()} is not the goal {list(goal)}')
+    q = np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z,
+                   p.pose.orientation.w] for p in msg.poses]).reshape(-1, 4)
+    if len(q) and not np.allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6):
+        problems.append('an orientation is not a unit quaternion')
+    return problems
+
+
+# ---- counting -----------------------------------------------------------------------------
+def normalise_reason(reason: str, width: int = 88) -> str:
+    """Replace the numbers of a refusal reason by '#', so that alike reasons group."""
+    text = re.sub(r'-?\d+(\.\d+)?(e[-+]?\d+)?', '#', reason)
+    text = re.sub(r'\[[#, .]*\]', '[#]', text)
+    return text if len(text) <= width else text[:width - 3] + '...'
+
+
+def tally(statuses: Iterable[dict], source: Optional[str] = None) -> dict:
+    """Count ~/status messages: by state, refusals by reason, requests seen.
+
+    ``source`` limits the counts to one source ('goal_pose', 'get_plan', 'parameters' ...).
+    Clients' readiness probes (goals in ros_util.PROBE_FRAME) are left out.
+    'goals received' = distinct request ids from that source plus its refusals: every
+    accepted request gets exactly one terminal state, every refused pose one 'rejected'.
+    """
+    states: Dict[str, int] = {}
+    reasons: Dict[str, int] = {}
+    requests = set()
+    terminal: Dict[int, List[str]] = {}
+    preempt_kinds: Dict[str, int] = {}
+    for s in statuses:
+        if source is not None and s.get('source') != source:
+            continue
+        if s.get('frame_id') == PROBE_FRAME:     # a client's readiness probe, not input
+            continue
+        state = s.get('state', '?')
+        states[state] = states.get(state, 0) + 1
+        rid = s.get('request_id', -1)
+        if state == 'rejected':
+            key = normalise_reason(s.get('reason', ''))
+            origin = str(s.get('source', '?'))
+            if not key.startswith(origin):
+                key = f'{origin}: {key}'
+            reasons[key] = reasons.get(key, 0) + 1
+        elif isinstance(rid, int) and rid >= 0:
+            requests.add(rid)
+            if state != 'planning':
+                terminal.setdefault(rid, []).append(state)
+            if state == 'preempted':
+                kind = ('before it started' if 'before it started' in s.get('reason', '')
+                        else 'while planning')
+                preempt_kinds[kind] = preempt_kinds.get(kind, 0) + 1
+    reasons = dict(sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0])))
+    return {'states': states, 'refusals': reasons, 'requests': len(requests),
+            'received': len(requests) + states.get('rejected', 0),
+            'without_terminal': sorted(r for r in requests if r not in terminal),
+            'multiple_terminal': sorted(r for r, v in terminal.items() if len(v) > 1),
+            'preempted': preempt_kinds}
+
+
+def log_counts(log: str) -> dict:
+    """Count the node's own log lines, a second count next to ~/status (which may drop some)."""
+    pattern = r'\]: request (\d+) \((?:goal_pose|get_plan)\):'
+    accepted = {int(i) for i in re.findall(pattern, log)}
+    ended: Dict[int, int] = {}
+    for i in re.findall(r'\]: request (\d+) (?:succeeded|preempted|failed)', log):
+        ended[int(i)] = ended.get(int(i), 0) + 1
+    return {
+        'accepted': len(accepted),
+        'unfinished': sorted(accepted - set(ended)),
+        'finished_twice': sorted(i for i, n in ended.items() if n > 1),
+        'goal_refused': len([line for line in re.findall(r'\]: goal_pose refused: .*', log)
+                             if PROBE_FRAME not in line]),
+        'succeeded': len(re.findall(r'\]: request \d+ succeeded', log)),
+        'preempted': len(re.findall(r'\]: request \d+ preempted', log)),
+        'failed': len(re.findall(r'\]: request \d+ failed', log)),
+        'tracebacks': log.count('Traceback'),
+        'errors': len(re.findall(r'\[(ERROR|FATAL)\]', log)),
+    }
+
+
+def stop_and_count(planner: Planner):
+    """Stop the node (SIGINT); return (exit code, log counts since the mark).
+
+    Tracebacks and error lines are counted over the whole log, shutdown included.
+    """
+    counts = log_counts(planner.log_since_mark())
+    code = planner.stop()
+    log = planner.log()
+    whole = log_counts(log)
+    counts['tracebacks'], counts['errors'] = whole['tracebacks'], whole['errors']
+    counts['log'] = log
+    return code, counts
+
+
+def percentiles(values: Sequence[float]) -> str:
+    if not len(values):
+        return 'n/a'
+    v = np.asarray(values, dtype=float) * 1e3
+    return (f'median {np.median(v):.0f} ms, p95 {np.percentile(v, 95):.0f} ms, '
+            f'max {v.max():.0f} ms (n={len(v)})')
+
+
+# ---- figures -------------------------------------------------------------------------------
+class Report:
+    """Figures and PASS/FAIL criteria of one scenario run."""
+
+    def __init__(self, name: str, title: str):
+        self.name = name
+        self.title = title
+        self.figures: List[tuple] = []          # (label, value)
+        self.criteria: List[tuple] = []         # (name, passed, detail)
+        self.evidence: List[str] = []           # shown when a criterion fails
+        self.started = time.time()
+
+    def figure(self, label: str, value) -> None:
+        self.figures.append((label, value))
+
+    def attach(self, title: str, text: str, lines: int = 60) -> None:
+        """Keep the end of a log, to be printed if any criterion fails."""
+        tail = '\n'.join(text.splitlines()[-lines:])
+        self.evidence.append(f'--- {title} (last {lines} lines) ---\n{tail}')
+
+    def check(self, name: str, passed: bool, detail: str = '') -> bool:
+        self.criteria.append((name, bool(passed), detail))
+        return bool(passed)
+
+    def resources(self, start: Optional[dict], end: Optional[dict], peak: dict,
+                  label: str = 'node') -> None:
+        """Figures and criteria for RSS and threads: constant threads, RSS growth < 20 MB."""
+        if start is None or end is None:
+            self.check(f'{label} RSS and threads measured', False, 'the process was gone')
+            return
+        growth = end['rss_mb'] - start['rss_mb']
+        self.figure(f'{label} RSS start -> end', f"{start['rss_mb']:.1f} -> "
+                    f"{end['rss_mb']:.1f} MB ({growth:+.1f} MB; peak {peak['rss_max']:.1f})")
+        self.figure(f'{label} threads start -> end', f"{start['threads']} -> "
+                    f"{end['threads']} (sampled min {peak['threads_min']}, "
+                    f"max {peak['threads_max']})")
+        self.check('threads constant', start['threads'] == end['threads']
+                   and peak['threads_max'] <= start['threads'],
+                   f"{start['threads']} -> {end['threads']}, max {peak['threads_max']}")
+        self.check(f'RSS growth < {RSS_GROWTH_LIMIT_MB:g} MB', growth < RSS_GROWTH_LIMIT_MB,
+                   f'{growth:+.1f} MB')
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.criteria) and all(p for _, p, _ in self.criteria)
+
+    def text(self) -> str:
+        width = max([len(k) for k, _ in self.figures] + [10])
+        lines = [f'== {self.name}: {self.title} ==']
+        for label, value in self.figures:
+            if isinstance(value, dict):
+                lines.append(f'{label}:' + ('' if value else ' none'))
+                lines += [f'    {v:6d}  {k}' if isinstance(v, int) else f'    {k}: {v}'
+                          for k, v in value.items()]
+            else:
+                lines.append(f'{label:<{width}}  {value}')
+        lines.append('criteria:')
+        for name, passed, detail in self.criteria:
+            lines.append(f"  {'PASS' if passed else 'FAIL'}  {name}"
+                         + (f'  [{detail}]' if detail else ''))
+        if not self.ok:
+            lines += self.evidence
+        lines.append(f"RESULT {self.name}: {'PASS' if self.ok else 'FAIL'} "
+                     f'({time.time() - self.started:.1f} s)')
+        return '\n'.join(lines)
+
+    def to_dict(self) -> dict:
+        return {'name': self.name, 'title': self.title, 'ok': self.ok,
+                'seconds': round(time.time() - self.started, 1),
+                'figures': [[k, v] for k, v in self.figures],
+                'criteria': [[n, p, d] for n, p, d in self.criteria]}
+
+
+# ---- running a scenario as a command --------------------------------------------------------
+def _kill_all() -> None:
+    for proc in _LIVE:
+        with contextlib.suppress(Exception):
+            if proc.poll() is None:
+                proc.kill()
+
+
+def script_main(run: Callable[..., Report], parser, argv=None) -> int:
+    """Parse arguments, run the scenario under a watchdog, print the report; exit code.
+
+    0 when every criterion passes, 1 on a FAIL, 2 when the run itself broke, 3 when the
+    watchdog's time limit (``--time-limit``) expired. Every started process is killed.
+    """
+    parser.add_argument('--time-limit', type=float, default=300.0,
+                        help='kill everything and exit 3 after this many seconds')
+    parser.add_argument('--json', default='', help='also write the figures to this file')
+    args = vars(parser.parse_args(argv))
+    limit, out = args.pop('time_limit'), args.pop('json')
+
+    def expire():
+        sys.stdout.write(f'\nFAIL  time limit of {limit:g} s exceeded: killing everything\n')
+        sys.stdout.flush()
+        _kill_all()
+        os._exit(3)
+    watchdog = threading.Timer(limit, expire)
+    watchdog.daemon = True
+    watchdog.start()
+    signal.signal(signal.SIGTERM, lambda *_: (_kill_all(), os._exit(2)))
+    try:
+        report = run(**args)
+    except Exception as exc:  # noqa: BLE001 - report, clean up, exit non-zero
+        import traceback
+        traceback.print_exc()
+        print(f'RESULT: the run broke: {exc!r}')
+        return 2
+    finally:
+        watchdog.cancel()
+        _kill_all()
+    print(report.text())
+    if out:
+        with open(out, 'w', encoding='utf-8') as fh:
+            json.dump(report.to_dict(), fh, indent=1, default=str)
+    return 0 if report.ok else 1
+
+
+def add_budget_figure(report: Report, overrides: dict, world: World) -> None:
+    p = world.params
+    used = {k: overrides.get(k, p.get(k)) for k in ('planner.algorithm', 'planner.population',
+                                                    'planner.iterations', 'planner.seed')}
+    changed = ', '.join(f'{k}={v}' for k, v in overrides.items()) or 'none'
+    report.figure('planning budget', ', '.join(f'{k}={v}' for k, v in used.items())
+                  + f' (overridden: {changed})')
+
+
+def environment_figure(report: Report, session: Session) -> None:
+    report.figure('domain', f'ROS_DOMAIN_ID={session.domain}, ROS_AUTOMATIC_DISCOVERY_RANGE='
+                  f"{os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}"
+                  + (f', namespace /{session.namespace}' if session.namespace else ''))
+    report.figure('scenario', os.path.relpath(session.config, REPO))

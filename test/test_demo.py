@@ -1,0 +1,279 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The README's demo (``python -m grkoa_planner.demo``), run as a user runs it.
+
+One demo run (module fixture) into a temporary directory, in the session's private ROS
+domain. Its bag is checked three ways:
+
+- as a rosbag2 bag: rosbags reads it back; storage, version, topics, types, counts,
+  offered QoS, and type hashes equal to those the node announced on the graph;
+- against what the demo's client received (``received.json``: rclpy's own serialisation
+  of each message): the bag's CDR, deserialised by rclpy, gives equal messages with equal
+  timestamps. Messages are compared, not bytes: rclpy leaves padding bytes uninitialised;
+- against an independent oracle: ``plan()`` run here with the node's settings and seed
+  gives the very path, cost history and status values the bag holds.
+"""
+
+import base64
+import glob
+import json
+import os
+import subprocess
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from grkoa_msgs_py.convert import parse_status, path_to_msg
+from grkoa_planner.demo import DEFAULT_SEED
+from grkoa_planner.node_parameters import default_values, settings_from_parameters
+from grkoa_planner.planner import plan
+from grkoa_planner.resources import config_path
+from grkoa_planner.scenario import Scenario
+from nav_msgs.msg import Path
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message
+from rosbags.interfaces import QosDurability, QosHistory, QosReliability
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+from std_msgs.msg import Float64
+import yaml
+
+pytestmark = pytest.mark.ros
+
+PATH, COST, STATUS, GOAL = ('/planned_path', '/grkoa_planner/cost', '/grkoa_planner/status',
+                            '/goal_pose')
+TYPES = {PATH: ('nav_msgs/msg/Path', Path), COST: ('std_msgs/msg/Float64', Float64),
+         STATUS: ('diagnostic_msgs/msg/DiagnosticStatus', DiagnosticStatus),
+         GOAL: ('geometry_msgs/msg/PoseStamped', PoseStamped)}
+DEMO_TIMEOUT = 120
+
+
+def _planner_nodes_in(domain):
+    """Return the PIDs of live planner node processes whose ROS_DOMAIN_ID is ``domain``."""
+    pids = []
+    for proc in glob.glob('/proc/[0-9]*'):
+        try:
+            with open(f'{proc}/cmdline', 'rb') as fh:
+                cmdline = fh.read().split(b'\0')
+            with open(f'{proc}/environ', 'rb') as fh:
+                environ = fh.read().split(b'\0')
+            with open(f'{proc}/stat', 'rb') as fh:
+                zombie = fh.read().rsplit(b')', 1)[1].split()[0] == b'Z'
+        except OSError:
+            continue
+        if (b'grkoa_planner.node' in cmdline and not zombie
+                and f'ROS_DOMAIN_ID={domain}'.encode() in environ):
+            pids.append(int(os.path.basename(proc)))
+    return pids
+
+
+def run_demo(out, *args):
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, '-m', 'grkoa_planner.demo', '--out', str(out),
+                           *args], capture_output=True, text=True, timeout=DEMO_TIMEOUT,
+                          stdin=subprocess.DEVNULL)
+    return proc, time.monotonic() - t0
+
+
+@pytest.fixture(scope='module')
+def demo(ros_domain, tmp_path_factory):
+    out = tmp_path_factory.mktemp('demo')
+    proc, seconds = run_demo(out)
+    print(proc.stdout, proc.stderr, f'demo took {seconds:.1f} s', sep='\n')
+    return out, proc
+
+
+@pytest.fixture(scope='module')
+def bag(demo):
+    """Read the bag with rosbags: (connections by topic, {topic: [(stamp, raw CDR)]})."""
+    out, _ = demo
+    with Reader(out / 'bag') as reader:
+        conns = {c.topic: c for c in reader.connections}
+        raw = {topic: [] for topic in conns}
+        for conn, timestamp, data in reader.messages():
+            raw[conn.topic].append((timestamp, bytes(data)))
+        assert reader.message_count == sum(len(v) for v in raw.values())
+    return conns, raw
+
+
+@pytest.fixture(scope='module')
+def received(demo):
+    out, _ = demo
+    with open(out / 'received.json', encoding='utf-8') as fh:
+        return json.load(fh)
+
+
+def _bag_messages(bag, topic):
+    return [deserialize_message(data, TYPES[topic][1]) for _, data in bag[1][topic]]
+
+
+def _received_messages(received, topic):
+    return [deserialize_message(base64.b64decode(m['cdr']), TYPES[topic][1])
+            for m in received['topics'][topic]['messages']]
+
+
+# ---- the run ------------------------------------------------------------------------------
+def test_demo_exits_0_writes_its_files_and_ends_the_node(demo, ros_domain):
+    out, proc = demo
+    assert proc.returncode == 0, proc.stderr
+    assert 'Traceback' not in proc.stderr
+    for name in ('summary.txt', 'planned_path.png', 'received.json', 'node.log',
+                 'bag/metadata.yaml'):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    assert len(list((out / 'bag').glob('*.mcap'))) == 1
+    with open(out / 'planned_path.png', 'rb') as fh:
+        assert fh.read(8) == b'\x89PNG\r\n\x1a\n'
+    summary = (out / 'summary.txt').read_text()
+    assert summary.strip() in proc.stdout
+    for word in ('length', 'feasible    true', 'iterations  50', 'best cost', 'plan time',
+                 str(out / 'bag'), PATH, COST, STATUS, GOAL, f'ROS_DOMAIN_ID {ros_domain}'):
+        assert word in summary, word
+    assert _planner_nodes_in(ros_domain) == []
+
+
+def test_a_rerun_replaces_the_old_outputs_and_is_repeatable(demo, bag, tmp_path):
+    """An out dir with an old run in it: the old bag goes, the fixed seed plans the same."""
+    out = tmp_path / 'again'
+    (out / 'bag').mkdir(parents=True)
+    (out / 'bag' / 'stale.mcap').write_bytes(b'old')
+    (out / 'summary.txt').write_text('old')
+    (out / 'keep.txt').write_text('not from the demo')
+    proc, _ = run_demo(out)
+    assert proc.returncode == 0, proc.stderr
+    assert not (out / 'bag' / 'stale.mcap').exists()
+    assert (out / 'summary.txt').read_text() != 'old'
+    assert (out / 'keep.txt').read_text() == 'not from the demo'
+    with Reader(out / 'bag') as reader:
+        assert reader.message_count == sum(len(v) for v in bag[1].values())
+        (conn,) = [c for c in reader.connections if c.topic == PATH]
+        (_, _, data), = list(reader.messages(connections=[conn]))
+    again, first = deserialize_message(bytes(data), Path), _bag_messages(bag, PATH)[0]
+    assert [p.pose for p in again.poses] == [p.pose for p in first.poses]
+
+
+def test_an_error_is_explained_and_ends_the_node(ros_domain, tmp_path):
+    proc, _ = run_demo(tmp_path, '--timeout', '0')
+    assert proc.returncode == 1
+    assert 'demo: error: no outcome on /grkoa_planner/status within 0 s' in proc.stderr
+    assert 'Traceback' not in proc.stderr
+    assert not (tmp_path / 'bag').exists()
+    assert _planner_nodes_in(ros_domain) == []
+
+
+# ---- the bag as rosbag2 -------------------------------------------------------------------
+def test_the_bag_is_rosbag2_v9_mcap_with_the_four_topics(demo, bag, received):
+    out, _ = demo
+    conns, raw = bag
+    with open(out / 'bag' / 'metadata.yaml', encoding='utf-8') as fh:
+        meta = yaml.safe_load(fh)['rosbag2_bagfile_information']
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    assert set(conns) == set(TYPES)
+    for topic, (typename, _) in TYPES.items():
+        assert conns[topic].msgtype == typename
+        assert conns[topic].ext.serialization_format == 'cdr'
+        # The hash the node (or the client, for goal_pose) announced on the ROS graph.
+        assert conns[topic].digest == received['topics'][topic]['type_hash']
+        assert conns[topic].digest.startswith('RIHS01_')
+    counts = {topic: len(v) for topic, v in raw.items()}
+    assert counts == {PATH: 1, COST: 51, STATUS: 2, GOAL: 1}
+    assert {t['topic_metadata']['name']: t['message_count']
+            for t in meta['topics_with_message_count']} == counts
+
+
+def test_the_bag_records_each_publishers_offered_qos(bag):
+    conns, _ = bag
+    expected = {PATH: (QosDurability.TRANSIENT_LOCAL, 1), COST: (QosDurability.VOLATILE, 100),
+                STATUS: (QosDurability.VOLATILE, 10), GOAL: (QosDurability.VOLATILE, 10)}
+    for topic, (durability, depth) in expected.items():
+        (qos,) = conns[topic].ext.offered_qos_profiles
+        assert qos.reliability == QosReliability.RELIABLE, topic
+        assert qos.durability == durability, topic
+        assert (qos.history, qos.depth) == (QosHistory.KEEP_LAST, depth), topic
+
+
+def test_rosbags_deserialises_every_message(bag):
+    conns, raw = bag
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    for topic, records in raw.items():
+        for _, data in records:
+            msg = typestore.deserialize_cdr(data, conns[topic].msgtype)
+            assert type(msg).__msgtype__ == TYPES[topic][0]
+    (_, data), = raw[PATH]
+    ros_path = typestore.deserialize_cdr(data, 'nav_msgs/msg/Path')
+    rclpy_path = deserialize_message(data, Path)
+    assert [(p.pose.position.x, p.pose.position.y, p.pose.position.z)
+            for p in ros_path.poses] == [(p.pose.position.x, p.pose.position.y,
+                                          p.pose.position.z) for p in rclpy_path.poses]
+
+
+# ---- the bag against what the client received ---------------------------------------------
+def test_rclpy_deserialises_the_bag_into_the_messages_received(bag, received):
+    _, raw = bag
+    for topic in TYPES:
+        got, sent = _bag_messages(bag, topic), _received_messages(received, topic)
+        assert len(got) == len(sent) > 0, topic
+        for k, (a, b) in enumerate(zip(got, sent)):
+            assert a == b, f'{topic} message {k}: {a} != {b}'
+        assert [t for t, _ in raw[topic]] == [m['t_ns'] for m in
+                                              received['topics'][topic]['messages']], topic
+
+
+def test_the_goal_in_the_bag_is_the_goal_sent(bag, received):
+    (goal,) = _bag_messages(bag, GOAL)
+    scenario = Scenario.from_yaml(config_path('complex_forest.yaml'))
+    p = goal.pose.position
+    assert [p.x, p.y, p.z] == list(scenario.goal) == received['goal']
+    assert goal.header.frame_id == scenario.frame_id
+    assert goal.pose.orientation.w == 1.0
+    assert goal.header.stamp.sec > 0
+
+
+# ---- the bag against an independent plan ----------------------------------------------------
+@pytest.fixture(scope='module')
+def oracle(received):
+    """plan() in this process with the node's settings: its parameters file and seed."""
+    assert received['seed'] == DEFAULT_SEED
+    values = default_values()
+    values.update(Scenario.from_yaml(received['config']).to_parameters())
+    values['planner.seed'] = received['seed']
+    settings = settings_from_parameters(values)
+    return plan(settings.scenario, start=settings.scenario.start,
+                goal=np.array(received['goal']), **settings.plan_arguments())
+
+
+def test_the_path_is_the_plan_for_that_seed(bag, oracle):
+    (path,) = _bag_messages(bag, PATH)
+    assert oracle.feasible
+    assert path.header.frame_id == 'map'
+    assert path.header.stamp.sec > 0
+    assert path == path_to_msg(oracle.path, 'map', path.header.stamp)
+
+
+def test_the_costs_are_the_plans_history(bag, oracle):
+    costs = [m.data for m in _bag_messages(bag, COST)]
+    assert costs == [float(c) for c in oracle.history]
+    assert all(b <= a for a, b in zip(costs, costs[1:]))
+
+
+def test_the_statuses_are_planning_then_succeeded(bag, oracle, received):
+    planning, done = [parse_status(m) for m in _bag_messages(bag, STATUS)]
+    assert planning['state'] == 'planning' and done['state'] == 'succeeded'
+    assert done['source'] == 'goal_pose' and done['feasible'] is True
+    assert done['iteration'] == len(oracle.history) - 1 == 50
+    assert done['best_cost'] == oracle.cost and done['length'] == oracle.length
+    assert done['seed'] == DEFAULT_SEED
+    assert list(done['goal']) == received['goal']

@@ -1,0 +1,82 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""node_parameters: the parameter table and the whole-set validation (no ROS graph)."""
+
+from grkoa_planner.node_parameters import (declarations, default_values, HILLS,
+                                           settings_from_parameters, THREATS)
+from grkoa_planner.optimizers import hyper_parameters, OPTIMIZERS
+from grkoa_planner.resources import config_path
+from grkoa_planner.scenario import Scenario
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+
+
+def test_defaults_are_the_complex_forest():
+    s = settings_from_parameters(default_values())
+    forest = Scenario.from_yaml(config_path('complex_forest.yaml'))
+    assert s.scenario.n_hills == 12 and s.scenario.n_threats == 4
+    np.testing.assert_array_equal(s.scenario.hills_height, forest.hills_height)
+    np.testing.assert_array_equal(s.scenario.threats_radius, forest.threats_radius)
+    assert (s.algorithm, s.population, s.iterations, s.waypoints, s.samples, s.seed) == \
+        ('grkoa', 30, 50, 5, 100, -1)
+    assert s.frame_id == 'map' and s.goal_height >= s.scenario.clearance
+    assert s.hyper == hyper_parameters('grkoa')
+
+
+def test_every_parameter_has_a_description_and_scalars_a_range():
+    table = declarations()
+    names = [n for n, _, _ in table]
+    assert len(names) == len(set(names))
+    for algo in OPTIMIZERS:
+        for key in hyper_parameters(algo):
+            assert f'planner.{algo}.{key}' in names
+    for name, default, d in table:
+        assert d.description, name
+        if isinstance(default, (int, float)) and not isinstance(default, bool):
+            assert d.integer_range or d.floating_point_range, name
+    # The terrain and threat arrays are declared by type: an empty list could not be.
+    typed = {n: v for n, v, _ in table if n in HILLS + THREATS}
+    assert set(typed.values()) == {Parameter.Type.DOUBLE_ARRAY}
+
+
+def test_absent_threats_mean_none():
+    values = {k: v for k, v in default_values().items() if k not in THREATS}
+    assert settings_from_parameters(values).scenario.n_threats == 0
+
+
+def test_a_variant_keeps_the_settings_that_define_it():
+    values = dict(default_values(), **{'planner.algorithm': 'grkoa-no-levy'})
+    s = settings_from_parameters(values)
+    assert 'levy' not in s.hyper and s.hyper['mu0'] == 0.1
+
+
+@pytest.mark.parametrize('change, message', [
+    ({'terrain.hills.x': [1.0]}, 'terrain.hills arrays must have equal lengths'),
+    ({'threats.radius': [1.0]}, 'threats arrays must have equal lengths'),
+    ({'planner.algorithm': 'foo'}, "planner.algorithm='foo' is not one of"),
+    ({'planner.grkoa.partner_mode': 'x'}, "planner.grkoa.partner_mode='x'"),
+    ({'planner.pso.c1': -1.0}, 'planner.pso.c1=-1.0'),
+    ({'planner.population': 1}, 'planner.population=1 must be an integer >= 2'),
+    ({'planner.waypoints': 0}, 'planner.waypoints=0'),
+    ({'planner.goal_height_above_ground': 1.0}, 'planner.goal_height_above_ground=1 must be'),
+    ({'cost.penalty': 0.0}, 'cost.penalty=0.0'),
+    ({'uav.clearance': 60.0}, 'start z=50 is below the terrain'),
+    ({'frame_id': ''}, "frame_id='' must be a non-empty string"),
+])
+def test_invalid_sets_name_the_parameter(change, message):
+    with pytest.raises(ValueError) as err:
+        settings_from_parameters(dict(default_values(), **change))
+    assert message in str(err.value), str(err.value)
