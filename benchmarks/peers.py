@@ -296,6 +296,8 @@ class OmplForest:
         self._mv = _MotionValidator(self.si, self.validity)
         self.si.setMotionValidator(self._mv)
         self.si.setup()
+        # ompl 2.x has no ScopedState: states are allocated by the SpaceInformation and
+        # indexed like sequences.
         self.start, self.goal = self.si.allocState(), self.si.allocState()
         for j in range(3):
             self.start[j] = float(scenario.start[j])
@@ -379,6 +381,8 @@ def main(argv=None):
     ap.add_argument('--core', type=int, default=0, help='CPU to pin to; -1 to not pin')
     ap.add_argument('--ompl-seed', type=int, default=1, help="OMPL's global RNG seed")
     args = ap.parse_args(argv)
+    if args.runs < 1 or args.ompl_runs < 1:
+        ap.error('--runs and --ompl-runs must be >= 1')
     ou.RNG.setSeed(args.ompl_seed)     # before any OMPL object draws its own seed
     ou.setLogLevel(ou.LogLevel.LOG_WARN)
     if args.core >= 0 and hasattr(os, 'sched_setaffinity'):

@@ -6,7 +6,7 @@
 #   ros2 run grkoa_planner planner --ros-args --params-file config/complex_forest.yaml
 # and Scenario.from_yaml / grkoa-plan / grkoa-experiment read the same file.
 # Write doubles as 1.0, not 1: ROS types 1 as an integer and rejects it for a double.
-grkoa_planner:
+/**/grkoa_planner:    # any namespace: a fleet of UAVs shares one file
   ros__parameters:
     frame_id: map
     bounds.min: [0.0, 0.0, 0.0]

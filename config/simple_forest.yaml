@@ -4,7 +4,7 @@
 #
 # A standard ROS 2 parameters file (see complex_forest.yaml). There are no threat cylinders:
 # the threats.* keys are left out, which means no threats (ROS cannot type an empty list).
-grkoa_planner:
+/**/grkoa_planner:    # any namespace: a fleet of UAVs shares one file
   ros__parameters:
     frame_id: map
     bounds.min: [0.0, 0.0, 0.0]

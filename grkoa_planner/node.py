@@ -15,26 +15,31 @@
 """The ROS 2 node ``grkoa_planner`` (DESIGN.md §4): parameters, topics, a service, a worker.
 
 Wiring only: the planning is ``planner.plan``, the messages are ``grkoa_msgs_py``, the
-parameters are ``node_parameters``.
+parameters are ``node_parameters``, the hand-off to the planning thread is ``worker``.
 
 Threads. One SingleThreadedExecutor runs every callback: the pose subscriptions, the
 parameter services and ``~/get_plan``. The service callback is a coroutine in a reentrant
 group of its own: it hands its request to the worker and *awaits* the answer, so the
-executor keeps serving subscriptions meanwhile. One worker thread runs ``plan()``. Requests
-reach it through a lock-protected one-request slot (the latest request wins) and a preempt
-Event that ``plan(should_stop=...)`` polls once per iteration. The worker publishes cost,
-status and path itself (rclpy publishers are thread-safe) and wakes the executor through a
-guard condition when a service answer is ready.
+executor keeps serving subscriptions meanwhile. One worker thread runs ``plan()`` for the
+latest request; a newer one pre-empts it (``plan(should_stop=...)`` polls once per
+iteration). The worker publishes cost, status and path itself (rclpy publishers are
+thread-safe) and wakes the executor through a guard condition when a service answer is
+ready.
+
+Inputs: ``goal_pose`` (plans from the current start), ``start_pose`` (sets the start of
+later plans, as does the ``start`` parameter), ``~/get_plan`` (plans its own start and goal;
+an empty frame_id stands for the current start or the ``goal`` parameter). A pose must be
+in the ``frame_id`` frame, finite, inside the bounds, above terrain + clearance and outside
+the threats; a goal with z <= 0 is lifted first (``planner.goal_height_above_ground``).
 
 States on ``~/status``: planning, then succeeded | failed (with a reason) | preempted; and
 rejected (with a reason) for refused input or parameters. ``~/cost`` carries the best cost
 after initialisation and after every iteration (iterations + 1 messages per plan).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import itertools
 import sys
-import threading
 from typing import Any, Optional
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -58,6 +63,7 @@ from std_msgs.msg import Float64
 from .node_parameters import declarations, default_values, HILLS, Settings, \
     settings_from_parameters, THREATS
 from .planner import plan
+from .worker import LatestRequestWorker
 
 WORKER_JOIN_SECONDS = 5.0
 SPIN_PERIOD = 0.2            # seconds; the longest the executor waits without work
@@ -73,7 +79,6 @@ class _Request:
     goal: np.ndarray               # (3,)
     answer: Optional[Future] = None    # set to a Path (possibly empty) for ~/get_plan
     frame_id: str = ''
-    meta: dict = field(default_factory=dict)
 
 
 class PlannerNode(Node):
@@ -81,14 +86,10 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(contract.NODE_NAME, **kwargs)
+        # Not a sublogger registered with rosout: it prints only.
+        self._console = rclpy.logging.get_logger(f'{self.get_logger().name}.shutdown')
         self._settings = self._declare_parameters()   # raises ValueError when invalid
-        self._start = self._settings.scenario.start
-        self._lock = threading.Lock()
-        self._pending: Optional[_Request] = None       # the next request, latest wins
-        self._current: Optional[_Request] = None       # the request being planned
-        self._wakeup = threading.Event()                # a request is pending, or stop
-        self._preempt = threading.Event()               # the current plan must stop
-        self._stopping = threading.Event()
+        self._start = self._settings.scenario.start   # the last start_pose, or `start`
         self._ids = itertools.count(1)
 
         self._path_pub = self.create_publisher(Path, contract.PATH_TOPIC, contract.PATH_QOS)
@@ -105,11 +106,10 @@ class PlannerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
 
-        self._worker = threading.Thread(target=self._work, name='grkoa_planner_worker',
-                                        daemon=True)
-        self._worker.start()
+        self._worker = LatestRequestWorker(self._plan_safely, self._superseded,
+                                           name='grkoa_planner_worker')
         s = self._settings
-        self.get_logger().info(
+        self._log().info(
             f'ready: {s.scenario.n_hills} hills, {s.scenario.n_threats} threats, frame '
             f"'{s.frame_id}', {s.algorithm} N={s.population} K={s.iterations}; start "
             f'{_fmt(self._start)}; goals on {self.resolve_topic_name(contract.GOAL_TOPIC)}')
@@ -117,7 +117,9 @@ class PlannerNode(Node):
     # ---- parameters ---------------------------------------------------------------------
     def _declare_parameters(self) -> Settings:
         defaults = default_values()
-        for name, default, descriptor in declarations():
+        table = declarations()
+        self._names = tuple(name for name, _, _ in table)
+        for name, default, descriptor in table:
             self.declare_parameter(name, default, descriptor)
         # The terrain and threat arrays were declared by type: fill the ones left unset.
         # A threat list left out means no threats when a terrain is given; with neither
@@ -138,7 +140,7 @@ class PlannerNode(Node):
 
     def _values(self) -> dict:
         """Map each declared planner parameter to its value; leave unset ones (no threats) out."""
-        values = {n: self._value(n) for n, _, _ in declarations()}
+        values = {n: self._value(n) for n in self._names}
         return {n: v for n, v in values.items() if v is not None}
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
@@ -153,7 +155,7 @@ class PlannerNode(Node):
             settings_from_parameters(values)
         except ValueError as exc:
             names = ', '.join(p.name for p in parameters)
-            self.get_logger().warn(f'parameter change refused ({names}): {exc}')
+            self._log().warn(f'parameter change refused ({names}): {exc}')
             self._publish_status(REJECTED, f'parameters: {exc}', source='parameters')
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -161,12 +163,11 @@ class PlannerNode(Node):
     def _on_parameters_set(self, parameters) -> None:
         settings = settings_from_parameters(self._values())
         names = {p.name for p in parameters}
-        with self._lock:
-            self._settings = settings
-            if 'start' in names:
-                self._start = settings.scenario.start
-        self.get_logger().info(f'parameters set ({", ".join(sorted(names))}); they apply '
-                               'from the next plan')
+        self._settings = settings       # one reference swap: the worker reads a whole one
+        if 'start' in names:
+            self._start = settings.scenario.start
+        self._log().info(f'parameters set ({", ".join(sorted(names))}); they apply from '
+                         'the next plan')
 
     # ---- input --------------------------------------------------------------------------
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -187,9 +188,8 @@ class PlannerNode(Node):
         except ValueError as exc:
             self._reject('start_pose', exc, msg)
             return
-        with self._lock:
-            self._start = start
-        self.get_logger().info(f'start set to {_fmt(start)}; it applies from the next goal')
+        self._start = start
+        self._log().info(f'start set to {_fmt(start)}; it applies from the next goal')
 
     async def _on_get_plan(self, request: GetPlan.Request, response: GetPlan.Response):
         """Plan request.start -> request.goal; an empty frame_id means the node's default.
@@ -217,7 +217,7 @@ class PlannerNode(Node):
     def _check_pose(self, name: str, msg: PoseStamped, settings: Settings,
                     lift: bool) -> np.ndarray:
         """Validate a pose; return its position (lifted if a ground-level goal) or raise."""
-        if self._stopping.is_set():
+        if self._worker.stopping:
             raise ValueError(f'{name} arrived during shutdown')
         frame = msg.header.frame_id
         if frame != settings.frame_id:
@@ -231,7 +231,7 @@ class PlannerNode(Node):
         if lift and p[2] <= 0.0:
             ground = float(settings.scenario.terrain_height(p[0], p[1]))
             z = ground + settings.goal_height
-            self.get_logger().warn(
+            self._log().warn(
                 f'{name} z={p[2]:g} is at or below ground level: lifted to z={z:.2f}, '
                 f'{settings.goal_height:g} above the terrain ({ground:.2f})')
             p[2] = z
@@ -239,50 +239,34 @@ class PlannerNode(Node):
 
     def _reject(self, source: str, exc: Exception, msg: PoseStamped) -> None:
         position = pose_to_array(msg)
-        self.get_logger().warn(f'{source} refused: {exc}')
+        self._log().warn(f'{source} refused: {exc}')
         self._publish_status(REJECTED, str(exc), source=source,
                              frame_id=msg.header.frame_id, position=position)
 
     # ---- hand-off to the worker ---------------------------------------------------------
     def _submit(self, request: _Request) -> None:
-        with self._lock:
-            dropped, self._pending = self._pending, request
-            if self._current is not None:
-                self._preempt.set()
-            self._wakeup.set()
-        self.get_logger().info(f'request {request.number} ({request.source}): '
-                               f'{_fmt(request.start)} -> {_fmt(request.goal)}')
-        if dropped is not None:
-            self._finish(dropped, PREEMPTED, f'superseded by request {request.number} before '
-                         'it started')
+        self._log().info(f'request {request.number} ({request.source}): '
+                         f'{_fmt(request.start)} -> {_fmt(request.goal)}')
+        if not self._worker.submit(request):
+            self._finish(request, PREEMPTED, 'the node is shutting down')
 
-    def _should_stop(self) -> bool:
-        return self._preempt.is_set() or self._stopping.is_set()
+    def _superseded(self, dropped: _Request, newer: _Request) -> None:
+        self._finish(dropped, PREEMPTED, f'superseded by request {newer.number} before it '
+                     'started')
 
-    def _work(self) -> None:
-        while True:
-            self._wakeup.wait()
-            with self._lock:
-                if self._stopping.is_set():
-                    return
-                request, self._pending = self._pending, None
-                self._current = request
-                self._wakeup.clear()
-                self._preempt.clear()
-            if request is not None:
-                try:
-                    self._run(request)
-                except Exception as exc:  # noqa: BLE001 - the worker must outlive a bad plan
-                    # Publishing fails once a signal has shut the context down: not an error.
-                    if self._stopping.is_set() or not self.context.ok():
-                        self._abandon(request)
-                    else:
-                        self.get_logger().error(f'request {request.number} failed: {exc!r}')
-                        self._finish(request, FAILED, f'internal error: {exc!r}')
-                finally:
-                    with self._lock:
-                        self._current = None
-                    self._answer(request, None)
+    def _plan_safely(self, request: _Request) -> None:
+        """Run one request on the worker thread; whatever happens, answer its caller."""
+        try:
+            self._run(request)
+        except Exception as exc:  # noqa: BLE001 - the worker must outlive a bad plan
+            # Publishing fails once a signal has shut the context down: not an error.
+            if self._worker.stopping or not self.context.ok():
+                self._abandon(request)
+            else:
+                self._log().error(f'request {request.number} failed: {exc!r}')
+                self._finish(request, FAILED, f'internal error: {exc!r}')
+        finally:
+            self._answer(request, None)
 
     def _run(self, request: _Request) -> None:
         settings = self._settings
@@ -290,21 +274,21 @@ class PlannerNode(Node):
                              iterations_budget=settings.iterations)
         try:
             result = plan(settings.scenario, start=request.start, goal=request.goal,
-                          on_iteration=self._publish_cost, should_stop=self._should_stop,
+                          on_iteration=self._publish_cost,
+                          should_stop=self._worker.should_stop,
                           **settings.plan_arguments())
         except ValueError as exc:
             self._finish(request, FAILED, str(exc))
             return
-        if self._stopping.is_set():
+        if self._worker.stopping:
             self._abandon(request)
             return
         values = {'iteration': len(result.history) - 1, 'best_cost': result.cost,
                   'length': result.length, 'feasible': result.feasible,
                   'seconds': result.seconds, 'evaluations': result.evaluations,
                   'seed': result.seed, 'algorithm': result.algorithm}
-        with self._lock:
-            superseded = self._pending is not None or self._preempt.is_set()
-        if superseded or result.stopped:
+        # A plan that ended just as a newer request came is stale: only the latest publishes.
+        if result.stopped or self._worker.superseded():
             self._finish(request, PREEMPTED, 'pre-empted by a newer request', **values)
         elif not result.feasible:
             self._finish(request, FAILED, f'best path is infeasible: {result.reason}',
@@ -316,7 +300,7 @@ class PlannerNode(Node):
             self._finish(request, SUCCEEDED, '', **values)
 
     def _abandon(self, request: _Request) -> None:
-        self.get_logger().info(f'request {request.number} abandoned: shutting down')
+        self._log().info(f'request {request.number} abandoned: shutting down')
 
     def _finish(self, request: _Request, state: str, reason: str, **values) -> None:
         summary = ', '.join(f'{k}={_fmt(v)}' for k, v in values.items()
@@ -325,9 +309,9 @@ class PlannerNode(Node):
                 + (f' ({summary})' if summary else ''))
         # rclpy fixes a logging call site's severity at its first call: one site per level.
         if state == SUCCEEDED:
-            self.get_logger().info(text)
+            self._log().info(text)
         else:
-            self.get_logger().warn(text)
+            self._log().warn(text)
         self._publish_status(state, reason, request, **values)
         self._answer(request, None)
 
@@ -337,17 +321,17 @@ class PlannerNode(Node):
             return
         request.answer.set_result(path if path is not None else
                                   self._empty_path(request.frame_id))
-        if not self._stopping.is_set():
+        if not self._worker.stopping:
             self._answer_ready.trigger()   # the awaiting coroutine resumes on the executor
 
     # ---- output -------------------------------------------------------------------------
     def _publish_cost(self, iteration: int, best: float) -> None:
-        if not self._stopping.is_set():
+        if not self._worker.stopping:
             self._cost_pub.publish(Float64(data=float(best)))
 
     def _publish_status(self, state: str, reason: str, request: Optional[_Request] = None,
                         source: str = '', **values) -> None:
-        if self._stopping.is_set() or not self.context.ok():
+        if self._worker.stopping or not self.context.ok():
             return
         base = {'source': request.source if request else source,
                 'request_id': request.number if request else -1,
@@ -362,20 +346,22 @@ class PlannerNode(Node):
         return path_to_msg(np.zeros((0, 3)), frame_id, self.get_clock().now().to_msg())
 
     # ---- lifetime -----------------------------------------------------------------------
+    def _log(self):
+        """Return the node's logger; once the context is shut down, a console-only one.
+
+        A signal shuts the context down before the node hears of it; a log line sent to
+        /rosout after that makes rcl complain on stderr, so the last lines go to the
+        console only.
+        """
+        return self.get_logger() if self.context.ok() else self._console
+
     def shutdown(self) -> None:
         """Stop the plan in progress, join the worker and answer waiting service calls."""
-        with self._lock:
-            self._stopping.set()
-            self._preempt.set()
-            self._wakeup.set()
-            waiting = [r for r in (self._pending, self._current) if r is not None]
-            self._pending = None
-        self._worker.join(WORKER_JOIN_SECONDS)
+        unfinished = self._worker.stop(WORKER_JOIN_SECONDS)
         if self._worker.is_alive():
-            self.get_logger().error('planning worker did not stop')
-        for request in waiting:
-            if request.answer is not None and not request.answer.done():
-                request.answer.set_result(Path())
+            self._log().error('planning worker did not stop')
+        for request in unfinished:
+            self._answer(request, None)
 
 
 def _check_distinct(name: str, start: np.ndarray, goal: np.ndarray) -> None:

@@ -33,7 +33,7 @@ from typing import Any, Mapping, Optional, Tuple
 
 import numpy as np
 
-NODE_KEYS = ('grkoa_planner', '/**', '/grkoa_planner')
+NODE_KEYS = ('grkoa_planner', '/**/grkoa_planner', '/grkoa_planner', '/**')
 
 # Scenario fields <-> dotted parameter names of DESIGN.md §4.
 _ARRAY_KEYS = {

@@ -366,15 +366,20 @@ def test_refused_get_plan_answers_an_empty_path_with_a_header(client):
 
 
 def test_infeasible_best_path_is_not_published(client, planner):
-    # One iteration of a tiny population cannot cross the forest: the best is infeasible.
-    with parameters(client, Parameter('planner.iterations', value=0),
-                    Parameter('planner.population', value=2)):
+    # Two samples make the path the straight start-goal line, which cuts through the
+    # hills whatever the optimiser finds: the best path is infeasible.
+    with parameters(client, Parameter('planner.samples', value=2),
+                    Parameter('planner.iterations', value=0)):
         since = client.mark()
         client.publish_goal(GOAL)
         status = client.wait_status(status_for('failed', GOAL), since)
+        answer = client.get_plan(None, None)          # ~/get_plan answers an empty path
+        assert len(answer.poses) == 0 and answer.header.frame_id == 'map'
+        assert client.wait_status(status_for('failed', GOAL, 'get_plan'), since)
     assert status is not None, client.statuses_since(since)
     assert status['feasible'] is False
     assert status['reason'].startswith('best path is infeasible: ')
+    assert 'below terrain' in status['reason']
     time.sleep(0.2)
     assert not client.paths_since(since)
 
@@ -494,7 +499,7 @@ def test_goal_during_shutdown_is_refused_without_error(ros_domain, capfd):
         node = PlannerNode(context=context, namespace='shutdown_test')
         node.shutdown()
         node._on_goal(pose(GOAL))                           # the subscription's callback
-        assert not node._worker.is_alive() and node._pending is None
+        assert not node._worker.is_alive()
         node.destroy_node()
     finally:
         context.try_shutdown()
@@ -528,6 +533,8 @@ def test_signal_during_a_plan_exits_0_within_2_s(ros_domain, sig):
         assert code == 0, log
         assert elapsed < 2.0, f'{elapsed:.2f} s'
         assert 'Traceback' not in log and '[ERROR]' not in log, log
+        # Nothing but log lines: no rcl complaint about /rosout after the context went down.
+        assert all(line.startswith('[') for line in log.splitlines() if line.strip()), log
         assert 'abandoned: shutting down' in log
 
 
@@ -564,7 +571,7 @@ def test_invalid_startup_parameters_exit_nonzero_naming_the_parameter(ros_domain
 def _params_file(source, **changes):
     """Copy a bundled scenario file under the wildcard node key (for namespaces)."""
     with open(config_path(source), encoding='utf-8') as fh:
-        params = yaml.safe_load(fh)['grkoa_planner']['ros__parameters']
+        params = next(iter(yaml.safe_load(fh).values()))['ros__parameters']
     params.update(changes)
     fh = tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False)
     with fh:

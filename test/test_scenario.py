@@ -86,7 +86,7 @@ def test_both_forests_load_with_the_paper_settings():
 
 def test_nested_keys_and_wildcard_node_name_load_the_same(tmp_path):
     with open(COMPLEX) as fh:
-        flat = yaml.safe_load(fh)['grkoa_planner']['ros__parameters']
+        flat = next(iter(yaml.safe_load(fh).values()))['ros__parameters']
     nested = {}
     for key, value in flat.items():
         node = nested
@@ -133,7 +133,7 @@ def test_bad_scenarios_raise_naming_the_field(changes, field):
 def test_bad_files_raise_naming_file_and_field(tmp_path):
     with open(COMPLEX) as fh:
         data = yaml.safe_load(fh)
-    params = data['grkoa_planner']['ros__parameters']
+    params = next(iter(data.values()))['ros__parameters']
     params['terrain.hills.spread_x'] = params['terrain.hills.spread_x'][:-1]
     bad = tmp_path / 'bad.yaml'
     bad.write_text(yaml.safe_dump(data))

@@ -23,13 +23,12 @@ own first, so that a checker that passes everything cannot hide behind green sce
 
 import signal
 
+from grkoa_planner import plan, Scenario
 import numpy as np
 import pytest
 from stress import bad_input, client_faults, goal_flood, random_soak, signals
 from stress.common import CONFIG, normalise_reason, proc_status, tally
 from stress.feasibility import World
-
-from grkoa_planner import plan, Scenario
 
 WORLD = World.from_file(CONFIG)
 START, GOAL = (10.0, 10.0, 50.0), (94.0, 89.0, 150.0)

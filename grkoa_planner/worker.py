@@ -1,0 +1,107 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""One worker thread that runs the latest request; a newer request pre-empts it.
+
+The hand-off the node uses between its executor and the planner (ROS2_NOTES.md §2): a
+lock-protected slot holds the one pending request (a newer one replaces it: the latest
+wins), an Event wakes the thread, and a preempt Event tells the job in progress to stop;
+the job polls ``should_stop`` (the node passes it to ``plan(should_stop=...)``, which polls
+once per iteration). No ROS here: the node supplies the callables.
+"""
+
+import threading
+from typing import Any, Callable, List, Optional
+
+
+class LatestRequestWorker:
+    """Run ``run(job)`` on one thread for the latest submitted job, pre-empting older ones.
+
+    ``on_superseded(old, new)`` is called, on the submitting thread, for a job that a newer
+    one replaced before it started. ``run`` must handle its own errors; the thread survives
+    them anyway.
+    """
+
+    def __init__(self, run: Callable[[Any], None],
+                 on_superseded: Callable[[Any, Any], None], name: str = 'worker'):
+        self._run = run
+        self._on_superseded = on_superseded
+        self._lock = threading.Lock()
+        self._pending: Optional[Any] = None     # the next job; a newer one replaces it
+        self._current: Optional[Any] = None     # the job being run
+        self._wakeup = threading.Event()         # a job is pending, or stop
+        self._preempt = threading.Event()        # the current job must stop
+        self._stopping = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._thread.start()
+
+    @property
+    def stopping(self) -> bool:
+        return self._stopping.is_set()
+
+    def submit(self, job: Any) -> bool:
+        """Queue ``job`` as the next one, pre-empting the current; False once stopping."""
+        with self._lock:
+            if self._stopping.is_set():
+                return False
+            dropped, self._pending = self._pending, job
+            if self._current is not None:
+                self._preempt.set()
+            self._wakeup.set()
+        if dropped is not None:
+            self._on_superseded(dropped, job)
+        return True
+
+    def should_stop(self) -> bool:
+        """Whether the current job should stop: a newer job arrived, or the worker stops."""
+        return self._preempt.is_set() or self._stopping.is_set()
+
+    def superseded(self) -> bool:
+        """Whether a newer job has arrived since the current one started."""
+        with self._lock:
+            return self._pending is not None or self._preempt.is_set()
+
+    def stop(self, timeout: float) -> List[Any]:
+        """Stop the current job, join the thread; return the jobs left unfinished."""
+        with self._lock:
+            self._stopping.set()
+            self._preempt.set()
+            self._wakeup.set()
+            unfinished = [j for j in (self._pending, self._current) if j is not None]
+            self._pending = None
+        self._thread.join(timeout)
+        return unfinished
+
+    def is_alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def _loop(self) -> None:
+        while True:
+            self._wakeup.wait()
+            with self._lock:
+                if self._stopping.is_set():
+                    return
+                job, self._pending = self._pending, None
+                self._current = job
+                self._wakeup.clear()
+                self._preempt.clear()
+            if job is None:
+                continue
+            try:
+                self._run(job)
+            except Exception:  # noqa: BLE001 - run() reports its own errors; keep serving
+                pass
+            finally:
+                with self._lock:
+                    self._current = None

@@ -1,0 +1,125 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""worker.LatestRequestWorker: the latest request wins, pre-emption, stop (no ROS)."""
+
+import threading
+import time
+
+from grkoa_planner.worker import LatestRequestWorker
+
+
+class Recorder:
+    """Jobs that run until told to stop (or for ``steps`` polls), recording what happened."""
+
+    def __init__(self, steps=None):
+        self.steps = steps
+        self.started, self.finished, self.stopped, self.superseded = [], [], [], []
+        self.worker = LatestRequestWorker(self.run, self.on_superseded)
+
+    def run(self, job):
+        self.started.append(job)
+        n = 0
+        while not self.worker.should_stop():
+            n += 1
+            if self.steps is not None and n >= self.steps:
+                self.finished.append(job)
+                return
+            time.sleep(0.001)
+        self.stopped.append(job)
+
+    def on_superseded(self, old, new):
+        self.superseded.append((old, new))
+
+
+def wait(predicate, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, 'timed out'
+        time.sleep(0.001)
+
+
+def test_a_job_runs_to_its_end():
+    r = Recorder(steps=3)
+    assert r.worker.submit('a')
+    wait(lambda: r.finished == ['a'])
+    assert r.stopped == [] and r.superseded == []
+    assert r.worker.stop(2.0) == [] and not r.worker.is_alive()
+
+
+def test_a_new_job_preempts_the_running_one():
+    r = Recorder()
+    r.worker.submit('a')
+    wait(lambda: r.started == ['a'])
+    r.worker.submit('b')
+    wait(lambda: r.started == ['a', 'b'])
+    assert r.stopped == ['a']
+    assert r.worker.stop(2.0) == ['b']                   # stopped mid-run, left unfinished
+    assert r.stopped == ['a', 'b'] and not r.worker.is_alive()
+
+
+def test_jobs_replaced_before_they_start_are_reported_and_the_latest_wins():
+    r = Recorder()
+    r.worker.submit('a')
+    wait(lambda: r.started == ['a'])
+    for job in 'bcd':          # the worker is busy stopping 'a' or starting the next
+        r.worker.submit(job)
+    wait(lambda: r.started[-1:] == ['d'])
+    # Every job either started or was reported as replaced by a newer one.
+    replaced = [old for old, _ in r.superseded]
+    assert sorted(replaced + r.started) == ['a', 'b', 'c', 'd']
+    assert all(new > old for old, new in r.superseded)
+    r.worker.stop(2.0)
+
+
+def test_superseded_tells_a_finishing_job_that_a_newer_one_came():
+    seen = []
+    gate = threading.Event()
+
+    def run(job):
+        gate.wait(5.0)
+        seen.append((job, worker.superseded()))
+
+    worker = LatestRequestWorker(run, lambda old, new: None)
+    worker.submit('a')
+    wait(lambda: worker._current == 'a')
+    worker.submit('b')
+    gate.set()
+    wait(lambda: len(seen) == 2)
+    assert seen == [('a', True), ('b', False)]
+    worker.stop(2.0)
+
+
+def test_no_job_is_taken_after_stop():
+    r = Recorder()
+    r.worker.stop(2.0)
+    assert not r.worker.submit('a') and r.worker.stopping
+    time.sleep(0.05)
+    assert r.started == []
+
+
+def test_a_failing_job_does_not_kill_the_thread():
+    done = []
+
+    def run(job):
+        if job == 'bad':
+            raise RuntimeError('boom')
+        done.append(job)
+
+    worker = LatestRequestWorker(run, lambda old, new: None)
+    worker.submit('bad')
+    time.sleep(0.05)
+    worker.submit('good')
+    wait(lambda: done == ['good'])
+    worker.stop(2.0)
