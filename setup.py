@@ -45,6 +45,11 @@ setup(
     extras_require={
         'ros': ROS_JAZZY + ['rosbags>=0.10'],
         'test': ['pytest', 'pytest-timeout', 'rosbags>=0.10',
+                 # ament_lint's flake8 and pep257 as ROS packages run them (Humble-era
+                 # uploads with the same configuration as Jazzy's; no ament_copyright).
+                 'ament-lint-flake8==0.14.4', 'ament-lint-pep257==0.14.3',
+                 'flake8-builtins', 'flake8-comprehensions', 'flake8-docstrings',
+                 'flake8-import-order', 'flake8-quotes',
                  'colcon-core', 'colcon-ros', 'colcon-python-setup-py',
                  'colcon-package-selection', 'setuptools<80'],
         'bench': ['pyswarms==1.3.0', 'ompl==2.0.1', 'pandas>=1.2'],  # + mealpy, see peers.py

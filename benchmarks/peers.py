@@ -13,7 +13,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Our planners against what a user would pick instead: mealpy, pyswarms and OMPL.
+"""
+Our planners against what a user would pick instead: mealpy, pyswarms and OMPL.
 
     .venv/bin/pip install -e '.[bench]'
     .venv/bin/pip install mealpy==3.0.3 --no-deps
@@ -52,13 +53,12 @@ from typing import Callable, List
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
-import numpy as np  # noqa: E402
-
 from grkoa_planner import plan, Scenario  # noqa: E402
 from grkoa_planner.cost import check_path, PathCost, segment_axis_distance  # noqa: E402
 from grkoa_planner.optimizers import make_optimizer  # noqa: E402
 from grkoa_planner.resources import config_path  # noqa: E402
 from grkoa_planner.trajectory import polyline_length  # noqa: E402
+import numpy as np  # noqa: E402
 
 try:
     from mealpy import FloatVar, Problem, PSO as MealpyPSO, WOA as MealpyWOA  # noqa: E402
@@ -167,7 +167,8 @@ class Stats:
 
 def time_methods(scenario: Scenario, f: CountedObjective, methods: dict, runs: int,
                  evaluations: int = EVALUATIONS) -> dict:
-    """Time each ``run(f, seed)`` of ``methods`` over seeds 0..runs-1; check every path.
+    """
+    Time each ``run(f, seed)`` of ``methods`` over seeds 0..runs-1; check every path.
 
     Round robin, seed by seed, after one warm-up each: on a shared machine a burst of
     load then falls on all the methods alike rather than on whichever ran at that moment.
@@ -218,7 +219,8 @@ def grkoa_scaled(scenario: Scenario, scale: int, runs: int) -> Stats:
 
 # ---- 2. sampling-based planners -----------------------------------------------------------
 class ForestValidity:
-    """Our feasibility for OMPL: a state checker and an exact, slightly strict motion check.
+    """
+    Our feasibility for OMPL: a state checker and an exact, slightly strict motion check.
 
     A state is valid when it lies in the box, at least ``clearance`` above the terrain and
     farther than R_k + D from every threat axis: ``check_path``'s rule for one point. A
@@ -339,7 +341,8 @@ def sampling_planners(scenario: Scenario, grkoa_seconds: float, runs: int) -> di
 
 # ---- 3. report ----------------------------------------------------------------------------
 def ratio_rows(forest: str, meta: dict, grkoa: dict, ompl: dict, limit_ms: float) -> List[str]:
-    """Rows of the ratio table for one forest: ours / theirs, with the target and verdict.
+    """
+    Rows of the ratio table for one forest: ours / theirs, with the target and verdict.
 
     ``grkoa`` maps a time scale (1, 10) to GRKOA's runs with that many times the iterations,
     the reference for OMPL at that multiple of GRKOA's median time ``limit_ms``.
@@ -375,7 +378,7 @@ def ratio_rows(forest: str, meta: dict, grkoa: dict, ompl: dict, limit_ms: float
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument('--runs', type=int, default=20, help='seeds per optimiser (>= 20)')
     ap.add_argument('--ompl-runs', type=int, default=10, help='runs per planner and limit')
     ap.add_argument('--core', type=int, default=0, help='CPU to pin to; -1 to not pin')

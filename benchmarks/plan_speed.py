@@ -13,7 +13,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Wall time of one plan per algorithm and forest, and the share spent in the objective.
+"""
+Wall time of one plan per algorithm and forest, and the share spent in the objective.
 
     bash run.sh python benchmarks/plan_speed.py [--runs 50] [--core 0]
 
@@ -32,10 +33,9 @@ import time
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
-import numpy as np  # noqa: E402
-
 from grkoa_planner import cost as cost_module, plan, Scenario  # noqa: E402
 from grkoa_planner.resources import config_path  # noqa: E402
+import numpy as np  # noqa: E402
 
 
 class ObjectiveTimer:
@@ -56,7 +56,7 @@ class ObjectiveTimer:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument('--runs', type=int, default=50)
     ap.add_argument('--core', type=int, default=0, help='CPU to pin to; -1 to not pin')
     ap.add_argument('--algorithms', default='grkoa,koa,pso,woa')

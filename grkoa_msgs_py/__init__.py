@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The message boundary of grkoa_planner (DESIGN.md §1).
+"""
+The message boundary of grkoa_planner (DESIGN.md §1).
 
 - ``contract``: topic and service names and their QoS profiles (DESIGN.md §4).
 - ``convert``: numpy arrays <-> ``PoseStamped``, ``Path`` and the ``DiagnosticStatus`` of

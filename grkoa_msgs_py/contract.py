@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ROS contract of DESIGN.md §4: names and QoS profiles, in one place.
+"""
+The ROS contract of DESIGN.md §4: names and QoS profiles, in one place.
 
 Relative names, so that a namespace per UAV gives a fleet. Node, demo, tests and stress
 scripts import these instead of spelling topic names again.

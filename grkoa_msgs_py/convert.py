@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""numpy <-> ROS messages: the one place where arrays become messages and back.
+"""
+numpy <-> ROS messages: the one place where arrays become messages and back.
 
 - ``pose_to_array(PoseStamped) -> (3,)`` and ``path_to_msg((M, 3), frame_id, stamp) -> Path``
   / ``msg_to_path(Path) -> (M, 3)``. Every pose of a Path carries the Path's header, and is
@@ -57,7 +58,8 @@ def pose_to_array(msg: PoseStamped) -> np.ndarray:
 
 
 def direction_quaternions(path: np.ndarray) -> np.ndarray:
-    """Orientation of each point of a polyline (M, 3) along its travel: (M, 4) as x, y, z, w.
+    """
+    Orientation of each point of a polyline (M, 3) along its travel: (M, 4) as x, y, z, w.
 
     Point i faces along segment i -> i + 1; the last point keeps the previous direction.
     Zero-length segments (repeated points) take the direction of the nearest real segment
@@ -90,7 +92,8 @@ def direction_quaternions(path: np.ndarray) -> np.ndarray:
 
 
 def path_to_msg(path: np.ndarray, frame_id: str, stamp) -> Path:
-    """(M, 3) points -> nav_msgs/Path; header (frame_id, stamp) on the path and every pose.
+    """
+    (M, 3) points -> nav_msgs/Path; header (frame_id, stamp) on the path and every pose.
 
     ``stamp`` is a builtin_interfaces/Time (e.g. ``node.get_clock().now().to_msg()``).
     An empty array gives an empty Path that still carries the header.
@@ -128,7 +131,8 @@ def _format(value: Any) -> str:
 
 def status_msg(state: str, reason: str = '', name: str = 'grkoa_planner',
                **values: Any) -> DiagnosticStatus:
-    """Build the DiagnosticStatus of ``state``: KeyValues 'state', 'reason', then ``values``.
+    """
+    Build the DiagnosticStatus of ``state``: KeyValues 'state', 'reason', then ``values``.
 
     ``message`` holds the reason (or the state when there is none), ``level`` follows the
     state (``STATE_LEVELS``). Values keep their keyword order.
@@ -161,7 +165,8 @@ def _parse(key: str, text: str) -> Any:
 
 
 def parse_status(msg: DiagnosticStatus) -> Dict[str, Any]:
-    """Parse a DiagnosticStatus into a dict of its KeyValues, typed back (``status_msg``).
+    """
+    Parse a DiagnosticStatus into a dict of its KeyValues, typed back (``status_msg``).
 
     Adds 'level' (int) and 'name'. Numbers come back as int or float, 'true'/'false' as
     bool, 'x y z' as a float array; 'state', 'reason' and other text keys stay strings.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""grkoa_planner: GRKOA 3-D UAV trajectory planning over forested, hilly terrain.
+"""
+grkoa_planner: GRKOA 3-D UAV trajectory planning over forested, hilly terrain.
 
 The core (this package minus ``node.py``) imports no ROS module::
 

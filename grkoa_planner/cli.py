@@ -31,9 +31,9 @@ def _plan_parser():
                    help='ROS parameters file of the scenario (default: the bundled '
                         'complex forest)')
     p.add_argument('--start', nargs=3, type=float, metavar=('X', 'Y', 'Z'),
-                   help='start (default: the scenario file\'s start)')
+                   help="start (default: the scenario file's start)")
     p.add_argument('--goal', nargs=3, type=float, metavar=('X', 'Y', 'Z'),
-                   help='goal (default: the scenario file\'s goal)')
+                   help="goal (default: the scenario file's goal)")
     p.add_argument('--algorithm', default=None,
                    help='grkoa | koa | pso | woa, or an ablation variant '
                         '(default: planner.algorithm of the file, else grkoa)')
@@ -78,15 +78,15 @@ def plan_main(argv=None):
                                                   if not result.feasible else ''))
         print(f'evaluations {result.evaluations}')
         print(f'seconds     {result.seconds:.4f}')
-        print('waypoints   ' + '; '.join(' '.join(f'{v:.2f}' for v in w)
-                                          for w in result.waypoints))
+        rows = ('; '.join(' '.join(f'{v:.2f}' for v in w) for w in result.waypoints))
+        print(f'waypoints   {rows}')
         if args.plot:
             print(f'plot        {args.plot}')
     return 0
 
 
 def result_to_dict(result):
-    """A JSON-ready dict of a PlanResult."""
+    """Return a JSON-ready dict of a PlanResult."""
     return {
         'algorithm': result.algorithm, 'seed': result.seed,
         'length': result.length, 'cost': result.cost, 'feasible': result.feasible,

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The path cost of ALGORITHMS.md §5.3, evaluated on the smoothed path.
+"""
+The path cost of ALGORITHMS.md §5.3, evaluated on the smoothed path.
 
 Decision vector: n waypoints x (x, y, z), absolute coordinates, bounded by the box.
 The objective is computed on the sampled B-spline (the very polyline that is published),
@@ -170,7 +171,8 @@ class PathCost:
                          penalty=penalty, cost=cost)
 
     def _terrain(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Terrain height at points x, y of any shape (contiguous) -> the same shape.
+        """
+        Terrain height at points x, y of any shape (contiguous) -> the same shape.
 
         Each hill's exponent -((x-x0)/sx)^2 - ((y-y0)/sy)^2 is a linear form in the features
         (x^2, x, y^2, y, 1), so the exponents of all points and hills are one small matrix
@@ -204,7 +206,8 @@ def segment_axis_distance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.nda
 
 
 def _segment_distance(ax, ay, dx, dy, C):
-    """Distance from points C (K, 2) to segments (ax, ay) + t (dx, dy), t in [0, 1].
+    """
+    Distance from points C (K, 2) to segments (ax, ay) + t (dx, dy), t in [0, 1].
 
     Coordinates come split and the K points go first, so that every operation runs over
     the long segment axis rather than over a trailing axis of length 2. Returns (K, ...).
@@ -241,7 +244,8 @@ class PathCheck:
 
 def check_path(scenario: Scenario, path: np.ndarray,
                spacing: float = None) -> PathCheck:
-    """Check a polyline (M, 3) against terrain, threats and bounds, segments included.
+    """
+    Check a polyline (M, 3) against terrain, threats and bounds, segments included.
 
     Terrain: see terrain_deficits; with ``spacing`` 0.05 the margins it adds at check points
     are a few millimetres, and the check holds for every point of every segment.
@@ -262,8 +266,8 @@ def check_path(scenario: Scenario, path: np.ndarray,
     terrain_points = np.vstack([P[f[0] > 0], pts[fi > 0]])
     heights = P[:, 2] - scenario.terrain_height(P[:, 0], P[:, 1])
     if len(pts):
-        heights = np.concatenate([heights, pts[:, 2] - scenario.terrain_height(pts[:, 0],
-                                                                                 pts[:, 1])])
+        inner = pts[:, 2] - scenario.terrain_height(pts[:, 0], pts[:, 1])
+        heights = np.concatenate([heights, inner])
 
     # A spline on the box faces may leave it by a rounding error; that is not a violation.
     out = np.flatnonzero(np.any((P < scenario.bounds_min - BOUNDS_TOLERANCE)
@@ -284,7 +288,8 @@ def check_path(scenario: Scenario, path: np.ndarray,
 
 def terrain_deficits(terrain, x, y, z, dx, dy, seg_len, clearance, spacing, kappa,
                      points=False):
-    """Terrain deficits of N polylines, proven for every point of every segment.
+    """
+    Terrain deficits of N polylines, proven for every point of every segment.
 
     ``f = terrain(x, y) + clearance - z`` is > 0 where a point is too low. Along a straight
     segment of horizontal length h, the terrain departs from the chord between its ends by

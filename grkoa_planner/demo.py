@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``bash run.sh demo``: the real node, a goal from another process, the path, a bag.
+"""
+``bash run.sh demo``: the real node, a goal from another process, the path, a bag.
 
 1. Picks a private ROS_DOMAIN_ID (unless one is set) and localhost-only discovery.
 2. Starts the planner node (``python -m grkoa_planner.node``) as a subprocess on the
@@ -74,7 +75,8 @@ def _port_free(port: int) -> bool:
 
 
 def pick_domain_id() -> int:
-    """Return a ROS_DOMAIN_ID in 1..100, from the pid, skipping ids whose ports are bound.
+    """
+    Return a ROS_DOMAIN_ID in 1..100, from the pid, skipping ids whose ports are bound.
 
     An id is taken as in use when its multicast discovery port (7400 + 250 id) or its
     first unicast discovery port (7410 + 250 id) is already bound (the RTPS port mapping).
@@ -235,7 +237,8 @@ class Client:
                 and all(s.get_publisher_count() > 0 for s in self.subscriptions.values()))
 
     def offered_qos(self) -> dict:
-        """Map topic -> (QoSProfile offered on the graph, type hash) of its one publisher.
+        """
+        Map topic -> (QoSProfile offered on the graph, type hash) of its one publisher.
 
         Reliability and durability must be the contract's (grkoa_msgs_py.contract).
         """
@@ -303,7 +306,8 @@ def _scalar(value):
 
 
 def to_rosbags(msg, typename: str, typestore):
-    """Convert an rclpy message to the typestore's class, field by field (no CDR involved).
+    """
+    Convert an rclpy message to the typestore's class, field by field (no CDR involved).
 
     The field list comes from the typestore, so a field the typestore knows and the rclpy
     message lacks (a definition mismatch) fails here with an AttributeError.
@@ -328,7 +332,8 @@ def to_rosbags(msg, typename: str, typestore):
 
 
 def to_rosbags_qos(profile, depth: int):
-    """Convert an rclpy QoSProfile (as the graph reports it) to a keep-last rosbags Qos.
+    """
+    Convert an rclpy QoSProfile (as the graph reports it) to a keep-last rosbags Qos.
 
     DDS discovery carries neither history nor depth (the graph says UNKNOWN, 0), so they
     come from the publisher's declared profile (grkoa_msgs_py.contract).
@@ -350,7 +355,8 @@ def to_rosbags_qos(profile, depth: int):
 
 
 def write_bag(path, topics, received, offered):
-    """Write ``received`` (topic -> [(t_ns, rclpy msg)]) as a rosbag2 v9 MCAP bag.
+    """
+    Write ``received`` (topic -> [(t_ns, rclpy msg)]) as a rosbag2 v9 MCAP bag.
 
     ``topics``: topic -> (type name, class, declared QoS); ``offered``: topic -> (graph
     QoSProfile, hash). Messages go in receive-time order. Returns topic -> message count.
@@ -492,9 +498,9 @@ def run(args) -> str:
             raise DemoError(f'the planner node exited with code {code} on SIGINT; its log '
                             f'({log_path}) ends:\n{node.log_tail()}')
         write_received(os.path.join(out, 'received.json'), client.topics, received, offered,
-                       dict(config=config, seed=args.seed, domain_id=int(domain),
-                            goal=[goal.pose.position.x, goal.pose.position.y,
-                                  goal.pose.position.z]))
+                       {'config': config, 'seed': args.seed, 'domain_id': int(domain),
+                        'goal': [goal.pose.position.x, goal.pose.position.y,
+                                 goal.pose.position.z]})
         topics = client.topics
     path_msg = received[private_topic('planned_path')][-1][1]
     points = msg_to_path(path_msg)

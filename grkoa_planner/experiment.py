@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The paper's experiment: T trials of each algorithm on each forest, in parallel.
+"""
+The paper's experiment: T trials of each algorithm on each forest, in parallel.
 
 ``grkoa-experiment --config simple_forest.yaml --config complex_forest.yaml --out DIR``
 runs seeds ``0..T-1`` of every algorithm on every forest on one budget (population N, K
@@ -95,7 +96,8 @@ def _run_chunk(tasks, population: int, iterations: int) -> List[Trial]:
 
 def run_trials(forests: Dict[str, str], algorithms: Sequence[str], trials: int, jobs: int,
                population: int, iterations: int, progress=None) -> List[Trial]:
-    """Run every (forest, algorithm, seed) and return the trials sorted by those three.
+    """
+    Run every (forest, algorithm, seed) and return the trials sorted by those three.
 
     ``forests`` maps a forest name to its config path. With ``jobs > 1`` the tasks are
     dealt round-robin into ``CHUNKS_PER_JOB`` chunks per job (so every chunk mixes cheap

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The experiment's figures: convergence curves, length box plots, best paths per algorithm.
+"""
+The experiment's figures: convergence curves, length box plots, best paths per algorithm.
 
 Each function takes the trials of one forest (``experiment.Trial``), already sorted, and
 writes one PNG. matplotlib is imported lazily with the Agg backend (see plotting.py).
@@ -28,7 +29,8 @@ def _by_algorithm(trials, algorithms):
 
 
 def convergence(trials, algorithms, out, forest):
-    """Median best cost per iteration with its interquartile band, per algorithm.
+    """
+    Median best cost per iteration with its interquartile band, per algorithm.
 
     Left: every iteration, log-scale y (the first populations carry large penalties).
     Right: the last 80 % of the iterations, linear y, where the algorithms separate.
@@ -89,7 +91,8 @@ def lengths(trials, algorithms, out, forest, threshold):
 
 
 def trajectories(scenario, trials, algorithms, out, forest):
-    """Each algorithm's best run over the terrain, plan view and 3-D.
+    """
+    Each algorithm's best run over the terrain, plan view and 3-D.
 
     The best run is the feasible one of lowest cost; an algorithm without a feasible run
     shows its lowest-cost run, labelled infeasible.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The experiment's numbers: the paper's metrics, summary.json, summary.md and trials.csv.
+"""
+The experiment's numbers: the paper's metrics, summary.json, summary.md and trials.csv.
 
 Metrics (ALGORITHMS.md §5.3-7), per algorithm over its T runs: average, shortest and
 sample variance (ddof=1, MATLAB's ``var``) of the trajectory length, the count of runs with
@@ -72,7 +73,8 @@ NOTE = ("Each cell: ours, then the paper's MATLAB value in parentheses where it 
 
 
 def compute_metrics(lengths, feasible, costs, threshold: float = CONVERGED_LENGTH) -> dict:
-    """Compute the paper's metrics from per-trial lengths, feasibility and costs, each (T,).
+    """
+    Compute the paper's metrics from per-trial lengths, feasibility and costs, each (T,).
 
     ``mean/min/var_length`` and ``converged`` cover **all** runs, feasible or not, as in
     the paper (whose effective-rate row counts the infeasible ones separately);

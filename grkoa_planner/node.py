@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ROS 2 node ``grkoa_planner`` (DESIGN.md §4): parameters, topics, a service, a worker.
+"""
+The ROS 2 node ``grkoa_planner`` (DESIGN.md §4): parameters, topics, a service, a worker.
 
 Wiring only: the planning is ``planner.plan``, the messages are ``grkoa_msgs_py``, the
 parameters are ``node_parameters``, the hand-off to the planning thread is ``worker``.
@@ -192,7 +193,8 @@ class PlannerNode(Node):
         self._log().info(f'start set to {_fmt(start)}; it applies from the next goal')
 
     async def _on_get_plan(self, request: GetPlan.Request, response: GetPlan.Response):
-        """Plan request.start -> request.goal; an empty frame_id means the node's default.
+        """
+        Plan request.start -> request.goal; an empty frame_id means the node's default.
 
         The answer is an empty Path (with its header) when the request is refused, the plan
         fails or is pre-empted; the reason is logged and published on ~/status.
@@ -347,7 +349,8 @@ class PlannerNode(Node):
 
     # ---- lifetime -----------------------------------------------------------------------
     def _log(self):
-        """Return the node's logger; once the context is shut down, a console-only one.
+        """
+        Return the node's logger; once the context is shut down, a console-only one.
 
         A signal shuts the context down before the node hears of it; a log line sent to
         /rosout after that makes rcl complain on stderr, so the last lines go to the

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The node's ROS parameters (DESIGN.md §4): names, defaults, descriptors and validation.
+"""
+The node's ROS parameters (DESIGN.md §4): names, defaults, descriptors and validation.
 
 Every field of the scenario and of the planner is a parameter, named as in the scenario
 file, plus each algorithm's hyper-parameters (``planner.<algorithm>.<name>``), the cost
@@ -89,7 +90,8 @@ def default_values() -> Dict[str, Any]:
 
 
 def declarations() -> List[Tuple[str, Any, ParameterDescriptor]]:
-    """(name, default or Parameter.Type, descriptor) for every parameter, in a stable order.
+    """
+    (name, default or Parameter.Type, descriptor) for every parameter, in a stable order.
 
     The terrain and threat arrays are declared by type only: the node fills the ones a
     parameters file left out (see ``PlannerNode._declare_parameters``), because an absent
@@ -227,7 +229,8 @@ def _check_hyper(values: Mapping[str, Any]) -> None:
 
 
 def settings_from_parameters(values: Mapping[str, Any]) -> Settings:
-    """Validate a whole parameter set (name -> value, unset ones left out) together.
+    """
+    Validate a whole parameter set (name -> value, unset ones left out) together.
 
     Raises ValueError naming the bad parameter and its value.
     """

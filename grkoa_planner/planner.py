@@ -47,7 +47,7 @@ class PlanResult:
 
     @property
     def reason(self) -> str:
-        """A one-line explanation of why the path is infeasible ('' when feasible)."""
+        """Explain in one line why the path is infeasible (empty when feasible)."""
         if self.feasible or self.check is None:
             return ''
         c = self.check
@@ -85,7 +85,8 @@ def plan(scenario: Scenario, start=None, goal=None, algorithm: str = 'grkoa',
          waypoints: Optional[int] = None, samples: Optional[int] = None,
          hyper: Optional[Mapping[str, Any]] = None,
          cost_options: Optional[Mapping[str, Any]] = None) -> PlanResult:
-    """Plan a smoothed path from start to goal; see DESIGN.md §2.
+    """
+    Plan a smoothed path from start to goal; see DESIGN.md §2.
 
     ``start``/``goal`` default to the scenario's. ``waypoints`` and ``samples`` default to
     the scenario file's ``planner.waypoints``/``planner.samples`` (else 5 and 100).

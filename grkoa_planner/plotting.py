@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Plots of paths over the terrain: plan view with contours, and a 3-D view.
+"""
+Plots of paths over the terrain: plan view with contours, and a 3-D view.
 
 matplotlib is imported lazily with the Agg backend, so plotting works headless and the
 rest of the package never pays for the import.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The world a plan lives in: Gaussian-hill terrain, threat cylinders and box bounds.
+"""
+The world a plan lives in: Gaussian-hill terrain, threat cylinders and box bounds.
 
 A ``Scenario`` is a frozen value, validated once at construction. It loads from the ROS
 parameters file of DESIGN.md §4 (the same file the node takes with ``--params-file``),
@@ -162,7 +163,8 @@ class Scenario:
 
     @cached_property
     def curvature_bound(self) -> float:
-        """Upper bound on |d^2 z / ds^2| along any horizontal line, over the whole box.
+        """
+        Upper bound on |d^2 z / ds^2| along any horizontal line, over the whole box.
 
         For one hill h g(u, v), g = exp(-(u^2 + v^2)), u = (x - x0)/sx, v = (y - y0)/sy, the
         second derivative along a unit direction is h c g (4 (u a + v b)^2 - 2 c') with
@@ -191,7 +193,8 @@ class Scenario:
         return self.curvature_bound
 
     def check_point(self, name: str, point: Any) -> np.ndarray:
-        """Validate a start or goal; return it as a read-only (3,) array.
+        """
+        Validate a start or goal; return it as a read-only (3,) array.
 
         Raises ValueError naming ``name`` when a number is not finite, the point lies
         outside the bounds, below the terrain plus clearance, or within R_k + D of a
@@ -255,7 +258,7 @@ class Scenario:
             raise ValueError(f'{path}: {exc}') from None
 
     def to_parameters(self) -> dict:
-        """The dotted-name parameter mapping of this scenario (inverse of from_dict)."""
+        """Return the dotted-name parameter mapping of this scenario (inverse of from_dict)."""
         out = {key: [float(v) for v in getattr(self, f)] for f, key in
                {**_ARRAY_KEYS, **_VECTOR_KEYS}.items()}
         out.update({key: float(getattr(self, f)) for f, key in _SCALAR_KEYS.items()})
@@ -271,7 +274,8 @@ class Scenario:
 
 
 def _psi_envelope(r: np.ndarray) -> np.ndarray:
-    """Non-increasing envelope of psi(r) = exp(-r^2) max(2, 4 r^2 - 2), r >= 0.
+    """
+    Non-increasing envelope of psi(r) = exp(-r^2) max(2, 4 r^2 - 2), r >= 0.
 
     psi falls from 2 at r = 0, rises to its second maximum 4 exp(-1.5) at r^2 = 1.5, then
     falls for good; the envelope holds that second maximum flat where psi dips below it.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Clamped cubic B-spline trajectories (ALGORITHMS.md §5.3-2), vectorised over a population.
+"""
+Clamped cubic B-spline trajectories (ALGORITHMS.md §5.3-2), vectorised over a population.
 
 The control polygon is ``start, P_1 .. P_n, goal``. A clamped knot vector (the end knots
 repeated k + 1 times) makes the curve pass through start and goal; the B-spline basis is
@@ -32,7 +33,8 @@ def clamped_knots(n_ctrl: int, k: int) -> np.ndarray:
 
 
 def basis_matrix(n_waypoints: int, samples: int, degree: int = 3) -> np.ndarray:
-    """Return B (samples, n_waypoints + 2): row m holds the basis at parameter u_m.
+    """
+    Return B (samples, n_waypoints + 2): row m holds the basis at parameter u_m.
 
     The degree drops to ``n_ctrl - 1`` when there are too few control points for a cubic.
     Rows sum to 1, the first row is (1, 0, ..., 0) and the last (0, ..., 0, 1).
@@ -84,7 +86,8 @@ class Trajectory:
         return np.matmul(self._B_inner, W) + self._offset     # (N, M, 3)
 
     def sample_xyz(self, X: np.ndarray) -> np.ndarray:
-        """(N, 3n) -> (3, N, M): the same samples, coordinate first and contiguous.
+        """
+        (N, 3n) -> (3, N, M): the same samples, coordinate first and contiguous.
 
         The cost works on whole x, y and z planes; this layout keeps numpy's inner loops
         on the long sample axis instead of on a trailing axis of length 3.

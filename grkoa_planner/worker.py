@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""One worker thread that runs the latest request; a newer request pre-empts it.
+"""
+One worker thread that runs the latest request; a newer request pre-empts it.
 
 The hand-off the node uses between its executor and the planner (ROS2_NOTES.md §2): a
 lock-protected slot holds the one pending request (a newer one replaces it: the latest
@@ -26,7 +27,8 @@ from typing import Any, Callable, List, Optional
 
 
 class LatestRequestWorker:
-    """Run ``run(job)`` on one thread for the latest submitted job, pre-empting older ones.
+    """
+    Run ``run(job)`` on one thread for the latest submitted job, pre-empting older ones.
 
     ``on_superseded(old, new)`` is called, on the submitting thread, for a job that a newer
     one replaced before it started. ``run`` must handle its own errors; the thread survives

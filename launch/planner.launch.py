@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""ros2 launch grkoa_planner planner.launch.py [params_file:=FILE] [rviz:=true].
+"""
+ros2 launch grkoa_planner planner.launch.py [params_file:=FILE] [rviz:=true].
 
 Starts the planner node with a scenario parameters file (default: the installed complex
 forest) and, with ``rviz:=true``, RViz with the installed ``planner.rviz``: the Path display

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Shared helpers for the ROS tests: a private DDS domain, the node as a process, a client.
+"""
+Shared helpers for the ROS tests: a private DDS domain, the node as a process, a client.
 
 - ``ros_domain`` (session fixture): picks a ROS_DOMAIN_ID of its own for this test run and
   sets it, with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, in ``os.environ`` for every
@@ -73,7 +74,8 @@ def _port_free(port: int) -> bool:
 
 
 def pick_domain_id(exclude: Sequence[int] = ()) -> int:
-    """Pick a ROS_DOMAIN_ID in 1..100 derived from the pid, skipping ids that look in use.
+    """
+    Pick a ROS_DOMAIN_ID in 1..100 derived from the pid, skipping ids that look in use.
 
     Skipped: ``exclude`` (e.g. the caller's own ROS_DOMAIN_ID) and any id whose first DDS
     unicast discovery port (7410 + 250 id, the RTPS port mapping) is already bound.
@@ -235,7 +237,8 @@ class RosClient:
 
     # ---- readiness --------------------------------------------------------------------
     def wait_for_planner(self, timeout: float = READY_TIMEOUT) -> bool:
-        """Wait until the planner's endpoints match and ~/status reaches this client.
+        """
+        Wait until the planner's endpoints match and ~/status reaches this client.
 
         A reader sees a writer as matched as soon as it knows of it, which may be before the
         writer knows of the reader: the first messages would then be lost. So, once every
@@ -331,7 +334,8 @@ class RosClient:
 
     @contextlib.contextmanager
     def cost_messages(self):
-        """Record ~/cost values (a list) while the block runs.
+        """
+        Record ~/cost values (a list) while the block runs.
 
         Matched on this side does not mean matched on the node's side yet (see
         ``wait_for_planner``): plan once and see a cost arrive before relying on the count.

@@ -19,9 +19,8 @@ import os
 import subprocess
 import sys
 
-import numpy as np
-
 from grkoa_planner.resources import config_path
+import numpy as np
 
 
 def run(*args):

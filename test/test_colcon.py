@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ROS way of installing: ``colcon build`` in a workspace, then the installed executable.
+"""
+The ROS way of installing: ``colcon build`` in a workspace, then the installed executable.
 
 The repository is copied to ``<tmp>/src/grkoa_planner`` and built with colcon from PyPI
 (colcon-core, colcon-ros, colcon-python-setup-py; setuptools < 80), as on a ROS 2 Jazzy
@@ -76,7 +77,8 @@ def workspace(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def install_env(workspace):
-    """Return os.environ as ``. install/setup.sh`` leaves it.
+    """
+    Return os.environ as ``. install/setup.sh`` leaves it.
 
     POSIX sh: ``install/setup.bash`` needs colcon-bash, which sources the same hooks.
     """

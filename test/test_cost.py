@@ -14,24 +14,23 @@
 
 """Cost: length, threat band, violations; and the exact verdict of check_path."""
 
-import numpy as np
-import pytest
-
 from grkoa_planner.cost import check_path, PathCost, segment_axis_distance
 from grkoa_planner.resources import config_path
 from grkoa_planner.scenario import Scenario
+import numpy as np
+import pytest
 
 COMPLEX = Scenario.from_yaml(config_path('complex_forest.yaml'))
 SIMPLE = Scenario.from_yaml(config_path('simple_forest.yaml'))
 
 
 def flat_world(**kw):
-    """A 100 x 100 x 100 box with one low, wide hill and one threat at (50, 50)."""
-    base = dict(hills_x=[20.0], hills_y=[80.0], hills_height=[30.0], hills_spread_x=[10.0],
-                hills_spread_y=[10.0], threats_x=[50.0], threats_y=[50.0],
-                threats_radius=[5.0], bounds_max=(100.0, 100.0, 100.0), uav_diameter=1.0,
-                safety_margin=4.0, clearance=2.0, start=(5.0, 50.0, 40.0),
-                goal=(95.0, 50.0, 40.0))
+    """Return a 100 x 100 x 100 box with one low, wide hill and one threat at (50, 50)."""
+    base = {'hills_x': [20.0], 'hills_y': [80.0], 'hills_height': [30.0], 'hills_spread_x': [10.0],
+            'hills_spread_y': [10.0], 'threats_x': [50.0], 'threats_y': [50.0],
+            'threats_radius': [5.0], 'bounds_max': (100.0, 100.0, 100.0), 'uav_diameter': 1.0,
+            'safety_margin': 4.0, 'clearance': 2.0, 'start': (5.0, 50.0, 40.0),
+            'goal': (95.0, 50.0, 40.0)}
     base.update(kw)
     return Scenario(**base)
 
@@ -142,8 +141,8 @@ def test_vectorised_cost_equals_row_by_row():
 
 def test_segment_distance_matches_brute_force():
     rng = np.random.default_rng(2)
-    A, B, C = rng.uniform(0, 10, (50, 2)), rng.uniform(0, 10, (50, 2)), rng.uniform(0, 10,
-                                                                                     (3, 2))
+    A, B = rng.uniform(0, 10, (50, 2)), rng.uniform(0, 10, (50, 2))
+    C = rng.uniform(0, 10, (3, 2))
     d = segment_axis_distance(A, B, C)     # (3, 50)
     t = np.linspace(0, 1, 20001)
     for k in range(3):
@@ -152,9 +151,9 @@ def test_segment_distance_matches_brute_force():
             assert d[k, i] == pytest.approx(np.hypot(*(pts - C[k]).T).min(), abs=1e-3)
 
 
-@pytest.mark.parametrize('kw, field', [(dict(check_spacing=0.0), 'cost.check_spacing'),
-                                       (dict(penalty=-1.0), 'cost.penalty'),
-                                       (dict(threat_weight=float('nan')), 'cost.threat_weight')])
+@pytest.mark.parametrize('kw, field', [({'check_spacing': 0.0}, 'cost.check_spacing'),
+                                       ({'penalty': -1.0}, 'cost.penalty'),
+                                       ({'threat_weight': float('nan')}, 'cost.threat_weight')])
 def test_bad_cost_options_raise(kw, field):
     with pytest.raises(ValueError, match=field):
         PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, **kw)

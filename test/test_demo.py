@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The README's demo (``python -m grkoa_planner.demo``), run as a user runs it.
+"""
+The README's demo (``python -m grkoa_planner.demo``), run as a user runs it.
 
 One demo run (module fixture) into a temporary directory, in the session's private ROS
 domain. Its bag is checked three ways:

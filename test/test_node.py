@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ROS node over real Fast DDS: the planner runs as a subprocess, the client here.
+"""
+The ROS node over real Fast DDS: the planner runs as a subprocess, the client here.
 
 One planner process serves the module (fixture ``planner``, seed fixed); tests that must
 kill a node, or start one with other parameters, start their own in a namespace of their

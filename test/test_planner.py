@@ -14,12 +14,11 @@
 
 """plan(): feasible paths on both forests, determinism, stopping, and its errors."""
 
-import numpy as np
-import pytest
-
 from grkoa_planner import plan, PlanResult, Scenario
 from grkoa_planner.cost import check_path
 from grkoa_planner.resources import config_path
+import numpy as np
+import pytest
 
 SIMPLE = Scenario.from_yaml(config_path('simple_forest.yaml'))
 COMPLEX = Scenario.from_yaml(config_path('complex_forest.yaml'))
@@ -74,18 +73,18 @@ def test_on_iteration_sees_every_iteration_and_should_stop_ends_early():
 
 
 @pytest.mark.parametrize('kwargs, field', [
-    (dict(goal=(94.0, 89.0, float('nan'))), 'goal'),
-    (dict(goal=(94.0, 89.0, 300.0)), 'goal z=300 is outside the bounds'),
-    (dict(start=(52.0, 52.0, 10.0)), 'start z=10 is below the terrain'),
-    (dict(goal=(45.0, 30.0, 200.0)), 'goal (45, 30) is inside threat 0'),
-    (dict(goal=(10.0, 10.0, 50.0)), 'equals start'),
-    (dict(algorithm='nope'), 'nope'),
-    (dict(population=1), 'population=1'),
-    (dict(population=2.5), 'population=2.5'),
-    (dict(iterations=-1), 'iterations=-1'),
-    (dict(seed=-7), 'seed=-7'),
-    (dict(waypoints=0), 'waypoints=0'),
-    (dict(samples=1), 'samples=1'),
+    ({'goal': (94.0, 89.0, float('nan'))}, 'goal'),
+    ({'goal': (94.0, 89.0, 300.0)}, 'goal z=300 is outside the bounds'),
+    ({'start': (52.0, 52.0, 10.0)}, 'start z=10 is below the terrain'),
+    ({'goal': (45.0, 30.0, 200.0)}, 'goal (45, 30) is inside threat 0'),
+    ({'goal': (10.0, 10.0, 50.0)}, 'equals start'),
+    ({'algorithm': 'nope'}, 'nope'),
+    ({'population': 1}, 'population=1'),
+    ({'population': 2.5}, 'population=2.5'),
+    ({'iterations': -1}, 'iterations=-1'),
+    ({'seed': -7}, 'seed=-7'),
+    ({'waypoints': 0}, 'waypoints=0'),
+    ({'samples': 1}, 'samples=1'),
 ])
 def test_invalid_input_raises_naming_the_field(kwargs, field):
     with pytest.raises(ValueError) as err:

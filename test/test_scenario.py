@@ -16,20 +16,19 @@
 
 import math
 
+from grkoa_planner.resources import config_path
+from grkoa_planner.scenario import Scenario
 import numpy as np
 import pytest
 import yaml
-
-from grkoa_planner.resources import config_path
-from grkoa_planner.scenario import Scenario
 
 SIMPLE = config_path('simple_forest.yaml')
 COMPLEX = config_path('complex_forest.yaml')
 
 
 def one_hill(**kw):
-    base = dict(hills_x=[50.0], hills_y=[40.0], hills_height=[80.0], hills_spread_x=[10.0],
-                hills_spread_y=[5.0], start=(5.0, 5.0, 10.0), goal=(95.0, 95.0, 10.0))
+    base = {'hills_x': [50.0], 'hills_y': [40.0], 'hills_height': [80.0], 'hills_spread_x': [10.0],
+            'hills_spread_y': [5.0], 'start': (5.0, 5.0, 10.0), 'goal': (95.0, 95.0, 10.0)}
     base.update(kw)
     return Scenario(**base)
 
@@ -107,22 +106,22 @@ def test_absent_threat_list_means_no_threats():
 
 
 @pytest.mark.parametrize('changes, field', [
-    (dict(hills_y=[1.0, 2.0]), 'terrain.hills'),
-    (dict(hills_spread_x=[0.0]), 'terrain.hills.spread_x[0]=0.0'),
-    (dict(hills_spread_y=[-3.0]), 'terrain.hills.spread_y[0]=-3.0'),
-    (dict(hills_height=[float('nan')]), 'terrain.hills.height'),
-    (dict(threats_x=[1.0], threats_y=[1.0], threats_radius=[-1.0]), 'threats.radius[0]'),
-    (dict(threats_x=[1.0, 2.0], threats_y=[1.0], threats_radius=[1.0]), 'threats'),
-    (dict(bounds_min=[0.0, 0.0, 300.0]), 'bounds.min z=300.0'),
-    (dict(bounds_max=[100.0, 100.0]), 'bounds.max'),
-    (dict(uav_diameter=0.0), 'uav.diameter=0.0'),
-    (dict(safety_margin=float('inf')), 'uav.safety_margin'),
-    (dict(start=(5.0, 5.0, float('nan'))), 'start'),
-    (dict(goal=(50.0, 40.0, 60.0)), 'goal z=60 is below the terrain (80.00)'),
-    (dict(goal=(150.0, 40.0, 60.0)), 'goal x=150 is outside the bounds'),
-    (dict(start=(20.0, 20.0, 50.0), threats_x=[21.0], threats_y=[20.0],
-          threats_radius=[2.0]), 'start (20, 20) is inside threat 0'),
-    (dict(frame_id=''), 'frame_id'),
+    ({'hills_y': [1.0, 2.0]}, 'terrain.hills'),
+    ({'hills_spread_x': [0.0]}, 'terrain.hills.spread_x[0]=0.0'),
+    ({'hills_spread_y': [-3.0]}, 'terrain.hills.spread_y[0]=-3.0'),
+    ({'hills_height': [float('nan')]}, 'terrain.hills.height'),
+    ({'threats_x': [1.0], 'threats_y': [1.0], 'threats_radius': [-1.0]}, 'threats.radius[0]'),
+    ({'threats_x': [1.0, 2.0], 'threats_y': [1.0], 'threats_radius': [1.0]}, 'threats'),
+    ({'bounds_min': [0.0, 0.0, 300.0]}, 'bounds.min z=300.0'),
+    ({'bounds_max': [100.0, 100.0]}, 'bounds.max'),
+    ({'uav_diameter': 0.0}, 'uav.diameter=0.0'),
+    ({'safety_margin': float('inf')}, 'uav.safety_margin'),
+    ({'start': (5.0, 5.0, float('nan'))}, 'start'),
+    ({'goal': (50.0, 40.0, 60.0)}, 'goal z=60 is below the terrain (80.00)'),
+    ({'goal': (150.0, 40.0, 60.0)}, 'goal x=150 is outside the bounds'),
+    ({'start': (20.0, 20.0, 50.0), 'threats_x': [21.0], 'threats_y': [20.0],
+      'threats_radius': [2.0]}, 'start (20, 20) is inside threat 0'),
+    ({'frame_id': ''}, 'frame_id'),
 ])
 def test_bad_scenarios_raise_naming_the_field(changes, field):
     with pytest.raises(ValueError) as err:

@@ -14,11 +14,10 @@
 
 """Trajectory: the clamped cubic B-spline and its basis matrix."""
 
+from grkoa_planner.trajectory import basis_matrix, clamped_knots, polyline_length, Trajectory
 import numpy as np
 import pytest
 from scipy.interpolate import BSpline
-
-from grkoa_planner.trajectory import basis_matrix, clamped_knots, polyline_length, Trajectory
 
 
 @pytest.mark.parametrize('n, m', [(1, 10), (2, 50), (5, 100), (8, 37)])

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The optimisers, by name: the four algorithms and the ablation variants of GRKOA/KOA.
+"""
+The optimisers, by name: the four algorithms and the ablation variants of GRKOA/KOA.
 
 ``make_optimizer(name, **hyper)`` builds one; ``hyper_parameters(name)`` gives the
 defaults of its hyper-parameters (used to declare the node's ROS parameters).

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The small interface every optimiser shares.
+"""
+The small interface every optimiser shares.
 
 An optimiser minimises a vectorised objective ``f(X: (N, D)) -> (N,)`` over a box
 ``[lb, ub]``. It knows nothing of paths or of ROS. The driving loop lives here, once:
@@ -48,7 +49,8 @@ class OptimizeResult:
 
 
 class Optimizer:
-    """Base class: owns the loop, the budget, the best-so-far and the callback.
+    """
+    Base class: owns the loop, the budget, the best-so-far and the callback.
 
     Subclasses set ``name`` and implement ``_initialize`` and ``_iterate``. Hyper-parameters
     are passed as keyword arguments to the constructor and validated there, naming the
@@ -144,7 +146,8 @@ def check_positive(name: str, value, allow_zero: bool = False) -> float:
 
 
 def check_number(name: str, value, allow_zero: bool = False, integer: bool = False):
-    """Like ``check_positive``, but refuse a bool, a string or any other non-number too.
+    """
+    Like ``check_positive``, but refuse a bool, a string or any other non-number too.
 
     With ``integer=True`` the value must be an integer (returned as ``int``).
     """

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""GRKOA, Gravitational-Reconfiguration KOA (ALGORITHMS.md §2).
+"""
+GRKOA, Gravitational-Reconfiguration KOA (ALGORITHMS.md §2).
 
 KOA (koa.py) with three changes, each behind a switch for ablation:
 
@@ -44,7 +45,8 @@ def mantegna_sigma(beta: float) -> float:
 
 
 class GRKOA(KOA):
-    """KOA plus inter-planet gravity, a Levy exploration step and a PSO exploitation step.
+    """
+    KOA plus inter-planet gravity, a Levy exploration step and a PSO exploitation step.
 
     Takes KOA's keyword arguments and: ``gravity``, ``levy``, ``pso`` (switch G1/G2/G3);
     ``partner_mode`` ('single': one random partner j != i; 'mean': the mean over all
@@ -135,7 +137,8 @@ class GRKOA(KOA):
 
     # ---- G2: Levy step in the exploration move (§2.2) ---------------------------------
     def _explore(self, q, rnd) -> np.ndarray:
-        """Move as KOA's Eq. 25 (with Fgs), plus levy_scale * s * (ub - lb) on every dimension.
+        """
+        Move as KOA's Eq. 25 (with Fgs), plus levy_scale * s * (ub - lb) on every dimension.
 
         The seed's formula drops Eq. 25's flag F2 and writes r for |n|; both are kept as in
         KOA (§2.2). Scale alternatives (not offered): the literal MATLAB 0.01 s is inert on
@@ -161,7 +164,8 @@ class GRKOA(KOA):
         return XB
 
     def _pso_velocity(self, q, rnd) -> np.ndarray:
-        """Update Vp on the exploiting rows and return it: (N, D) (§2.3, §2.6-7/8/10).
+        """
+        Update Vp on the exploiting rows and return it: (N, D) (§2.3, §2.6-7/8/10).
 
         P == X under KOA's elitism, so the cognitive term is zero (§2.6-9); it is kept so
         the update stays right if that ever changes. Vp is kept even if the move is

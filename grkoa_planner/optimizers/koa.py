@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""KOA, the Kepler Optimization Algorithm (Abdel-Basset et al. 2023; ALGORITHMS.md §1).
+"""
+KOA, the Kepler Optimization Algorithm (Abdel-Basset et al. 2023; ALGORITHMS.md §1).
 
 Synchronous ("parallel") semantics (§0, §1.8): every candidate of a sweep is computed from
 the sweep-start population and sun, the batch is evaluated at once, then elitism selects.
@@ -36,7 +37,8 @@ _VECTORS = 4                       # (N, D) uniform draws per sweep
 
 
 class KOA(Optimizer):
-    """Kepler Optimization Algorithm; the paper's version unless ``reference_mu_bug``.
+    """
+    Kepler Optimization Algorithm; the paper's version unless ``reference_mu_bug``.
 
     ``mu0``, ``gamma``: mu(t) = mu0 exp(-gamma t / Tmax) (Eq. 12). ``Tc``: number of
     saw-tooth cycles of a2 (Eq. 29). ``reference_mu_bug``: emulate the reference MATLAB
@@ -73,7 +75,8 @@ class KOA(Optimizer):
 
     # ---- the pieces of a sweep --------------------------------------------------------
     def _draw(self) -> SimpleNamespace:
-        """Draw every random number of a KOA sweep, in one fixed order (§1.3-1.7).
+        """
+        Draw every random number of a KOA sweep, in one fixed order (§1.3-1.7).
 
         One call per distribution keeps the overhead small; a subclass draws its own
         numbers after these, so that KOA's stream is unchanged when it draws none.
@@ -127,7 +130,8 @@ class KOA(Optimizer):
         return np.sqrt(mu * (q.MS + q.m) * np.abs(2 / (q.R + EPS) - 1 / (q.a1 + EPS)))
 
     def _overwritten_mu(self, q, rnd) -> np.ndarray:
-        """Return the mu that Eq. 15 sees for each planet in the MATLAB loop, (N,) (§1.9-1).
+        """
+        Return the mu that Eq. 15 sees for each planet in the MATLAB loop, (N,) (§1.9-1).
 
         Planet i sees the Eq. 16 factor Mr of the last planet before it that took
         branch A with Rn < 0.5, or mu(t) if there was none.
@@ -161,7 +165,8 @@ class KOA(Optimizer):
         return X + rnd.F2[:, None] * V + (F + np.abs(rnd.n))[:, None] * Umask * q.diff  # Eq. 25
 
     def _exploit_terms(self, q, rnd):
-        """Branch B pieces (Eqs. 26-27): the mean Xm (N, D) and the step h (Xm - Xa) (N, D).
+        """
+        Branch B pieces (Eqs. 26-27): the mean Xm (N, D) and the step h (Xm - Xa) (N, D).
 
         The code puts X_b in the mean and subtracts X_a; the paper swaps them (same law).
         """

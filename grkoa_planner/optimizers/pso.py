@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Global-best PSO with linearly decreasing inertia (Shi & Eberhart; ALGORITHMS.md §4).
+"""
+Global-best PSO with linearly decreasing inertia (Shi & Eberhart; ALGORITHMS.md §4).
 
 Fully connected topology: every particle sees the swarm's best ever (synchronous gbest,
 updated after the whole swarm). Particles always move: no greedy selection of X.
@@ -24,7 +25,8 @@ from .base import check_number, Optimizer
 
 
 class PSO(Optimizer):
-    """gbest PSO: inertia w_max -> w_min over the iterations, clamp, clip + reflect.
+    """
+    gbest PSO: inertia w_max -> w_min over the iterations, clamp, clip + reflect.
 
     ``w_max``, ``w_min``: inertia schedule; ``c1``, ``c2``: cognitive and social
     coefficients; ``vmax_frac``: |V| <= vmax_frac * (ub - lb).

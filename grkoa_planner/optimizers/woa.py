@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""WOA, the Whale Optimization Algorithm (Mirjalili & Lewis 2016; ALGORITHMS.md §3).
+"""
+WOA, the Whale Optimization Algorithm (Mirjalili & Lewis 2016; ALGORITHMS.md §3).
 
 The reference code's semantics (§3.2): r1, r2, p and l are scalars per whale, the random
 whale of the search move is drawn per dimension, and l follows the code's own schedule.
@@ -31,7 +32,8 @@ L_MODES = ('reference', 'paper')
 
 
 class WOA(Optimizer):
-    """Whale Optimization Algorithm, vectorised over the pod (§3.3).
+    """
+    Whale Optimization Algorithm, vectorised over the pod (§3.3).
 
     ``b``: spiral constant (Eq. 2.5). ``l_mode``: 'reference', l = (a2 - 1) U + 1 with a2
     from -1 to -2, or 'paper', l ~ U(-1, 1). ``per_dim_random``: the reference per-dimension
