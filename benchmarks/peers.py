@@ -59,6 +59,7 @@ from grkoa_planner.optimizers import make_optimizer  # noqa: E402
 from grkoa_planner.resources import config_path  # noqa: E402
 from grkoa_planner.trajectory import polyline_length  # noqa: E402
 import numpy as np  # noqa: E402
+from plan_speed import cpu_model  # noqa: E402 - the machine line, shared
 
 try:
     from mealpy import FloatVar, Problem, PSO as MealpyPSO, WOA as MealpyWOA  # noqa: E402
@@ -391,7 +392,7 @@ def main(argv=None):
     if args.core >= 0 and hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {args.core})
     print(f'machine: {platform.machine()}, {os.cpu_count()} cores, '
-          f'{_cpu_model()}; Python {platform.python_version()}, numpy {np.__version__}; '
+          f'{cpu_model()}; Python {platform.python_version()}, numpy {np.__version__}; '
           f'pinned to core {args.core}; {args.runs} runs per optimiser, {args.ompl_runs} per '
           f'OMPL planner and limit; pop {POPULATION} x {ITERATIONS} iterations '
           f'= {EVALUATIONS} evaluations; load average {os.getloadavg()[0]:.2f} at start')
@@ -453,17 +454,6 @@ def _table(title: str, header: str, lines: List[str]):
     for line in lines:
         print(line)
     sys.stdout.flush()
-
-
-def _cpu_model():
-    try:
-        with open('/proc/cpuinfo') as fh:
-            for line in fh:
-                if line.startswith('model name'):
-                    return line.split(':', 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or 'unknown CPU'
 
 
 if __name__ == '__main__':

@@ -65,7 +65,7 @@ def main(argv=None):
         os.sched_setaffinity(0, {args.core})
     timer = ObjectiveTimer()
     print(f'machine: {platform.machine()}, {os.cpu_count()} cores, '
-          f'{_cpu_model()}; Python {platform.python_version()}, numpy {np.__version__}; '
+          f'{cpu_model()}; Python {platform.python_version()}, numpy {np.__version__}; '
           f'pinned to core {args.core}; {args.runs} runs each, pop 30 x 50 iterations')
     print()
     print('| forest | algorithm | median ms | p95 ms | objective ms (median) | objective share '
@@ -89,7 +89,7 @@ def main(argv=None):
     return 0
 
 
-def _cpu_model():
+def cpu_model():
     try:
         with open('/proc/cpuinfo') as fh:
             for line in fh:
