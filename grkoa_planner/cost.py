@@ -120,9 +120,11 @@ class PathCost:
     def terms(self, X: np.ndarray) -> CostTerms:
         """All terms of the objective for a population X (N, 3n)."""
         X = np.asarray(X, dtype=float)
-        x, y, z = self.trajectory.sample_xyz(X)             # each (N, M)
+        Q = self.trajectory.sample_xyz(X)                   # (3, N, M)
+        x, y, z = Q
         N = x.shape[0]
-        dx, dy, dz = np.diff(x, axis=1), np.diff(y, axis=1), np.diff(z, axis=1)  # (N, M-1)
+        dQ = Q[:, :, 1:] - Q[:, :, :-1]                     # (3, N, M-1) segment steps
+        dx, dy, dz = dQ
         seg_len = np.sqrt(dx * dx + dy * dy + dz * dz)      # (N, M-1)
         length = seg_len.sum(axis=1)                        # (N,)
 
@@ -142,8 +144,8 @@ class PathCost:
 
         # Bounds. The spline lies in its control points' convex hull, and the box is
         # convex, so only rows whose waypoints leave the box can put samples outside it.
-        rows = np.flatnonzero(np.any((X < self.lb) | (X > self.ub), axis=1))
-        if rows.size:
+        if (X < self.lb).any() or (X > self.ub).any():
+            rows = np.flatnonzero(np.any((X < self.lb) | (X > self.ub), axis=1))
             Pr = np.stack([x[rows], y[rows], z[rows]], axis=-1)   # (r, M, 3)
             out = (np.maximum(self.scenario.bounds_min - Pr, 0.0)
                    + np.maximum(Pr - self.scenario.bounds_max, 0.0)).sum(axis=2)  # (r, M)
@@ -213,7 +215,7 @@ def _segment_distance(ax, ay, dx, dy, C):
     the long segment axis rather than over a trailing axis of length 2. Returns (K, ...).
     """
     denom = dx * dx + dy * dy                               # (...)
-    inv = np.divide(1.0, denom, out=np.zeros_like(denom), where=denom > 0)
+    inv = 1.0 / np.maximum(denom, 1e-300)   # a zero-length segment gives t = 0: its start
     shape = (-1,) + (1,) * ax.ndim
     px = C[:, 0].reshape(shape) - ax                        # (K, ...)
     py = C[:, 1].reshape(shape) - ay
