@@ -40,7 +40,9 @@ after initialisation and after every iteration (iterations + 1 messages per plan
 
 from dataclasses import dataclass
 import itertools
+import signal
 import sys
+import threading
 from typing import Any, Optional
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -58,6 +60,7 @@ from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from std_msgs.msg import Float64
 
@@ -68,6 +71,7 @@ from .worker import LatestRequestWorker
 
 WORKER_JOIN_SECONDS = 5.0
 SPIN_PERIOD = 0.2            # seconds; the longest the executor waits without work
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 @dataclass(eq=False)
@@ -383,11 +387,18 @@ def _fmt(value: Any) -> str:
 def main(args=None) -> int:
     """Run the node until Ctrl-C or SIGTERM (exit 0); exit 1 on invalid parameters."""
     logger = rclpy.logging.get_logger(contract.NODE_NAME)
+    # rclpy's own SIGINT/SIGTERM handler shuts the context down at once, from under the
+    # executor and the worker: it raced the executor's wait set (RCLError, exit 1) and the
+    # worker's last log lines ("Failed to publish log message to rosout") in about one
+    # busy run in thirty. So the signal only asks to stop; main then stops the worker,
+    # destroys the node and shuts rclpy down, in that order.
+    stop = threading.Event()
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
         logger.fatal(f'cannot start: {exc}')
         return 2
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS}
     try:
         try:
             node = PlannerNode()
@@ -397,10 +408,9 @@ def main(args=None) -> int:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
-            # Not executor.spin(): rclpy 7.1's SIGTERM handler can shut the context down just
-            # after it woke the executor, leaving spin() waiting forever (seen in about one
-            # run in seven). A bounded wait makes the shutdown certain.
-            while node.context.ok():
+            # A bounded wait: a Python signal handler runs only between waits, so a stop
+            # is seen within SPIN_PERIOD.
+            while not stop.is_set() and node.context.ok():
                 executor.spin_once(timeout_sec=SPIN_PERIOD)
         finally:
             node.shutdown()      # stops the plan in progress and joins the worker
@@ -410,6 +420,8 @@ def main(args=None) -> int:
         pass
     finally:
         rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return 0
 
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""A fast subset of the stress suite (test/stress/, issue 5) in the regular test run.
+"""
+A fast subset of the stress suite (test/stress/, issue 5) in the regular test run.
 
 The scenarios are the very functions the stress scripts run, with small counts: a short
 flood, a few soak pairs, a handful of bad inputs, one client killed mid-plan and one
@@ -27,8 +28,9 @@ from grkoa_planner import plan, Scenario
 import numpy as np
 import pytest
 from stress import bad_input, client_faults, goal_flood, random_soak, signals
-from stress.common import CONFIG, normalise_reason, proc_status, tally
+from stress.common import CONFIG, proc_status
 from stress.feasibility import World
+from stress.figures import normalise_reason, tally
 
 WORLD = World.from_file(CONFIG)
 START, GOAL = (10.0, 10.0, 50.0), (94.0, 89.0, 150.0)

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Stress and fault scenarios for the planner node (issue 5); figures in docs/RELIABILITY.md.
+"""
+Stress and fault scenarios for the planner node (issue 5); figures in docs/RELIABILITY.md.
 
 Each scenario is one command, run from the repository root::
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Bad-input barrage: bad poses and bad parameter values, each followed by a good goal.
+"""
+Bad-input barrage: bad poses and bad parameter values, each followed by a good goal.
 
 Every class below is sent ``--rounds`` times, in a shuffled order, each time followed by a
 valid goal. A bad pose must be refused with a 'rejected' ~/status naming the field, start
@@ -35,9 +36,9 @@ if not __package__:   # run as a script: import stress and ros_util from test/, 
 import numpy as np  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from ros_util import pose  # noqa: E402
-from stress.common import (add_budget_figure, CONFIG, ends_at, environment_figure,  # noqa: E402
-                           path_problems, percentiles, Report, script_main, Session,
-                           stop_and_count, tally, warm_up)
+from stress.common import CONFIG, ends_at, path_problems, Session, warm_up  # noqa: E402
+from stress.figures import (add_budget_figure, environment_figure, percentiles,  # noqa: E402
+                            Report, script_main, stop_and_count, tally)
 
 NAN, INF = float('nan'), float('inf')
 ARRAY = Parameter.Type.DOUBLE_ARRAY
@@ -259,7 +260,7 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
                             f"<- {r['reason'][:110]}" for name, r in rows.items()})
     goals = tally(statuses, source='goal_pose')
     report.figure('goals received (~/status | node log)',
-                  f"{goals['received']} | {logged['accepted'] + logged['goal_refused']}")
+                  f"{goals['received']} | {logged['goal_accepted'] + logged['goal_refused']}")
     report.figure('paths published (succeeded on ~/status)',
                   counts['states'].get('succeeded', 0))
     report.figure('good goals whose best path was infeasible (failed, nothing published)',
@@ -295,7 +296,7 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--rounds', type=int, default=3)
     parser.add_argument('--seed', type=int, default=0)
     return script_main(run, parser, argv)

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Client faults: ``kill -9`` of a client process in the middle of a plan, then a new one.
+"""
+Client faults: ``kill -9`` of a client process in the middle of a plan, then a new one.
 
 Each round makes the next plan endless (planner.iterations = 10,000,000, so it runs until
 pre-empted), starts client A, lets the plan run, and SIGKILLs A at a random moment. A is,
@@ -36,8 +37,9 @@ if not __package__:   # run as a script: import stress and ros_util from test/, 
 
 import numpy as np  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from stress.common import (CONFIG, environment_figure, path_problems, percentiles,  # noqa: E402
-                           Report, script_main, Session, stop_and_count, tally, warm_up)
+from stress.common import CONFIG, path_problems, Session, warm_up  # noqa: E402
+from stress.figures import (environment_figure, percentiles, Report, script_main,  # noqa: E402
+                            stop_and_count, tally)
 
 KINDS = ('goal publisher', 'get_plan caller', 'flooder', 'path subscriber')
 ENDLESS = 10_000_000
@@ -147,7 +149,8 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
     goals = tally(statuses, source='goal_pose')
     report.figure('rounds', f'{rounds} x {len(kinds)} kinds: {", ".join(kinds)}')
     report.figure('goals received (~/status | node log)',
-                  f"{goals['received']} | {logged['accepted'] + logged['goal_refused']}")
+                  f"{goals['received']} | {logged['goal_accepted'] + logged['goal_refused']}")
+    report.figure('~/get_plan requests (node log)', logged['get_plan_accepted'])
     report.figure('paths published (succeeded on ~/status | log)',
                   f"{counts['states'].get('succeeded', 0)} | {logged['succeeded']}")
     report.figure('pre-empted plans (~/status | log)',
@@ -181,7 +184,7 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--rounds', type=int, default=3)
     parser.add_argument('--seed', type=int, default=0)
     return script_main(run, parser, argv)

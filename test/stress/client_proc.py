@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""A client of the planner in a process of its own; the stress scripts start and kill it.
+"""
+A client of the planner in a process of its own; the stress scripts start and kill it.
 
     client_proc.py flood --goals-file F --rate HZ [--pause S]   goals in bursts, paced
     client_proc.py goal X Y Z [--timeout S]                     one goal, wait for its path
@@ -107,7 +108,7 @@ def hold(client: RosClient, goal, ask: bool) -> int:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--namespace', default='')
     parser.add_argument('--timeout', type=float, default=30.0)
     sub = parser.add_subparsers(dest='command', required=True)

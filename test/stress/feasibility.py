@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""An independent judge of published paths: the scenario re-read, the checks re-written.
+"""
+An independent judge of published paths: the scenario re-read, the checks re-written.
 
 Nothing here imports the planner. ``World`` reads the scenario's ROS parameters file with
 plain YAML, and ``World.check`` decides whether a polyline is flyable by its own code:

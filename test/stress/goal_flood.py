@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Goal flood: 2,000 valid goals at ~200 Hz from another process, in bursts.
+"""
+Goal flood: 2,000 valid goals at ~200 Hz from another process, in bursts.
 
 A client process publishes the goals in ``--bursts`` bursts at ``--rate`` Hz with a pause
 after each; the script's own observer counts ~/status, checks every path it receives with
@@ -34,9 +35,9 @@ if not __package__:   # run as a script: import stress and ros_util from test/, 
 
 import numpy as np  # noqa: E402
 
-from stress.common import (add_budget_figure, CONFIG, ends_at, environment_figure,  # noqa: E402
-                           path_problems, percentiles, Report, script_main, Session,
-                           stop_and_count, tally, warm_up)
+from stress.common import CONFIG, ends_at, path_problems, Session, warm_up  # noqa: E402
+from stress.figures import (add_budget_figure, environment_figure, percentiles,  # noqa: E402
+                            Report, script_main, stop_and_count, tally)
 
 
 def _goals(world, rng, goals: int, bursts: int):
@@ -106,7 +107,7 @@ def run(goals: int = 2000, rate: float = 200.0, bursts: int = 10, pause: float =
                   f'{max(rates, default=0):.0f} Hz, max lateness '
                   f"{(done or {}).get('max_lateness', float('nan')) * 1e3:.1f} ms)")
     report.figure('goals received (~/status | node log)',
-                  f"{counts['received']} | {logged['accepted'] + logged['goal_refused']}")
+                  f"{counts['received']} | {logged['goal_accepted'] + logged['goal_refused']}")
     report.figure('paths published (succeeded on ~/status | log)',
                   f"{counts['states'].get('succeeded', 0)} | {logged['succeeded']}")
     report.figure('paths received by the observer', len(paths))
@@ -139,7 +140,7 @@ def run(goals: int = 2000, rate: float = 200.0, bursts: int = 10, pause: float =
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--goals', type=int, default=2000)
     parser.add_argument('--rate', type=float, default=200.0)
     parser.add_argument('--bursts', type=int, default=10)

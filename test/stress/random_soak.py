@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Random-goal soak: 500 random valid start/goal pairs, one after another.
+"""
+Random-goal soak: 500 random valid start/goal pairs, one after another.
 
 Pairs alternate between the two ways in: start_pose then goal_pose (topics), and one
 ~/get_plan call carrying both. Every path received, on planned_path or as a service
@@ -35,9 +36,9 @@ if not __package__:   # run as a script: import stress and ros_util from test/, 
 from grkoa_msgs_py.convert import msg_to_path  # noqa: E402
 import numpy as np  # noqa: E402
 from ros_util import pose  # noqa: E402
-from stress.common import (add_budget_figure, CONFIG, ends_at, environment_figure,  # noqa: E402
-                           path_problems, percentiles, Report, script_main, Session,
-                           stop_and_count, tally, warm_up)
+from stress.common import CONFIG, ends_at, path_problems, Session, warm_up  # noqa: E402
+from stress.figures import (add_budget_figure, environment_figure, percentiles,  # noqa: E402
+                            Report, script_main, stop_and_count, tally)
 
 TERMINAL = ('succeeded', 'failed', 'preempted')
 PAIR_TIMEOUT = 30.0
@@ -139,7 +140,7 @@ def run(pairs: int = 500, seed: int = 0, domain=None, namespace: str = '',
     counts = tally(statuses)
     report.figure('pairs', f'{pairs} ({(pairs + 1) // 2} via start_pose + goal_pose, '
                   f'{pairs // 2} via ~/get_plan)')
-    report.figure('goals received (~/status | node log)',
+    report.figure('requests received, goal_pose + ~/get_plan (~/status | node log)',
                   f"{counts['received']} | {logged['accepted'] + logged['goal_refused']}")
     report.figure('outcomes', outcomes)
     report.figure('paths published (succeeded on ~/status | log)',
@@ -175,7 +176,7 @@ def run(pairs: int = 500, seed: int = 0, domain=None, namespace: str = '',
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--pairs', type=int, default=500)
     parser.add_argument('--seed', type=int, default=0)
     return script_main(run, parser, argv)

@@ -12,17 +12,19 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Signals: SIGINT and SIGTERM at random moments during planning, 20 times each.
+"""
+Signals: SIGINT and SIGTERM at random moments during planning, 20 times each.
 
 Each run starts a fresh node in a namespace of its own and sends it work in one of two
 ways, drawn at random: one endless plan (planner.iterations = 10,000,000), or a stream of
-short plans (the file's budget) with goals at ~30 Hz and ~/get_plan calls still waiting,
+short plans (the file's budget) with goals at ~150 Hz and ~/get_plan calls waiting,
 so that the signal lands in any state: mid-iteration, publishing, answering a service,
 between plans. Once the first plan is under way the script waits a random 0..0.8 s and
 sends the signal. The node must exit 0 within the bound, with no traceback and nothing
 but log lines on its output.
 
     .venv/bin/python test/stress/signals.py [--runs 20] [--bound 2.0] [--seed 0]
+        [--modes 'endless plan,stream of plans']
 """
 
 import argparse
@@ -39,20 +41,21 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.srv import GetPlan  # noqa: E402
 import numpy as np  # noqa: E402
 from ros_util import pose  # noqa: E402
-from stress.common import (CONFIG, environment_figure, log_counts,  # noqa: E402
-                           path_problems, Report, script_main, Session, tally)
+from stress.common import CONFIG, path_problems, Session  # noqa: E402
+from stress.figures import environment_figure, log_counts, Report, script_main, tally  # noqa: E402
 
 ENDLESS = 10_000_000
+STREAM_HZ = 150.0     # keeps the executor waking up, so a signal can land anywhere in it
 LOG_PREFIXES = ('[INFO]', '[WARN]', '[DEBUG]')
 
 
 def _stream(observer, world, seed: int, stop: threading.Event) -> None:
-    """Goals at ~30 Hz and a ~/get_plan call every fifth, until ``stop``."""
+    """Goals at ~150 Hz, every seventh a ~/get_plan call instead, until ``stop``."""
     rng = np.random.default_rng(seed)
     k = 0
-    while not stop.wait(1.0 / 30.0):
+    while not stop.wait(1.0 / STREAM_HZ):
         goal = world.random_point(rng)
-        if k % 5 == 4:
+        if k % 7 == 6:
             observer.get_plan_client.call_async(GetPlan.Request(start=PoseStamped(),
                                                                 goal=pose(goal)))
         else:
@@ -113,11 +116,22 @@ def _one_run(session, k: int, sig: int, mode: str, rng, bound: float) -> dict:
     row['stray'] = [line for line in log.splitlines()
                     if line.strip() and not line.startswith(LOG_PREFIXES)]
     row['abandoned'] = 'abandoned: shutting down' in log
-    if row['code'] != 0 or row['tracebacks'] or row['errors'] or row.get('error'):
+    if row['code'] != 0 or row['tracebacks'] or row['errors'] or row.get('error') \
+            or row['stray']:
         row['log'] = log                   # kept for the report: the evidence of a failure
     planner.node.remove_log()
     session.planners.remove(planner)
     return row
+
+
+def _sum_tallies(tallies) -> dict:
+    total = {'received': 0, 'states': {}, 'refusals': {}}
+    for t in tallies:
+        total['received'] += t['received']
+        for key in ('states', 'refusals'):
+            for k, v in t[key].items():
+                total[key][k] = total[key].get(k, 0) + v
+    return total
 
 
 def run(runs: int = 20, bound: float = 2.0, seed: int = 0, domain=None, namespace: str = '',
@@ -143,8 +157,10 @@ def run(runs: int = 20, bound: float = 2.0, seed: int = 0, domain=None, namespac
     for r in rows:
         states[r.get('state', '?')] = states.get(r.get('state', '?'), 0) + 1
     report.figure('last ~/status state before the signal', states)
-    statuses = [s for r in rows for s in r.get('statuses', [])]
-    goals, counts = tally(statuses, source='goal_pose'), tally(statuses)
+    # Request ids start again at 1 in every node: count each run, then add up.
+    per_run = [r.get('statuses', []) for r in rows]
+    goals = _sum_tallies([tally(st, source='goal_pose') for st in per_run])
+    counts = _sum_tallies([tally(st) for st in per_run])
     bad = [p for r in rows for m in r.get('paths', []) for p in
            [path_problems(session.world, m)] if p]
     report.figure('goals received (~/status, all runs)', goals['received'])
@@ -200,10 +216,13 @@ def run(runs: int = 20, bound: float = 2.0, seed: int = 0, domain=None, namespac
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--runs', type=int, default=20, help='runs per signal')
     parser.add_argument('--bound', type=float, default=2.0, help='seconds to exit')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--modes', default='endless plan,stream of plans',
+                        type=lambda text: tuple(m.strip() for m in text.split(',')),
+                        help="comma-separated: 'endless plan', 'stream of plans'")
     return script_main(run, parser, argv)
 
 
