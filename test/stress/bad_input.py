@@ -287,11 +287,7 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
                  '; '.join(f for f in failures if 'next good' in f)[:300])
     report.check('infeasible paths published = 0', not bad_paths,
                  '; '.join(bad_paths[0]) if bad_paths else '')
-    report.check('node alive throughout', alive)
-    report.check('no traceback or error in the node log',
-                 logged['tracebacks'] == 0 and logged['errors'] == 0,
-                 f"{logged['tracebacks']} tracebacks, {logged['errors']} errors")
-    report.check('node exit code 0', code == 0, f'{code}')
+    report.node_health(alive, logged, code)
     return report
 
 

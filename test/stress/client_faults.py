@@ -172,14 +172,7 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
     report.check('infeasible paths published = 0', not bad, '; '.join(bad[0]) if bad else '')
     report.check('killed clients died of SIGKILL', all(c == -9 for c in a_codes)
                  and len(a_codes) == rounds * len(kinds), str(sorted(set(a_codes))))
-    report.check('every accepted request ended exactly once (node log)',
-                 not logged['unfinished'] and not logged['finished_twice'],
-                 f"unfinished {logged['unfinished'][:5]}, twice {logged['finished_twice'][:5]}")
-    report.check('node alive throughout', alive)
-    report.check('no traceback or error in the node log',
-                 logged['tracebacks'] == 0 and logged['errors'] == 0,
-                 f"{logged['tracebacks']} tracebacks, {logged['errors']} errors")
-    report.check('node exit code 0', code == 0, f'{code}')
+    report.node_health(alive, logged, code, ended_once=True)
     return report
 
 

@@ -161,6 +161,24 @@ class Report:
         self.criteria.append((name, bool(passed), detail))
         return bool(passed)
 
+    def node_health(self, alive: bool, logged: dict, code, ended_once: bool = False) -> None:
+        """
+        Check what every scenario asks of the node itself.
+
+        It stayed alive, its log has no traceback or error line, it exited 0; with
+        ``ended_once``, also that every accepted request ended exactly once.
+        """
+        if ended_once:
+            self.check('every accepted request ended exactly once (node log)',
+                       not logged['unfinished'] and not logged['finished_twice'],
+                       f"unfinished {logged['unfinished'][:5]}, "
+                       f"twice {logged['finished_twice'][:5]}")
+        self.check('node alive throughout', alive)
+        self.check('no traceback or error in the node log',
+                   logged['tracebacks'] == 0 and logged['errors'] == 0,
+                   f"{logged['tracebacks']} tracebacks, {logged['errors']} errors")
+        self.check('node exit code 0', code == 0, f'{code}')
+
     def resources(self, start: Optional[dict], end: Optional[dict], peak: dict,
                   label: str = 'node') -> None:
         """Figures and criteria for RSS and threads: constant threads, RSS growth < 20 MB."""

@@ -164,14 +164,7 @@ def run(pairs: int = 500, seed: int = 0, domain=None, namespace: str = '',
     report.check('no valid pair refused', outcomes['rejected'] == 0, str(counts['refusals']))
     report.check('no pair pre-empted (one at a time)', outcomes['preempted'] == 0)
     report.check("a 'failed' status carries feasible=false", mismatch == 0)
-    report.check('every accepted request ended exactly once (node log)',
-                 not logged['unfinished'] and not logged['finished_twice'],
-                 f"unfinished {logged['unfinished'][:5]}, twice {logged['finished_twice'][:5]}")
-    report.check('node alive throughout', alive)
-    report.check('no traceback or error in the node log',
-                 logged['tracebacks'] == 0 and logged['errors'] == 0,
-                 f"{logged['tracebacks']} tracebacks, {logged['errors']} errors")
-    report.check('node exit code 0', code == 0, f'{code}')
+    report.node_health(alive, logged, code, ended_once=True)
     return report
 
 
