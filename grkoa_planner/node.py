@@ -56,7 +56,8 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.exceptions import ParameterException, ParameterUninitializedException
+from rclpy.exceptions import ParameterException, ParameterNotDeclaredException, \
+    ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -159,11 +160,30 @@ class PlannerNode(Node):
         try:
             settings_from_parameters(values)
         except ValueError as exc:
-            names = ', '.join(p.name for p in parameters)
-            self._log().warn(f'parameter change refused ({names}): {exc}')
-            self._publish_status(REJECTED, f'parameters: {exc}', source='parameters')
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
+
+    def set_parameters_atomically(self, parameter_list) -> SetParametersResult:
+        """
+        Set parameters as rclpy does, and report every refusal on the log and ~/status.
+
+        Both parameter services come through here. rclpy itself refuses a wrong type or a
+        value outside a descriptor's range before ``_on_set_parameters`` sees it; reporting
+        here covers those refusals as well as the node's own.
+        """
+        names = ', '.join(p.name for p in parameter_list)
+        try:
+            result = super().set_parameters_atomically(parameter_list)
+        except ParameterNotDeclaredException as exc:
+            self._report_refusal(names, str(exc))
+            raise
+        if not result.successful:
+            self._report_refusal(names, result.reason)
+        return result
+
+    def _report_refusal(self, names: str, reason: str) -> None:
+        self._log().warn(f'parameter change refused ({names}): {reason}')
+        self._publish_status(REJECTED, f'parameters: {reason}', source='parameters')
 
     def _on_parameters_set(self, parameters) -> None:
         settings = settings_from_parameters(self._values())

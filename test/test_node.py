@@ -425,11 +425,10 @@ def test_invalid_parameter_update_is_rejected_and_the_scenario_kept(client, case
     assert _same(client.get_parameters(*names), before)
     status, msg = plan_goal(client, GOAL)
     assert status['iteration'] == 50 and check_path(FOREST, msg_to_path(msg)).feasible
-    # rclpy itself refuses a wrong type or a value out of the descriptor's range, before the
-    # node's callback sees it; everything else is the node's whole-set validation.
-    if case not in ('wrong type', 'out of range'):
-        rejected = client.wait_status(status_for('rejected', source='parameters'), since)
-        assert rejected and expected in rejected['reason']
+    # Every refusal is reported on ~/status, also those rclpy makes itself (a wrong type, a
+    # value out of the descriptor's range) before the node's validation sees them.
+    rejected = client.wait_status(status_for('rejected', source='parameters'), since)
+    assert rejected and expected in rejected['reason']
 
 
 def _same(a, b):
