@@ -19,6 +19,8 @@ matplotlib is imported lazily with the Agg backend, so plotting works headless a
 rest of the package never pays for the import.
 """
 
+import os
+
 import numpy as np
 
 
@@ -76,6 +78,8 @@ def plot_paths(scenario, paths, out, title=''):
     if title:
         fig.suptitle(title)
     fig.tight_layout()
+    folder = os.path.dirname(os.path.abspath(out))
+    os.makedirs(folder, exist_ok=True)
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out

@@ -29,7 +29,7 @@ def run(*args):
 
 
 def test_plan_json_parses_and_matches_the_contract(tmp_path):
-    out = tmp_path / 'path.png'
+    out = tmp_path / 'new folder' / 'path.png'     # a folder that does not exist yet
     p = run('--config', config_path('complex_forest.yaml'), '--start', '10', '10', '50',
             '--goal', '94', '89', '150', '--seed', '1', '--json', '--plot', str(out))
     assert p.returncode == 0, p.stderr
