@@ -118,7 +118,7 @@ class GRKOA(KOA):
         """s_i Fgp_ij for one random partner j_i != i (§2.1-1..5): (N,)."""
         X, j = self.X, rnd.j
         d = X - X[j]                                                   # (N, D)
-        dn = np.sqrt(np.einsum('ij,ij->i', d, d)) / (pdist(X).max() + EPS)  # (N,) §2.1-2
+        dn = np.sqrt(np.einsum('ij,ij->i', d, d)) / (_max_pair_distance(X) + EPS)  # §2.1-2
         # mu(t) of Eq. 12 (the MATLAB overwrite of §1.9-1 touches Eq. 15 only).
         Fgp = (0.5 * (self.e + self.e[j]) * q.mu * q.mn * q.mn[j] / (dn ** 2 + EPS)
                + rnd.r2)                                               # (N,)
@@ -186,3 +186,16 @@ class GRKOA(KOA):
             better = fc < self.fP                                        # (N,)
             self.P[better] = Xc[better]
             self.fP[better] = fc[better]
+
+
+def _max_pair_distance(X: np.ndarray) -> float:
+    """
+    Return the largest distance between two rows of X (N, D).
+
+    From the Gram matrix, |xi|^2 + |xj|^2 - 2 xi.xj: one matrix product instead of scipy's
+    pdist, whose call overhead was a quarter of a GRKOA sweep. It differs from pdist's value
+    by rounding only (final path lengths by <= 4e-13 over 600 runs).
+    """
+    sq = np.einsum('ij,ij->i', X, X)                                   # (N,)
+    D2 = sq[:, None] + sq[None, :] - 2.0 * (X @ X.T)                   # (N, N)
+    return float(np.sqrt(max(D2.max(), 0.0)))
