@@ -42,6 +42,7 @@ import socket
 import subprocess
 import sys
 import time
+from typing import Sequence
 
 import numpy as np
 
@@ -66,25 +67,28 @@ class DemoError(RuntimeError):
 
 # ---- environment ------------------------------------------------------------------------
 def _port_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind(('0.0.0.0', port))
-        except OSError:
-            return False
+    for host in ('127.0.0.1', '0.0.0.0'):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind((host, port))
+            except OSError:
+                return False
     return True
 
 
-def pick_domain_id() -> int:
+def pick_domain_id(exclude: Sequence[int] = ()) -> int:
     """
-    Return a ROS_DOMAIN_ID in 1..100, from the pid, skipping ids whose ports are bound.
+    Return a ROS_DOMAIN_ID in 1..100, from the pid, skipping ids that look in use.
 
-    An id is taken as in use when its multicast discovery port (7400 + 250 id) or its
-    first unicast discovery port (7410 + 250 id) is already bound (the RTPS port mapping).
+    Skipped: ``exclude`` (e.g. the caller's own ROS_DOMAIN_ID) and any id whose multicast
+    discovery port (7400 + 250 id) or first unicast discovery port (7410 + 250 id) is
+    already bound (the RTPS port mapping). The tests pick their domains with it too.
     """
     start = os.getpid() % 100
     for k in range(100):
         domain = 1 + (start + k) % 100
-        if _port_free(7400 + 250 * domain) and _port_free(7410 + 250 * domain):
+        if domain not in exclude and _port_free(7400 + 250 * domain) \
+                and _port_free(7410 + 250 * domain):
             return domain
     raise DemoError('no free ROS domain id in 1..100; set ROS_DOMAIN_ID')
 

@@ -29,7 +29,6 @@ import contextlib
 import ctypes
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -41,6 +40,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import parse_status
+from grkoa_planner.demo import pick_domain_id
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 import pytest
@@ -63,31 +63,6 @@ def private_name(name: str, namespace: str = '', node: str = NODE) -> str:
 
 
 # ---- a domain of our own ----------------------------------------------------------------
-def _port_free(port: int) -> bool:
-    for host in ('127.0.0.1', '0.0.0.0'):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind((host, port))
-            except OSError:
-                return False
-    return True
-
-
-def pick_domain_id(exclude: Sequence[int] = ()) -> int:
-    """
-    Pick a ROS_DOMAIN_ID in 1..100 derived from the pid, skipping ids that look in use.
-
-    Skipped: ``exclude`` (e.g. the caller's own ROS_DOMAIN_ID) and any id whose first DDS
-    unicast discovery port (7410 + 250 id, the RTPS port mapping) is already bound.
-    """
-    start = os.getpid() % 100
-    for k in range(100):
-        domain = 1 + (start + k) % 100
-        if domain not in exclude and _port_free(7410 + 250 * domain):
-            return domain
-    raise RuntimeError('no free ROS domain id in 1..100')
-
-
 @pytest.fixture(scope='session')
 def ros_domain():
     """Set a private ROS_DOMAIN_ID (and LOCALHOST discovery) for the whole test session."""
