@@ -241,7 +241,7 @@ class ForestValidity:
         self._threats = [(float(x), float(y), float(r * r)) for x, y, r in
                          zip(s.threats_x, s.threats_y, self._reach)]
         self._axes = np.stack([s.threats_x, s.threats_y], axis=-1)          # (Kt, 2)
-        self._kappa = s.terrain_curvature_bound()
+        self._kappa = s.curvature_bound
         self.spacing = math.sqrt(8.0 * tolerance / self._kappa - CHECK_SPACING ** 2)
         self.margin = tolerance
 

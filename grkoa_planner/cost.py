@@ -29,10 +29,11 @@ vectorised over the population, ``(N, 3n) -> (N,)``::
 - violations, each costing the finite ``P`` (KOA's masses need finite costs, §1.9-6) plus
   its depth so that the optimiser feels which way is out:
   a check point below terrain + clearance + margin; a segment within ``R_k + D`` of a
-  threat axis (analytic); a sample outside the box. Terrain check points lie at most
-  ``check_spacing`` apart along every segment, and each carries the margin
-  ``kappa h^2 / 8`` (kappa the terrain's curvature bound, h the horizontal spacing) that
-  proves the whole piece clear: so a path the cost finds clear is one check_path accepts.
+  threat axis (analytic); a sample outside the box. A segment is proven clear from its
+  two ends with the terrain's curvature bound kappa; one that cannot be is split into
+  pieces at most ``check_spacing`` long, each check point carrying the margin
+  ``kappa h^2 / 8`` (h the piece's horizontal length) that proves its piece clear
+  (terrain_deficits): so a path the cost finds clear is one check_path accepts.
 
 ``check_path`` is the independent, exact verdict on one path, used for ``feasible``: threats
 and bounds are exact for a polyline, and the terrain is checked at a fine spacing with a

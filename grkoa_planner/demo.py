@@ -107,8 +107,8 @@ def private_topic(relative: str) -> str:
 
 
 # ---- the node process -------------------------------------------------------------------
-def _die_with_parent():  # pragma: no cover - runs in the child between fork and exec
-    """Ask Linux to SIGKILL the node if the demo itself is killed."""
+def die_with_parent():  # pragma: no cover - runs in the child between fork and exec
+    """Ask Linux to SIGKILL the child if its parent (the demo, a test) is killed."""
     with contextlib.suppress(Exception):
         ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
 
@@ -124,7 +124,7 @@ class NodeProcess:
         try:
             self.proc = subprocess.Popen(self.cmd, stdout=self._log, stderr=subprocess.STDOUT,
                                          stdin=subprocess.DEVNULL, env=env,
-                                         preexec_fn=_die_with_parent)
+                                         preexec_fn=die_with_parent)
         except BaseException:
             self._log.close()
             raise

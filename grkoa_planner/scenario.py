@@ -188,10 +188,6 @@ class Scenario:
         return float((_psi_envelope(r) @ (self.hills_height / smin ** 2)).max()) \
             if self.n_hills else 0.0
 
-    def terrain_curvature_bound(self) -> float:
-        """Return ``curvature_bound`` (kept as a method for callers that expect one)."""
-        return self.curvature_bound
-
     def check_point(self, name: str, point: Any) -> np.ndarray:
         """
         Validate a start or goal; return it as a read-only (3,) array.

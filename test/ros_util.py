@@ -26,7 +26,6 @@ Shared helpers for the ROS tests: a private DDS domain, the node as a process, a
 """
 
 import contextlib
-import ctypes
 import os
 import signal
 import subprocess
@@ -40,7 +39,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import parse_status
-from grkoa_planner.demo import pick_domain_id
+from grkoa_planner.demo import die_with_parent, pick_domain_id
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 import pytest
@@ -78,12 +77,6 @@ def ros_domain():
 
 
 # ---- the node as a subprocess -----------------------------------------------------------
-def _die_with_parent():  # pragma: no cover - runs in the child before exec
-    """Ask Linux to SIGKILL the child if pytest dies without tearing down."""
-    with contextlib.suppress(Exception):
-        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-
-
 class NodeProcess:
     """``python -m grkoa_planner.node --ros-args ARGS`` with its output in a log file."""
 
@@ -93,7 +86,7 @@ class NodeProcess:
         cmd = [sys.executable, '-m', module, '--ros-args', *ros_args]
         self.proc = subprocess.Popen(cmd, stdout=self.log_file, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, env=dict(os.environ),
-                                     preexec_fn=_die_with_parent)
+                                     preexec_fn=die_with_parent)
 
     @property
     def pid(self) -> int:

@@ -24,8 +24,6 @@ is started and must answer ``~/get_plan`` and exit 0 on SIGINT.
 """
 
 import ast
-import contextlib
-import ctypes
 import os
 import shutil
 import signal
@@ -33,6 +31,7 @@ import subprocess
 import sys
 import sysconfig
 
+from grkoa_planner.demo import die_with_parent
 import pytest
 from ros_util import READY_TIMEOUT, RosClient
 
@@ -140,11 +139,6 @@ def test_setup_sh_puts_the_install_space_first(workspace, install_env, tmp_path)
     assert files[2] == os.path.join(prefix, 'share', PKG, 'config', 'complex_forest.yaml')
 
 
-def _die_with_parent():  # pragma: no cover - runs in the child before exec
-    with contextlib.suppress(Exception):
-        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-
-
 def test_the_installed_planner_answers_get_plan_and_exits_0_on_sigint(workspace, install_env,
                                                                       ros_domain, tmp_path):
     ws, _ = workspace
@@ -157,7 +151,7 @@ def test_the_installed_planner_answers_get_plan_and_exits_0_on_sigint(workspace,
         proc = subprocess.Popen([str(prefix / 'lib' / PKG / 'planner'), '--ros-args',
                                  '--params-file', str(params), '-p', 'planner.seed:=3'],
                                 env=env, cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+                                stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
     client = RosClient(ros_domain, name='grkoa_colcon_client')
     try:
         assert client.wait_for_planner(READY_TIMEOUT), log_path.read_text()

@@ -59,7 +59,7 @@ def test_terrain_sums_hills_of_the_complex_forest():
 def test_curvature_bound_holds_numerically():
     s = Scenario.from_yaml(COMPLEX)
     rng = np.random.default_rng(1)
-    kappa = s.terrain_curvature_bound()
+    kappa = s.curvature_bound
     h = 1e-3
     p = rng.uniform(0, 100, (2000, 2))
     ang = rng.uniform(0, 2 * np.pi, 2000)

@@ -39,8 +39,9 @@ import time
 from typing import Dict, List, Optional, Sequence
 
 from grkoa_msgs_py.convert import msg_to_path
+from grkoa_planner.demo import die_with_parent
 import numpy as np
-from ros_util import _die_with_parent, NodeProcess, pick_domain_id, RosClient, wait_until
+from ros_util import NodeProcess, pick_domain_id, RosClient, wait_until
 from stress.feasibility import World
 import yaml
 
@@ -173,7 +174,7 @@ class ClientProcess:
                                                  else []) + list(args)
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      stdin=subprocess.DEVNULL, text=True,
-                                     env=dict(os.environ), preexec_fn=_die_with_parent)
+                                     env=dict(os.environ), preexec_fn=die_with_parent)
         _LIVE.append(self.proc)
         self.events: List[dict] = []
         self.stderr = ''
