@@ -53,6 +53,10 @@ from .trajectory import Trajectory
 # millimetres on these forests.
 VERDICT_SPACING = 0.05
 BOUNDS_TOLERANCE = 1e-9
+# Segments per group in the threat term's bounding-box prefilter (PathCost._threats).
+THREAT_GROUP = 10
+# Points per block of the terrain evaluation (PathCost._terrain).
+TERRAIN_CHUNK = 1024
 
 
 @dataclass(frozen=True)
@@ -98,9 +102,17 @@ class PathCost:
         self._threat_xy = np.stack([s.threats_x, s.threats_y], axis=-1)          # (Kt, 2)
         # -((x-x0)/sx)^2 - ((y-y0)/sy)^2 = F @ W with F = (x^2, x, y^2, y, 1): (5, Kh).
         ax, ay = 1.0 / s.hills_spread_x ** 2, 1.0 / s.hills_spread_y ** 2
-        self._exponent = np.stack([-ax, 2 * ax * s.hills_x, -ay, 2 * ay * s.hills_y,
-                                   -(ax * s.hills_x ** 2 + ay * s.hills_y ** 2)])
-        self._work = None   # terrain work arrays, reused: a PathCost is not thread-safe
+        self._exponent_T = np.ascontiguousarray(np.stack(
+            [-ax, 2 * ax * s.hills_x, -ay, 2 * ay * s.hills_y,
+             -(ax * s.hills_x ** 2 + ay * s.hills_y ** 2)]).T)                 # (Kh, 5)
+        self._work = None   # terrain work array, reused: a PathCost is not thread-safe
+        # Threat prefilter: axes as (2, Kt, 1, 1), and the squared band with a guard so
+        # that rounding in the bounding-box distance can never drop a segment in the band.
+        self._threat_c = self._threat_xy.T[:, :, None, None]
+        self._band2_guard = ((self._band + 1e-6) ** 2)[:, None, None]          # (Kt, 1, 1)
+        self._band_col, self._reach_col = self._band[:, None], self._reach[:, None]  # (Kt, 1)
+        self._triple_offsets = np.arange(3)
+        self._group_cache = None
 
     @property
     def dimension(self) -> int:
@@ -125,21 +137,22 @@ class PathCost:
         x, y, z = Q
         N = x.shape[0]
         dQ = Q[:, :, 1:] - Q[:, :, :-1]                     # (3, N, M-1) segment steps
-        dx, dy, dz = dQ
-        seg_len = np.sqrt(dx * dx + dy * dy + dz * dz)      # (N, M-1)
+        sq = dQ * dQ
+        h2 = sq[0] + sq[1]                                  # (N, M-1) horizontal length^2
+        seg_len = np.sqrt(h2 + sq[2])                       # (N, M-1)
         length = seg_len.sum(axis=1)                        # (N,)
 
         # Terrain: the samples, plus check points along every segment that the curvature
         # bound cannot prove clear from its ends alone (terrain_deficits, check_path).
-        f, owner, fi = terrain_deficits(self._terrain, x, y, z, dx, dy, seg_len,
-                                        self.scenario.clearance + self._slack,
-                                        self.check_spacing, self._kappa)
+        f, rows, fi = terrain_deficits(self._terrain, Q, dQ, h2, seg_len,
+                                       self.scenario.clearance + self._slack,
+                                       self.check_spacing, self._kappa)
         viol = f > 0                                        # (N, M)
         n_viol = viol.sum(axis=1)
         pen = ((f + 1.0) * viol).sum(axis=1)
         if fi.size:
             bad = fi > 0                                    # (T,)
-            cand = owner[bad] // dx.shape[1]
+            cand = rows[bad]
             n_viol += np.bincount(cand, minlength=N)
             pen += np.bincount(cand, weights=fi[bad] + 1.0, minlength=N)
 
@@ -153,51 +166,121 @@ class PathCost:
             n_viol[rows] += (out > 0).sum(axis=1)
             pen[rows] += ((out + 1.0) * (out > 0)).sum(axis=1)
 
-        # Threats: exact horizontal distance from each axis to each segment.
         threat = np.zeros(N)
         if self._reach.size:
-            d = _segment_distance(x[:, :-1], y[:, :-1], dx, dy, self._threat_xy)  # (Kt,N,M-1)
-            band = self._band[:, None, None] - d
-            np.maximum(band, 0.0, out=band)
-            np.minimum(band, self.scenario.safety_margin, out=band)
-            threat = np.einsum('knm,nm->n', band, seg_len)
-            inside = self._reach[:, None, None] - d         # >= 0 is a collision
-            hit = inside >= 0
-            n_viol = n_viol + hit.sum(axis=(0, 2))
-            inside += 1.0
-            inside *= hit
-            pen = pen + inside.sum(axis=(0, 2))
+            threat, hits, depth = self._threats(Q, dQ, seg_len)
+            n_viol = n_viol + hits.astype(n_viol.dtype)   # whole numbers, summed as floats
+            pen = pen + depth
 
         penalty = self.penalty_weight * pen
         cost = length + self.threat_weight * threat + penalty
         return CostTerms(length=length, threat=threat, violations=n_viol,
                          penalty=penalty, cost=cost)
 
-    def _terrain(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def _threats(self, Q, dQ, seg_len):
         """
-        Terrain height at points x, y of any shape (contiguous) -> the same shape.
+        Threat exposure, collisions and their depths of N polylines: three (N,).
+
+        The exact horizontal distance from each threat axis to each segment decides both
+        terms, but a segment farther than the band R + D + S from an axis adds nothing to
+        either. So the segments are taken in groups of ``THREAT_GROUP``, the distance from
+        each axis to each group's bounding box is computed first (a lower bound of its
+        segments' distances), and the exact distance only for the groups within the band:
+        about an eighth of them on the complex forest.
+        """
+        N, M = Q.shape[1:]
+        windows, offsets, far, ones = self._groups(M)
+        # Bounding boxes (2, N, G) of each group's samples, its last segment's end included:
+        # reduceat over (start, end + 1) pairs, every other result (see _groups).
+        lo = np.minimum.reduceat(Q[:2], windows, axis=2)[:, :, ::2]
+        hi = np.maximum.reduceat(Q[:2], windows, axis=2)[:, :, ::2]
+        C = self._threat_c                                     # (2, Kt, 1, 1)
+        gap = np.maximum(lo[:, None] - C, C - hi[:, None])     # (2, Kt, N, G)
+        np.maximum(gap, 0.0, out=gap)
+        gap *= gap
+        near = gap[0] + gap[1] < self._band2_guard             # (Kt, N, G)
+        c = np.flatnonzero(near)                               # (c,) near (threat, row, group)
+        zeros = np.zeros(N)
+        if not c.size:
+            return zeros, zeros, zeros
+        kn, g = np.divmod(c, near.shape[2])
+        k, n = np.divmod(kn, N)
+        iseg = offsets[g] + (n * (M - 1))[:, None]             # (c, S) flat into (N, M-1)
+        cx, cy = self._threat_c[:, k, 0]                       # (c, 1) each
+        isam = iseg + n[:, None]                               # flat into (N, M): its start
+        d = _segment_distance(Q[0].take(isam), Q[1].take(isam),
+                              dQ[0].take(iseg), dQ[1].take(iseg), cx, cy)  # (c, S)
+        if far is not None:
+            d += far[g]                     # the padding of a short last group: never near
+        out = np.empty((3,) + d.shape)                         # band, hits, depth
+        band, hit, depth = out
+        np.subtract(self._band_col[k], d, out=band)
+        np.maximum(band, 0.0, out=band)
+        np.minimum(band, self.scenario.safety_margin, out=band)
+        band *= seg_len.take(iseg)
+        np.subtract(self._reach_col[k], d, out=depth)          # >= 0 is a collision
+        np.greater_equal(depth, 0.0, out=hit)
+        depth += 1.0
+        depth *= hit
+        sums = out.reshape(-1, out.shape[2]) @ ones            # (3 c,) row sums
+        sums = np.bincount((n + self._triple_offsets[:, None] * N).ravel(),
+                           weights=sums.ravel(), minlength=3 * N)
+        return sums[:N], sums[N:2 * N], sums[2 * N:]
+
+    def _groups(self, M):
+        """
+        Segment groups of the threat prefilter for M samples, computed once per M.
+
+        Group g holds segments s_g .. e_g - 1 and so samples s_g .. e_g. ``windows`` lists
+        s_g, e_g + 1 for every g (the last group's slice runs to the end): ufunc.reduceat
+        reduces each s_g .. e_g, and the results in between (one sample each) are dropped
+        by the caller's [::2].
+        """
+        if self._group_cache is None or self._group_cache[0] != M:
+            S = THREAT_GROUP
+            starts = np.arange(0, M - 1, S)                    # (G,) first segment of each
+            ends = np.minimum(starts + S, M - 1)               # (G,) its last sample
+            # The last group ends at sample M - 1: its slice runs to the end, no pair.
+            windows = np.stack([starts, ends + 1], axis=1).ravel()[:-1]
+            offsets = starts[:, None] + np.arange(S)           # (G, S) its segments
+            # The last group may be short: its padding repeats the last segment, pushed
+            # far from every threat (1e300 added to its distance; finite, so 0 * it is 0).
+            far = np.where(offsets < M - 1, 0.0, 1e300) if (M - 1) % S else None
+            offsets = np.minimum(offsets, M - 2)
+            self._group_cache = (M, (windows, offsets, far, np.ones(S)))
+        return self._group_cache[1]
+
+    def _terrain(self, XY: np.ndarray) -> np.ndarray:
+        """
+        Terrain height at points XY (2, ...) (x and y planes, contiguous) -> (...).
 
         Each hill's exponent -((x-x0)/sx)^2 - ((y-y0)/sy)^2 is a linear form in the features
         (x^2, x, y^2, y, 1), so the exponents of all points and hills are one small matrix
-        product, (N*Mc, 5) @ (5, Kh); then one exp and one matrix-vector product with the
-        heights. This is the hottest step of the planner, and the product form is about
-        three times faster than broadcasting (N*Mc, Kh) differences.
+        product, (Kh, 5) @ (5, T); then one exp and one vector-matrix product with the
+        heights. This is the hottest step of the planner: the product form is about three
+        times faster than broadcasting (Kh, T) differences, and the point axis last (rows
+        of length T) is faster than first.
         """
-        xf, yf = x.reshape(-1), y.reshape(-1)
-        if self._work is None or self._work[0].shape[0] < xf.size:
-            # Reused between calls: fresh arrays this size (~0.5 MB) are mapped anew by
-            # malloc on every call, and the page faults cost more than the arithmetic.
-            size = int(xf.size * 1.5)                       # room for the next, longer batch
-            self._work = (np.empty((size, 5)), np.empty((size, self._exponent.shape[1])))
-        F, E = (w[:xf.size] for w in self._work)           # (T, 5), (T, Kh)
-        np.multiply(xf, xf, out=F[:, 0])
-        F[:, 1] = xf
-        np.multiply(yf, yf, out=F[:, 2])
-        F[:, 3] = yf
-        F[:, 4] = 1.0
-        np.matmul(F, self._exponent, out=E)
-        np.exp(E, out=E)
-        return (E @ self.scenario.hills_height).reshape(x.shape)
+        shape = XY.shape[1:]
+        XY = XY.reshape(2, -1)
+        T = XY.shape[1]
+        if self._work is None:
+            # Reused between calls, and small: chunks of TERRAIN_CHUNK points keep the
+            # planner's working set in the core's cache (a whole batch at once touched
+            # ~0.4 MB here, and the optimiser's own steps ran slower after it).
+            F = np.empty((5, TERRAIN_CHUNK))
+            F[4] = 1.0                                      # the constant feature, once
+            self._work = (F, np.empty((self._exponent_T.shape[0], TERRAIN_CHUNK)))
+        out = np.empty(T)
+        for a in range(0, T, TERRAIN_CHUNK):
+            b = min(a + TERRAIN_CHUNK, T)
+            F, E = self._work[0][:, :b - a], self._work[1][:, :b - a]  # (5, t), (Kh, t)
+            np.multiply(XY[:, a:b], XY[:, a:b], out=F[0:4:2])  # rows 0, 2: x^2, y^2
+            F[1:4:2] = XY[:, a:b]                           # rows 1, 3: x, y
+            np.matmul(self._exponent_T, F, out=E)
+            np.exp(E, out=E)
+            np.matmul(self.scenario.hills_height, E, out=out[a:b])
+        return out.reshape(shape)
 
 
 def segment_axis_distance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
@@ -205,21 +288,23 @@ def segment_axis_distance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.nda
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
     ax, ay = np.ascontiguousarray(A[..., 0]), np.ascontiguousarray(A[..., 1])
-    return _segment_distance(ax, ay, B[..., 0] - ax, B[..., 1] - ay, np.asarray(C, float))
+    C = np.asarray(C, dtype=float)
+    shape = (-1,) + (1,) * ax.ndim                          # the K points go first
+    return _segment_distance(ax, ay, B[..., 0] - ax, B[..., 1] - ay,
+                             C[:, 0].reshape(shape), C[:, 1].reshape(shape))
 
 
-def _segment_distance(ax, ay, dx, dy, C):
+def _segment_distance(ax, ay, dx, dy, cx, cy):
     """
-    Distance from points C (K, 2) to segments (ax, ay) + t (dx, dy), t in [0, 1].
+    Distance from points (cx, cy) to segments (ax, ay) + t (dx, dy), t in [0, 1].
 
-    Coordinates come split and the K points go first, so that every operation runs over
-    the long segment axis rather than over a trailing axis of length 2. Returns (K, ...).
+    All arguments broadcast together. Coordinates come split, so that every operation runs
+    over the long segment axis rather than over a trailing axis of length 2.
     """
-    denom = dx * dx + dy * dy                               # (...)
+    denom = dx * dx + dy * dy
     inv = 1.0 / np.maximum(denom, 1e-300)   # a zero-length segment gives t = 0: its start
-    shape = (-1,) + (1,) * ax.ndim
-    px = C[:, 0].reshape(shape) - ax                        # (K, ...)
-    py = C[:, 1].reshape(shape) - ay
+    px = cx - ax
+    py = cy - ay
     t = px * dx
     t += py * dy
     t *= inv
@@ -260,12 +345,14 @@ def check_path(scenario: Scenario, path: np.ndarray,
         raise ValueError(f'path shape {P.shape} must be (M >= 2, 3)')
     if not np.all(np.isfinite(P)):
         return PathCheck(False, P[~np.isfinite(P).all(axis=1)], (), (), -np.inf, 0.0)
-    x, y, z = (np.ascontiguousarray(P[None, :, j]) for j in range(3))   # (1, M) each
-    dx, dy, dz = np.diff(x, axis=1), np.diff(y, axis=1), np.diff(z, axis=1)
-    seg_len = np.sqrt(dx * dx + dy * dy + dz * dz)
-    f, owner, fi, pts = terrain_deficits(scenario.terrain_height, x, y, z, dx, dy, seg_len,
-                                         scenario.clearance, spacing,
-                                         scenario.curvature_bound, points=True)
+    Q = np.ascontiguousarray(P.T[:, None, :])                          # (3, 1, M)
+    dQ = Q[:, :, 1:] - Q[:, :, :-1]
+    dx, dy, dz = dQ
+    h2 = dx * dx + dy * dy
+    seg_len = np.sqrt(h2 + dz * dz)
+    f, _, fi, pts = terrain_deficits(lambda XY: scenario.terrain_height(*XY), Q, dQ, h2, seg_len,
+                                     scenario.clearance, spacing, scenario.curvature_bound,
+                                     points=True)
     terrain_points = np.vstack([P[f[0] > 0], pts[fi > 0]])
     heights = P[:, 2] - scenario.terrain_height(P[:, 0], P[:, 1])
     if len(pts):
@@ -289,8 +376,7 @@ def check_path(scenario: Scenario, path: np.ndarray,
                      min_clearance=float(heights.min()), min_threat_distance=dmin)
 
 
-def terrain_deficits(terrain, x, y, z, dx, dy, seg_len, clearance, spacing, kappa,
-                     points=False):
+def terrain_deficits(terrain, Q, dQ, h2, seg_len, clearance, spacing, kappa, points=False):
     """
     Terrain deficits of N polylines, proven for every point of every segment.
 
@@ -303,33 +389,47 @@ def terrain_deficits(terrain, x, y, z, dx, dy, seg_len, clearance, spacing, kapp
     take the larger margin of their two segments. Start and goal (validated on their own)
     have margin 0.
 
-    Inputs: x, y, z (N, M) samples; dx, dy, seg_len (N, M-1). Returns f (N, M) at the
-    samples with margins included, owner (T,) flat segment index i * (M-1) + j of each
-    inner check point, fi (T,) their deficits with margins; and with ``points`` also their
-    coordinates (T, 3).
+    Inputs: ``terrain`` maps points XY (2, ...) to heights (...); Q (3, N, M) the
+    samples' x, y, z; dQ (3, N, M-1) the segment steps; h2 and
+    seg_len (N, M-1) their horizontal length squared and their length. Returns f (N, M) at
+    the samples with margins included, rows (T,) the polyline of each inner check point,
+    fi (T,) their deficits with margins; and with ``points`` also their coordinates (T, 3).
     """
-    N, M = x.shape
-    f = terrain(x, y) + clearance - z                                   # (N, M)
-    h2 = dx * dx + dy * dy                                              # (N, M-1)
-    m_full = kappa * h2 / 8.0
-    unsafe = np.maximum(f[:, :-1], f[:, 1:]) + m_full > 0              # (N, M-1)
-    pieces = np.where(unsafe, np.maximum(np.ceil(seg_len / spacing), 1.0), 1.0)
-    m_seg = m_full / (pieces * pieces)                                  # (N, M-1)
+    N, M = Q.shape[1:]
+    f = terrain(Q[:2])                                                  # (N, M)
+    f += clearance
+    f -= Q[2]
+    m_full = h2 * (kappa / 8.0)       # == kappa h2 / 8 exactly: 8 is a power of two
+    worst = np.maximum(f[:, :-1], f[:, 1:])
+    worst += m_full
+    unsafe = np.flatnonzero(worst > 0)                                  # (U,) flat
+    p = np.maximum(np.ceil(seg_len.ravel()[unsafe] / spacing), 1.0)     # (U,) pieces
+    m_seg = m_full.copy()
+    m_seg.ravel()[unsafe] = m_full.ravel()[unsafe] / (p * p)            # (N, M-1)
     f[:, 1:-1] += np.maximum(m_seg[:, :-1], m_seg[:, 1:])
-    idx = np.flatnonzero(pieces.ravel() > 1)                            # segments to split
+    split = p > 1
+    idx = unsafe[split]                                                 # segments to split
     if not idx.size:
         empty = np.zeros(0)
-        return (f, idx, empty, np.zeros((0, 3))) if points else (f, idx, empty)
-    p = pieces.ravel()[idx].astype(np.intp)
-    inner = p - 1
-    owner = np.repeat(idx, inner)                                       # (T,)
-    k = np.arange(owner.size) - np.repeat(np.cumsum(inner) - inner, inner) + 1
-    frac = k / np.repeat(p, inner)                                      # (T,) in (0, 1)
-    i, j = np.divmod(owner, M - 1)
-    px = x[i, j] + frac * dx[i, j]
-    py = y[i, j] + frac * dy[i, j]
-    pz = z[i, j] + frac * (z[i, j + 1] - z[i, j])
-    fi = terrain(px, py) + clearance - pz + m_seg[i, j]
+        rows = np.zeros(0, dtype=np.intp)
+        return (f, rows, empty, np.zeros((0, 3))) if points else (f, rows, empty)
+    p = p[split]
+    inner = (p - 1).astype(np.intp)                                     # (S,) inner points
+    row = idx // (M - 1)                                                # (S,) polyline
+    per_seg = np.concatenate([
+        Q.reshape(3, -1)[:, idx + row],                                 # its start x, y, z
+        dQ.reshape(3, -1)[:, idx],                                      # its step
+        [m_seg.ravel()[idx], p, np.cumsum(inner) - p, row]])            # (10, S)
+    rep = np.repeat(per_seg, inner, axis=1)                             # (10, T)
+    frac = np.arange(rep.shape[1]) - rep[8]   # k in 1 .. p-1: base is the offset - 1
+    frac /= rep[7]                                                      # (T,) in (0, 1)
+    P = rep[3:6] * frac                                                 # (3, T) points
+    P += rep[:3]
+    fi = terrain(P[:2])
+    fi += clearance
+    fi -= P[2]
+    fi += rep[6]
+    rows = rep[9].astype(np.intp)
     if points:
-        return f, owner, fi, np.stack([px, py, pz], axis=-1)
-    return f, owner, fi
+        return f, rows, fi, P.T
+    return f, rows, fi

@@ -151,6 +151,55 @@ def test_segment_distance_matches_brute_force():
             assert d[k, i] == pytest.approx(np.hypot(*(pts - C[k]).T).min(), abs=1e-3)
 
 
+def brute_threat_terms(c, X):
+    """Threat exposure, hits and depth from every segment and threat, no prefilter."""
+    s = c.scenario
+    P = c.paths(X)                                                     # (N, M, 3)
+    C = np.stack([s.threats_x, s.threats_y], axis=-1)
+    reach = s.threats_radius + s.uav_diameter
+    out = []
+    for path in P:
+        d = segment_axis_distance(path[:-1, :2], path[1:, :2], C)         # (Kt, M-1)
+        seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        band = np.clip(reach[:, None] + s.safety_margin - d, 0.0, s.safety_margin)
+        inside = reach[:, None] - d
+        out.append(((band * seg).sum(), (inside >= 0).sum(), ((inside + 1) * (inside >= 0)).sum()))
+    return np.array(out).T
+
+
+@pytest.mark.parametrize('samples', [2, 3, 11, 12, 100, 101])
+def test_prefiltered_threat_term_equals_every_segment_checked(samples):
+    # The threat term looks only at segment groups whose bounding box is within the band;
+    # it must give what checking every segment against every threat gives, for any M
+    # (a short last group included), on candidates that pass near, by and through threats.
+    s = flat_world(threats_x=COMPLEX.threats_x, threats_y=COMPLEX.threats_y,
+                   threats_radius=COMPLEX.threats_radius, start=(10.0, 10.0, 60.0),
+                   goal=(94.0, 89.0, 60.0))                 # the terrain never in the way
+    c = PathCost(s, s.start, s.goal, samples=samples)
+    rng = np.random.default_rng(samples)
+    W = rng.uniform(c.lb, c.ub, (40, 15)).reshape(40, 5, 3)
+    W[:, :, 2] = rng.uniform(50.0, 90.0, (40, 5))
+    k = rng.integers(s.n_threats, size=(40, 5))
+    W[20:, :, 0] = s.threats_x[k[20:]] + rng.normal(0, 8, (20, 5))
+    W[20:, :, 1] = s.threats_y[k[20:]] + rng.normal(0, 8, (20, 5))
+    X = np.clip(W.reshape(40, 15), c.lb, c.ub)
+    terms = c.terms(X)
+    threat, hits, depth = brute_threat_terms(c, X)
+    assert hits.sum() > 0 and (threat > 0).sum() > 20            # the case is exercised
+    np.testing.assert_allclose(terms.threat, threat, rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(terms.violations, hits)        # only threats violated
+    np.testing.assert_allclose(terms.penalty, c.penalty_weight * depth, rtol=1e-12)
+
+
+def test_terrain_in_blocks_equals_the_scenario_formula():
+    # PathCost evaluates the terrain as a matrix product in blocks of TERRAIN_CHUNK points;
+    # it must equal Scenario.terrain_height's direct formula on a batch larger than a block.
+    c = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal)
+    XY = np.random.default_rng(4).uniform(0, 100, (2, 30, 100))
+    np.testing.assert_allclose(c._terrain(XY), COMPLEX.terrain_height(XY[0], XY[1]),
+                               rtol=1e-12, atol=1e-10)
+
+
 @pytest.mark.parametrize('kw, field', [({'check_spacing': 0.0}, 'cost.check_spacing'),
                                        ({'penalty': -1.0}, 'cost.penalty'),
                                        ({'threat_weight': float('nan')}, 'cost.threat_weight')])

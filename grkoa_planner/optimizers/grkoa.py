@@ -184,8 +184,8 @@ class GRKOA(KOA):
         super()._select(Xc, fc)
         if self.pso:
             better = fc < self.fP                                        # (N,)
-            self.P[better] = Xc[better]
-            self.fP[better] = fc[better]
+            np.copyto(self.P, Xc, where=better[:, None])
+            np.copyto(self.fP, fc, where=better)
 
 
 def _max_pair_distance(X: np.ndarray) -> float:

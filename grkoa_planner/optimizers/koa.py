@@ -61,6 +61,7 @@ class KOA(Optimizer):
         self.X = self._uniform(N)                                 # (N, D) Eq. 3
         self.e = self.rng.random(N)                               # (N,) Eq. 4
         self.T = np.abs(self.rng.standard_normal(N))              # (N,) Eq. 5
+        self._T2 = self.T ** 2                                    # (N,) for Eq. 23
         self.fit = np.array(self._evaluate(self.X), dtype=float)  # (N,) own copy
         self._rows = np.arange(N)                                 # (N,)
         self._span = self.ub - self.lb                            # (D,)
@@ -109,14 +110,15 @@ class KOA(Optimizer):
         worst = fit.max()                                            # Eq. 11
         diff = Xs - X                                                # (N, D)
         R = np.sqrt(np.einsum('ij,ij->i', diff, diff))               # (N,) Eq. 7
-        S = (fit - worst).sum()                                      # <= 0
+        below = fit - worst                                          # (N,) <= 0
+        S = below.sum()                                              # <= 0
         if S == 0:                                                   # all costs equal
             S = EPS                                                  # §1.9-3 guard
         MS = rnd.r_MS * (fs - worst) / S                             # (N,) Eq. 8
-        m = (fit - worst) / S                                        # (N,) Eq. 9
+        m = below / S                                                # (N,) Eq. 9
         Rn, MSn, mn = _minmax(np.array((R, MS, m)))                  # (N,) each, Eq. 24
         Fg = self.e * mu * MSn * mn / (Rn ** 2 + EPS) + rnd.r1       # (N,) Eq. 6
-        a1 = rnd.r_a1 * np.cbrt(self.T ** 2 * mu * (MS + m) / (4 * math.pi ** 2))  # Eq. 23
+        a1 = rnd.r_a1 * np.cbrt(self._T2 * mu * (MS + m) / (4 * math.pi ** 2))  # Eq. 23
         # Eq. 29 with the per-planet clock t_i = k N + i of the reference code (§1.4).
         period = K * N / self.Tc
         a2 = -1 - ((k * N + self._rows) % period) / period           # (N,)
@@ -190,8 +192,8 @@ class KOA(Optimizer):
     def _select(self, Xc: np.ndarray, fc: np.ndarray) -> None:
         """Strict elitism (Eq. 30): a planet moves only if its candidate is better."""
         acc = fc < self.fit                                          # (N,)
-        self.X[acc] = Xc[acc]
-        self.fit[acc] = fc[acc]
+        np.copyto(self.X, Xc, where=acc[:, None])
+        np.copyto(self.fit, fc, where=acc)
 
 
 def _minmax(Q: np.ndarray) -> np.ndarray:
