@@ -206,10 +206,10 @@ class PathCost:
         kn, g = np.divmod(c, near.shape[2])
         k, n = np.divmod(kn, N)
         iseg = offsets[g] + (n * (M - 1))[:, None]             # (c, S) flat into (N, M-1)
-        cx, cy = self._threat_c[:, k, 0]                       # (c, 1) each
         isam = iseg + n[:, None]                               # flat into (N, M): its start
-        d = _segment_distance(Q[0].take(isam), Q[1].take(isam),
-                              dQ[0].take(iseg), dQ[1].take(iseg), cx, cy)  # (c, S)
+        d = _segment_distance(np.take(Q[:2].reshape(2, -1), isam, axis=1),
+                              np.take(dQ[:2].reshape(2, -1), iseg, axis=1),
+                              self._threat_c[:, k, 0])         # (c, S)
         if far is not None:
             d += far[g]                     # the padding of a short last group: never near
         out = np.empty((3,) + d.shape)                         # band, hits, depth
@@ -285,37 +285,33 @@ class PathCost:
 
 def segment_axis_distance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     """Exact 2-D distance from points C (K, 2) to segments A-B (..., 2): (K, ...)."""
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
-    ax, ay = np.ascontiguousarray(A[..., 0]), np.ascontiguousarray(A[..., 1])
-    C = np.asarray(C, dtype=float)
-    shape = (-1,) + (1,) * ax.ndim                          # the K points go first
-    return _segment_distance(ax, ay, B[..., 0] - ax, B[..., 1] - ay,
-                             C[:, 0].reshape(shape), C[:, 1].reshape(shape))
+    A = np.moveaxis(np.asarray(A, dtype=float), -1, 0)                 # (2, ...)
+    B = np.moveaxis(np.asarray(B, dtype=float), -1, 0)
+    C = np.asarray(C, dtype=float).T.reshape((2, -1) + (1,) * (A.ndim - 1))  # (2, K, 1..)
+    return _segment_distance(A[:, None], (B - A)[:, None], C)
 
 
-def _segment_distance(ax, ay, dx, dy, cx, cy):
+def _segment_distance(A, D, C):
     """
-    Distance from points (cx, cy) to segments (ax, ay) + t (dx, dy), t in [0, 1].
+    Distance from points C to segments A + t D, t in [0, 1]; x and y planes first.
 
-    All arguments broadcast together. Coordinates come split, so that every operation runs
-    over the long segment axis rather than over a trailing axis of length 2.
+    A, D and C are (2, ...) arrays that broadcast together: the planes go first so that
+    each operation runs over the long segment axis, both coordinates in one call.
     """
-    denom = dx * dx + dy * dy
-    inv = 1.0 / np.maximum(denom, 1e-300)   # a zero-length segment gives t = 0: its start
-    px = cx - ax
-    py = cy - ay
-    t = px * dx
-    t += py * dy
+    DD = D * D
+    inv = DD[0] + DD[1]
+    np.maximum(inv, 1e-300, out=inv)        # a zero-length segment gives t = 0: its start
+    np.divide(1.0, inv, out=inv)
+    P = C - A                                                   # (2, ...)
+    PD = P * D
+    t = PD[0] + PD[1]
     t *= inv
     np.maximum(t, 0.0, out=t)
     np.minimum(t, 1.0, out=t)
-    px -= t * dx
-    py -= t * dy
-    px *= px
-    py *= py
-    px += py
-    return np.sqrt(px, out=px)
+    P -= t * D
+    P *= P
+    d = P[0] + P[1]
+    return np.sqrt(d, out=d)
 
 
 @dataclass(frozen=True)

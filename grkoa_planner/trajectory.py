@@ -93,7 +93,9 @@ class Trajectory:
         on the long sample axis instead of on a trailing axis of length 3.
         """
         W = np.asarray(X, dtype=float).reshape(-1, self.n, 3).transpose(2, 0, 1)  # (3,N,n)
-        return np.matmul(W, self._B_inner_T) + self._offset_T  # (3, N, M)
+        Q = np.matmul(W, self._B_inner_T)                    # (3, N, M)
+        Q += self._offset_T
+        return Q
 
 
 def polyline_length(P: np.ndarray) -> np.ndarray:

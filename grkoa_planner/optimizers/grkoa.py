@@ -122,8 +122,7 @@ class GRKOA(KOA):
         # mu(t) of Eq. 12 (the MATLAB overwrite of §1.9-1 touches Eq. 15 only).
         Fgp = (0.5 * (self.e + self.e[j]) * q.mu * q.mn * q.mn[j] / (dn ** 2 + EPS)
                + rnd.r2)                                               # (N,)
-        s = np.where(q.R[j] <= q.R, 1.0, -1.0)     # + if the partner is nearer the sun
-        return s * Fgp
+        return np.where(q.R[j] <= q.R, Fgp, -Fgp)  # + if the partner is nearer the sun
 
     def _mean_partner_force(self, q, rnd) -> np.ndarray:
         """(1 / (N - 1)) sum_{j != i} s_ij Fgp_ij, the 'extended' form as a mean (§2.1-7)."""

@@ -118,18 +118,19 @@ class KOA(Optimizer):
         m = below / S                                                # (N,) Eq. 9
         Rn, MSn, mn = _minmax(np.array((R, MS, m)))                  # (N,) each, Eq. 24
         Fg = self.e * mu * MSn * mn / (Rn ** 2 + EPS) + rnd.r1       # (N,) Eq. 6
-        a1 = rnd.r_a1 * np.cbrt(self._T2 * mu * (MS + m) / (4 * math.pi ** 2))  # Eq. 23
+        MSm = MS + m                                                 # (N,) Eqs. 15, 23
+        a1 = rnd.r_a1 * np.cbrt(self._T2 * mu * MSm / (4 * math.pi ** 2))  # Eq. 23
         # Eq. 29 with the per-planet clock t_i = k N + i of the reference code (§1.4).
         period = K * N / self.Tc
         a2 = -1 - ((k * N + self._rows) % period) / period           # (N,)
         eta = (a2 - 1) * rnd.r_eta + 1                               # (N,) Eq. 28
-        return SimpleNamespace(k=k, mu=mu, R=R, Rn=Rn, MS=MS, m=m, mn=mn, Fg=Fg, a1=a1,
+        return SimpleNamespace(k=k, mu=mu, R=R, Rn=Rn, MS=MS, m=m, MSm=MSm, mn=mn, Fg=Fg, a1=a1,
                                eta=eta, diff=diff, Xa=X[rnd.a], Xb=X[rnd.b])
 
     def _orbital_speed(self, q, rnd) -> np.ndarray:
         """L of Eq. 15, (N,); with the reference code's overwritten mu if asked (§1.9-1)."""
         mu = self._overwritten_mu(q, rnd) if self.reference_mu_bug else q.mu
-        return np.sqrt(mu * (q.MS + q.m) * np.abs(2 / (q.R + EPS) - 1 / (q.a1 + EPS)))
+        return np.sqrt(mu * q.MSm * np.abs(2 / (q.R + EPS) - 1 / (q.a1 + EPS)))
 
     def _overwritten_mu(self, q, rnd) -> np.ndarray:
         """
