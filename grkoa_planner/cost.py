@@ -100,12 +100,12 @@ class PathCost:
         self._reach = s.threats_radius + s.uav_diameter                          # (Kt,)
         self._band = self._reach + s.safety_margin                               # (Kt,)
         self._threat_xy = np.stack([s.threats_x, s.threats_y], axis=-1)          # (Kt, 2)
-        # -((x-x0)/sx)^2 - ((y-y0)/sy)^2 = F @ W with F = (x^2, x, y^2, y, 1): (5, Kh).
+        # -((x-x0)/sx)^2 - ((y-y0)/sy)^2 = W @ F, F = (x^2, x, y^2, y, 1) per point, W (Kh, 5).
         ax, ay = 1.0 / s.hills_spread_x ** 2, 1.0 / s.hills_spread_y ** 2
         self._exponent_T = np.ascontiguousarray(np.stack(
             [-ax, 2 * ax * s.hills_x, -ay, 2 * ay * s.hills_y,
              -(ax * s.hills_x ** 2 + ay * s.hills_y ** 2)]).T)                 # (Kh, 5)
-        self._work = None   # terrain work array, reused: a PathCost is not thread-safe
+        self._work = None   # terrain work arrays, reused: a PathCost is not thread-safe
         # Threat prefilter: axes as (2, Kt, 1, 1), and the squared band with a guard so
         # that rounding in the bounding-box distance can never drop a segment in the band.
         self._threat_c = self._threat_xy.T[:, :, None, None]
@@ -159,12 +159,12 @@ class PathCost:
         # Bounds. The spline lies in its control points' convex hull, and the box is
         # convex, so only rows whose waypoints leave the box can put samples outside it.
         if (X < self.lb).any() or (X > self.ub).any():
-            rows = np.flatnonzero(np.any((X < self.lb) | (X > self.ub), axis=1))
-            Pr = np.stack([x[rows], y[rows], z[rows]], axis=-1)   # (r, M, 3)
+            leave = np.flatnonzero(np.any((X < self.lb) | (X > self.ub), axis=1))
+            Pr = np.stack([x[leave], y[leave], z[leave]], axis=-1)   # (r, M, 3)
             out = (np.maximum(self.scenario.bounds_min - Pr, 0.0)
                    + np.maximum(Pr - self.scenario.bounds_max, 0.0)).sum(axis=2)  # (r, M)
-            n_viol[rows] += (out > 0).sum(axis=1)
-            pen[rows] += ((out + 1.0) * (out > 0)).sum(axis=1)
+            n_viol[leave] += (out > 0).sum(axis=1)
+            pen[leave] += ((out + 1.0) * (out > 0)).sum(axis=1)
 
         threat = np.zeros(N)
         if self._reach.size:
