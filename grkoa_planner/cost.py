@@ -99,7 +99,6 @@ class PathCost:
         self._slack = self._kappa * VERDICT_SPACING ** 2 / 8.0
         self._reach = s.threats_radius + s.uav_diameter                          # (Kt,)
         self._band = self._reach + s.safety_margin                               # (Kt,)
-        self._threat_xy = np.stack([s.threats_x, s.threats_y], axis=-1)          # (Kt, 2)
         # -((x-x0)/sx)^2 - ((y-y0)/sy)^2 = W @ F, F = (x^2, x, y^2, y, 1) per point, W (Kh, 5).
         ax, ay = 1.0 / s.hills_spread_x ** 2, 1.0 / s.hills_spread_y ** 2
         self._exponent_T = np.ascontiguousarray(np.stack(
@@ -108,7 +107,7 @@ class PathCost:
         self._work = None   # terrain work arrays, reused: a PathCost is not thread-safe
         # Threat prefilter: axes as (2, Kt, 1, 1), and the squared band with a guard so
         # that rounding in the bounding-box distance can never drop a segment in the band.
-        self._threat_c = self._threat_xy.T[:, :, None, None]
+        self._threat_c = np.stack([s.threats_x, s.threats_y])[:, :, None, None]
         self._band2_guard = ((self._band + 1e-6) ** 2)[:, None, None]          # (Kt, 1, 1)
         self._band_col, self._reach_col = self._band[:, None], self._reach[:, None]  # (Kt, 1)
         self._triple_offsets = np.arange(3)
@@ -136,10 +135,7 @@ class PathCost:
         Q = self.trajectory.sample_xyz(X)                   # (3, N, M)
         x, y, z = Q
         N = x.shape[0]
-        dQ = Q[:, :, 1:] - Q[:, :, :-1]                     # (3, N, M-1) segment steps
-        sq = dQ * dQ
-        h2 = sq[0] + sq[1]                                  # (N, M-1) horizontal length^2
-        seg_len = np.sqrt(h2 + sq[2])                       # (N, M-1)
+        dQ, h2, seg_len = segment_steps(Q)                  # (3, N, M-1), (N, M-1) x 2
         length = seg_len.sum(axis=1)                        # (N,)
 
         # Terrain: the samples, plus check points along every segment that the curvature
@@ -342,10 +338,7 @@ def check_path(scenario: Scenario, path: np.ndarray,
     if not np.all(np.isfinite(P)):
         return PathCheck(False, P[~np.isfinite(P).all(axis=1)], (), (), -np.inf, 0.0)
     Q = np.ascontiguousarray(P.T[:, None, :])                          # (3, 1, M)
-    dQ = Q[:, :, 1:] - Q[:, :, :-1]
-    dx, dy, dz = dQ
-    h2 = dx * dx + dy * dy
-    seg_len = np.sqrt(h2 + dz * dz)
+    dQ, h2, seg_len = segment_steps(Q)
     f, _, fi, pts = terrain_deficits(lambda XY: scenario.terrain_height(*XY), Q, dQ, h2, seg_len,
                                      scenario.clearance, spacing, scenario.curvature_bound,
                                      points=True)
@@ -370,6 +363,18 @@ def check_path(scenario: Scenario, path: np.ndarray,
     return PathCheck(feasible=bool(feasible), terrain_points=terrain_points,
                      threat_hits=hits, out_of_bounds=tuple(int(i) for i in out),
                      min_clearance=float(heights.min()), min_threat_distance=dmin)
+
+
+def segment_steps(Q: np.ndarray):
+    """
+    Return the steps of polylines Q (3, N, M), their horizontal length^2 and their length.
+
+    Shapes (3, N, M-1), (N, M-1), (N, M-1): the segment data the cost and check_path share.
+    """
+    dQ = Q[:, :, 1:] - Q[:, :, :-1]
+    sq = dQ * dQ
+    h2 = sq[0] + sq[1]
+    return dQ, h2, np.sqrt(h2 + sq[2])
 
 
 def terrain_deficits(terrain, Q, dQ, h2, seg_len, clearance, spacing, kappa, points=False):

@@ -124,7 +124,7 @@ class KOA(Optimizer):
         period = K * N / self.Tc
         a2 = -1 - ((k * N + self._rows) % period) / period           # (N,)
         eta = (a2 - 1) * rnd.r_eta + 1                               # (N,) Eq. 28
-        return SimpleNamespace(k=k, mu=mu, R=R, Rn=Rn, MS=MS, m=m, MSm=MSm, mn=mn, Fg=Fg, a1=a1,
+        return SimpleNamespace(k=k, mu=mu, R=R, Rn=Rn, MSm=MSm, mn=mn, Fg=Fg, a1=a1,
                                eta=eta, diff=diff, Xa=X[rnd.a], Xb=X[rnd.b])
 
     def _orbital_speed(self, q, rnd) -> np.ndarray:
