@@ -42,6 +42,7 @@ from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 import numpy as np
 import pytest
+from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 import yaml
 
@@ -291,3 +292,83 @@ def test_a_file_beyond_the_budget_is_refused_at_startup_without_a_traceback(ros_
         assert 'Traceback' not in log and 'MemoryError' not in log
     finally:
         os.unlink(path)
+
+
+# ---- a world's costly set-up runs off the executor -----------------------------------------
+def test_a_new_world_is_set_up_off_the_executor_which_keeps_serving(ros_domain, monkeypatch):
+    # In-process, with real rclpy over DDS: the node's executor spins on a thread of the
+    # test's, and the terrain curvature bound (the costly set-up of a world) is held on
+    # the set-up thread until the test releases it. Meanwhile the executor must answer a
+    # parameter query and take a goal, and it must never compute a bound itself.
+    from functools import cached_property
+    import threading
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from grkoa_planner.ros.node import PlannerNode
+    original = Scenario.__dict__['curvature_bound'].func
+    computed, hold, release = [], threading.Event(), threading.Event()
+
+    def held(scenario):
+        name = threading.current_thread().name
+        computed.append(name)
+        if hold.is_set() and name == 'grkoa_planner_setup':
+            release.wait(30.0)
+        return original(scenario)
+    bound = cached_property(held)
+    bound.__set_name__(Scenario, 'curvature_bound')
+    monkeypatch.setattr(Scenario, 'curvature_bound', bound)
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_domain)
+    node = PlannerNode(context=context, namespace='setup_off_executor',
+                       parameter_overrides=[Parameter('planner.seed', value=SEED),
+                                            Parameter('planner.iterations', value=30)])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    done = threading.Event()
+
+    def spin():
+        while not done.is_set():
+            executor.spin_once(timeout_sec=0.02)
+    spinner = threading.Thread(target=spin, name='test_executor')
+    spinner.start()
+    c = PlannerClient(ros_domain, namespace='setup_off_executor')
+    try:
+        assert c.wait_for_planner()
+        since = c.mark()
+        c.publish_goal(GOAL)
+        assert c.wait_status(with_state('succeeded'), since, 60.0), c.statuses_since(since)
+        # A new terrain: one hill higher. Its bound is computed on the set-up thread, held.
+        hold.set()
+        heights = list(FOREST.hills_height)
+        heights[0] += 1.0
+        future = c.set_client.call_async(SetParameters.Request(parameters=[
+            Parameter('terrain.hills.height', ARR, heights).to_parameter_msg()]))
+        assert wait_until(lambda: 'grkoa_planner_setup' in computed, 10.0), computed
+        # The executor is free: a query is answered with the old world, a goal is taken.
+        assert c.get_parameters('terrain.hills.height')[0][0] == FOREST.hills_height[0]
+        since = c.mark()
+        c.publish_goal((92.0, 88.0, 150.0))
+        assert c.wait_status(with_state('succeeded'), since, 60.0), c.statuses_since(since)
+        assert not future.done()
+        release.set()
+        assert wait_until(future.done, 10.0)
+        assert all(r.successful for r in future.result().results), future.result()
+        assert c.get_parameters('terrain.hills.height')[0][0] == heights[0]
+        # The latched path was re-checked in the new world with the bound set up for it.
+        assert computed.count('grkoa_planner_setup') == 1, computed
+        assert 'test_executor' not in computed, computed
+        # A threat-only change keeps the terrain: its bound is reused, not computed again.
+        n = len(computed)
+        result = c.set_parameters(*threats_plus(95.0, 5.0, 2.0), atomic=True)
+        assert result.successful, result.reason
+        assert len(computed) == n, computed[n:]
+    finally:
+        release.set()
+        c.close()
+        node.shutdown()
+        done.set()
+        spinner.join(10.0)
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()

@@ -211,19 +211,29 @@ def bare_node(ros_domain):
         context.try_shutdown()
 
 
+def _completed(coroutine):
+    """Run a service coroutine that never waits (no ``prepare`` hook); return its result."""
+    try:
+        coroutine.send(None)
+    except StopIteration as done:
+        return done.value
+    coroutine.close()
+    raise AssertionError('the set callback waited although nothing was to be prepared')
+
+
 def test_a_set_request_is_one_transaction(bare_node):
     node, service = bare_node
     msgs = [Parameter('a', value=[1.0, 2.0]).to_parameter_msg(),
             Parameter('b', value=[1.0, 2.0]).to_parameter_msg()]
     # One at a time (rclpy's own service) each would be refused; together they apply.
-    response = service._set_parameters_callback(SetParameters.Request(parameters=msgs),
-                                                SetParameters.Response())
+    response = _completed(service._set_parameters_callback(
+        SetParameters.Request(parameters=msgs), SetParameters.Response()))
     assert [r.successful for r in response.results] == [True, True]
     assert list(node.get_parameter('b').value) == [1.0, 2.0]
     msgs = [Parameter('a', value=[1.0]).to_parameter_msg(),
             Parameter('b', value=[1.0, 2.0, 3.0]).to_parameter_msg()]
-    response = service._set_parameters_callback(SetParameters.Request(parameters=msgs),
-                                                SetParameters.Response())
+    response = _completed(service._set_parameters_callback(
+        SetParameters.Request(parameters=msgs), SetParameters.Response()))
     assert [r.successful for r in response.results] == [False, False]
     assert all(r.reason.endswith('unequal lengths') for r in response.results)
     assert list(node.get_parameter('a').value) == [1.0, 2.0]          # nothing changed

@@ -123,3 +123,50 @@ def test_a_failing_job_does_not_kill_the_thread():
     worker.submit('good')
     wait(lambda: done == ['good'])
     worker.stop(2.0)
+
+
+def test_signal_watch_calls_back_on_its_own_thread_and_restores_the_wakeup_fd():
+    import os
+    import signal
+    from grkoa_planner.ros.signal_watch import SignalWatch
+    seen, handled = [], []
+    previous = signal.signal(signal.SIGUSR1, lambda *_: handled.append(1))
+    before = signal.set_wakeup_fd(-1)
+    signal.set_wakeup_fd(before)
+    watch = SignalWatch([signal.SIGUSR1],
+                        lambda s: seen.append((s, threading.current_thread().name)),
+                        name='watch_test')
+    try:
+        os.kill(os.getpid(), signal.SIGUSR1)
+        deadline = time.monotonic() + 5.0
+        while not seen and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert seen == [(signal.SIGUSR1, 'watch_test')]
+        assert handled == [1]                       # the Python handler still ran
+    finally:
+        watch.close()
+        signal.signal(signal.SIGUSR1, previous)
+    assert signal.set_wakeup_fd(before) == before   # close() put the old fd back
+    assert not watch._thread.is_alive()
+
+
+def test_interrupt_stops_the_job_and_leaves_the_pending_one_for_request_stop():
+    gate, started, stops = threading.Event(), [], []
+
+    def run(job):
+        started.append(job)
+        gate.wait(5.0)                     # 'a' runs until the test opens the gate
+        stops.append(worker.should_stop())
+    worker = LatestRequestWorker(run, lambda old, new: None)
+    worker.submit('a')
+    deadline = time.monotonic() + 5.0
+    while not started and time.monotonic() < deadline:
+        time.sleep(0.001)
+    worker.submit('b')                     # pending behind 'a'
+    worker.interrupt()
+    assert worker.should_stop() and worker.stopping
+    gate.set()
+    worker.join(5.0)
+    assert not worker.is_alive()
+    assert started == ['a'] and stops == [True]
+    assert worker.request_stop() == ['b']  # left for shutdown to answer

@@ -27,7 +27,13 @@ coroutine in a reentrant group that hands the request to a second worker (a queu
 most ``GET_PLAN_QUEUE``, BUSY beyond) and *awaits* the answer; queries never pre-empt goals
 and never publish on ``planned_path``. The workers publish cost, status and path
 themselves (rclpy publishers are thread-safe) and wake the executor through a guard
-condition when a service answer is ready.
+condition when a service answer is ready. A parameter set request is validated, and a new
+world's costly set-up (the terrain curvature bound) computed, on a third thread
+(``grkoa_planner_setup``) while its coroutine waits; the executor then applies the
+prepared change in one step, so it is never blocked by a world's set-up. A terrain left
+unchanged (threats, start, UAV ...) keeps its bound. SIGINT and SIGTERM reach the
+planning threads at once through ``signal_watch.SignalWatch``; the main thread then shuts
+the node down in order.
 
 The world. Every accepted change of the world's parameters (``requests.WORLD_NAMES``) is
 a new world, numbered. A finished plan whose world changed while it ran is re-checked
@@ -89,6 +95,7 @@ from .parameter_service import expand_world_request, normalise_empty_arrays, sta
 from .parameters import declarations, default_values, HILLS, SCENARIO_NAMES, Settings, \
     settings_from_parameters, THREATS
 from .requests import fmt as _fmt, WORLD_NAMES
+from .signal_watch import SignalWatch
 from .worker import LatestRequestWorker, QueueWorker
 from .world_topics import WorldTopics
 from ..errors import BUSY, code_of, field_of, INTERNAL_ERROR, INVALID_PARAMETER, \
@@ -129,6 +136,25 @@ class _Request:
         return self.settings.frame_id
 
 
+@dataclass(eq=False)
+class _SetUp:
+    """A set request's validation, run on the set-up thread (``_prepare_parameters``)."""
+
+    values: dict                   # the planner parameters after the change
+    names: frozenset               # the names it sets
+    current: Settings              # the node's settings it was checked against
+    start: np.ndarray              # the live start it was checked against
+    done: Future
+    result: Optional[tuple] = None   # (Settings or None, refusal or None)
+
+    def matches(self, values: dict, names: set, current: Settings,
+                start: np.ndarray) -> bool:
+        """Whether the change being applied is the one prepared, against the same state."""
+        return (self.result is not None and self.names == frozenset(names)
+                and current is self.current and np.array_equal(start, self.start)
+                and _same_values(values, self.values))
+
+
 class PlannerNode(Node):
     """Plans start -> goal paths on request and publishes them (see the README)."""
 
@@ -151,10 +177,17 @@ class PlannerNode(Node):
         self._refusal = None      # (reason, code, field) of the last refusal of ours
         self._replanner = replan.Replanner()
         defaults = default_values()
+        self._prepared: Optional[_SetUp] = None   # the set request being applied
+        self._answer_ready = self.create_guard_condition(lambda: None)
+        self._normalise = normalise_empty_arrays(HILLS + THREATS)
+        # Set requests are validated, and a new world set up, on this thread (see
+        # _prepare_parameters); the executor applies the prepared result.
+        self._setup = QueueWorker(self._set_up, 4, name='grkoa_planner_setup')
         self._parameter_services = TransactionalParameterService(
             self, lambda ps: expand_world_request(ps, HILLS, THREATS, SCENARIO_NAMES, defaults),
             on_refused=lambda names, reason: self._report_refusal(
-                names, reason, INVALID_PARAMETER, names))
+                names, reason, INVALID_PARAMETER, names),
+            prepare=self._prepare_parameters)
 
         self._path_pub = self.create_publisher(Path, contract.PATH_TOPIC, contract.PATH_QOS)
         self._cost_pub = self.create_publisher(Float64, contract.COST_TOPIC, contract.COST_QOS)
@@ -170,9 +203,8 @@ class PlannerNode(Node):
         self.create_service(GetPlan, contract.GET_PLAN_SERVICE, self._on_get_plan,
                             qos_profile=contract.GET_PLAN_QOS,
                             callback_group=ReentrantCallbackGroup())
-        self._answer_ready = self.create_guard_condition(lambda: None)
         self._waiting = set()     # Futures of ~/get_plan calls not yet answered
-        self.add_pre_set_parameters_callback(normalise_empty_arrays(HILLS + THREATS))
+        self.add_pre_set_parameters_callback(self._normalise)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self._world_topics.world_changed(self._settings.scenario, self._start)
@@ -266,27 +298,89 @@ class PlannerNode(Node):
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         """Validate the whole set as it would be after the change; reject with a reason."""
         self._validated = None
+        prepared, self._prepared = self._prepared, None
         try:
-            values = self._values()
-            names = set()
-            for p in parameters:
-                names.add(p.name)
-                if p.name not in self._names:
-                    continue                       # use_sim_time, require_scenario ...
-                if p.type_ == Parameter.Type.NOT_SET:
-                    return self._refuse(f'{p.name} cannot be deleted: every parameter of '
-                                        'this node always has a value', INVALID_PARAMETER,
-                                        p.name)
-                values[p.name] = _plain(p.value)
+            values, names = self._values_after(parameters)
+        except PlanInputError as exc:
+            return self._refuse(str(exc), exc.code, exc.field)
         except Exception as exc:  # noqa: BLE001 - a callback must never raise
             return self._refuse(f'the change could not be read: {exc}', INTERNAL_ERROR, '')
         if not names & set(self._names):
             return SetParametersResult(successful=True)
-        settings, refusal = check_change(values, names, self._settings, self._start)
+        if prepared is not None and prepared.matches(values, names, self._settings,
+                                                     self._start):
+            settings, refusal = prepared.result    # validated and set up off the executor
+        else:
+            settings, refusal = check_change(values, names, self._settings, self._start)
+            if settings is not None and prepared is not None and prepared.result \
+                    and prepared.result[0] is not None:
+                # Something moved meanwhile (the live start): the terrain's set-up stands.
+                _keep_world_setup(prepared.result[0].scenario, settings.scenario)
         if refusal is not None:
             return self._refuse(*refusal)
         self._validated = (frozenset(names), settings)
         return SetParametersResult(successful=True)
+
+    def _values_after(self, parameters) -> tuple:
+        """Return (the planner parameters' values after ``parameters`` apply, their names)."""
+        values = self._values()
+        names = set()
+        for p in parameters:
+            names.add(p.name)
+            if p.name not in self._names:
+                continue                           # use_sim_time, require_scenario ...
+            if p.type_ == Parameter.Type.NOT_SET:
+                raise PlanInputError(f'{p.name} cannot be deleted: every parameter of this '
+                                     'node always has a value', field=p.name,
+                                     code=INVALID_PARAMETER)
+            values[p.name] = _plain(p.value)
+        return values, names
+
+    async def _prepare_parameters(self, parameters) -> str:
+        """
+        Validate a set request, and set up its world, on the set-up thread; await it.
+
+        Run by the parameter services (on the executor) before they apply the request.
+        What is found (Settings with the new world's curvature bound computed, or the
+        refusal) is handed to ``_on_set_parameters`` through ``self._prepared``; that
+        callback uses it only if nothing it depends on moved meanwhile, and validates
+        again (on the executor) otherwise. Return a refusal reason, or '' to go on.
+        """
+        try:
+            values, names = self._values_after(self._normalise(list(parameters)))
+        except Exception:  # noqa: BLE001 - _on_set_parameters refuses it, with the reason
+            return ''
+        if not names & set(self._names):
+            return ''
+        job = _SetUp(values, frozenset(names), self._settings, np.array(self._start),
+                     Future())
+        if not self._setup.submit(job):
+            return 'the node is shutting down' if self._setup.stopping else ''
+        await job.done
+        if job.result is None:
+            return 'the node is shutting down' if self._setup.stopping else ''
+        self._prepared = job
+        return ''
+
+    def _set_up(self, job: '_SetUp') -> None:
+        """On the set-up thread: validate ``job`` and compute its world's costly set-up."""
+        try:
+            settings, refusal = check_change(job.values, job.names, job.current, job.start)
+            if settings is not None and job.names & WORLD_NAMES:
+                try:
+                    settings.scenario.curvature_bound      # cached on the scenario
+                except MemoryError:
+                    settings, refusal = None, ('the terrain needs more memory than there is',
+                                               RESOURCE_LIMIT, 'terrain.hills.x')
+                except Exception as exc:  # noqa: BLE001 - a world that cannot be checked
+                    settings, refusal = None, (
+                        f'the terrain cannot be set up: {type(exc).__name__}: {exc}',
+                        INTERNAL_ERROR, 'terrain.hills.x')
+            job.result = (settings, refusal)
+        finally:
+            job.done.set_result(True)
+            if self.context.ok():
+                self._answer_ready.trigger()      # the awaiting coroutine resumes
 
     def _refuse(self, reason: str, code: str, field: str) -> SetParametersResult:
         self._refusal = (reason, code, field)
@@ -654,16 +748,32 @@ class PlannerNode(Node):
 
     def shutdown(self) -> None:
         """Stop the plans in progress, join the workers and answer waiting service calls."""
+        # Every thread is told first, so that a plan in progress stops at its next check
+        # whatever the others are doing; then they are joined.
+        unfinished = self._worker.request_stop() + self._queries.request_stop()
+        set_ups = self._setup.request_stop()
+        self._world_topics.request_stop()
         self._world_topics.stop(WORKER_JOIN_SECONDS)
-        unfinished = []
-        for worker in (self._worker, self._queries):
-            unfinished += worker.stop(WORKER_JOIN_SECONDS)
-        for worker in (self._worker, self._queries):
+        for worker in (self._worker, self._queries, self._setup):
+            worker.join(WORKER_JOIN_SECONDS)
+        for job in set_ups:
+            if not job.done.done():
+                job.done.set_result(False)         # refused: the node is shutting down
+        for worker in (self._worker, self._queries, self._setup):
             if worker.is_alive():
                 self._log().error('planning worker did not stop')
         self._shutdown_answers = bool(self._waiting)
         for request in unfinished:
             self._answer(request, None)
+
+    def interrupt(self) -> None:
+        """
+        Tell the plans in progress to stop now; from any thread (a signal's first step).
+
+        ``shutdown`` does the rest; nothing is answered or joined here.
+        """
+        self._worker.interrupt()
+        self._queries.interrupt()
 
     def answered_at_shutdown(self) -> bool:
         """Whether ~/get_plan callers were waiting when the node shut down."""
@@ -691,8 +801,8 @@ def validate_change(values: dict, names: set, current: Settings,
         scenario = current.scenario               # nothing of the world to set up again
     elif not world_change:
         scenario = current.scenario.replace(start=values['start'], goal=values['goal'])
-        _keep_world_setup(current.scenario, scenario)
     settings = settings_from_parameters(values, scenario=scenario)
+    _keep_world_setup(current.scenario, settings.scenario)
     if world_change and 'start' not in names:
         # The live start must stay valid: a change of the world that would put it inside
         # a threat or under the terrain is refused (send a new start_pose first, or set
@@ -726,15 +836,35 @@ def check_change(values: dict, names: set, current: Settings, live_start: np.nda
                       INTERNAL_ERROR, '')
 
 
+def _same_values(a: dict, b: dict) -> bool:
+    """Whether two parameter sets hold the same values (NaN differs: validated again)."""
+    try:
+        return a.keys() == b.keys() and all(bool(a[k] == b[k]) for k in a)
+    except Exception:  # noqa: BLE001 - not comparable: validate again
+        return False
+
+
 def _plain(value: Any) -> Any:
     """Turn rclpy's array values (array.array) into lists: messages show [1.0, 2.0]."""
     return list(value) if isinstance(value, array.array) else value
 
 
+# What the terrain's curvature bound depends on (Scenario.curvature_bound).
+_TERRAIN_FIELDS = ('hills_x', 'hills_y', 'hills_height', 'hills_spread_x', 'hills_spread_y',
+                   'bounds_min', 'bounds_max')
+
+
 def _keep_world_setup(old, new) -> None:
-    """Hand the world's costly set-up (the curvature bound) to a scenario of the same world."""
+    """
+    Hand the costly set-up (the curvature bound) on to a scenario with the same terrain.
+
+    The bound depends on the hills and the box only: a change of the threats, the start or
+    the UAV reuses it, bit for bit; a new terrain computes its own.
+    """
     cached = old.__dict__.get('curvature_bound')
-    if cached is not None:
+    if cached is None or new is old or 'curvature_bound' in new.__dict__:
+        return
+    if all(np.array_equal(getattr(old, f), getattr(new, f)) for f in _TERRAIN_FIELDS):
         new.__dict__['curvature_bound'] = cached
 
 
@@ -753,6 +883,7 @@ def main(args=None) -> int:
         logger.fatal(f'cannot start: {exc}')
         return 2
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS}
+    watch = None
     try:
         try:
             node = PlannerNode()
@@ -760,11 +891,18 @@ def main(args=None) -> int:
             code = getattr(exc, 'code', '') or INVALID_PARAMETER
             logger.fatal(f'invalid parameters: [{code}] {exc}')
             return 1
+        # The plans in progress are told to stop the moment a signal arrives (a watcher
+        # thread); the rest of the shutdown waits for the main thread.
+        try:
+            watch = SignalWatch(STOP_SIGNALS, lambda _: (stop.set(), node.interrupt()),
+                                name='grkoa_planner_signals')
+        except ValueError:       # not the main thread (main() called by a test): no watch
+            watch = None
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
-            # A bounded wait: a Python signal handler runs only between waits, so a stop
-            # is seen within SPIN_PERIOD.
+            # A bounded wait: a Python signal handler runs only between waits, so the main
+            # thread sees a stop within SPIN_PERIOD (the plans stopped already).
             while not stop.is_set() and node.context.ok():
                 executor.spin_once(timeout_sec=SPIN_PERIOD)
         finally:
@@ -785,6 +923,8 @@ def main(args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if watch is not None:
+            watch.close()
         rclpy.try_shutdown()
         for s, handler in previous.items():
             signal.signal(s, handler)

@@ -39,18 +39,31 @@ Why the node serves its parameter services itself (``start_parameter_services=Fa
   unset: an unset parameter makes rclpy answer *no values at all* to a GetParameters request
   that names it, which made ``ros2 param dump`` print an empty file.
 
+- A set request is validated, and a new world set up (its terrain curvature bound), off the
+  executor thread: the set callbacks are coroutines that hand the work to ``prepare`` (the
+  node runs it on a thread of its own) and await it, so goals, queries and the other
+  parameter services are served meanwhile. The change is then applied on the executor, in
+  one step, with the prepared result. The two set services share a mutually exclusive
+  callback group, which holds a request's coroutine until it is done: set requests are
+  applied one at a time, in the order they came.
+
 The list, describe and types services are rclpy's own. Get is rclpy's too, except that a
 declared parameter without a value is answered as unset instead of emptying the whole
 answer (a safety net: this node gives every parameter a value).
 """
 
 import difflib
-from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence
+from typing import Awaitable, Callable, Dict, Iterable, List, Mapping, Optional, Sequence
+import weakref
 
 from rcl_interfaces.msg import ParameterValue, SetParametersResult
+from rcl_interfaces.srv import DescribeParameters, GetParameters, GetParameterTypes, \
+    ListParameters, SetParameters, SetParametersAtomically
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import ParameterNotDeclaredException, ParameterUninitializedException
 from rclpy.parameter import Parameter
 from rclpy.parameter_service import ParameterService
+from rclpy.qos import qos_profile_parameters
 
 # Parameter types rclpy and rcl give an empty YAML list, depending on the tool.
 _EMPTY_TYPES = frozenset({Parameter.Type.NOT_SET, Parameter.Type.BYTE_ARRAY,
@@ -152,17 +165,37 @@ class TransactionalParameterService(ParameterService):
     rclpy's parameter services, except that each set request is applied as one transaction.
 
     ``expand(parameters) -> parameters`` completes a request before it is applied (see
-    ``expand_world_request``). The node's ``set_parameters_atomically`` does the checks
-    (descriptor types and ranges, then the node's whole-set validation) and the change.
+    ``expand_world_request``). ``prepare(parameters)``, if given, is awaited before the
+    change is applied: the node validates the request and sets up its world there, off the
+    executor; it returns a refusal reason, or '' to go on. The node's
+    ``set_parameters_atomically`` then does the checks (descriptor types and ranges, then
+    the node's whole-set validation, with what ``prepare`` found) and the change.
     """
 
     def __init__(self, node, expand: Callable[[List[Parameter]], List[Parameter]],
-                 on_refused: Optional[Callable[[str, str], None]] = None):
+                 on_refused: Optional[Callable[[str, str], None]] = None,
+                 prepare: Optional[Callable[[List[Parameter]], Awaitable[str]]] = None):
+        # rclpy's ParameterService.__init__ creates all six services in the node's default
+        # callback group; here the set services get a group of their own.
+        self._node_weak_ref = weakref.ref(node)
         self._expand = expand
         self._on_refused = on_refused    # (names, reason) of a request refused here
-        super().__init__(node)
+        self._prepare = prepare
+        sets = MutuallyExclusiveCallbackGroup()
+        for srv_type, name, callback, group in (
+                (DescribeParameters, 'describe_parameters',
+                 self._describe_parameters_callback, None),
+                (GetParameters, 'get_parameters', self._get_parameters_callback, None),
+                (GetParameterTypes, 'get_parameter_types',
+                 self._get_parameter_types_callback, None),
+                (ListParameters, 'list_parameters', self._list_parameters_callback, None),
+                (SetParameters, 'set_parameters', self._set_parameters_callback, sets),
+                (SetParametersAtomically, 'set_parameters_atomically',
+                 self._set_parameters_atomically_callback, sets)):
+            node.create_service(srv_type, f'{node.get_name()}/{name}', callback,
+                                qos_profile=qos_profile_parameters, callback_group=group)
 
-    def _apply(self, messages) -> SetParametersResult:
+    async def _apply(self, messages) -> SetParametersResult:
         node = self._get_node()
         try:
             parameters = self._expand([Parameter.from_parameter_msg(m) for m in messages])
@@ -177,6 +210,12 @@ class TransactionalParameterService(ParameterService):
                 if self._on_refused is not None:
                     self._on_refused(', '.join(p.name for p in parameters), unknown)
                 return SetParametersResult(successful=False, reason=unknown)
+            if self._prepare is not None:
+                refusal = await self._prepare(parameters)
+                if refusal:
+                    if self._on_refused is not None:
+                        self._on_refused(', '.join(p.name for p in parameters), refusal)
+                    return SetParametersResult(successful=False, reason=refusal)
             return node.set_parameters_atomically(parameters)
         except ParameterNotDeclaredException as exc:
             return SetParametersResult(successful=False, reason=str(exc))
@@ -195,13 +234,13 @@ class TransactionalParameterService(ParameterService):
                 return response
         return response
 
-    def _set_parameters_callback(self, request, response):
-        result = self._apply(request.parameters)
+    async def _set_parameters_callback(self, request, response):
+        result = await self._apply(request.parameters)
         reason = result.reason if result.successful else REFUSED_WHOLE + result.reason
         response.results = [SetParametersResult(successful=result.successful, reason=reason)
                             for _ in request.parameters]
         return response
 
-    def _set_parameters_atomically_callback(self, request, response):
-        response.result = self._apply(request.parameters)
+    async def _set_parameters_atomically_callback(self, request, response):
+        response.result = await self._apply(request.parameters)
         return response

@@ -77,14 +77,30 @@ class LatestRequestWorker:
 
     def stop(self, timeout: float) -> List[Any]:
         """Stop the current job, join the thread; return the jobs left unfinished."""
+        unfinished = self.request_stop()
+        self.join(timeout)
+        return unfinished
+
+    def interrupt(self) -> None:
+        """
+        Tell the current job to stop and take no more; lock-free (a signal's first step).
+
+        The jobs stay where they are, for ``request_stop`` to collect.
+        """
+        self._stopping.set()
+        self._preempt.set()
+        self._wakeup.set()
+
+    def request_stop(self) -> List[Any]:
+        """Tell the current job to stop and take no more; return the jobs left unfinished."""
         with self._lock:
-            self._stopping.set()
-            self._preempt.set()
-            self._wakeup.set()
+            self.interrupt()
             unfinished = [j for j in (self._pending, self._current) if j is not None]
             self._pending = None
-        self._thread.join(timeout)
         return unfinished
+
+    def join(self, timeout: float) -> None:
+        self._thread.join(timeout)
 
     def is_alive(self) -> bool:
         return self._thread.is_alive()
@@ -164,13 +180,29 @@ class QueueWorker:
 
     def stop(self, timeout: float) -> List[Any]:
         """Stop the current job, join the thread; return the jobs left unfinished."""
+        unfinished = self.request_stop()
+        self.join(timeout)
+        return unfinished
+
+    def interrupt(self) -> None:
+        """
+        Tell the current job to stop and take no more; lock-free (a signal's first step).
+
+        The jobs stay where they are, for ``request_stop`` to collect.
+        """
+        self._stopping.set()
+        self._wakeup.set()
+
+    def request_stop(self) -> List[Any]:
+        """Tell the current job to stop and take no more; return the jobs left unfinished."""
         with self._lock:
-            self._stopping.set()
-            self._wakeup.set()
+            self.interrupt()
             unfinished = ([self._current] if self._current is not None else []) + self._queue
             self._queue = []
-        self._thread.join(timeout)
         return unfinished
+
+    def join(self, timeout: float) -> None:
+        self._thread.join(timeout)
 
     def is_alive(self) -> bool:
         return self._thread.is_alive()
