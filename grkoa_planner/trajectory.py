@@ -22,6 +22,8 @@ The basis at the M sample parameters is computed once, by scipy, as an ``(M, n +
 matrix ``B``; a population's paths are then one matrix product ``B @ ctrl``.
 """
 
+import functools
+
 import numpy as np
 from scipy.interpolate import BSpline
 
@@ -39,10 +41,17 @@ def basis_matrix(n_waypoints: int, samples: int, degree: int = 3) -> np.ndarray:
     Return B (samples, n_waypoints + 2): row m holds the basis at parameter u_m.
 
     The degree drops to ``n_ctrl - 1`` when there are too few control points for a cubic.
-    Rows sum to 1, the first row is (1, 0, ..., 0) and the last (0, ..., 0, 1).
+    Rows sum to 1, the first row is (1, 0, ..., 0) and the last (0, ..., 0, 1). The array
+    is read-only and shared: the last few sizes are kept, so that validating a parameter
+    change or starting a plan does not build the same basis again.
     """
     check_integer('planner.waypoints', n_waypoints, 1)
     check_integer('planner.samples', samples, 2)
+    return _basis(int(n_waypoints), int(samples), int(degree))
+
+
+@functools.lru_cache(maxsize=4)      # at most 4 x 8 MB at the node's budget (1e6 entries)
+def _basis(n_waypoints: int, samples: int, degree: int) -> np.ndarray:
     n_ctrl = int(n_waypoints) + 2
     k = min(int(degree), n_ctrl - 1)
     t = clamped_knots(n_ctrl, k)
@@ -51,7 +60,9 @@ def basis_matrix(n_waypoints: int, samples: int, degree: int = 3) -> np.ndarray:
     B = BSpline(t, np.eye(n_ctrl), k, extrapolate=False)(u)
     B[-1] = 0.0
     B[-1, -1] = 1.0  # u = 1 is the closed right end; make it exact whatever scipy returns
-    return np.ascontiguousarray(B)
+    B = np.ascontiguousarray(B)
+    B.flags.writeable = False
+    return B
 
 
 class Trajectory:

@@ -69,3 +69,14 @@ def test_straight_control_polygon_gives_straight_path_of_that_length():
 def test_bad_sizes_raise_naming_the_parameter(n, m, field):
     with pytest.raises(ValueError, match=field):
         basis_matrix(n, m)
+
+
+def test_basis_is_built_once_per_size_and_read_only():
+    from grkoa_planner.trajectory import basis_matrix
+    a = basis_matrix(7, 123)
+    assert basis_matrix(7, 123) is a                     # kept, not built again
+    assert not a.flags.writeable
+    with pytest.raises(ValueError):
+        a[0, 0] = 2.0
+    b = basis_matrix(8, 123)
+    assert b.shape == (123, 10) and b is not a
