@@ -27,7 +27,14 @@ two changes is also checked against both neighbours. Empty paths are withdrawals
 latched path that a change made infeasible.
 
     .venv/bin/python -m stress.world_changes [--seconds 60] [--goal-rate 50]
-        [--change-rate 10]
+        [--change-rate 10] [--pipeline]
+
+The node plans 10 iterations in the paper's mode (``planner.refine: false``,
+``planner.seeding: random``): such a plan takes a few milliseconds, so most plans finish
+between two goals and many paths are published, each of them to be judged. The default
+pipeline takes ~80 ms a plan here, longer than the 20 ms between goals at 50 Hz: nearly
+every plan would be pre-empted and almost nothing judged. ``--pipeline`` runs it anyway
+(with ``--goal-rate 8`` its plans finish, and more of them span a world change).
 """
 
 import argparse
@@ -48,6 +55,7 @@ from stress.figures import (add_budget_figure, environment_figure, percentiles,
                             Report, script_main, stop_and_count, tally)
 
 ARR = Parameter.Type.DOUBLE_ARRAY
+MIN_JUDGED = 10     # fewer published paths than this judge nothing worth a verdict
 
 
 def _threats(world: World, rng: np.random.Generator, extra_max: int = 3):
@@ -153,8 +161,11 @@ def _judge(changer: Changer, observer, since, world: World):
 
 def run(seconds: float = 60.0, goal_rate: float = 50.0, change_rate: float = 10.0,
         seed: int = 0, domain=None, namespace: str = '', config: str = CONFIG,
-        overrides=None) -> Report:
-    overrides = dict({'planner.iterations': 10}, **(overrides or {}))
+        overrides=None, pipeline: bool = False) -> Report:
+    base = {'planner.iterations': 10}
+    if not pipeline:
+        base.update({'planner.refine': False, 'planner.seeding': 'random'})
+    overrides = dict(base, **(overrides or {}))
     report = Report('world_changes', f'threats changed at {change_rate:g} Hz while goals '
                     f'arrive at {goal_rate:g} Hz, for {seconds:g} s')
     with Session(domain, namespace, config) as session:
@@ -230,8 +241,9 @@ def run(seconds: float = 60.0, goal_rate: float = 50.0, change_rate: float = 10.
     report.check('paths infeasible in their world = 0', not bad,
                  '; '.join(bad[0]) if bad else '')
     report.check('the latched path is feasible in the final world', last_ok)
-    report.check('some paths were published and some changes accepted',
-                 judged > 0 and len(changer.worlds) > 1)
+    report.check('at least 10 paths judged and some changes accepted',
+                 judged >= MIN_JUDGED and len(changer.worlds) > 1,
+                 f'{judged} judged, {len(changer.worlds) - 1} changes')
     report.check('every parameter change answered within 1 s',
                  max(changer.latencies, default=0.0) < 1.0,
                  f'max {max(changer.latencies, default=0.0):.3f} s')
@@ -250,6 +262,8 @@ def main(argv=None) -> int:
     parser.add_argument('--goal-rate', type=float, default=50.0)
     parser.add_argument('--change-rate', type=float, default=10.0)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--pipeline', action='store_true',
+                        help="plan with the default pipeline instead of the paper's mode")
     return script_main(run, parser, argv)
 
 
