@@ -27,7 +27,54 @@ import time
 from typing import Any, Callable, List, Optional
 
 
-class LatestRequestWorker:
+class _Thread:
+    """What both workers share: the stop flags, stopping and joining their one thread."""
+
+    _lock: threading.Lock
+    _wakeup: threading.Event
+    _stopping: threading.Event
+    _thread: threading.Thread
+
+    @property
+    def stopping(self) -> bool:
+        return self._stopping.is_set()
+
+    def stop(self, timeout: float) -> List[Any]:
+        """Stop the current job, join the thread; return the jobs left unfinished."""
+        unfinished = self.request_stop()
+        self.join(timeout)
+        return unfinished
+
+    def interrupt(self) -> None:
+        """
+        Tell the current job to stop and take no more; lock-free (a signal's first step).
+
+        The jobs stay where they are, for ``request_stop`` to collect.
+        """
+        self._stopping.set()
+        self._stop_current()
+        self._wakeup.set()
+
+    def request_stop(self) -> List[Any]:
+        """Tell the current job to stop and take no more; return the jobs left unfinished."""
+        with self._lock:
+            self.interrupt()
+            return self._take_unfinished()
+
+    def join(self, timeout: float) -> None:
+        self._thread.join(timeout)
+
+    def is_alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def _stop_current(self) -> None:
+        """Make ``should_stop`` true for the job in progress (beyond ``stopping``)."""
+
+    def _take_unfinished(self) -> List[Any]:
+        raise NotImplementedError
+
+
+class LatestRequestWorker(_Thread):
     """
     Run ``run(job)`` on one thread for the latest submitted job, pre-empting older ones.
 
@@ -48,10 +95,6 @@ class LatestRequestWorker:
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
-
-    @property
-    def stopping(self) -> bool:
-        return self._stopping.is_set()
 
     def submit(self, job: Any) -> bool:
         """Queue ``job`` as the next one, pre-empting the current; False once stopping."""
@@ -75,35 +118,13 @@ class LatestRequestWorker:
         with self._lock:
             return self._pending is not None or self._preempt.is_set()
 
-    def stop(self, timeout: float) -> List[Any]:
-        """Stop the current job, join the thread; return the jobs left unfinished."""
-        unfinished = self.request_stop()
-        self.join(timeout)
-        return unfinished
-
-    def interrupt(self) -> None:
-        """
-        Tell the current job to stop and take no more; lock-free (a signal's first step).
-
-        The jobs stay where they are, for ``request_stop`` to collect.
-        """
-        self._stopping.set()
+    def _stop_current(self) -> None:
         self._preempt.set()
-        self._wakeup.set()
 
-    def request_stop(self) -> List[Any]:
-        """Tell the current job to stop and take no more; return the jobs left unfinished."""
-        with self._lock:
-            self.interrupt()
-            unfinished = [j for j in (self._pending, self._current) if j is not None]
-            self._pending = None
+    def _take_unfinished(self) -> List[Any]:
+        unfinished = [j for j in (self._pending, self._current) if j is not None]
+        self._pending = None
         return unfinished
-
-    def join(self, timeout: float) -> None:
-        self._thread.join(timeout)
-
-    def is_alive(self) -> bool:
-        return self._thread.is_alive()
 
     def _loop(self) -> None:
         while True:
@@ -126,7 +147,7 @@ class LatestRequestWorker:
                     self._current = None
 
 
-class QueueWorker:
+class QueueWorker(_Thread):
     """
     Run ``run(job)`` on one thread for each submitted job in turn, at most ``depth`` waiting.
 
@@ -151,10 +172,6 @@ class QueueWorker:
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
 
-    @property
-    def stopping(self) -> bool:
-        return self._stopping.is_set()
-
     def submit(self, job: Any) -> bool:
         """Queue ``job``; False (not queued) when the queue is full or the worker stops."""
         with self._lock:
@@ -178,34 +195,10 @@ class QueueWorker:
         """Return False: queries are never superseded."""
         return False
 
-    def stop(self, timeout: float) -> List[Any]:
-        """Stop the current job, join the thread; return the jobs left unfinished."""
-        unfinished = self.request_stop()
-        self.join(timeout)
+    def _take_unfinished(self) -> List[Any]:
+        unfinished = ([self._current] if self._current is not None else []) + self._queue
+        self._queue = []
         return unfinished
-
-    def interrupt(self) -> None:
-        """
-        Tell the current job to stop and take no more; lock-free (a signal's first step).
-
-        The jobs stay where they are, for ``request_stop`` to collect.
-        """
-        self._stopping.set()
-        self._wakeup.set()
-
-    def request_stop(self) -> List[Any]:
-        """Tell the current job to stop and take no more; return the jobs left unfinished."""
-        with self._lock:
-            self.interrupt()
-            unfinished = ([self._current] if self._current is not None else []) + self._queue
-            self._queue = []
-        return unfinished
-
-    def join(self, timeout: float) -> None:
-        self._thread.join(timeout)
-
-    def is_alive(self) -> bool:
-        return self._thread.is_alive()
 
     def _loop(self) -> None:
         while True:
