@@ -131,16 +131,10 @@ def over_dds(runs):
 
 
 def forest_world():
-    """Parameters that put the complex forest back (a small set-up)."""
+    """Parameters that put the complex forest back (a small set-up): all its arrays."""
     from rclpy.parameter import Parameter
-    arr, f = Parameter.Type.DOUBLE_ARRAY, FOREST
-    return [Parameter(name, arr, [float(v) for v in value]) for name, value in (
-        ('bounds.min', f.bounds_min), ('bounds.max', f.bounds_max),
-        ('terrain.hills.x', f.hills_x), ('terrain.hills.y', f.hills_y),
-        ('terrain.hills.height', f.hills_height), ('terrain.hills.spread_x', f.hills_spread_x),
-        ('terrain.hills.spread_y', f.hills_spread_y), ('threats.x', f.threats_x),
-        ('threats.y', f.threats_y), ('threats.radius', f.threats_radius),
-        ('start', f.start), ('goal', f.goal))]
+    return [Parameter(name, Parameter.Type.DOUBLE_ARRAY, value)
+            for name, value in FOREST.to_parameters().items() if isinstance(value, list)]
 
 
 def big_world(height):

@@ -752,7 +752,6 @@ class PlannerNode(Node):
         # whatever the others are doing; then they are joined.
         unfinished = self._worker.request_stop() + self._queries.request_stop()
         set_ups = self._setup.request_stop()
-        self._world_topics.request_stop()
         self._world_topics.stop(WORKER_JOIN_SECONDS)
         for worker in (self._worker, self._queries, self._setup):
             worker.join(WORKER_JOIN_SECONDS)

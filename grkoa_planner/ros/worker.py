@@ -28,12 +28,21 @@ from typing import Any, Callable, List, Optional
 
 
 class _Thread:
-    """What both workers share: the stop flags, stopping and joining their one thread."""
+    """
+    What both workers share: one thread, its loop, the stop flags, stopping and joining.
 
-    _lock: threading.Lock
-    _wakeup: threading.Event
-    _stopping: threading.Event
-    _thread: threading.Thread
+    A subclass sets up its own fields, then calls ``_start``; it says which job comes next
+    (``_take_next``, under the lock) and which are left at a stop (``_take_unfinished``).
+    """
+
+    def _start(self, run: Callable[[Any], None], name: str) -> None:
+        self._run = run
+        self._lock = threading.Lock()
+        self._current: Optional[Any] = None     # the job being run
+        self._wakeup = threading.Event()         # a job waits, or stop
+        self._stopping = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._thread.start()
 
     @property
     def stopping(self) -> bool:
@@ -70,8 +79,29 @@ class _Thread:
     def _stop_current(self) -> None:
         """Make ``should_stop`` true for the job in progress (beyond ``stopping``)."""
 
+    def _take_next(self) -> Optional[Any]:
+        """Under the lock: take the next job, make it current; None if there is none."""
+        raise NotImplementedError
+
     def _take_unfinished(self) -> List[Any]:
         raise NotImplementedError
+
+    def _loop(self) -> None:
+        while True:
+            self._wakeup.wait()
+            with self._lock:
+                if self._stopping.is_set():
+                    return
+                job = self._take_next()
+            if job is None:
+                continue
+            try:
+                self._run(job)
+            except Exception:  # noqa: BLE001 - run() reports its own errors; keep serving
+                pass
+            finally:
+                with self._lock:
+                    self._current = None
 
 
 class LatestRequestWorker(_Thread):
@@ -85,16 +115,10 @@ class LatestRequestWorker(_Thread):
 
     def __init__(self, run: Callable[[Any], None],
                  on_superseded: Callable[[Any, Any], None], name: str = 'worker'):
-        self._run = run
         self._on_superseded = on_superseded
-        self._lock = threading.Lock()
         self._pending: Optional[Any] = None     # the next job; a newer one replaces it
-        self._current: Optional[Any] = None     # the job being run
-        self._wakeup = threading.Event()         # a job is pending, or stop
         self._preempt = threading.Event()        # the current job must stop
-        self._stopping = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
-        self._thread.start()
+        self._start(run, name)
 
     def submit(self, job: Any) -> bool:
         """Queue ``job`` as the next one, pre-empting the current; False once stopping."""
@@ -126,25 +150,12 @@ class LatestRequestWorker(_Thread):
         self._pending = None
         return unfinished
 
-    def _loop(self) -> None:
-        while True:
-            self._wakeup.wait()
-            with self._lock:
-                if self._stopping.is_set():
-                    return
-                job, self._pending = self._pending, None
-                self._current = job
-                self._wakeup.clear()
-                self._preempt.clear()
-            if job is None:
-                continue
-            try:
-                self._run(job)
-            except Exception:  # noqa: BLE001 - run() reports its own errors; keep serving
-                pass
-            finally:
-                with self._lock:
-                    self._current = None
+    def _take_next(self) -> Optional[Any]:
+        job, self._pending = self._pending, None
+        self._current = job
+        self._wakeup.clear()
+        self._preempt.clear()
+        return job
 
 
 class QueueWorker(_Thread):
@@ -160,17 +171,11 @@ class QueueWorker(_Thread):
 
     def __init__(self, run: Callable[[Any], None], depth: int, name: str = 'queue_worker',
                  patience: float = float('inf')):
-        self._run = run
         self.depth = int(depth)
         self.patience = float(patience)
         self._started = 0.0
-        self._lock = threading.Lock()
         self._queue: List[Any] = []
-        self._current: Optional[Any] = None
-        self._wakeup = threading.Event()
-        self._stopping = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
-        self._thread.start()
+        self._start(run, name)
 
     def submit(self, job: Any) -> bool:
         """Queue ``job``; False (not queued) when the queue is full or the worker stops."""
@@ -200,22 +205,10 @@ class QueueWorker(_Thread):
         self._queue = []
         return unfinished
 
-    def _loop(self) -> None:
-        while True:
-            self._wakeup.wait()
-            with self._lock:
-                if self._stopping.is_set():
-                    return
-                if not self._queue:
-                    self._wakeup.clear()
-                    continue
-                job = self._queue.pop(0)
-                self._current = job
-                self._started = time.monotonic()
-            try:
-                self._run(job)
-            except Exception:  # noqa: BLE001 - run() reports its own errors; keep serving
-                pass
-            finally:
-                with self._lock:
-                    self._current = None
+    def _take_next(self) -> Optional[Any]:
+        if not self._queue:
+            self._wakeup.clear()
+            return None
+        self._current = self._queue.pop(0)
+        self._started = time.monotonic()
+        return self._current

@@ -68,13 +68,9 @@ class WorldTopics:
 
     def stop(self, timeout: float) -> None:
         """Stop the markers thread (at shutdown); later changes publish nothing."""
-        self.request_stop()
-        self._thread.join(timeout)
-
-    def request_stop(self) -> None:
-        """Tell the markers thread to stop, without waiting for it."""
         self._stopping.set()
         self._dirty.set()
+        self._thread.join(timeout)
 
     # ---- ~/markers --------------------------------------------------------------------
     def world_changed(self, scenario, start=None) -> None:
