@@ -47,6 +47,7 @@ FAILED = 'failed'
 PREEMPTED = 'preempted'
 REJECTED = 'rejected'
 WITHDRAWN = 'withdrawn'      # the latched path is no longer feasible: an empty path replaced it
+BLOCKED = 'blocked'          # the world changed under the start (or the default goal)
 STATE_LEVELS = {
     PLANNING: DiagnosticStatus.OK,
     SUCCEEDED: DiagnosticStatus.OK,
@@ -54,6 +55,7 @@ STATE_LEVELS = {
     REJECTED: DiagnosticStatus.WARN,
     FAILED: DiagnosticStatus.ERROR,
     WITHDRAWN: DiagnosticStatus.WARN,
+    BLOCKED: DiagnosticStatus.WARN,
 }
 # Keys whose values stay strings when parsed back, whatever they look like.
 _TEXT_KEYS = frozenset({'state', 'reason', 'source', 'algorithm', 'field', 'frame_id',

@@ -55,6 +55,8 @@ _POINT_CODES = {
     ('start', 'terrain'): START_BELOW_TERRAIN, ('goal', 'terrain'): GOAL_BELOW_TERRAIN,
     ('start', 'threat'): START_IN_THREAT, ('goal', 'threat'): GOAL_IN_THREAT,
 }
+# Every code of a start or goal refused for where it lies.
+PLACEMENT_CODES = frozenset(_POINT_CODES.values())
 
 
 class PlanInputError(ValueError):

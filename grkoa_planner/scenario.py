@@ -47,26 +47,6 @@ from .settings import check_number, PARAMETER_NAMES as SETTINGS_NAMES, PlannerSe
 
 NODE_KEYS = ('grkoa_planner', '/**/grkoa_planner', '/grkoa_planner', '/**')
 
-# Scenario fields <-> dotted parameter names of the parameters file.
-_ARRAY_KEYS = {
-    'hills_x': 'terrain.hills.x',
-    'hills_y': 'terrain.hills.y',
-    'hills_height': 'terrain.hills.height',
-    'hills_spread_x': 'terrain.hills.spread_x',
-    'hills_spread_y': 'terrain.hills.spread_y',
-    'threats_x': 'threats.x',
-    'threats_y': 'threats.y',
-    'threats_radius': 'threats.radius',
-}
-_VECTOR_KEYS = {'bounds_min': 'bounds.min', 'bounds_max': 'bounds.max',
-                'start': 'start', 'goal': 'goal'}
-_SCALAR_KEYS = {'uav_diameter': 'uav.diameter', 'safety_margin': 'uav.safety_margin',
-                'clearance': 'uav.clearance'}
-_THREAT_MODEL_KEYS = {'threats_from_hills': 'threats.from_hills',
-                      'hill_radius_scale': 'threats.hill_radius_scale'}
-PARAMETER_NAMES = {**_ARRAY_KEYS, **_VECTOR_KEYS, **_SCALAR_KEYS, **_THREAT_MODEL_KEYS}
-
-
 # Physical limits: coordinates, heights and radii within MAX_COORDINATE of the origin (a
 # 1e300 bound is a typo, not a map), hill spreads of at least MIN_SPREAD (a narrower hill
 # is a needle whose curvature bound, h / spread^2, is meaningless), at most MAX_HILLS and
@@ -84,8 +64,111 @@ MAX_CONFIG_BYTES = 1 << 20
 
 # Keys a parameters file may hold that neither the Scenario nor the planner settings use:
 # the node's own parameters. Anything else is refused by from_dict as unknown.
-NODE_ONLY_PARAMETERS = frozenset({'use_sim_time', 'require_scenario'})
+NODE_ONLY_PARAMETERS = frozenset({'use_sim_time', 'require_scenario', 'strict_parameters'})
 _NODE_ONLY_PREFIXES = ('qos_overrides.',)
+
+
+# ---- the scenario's parameters: one declaration ---------------------------------------------
+@dataclass(frozen=True)
+class ScenarioParameter:
+    """
+    One scenario parameter: its dotted name, its Scenario field, its kind and its words.
+
+    ``kind``: 'array' (one entry per hill or threat, ``group`` names the parallel arrays),
+    'point' (three numbers), 'number', 'flag' or 'text'. ``world``: whether changing it
+    changes the world a path is checked against (every parameter but the default start and
+    goal). The node's descriptors, the parameters file's key check and the set of world
+    parameters are all derived from this table.
+    """
+
+    name: str
+    field: str
+    kind: str
+    description: str
+    constraints: str = ''
+    lo: Optional[float] = None      # numbers: the declared range
+    hi: Optional[float] = None
+    group: str = ''                 # arrays: 'terrain.hills' or 'threats'
+    world: bool = True
+
+
+_HILL_WORDS = ('one entry per hill, all terrain.hills.* of equal length; spreads >= 0.01, '
+               'heights >= 0, |values| <= 1e6')
+_THREAT_WORDS = ("Left out: no threats when the terrain is given, the complex forest's "
+                 'threats when nothing is.')
+_HILL = 'Terrain z = sum h exp(-((x-x0)/sx)^2 - ((y-y0)/sy)^2): '
+_POINT = 'three numbers x, y, z inside bounds.min..bounds.max, above terrain + clearance'
+
+PARAMETERS: Tuple[ScenarioParameter, ...] = (
+    ScenarioParameter('frame_id', 'frame_id', 'text',
+                      'Frame of every pose and path. Poses in another frame are refused (no '
+                      'TF).', 'non-empty'),
+    ScenarioParameter('bounds.min', 'bounds_min', 'point',
+                      'Lower corner x, y, z of the planning box.', 'three numbers, < max'),
+    ScenarioParameter('bounds.max', 'bounds_max', 'point',
+                      'Upper corner x, y, z of the planning box.', 'three numbers, > min'),
+    ScenarioParameter('terrain.hills.x', 'hills_x', 'array', _HILL + 'x of each hill centre.',
+                      _HILL_WORDS, group='terrain.hills'),
+    ScenarioParameter('terrain.hills.y', 'hills_y', 'array', _HILL + 'y of each hill centre.',
+                      _HILL_WORDS, group='terrain.hills'),
+    ScenarioParameter('terrain.hills.height', 'hills_height', 'array',
+                      _HILL + 'height h of each hill.', _HILL_WORDS, group='terrain.hills'),
+    ScenarioParameter('terrain.hills.spread_x', 'hills_spread_x', 'array',
+                      _HILL + 'spread sx of each hill along x.', _HILL_WORDS,
+                      group='terrain.hills'),
+    ScenarioParameter('terrain.hills.spread_y', 'hills_spread_y', 'array',
+                      _HILL + 'spread sy of each hill along y.', _HILL_WORDS,
+                      group='terrain.hills'),
+    ScenarioParameter('threats.x', 'threats_x', 'array',
+                      'Vertical threat cylinders: x of each threat cylinder axis. '
+                      + _THREAT_WORDS, 'all threats.* of equal length; radii > 0',
+                      group='threats'),
+    ScenarioParameter('threats.y', 'threats_y', 'array',
+                      'Vertical threat cylinders: y of each threat cylinder axis. '
+                      + _THREAT_WORDS, 'all threats.* of equal length; radii > 0',
+                      group='threats'),
+    ScenarioParameter('threats.radius', 'threats_radius', 'array',
+                      'Vertical threat cylinders: radius R of each threat cylinder. '
+                      + _THREAT_WORDS, 'all threats.* of equal length; radii > 0',
+                      group='threats'),
+    ScenarioParameter('threats.from_hills', 'threats_from_hills', 'flag',
+                      "The GRKOA paper's threat model: every hill is also a threat cylinder "
+                      'around its centre, of radius threats.hill_radius_scale * max(spread_x, '
+                      'spread_y), beside the threats.* cylinders.', 'true or false'),
+    ScenarioParameter('threats.hill_radius_scale', 'hill_radius_scale', 'number',
+                      'Radius of each hill threat (threats.from_hills) as a multiple of the '
+                      'larger spread of its hill; the paper does not define the hill radius '
+                      '(1.0 and 0.5 are compared in docs/RESULTS.md).', '> 0', 0.0,
+                      MAX_COORDINATE),
+    ScenarioParameter('uav.diameter', 'uav_diameter', 'number',
+                      'UAV diameter D: a path must stay farther than R + D from a threat '
+                      'axis.', '> 0', 0.0, MAX_COORDINATE),
+    ScenarioParameter('uav.safety_margin', 'safety_margin', 'number',
+                      'Safety margin S: width of the threat-cost band beyond R + D.', '', 0.0,
+                      MAX_COORDINATE),
+    ScenarioParameter('uav.clearance', 'clearance', 'number',
+                      'Minimum height of the path above the terrain.', '', 0.0,
+                      MAX_COORDINATE),
+    ScenarioParameter('start', 'start', 'point',
+                      'Default start, used until a start_pose arrives (setting it replaces '
+                      'the current start). Accepted wherever it lies: a start inside a threat '
+                      'or under the terrain is reported, and goals are refused until it '
+                      'moves.', _POINT, world=False),
+    ScenarioParameter('goal', 'goal', 'point',
+                      'Default goal: what ~/get_plan plans to when its goal has an empty '
+                      'frame_id.', _POINT, world=False),
+)
+PARAMETERS_BY_NAME = {p.name: p for p in PARAMETERS}
+# Scenario field -> dotted parameter name, for every scenario parameter.
+PARAMETER_NAMES = {p.field: p.name for p in PARAMETERS}
+SCENARIO_NAMES = frozenset(PARAMETER_NAMES.values())
+# The parameters that make up the world a path is checked against.
+WORLD_NAMES = frozenset(p.name for p in PARAMETERS if p.world)
+HILL_ARRAYS = tuple(p.name for p in PARAMETERS if p.group == 'terrain.hills')
+THREAT_ARRAYS = tuple(p.name for p in PARAMETERS if p.group == 'threats')
+_ARRAY_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'array'}
+_POINT_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'point'}
+_NUMBER_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'number'}
 
 
 def _vec(name: str, value: Any, size: Optional[int] = None, limit: bool = True) -> np.ndarray:
@@ -139,9 +222,9 @@ class Scenario:
         set_ = object.__setattr__
         for f in _ARRAY_KEYS:
             set_(self, f, _vec(PARAMETER_NAMES[f], getattr(self, f)))
-        for f in ('bounds_min', 'bounds_max'):
+        for f in _POINT_KEYS:
             set_(self, f, _vec(PARAMETER_NAMES[f], getattr(self, f), 3))
-        for f in _SCALAR_KEYS:
+        for f in _NUMBER_KEYS:
             set_(self, f, _num(PARAMETER_NAMES[f], getattr(self, f)))
         self._check_lengths('terrain.hills', ('hills_x', 'hills_y', 'hills_height',
                                               'hills_spread_x', 'hills_spread_y'))
@@ -175,8 +258,6 @@ class Scenario:
             raise PlanInputError(f'threats.from_hills={self.threats_from_hills!r} must be '
                                  'true or false', field='threats.from_hills')
         set_(self, 'threats_from_hills', bool(self.threats_from_hills))
-        set_(self, 'hill_radius_scale', _num('threats.hill_radius_scale',
-                                             self.hill_radius_scale))
         if not self.hill_radius_scale > 0:
             raise PlanInputError(f'threats.hill_radius_scale={self.hill_radius_scale:g} must '
                                  'be > 0', field='threats.hill_radius_scale')
@@ -187,8 +268,9 @@ class Scenario:
         if not isinstance(self.extra, Mapping):
             raise PlanInputError(f'extra={self.extra!r} must be a mapping', 'extra')
         set_(self, 'extra', dict(self.extra))
-        set_(self, 'start', self.check_point('start', self.start))
-        set_(self, 'goal', self.check_point('goal', self.goal))
+        # The default start and goal need only be points here: where they lie is checked
+        # when they are planned from or to (check_point, PathCost). A world is a fact, and
+        # one that puts them inside a threat or under the ground is still that world.
 
     def _check_lengths(self, group: str, fields: Tuple[str, ...]):
         sizes = {PARAMETER_NAMES[f]: getattr(self, f).size for f in fields}
@@ -336,13 +418,11 @@ class Scenario:
         kept in ``extra``.
         """
         flat = flatten_parameters(params)
-        missing = [PARAMETER_NAMES[f] for f in ('hills_x', 'hills_y', 'hills_height',
-                                                'hills_spread_x', 'hills_spread_y')
-                   if PARAMETER_NAMES[f] not in flat]
+        missing = [name for name in HILL_ARRAYS if name not in flat]
         if missing:
             raise PlanInputError(f'scenario is missing {", ".join(missing)}', missing[0],
                                  MISSING_PARAMETER)
-        known = set(PARAMETER_NAMES.values()) | {'frame_id'} | set(SETTINGS_NAMES)
+        known = set(SCENARIO_NAMES) | set(SETTINGS_NAMES)
         unknown = [k for k in flat if k not in known and k not in NODE_ONLY_PARAMETERS
                    and not str(k).startswith(_NODE_ONLY_PREFIXES)]
         if unknown:
@@ -351,8 +431,6 @@ class Scenario:
         for f, key in PARAMETER_NAMES.items():
             if key in flat:
                 kwargs[f] = flat.pop(key)
-        if 'frame_id' in flat:
-            kwargs['frame_id'] = flat.pop('frame_id')
         PlannerSettings.from_parameters(flat)          # refuse bad planner values here
         return cls(**kwargs, extra=flat)
 
@@ -392,12 +470,15 @@ class Scenario:
 
     def to_parameters(self) -> dict:
         """Return the dotted-name parameter mapping of this scenario (inverse of from_dict)."""
-        out = {key: [float(v) for v in getattr(self, f)] for f, key in
-               {**_ARRAY_KEYS, **_VECTOR_KEYS}.items()}
-        out.update({key: float(getattr(self, f)) for f, key in _SCALAR_KEYS.items()})
-        out['threats.from_hills'] = self.threats_from_hills
-        out['threats.hill_radius_scale'] = self.hill_radius_scale
-        out['frame_id'] = self.frame_id
+        out = {}
+        for p in PARAMETERS:
+            value = getattr(self, p.field)
+            if p.kind in ('array', 'point'):
+                out[p.name] = [float(v) for v in value]
+            elif p.kind == 'number':
+                out[p.name] = float(value)
+            else:
+                out[p.name] = value
         out.update(self.extra)
         return out
 

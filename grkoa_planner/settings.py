@@ -309,6 +309,8 @@ class CostSettings(_Validated):
 
 
 SEEDINGS = ('random', 'corridors')
+# What the node does with the last goal when the world changes (ros/world_state.py).
+REPLAN_MODES = ('if_blocked', 'always', 'never')
 
 
 @dataclass(frozen=True)
@@ -337,12 +339,14 @@ class PlannerSettings(_Validated):
                                   'with this many waypoints (0: off), kept if it costs less.',
                                   lo=0, hi=100)
     replan_on_change: str = choice(
-        'if_blocked', 'Node only: what the node does with the last goal when terrain, '
-        'threats, bounds or UAV geometry change at run time: if_blocked re-plans it from '
-        'the current start when its path is no longer feasible (or a plan for it was '
-        'running); always re-plans on every change; never does not. A latched path that is '
-        'no longer feasible is withdrawn (an empty Path) in every mode.',
-        ('if_blocked', 'always', 'never'))
+        'if_blocked', 'Node only: what the node does with the last goal when the world '
+        '(terrain, threats, bounds, UAV geometry, frame) changes at run time: if_blocked '
+        're-plans it from the current start when its path is no longer feasible (or it has '
+        'none); always re-plans after every change; never does not. A running plan is not '
+        'restarted: it finishes, is re-checked against the world of that moment, and is '
+        're-planned if it is no longer feasible. A latched path that is no longer feasible '
+        'is withdrawn (an empty Path) in every mode.',
+        REPLAN_MODES)
     goal_height_above_ground: float = number(
         10.0, "Node only: a goal with z <= 0 (as RViz's 2D Goal Pose sends) is lifted to "
         'this height above the terrain under it (>= uav.clearance).', lo=0.0, hi=1e6)
@@ -468,14 +472,17 @@ def specs() -> List[Spec]:
     return out
 
 
+def with_suggestion(key: str, known: Iterable[str]) -> str:
+    """Return ``key``, followed by '(did you mean K?)' when a known key K is near it."""
+    near = difflib.get_close_matches(key, list(known), n=1, cutoff=0.75)
+    return f'{key} (did you mean {near[0]}?)' if near else key
+
+
 def unknown_keys_error(unknown: Iterable[str], known: Iterable[str]) -> PlanInputError:
     """One error naming every unknown key, each with a suggestion when one is near."""
     known = list(known)
     unknown = sorted(unknown)
-    parts = []
-    for key in unknown:
-        near = difflib.get_close_matches(key, known, n=1, cutoff=0.75)
-        parts.append(f'{key} (did you mean {near[0]}?)' if near else key)
+    parts = [with_suggestion(key, known) for key in unknown]
     return PlanInputError(f'unknown parameter{"s" if len(unknown) > 1 else ""}: '
                           f'{", ".join(parts)}', unknown[0], UNKNOWN_PARAMETER)
 
@@ -526,5 +533,6 @@ def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET) -> N
 __all__ = ['ALGORITHM_NAMES', 'base_algorithm', 'check_choice', 'check_flag',
            'check_integer', 'check_number', 'check_resources', 'CostSettings', 'GRKOAHyper',
            'HYPER', 'hyper_for', 'INVALID_PARAMETER', 'KOAHyper', 'MEMORY_BUDGET',
-           'PARAMETER_NAMES', 'plan_memory', 'PlannerSettings', 'PSOHyper', 'Spec', 'specs',
-           'unknown_keys_error', 'VARIANTS', 'WOAHyper']
+           'PARAMETER_NAMES', 'plan_memory', 'PlannerSettings', 'PSOHyper', 'REPLAN_MODES',
+           'SEEDINGS', 'Spec', 'specs',
+           'unknown_keys_error', 'VARIANTS', 'with_suggestion', 'WOAHyper']

@@ -140,8 +140,10 @@ def test_hill_threat_and_update_order_parameters_are_declared_and_checked():
         settings_from_parameters({**values, 'threats.hill_radius_scale': 0.0})
     with pytest.raises(ValueError, match='update_order'):
         settings_from_parameters({**values, 'planner.koa.update_order': 'random'})
-    # The complex forest's hill 0 is at (20, 35): a default start there is refused.
-    with pytest.raises(ValueError) as exc:
-        settings_from_parameters({**values, 'threats.from_hills': True,
+    # The complex forest's hill 0 is at (20, 35): a default start there is accepted with
+    # the world (the world is a fact), and refused where it is planned from.
+    s = settings_from_parameters({**values, 'threats.from_hills': True,
                                   'start': [22.0, 36.0, 130.0]})
+    with pytest.raises(ValueError) as exc:
+        s.scenario.check_point('start', s.scenario.start)
     assert exc.value.code == errors.START_IN_THREAT and 'hill 0' in str(exc.value)

@@ -21,7 +21,9 @@ The node's safety rules over real Fast DDS, each test with a node process of its
   change and withdrawn (an empty Path) when it is no longer feasible;
 - ~/get_plan is a query, answered at SIGINT; every request gets an answer (BUSY beyond the
   queue);
-- no silent fallback to the built-in scenario; unknown overrides are named;
+- no silent fallback to the built-in scenario; an unknown override stops the node;
+- a world change is applied wherever the start is; goals from a start inside a threat
+  are refused;
 - hostile parameter sets are refused with a code, the node lives on.
 """
 
@@ -138,20 +140,40 @@ def test_a_world_change_that_leaves_the_path_feasible_keeps_it(ros_domain):
         assert not c.paths_since(since)
 
 
-def test_a_change_that_puts_the_live_start_in_a_threat_is_refused(ros_domain):
+def test_a_threat_over_the_live_start_is_applied_and_goals_are_refused(ros_domain):
+    # The world is a fact: obstacle news is never refused for where the start is. The
+    # change applies, the latched path that now starts in the threat is withdrawn,
+    # ~/status says why, and goals are refused until the start moves out.
     with own_node(ros_domain, 'livestart') as (proc, c):
         c.publish_start((15.0, 12.0, 60.0))
         assert proc.wait_log('start set to (15, 12, 60)')
         since = c.mark()
+        c.publish_goal(GOAL)
+        assert c.wait_status(with_state('succeeded'), since, 30.0)
+        since = c.mark()
         result = c.set_parameters(*threats_plus(15.0, 14.0, 3.0), atomic=True)
-        assert not result.successful and 'current start (15, 12, 60)' in result.reason
-        refused = c.wait_status(with_state('rejected', 'parameters'), since)
+        assert result.successful, result.reason
+        assert list(c.get_parameters('threats.x')[0])[-1] == 15.0
+        blocked = c.wait_status(with_state('blocked', 'world'), since)
+        assert blocked and blocked['code'] == errors.START_IN_THREAT, c.statuses_since(since)
+        assert 'current start (15, 12, 60)' in blocked['reason']
+        assert 'inside threat 4' in blocked['reason']
+        assert c.wait_status(with_state('withdrawn'), since)
+        since = c.mark()
+        c.publish_goal(GOAL)
+        refused = c.wait_status(with_state('rejected', 'goal_pose'), since)
         assert refused and refused['code'] == errors.START_IN_THREAT
-        # The world is unchanged: the same start still plans.
+        assert 'inside threat 4' in refused['reason'] and 'until the start moves' in \
+            refused['reason']
+        assert not c.paths_since(since)
+        # The start moves out: goals plan again, in the new world.
+        c.publish_start((15.0, 30.0, 60.0))
+        assert proc.wait_log('start set to (15, 30, 60)')
         since = c.mark()
         c.publish_goal(GOAL)
         done = c.wait_status(with_state('succeeded'), since, 30.0)
-        assert done and np.allclose(done['start'], (15.0, 12.0, 60.0))
+        assert done and np.allclose(done['start'], (15.0, 30.0, 60.0))
+        assert done['world'] >= 1
 
 
 # ---- get_plan is a query; every request is answered --------------------------------------
@@ -214,20 +236,30 @@ def test_require_scenario_refuses_to_start_without_one(ros_domain):
         os.unlink(wrong_key)
 
 
-def test_built_in_fallback_warns_and_unknown_keys_are_named(ros_domain):
-    misspelt = _write(_forest_params(**{'uav.clearence': 30.0}))
+def test_a_misspelt_key_stops_the_node_unless_strict_parameters_is_false(ros_domain):
+    misspelt = _write(_forest_params(**{'uav.clearence': 3.0}))
     try:
         with NodeProcess(['-r', '__ns:=/keys', '--params-file', misspelt]) as proc:
+            code = proc.wait(30.0)
+            log = proc.log()
+        assert code == 1, log
+        assert 'uav.clearence (did you mean uav.clearance?)' in log, log
+        assert errors.UNKNOWN_PARAMETER in log and 'Traceback' not in log, log
+        assert 'ready:' not in log
+        with NodeProcess(['-r', '__ns:=/keys', '--params-file', misspelt,
+                          '-p', 'strict_parameters:=false']) as proc:
             assert proc.wait_log('ready:', 30.0), proc.log()
-            assert proc.wait_log('uav.clearence (did you mean uav.clearance?)', 5.0), \
-                proc.log()
+            assert 'uav.clearence (did you mean uav.clearance?)' in proc.log()
             assert 'NO SCENARIO GIVEN' not in proc.log()
-        with NodeProcess(['-r', '__ns:=/fallback']) as proc:
-            assert proc.wait_log('NO SCENARIO GIVEN', 30.0), proc.log()
-            assert '[WARN]' in [line for line in proc.log().splitlines()
-                                if 'ready:' in line][0]
     finally:
         os.unlink(misspelt)
+
+
+def test_built_in_fallback_warns(ros_domain):
+    with NodeProcess(['-r', '__ns:=/fallback']) as proc:
+        assert proc.wait_log('NO SCENARIO GIVEN', 30.0), proc.log()
+        assert '[WARN]' in [line for line in proc.log().splitlines()
+                            if 'ready:' in line][0]
 
 
 # ---- hostile parameters ---------------------------------------------------------------------

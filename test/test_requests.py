@@ -150,14 +150,6 @@ def test_budget_accepts_the_bundled_forests_and_ignores_garbage():
     requests.check_budget({'planner.population': 'many', 'bounds.min': 'x', 'threats.x': 3})
 
 
-def test_same_world_ignores_start_goal_and_planner():
-    other = dict(BASE, start=[12.0, 10.0, 55.0], goal=[90.0, 80.0, 150.0])
-    other['planner.population'] = 40
-    assert requests.same_world(BASE, other)
-    assert not requests.same_world(BASE, dict(BASE, **{'threats.x': [1.0, 2.0, 3.0, 4.0]}))
-
-
-# ---- stopping inside an evaluation -------------------------------------------------------
 def test_stoppable_objective_is_exact_and_stops_between_chunks():
     def f(X):
         return X.sum(axis=1)

@@ -15,7 +15,9 @@
 """Scenario: terrain formula, loading from the ROS parameters file, validation."""
 
 import math
+import re
 
+from grkoa_planner.planner import plan
 from grkoa_planner.resources import config_path
 from grkoa_planner.scenario import Scenario
 import numpy as np
@@ -117,16 +119,29 @@ def test_absent_threat_list_means_no_threats():
     ({'uav_diameter': 0.0}, 'uav.diameter=0.0'),
     ({'safety_margin': float('inf')}, 'uav.safety_margin'),
     ({'start': (5.0, 5.0, float('nan'))}, 'start'),
-    ({'goal': (50.0, 40.0, 60.0)}, 'goal z=60 is below the terrain (80.00)'),
-    ({'goal': (150.0, 40.0, 60.0)}, 'goal x=150 is outside the bounds'),
-    ({'start': (20.0, 20.0, 50.0), 'threats_x': [21.0], 'threats_y': [20.0],
-      'threats_radius': [2.0]}, 'start (20, 20) is inside threat 0'),
+    ({'goal': (50.0, 40.0)}, 'goal'),
     ({'frame_id': ''}, 'frame_id'),
 ])
 def test_bad_scenarios_raise_naming_the_field(changes, field):
     with pytest.raises(ValueError) as err:
         one_hill(**changes)
     assert field in str(err.value)
+
+
+@pytest.mark.parametrize('changes, name, message', [
+    ({'goal': (50.0, 40.0, 60.0)}, 'goal', 'goal z=60 is below the terrain (80.00)'),
+    ({'goal': (150.0, 40.0, 60.0)}, 'goal', 'goal x=150 is outside the bounds'),
+    ({'start': (20.0, 20.0, 50.0), 'threats_x': [21.0], 'threats_y': [20.0],
+      'threats_radius': [2.0]}, 'start', 'start (20, 20) is inside threat 0'),
+])
+def test_a_default_start_or_goal_is_checked_where_it_is_planned(changes, name, message):
+    # The world is a fact: a scenario whose default start or goal lies in a threat or under
+    # the ground is still a scenario. Planning from or to that point is refused.
+    s = one_hill(**changes)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        s.check_point(name, getattr(s, name))
+    with pytest.raises(ValueError, match=re.escape(message)):
+        plan(s, iterations=1, population=2)
 
 
 def test_bad_files_raise_naming_file_and_field(tmp_path):
@@ -170,7 +185,7 @@ def test_start_or_goal_inside_a_hill_threat_is_refused_naming_the_hill():
     assert exc.value.code == errors.START_IN_THREAT and exc.value.field == 'start'
     assert 'hill 0' in str(exc.value)
     with pytest.raises(ValueError) as exc:
-        s.replace(threats_from_hills=True, goal=(50.0, 49.0, 90.0))
+        hills.check_point('goal', (50.0, 49.0, 90.0))
     assert exc.value.code == errors.GOAL_IN_THREAT
     # At scale 0.5 the radius is 5: 6 units from the centre is outside (5 + D = 6 is not).
     half = s.replace(threats_from_hills=True, hill_radius_scale=0.5)

@@ -59,7 +59,6 @@ and after every iteration of a goal plan, and once more after the refinement
 
 import array
 from dataclasses import dataclass
-import difflib
 import itertools
 import signal
 import sys
@@ -70,7 +69,7 @@ from typing import Any, Optional
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from grkoa_msgs_py import contract
-from grkoa_msgs_py.convert import (FAILED, goal_orientation_or_none,
+from grkoa_msgs_py.convert import (BLOCKED, FAILED, goal_orientation_or_none,
                                    initial_pose_to_pose_stamped, path_to_msg, PLANNING,
                                    pose_to_array, PREEMPTED, REJECTED, status_msg, SUCCEEDED,
                                    WITHDRAWN)
@@ -89,12 +88,12 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from std_msgs.msg import Float64
 
-from . import replan, requests
+from . import requests, world_state
 from .parameter_service import expand_world_request, normalise_empty_arrays, startup_arrays, \
     TransactionalParameterService
 from .parameters import declarations, default_values, HILLS, SCENARIO_NAMES, Settings, \
     settings_from_parameters, THREATS
-from .requests import fmt as _fmt, WORLD_NAMES
+from .requests import fmt as _fmt
 from .signal_watch import SignalWatch
 from .worker import LatestRequestWorker, QueueWorker
 from .world_topics import WorldTopics
@@ -102,6 +101,8 @@ from ..errors import BUSY, code_of, field_of, INTERNAL_ERROR, INVALID_PARAMETER,
     MISSING_PARAMETER, NO_FEASIBLE_PATH, PlanInputError, RESOURCE_LIMIT, SHUTTING_DOWN, \
     WORLD_CHANGED
 from ..planner import plan
+from ..scenario import WORLD_NAMES
+from ..settings import unknown_keys_error
 
 WORKER_JOIN_SECONDS = 5.0
 SPIN_PERIOD = 0.05           # seconds; the longest the executor waits without work (and
@@ -110,6 +111,7 @@ FLUSH_SECONDS = 1.0          # at shutdown, how long the executor keeps sending 
 LINGER_SECONDS = 0.2         # ... and how long it lingers after the last one was sent
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 REQUIRE_SCENARIO = 'require_scenario'
+STRICT_PARAMETERS = 'strict_parameters'
 
 
 @dataclass(eq=False)
@@ -143,16 +145,13 @@ class _SetUp:
     values: dict                   # the planner parameters after the change
     names: frozenset               # the names it sets
     current: Settings              # the node's settings it was checked against
-    start: np.ndarray              # the live start it was checked against
     done: Future
     result: Optional[tuple] = None   # (Settings or None, refusal or None)
 
-    def matches(self, values: dict, names: set, current: Settings,
-                start: np.ndarray) -> bool:
+    def matches(self, values: dict, names: set, current: Settings) -> bool:
         """Whether the change being applied is the one prepared, against the same state."""
         return (self.result is not None and self.names == frozenset(names)
-                and current is self.current and np.array_equal(start, self.start)
-                and _same_values(values, self.values))
+                and current is self.current and _same_values(values, self.values))
 
 
 class PlannerNode(Node):
@@ -171,11 +170,10 @@ class PlannerNode(Node):
         # against the current world, then publish" one step against a parameter change.
         self._world = 0
         self._world_lock = threading.RLock()
-        self._latched: Optional[np.ndarray] = None   # what planned_path holds (None: empty)
-        self._latched_frame = ''
+        # What planned_path holds, the last goal and the re-planning decisions.
+        self._world_state = world_state.WorldState()
         self._validated = None    # (names, Settings) accepted by the last on-set callback
         self._refusal = None      # (reason, code, field) of the last refusal of ours
-        self._replanner = replan.Replanner()
         defaults = default_values()
         self._prepared: Optional[_SetUp] = None   # the set request being applied
         self._answer_ready = self.create_guard_condition(lambda: None)
@@ -228,8 +226,23 @@ class PlannerNode(Node):
                         'the parameters (a file or -p), instead of falling back to the '
                         'built-in complex forest. The launch file sets it true.',
             read_only=True)).value
+        strict = self.declare_parameter(STRICT_PARAMETERS, True, ParameterDescriptor(
+            description='Refuse to start (exit 1) when a parameter given at start-up (a '
+                        'parameters file or -p) matches no parameter of this node: a '
+                        'misspelt key would otherwise leave its default in force. false: '
+                        'log a warning and go on.',
+            read_only=True)).value
         for name, default, descriptor in table:
             self.declare_parameter(name, default, descriptor)
+        unknown = self._unknown_overrides()
+        if unknown:
+            error = unknown_keys_error(unknown, self._parameters)
+            if strict is not False:
+                raise PlanInputError(
+                    f'{error} (strict_parameters:=false ignores them with a warning)',
+                    field=error.field, code=error.code)
+            self._log().warn(f'{error}: ignored, and their defaults are in force '
+                             '(strict_parameters is false)')
         # The terrain and threat arrays were declared by type: fill the ones left out. An
         # empty list in a parameters file reaches rclpy as an unset override: it is given,
         # and empty. Every parameter holds a value, so that `ros2 param dump` lists them
@@ -260,18 +273,12 @@ class PlannerNode(Node):
         """Parameter overrides (file, -p) that match no declared parameter."""
         overrides = getattr(self, '_parameter_overrides', {}) or {}
         declared = set(self._parameters)
-        return sorted(n for n in overrides if n not in declared)
+        # rclpy's QoS overrides are declared only where a publisher allows them.
+        return sorted(n for n in overrides
+                      if n not in declared and not n.startswith('qos_overrides.'))
 
     def _report_startup(self) -> None:
         s = self._settings
-        unknown = self._unknown_overrides()
-        if unknown:
-            hints = []
-            for name in unknown:
-                near = difflib.get_close_matches(name, list(self._parameters), n=1)
-                hints.append(f'{name} (did you mean {near[0]}?)' if near else name)
-            self._log().warn('parameters that match no declared parameter, ignored: '
-                             + ', '.join(hints))
         hill_threats = s.scenario.n_effective_threats - s.scenario.n_threats
         text = (f'ready: {s.scenario.n_hills} hills, {s.scenario.n_threats} threats'
                 + (f' (+{hill_threats} hill threats)' if hill_threats else '') + ', frame '
@@ -307,14 +314,14 @@ class PlannerNode(Node):
             return self._refuse(f'the change could not be read: {exc}', INTERNAL_ERROR, '')
         if not names & set(self._names):
             return SetParametersResult(successful=True)
-        if prepared is not None and prepared.matches(values, names, self._settings,
-                                                     self._start):
+        if prepared is not None and prepared.matches(values, names, self._settings):
             settings, refusal = prepared.result    # validated and set up off the executor
         else:
-            settings, refusal = check_change(values, names, self._settings, self._start)
+            settings, refusal = check_change(values, names, self._settings)
             if settings is not None and prepared is not None and prepared.result \
                     and prepared.result[0] is not None:
-                # Something moved meanwhile (the live start): the terrain's set-up stands.
+                # The request changed meanwhile (rclpy's pre-set callback): the terrain's
+                # set-up stands if the terrain did not change.
                 _keep_world_setup(prepared.result[0].scenario, settings.scenario)
         if refusal is not None:
             return self._refuse(*refusal)
@@ -352,8 +359,7 @@ class PlannerNode(Node):
             return ''
         if not names & set(self._names):
             return ''
-        job = _SetUp(values, frozenset(names), self._settings, np.array(self._start),
-                     Future())
+        job = _SetUp(values, frozenset(names), self._settings, Future())
         if not self._setup.submit(job):
             return 'the node is shutting down' if self._setup.stopping else ''
         await job.done
@@ -365,7 +371,7 @@ class PlannerNode(Node):
     def _set_up(self, job: '_SetUp') -> None:
         """On the set-up thread: validate ``job`` and compute its world's costly set-up."""
         try:
-            settings, refusal = check_change(job.values, job.names, job.current, job.start)
+            settings, refusal = check_change(job.values, job.names, job.current)
             if settings is not None and job.names & WORLD_NAMES:
                 try:
                     settings.scenario.curvature_bound      # cached on the scenario
@@ -422,8 +428,7 @@ class PlannerNode(Node):
             if validated is not None and validated[0] == frozenset(names):
                 settings = validated[1]
             else:
-                settings = validate_change(self._values(), names, self._settings,
-                                           self._start)
+                settings = validate_change(self._values(), names, self._settings)
         except Exception as exc:  # noqa: BLE001 - accepted already; keep the old settings
             self._log().error(f'parameters set ({", ".join(sorted(names))}) but not applied: '
                               f'{exc}')
@@ -438,13 +443,53 @@ class PlannerNode(Node):
                 self._world += 1
                 withdrawn = self._recheck_latched(
                     f'parameters changed ({", ".join(sorted(names))})')
-        self._log().info(f'parameters set ({", ".join(sorted(names))}); they apply from '
-                         'the next plan')
-        if world:
-            self._replan(self._replanner.decide(settings.planner.replan_on_change, withdrawn),
-                         settings)
+            self._log().info(f'parameters set ({", ".join(sorted(names))}); they apply from '
+                             'the next plan')
+            if world:
+                self._report_blocked(settings)
+                self._replan(self._world_state.decide(settings.planner.replan_on_change,
+                                                      withdrawn), settings)
         if names & SCENARIO_NAMES:
             self._world_topics.world_changed(settings.scenario, self._start)
+
+    def _start_problem(self, scenario) -> Optional[PlanInputError]:
+        """Why the live start is not a valid start in ``scenario`` (None if it is)."""
+        try:
+            requests.check_point('start', self._start, scenario)
+        except PlanInputError as exc:
+            return exc
+        return None
+
+    def _checked_start(self, settings: Settings) -> np.ndarray:
+        """Return the live start, or raise PlanInputError saying why no goal can start there."""
+        problem = self._start_problem(settings.scenario)
+        if problem is not None:
+            raise PlanInputError(
+                f'the current start {_fmt(self._start)} is not valid in the current world: '
+                f'{problem}; goals are refused until the start moves (start_pose, '
+                '/initialpose, the start parameter) or the world changes',
+                field='start', code=problem.code)
+        return self._start
+
+    def _report_blocked(self, settings: Settings) -> None:
+        """After a world change: say on ~/status if the start or the default goal is invalid."""
+        problems = []
+        start = self._start_problem(settings.scenario)
+        if start is not None:
+            problems.append((start, f'the current start {_fmt(self._start)}: {start}; goals '
+                             'are refused until the start moves or the world changes'))
+        try:
+            requests.check_point('goal', settings.scenario.goal, settings.scenario)
+        except PlanInputError as exc:
+            problems.append((exc, f'the default goal {_fmt(settings.scenario.goal)}: {exc}; '
+                             '~/get_plan without a goal is refused until it moves'))
+        if not problems:
+            return
+        text = 'the world changed under ' + '; and under '.join(t for _, t in problems)
+        self._log().warn(text)
+        first = problems[0][0]
+        self._publish_status(BLOCKED, text, source='world', code=first.code,
+                             field=first.field or '')
 
     def _recheck_latched(self, why: str) -> str:
         """
@@ -453,23 +498,18 @@ class PlannerNode(Node):
         Return why it was withdrawn ('' if it was not).
         """
         with self._world_lock:
-            if self._latched is None:
-                return ''
-            reason = requests.recheck(self._settings.scenario, self._latched,
-                                      self._latched_frame)
+            frame = self._world_state.frame
+            reason = self._world_state.recheck(self._settings.scenario)
             if not reason:
                 return ''
-            frame = self._latched_frame
-            self._latched = None
             self._path_pub.publish(self._empty_path(frame))
-            self._replanner.path_withdrawn()
         self._world_topics.plan_withdrawn()
         text = f'planned_path withdrawn: {why}: {reason}'
         self._log().warn(text)
         self._publish_status(WITHDRAWN, text, source='world', code=WORLD_CHANGED)
         return reason
 
-    def _replan(self, decision: replan.WorldDecision, settings: Settings) -> None:
+    def _replan(self, decision: world_state.Decision, settings: Settings) -> None:
         """Plan the last goal again from the current start, if ``decision`` says so."""
         if not decision.replan:
             return
@@ -485,8 +525,10 @@ class PlannerNode(Node):
             return
         request = _Request(next(self._ids), 'replan', start, goal, settings, self._world,
                            orientation=decision.orientation, why=decision.reason)
-        self._replanner.goal_requested(request.number, goal, request.orientation)
-        self._submit(request)
+        with self._world_lock:
+            self._world_state.goal_requested(request.number, goal, request.orientation,
+                                             replan=True)
+            self._submit(request)
 
     # ---- input --------------------------------------------------------------------------
     def _checked(self, name: str, msg: PoseStamped, settings: Settings, lift: bool):
@@ -506,7 +548,7 @@ class PlannerNode(Node):
         try:
             settings = self._settings
             goal = self._checked('goal_pose', msg, settings, lift=True)
-            start = self._start
+            start = self._checked_start(settings)
             requests.check_distinct('goal_pose', start, goal)
             request = _Request(next(self._ids), 'goal_pose', start, goal, settings,
                                self._world,
@@ -514,8 +556,9 @@ class PlannerNode(Node):
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
             self._reject('goal_pose', exc, msg)
             return
-        self._replanner.goal_requested(request.number, goal, request.orientation)
-        self._submit(request)
+        with self._world_lock:
+            self._world_state.goal_requested(request.number, goal, request.orientation)
+            self._submit(request)
 
     def _on_start(self, msg: PoseStamped, source: str = 'start_pose') -> None:
         try:
@@ -547,9 +590,10 @@ class PlannerNode(Node):
         try:
             if self._queries.stopping:
                 raise PlanInputError('get_plan arrived during shutdown', code=SHUTTING_DOWN)
-            start = (self._start if not request.start.header.frame_id else
+            start = (self._checked_start(settings) if not request.start.header.frame_id else
                      self._checked('get_plan.start', request.start, settings, lift=False))
-            goal = (settings.scenario.goal if not request.goal.header.frame_id else
+            goal = (requests.check_point('goal', settings.scenario.goal, settings.scenario)
+                    if not request.goal.header.frame_id else
                     self._checked('get_plan.goal', request.goal, settings, lift=True))
             requests.check_distinct('get_plan.goal', start, goal)
             answer = Future()
@@ -640,9 +684,11 @@ class PlannerNode(Node):
                   'seconds': result.seconds, 'evaluations': result.evaluations,
                   'seed': result.seed, 'algorithm': result.algorithm}
         path = None
+        decision = world_state.Decision()
         with self._world_lock:
             world_reason = None
-            if self._world != request.world:
+            changed = self._world != request.world
+            if changed:
                 world_reason = requests.recheck(self._settings.scenario, result.path,
                                                 request.frame_id)
             verdict = requests.classify(result.stopped, worker.superseded(), result.feasible,
@@ -658,10 +704,14 @@ class PlannerNode(Node):
                                    goal_orientation=request.orientation)
                 if request.is_goal:
                     self._path_pub.publish(path)
-                    self._latched = np.array(result.path)
-                    self._latched_frame = request.frame_id
-                    self._replanner.path_published(request.number, result.path,
-                                                   request.frame_id)
+                    self._world_state.path_published(request.number, result.path,
+                                                     request.frame_id)
+            if changed and request.is_goal and verdict.state != PREEMPTED:
+                # The world changed while it ran: it was not restarted, and is judged (and
+                # published, if feasible) in the world of now; re-planned from it if not.
+                decision = self._world_state.plan_ended(
+                    request.number, verdict.publish, world_reason or '',
+                    self._settings.planner.replan_on_change)
         if verdict.code == WORLD_CHANGED:
             values['feasible'] = False
         if path is not None:
@@ -677,9 +727,16 @@ class PlannerNode(Node):
             code = code or NO_FEASIBLE_PATH
         if getattr(result, 'notes', ''):       # e.g. corridor seeding fell back to random
             reason = '; '.join(r for r in (reason, result.notes) if r)
+        if decision.replan:
+            reason = '; '.join(r for r in (reason, 're-planning from the current world') if r)
         self._finish(request, verdict.state, reason, code=code, **values)
         if verdict.state == FAILED and request.is_goal:
             self._recheck_latched(f'request {request.number} failed')
+        if decision.replan:
+            with self._world_lock:
+                # Unless a newer goal came meanwhile: it wins.
+                if self._world_state.last_request == request.number:
+                    self._replan(decision, self._settings)
 
     def _abandon(self, request: _Request) -> None:
         self._log().info(f'request {request.number} abandoned: shutting down')
@@ -696,7 +753,7 @@ class PlannerNode(Node):
         else:
             self._log().warn(text)
         self._publish_status(state, reason, request, code=code, **values)
-        self._replanner.finished(request.number)
+        self._world_state.finished(request.number)
         self._answer(request, None)
 
     def _answer(self, request: _Request, path: Optional[Path]) -> None:
@@ -783,15 +840,16 @@ class PlannerNode(Node):
         return bool(self._waiting)
 
 
-def validate_change(values: dict, names: set, current: Settings,
-                    live_start: np.ndarray) -> Settings:
+def validate_change(values: dict, names: set, current: Settings) -> Settings:
     """
     Validate the parameter set ``values`` after a change of ``names``; return its Settings.
 
-    ``current`` is the node's settings before the change, ``live_start`` its start (from
-    start_pose or the start parameter). The budget is checked first (no allocation), the
-    world's set-up is reused when the change leaves the world alone, and a change of the
-    world must leave the live start valid. Raises ValueError (PlanInputError with a code).
+    ``current`` is the node's settings before the change. The budget is checked first (no
+    allocation), and the world's set-up is reused when the change leaves the world alone.
+    A change of the world is never refused for where the start or the goal lies (the world
+    is a fact: the node reports a start it puts inside a threat, and refuses goals from
+    it); a change of only the default ``start`` or ``goal`` must name a valid point.
+    Raises ValueError (PlanInputError with a code).
     """
     requests.check_budget(values)
     world_change = bool(names & WORLD_NAMES)
@@ -802,20 +860,13 @@ def validate_change(values: dict, names: set, current: Settings,
         scenario = current.scenario.replace(start=values['start'], goal=values['goal'])
     settings = settings_from_parameters(values, scenario=scenario)
     _keep_world_setup(current.scenario, settings.scenario)
-    if world_change and 'start' not in names:
-        # The live start must stay valid: a change of the world that would put it inside
-        # a threat or under the terrain is refused (send a new start_pose first, or set
-        # `start` in the same change).
-        try:
-            requests.check_point('start', live_start, settings.scenario)
-        except PlanInputError as exc:
-            raise PlanInputError(
-                f'the change would make the current start {_fmt(live_start)} invalid: '
-                f'{exc}', field=exc.field, code=exc.code) from None
+    if not world_change:
+        for name in sorted(names & {'start', 'goal'}):
+            requests.check_point(name, values[name], settings.scenario)
     return settings
 
 
-def check_change(values: dict, names: set, current: Settings, live_start: np.ndarray):
+def check_change(values: dict, names: set, current: Settings):
     """
     Run ``validate_change`` and never raise: return (Settings, None) or (None, refusal).
 
@@ -823,7 +874,7 @@ def check_change(values: dict, names: set, current: Settings, live_start: np.nda
     a bug) is a refusal, so a parameter callback cannot raise.
     """
     try:
-        return validate_change(values, names, current, live_start), None
+        return validate_change(values, names, current), None
     except PlanInputError as exc:
         return None, (str(exc), exc.code, exc.field)
     except MemoryError:

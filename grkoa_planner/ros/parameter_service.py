@@ -52,7 +52,6 @@ declared parameter without a value is answered as unset instead of emptying the 
 answer (a safety net: this node gives every parameter a value).
 """
 
-import difflib
 from typing import Awaitable, Callable, Dict, Iterable, List, Mapping, Optional, Sequence
 import weakref
 
@@ -64,6 +63,8 @@ from rclpy.exceptions import ParameterNotDeclaredException, ParameterUninitializ
 from rclpy.parameter import Parameter
 from rclpy.parameter_service import ParameterService
 from rclpy.qos import qos_profile_parameters
+
+from ..settings import with_suggestion
 
 # Parameter types rclpy and rcl give an empty YAML list, depending on the tool.
 _EMPTY_TYPES = frozenset({Parameter.Type.NOT_SET, Parameter.Type.BYTE_ARRAY,
@@ -144,10 +145,7 @@ def undeclared(node, parameters: Sequence[Parameter]) -> str:
     if not names:
         return ''
     declared = list(node.list_parameters([], 0).names)      # depth 0: every name
-    parts = []
-    for name in names:
-        near = difflib.get_close_matches(name, declared, n=1)
-        parts.append(f'{name} (did you mean {near[0]}?)' if near else name)
+    parts = [with_suggestion(name, declared) for name in names]
     return 'not parameters of this node: ' + ', '.join(parts)
 
 

@@ -37,16 +37,15 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.parameter import Parameter
 
 from .requests import LIMITS
-from ..errors import PlanInputError
+from ..errors import PLACEMENT_CODES, PlanInputError
 from ..planner import build_problem
 from ..resources import config_path
-from ..scenario import MAX_COORDINATE, PARAMETER_NAMES, Scenario
+from ..scenario import HILL_ARRAYS, PARAMETERS as SCENARIO_PARAMETERS, Scenario, \
+    SCENARIO_NAMES, THREAT_ARRAYS
 from ..settings import PlannerSettings, Spec, specs
 
-HILLS = ('terrain.hills.x', 'terrain.hills.y', 'terrain.hills.height',
-         'terrain.hills.spread_x', 'terrain.hills.spread_y')
-THREATS = ('threats.x', 'threats.y', 'threats.radius')
-SCENARIO_NAMES = frozenset(PARAMETER_NAMES.values()) | {'frame_id'}
+HILLS = HILL_ARRAYS
+THREATS = THREAT_ARRAYS
 GOAL_HEIGHT = 'planner.goal_height_above_ground'
 
 _INT_MIN, _INT_MAX = -2 ** 63, 2 ** 63 - 1
@@ -106,57 +105,11 @@ def declarations() -> List[Tuple[str, Any, ParameterDescriptor]]:
     threat list must mean "no threats" and an empty list cannot be typed by ROS.
     """
     v = default_values()
-    arr = Parameter.Type.DOUBLE_ARRAY
-    point = 'three numbers x, y, z inside bounds.min..bounds.max, above terrain + clearance'
-    table = [
-        ('frame_id', v['frame_id'], _describe(
-            'Frame of every pose and path. Poses in another frame are refused (no TF).',
-            constraints='non-empty')),
-        ('bounds.min', v['bounds.min'], _describe(
-            'Lower corner x, y, z of the planning box.', constraints='three numbers, < max')),
-        ('bounds.max', v['bounds.max'], _describe(
-            'Upper corner x, y, z of the planning box.', constraints='three numbers, > min')),
-    ]
-    hill = {'x': 'x of each hill centre', 'y': 'y of each hill centre',
-            'height': 'height h of each hill', 'spread_x': 'spread sx of each hill along x',
-            'spread_y': 'spread sy of each hill along y'}
-    for name in HILLS:
-        table.append((name, arr, _describe(
-            f'Terrain z = sum h exp(-((x-x0)/sx)^2 - ((y-y0)/sy)^2): {hill[name[14:]]}.',
-            constraints='one entry per hill, all terrain.hills.* of equal length; '
-                        'spreads >= 0.01, heights >= 0, |values| <= 1e6')))
-    threat = {'x': 'x of each threat cylinder axis', 'y': 'y of each threat cylinder axis',
-              'radius': 'radius R of each threat cylinder'}
-    for name in THREATS:
-        table.append((name, arr, _describe(
-            f'Vertical threat cylinders: {threat[name[8:]]}. Left out: no threats when the '
-            "terrain is given, the complex forest's threats when nothing is.",
-            constraints='all threats.* of equal length; radii > 0')))
-    table += [
-        ('threats.from_hills', v['threats.from_hills'], _describe(
-            "The GRKOA paper's threat model: every hill is also a threat cylinder around its "
-            'centre, of radius threats.hill_radius_scale * max(spread_x, spread_y), beside '
-            'the threats.* cylinders. A start or goal inside one is refused.',
-            constraints='true or false')),
-        ('threats.hill_radius_scale', v['threats.hill_radius_scale'], _describe(
-            'Radius of each hill threat (threats.from_hills) as a multiple of the larger '
-            'spread of its hill; the paper does not define the hill radius (1.0 and 0.5 are '
-            'compared in docs/RESULTS.md).', 0.0, MAX_COORDINATE, '> 0')),
-        ('uav.diameter', v['uav.diameter'], _describe(
-            'UAV diameter D: a path must stay farther than R + D from a threat axis.',
-            0.0, MAX_COORDINATE, '> 0')),
-        ('uav.safety_margin', v['uav.safety_margin'], _describe(
-            'Safety margin S: width of the threat-cost band beyond R + D.', 0.0,
-            MAX_COORDINATE)),
-        ('uav.clearance', v['uav.clearance'], _describe(
-            'Minimum height of the path above the terrain.', 0.0, MAX_COORDINATE)),
-        ('start', v['start'], _describe(
-            'Default start, used until a start_pose arrives (setting it replaces the current '
-            'start).', constraints=point)),
-        ('goal', v['goal'], _describe(
-            'Default goal: what ~/get_plan plans to when its goal has an empty frame_id.',
-            constraints=point)),
-    ]
+    table = []
+    for p in SCENARIO_PARAMETERS:
+        default = Parameter.Type.DOUBLE_ARRAY if p.kind == 'array' else v[p.name]
+        lo, hi = (p.lo, p.hi) if p.kind == 'number' else (None, None)
+        table.append((p.name, default, _describe(p.description, lo, hi, p.constraints)))
     table += [(spec.name, v[spec.name], spec_descriptor(node_spec(spec))) for spec in specs()]
     return table
 
@@ -227,8 +180,14 @@ def settings_from_parameters(values: Mapping[str, Any], scenario: Scenario = Non
                                        if k in SCENARIO_NAMES})
     planner = PlannerSettings.from_parameters(
         {k: v for k, v in values.items() if k not in SCENARIO_NAMES})
-    # Everything plan() checks before it optimises: sizes, options, the optimiser.
-    build_problem(scenario, settings=planner)
+    # Everything plan() checks before it optimises: sizes, options, the optimiser. Where
+    # the default start and goal lie is not checked here: a world that puts them inside a
+    # threat is still accepted (the node reports it, and refuses goals from such a start).
+    try:
+        build_problem(scenario, settings=planner)
+    except PlanInputError as exc:
+        if exc.code not in PLACEMENT_CODES or exc.field not in ('start', 'goal'):
+            raise
     from ..optimizers import OPTIMIZERS
     for algo, cls in OPTIMIZERS.items():        # every algorithm's, not only the selected
         cls(getattr(planner, algo))

@@ -32,23 +32,14 @@ from dataclasses import dataclass
 import math
 from typing import Any, Mapping, Optional, Sequence
 
+from grkoa_msgs_py.convert import FAILED, PREEMPTED, SUCCEEDED
 import numpy as np
 
 from ..cost import check_path, PathCheck
 from ..errors import (BAD_FRAME, BAD_ORIENTATION, GOAL_EQUALS_START, NO_FEASIBLE_PATH,
                       NOT_FINITE, PlanInputError, point_code, RESOURCE_LIMIT, WORLD_CHANGED)
-from ..scenario import Scenario
+from ..scenario import Scenario, WORLD_NAMES
 
-# Outcome states, as ~/status names them (grkoa_msgs_py.convert holds the same strings).
-SUCCEEDED, FAILED, PREEMPTED = 'succeeded', 'failed', 'preempted'
-
-# Parameters that make up the world a path is checked against. ``start`` and ``goal`` are
-# scenario fields too, but changing them leaves every path as feasible as it was.
-WORLD_NAMES = frozenset({
-    'frame_id', 'bounds.min', 'bounds.max', 'terrain.hills.x', 'terrain.hills.y',
-    'terrain.hills.height', 'terrain.hills.spread_x', 'terrain.hills.spread_y',
-    'threats.x', 'threats.y', 'threats.radius', 'uav.diameter', 'uav.safety_margin',
-    'uav.clearance'})
 
 # The resource budget. Each limit keeps one piece of work that cannot be interrupted (an
 # optimiser's population step, the spline basis, the terrain curvature bound) within
@@ -338,20 +329,3 @@ def check_budget(values: Mapping[str, Any]) -> None:
             raise _limit('bounds.max', f'the terrain curvature bound needs {cells:.3g} cells '
                          f'x {hills} hills = {cells * hills:.3g} evaluations',
                          LIMITS['curvature_work'])
-
-
-def same_world(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
-    """Whether two parameter sets describe the same world (WORLD_NAMES all equal)."""
-    for name in WORLD_NAMES:
-        x, y = a.get(name), b.get(name)
-        if isinstance(x, str) or isinstance(y, str):
-            if x != y:
-                return False
-            continue
-        try:
-            if not np.array_equal(np.asarray(x, dtype=float), np.asarray(y, dtype=float)):
-                return False
-        except (TypeError, ValueError):
-            if x != y:
-                return False
-    return True

@@ -12,18 +12,13 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The re-planning decisions and the parameter-request helpers, without DDS."""
+"""The parameter services' request helpers, without DDS."""
 
-from grkoa_planner.cost import check_path
-from grkoa_planner.errors import INVALID_PARAMETER
-from grkoa_planner.planner import plan
 from grkoa_planner.resources import config_path
-from grkoa_planner.ros import replan, requests
 from grkoa_planner.ros.parameter_service import expand_world_request, is_empty, \
     normalise_empty_arrays, startup_arrays, TransactionalParameterService, undeclared
 from grkoa_planner.ros.parameters import default_values, HILLS, SCENARIO_NAMES, THREATS
 from grkoa_planner.scenario import Scenario
-import numpy as np
 import pytest
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -31,94 +26,6 @@ import rclpy
 from rclpy.parameter import Parameter
 
 FOREST = Scenario.from_yaml(config_path('complex_forest.yaml'))
-
-
-@pytest.fixture(scope='module')
-def path():
-    result = plan(FOREST, seed=7)
-    assert result.feasible
-    return result.path
-
-
-def with_threat(x, y, r):
-    return FOREST.replace(threats_x=list(FOREST.threats_x) + [x],
-                          threats_y=list(FOREST.threats_y) + [y],
-                          threats_radius=list(FOREST.threats_radius) + [r])
-
-
-def served(path, goal=(94.0, 89.0, 150.0)):
-    r = replan.Replanner()
-    r.goal_requested(1, goal)
-    r.path_published(1, path, 'map')
-    r.finished(1)
-    return r
-
-
-# ---- re-planning decisions --------------------------------------------------------------
-def test_a_threat_across_the_path_withdraws_it_and_replans(path):
-    r = served(path)
-    x, y = path[len(path) // 2, :2]
-    d = r.on_world_change(replan.IF_BLOCKED, with_threat(x, y, 4.0))
-    assert d.withdraw and d.replan and d.reason.startswith('path crosses threat 4')
-    np.testing.assert_array_equal(d.goal, (94.0, 89.0, 150.0))
-    assert r.path is None
-
-
-def test_a_feasible_path_stays_and_only_always_replans(path):
-    for mode, expected in ((replan.IF_BLOCKED, False), (replan.ALWAYS, True),
-                           (replan.NEVER, False)):
-        r = served(path)
-        d = r.on_world_change(mode, with_threat(5.0, 95.0, 2.0))     # far from the path
-        assert not d.withdraw and d.replan is expected, mode
-        assert r.path is not None
-
-
-def test_never_withdraws_but_does_not_replan(path):
-    r = served(path)
-    x, y = path[len(path) // 2, :2]
-    d = r.on_world_change(replan.NEVER, with_threat(x, y, 4.0))
-    assert d.withdraw and not d.replan and r.path is None
-
-
-def test_a_running_or_failed_goal_is_planned_again(path):
-    r = replan.Replanner()
-    r.goal_requested(1, (94.0, 89.0, 150.0))
-    assert r.on_world_change(replan.IF_BLOCKED, FOREST).replan          # still running
-    r.finished(1)                                                       # failed: no path
-    d = r.on_world_change(replan.IF_BLOCKED, FOREST)
-    assert d.replan and not d.withdraw and d.reason == 'the last goal had no feasible path'
-
-
-def test_no_goal_no_replan(path):
-    r = replan.Replanner()
-    r.path_published(1, path, 'map')
-    x, y = path[len(path) // 2, :2]
-    d = r.on_world_change(replan.ALWAYS, with_threat(x, y, 4.0))
-    assert d.withdraw and not d.replan
-
-
-def test_a_new_frame_withdraws_the_path(path):
-    d = served(path).on_world_change(replan.IF_BLOCKED, FOREST.replace(frame_id='odom'))
-    assert d.withdraw and "frame is now 'odom'" in d.reason
-
-
-def test_the_reason_names_the_threat_crossed(path):
-    x, y = path[len(path) // 2, :2]
-    check = check_path(with_threat(x, y, 4.0), path)
-    assert requests.describe(check).startswith('path crosses threat 4 in ')
-
-
-def test_mode_is_checked_with_a_code():
-    assert replan.check_mode('always') == 'always'
-    with pytest.raises(ValueError) as info:
-        replan.check_mode('sometimes')
-    assert info.value.code == INVALID_PARAMETER
-    assert info.value.field == replan.REPLAN_PARAMETER
-
-
-def test_world_names_exclude_start_and_goal():
-    assert replan.world_changed({'threats.x'}, SCENARIO_NAMES)
-    assert not replan.world_changed({'start', 'goal', 'planner.seed'}, SCENARIO_NAMES)
 
 
 # ---- parameter requests -----------------------------------------------------------------
