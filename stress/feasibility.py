@@ -82,6 +82,11 @@ class World:
             p['terrain.hills.spread_x'], p['terrain.hills.spread_y'])]
         self.threats = [tuple(float(v) for v in t) for t in zip(
             p.get('threats.x', ()), p.get('threats.y', ()), p.get('threats.radius', ()))]
+        if p.get('threats.from_hills', False) is True:
+            # The paper's threat model: a cylinder over every hill, of radius scale times
+            # the hill's larger spread.
+            scale = float(p.get('threats.hill_radius_scale', 1.0))
+            self.threats += [(x0, y0, scale * max(sx, sy)) for x0, y0, _, sx, sy in self.hills]
         self.diameter = float(p['uav.diameter'])
         self.clearance = float(p['uav.clearance'])
         self.start = np.array(p['start'], dtype=float)

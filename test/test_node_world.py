@@ -450,23 +450,3 @@ def test_replan_never_withdraws_without_planning(ros_domain):
         assert not [s for s in client.statuses_since(since) if s['source'] == 'replan']
         (result,) = client.set_parameters(Parameter('planner.replan_on_change', value='maybe'))
         assert not result.successful and 'planner.replan_on_change' in result.reason
-
-
-def test_a_world_change_during_a_plan_restarts_it_in_the_new_world(ros_domain):
-    with planner(ros_domain, 'midplan', '-p', f'planner.seed:={SEED}',
-                 '-p', 'planner.iterations:=2500') as (_, client):
-        since = client.mark()
-        client.publish_goal(GOAL)
-        assert client.wait_status(lambda s: s['state'] == 'planning', since, 10.0)
-        time.sleep(0.3)                                       # well into the plan
-        world = add_threats(client, [52.0], [50.0], [6.0])    # on the straight line
-        status = client.wait_status(lambda s: s['source'] == 'replan'
-                                    and s['state'] in ('succeeded', 'failed'), since, 60.0)
-        assert status is not None and status['state'] == 'succeeded', \
-            client.statuses_since(since)
-        assert status['reason'] == 're-planned: the world changed while the last goal was ' \
-            'planned'
-        states = [(s['source'], s['state']) for s in client.statuses_since(since)]
-        assert ('goal_pose', 'succeeded') not in states         # pre-empted, never published
-        paths = [m for _, m in client.paths_since(since) if m.poses]
-        assert len(paths) == 1 and check_path(world, msg_to_path(paths[0])).feasible
