@@ -431,8 +431,10 @@ INVALID_UPDATES = {
                             'planner.grkoa.partner_mode'),
     'lift below clearance': ([Parameter('planner.goal_height_above_ground', value=1.0)],
                              'planner.goal_height_above_ground=1 must be >= uav.clearance'),
-    'default start now under terrain': ([Parameter('uav.clearance', value=60.0)],
-                                        'start z=50 is below the terrain'),
+    'a default start under the terrain': ([Parameter('start', value=[10.0, 10.0, 1.0])],
+                                          'start z=1 is below the terrain'),
+    'a default goal in a threat': ([Parameter('goal', value=[45.0, 30.0, 150.0])],
+                                   'goal (45, 30) is inside threat 0'),
     'bounds reversed': ([Parameter('bounds.min', value=[0.0, 0.0, 300.0])], 'bounds.min z'),
 }
 
@@ -599,7 +601,6 @@ STARTUP_ERRORS = {
     'population out of range': (['-p', 'planner.population:=1'], 'planner.population'),
     'integer for a double': (['-p', 'uav.diameter:=1'], "parameter 'uav.diameter'"),
     'unknown algorithm': (['-p', 'planner.algorithm:=foo'], "planner.algorithm='foo'"),
-    'start under the terrain': (['-p', 'start:=[52.0, 52.0, 30.0]'], 'start z=30'),
     'threat arrays of unequal length': (['-p', 'threats.x:=[1.0]'],
                                         'threats arrays must have equal lengths'),
     'lift below clearance': (['-p', 'planner.goal_height_above_ground:=0.5'],

@@ -76,7 +76,6 @@ def test_a_variant_keeps_the_settings_that_define_it():
     ({'planner.waypoints': 0}, 'planner.waypoints=0'),
     ({'planner.goal_height_above_ground': 1.0}, 'planner.goal_height_above_ground=1 must be'),
     ({'cost.penalty': 0.0}, 'cost.penalty=0.0'),
-    ({'uav.clearance': 60.0}, 'start z=50 is below the terrain'),
     ({'frame_id': ''}, "frame_id='' must be a non-empty string"),
 ])
 def test_invalid_sets_name_the_parameter(change, message):
@@ -95,13 +94,26 @@ def test_invalid_sets_name_the_parameter(change, message):
     ({'terrain.hills.spread_x': [1e-300] * 12}, 'terrain.hills.spread_x',
      errors.INVALID_PARAMETER),
     ({'bounds.max': [1e300, 100.0, 250.0]}, 'bounds.max', errors.INVALID_PARAMETER),
-    ({'start': [10.0, 10.0, 1.0]}, 'start', errors.START_BELOW_TERRAIN),
-    ({'goal': [45.0, 30.0, 150.0]}, 'goal', errors.GOAL_IN_THREAT),
 ])
 def test_invalid_sets_carry_field_and_code(change, field, code):
     with pytest.raises(errors.PlanInputError) as err:
         settings_from_parameters(dict(default_values(), **change))
     assert (err.value.field, err.value.code) == (field, code), str(err.value)
+
+
+@pytest.mark.parametrize('change, name, code', [
+    ({'start': [10.0, 10.0, 1.0]}, 'start', errors.START_BELOW_TERRAIN),
+    ({'goal': [45.0, 30.0, 150.0]}, 'goal', errors.GOAL_IN_THREAT),
+    ({'uav.clearance': 60.0, 'planner.goal_height_above_ground': 60.0}, 'start',
+     errors.START_BELOW_TERRAIN),
+])
+def test_a_set_is_not_refused_for_where_the_start_or_goal_lies(change, name, code):
+    # The node accepts the world and reports the point (the world is a fact); where the
+    # point lies is checked when a plan starts from it or goes to it.
+    s = settings_from_parameters(dict(default_values(), **change))
+    with pytest.raises(errors.PlanInputError) as err:
+        s.scenario.check_point(name, getattr(s.scenario, name))
+    assert err.value.code == code
 
 
 def test_descriptors_come_from_the_settings():

@@ -156,7 +156,7 @@ def test_a_threat_over_the_live_start_is_applied_and_goals_are_refused(ros_domai
         assert list(c.get_parameters('threats.x')[0])[-1] == 15.0
         blocked = c.wait_status(with_state('blocked', 'world'), since)
         assert blocked and blocked['code'] == errors.START_IN_THREAT, c.statuses_since(since)
-        assert 'current start (15, 12, 60)' in blocked['reason']
+        assert 'current start (15, 12, 60) is not valid' in blocked['reason']
         assert 'inside threat 4' in blocked['reason']
         assert c.wait_status(with_state('withdrawn'), since)
         since = c.mark()
@@ -253,6 +253,16 @@ def test_a_misspelt_key_stops_the_node_unless_strict_parameters_is_false(ros_dom
             assert 'NO SCENARIO GIVEN' not in proc.log()
     finally:
         os.unlink(misspelt)
+
+
+def test_a_start_under_the_terrain_at_start_up_is_reported_and_goals_refused(ros_domain):
+    with own_node(ros_domain, 'badstart', '-p', 'start:=[52.0, 52.0, 30.0]') as (proc, c):
+        assert proc.wait_log('at start-up: the current start (52, 52, 30) is not valid'), \
+            proc.log()
+        since = c.mark()
+        c.publish_goal(GOAL)
+        refused = c.wait_status(with_state('rejected', 'goal_pose'), since)
+        assert refused and refused['code'] == errors.START_BELOW_TERRAIN, refused
 
 
 def test_built_in_fallback_warns(ros_domain):

@@ -215,6 +215,9 @@ class PlannerNode(Node):
                                     name='grkoa_planner_queries',
                                     patience=contract.GET_PLAN_PATIENCE)
         self._report_startup()
+        # A world that puts the start (or the default goal) inside a threat or under the
+        # ground is still accepted, so that any node's dump starts an identical node.
+        self._report_blocked(self._settings, 'at start-up')
 
     # ---- parameters ---------------------------------------------------------------------
     def _declare_parameters(self) -> Settings:
@@ -471,21 +474,23 @@ class PlannerNode(Node):
                 field='start', code=problem.code)
         return self._start
 
-    def _report_blocked(self, settings: Settings) -> None:
-        """After a world change: say on ~/status if the start or the default goal is invalid."""
+    def _report_blocked(self, settings: Settings, when: str = 'after a world change') -> None:
+        """Say on ~/status if the start or the default goal is invalid in the world."""
         problems = []
         start = self._start_problem(settings.scenario)
         if start is not None:
-            problems.append((start, f'the current start {_fmt(self._start)}: {start}; goals '
-                             'are refused until the start moves or the world changes'))
+            problems.append((start, f'the current start {_fmt(self._start)} is not valid: '
+                             f'{start}; goals are refused until the start moves or the '
+                             'world changes'))
         try:
             requests.check_point('goal', settings.scenario.goal, settings.scenario)
         except PlanInputError as exc:
-            problems.append((exc, f'the default goal {_fmt(settings.scenario.goal)}: {exc}; '
-                             '~/get_plan without a goal is refused until it moves'))
+            problems.append((exc, f'the default goal {_fmt(settings.scenario.goal)} is not '
+                             f'valid: {exc}; ~/get_plan without a goal is refused until it '
+                             'moves'))
         if not problems:
             return
-        text = 'the world changed under ' + '; and under '.join(t for _, t in problems)
+        text = f'{when}: ' + '; and '.join(t for _, t in problems)
         self._log().warn(text)
         first = problems[0][0]
         self._publish_status(BLOCKED, text, source='world', code=first.code,
