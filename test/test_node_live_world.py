@@ -86,7 +86,7 @@ def test_the_changes_cover_every_world_parameter():
 
 @contextlib.contextmanager
 def in_process_node(ros_domain, namespace, overrides, monkeypatch):
-    """A PlannerNode in this process (real rclpy, real DDS); record what ``plan`` is given."""
+    """Run a PlannerNode in this process (real rclpy, real DDS); record what ``plan`` gets."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from grkoa_planner.ros import node as node_module
