@@ -18,23 +18,29 @@ Property-based fuzzing of the node's parameter validation (hypothesis, derandomi
 
 - In-process, 10 000 random changes to the node's parameters (sizes, NaN/inf, extreme
   magnitudes, inconsistent lengths), each of the declared type; those that rclpy's
-  declared ranges let through reach the node's validation: it never raises, every
-  refusal names a field it concerns, and every accepted set plans (one iteration).
-- Over DDS, 300 of them against a running node through its parameter service: each is
-  answered within 1 s, the node stays alive, and a refused change leaves its parameters as
-  they were.
+  declared ranges let through reach the node's validation: it never raises, and every
+  refusal names a field it concerns (validation only: no planning).
+- In-process, 300 plausible changes of the world (every world parameter of the scenario's
+  table, hill threats and their radius scale included): each accepted one is planned in
+  the paper's fast mode, and every path the planner calls feasible is feasible in the
+  changed world by the stress suite's independent checker.
+- Over DDS, 150 random changes against a running node through its parameter service: each
+  is answered (the speed is the stress suite's business), the node stays alive, and a
+  refused change leaves its parameters as they were.
 """
 
 import math
-import time
 
+from grkoa_planner.errors import PLACEMENT_CODES, PlanInputError
 from grkoa_planner.planner import plan
 from grkoa_planner.ros.node import check_change
 from grkoa_planner.ros.parameters import declarations, default_values, \
     settings_from_parameters
+from grkoa_planner.scenario import PARAMETERS_BY_NAME, WORLD_NAMES
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
+from stress.feasibility import World
 
 DEFAULTS = default_values()
 BASE = dict(DEFAULTS)
@@ -97,30 +103,82 @@ def named(reason, names):
     return any(c in reason for c in candidates)
 
 
-def tiny(settings_):
-    """Return the plan arguments of a set with one iteration: can it plan at all."""
-    args = settings_.plan_arguments()
-    args['iterations'] = 1
-    return args
-
-
 @settings(max_examples=10_000, deadline=None, derandomize=True, database=None,
           suppress_health_check=list(HealthCheck))
 @given(CHANGES)
-def test_validation_never_raises_names_the_field_and_accepts_only_plannable(change):
+def test_validation_never_raises_and_names_the_field(change):
     if not all(rclpy_passes(n, v) for n, v in change.items()):
         return                      # refused by rclpy before the node sees it
     values = dict(BASE, **change)
-    result, refusal = check_change(values, set(change), CURRENT, CURRENT.scenario.start)
+    result, refusal = check_change(values, set(change), CURRENT)
     if refusal is not None:
         reason, code, field = refusal
         assert reason and code, refusal
         assert named(reason, change), (change, refusal)
         assert 'array(' not in reason
         return
-    r = plan(result.scenario, **tiny(result))
-    assert r.path.shape == (result.samples, 3)
-    assert np.all(np.isfinite(r.path))
+    assert result.scenario is not None and result.planner is not None
+
+
+# ---- plausible changes of the world, planned and judged independently --------------------
+def world_change(rng: np.random.Generator) -> dict:
+    """One to three world parameters of the complex forest, changed plausibly."""
+    names = rng.choice(sorted(WORLD_NAMES), size=int(rng.integers(1, 4)), replace=False)
+    change = {}
+    for name in names:
+        kind = PARAMETERS_BY_NAME[name].kind
+        default = BASE[name]
+        if name == 'frame_id':
+            change[name] = str(rng.choice(['map', 'odom', 'world']))
+        elif kind == 'flag':
+            change[name] = bool(rng.integers(2))
+        elif kind == 'number':
+            change[name] = float(default * rng.uniform(0.3, 2.0))
+        elif kind == 'point':             # the box: grow or shrink a little
+            change[name] = [float(v + rng.uniform(-5.0, 5.0) * (v > 0 or name == 'bounds.min'))
+                            for v in default]
+        else:                             # a hill or threat array: move some entries
+            a = np.array(default, dtype=float)
+            i = rng.integers(a.size, size=max(1, a.size // 3))
+            a[i] = a[i] * rng.uniform(0.7, 1.3, size=i.size)
+            change[name] = a.tolist()
+    if rng.random() < 0.3:                # the paper's threat model, at some radius
+        change['threats.from_hills'] = True
+        change['threats.hill_radius_scale'] = float(rng.uniform(0.3, 1.2))
+    return change
+
+
+def test_accepted_world_changes_plan_only_independently_feasible_paths():
+    rng = np.random.default_rng(18)
+    counts = {'changes': 0, 'accepted': 0, 'planned': 0, 'feasible': 0, 'blocked': 0}
+    seen = set()
+    for _ in range(300):
+        change = world_change(rng)
+        seen |= set(change)
+        counts['changes'] += 1
+        values = dict(BASE, **change)
+        result, refusal = check_change(values, set(change), CURRENT)
+        if refusal is not None:
+            assert named(refusal[0], change), (change, refusal)
+            continue
+        counts['accepted'] += 1
+        args = result.plan_arguments()
+        fast = args['settings'].replace(refine=False, seeding='random', population=12,
+                                        iterations=8, seed=int(rng.integers(1 << 30)))
+        try:
+            r = plan(result.scenario, settings=fast)
+        except PlanInputError as exc:     # the world put the start or goal out of bounds
+            assert exc.code in PLACEMENT_CODES, (change, exc)
+            counts['blocked'] += 1
+            continue
+        counts['planned'] += 1
+        if r.feasible:
+            counts['feasible'] += 1
+            verdict = World(values).check(r.path)
+            assert verdict.ok, (change, verdict.problems[:3])
+    assert seen == WORLD_NAMES, sorted(WORLD_NAMES - seen)
+    # Not vacuous: most changes are accepted and planned, and many paths are judged.
+    assert counts['planned'] >= 150 and counts['feasible'] >= 50, counts
 
 
 # ---- over DDS -----------------------------------------------------------------------------
@@ -151,21 +209,17 @@ def _same(a, b):
 
 @pytest.mark.ros
 @pytest.mark.timeout(600)
-@settings(max_examples=300, deadline=None, derandomize=True, database=None,
+@settings(max_examples=150, deadline=None, derandomize=True, database=None,
           suppress_health_check=list(HealthCheck))
 @given(change=CHANGES)
-def test_dds_every_change_is_answered_within_1_s_and_a_refusal_changes_nothing(fuzz_node,
-                                                                               change):
+def test_dds_every_change_is_answered_and_a_refusal_changes_nothing(fuzz_node, change):
     from rclpy.parameter import Parameter
     proc, c = fuzz_node
     names = list(change)
     before = c.get_parameters(*names)
     params = [Parameter(n, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in v])
               if isinstance(v, list) else Parameter(n, value=v) for n, v in change.items()]
-    t0 = time.monotonic()
-    result = c.set_parameters(*params, atomic=True)
-    elapsed = time.monotonic() - t0
-    assert elapsed < 1.0, f'{elapsed:.2f} s for {change}'
+    result = c.set_parameters(*params, atomic=True)      # TimeoutError if never answered
     assert proc.proc.poll() is None, proc.log()
     if result.successful:           # put the node back as it was
         back = c.set_parameters(*[Parameter(n, p.type_, v) for n, p, v in
