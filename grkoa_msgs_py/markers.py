@@ -151,7 +151,28 @@ def terrain_mesh(scenario, grid: int = TERRAIN_GRID) -> Tuple[np.ndarray, np.nda
     return vertices, triangles
 
 
+# What the terrain mesh depends on, and the last mesh built: a world change that leaves the
+# ground alone (threats, start, UAV) reuses it, so a stream of obstacle news costs little.
+TERRAIN_FIELDS = ('hills_x', 'hills_y', 'hills_height', 'hills_spread_x', 'hills_spread_y',
+                  'bounds_min', 'bounds_max')
+_last_terrain: list = [None, None]        # [key, Marker]
+
+
+def _terrain_key(scenario, grid: int) -> tuple:
+    return (scenario.frame_id, int(grid)) + tuple(
+        np.asarray(getattr(scenario, f), dtype=float).tobytes() for f in TERRAIN_FIELDS)
+
+
 def _terrain_marker(header: Header, scenario, grid: int) -> Marker:
+    key = _terrain_key(scenario, grid)
+    if _last_terrain[0] == key and _last_terrain[1].header == header:
+        return _last_terrain[1]
+    m = _build_terrain_marker(header, scenario, grid)
+    _last_terrain[:] = [key, m]
+    return m
+
+
+def _build_terrain_marker(header: Header, scenario, grid: int) -> Marker:
     vertices, triangles = terrain_mesh(scenario, grid)
     colors = terrain_colors(vertices[:, 2])
     m = _marker(header, NS_TERRAIN, 0, Marker.TRIANGLE_LIST, (*colors.mean(0), 1.0),

@@ -27,7 +27,7 @@ two changes is also checked against both neighbours. Empty paths are withdrawals
 latched path that a change made infeasible.
 
     .venv/bin/python -m stress.world_changes [--seconds 60] [--goal-rate 50]
-        [--change-rate 10] [--pipeline]
+        [--change-rate 10] [--pipeline] [--harmless]
 
 The node plans 10 iterations in the paper's mode (``planner.refine: false``,
 ``planner.seeding: random``): such a plan takes a few milliseconds, so most plans finish
@@ -35,6 +35,12 @@ between two goals and many paths are published, each of them to be judged. The d
 pipeline takes ~80 ms a plan here, longer than the 20 ms between goals at 50 Hz: nearly
 every plan would be pre-empted and almost nothing judged. ``--pipeline`` runs it anyway
 (with ``--goal-rate 8`` its plans finish, and more of them span a world change).
+
+``--harmless`` is the obstacle feed of a sensor that sees nothing new: at ``--change-rate``
+Hz one far threat (in the corner away from the start, no goal within 25 units of it)
+changes its radius by 1 cm, while goals arrive at 1.5 Hz (``--goal-rate``), planned by the
+default pipeline. A running plan is never restarted by a world change, so every goal must
+get its path: none pre-empted or dropped, none infeasible in its world.
 """
 
 import argparse
@@ -44,6 +50,7 @@ import sys
 import tempfile
 import threading
 import time
+from typing import Optional
 
 from grkoa_msgs_py.convert import msg_to_path
 import numpy as np
@@ -73,6 +80,25 @@ def _threats(world: World, rng: np.random.Generator, extra_max: int = 3):
     return base + extra
 
 
+HARMLESS_RADIUS = 1.0       # the far threat of --harmless, and its 1 cm wobble
+HARMLESS_WOBBLE = 0.01
+HARMLESS_CLEAR = 25.0       # no goal within this distance of it
+
+
+def _far_corner(world: World):
+    """The box corner farthest from the start, 3 units in: where --harmless puts its threat."""
+    corners = [(x, y) for x in (world.lo[0] + 3.0, world.hi[0] - 3.0)
+               for y in (world.lo[1] + 3.0, world.hi[1] - 3.0)]
+    return max(corners, key=lambda c: np.hypot(c[0] - world.start[0], c[1] - world.start[1]))
+
+
+def _harmless(world: World, k: int):
+    """The bundled threats and the far one, whose radius wobbles by 1 cm with ``k``."""
+    x, y = _far_corner(world)
+    return list(world.threats) + [(float(x), float(y),
+                                   HARMLESS_RADIUS + HARMLESS_WOBBLE * (k % 2))]
+
+
 def _world_with(world: World, threats) -> World:
     params = dict(world.params)
     params['threats.x'] = [t[0] for t in threats]
@@ -84,8 +110,10 @@ def _world_with(world: World, threats) -> World:
 class Changer:
     """Set random threats through the parameter service at a fixed rate, in a thread."""
 
-    def __init__(self, observer, world: World, rate: float, seed: int):
+    def __init__(self, observer, world: World, rate: float, seed: int,
+                 harmless: bool = False):
         self.observer, self.world, self.rate = observer, world, rate
+        self.harmless = harmless
         self.rng = np.random.default_rng(seed)
         self.worlds = [world]            # world number -> World (0: as started)
         self.times = [time.time()]       # when each was accepted (service answer)
@@ -104,8 +132,11 @@ class Changer:
     def _loop(self):
         period = 1.0 / self.rate
         next_t = time.monotonic()
+        k = 0
         while not self._stop.is_set():
-            threats = _threats(self.world, self.rng)
+            k += 1
+            threats = (_harmless(self.world, k) if self.harmless
+                       else _threats(self.world, self.rng))
             params = [Parameter('threats.x', ARR, [t[0] for t in threats]),
                       Parameter('threats.y', ARR, [t[1] for t in threats]),
                       Parameter('threats.radius', ARR, [t[2] for t in threats])]
@@ -159,21 +190,42 @@ def _judge(changer: Changer, observer, since, world: World):
     return bad, unmatched, withdrawals, judged
 
 
-def run(seconds: float = 60.0, goal_rate: float = 50.0, change_rate: float = 10.0,
+def _waits(statuses):
+    """(wall time from 'planning' to the outcome / plan time, plan time) per goal plan."""
+    started = {s['request_id']: s['received'] for s in statuses
+               if s['state'] == 'planning' and s['source'] == 'goal_pose'}
+    out = []
+    for s in statuses:
+        if (s['source'] == 'goal_pose' and s['state'] == 'succeeded'
+                and s['request_id'] in started and s.get('seconds', 0) > 0):
+            out.append(((s['received'] - started[s['request_id']]) / s['seconds'],
+                        s['seconds']))
+    return out
+
+
+def run(seconds: float = 60.0, goal_rate: Optional[float] = None, change_rate: float = 10.0,
         seed: int = 0, domain=None, namespace: str = '', config: str = CONFIG,
-        overrides=None, pipeline: bool = False) -> Report:
-    base = {'planner.iterations': 10}
-    if not pipeline:
+        overrides=None, pipeline: bool = False, harmless: bool = False) -> Report:
+    goal_rate = (1.5 if harmless else 50.0) if goal_rate is None else goal_rate
+    base = {} if harmless else {'planner.iterations': 10}
+    if not pipeline and not harmless:
         base.update({'planner.refine': False, 'planner.seeding': 'random'})
     overrides = dict(base, **(overrides or {}))
-    report = Report('world_changes', f'threats changed at {change_rate:g} Hz while goals '
-                    f'arrive at {goal_rate:g} Hz, for {seconds:g} s')
+    what = ('one far threat wobbling by 1 cm' if harmless else 'threats changed')
+    report = Report('world_changes' + ('_harmless' if harmless else ''),
+                    f'{what} at {change_rate:g} Hz while goals arrive at {goal_rate:g} Hz, '
+                    f'for {seconds:g} s')
     with Session(domain, namespace, config) as session:
         environment_figure(report, session)
         add_budget_figure(report, overrides, session.world)
         world = session.world
         rng = np.random.default_rng(seed)
-        goals = [world.random_point(rng).tolist() for _ in range(int(seconds * goal_rate))]
+        goals = []
+        corner = _far_corner(world)
+        while len(goals) < int(seconds * goal_rate):
+            g = world.random_point(rng)
+            if not harmless or np.hypot(g[0] - corner[0], g[1] - corner[1]) > HARMLESS_CLEAR:
+                goals.append(g.tolist())
         planner = session.start_planner(overrides)
         observer = session.observer()
         warm_up(session, planner, observer)
@@ -192,7 +244,7 @@ def run(seconds: float = 60.0, goal_rate: float = 50.0, change_rate: float = 10.
         report.figure('node at start (after a warm-up plan and world change)',
                       f"RSS {ready['rss_mb']:.1f} MB, {ready['threads']} threads")
         since = observer.mark()
-        changer = Changer(observer, world, change_rate, seed + 1)
+        changer = Changer(observer, world, change_rate, seed + 1, harmless)
         changer.worlds += warm_worlds
         changer.times += [time.time()] * len(warm_worlds)
         with tempfile.NamedTemporaryFile('w', suffix='.json', delete=False) as fh:
@@ -220,6 +272,7 @@ def run(seconds: float = 60.0, goal_rate: float = 50.0, change_rate: float = 10.
         statuses = observer.statuses_since(since)
         dropped = sum(1 for s in statuses if s['state'] == 'failed'
                       and s.get('code') == 'WORLD_CHANGED')
+        waits = _waits(statuses)
         code, logged = stop_and_count(planner)
 
     report.figure('goals sent', (done or {}).get('sent', 0))
@@ -233,6 +286,11 @@ def run(seconds: float = 60.0, goal_rate: float = 50.0, change_rate: float = 10.
     report.figure('plans dropped: world changed while planning (WORLD_CHANGED)', dropped)
     report.figure('latched paths withdrawn (empty Path)', withdrawals)
     report.figure('refusals by reason', counts['refusals'])
+    report.figure('goal outcomes', counts['states'])
+    if waits:
+        report.figure('goal plans: wall time from planning to outcome, in own plan times',
+                      percentiles([w for w, _ in waits]))
+        report.figure('goal plans: plan time (s)', percentiles([s for _, s in waits]))
     report.figure('paths infeasible in the world current at publication', len(bad))
     report.resources(ready, end, peak)
     report.attach('node log', logged['log'])
@@ -247,6 +305,17 @@ def run(seconds: float = 60.0, goal_rate: float = 50.0, change_rate: float = 10.
     report.check('every parameter change answered within 1 s',
                  max(changer.latencies, default=0.0) < 1.0,
                  f'max {max(changer.latencies, default=0.0):.3f} s')
+    if harmless:
+        sent = (done or {}).get('sent', 0)
+        got = counts['states'].get('succeeded', 0)
+        newer = counts['states'].get('preempted', 0)      # by the next goal, not a change
+        replans = sum(1 for s in statuses if s['source'] == 'replan')
+        report.check('every goal got its path unless the next goal came first; no change '
+                     'restarted or dropped a plan',
+                     sent > 0 and got + newer == sent and dropped == 0 and replans == 0
+                     and got >= sent / 2,
+                     f'{got} of {sent} succeeded, {newer} pre-empted by the next goal, '
+                     f'{dropped} dropped, {replans} re-plans')
     report.check('node alive throughout', alive)
     report.check('no traceback or error in the node log',
                  logged['tracebacks'] == 0 and logged['errors'] == 0,
@@ -259,11 +328,14 @@ def run(seconds: float = 60.0, goal_rate: float = 50.0, change_rate: float = 10.
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--seconds', type=float, default=60.0)
-    parser.add_argument('--goal-rate', type=float, default=50.0)
+    parser.add_argument('--goal-rate', type=float, default=None,
+                        help='goals per second (50; 1.5 with --harmless)')
     parser.add_argument('--change-rate', type=float, default=10.0)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--pipeline', action='store_true',
                         help="plan with the default pipeline instead of the paper's mode")
+    parser.add_argument('--harmless', action='store_true',
+                        help='a far threat wobbles by 1 cm; goals at 1.5 Hz; pipeline')
     return script_main(run, parser, argv)
 
 
