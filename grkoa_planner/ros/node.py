@@ -35,12 +35,15 @@ unchanged (threats, start, UAV ...) keeps its bound. SIGINT and SIGTERM reach th
 planning threads at once through ``signal_watch.SignalWatch``; the main thread then shuts
 the node down in order.
 
-The world. Every accepted change of the world's parameters (``requests.WORLD_NAMES``) is
-a new world, numbered. A finished plan whose world changed while it ran is re-checked
-against the current one before it is published, under a lock shared with the parameter
-callback; on each world change the latched path is re-checked and withdrawn (an empty
-Path) when it is no longer feasible. A world change that would make the live start
-invalid is refused.
+The world. Every accepted change of the world's parameters (``scenario.WORLD_NAMES``,
+derived from the scenario's parameter table) is a new world, numbered. What is latched and
+what a change does to it is ``world_state.WorldState``. A running plan is never restarted by
+a change: when it ends it is re-checked against the current world before it is published,
+under a lock shared with the parameter callback, and re-planned if it fails; on each world
+change the latched path is re-checked and withdrawn (an empty Path) when it is no longer
+feasible. A world change is applied wherever it puts the live start; goals from a start
+that is invalid in the current world are refused with the reason (``blocked`` on
+~/status).
 
 Inputs: ``goal_pose`` (plans from the current start), ``start_pose`` (sets the start of
 later plans, as does the ``start`` parameter), ``~/get_plan`` (plans its own start and goal;
