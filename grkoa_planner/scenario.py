@@ -167,6 +167,9 @@ WORLD_NAMES = frozenset(p.name for p in PARAMETERS if p.world)
 HILL_ARRAYS = tuple(p.name for p in PARAMETERS if p.group == 'terrain.hills')
 THREAT_ARRAYS = tuple(p.name for p in PARAMETERS if p.group == 'threats')
 _ARRAY_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'array'}
+# What the ground (the terrain and the box it is bounded by) is made of.
+GROUND_FIELDS = ('hills_x', 'hills_y', 'hills_height', 'hills_spread_x', 'hills_spread_y',
+                 'bounds_min', 'bounds_max')
 _POINT_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'point'}
 _NUMBER_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'number'}
 
@@ -483,11 +486,26 @@ class Scenario:
         return out
 
     def replace(self, **changes) -> 'Scenario':
-        """Return a copy with some fields changed (validated again)."""
+        """Return a copy with some fields changed (validated again; set-up kept if it can)."""
         unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
         if unknown:
             raise unknown_keys_error(unknown, [f.name for f in dataclasses.fields(self)])
-        return dataclasses.replace(self, **changes)
+        new = dataclasses.replace(self, **changes)
+        new.adopt_setup(self)
+        return new
+
+    def adopt_setup(self, other: 'Scenario') -> None:
+        """
+        Take ``other``'s costly set-up (the curvature bound) if it stands on the same ground.
+
+        The bound depends on the hills and the box only: a scenario that differs in threats,
+        start, goal or UAV reuses it, bit for bit; one on new ground computes its own.
+        """
+        cached = other.__dict__.get('curvature_bound')
+        if cached is None or other is self or 'curvature_bound' in self.__dict__:
+            return
+        if all(np.array_equal(getattr(self, f), getattr(other, f)) for f in GROUND_FIELDS):
+            self.__dict__['curvature_bound'] = cached
 
 
 def _cells(lo, hi, step) -> float:

@@ -86,14 +86,14 @@ HARMLESS_CLEAR = 25.0       # no goal within this distance of it
 
 
 def _far_corner(world: World):
-    """The box corner farthest from the start, 3 units in: where --harmless puts its threat."""
+    """Return the box corner farthest from the start, 3 units in (the --harmless threat)."""
     corners = [(x, y) for x in (world.lo[0] + 3.0, world.hi[0] - 3.0)
                for y in (world.lo[1] + 3.0, world.hi[1] - 3.0)]
     return max(corners, key=lambda c: np.hypot(c[0] - world.start[0], c[1] - world.start[1]))
 
 
 def _harmless(world: World, k: int):
-    """The bundled threats and the far one, whose radius wobbles by 1 cm with ``k``."""
+    """Return the bundled threats and the far one, its radius wobbling by 1 cm with ``k``."""
     x, y = _far_corner(world)
     return list(world.threats) + [(float(x), float(y),
                                    HARMLESS_RADIUS + HARMLESS_WOBBLE * (k % 2))]

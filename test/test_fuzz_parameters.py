@@ -33,7 +33,7 @@ import math
 
 from grkoa_planner.errors import PLACEMENT_CODES, PlanInputError
 from grkoa_planner.planner import plan
-from grkoa_planner.ros.node import check_change
+from grkoa_planner.ros.parameter_handler import check_change
 from grkoa_planner.ros.parameters import declarations, default_values, \
     settings_from_parameters
 from grkoa_planner.scenario import PARAMETERS_BY_NAME, WORLD_NAMES

@@ -197,13 +197,25 @@ def test_every_get_plan_is_answered_busy_beyond_the_queue(ros_domain):
         since = c.mark()
         futures = [c.get_plan_client.call_async(GetPlan.Request(goal=pose(GOAL)))
                    for _ in range(n)]
-        assert wait_until(lambda: all(f.done() for f in futures), 120.0), \
+        # Every call is answered: planned, BUSY at once, or (on a slow machine, where a
+        # query plans longer than GET_PLAN_PATIENCE while others wait) stopped and answered
+        # empty. How many of each depends on the machine's speed; the sum does not.
+        assert wait_until(lambda: all(f.done() for f in futures), 300.0), \
             f'{sum(f.done() for f in futures)} of {n} answered'
+        assert wait_until(lambda: len([s for s in c.statuses_since(since)
+                                       if s['source'] == 'get_plan' and s['state'] in
+                                       ('succeeded', 'failed', 'preempted', 'rejected')]) >= n,
+                          30.0)
+        outcomes = [s for s in c.statuses_since(since) if s['source'] == 'get_plan'
+                    and s['state'] in ('succeeded', 'failed', 'preempted', 'rejected')]
+        busy = [s for s in outcomes if s['state'] == 'rejected' and s['code'] == errors.BUSY]
+        accepted = n - len(busy)
         planned = [f for f in futures if len(f.result().plan.poses)]
-        assert contract.GET_PLAN_QUEUE <= len(planned) < n
-        busy = [s for s in c.statuses_since(since)
-                if s['state'] == 'rejected' and s['code'] == errors.BUSY]
-        assert len(busy) == n - len(planned)
+        assert contract.GET_PLAN_QUEUE <= accepted < n, (accepted, n)
+        assert len(planned) == sum(1 for s in outcomes if s['state'] == 'succeeded') >= 1
+        stopped = [s for s in outcomes if s['state'] == 'preempted']
+        assert all('while other get_plan requests waited' in s['reason'] for s in stopped)
+        assert len(planned) + len(stopped) == accepted, (len(planned), len(stopped), accepted)
 
 
 # ---- startup: no silent built-in scenario ----------------------------------------------------

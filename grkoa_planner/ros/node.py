@@ -60,14 +60,13 @@ and after every iteration of a goal plan, and once more after the refinement
 (iterations + 2 messages per plan; iterations + 1 with ``planner.refine`` false).
 """
 
-import array
 from dataclasses import dataclass
 import itertools
 import signal
 import sys
 import threading
 import time
-from typing import Any, Optional
+from typing import Optional
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
@@ -82,8 +81,7 @@ import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.exceptions import ParameterException, ParameterNotDeclaredException, \
-    ParameterUninitializedException
+from rclpy.exceptions import ParameterException, ParameterNotDeclaredException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -92,6 +90,7 @@ from rclpy.task import Future
 from std_msgs.msg import Float64
 
 from . import requests, world_state
+from .parameter_handler import ParameterHandler, read_value, read_values
 from .parameter_service import expand_world_request, normalise_empty_arrays, startup_arrays, \
     TransactionalParameterService
 from .parameters import declarations, default_values, HILLS, SCENARIO_NAMES, Settings, \
@@ -141,22 +140,6 @@ class _Request:
         return self.settings.frame_id
 
 
-@dataclass(eq=False)
-class _SetUp:
-    """A set request's validation, run on the set-up thread (``_prepare_parameters``)."""
-
-    values: dict                   # the planner parameters after the change
-    names: frozenset               # the names it sets
-    current: Settings              # the node's settings it was checked against
-    done: Future
-    result: Optional[tuple] = None   # (Settings or None, refusal or None)
-
-    def matches(self, values: dict, names: set, current: Settings) -> bool:
-        """Whether the change being applied is the one prepared, against the same state."""
-        return (self.result is not None and self.names == frozenset(names)
-                and current is self.current and _same_values(values, self.values))
-
-
 class PlannerNode(Node):
     """Plans start -> goal paths on request and publishes them (see the README)."""
 
@@ -166,8 +149,8 @@ class PlannerNode(Node):
         super().__init__(contract.NODE_NAME, start_parameter_services=False, **kwargs)
         # Not a sublogger registered with rosout: it prints only.
         self._console = rclpy.logging.get_logger(f'{self.get_logger().name}.shutdown')
-        self._settings = self._declare_parameters()   # raises ValueError when invalid
-        self._start = self._settings.scenario.start   # the last start_pose, or `start`
+        settings = self._declare_parameters()   # raises ValueError when invalid
+        self._start = settings.scenario.start   # the last start_pose, or `start`
         self._ids = itertools.count(1)
         # The world: bumped on every accepted change of WORLD_NAMES. The lock makes "check
         # against the current world, then publish" one step against a parameter change.
@@ -175,20 +158,18 @@ class PlannerNode(Node):
         self._world_lock = threading.RLock()
         # What planned_path holds, the last goal and the re-planning decisions.
         self._world_state = world_state.WorldState()
-        self._validated = None    # (names, Settings) accepted by the last on-set callback
-        self._refusal = None      # (reason, code, field) of the last refusal of ours
         defaults = default_values()
-        self._prepared: Optional[_SetUp] = None   # the set request being applied
         self._answer_ready = self.create_guard_condition(lambda: None)
-        self._normalise = normalise_empty_arrays(HILLS + THREATS)
-        # Set requests are validated, and a new world set up, on this thread (see
-        # _prepare_parameters); the executor applies the prepared result.
-        self._setup = QueueWorker(self._set_up, 4, name='grkoa_planner_setup')
+        normalise = normalise_empty_arrays(HILLS + THREATS)
+        # The parameter transaction: validated, and a new world set up, on a thread of its
+        # own; applied here (_apply_settings) in one step.
+        self._params = ParameterHandler(self, self._names, settings, self._apply_settings,
+                                        normalise, self._resume_awaiting, self._world_lock)
         self._parameter_services = TransactionalParameterService(
             self, lambda ps: expand_world_request(ps, HILLS, THREATS, SCENARIO_NAMES, defaults),
             on_refused=lambda names, reason: self._report_refusal(
                 names, reason, INVALID_PARAMETER, names),
-            prepare=self._prepare_parameters)
+            prepare=self._params.prepare)
 
         self._path_pub = self.create_publisher(Path, contract.PATH_TOPIC, contract.PATH_QOS)
         self._cost_pub = self.create_publisher(Float64, contract.COST_TOPIC, contract.COST_QOS)
@@ -205,9 +186,9 @@ class PlannerNode(Node):
                             qos_profile=contract.GET_PLAN_QOS,
                             callback_group=ReentrantCallbackGroup())
         self._waiting = set()     # Futures of ~/get_plan calls not yet answered
-        self.add_pre_set_parameters_callback(self._normalise)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.add_post_set_parameters_callback(self._on_parameters_set)
+        self.add_pre_set_parameters_callback(normalise)
+        self.add_on_set_parameters_callback(self._params.on_set)
+        self.add_post_set_parameters_callback(self._params.post_set)
         self._world_topics.world_changed(self._settings.scenario, self._start)
 
         # Goals: the latest pre-empts the one in progress. Queries (~/get_plan): in turn, on
@@ -255,7 +236,7 @@ class PlannerNode(Node):
         # all. A threat list left out means no threats when a terrain is given; with
         # neither given, the defaults are the complex forest, threats included.
         overrides = getattr(self, '_parameter_overrides', {}) or {}
-        given = {n: n in overrides or self._value(n) is not None for n in HILLS + THREATS}
+        given = {n: n in overrides or read_value(self, n) is not None for n in HILLS + THREATS}
         self._scenario_given = any(given[n] for n in HILLS)
         if require is True and not self._scenario_given:
             raise PlanInputError(
@@ -264,10 +245,11 @@ class PlannerNode(Node):
                 f"name '{self.get_fully_qualified_name()}' or to '/**'?)",
                 field='terrain.hills.x', code=MISSING_PARAMETER)
         fill = startup_arrays(given, HILLS, THREATS, defaults)
-        fill.update({n: [] for n in HILLS + THREATS if given[n] and self._value(n) is None})
+        fill.update({n: [] for n in HILLS + THREATS
+                     if given[n] and read_value(self, n) is None})
         self.set_parameters([Parameter(n, Parameter.Type.DOUBLE_ARRAY, v)
                              for n, v in fill.items()])
-        values = self._values()
+        values = read_values(self, self._names)
         try:
             requests.check_budget(values)
             return settings_from_parameters(values)
@@ -297,117 +279,16 @@ class PlannerNode(Node):
                              'forest (pass --params-file keyed to this node, or set '
                              f'{REQUIRE_SCENARIO}:=true to refuse to start without one)')
 
-    def _value(self, name: str) -> Any:
-        try:
-            return self.get_parameter(name).value
-        except ParameterUninitializedException:
-            return None
-
-    def _values(self) -> dict:
-        """Map each declared planner parameter to its value; leave unset ones (no threats) out."""
-        values = {n: _plain(self._value(n)) for n in self._names}
-        return {n: v for n, v in values.items() if v is not None}
-
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        """Validate the whole set as it would be after the change; reject with a reason."""
-        self._validated = None
-        prepared, self._prepared = self._prepared, None
-        try:
-            values, names = self._values_after(parameters)
-        except PlanInputError as exc:
-            return self._refuse(str(exc), exc.code, exc.field)
-        except Exception as exc:  # noqa: BLE001 - a callback must never raise
-            return self._refuse(f'the change could not be read: {exc}', INTERNAL_ERROR, '')
-        if not names & set(self._names):
-            return SetParametersResult(successful=True)
-        if prepared is not None and prepared.matches(values, names, self._settings):
-            settings, refusal = prepared.result    # validated and set up off the executor
-        else:
-            settings, refusal = check_change(values, names, self._settings)
-            if settings is not None and prepared is not None and prepared.result \
-                    and prepared.result[0] is not None:
-                # The request changed meanwhile (rclpy's pre-set callback): the terrain's
-                # set-up stands if the terrain did not change.
-                _keep_world_setup(prepared.result[0].scenario, settings.scenario)
-        if refusal is not None:
-            return self._refuse(*refusal)
-        self._validated = (frozenset(names), settings)
-        return SetParametersResult(successful=True)
-
-    def _values_after(self, parameters) -> tuple:
-        """Return (the planner parameters' values after ``parameters`` apply, their names)."""
-        values = self._values()
-        names = set()
-        for p in parameters:
-            names.add(p.name)
-            if p.name not in self._names:
-                continue                           # use_sim_time, require_scenario ...
-            if p.type_ == Parameter.Type.NOT_SET:
-                raise PlanInputError(f'{p.name} cannot be deleted: every parameter of this '
-                                     'node always has a value', field=p.name,
-                                     code=INVALID_PARAMETER)
-            values[p.name] = _plain(p.value)
-        return values, names
-
-    async def _prepare_parameters(self, parameters) -> str:
-        """
-        Validate a set request, and set up its world, on the set-up thread; await it.
-
-        Run by the parameter services (on the executor) before they apply the request.
-        What is found (Settings with the new world's curvature bound computed, or the
-        refusal) is handed to ``_on_set_parameters`` through ``self._prepared``; that
-        callback uses it only if nothing it depends on moved meanwhile, and validates
-        again (on the executor) otherwise. Return a refusal reason, or '' to go on.
-        """
-        try:
-            values, names = self._values_after(self._normalise(list(parameters)))
-        except Exception:  # noqa: BLE001 - _on_set_parameters refuses it, with the reason
-            return ''
-        if not names & set(self._names):
-            return ''
-        job = _SetUp(values, frozenset(names), self._settings, Future())
-        if not self._setup.submit(job):
-            return 'the node is shutting down' if self._setup.stopping else ''
-        await job.done
-        if job.result is None:
-            return 'the node is shutting down' if self._setup.stopping else ''
-        self._prepared = job
-        return ''
-
-    def _set_up(self, job: '_SetUp') -> None:
-        """On the set-up thread: validate ``job`` and compute its world's costly set-up."""
-        try:
-            settings, refusal = check_change(job.values, job.names, job.current)
-            if settings is not None and job.names & WORLD_NAMES:
-                try:
-                    settings.scenario.curvature_bound      # cached on the scenario
-                except MemoryError:
-                    settings, refusal = None, ('the terrain needs more memory than there is',
-                                               RESOURCE_LIMIT, 'terrain.hills.x')
-                except Exception as exc:  # noqa: BLE001 - a world that cannot be checked
-                    settings, refusal = None, (
-                        f'the terrain cannot be set up: {type(exc).__name__}: {exc}',
-                        INTERNAL_ERROR, 'terrain.hills.x')
-            job.result = (settings, refusal)
-        finally:
-            job.done.set_result(True)
-            if self.context.ok():
-                self._answer_ready.trigger()      # the awaiting coroutine resumes
-
-    def _refuse(self, reason: str, code: str, field: str) -> SetParametersResult:
-        self._refusal = (reason, code, field)
-        return SetParametersResult(successful=False, reason=reason)
-
     def set_parameters_atomically(self, parameter_list) -> SetParametersResult:
         """
         Set parameters as rclpy does, and report every refusal on the log and ~/status.
 
         Both parameter services come through here. rclpy itself refuses a wrong type or a
-        value outside a descriptor's range before ``_on_set_parameters`` sees it; reporting
+        value outside a descriptor's range before the handler's ``on_set`` sees it; reporting
         here covers those refusals as well as the node's own.
         """
         names = ', '.join(p.name for p in parameter_list)
-        self._refusal = None
+        self._params.last_refusal = None
         try:
             result = super().set_parameters_atomically(parameter_list)
         except ParameterNotDeclaredException as exc:
@@ -416,7 +297,8 @@ class PlannerNode(Node):
         except Exception as exc:  # noqa: BLE001 - e.g. a read-only parameter: refuse
             result = SetParametersResult(successful=False, reason=str(exc))
         if not result.successful:
-            reason, code, field = self._refusal or (result.reason, INVALID_PARAMETER, names)
+            reason, code, field = self._params.last_refusal or (result.reason,
+                                                                INVALID_PARAMETER, names)
             self._report_refusal(names, result.reason, code, field)
         return result
 
@@ -425,23 +307,19 @@ class PlannerNode(Node):
         self._publish_status(REJECTED, f'parameters: {reason}', source='parameters',
                              code=code, field=field)
 
-    def _on_parameters_set(self, parameters) -> None:
-        names = {p.name for p in parameters}
-        if not names & set(self._names):
-            return
-        validated, self._validated = self._validated, None
-        try:
-            if validated is not None and validated[0] == frozenset(names):
-                settings = validated[1]
-            else:
-                settings = validate_change(self._values(), names, self._settings)
-        except Exception as exc:  # noqa: BLE001 - accepted already; keep the old settings
-            self._log().error(f'parameters set ({", ".join(sorted(names))}) but not applied: '
-                              f'{exc}')
-            return
+    @property
+    def _settings(self) -> Settings:
+        """The applied settings: one snapshot, owned by the parameter handler."""
+        return self._params.settings
+
+    def _resume_awaiting(self) -> None:
+        if self.context.ok():
+            self._answer_ready.trigger()      # an awaiting service coroutine resumes
+
+    def _apply_settings(self, settings: Settings, names: frozenset) -> None:
+        """Apply validated settings (the handler holds the world lock and swapped them)."""
         world = bool(names & WORLD_NAMES)
         with self._world_lock:
-            self._settings = settings   # one reference swap: a request keeps its snapshot
             if 'start' in names:
                 self._start = settings.scenario.start
             withdrawn = ''
@@ -816,14 +694,12 @@ class PlannerNode(Node):
         # Every thread is told first, so that a plan in progress stops at its next check
         # whatever the others are doing; then they are joined.
         unfinished = self._worker.request_stop() + self._queries.request_stop()
-        set_ups = self._setup.request_stop()
+        set_ups = self._params.request_stop()
         self._world_topics.stop(WORKER_JOIN_SECONDS)
-        for worker in (self._worker, self._queries, self._setup):
+        for worker in (self._worker, self._queries, self._params):
             worker.join(WORKER_JOIN_SECONDS)
-        for job in set_ups:
-            if not job.done.done():
-                job.done.set_result(False)         # refused: the node is shutting down
-        for worker in (self._worker, self._queries, self._setup):
+        self._params.abandon(set_ups)              # refused: the node is shutting down
+        for worker in (self._worker, self._queries, self._params):
             if worker.is_alive():
                 self._log().error('planning worker did not stop')
         self._shutdown_answers = bool(self._waiting)
@@ -846,84 +722,6 @@ class PlannerNode(Node):
     def answers_pending(self) -> bool:
         """Whether a ~/get_plan caller still waits for its response to be sent."""
         return bool(self._waiting)
-
-
-def validate_change(values: dict, names: set, current: Settings) -> Settings:
-    """
-    Validate the parameter set ``values`` after a change of ``names``; return its Settings.
-
-    ``current`` is the node's settings before the change. The budget is checked first (no
-    allocation), and the world's set-up is reused when the change leaves the world alone.
-    A change of the world is never refused for where the start or the goal lies (the world
-    is a fact: the node reports a start it puts inside a threat, and refuses goals from
-    it); a change of only the default ``start`` or ``goal`` must name a valid point.
-    Raises ValueError (PlanInputError with a code).
-    """
-    requests.check_budget(values)
-    world_change = bool(names & WORLD_NAMES)
-    scenario = None
-    if not world_change and not (names & SCENARIO_NAMES):
-        scenario = current.scenario               # nothing of the world to set up again
-    elif not world_change:
-        scenario = current.scenario.replace(start=values['start'], goal=values['goal'])
-    settings = settings_from_parameters(values, scenario=scenario)
-    _keep_world_setup(current.scenario, settings.scenario)
-    if not world_change:
-        for name in sorted(names & {'start', 'goal'}):
-            requests.check_point(name, values[name], settings.scenario)
-    return settings
-
-
-def check_change(values: dict, names: set, current: Settings):
-    """
-    Run ``validate_change`` and never raise: return (Settings, None) or (None, refusal).
-
-    A refusal is (reason, code, field). Whatever goes wrong (a bad value, a MemoryError,
-    a bug) is a refusal, so a parameter callback cannot raise.
-    """
-    try:
-        return validate_change(values, names, current), None
-    except PlanInputError as exc:
-        return None, (str(exc), exc.code, exc.field)
-    except MemoryError:
-        return None, ('the change needs more memory than there is', RESOURCE_LIMIT, '')
-    except ValueError as exc:
-        return None, (str(exc), code_of(exc), field_of(exc) or '')
-    except Exception as exc:  # noqa: BLE001 - a callback must never raise
-        return None, (f'the change could not be checked: {type(exc).__name__}: {exc}',
-                      INTERNAL_ERROR, '')
-
-
-def _same_values(a: dict, b: dict) -> bool:
-    """Whether two parameter sets hold the same values (NaN differs: validated again)."""
-    try:
-        return a.keys() == b.keys() and all(bool(a[k] == b[k]) for k in a)
-    except Exception:  # noqa: BLE001 - not comparable: validate again
-        return False
-
-
-def _plain(value: Any) -> Any:
-    """Turn rclpy's array values (array.array) into lists: messages show [1.0, 2.0]."""
-    return list(value) if isinstance(value, array.array) else value
-
-
-# What the terrain's curvature bound depends on (Scenario.curvature_bound).
-_TERRAIN_FIELDS = ('hills_x', 'hills_y', 'hills_height', 'hills_spread_x', 'hills_spread_y',
-                   'bounds_min', 'bounds_max')
-
-
-def _keep_world_setup(old, new) -> None:
-    """
-    Hand the costly set-up (the curvature bound) on to a scenario with the same terrain.
-
-    The bound depends on the hills and the box only: a change of the threats, the start or
-    the UAV reuses it, bit for bit; a new terrain computes its own.
-    """
-    cached = old.__dict__.get('curvature_bound')
-    if cached is None or new is old or 'curvature_bound' in new.__dict__:
-        return
-    if all(np.array_equal(getattr(old, f), getattr(new, f)) for f in _TERRAIN_FIELDS):
-        new.__dict__['curvature_bound'] = cached
 
 
 def main(args=None) -> int:
