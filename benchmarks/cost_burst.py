@@ -16,10 +16,10 @@
 """
 How many of a plan's ``~/cost`` messages a subscriber of a given depth receives.
 
-    bash run.sh python benchmarks/cost_burst.py [--plans 5] [--depths 1 5 10 25 50 100]
+    bash run.sh python -m benchmarks.cost_burst [--plans 5] [--depths 1 5 10 25 50 100]
 
-A plan publishes K + 1 values on ``~/cost`` (after initialisation and after each of the K
-iterations) as fast as it computes them: a burst of tens of messages within a plan's tens
+A plan publishes K + 2 values on ``~/cost`` (after initialisation, after each of the K
+iterations and after the refinement) as fast as it computes them: a burst of tens of messages within a plan's tens
 of milliseconds. This starts the real node (bundled complex forest) and, for every depth,
 two reliable volatile subscribers in this process:
 
@@ -29,7 +29,7 @@ two reliable volatile subscribers in this process:
   middleware queued for it, at most ``depth`` messages, is there.
 
 Prints, per depth, the messages received per plan (minimum and median over ``--plans``
-plans) out of K + 1. A measurement on a shared machine, not a test.
+plans) out of all the plan sent (what the prompt subscriber of the largest depth got). A measurement on a shared machine, not a test.
 """
 
 import argparse
@@ -52,17 +52,21 @@ def main(argv=None) -> int:
     from geometry_msgs.msg import PoseStamped
     from grkoa_msgs_py import contract
     from grkoa_msgs_py.convert import parse_status
-    from grkoa_planner.demo.run import NodeProcess, private_topic, setup_environment
     from grkoa_planner.resources import config_path
+    from grkoa_planner.ros.launching import NodeProcess, use_private_domain
     from grkoa_planner.scenario import Scenario
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.expand_topic_name import expand_topic_name
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
 
+    def private_topic(name):
+        return expand_topic_name(name, contract.NODE_NAME, '/')
+
     config = config_path(args.config)
     scenario = Scenario.from_yaml(config)
-    domain = setup_environment()
+    domain = use_private_domain()
     cost_topic = private_topic(contract.COST_TOPIC)
     status_topic = private_topic(contract.STATUS_TOPIC)
     log = os.path.join(tempfile.mkdtemp(prefix='grkoa_cost_burst_'), 'node.log')
@@ -118,7 +122,6 @@ def main(argv=None) -> int:
                     print('cost_burst: the node did not match within 30 s', file=sys.stderr)
                     return 1
             time.sleep(0.5)
-            iterations = None
             for _ in range(args.plans):
                 with lock:
                     current.clear()
@@ -135,9 +138,6 @@ def main(argv=None) -> int:
                         print('cost_burst: no outcome within 60 s', file=sys.stderr)
                         return 1
                     time.sleep(0.01)
-                outcome = next(s for s in statuses[done:]
-                               if s['state'] in ('succeeded', 'failed'))
-                iterations = int(outcome['iteration'])
                 time.sleep(0.5)                      # the prompt ones: anything in flight
                 end = time.monotonic() + 0.5         # the late ones: only now
                 while time.monotonic() < end:
@@ -152,8 +152,8 @@ def main(argv=None) -> int:
                 ex.shutdown()
                 node.destroy_node()
                 ctx.try_shutdown()
-    total = iterations + 1
-    print(f'~/cost messages received per plan, of K + 1 = {total} ({args.plans} plans, '
+    total = max(counts[('prompt', max(args.depths))])
+    print(f'~/cost messages received per plan, of {total} sent ({args.plans} plans, '
           f'{os.path.basename(config)}, ROS_DOMAIN_ID {domain}; min / median):')
     print('| depth | prompt subscriber | late subscriber |')
     print('|---:|---:|---:|')
