@@ -19,8 +19,8 @@ How many of a plan's ``~/cost`` messages a subscriber of a given depth receives.
     bash run.sh python -m benchmarks.cost_burst [--plans 5] [--depths 1 5 10 25 50 100]
 
 A plan publishes K + 2 values on ``~/cost`` (after initialisation, after each of the K
-iterations and after the refinement) as fast as it computes them: a burst of tens of messages within a plan's tens
-of milliseconds. This starts the real node (bundled complex forest) and, for every depth,
+iterations and after the refinement) as fast as it computes them: a burst of tens of
+messages within a plan's tens of milliseconds. This starts the real node (bundled complex forest) and, for every depth,
 two reliable volatile subscribers in this process:
 
 - *prompt*: its executor spins all the time in a thread of its own (the best case);

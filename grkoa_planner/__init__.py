@@ -21,12 +21,14 @@ module; ``test/test_layout.py`` checks it::
     from grkoa_planner import Scenario, plan, PlanResult
     scenario = Scenario.from_yaml('config/complex_forest.yaml')
     result = plan(scenario, algorithm='grkoa', seed=0)            # the planning pipeline
-    paper = plan(scenario, seed=0, refine=False, seeding='random')  # the paper's GRKOA
+    paper = plan(scenario, seed=0, **PAPER_MODE)   # the paper's GRKOA (refine=False,
+                                                   # seeding='random')
 """
 
 from .planner import build_problem, plan, PlanResult, solve
 from .scenario import Scenario
-from .settings import PlannerSettings
+from .settings import PAPER_MODE, PlannerSettings
 
-__all__ = ['build_problem', 'Scenario', 'plan', 'PlannerSettings', 'PlanResult', 'solve']
+__all__ = ['build_problem', 'PAPER_MODE', 'Scenario', 'plan', 'PlannerSettings', 'PlanResult',
+           'solve']
 __version__ = '0.1.0'

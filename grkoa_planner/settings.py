@@ -309,6 +309,9 @@ class CostSettings(_Validated):
 
 
 SEEDINGS = ('random', 'corridors')
+# The GRKOA paper's planner: the optimiser alone, from a uniform random population, with no
+# corridor start and no refinement. ``plan(scenario, **PAPER_MODE)``; the experiment uses it.
+PAPER_MODE = {'refine': False, 'seeding': 'random'}
 # What the node does with the last goal when the world changes (ros/world_state.py).
 REPLAN_MODES = ('if_blocked', 'always', 'never')
 
@@ -530,9 +533,8 @@ def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET) -> N
                          f'{budget / 2 ** 30:.2f} GiB', name.split('=')[0], RESOURCE_LIMIT)
 
 
-__all__ = ['ALGORITHM_NAMES', 'base_algorithm', 'check_choice', 'check_flag',
-           'check_integer', 'check_number', 'check_resources', 'CostSettings', 'GRKOAHyper',
-           'HYPER', 'hyper_for', 'INVALID_PARAMETER', 'KOAHyper', 'MEMORY_BUDGET',
-           'PARAMETER_NAMES', 'plan_memory', 'PlannerSettings', 'PSOHyper', 'REPLAN_MODES',
-           'SEEDINGS', 'Spec', 'specs',
-           'unknown_keys_error', 'VARIANTS', 'with_suggestion', 'WOAHyper']
+__all__ = ['ALGORITHM_NAMES', 'base_algorithm', 'check_choice', 'check_flag', 'check_integer',
+           'check_number', 'check_resources', 'CostSettings', 'GRKOAHyper', 'HYPER', 'hyper_for',
+           'INVALID_PARAMETER', 'KOAHyper', 'MEMORY_BUDGET', 'PAPER_MODE', 'PARAMETER_NAMES',
+           'plan_memory', 'PlannerSettings', 'PSOHyper', 'REPLAN_MODES', 'SEEDINGS', 'Spec',
+           'specs', 'unknown_keys_error', 'VARIANTS', 'with_suggestion', 'WOAHyper']

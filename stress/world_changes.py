@@ -53,6 +53,7 @@ import time
 from typing import Optional
 
 from grkoa_msgs_py.convert import msg_to_path
+from grkoa_planner import PAPER_MODE
 import numpy as np
 from rclpy.parameter import Parameter
 
@@ -209,7 +210,7 @@ def run(seconds: float = 60.0, goal_rate: Optional[float] = None, change_rate: f
     goal_rate = (1.5 if harmless else 50.0) if goal_rate is None else goal_rate
     base = {} if harmless else {'planner.iterations': 10}
     if not pipeline and not harmless:
-        base.update({'planner.refine': False, 'planner.seeding': 'random'})
+        base.update({f'planner.{k}': v for k, v in PAPER_MODE.items()})
     overrides = dict(base, **(overrides or {}))
     what = ('one far threat wobbling by 1 cm' if harmless else 'threats changed')
     report = Report('world_changes' + ('_harmless' if harmless else ''),

@@ -16,7 +16,7 @@
 
 import os
 
-from grkoa_planner import pipeline, plan, Scenario
+from grkoa_planner import PAPER_MODE, pipeline, plan, Scenario
 from grkoa_planner.corridors import corridor_waypoints, find_corridors
 from grkoa_planner.cost import check_path, PathCost
 from grkoa_planner.errors import PlanInputError
@@ -28,7 +28,7 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 COMPLEX = Scenario.from_yaml(config_path('complex_forest.yaml'))
-PAPER = {'refine': False, 'seeding': 'random'}
+PAPER = PAPER_MODE
 
 
 @pytest.mark.parametrize('algorithm', ['grkoa', 'pso', 'koa-matlab'])
