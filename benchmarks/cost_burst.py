@@ -20,8 +20,8 @@ How many of a plan's ``~/cost`` messages a subscriber of a given depth receives.
 
 A plan publishes K + 2 values on ``~/cost`` (after initialisation, after each of the K
 iterations and after the refinement) as fast as it computes them: a burst of tens of
-messages within a plan's tens of milliseconds. This starts the real node (bundled complex forest) and, for every depth,
-two reliable volatile subscribers in this process:
+messages within a plan's tens of milliseconds. This starts the real node (bundled complex
+forest) and, for every depth, two reliable volatile subscribers in this process:
 
 - *prompt*: its executor spins all the time in a thread of its own (the best case);
 - *late*: its executor is spun only after the plan has finished, as a subscriber busy with
