@@ -29,7 +29,8 @@ forest) and, for every depth, two reliable volatile subscribers in this process:
   middleware queued for it, at most ``depth`` messages, is there.
 
 Prints, per depth, the messages received per plan (minimum and median over ``--plans``
-plans) out of all the plan sent (what the prompt subscriber of the largest depth got). A measurement on a shared machine, not a test.
+plans) out of all the plan sent (what the prompt subscriber of the largest depth got).
+A measurement on a shared machine, not a test.
 """
 
 import argparse
