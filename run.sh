@@ -2,6 +2,7 @@
 # One entry point that sets everything up on a fresh Debian/Ubuntu machine with Python >= 3.10:
 #   bash run.sh demo          start the ROS 2 node on the default scenario, plan, record a bag
 #   bash run.sh test          run every test (real rclpy over Fast DDS included)
+#   bash run.sh test-fast     the core's tests only (no DDS, no style checks): the edit loop
 #   bash run.sh plan ...      grkoa-plan with the given arguments
 #   bash run.sh experiment .. grkoa-experiment with the given arguments
 #   bash run.sh python ...    the venv's python
@@ -45,10 +46,12 @@ export PATH="$PWD/$VENV/bin:$PATH"
 case "$cmd" in
   demo)       exec "$VENV/bin/python" -m grkoa_planner.demo "$@" ;;
   test)       exec "$VENV/bin/python" -m pytest "$@" ;;
+  test-fast)  exec "$VENV/bin/python" -m pytest -m 'not ros and not linter and not slow' "$@" ;;
   plan)       exec "$VENV/bin/grkoa-plan" "$@" ;;
   experiment) exec "$VENV/bin/grkoa-experiment" "$@" ;;
   python)     exec "$VENV/bin/python" "$@" ;;
   setup)      echo "set up in $VENV" ;;
-  *) echo "run.sh: unknown command '$cmd' (demo | test | plan | experiment | python | setup)" >&2
+  *) echo "run.sh: unknown command '$cmd' (demo | test | test-fast | plan | experiment |" \
+          "python | setup)" >&2
      exit 2 ;;
 esac

@@ -38,3 +38,26 @@ def ros_domain():
         for key, value in domain_environment(domain).items():
             mp.setenv(key, value)
         yield domain
+
+
+def pytest_collection_modifyitems(config, items):
+    """
+    Scale every test's time limit by ``GRKOA_TEST_TIME_FACTOR`` (default 1).
+
+    One knob for a slow or busy machine: a CPU-bound neighbour can make the DDS tests take
+    several times longer without making them wrong. Assertions never time the code; the
+    limits only stop a test that hangs.
+    """
+    import os
+    try:
+        factor = float(os.environ.get('GRKOA_TEST_TIME_FACTOR', '1'))
+    except ValueError:
+        raise pytest.UsageError('GRKOA_TEST_TIME_FACTOR must be a number') from None
+    if factor == 1.0:
+        return
+    default = float(config.getini('timeout') or 0)
+    for item in items:
+        marker = item.get_closest_marker('timeout')
+        limit = float(marker.args[0]) if marker and marker.args else default
+        if limit:
+            item.add_marker(pytest.mark.timeout(limit * factor))

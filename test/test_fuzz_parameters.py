@@ -103,6 +103,7 @@ def named(reason, names):
     return any(c in reason for c in candidates)
 
 
+@pytest.mark.slow
 @settings(max_examples=10_000, deadline=None, derandomize=True, database=None,
           suppress_health_check=list(HealthCheck))
 @given(CHANGES)
@@ -148,6 +149,7 @@ def world_change(rng: np.random.Generator) -> dict:
     return change
 
 
+@pytest.mark.slow
 def test_accepted_world_changes_plan_only_independently_feasible_paths():
     rng = np.random.default_rng(18)
     counts = {'changes': 0, 'accepted': 0, 'planned': 0, 'feasible': 0, 'blocked': 0}

@@ -79,6 +79,7 @@ def test_bad_switches_are_refused(kwargs, field):
     assert err.value.field == field and err.value.code == 'INVALID_PARAMETER'
 
 
+@pytest.mark.slow
 def test_pipeline_beats_paper_grkoa_on_the_narrow_gap():
     """
     The hardest forest for the paper's GRKOA: a wall of threats with one narrow gap.

@@ -50,6 +50,7 @@ def test_simple_forest_paths_end_near_the_straight_line():
     assert max(lengths) < 175.0   # measured: 154-157 with grkoa at 30 x 50
 
 
+@pytest.mark.slow
 def test_same_seed_same_path_bit_for_bit_and_seed_minus_one_is_fresh():
     a = plan(COMPLEX, seed=3)
     b = plan(COMPLEX, seed=3)

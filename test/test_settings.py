@@ -231,6 +231,7 @@ def test_unknown_keys_are_refused_with_a_suggestion(tmp_path):
         assert 'uav.clearence' in one_line_error(p)
 
 
+@pytest.mark.slow
 def test_aliases_oversize_and_binary_files_are_refused(tmp_path):
     bomb = tmp_path / 'bomb.yaml'
     lines = ['a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1]']
@@ -248,6 +249,7 @@ def test_aliases_oversize_and_binary_files_are_refused(tmp_path):
 
 
 # ---- grkoa-plan ----------------------------------------------------------------------------
+@pytest.mark.slow
 def test_grkoa_plan_takes_the_files_settings(tmp_path):
     def run(f, *extra):
         # The paper's planner: the refinement would take both paths to the same optimum.
@@ -267,6 +269,7 @@ def test_grkoa_plan_takes_the_files_settings(tmp_path):
     assert 'overrides' in cli('--help').stdout
 
 
+@pytest.mark.slow
 def test_grkoa_plan_checks_the_plot_path_before_planning(tmp_path):
     afile = tmp_path / 'afile'
     afile.write_text('x')
@@ -280,6 +283,7 @@ def test_grkoa_plan_checks_the_plot_path_before_planning(tmp_path):
 
 
 # ---- grkoa-experiment ----------------------------------------------------------------------
+@pytest.mark.slow
 def test_grkoa_experiment_takes_the_files_settings(tmp_path):
     def trials(f, out):
         p = cli('--config', f, '--trials', '2', '--algorithms', 'grkoa', '--jobs', '1',
@@ -295,6 +299,7 @@ def test_grkoa_experiment_takes_the_files_settings(tmp_path):
     assert summary['hyper_parameters']['grkoa']['levy_scale'] == 0.1
 
 
+@pytest.mark.slow
 def test_grkoa_experiment_checks_out_and_caps_jobs(tmp_path):
     afile = tmp_path / 'afile'
     afile.write_text('x')

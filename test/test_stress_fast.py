@@ -80,6 +80,7 @@ def test_checker_refuses_a_segment_through_a_threat_and_outside_the_bounds():
     assert not WORLD.check(np.array([[50.0, 50.0, np.nan], [50.0, 60.0, 200.0]])).ok
 
 
+@pytest.mark.slow
 def test_checker_agrees_with_the_planner_on_its_paths():
     scenario = Scenario.from_yaml(CONFIG)
     rng = np.random.default_rng(3)
