@@ -64,7 +64,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'planner = grkoa_planner.ros.node:main',
+            'planner = grkoa_planner.ros.lifetime:main',
             'grkoa-plan = grkoa_planner.cli:plan_main',
             'grkoa-experiment = grkoa_planner.cli:experiment_main',
         ],

@@ -22,11 +22,35 @@ module; ``test/test_layout.py`` checks it::
     scenario = Scenario.from_yaml('config/complex_forest.yaml')
     result = plan(scenario, algorithm='grkoa', seed=0)            # the planning pipeline
     paper = plan(scenario, seed=0, refine=False, seeding='random')  # the paper's GRKOA
+
+The names below are imported on first use (PEP 562), not with the package: the node's
+process must be able to take hold of its stop signals before numpy and scipy are imported
+(see ``ros/lifetime.py``).
 """
 
-from .planner import build_problem, plan, PlanResult, solve
-from .scenario import Scenario
-from .settings import PlannerSettings
+import importlib
+
+# Each public name and the module that defines it.
+_EXPORTS = {'build_problem': 'planner', 'plan': 'planner', 'PlanResult': 'planner',
+            'solve': 'planner', 'Scenario': 'scenario', 'PlannerSettings': 'settings'}
 
 __all__ = ['build_problem', 'Scenario', 'plan', 'PlannerSettings', 'PlanResult', 'solve']
 __version__ = '0.1.0'
+
+
+def __getattr__(name: str):
+    """Import a public name, or a submodule, when it is first asked for."""
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f'.{_EXPORTS[name]}', __name__), name)
+        globals()[name] = value
+        return value
+    try:
+        return importlib.import_module(f'.{name}', __name__)
+    except ModuleNotFoundError as exc:
+        if exc.name != f'{__name__}.{name}':
+            raise
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -18,5 +18,15 @@ The ROS 2 boundary: the only part of ``grkoa_planner`` that imports rclpy.
 ``node`` is the node's wiring; ``parameters`` its ROS parameters (descriptors made from the
 core's settings); ``worker`` the planning thread; ``requests`` the pure checks of requested
 poses and finished plans; ``launching`` runs the node as a process in a private ROS domain;
-``client`` is the one client facade for scripts, the demo, the tests and the stress suite.
+``client`` is the one client facade for scripts, the demo, the tests and the stress suite;
+``lifetime`` the process around the node (signals from the first moment, params files, the
+drain of answers at shutdown).
+
+A process started as the node (``python -m grkoa_planner.node``) holds its stop signals
+from here on, before ``node`` imports numpy and rclpy (see ``lifetime``).
 """
+
+from . import lifetime as _lifetime
+
+if _lifetime.started_as_node():
+    _lifetime.hold_stop_signals()

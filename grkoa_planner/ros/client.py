@@ -114,7 +114,10 @@ class PlannerClient:
         self.status_sub = n.create_subscription(
             DiagnosticStatus, self.name(contract.STATUS_TOPIC), self._on_status,
             contract.STATUS_QOS)
-        self.get_plan_client = n.create_client(GetPlan, self.name(contract.GET_PLAN_SERVICE))
+        # The service's own depth: every client's reader sees every answer of the service,
+        # and a depth of 10 (rclpy's default) loses its own under a crowd of callers.
+        self.get_plan_client = n.create_client(GetPlan, self.name(contract.GET_PLAN_SERVICE),
+                                               qos_profile=contract.GET_PLAN_QOS)
         self.set_client = n.create_client(SetParameters, self.name('~/set_parameters'))
         self.set_atomic_client = n.create_client(SetParametersAtomically,
                                                  self.name('~/set_parameters_atomically'))

@@ -64,7 +64,6 @@ import itertools
 import signal
 import sys
 import threading
-import time
 from typing import Any, Optional
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -89,7 +88,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from std_msgs.msg import Float64
 
-from . import replan, requests
+from . import lifetime, replan, requests
 from .parameter_service import expand_world_request, normalise_empty_arrays, startup_arrays, \
     TransactionalParameterService
 from .parameters import declarations, default_values, HILLS, SCENARIO_NAMES, Settings, \
@@ -106,9 +105,9 @@ from ..planner import plan
 WORKER_JOIN_SECONDS = 5.0
 SPIN_PERIOD = 0.05           # seconds; the longest the executor waits without work (and
 #                              the longest a SIGINT waits to be seen)
-FLUSH_SECONDS = 1.0          # at shutdown, how long the executor keeps sending answers
-LINGER_SECONDS = 0.2         # ... and how long it lingers after the last one was sent
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+DRAIN_SECONDS = 1.5          # at shutdown, the longest the executor serves on
+DRAIN_QUIET_SECONDS = 0.3    # ... until nothing has come for this long
+STOP_SIGNALS = lifetime.STOP_SIGNALS
 REQUIRE_SCENARIO = 'require_scenario'
 
 
@@ -724,8 +723,14 @@ class PlannerNode(Node):
         if request is not None:
             base.update(start=request.start, goal=request.goal)
         base.update(values)
+        # Echoed text is cut (requests.clip): a goal's frame_id is the caller's, of any size.
+        for key, value in base.items():
+            if isinstance(value, str):
+                base[key] = requests.clip(value, requests.ECHO_LIMIT if key == 'frame_id'
+                                          else requests.TEXT_LIMIT)
         try:
-            msg = status_msg(state, reason, name=self.get_name(), **base)
+            msg = status_msg(state, requests.clip(reason, requests.TEXT_LIMIT),
+                             name=self.get_name(), **base)
             self._status_pub.publish(msg)
             self._world_topics.status_published(msg)
         except Exception:  # noqa: BLE001 - the context went down between check and publish
@@ -744,7 +749,7 @@ class PlannerNode(Node):
         /rosout after that makes rcl complain on stderr, so the last lines go to the
         console only.
         """
-        return self.get_logger() if self.context.ok() else self._console
+        return _ClippedLogger(self.get_logger() if self.context.ok() else self._console)
 
     def shutdown(self) -> None:
         """Stop the plans in progress, join the workers and answer waiting service calls."""
@@ -761,7 +766,6 @@ class PlannerNode(Node):
         for worker in (self._worker, self._queries, self._setup):
             if worker.is_alive():
                 self._log().error('planning worker did not stop')
-        self._shutdown_answers = bool(self._waiting)
         for request in unfinished:
             self._answer(request, None)
 
@@ -774,13 +778,31 @@ class PlannerNode(Node):
         self._worker.interrupt()
         self._queries.interrupt()
 
-    def answered_at_shutdown(self) -> bool:
-        """Whether ~/get_plan callers were waiting when the node shut down."""
-        return getattr(self, '_shutdown_answers', False)
 
-    def answers_pending(self) -> bool:
-        """Whether a ~/get_plan caller still waits for its response to be sent."""
-        return bool(self._waiting)
+class _ClippedLogger:
+    """
+    A node logger whose lines are cut to ``requests.TEXT_LIMIT`` characters.
+
+    One method per level: rclpy ties a call site to one severity.
+    """
+
+    def __init__(self, logger):
+        self._logger = logger
+
+    def debug(self, text: str) -> None:
+        self._logger.debug(requests.clip(text, requests.TEXT_LIMIT))
+
+    def info(self, text: str) -> None:
+        self._logger.info(requests.clip(text, requests.TEXT_LIMIT))
+
+    def warn(self, text: str) -> None:
+        self._logger.warn(requests.clip(text, requests.TEXT_LIMIT))
+
+    def error(self, text: str) -> None:
+        self._logger.error(requests.clip(text, requests.TEXT_LIMIT))
+
+    def fatal(self, text: str) -> None:
+        self._logger.fatal(requests.clip(text, requests.TEXT_LIMIT))
 
 
 def validate_change(values: dict, names: set, current: Settings,
@@ -868,22 +890,33 @@ def _keep_world_setup(old, new) -> None:
 
 
 def main(args=None) -> int:
-    """Run the node until Ctrl-C or SIGTERM (exit 0); exit 1 on invalid parameters."""
+    """Run the node until Ctrl-C, SIGTERM or SIGHUP (exit 0); exit 1 on invalid parameters."""
     logger = rclpy.logging.get_logger(contract.NODE_NAME)
     # rclpy's own SIGINT/SIGTERM handler shuts the context down at once, from under the
     # executor and the worker: it raced the executor's wait set (RCLError, exit 1) and the
     # worker's last log lines ("Failed to publish log message to rosout") in about one
     # busy run in thirty. So the signal only asks to stop; main then stops the worker,
-    # destroys the node and shuts rclpy down, in that order.
-    stop = threading.Event()
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
-        logger.fatal(f'cannot start: {exc}')
-        return 2
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS}
+    # destroys the node and shuts rclpy down, in that order. A process started as the
+    # node holds its signals from before the imports to its exit (lifetime.py); main()
+    # called in another process (a test) installs its own handlers and restores them.
+    stop = lifetime.held()
+    previous = {}
+    if stop is None:
+        stop = threading.Event()
+        previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS}
     watch = None
     try:
+        refusal = lifetime.check_params_files(sys.argv if args is None else args)
+        if refusal:
+            logger.fatal(f'cannot start: {refusal}')
+            return 1
+        if stop.is_set():
+            return 0                 # stopped before it started: nothing to shut down
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
+            logger.fatal(f'cannot start: {exc}')
+            return 2
         try:
             node = PlannerNode()
         except (ValueError, ParameterException, MemoryError) as exc:
@@ -906,17 +939,14 @@ def main(args=None) -> int:
                 executor.spin_once(timeout_sec=SPIN_PERIOD)
         finally:
             node.shutdown()      # stops the plans in progress and joins the workers
-            # Send the answers of waiting ~/get_plan calls: their coroutines resume here.
-            # DDS sends a response asynchronously: linger briefly so it leaves the process.
-            deadline = time.monotonic() + FLUSH_SECONDS
-            linger = None
-            while node.context.ok() and time.monotonic() < deadline:
-                if not node.answers_pending():
-                    linger = linger or (time.monotonic() + LINGER_SECONDS
-                                        if node.answered_at_shutdown() else 0.0)
-                    if time.monotonic() >= linger:
-                        break
-                executor.spin_once(timeout_sec=0.02)
+            # Serve on until nothing has come for DRAIN_QUIET_SECONDS: the waiting
+            # ~/get_plan and set requests resume and are answered, requests still in DDS
+            # are taken and refused ('the node is shutting down'), and the answers have
+            # time to leave (DDS sends them after the call returns; rclpy cannot say when
+            # a client has them).
+            if node.context.ok():
+                lifetime.drain(lambda t: executor.spin_once(timeout_sec=t),
+                               DRAIN_QUIET_SECONDS, DRAIN_SECONDS)
             executor.shutdown()
             node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -925,8 +955,11 @@ def main(args=None) -> int:
         if watch is not None:
             watch.close()
         rclpy.try_shutdown()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        if previous:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+        else:
+            lifetime.release()       # the process ends now: a late signal changes nothing
     return 0
 
 

@@ -71,9 +71,31 @@ LIMITS = {
 }
 CURVATURE_STEP = 0.5   # the lattice of Scenario.curvature_bound
 
+# Strings that come from outside (a goal's frame_id, a parameter's text) are echoed into
+# the log, ~/status and /diagnostics cut to ECHO_LIMIT characters; any one log line or
+# status value to TEXT_LIMIT. A flood of 1 MB frame ids once wrote 46 MB/s to each log.
+ECHO_LIMIT = 64
+TEXT_LIMIT = 2000
+
+
+def clip(text: Any, limit: int = ECHO_LIMIT) -> str:
+    """
+    Return ``str(text)`` cut to ``limit`` characters, saying how long it was.
+
+    ``clip('x' * 10**6)`` is ``'xxx...x... (1000000 characters)'`` with 64 x's.
+    """
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    return f'{text[:limit]}... ({len(text)} characters)'
+
 
 def fmt(value: Any) -> str:
-    """Format a number or a point for a message: ``12.5``, ``(10, 10, 50)``; no reprs."""
+    """
+    Format a number or a point for a message: ``12.5``, ``(10, 10, 50)``; no reprs.
+
+    Anything else is shown as text, cut by ``clip``.
+    """
     if isinstance(value, (bool, np.bool_)):
         return 'true' if value else 'false'
     if isinstance(value, (int, np.integer)):
@@ -86,7 +108,7 @@ def fmt(value: Any) -> str:
         except (TypeError, ValueError):
             return '(' + ', '.join(fmt(v) for v in value) + ')'
         return '(' + ', '.join(f'{v:g}' for v in flat) + ')'
-    return str(value)
+    return clip(value)
 
 
 @dataclass(frozen=True)
@@ -108,7 +130,7 @@ def check_pose(name: str, frame_id: str, position: Sequence[float],
     ``goal_height`` above the terrain under it before the other checks.
     """
     if frame_id != scenario.frame_id:
-        what = 'is empty' if not frame_id else f"is '{frame_id}'"
+        what = 'is empty' if not frame_id else f"is '{clip(frame_id)}'"
         raise PlanInputError(f'{name} header.frame_id {what}, not the planning frame '
                              f"'{scenario.frame_id}' (no TF here)",
                              field=f'{name}.header.frame_id', code=BAD_FRAME)
@@ -190,7 +212,8 @@ def recheck(scenario: Scenario, path: np.ndarray, frame_id: str = '') -> str:
     Fails closed: a check that cannot be made (an error, a NaN) counts as infeasible.
     """
     if frame_id and frame_id != scenario.frame_id:
-        return f"the planning frame is now '{scenario.frame_id}', not '{frame_id}'"
+        return (f"the planning frame is now '{clip(scenario.frame_id)}', not "
+                f"'{clip(frame_id)}'")
     try:
         check = check_path(scenario, path)
         if check.feasible and not (math.isfinite(check.min_clearance)
