@@ -116,6 +116,8 @@ def log_counts(log: str) -> dict:
         'succeeded': len(re.findall(r'\]: request \d+ succeeded', log)),
         'preempted': len(re.findall(r'\]: request \d+ preempted', log)),
         'failed': len(re.findall(r'\]: request \d+ failed', log)),
+        # Goals DDS dropped before the node took them (ros/dropped.py), as it reports them.
+        'dropped': sum(int(n) for n in re.findall(r'\]: (\d+) goals dropped unplanned', log)),
         'tracebacks': log.count('Traceback'),
         'errors': len(re.findall(r'\[(ERROR|FATAL)\]', log)),
     }

@@ -105,6 +105,7 @@ def run(goals: int = 2000, rate: float = 200.0, bursts: int = 10, pause: float =
                   f"{(done or {}).get('max_lateness', float('nan')) * 1e3:.1f} ms)")
     report.figure('goals received (~/status | node log)',
                   f"{counts['received']} | {logged['goal_accepted'] + logged['goal_refused']}")
+    report.figure('goals dropped before the node took them (node log)', logged['dropped'])
     report.figure('paths published (succeeded on ~/status | log)',
                   f"{counts['states'].get('succeeded', 0)} | {logged['succeeded']}")
     report.figure('paths received by the observer', len(paths))
@@ -125,6 +126,13 @@ def run(goals: int = 2000, rate: float = 200.0, bursts: int = 10, pause: float =
     report.check('every accepted request ended exactly once (node log)',
                  not logged['unfinished'] and not logged['finished_twice'],
                  f"unfinished {logged['unfinished'][:5]}, twice {logged['finished_twice'][:5]}")
+    # The node counts a gap between two goals of a publisher (ros/dropped.py): goals pushed
+    # out of its queue before the first one it took have no number before them to compare.
+    accounted = logged['goal_accepted'] + logged['goal_refused'] + logged['dropped']
+    report.figure('goals in the node log or its count of dropped goals', f'{accounted} of {sent}')
+    report.check('every goal sent is in the node log or its count of dropped goals (but '
+                 'for at most a queue of 10 before the first it took)',
+                 sent - 10 <= accounted <= sent, f'{accounted} of {sent}')
     report.check('no goal refused (all were valid)', logged['goal_refused'] == 0,
                  str(counts['refusals']))
     report.check('node alive under the flood', alive)

@@ -64,6 +64,7 @@ import itertools
 import signal
 import sys
 import threading
+import time
 from typing import Any, Optional
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -89,6 +90,7 @@ from rclpy.task import Future
 from std_msgs.msg import Float64
 
 from . import lifetime, replan, requests
+from .dropped import DroppedGoals
 from .parameter_service import expand_world_request, normalise_empty_arrays, startup_arrays, \
     TransactionalParameterService
 from .parameters import declarations, default_values, HILLS, SCENARIO_NAMES, Settings, \
@@ -193,8 +195,9 @@ class PlannerNode(Node):
         self._status_pub = self.create_publisher(DiagnosticStatus, contract.STATUS_TOPIC,
                                                  contract.STATUS_LATCHED_QOS)
         self._world_topics = WorldTopics(self, self._settings.scenario)
-        self.create_subscription(PoseStamped, contract.GOAL_TOPIC, self._on_goal,
-                                 contract.POSE_QOS)
+        self._dropped = DroppedGoals()
+        self._goal_sub = self.create_subscription(PoseStamped, contract.GOAL_TOPIC,
+                                                  self._goal_received, contract.POSE_QOS)
         self.create_subscription(PoseStamped, contract.START_TOPIC, self._on_start,
                                  contract.POSE_QOS)
         self.create_subscription(PoseWithCovarianceStamped, contract.INITIAL_POSE_TOPIC,
@@ -585,6 +588,18 @@ class PlannerNode(Node):
                              position=position)
 
     # ---- hand-off to the workers --------------------------------------------------------
+    def _goal_received(self, msg: PoseStamped, info: dict) -> None:
+        """Count the goals DDS dropped before this one (``dropped``), then take it."""
+        self._dropped.received(info.get('publication_sequence_number'),
+                               self._goal_sub.get_publisher_count())
+        self._on_goal(msg)
+        self._report_dropped()
+
+    def _report_dropped(self, force: bool = False) -> None:
+        text = self._dropped.report(time.monotonic(), force)
+        if text:
+            self._log().warn(text)
+
     def _submit(self, request: _Request) -> None:
         self._log().info(f'request {request.number} ({request.source}): '
                          f'{_fmt(request.start)} -> {_fmt(request.goal)}')
@@ -694,6 +709,9 @@ class PlannerNode(Node):
             self._log().info(text)
         else:
             self._log().warn(text)
+        if request.is_goal:
+            self._report_dropped(force=True)
+            values.setdefault('goals_dropped', self._dropped.total)
         self._publish_status(state, reason, request, code=code, **values)
         self._replanner.finished(request.number)
         self._answer(request, None)
