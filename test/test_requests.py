@@ -239,3 +239,21 @@ def test_a_pose_inside_a_hill_threat_is_refused():
         requests.check_pose('goal_pose', hills.frame_id, np.array([x, y, z]),
                             (0.0, 0.0, 0.0, 1.0), hills, 10.0, lift=False)
     assert err.value.code == errors.GOAL_IN_THREAT and 'hill 0' in str(err.value)
+
+
+# ---- echoed text is cut ---------------------------------------------------------------------
+def test_clip_cuts_a_string_and_says_how_long_it_was():
+    assert requests.clip('map') == 'map'
+    cut = requests.clip('x' * 10 ** 6)
+    assert cut == 'x' * requests.ECHO_LIMIT + '... (1000000 characters)'
+    assert requests.clip('abcdef', 3) == 'abc... (6 characters)'
+    assert requests.fmt('y' * 500) == requests.clip('y' * 500)
+
+
+def test_a_huge_frame_id_is_echoed_cut_in_the_refusal():
+    with pytest.raises(errors.PlanInputError) as err:
+        requests.check_pose('goal_pose', 'f' * 10 ** 6, np.array([94.0, 89.0, 150.0]),
+                            (0.0, 0.0, 0.0, 1.0), FOREST, 10.0, lift=False)
+    text = str(err.value)
+    assert err.value.code == errors.BAD_FRAME and len(text) < 300
+    assert '(1000000 characters)' in text and "not the planning frame 'map'" in text

@@ -90,12 +90,26 @@ def release() -> None:
 
 
 def started_as_node(argv: Optional[Sequence[str]] = None) -> bool:
-    """Whether the interpreter's command line (``sys.orig_argv``) runs ``-m`` the node."""
+    """
+    Whether the interpreter's command line (``sys.orig_argv``) runs ``-m`` the node.
+
+    Only the interpreter's own options count, the ones before a script, ``-c`` or ``-m``.
+    """
     argv = list(getattr(sys, 'orig_argv', []) if argv is None else argv)
-    for k, arg in enumerate(argv[:-1]):
+    k = 1
+    while k < len(argv):
+        arg = argv[k]
         if arg == '-m':
-            return argv[k + 1] in NODE_MODULES
-    return any(arg in tuple(f'-m{m}' for m in NODE_MODULES) for arg in argv)
+            return k + 1 < len(argv) and argv[k + 1] in NODE_MODULES
+        if arg.startswith('-m'):
+            return arg[2:] in NODE_MODULES
+        if arg in ('-X', '-W'):              # options that take the next argument
+            k += 2
+            continue
+        if arg.startswith('-c') or not arg.startswith('-'):
+            return False                     # a command or a script
+        k += 1
+    return False
 
 
 def params_files(argv: Sequence[str]) -> List[str]:
