@@ -71,7 +71,7 @@ def measure(n: int, shape: str, timeout: float) -> tuple:
         with NodeProcess(['-r', '__ns:=/params_parse', '--params-file', fh.name]) as proc:
             seen = wait_until(lambda: '[' in proc.log() or not proc.alive(), timeout, 0.01)
             seconds = time.monotonic() - t0 if seen else None
-            code = proc.returncode
+            code = proc.wait(2.0)          # a refusal exits at once; a started node runs on
         return size, seconds, code
     finally:
         os.unlink(fh.name)
