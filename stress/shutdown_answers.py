@@ -54,7 +54,7 @@ def _introduce(plan_clients, set_clients, timeout: float) -> bool:
     request without an answer after 2 s is sent again.
     """
     deadline = time.monotonic() + timeout
-    pending = {c: None for c in plan_clients + set_clients}
+    pending = dict.fromkeys(plan_clients + set_clients)
     while pending and time.monotonic() < deadline:
         for c in list(pending):
             f = pending[c]

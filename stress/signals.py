@@ -24,7 +24,7 @@ sends the signal. The node must exit 0 within the bound, with no traceback and n
 but log lines on its output.
 
     .venv/bin/python -m stress.signals [--runs 20] [--bound 2.0] [--seed 0]
-        [--modes 'endless plan,stream of plans']
+        [--modes 'endless plan,stream of plans'] [--signals SIGINT,SIGTERM,SIGHUP]
 """
 
 import argparse
@@ -242,6 +242,10 @@ def main(argv=None) -> int:
     parser.add_argument('--runs', type=int, default=20, help='runs per signal')
     parser.add_argument('--bound', type=float, default=2.0, help='seconds to exit')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--signals', default='SIGINT,SIGTERM',
+                        type=lambda text: tuple(signal.Signals[n.strip()] for n in
+                                                text.split(',')),
+                        help='comma-separated signal names (SIGHUP stops the node too)')
     parser.add_argument('--modes', default='endless plan,stream of plans',
                         type=lambda text: tuple(m.strip() for m in text.split(',')),
                         help="comma-separated: 'endless plan', 'stream of plans'")

@@ -18,9 +18,9 @@ Start-up signals: SIGINT, SIGTERM and SIGHUP at set moments of the node's start-
 For each signal and each moment (seconds after the process was started), a fresh node
 (``python -m grkoa_planner.node``) gets the signal then; its exit code and whether its
 output holds a traceback are recorded, with whether the node's own handlers were in
-place (a SIGTERM handler in ``/proc/<pid>/status`` SigCgt) when the signal was sent. Moments before the
-interpreter has run the package's first line cannot be guarded by any Python code; they
-are shown apart and left out of the criterion. 'ready' sends the signal after the node
+place (a SIGTERM handler in ``/proc/<pid>/status`` SigCgt) when the signal was sent.
+Moments before the interpreter has run the package's first line cannot be guarded by
+any Python code; they are shown apart and left out of the criterion. 'ready' sends the signal after the node
 has logged 'ready:', and then a second one each 10 ms until it has exited.
 
     .venv/bin/python -m stress.startup_signals [--moments 0.05,0.1,0.2,0.4,0.8,1.5]

@@ -59,7 +59,7 @@ def own_node(ros_domain, ns, *args):
 
 
 def _caught(pid: int):
-    """The signals among SIGHUP, SIGINT, SIGTERM that the process handles (SigCgt)."""
+    """Return the signals among SIGHUP, SIGINT, SIGTERM that the process handles (SigCgt)."""
     try:
         with open(f'/proc/{pid}/status', encoding='ascii') as fh:
             for line in fh:
@@ -79,8 +79,8 @@ def _no_traceback(log: str) -> bool:
 @pytest.mark.parametrize('sig, moment', [
     (signal.SIGINT, 0.15), (signal.SIGINT, 0.4), (signal.SIGTERM, 0.3),
     (signal.SIGTERM, 0.6), (signal.SIGHUP, 0.3)])
-def test_a_stop_signal_during_the_start_up_exits_0_without_a_traceback(ros_domain, sig,
-                                                                      moment):
+def test_a_stop_signal_during_the_start_up_exits_0_without_a_traceback(
+        ros_domain, sig, moment):
     # The moment counts from the interpreter's own SIGINT handler (Python is up and runs
     # its site hooks); the node's first line takes hold of the stop signals a few tens of
     # ms later, and its imports, rclpy.init and set-up take a second or more after that.
