@@ -20,8 +20,8 @@ For each signal and each moment (seconds after the process was started), a fresh
 output holds a traceback are recorded, with whether the node's own handlers were in
 place (a SIGTERM handler in ``/proc/<pid>/status`` SigCgt) when the signal was sent.
 Moments before the interpreter has run the package's first line cannot be guarded by
-any Python code; they are shown apart and left out of the criterion. 'ready' sends the signal after the node
-has logged 'ready:', and then a second one each 10 ms until it has exited.
+any Python code; they are shown apart and left out of the criterion. 'ready' sends the
+signal after the node has logged 'ready:', and then one more each 10 ms until it exits.
 
     .venv/bin/python -m stress.startup_signals [--moments 0.05,0.1,0.2,0.4,0.8,1.5]
 """
