@@ -129,6 +129,15 @@ def test_drain_serves_until_a_whole_quiet_period_passes():
     assert 0.9 <= ex.now <= 0.95            # the last work, then one quiet period
 
 
+def test_drain_waits_only_briefly_when_nothing_is_pending():
+    ex = _FakeExecutor([0.2])
+    assert lifetime.drain(ex.spin_once, quiet=0.3, bound=5.0, first=0.05, clock=ex.clock) == 0
+    assert ex.now == pytest.approx(0.05) and ex.ran == []
+    ex = _FakeExecutor([0.01, 0.2])
+    assert lifetime.drain(ex.spin_once, quiet=0.3, bound=5.0, first=0.05, clock=ex.clock) == 2
+    assert ex.ran == [0.01, 0.2]
+
+
 def test_drain_is_bounded_however_much_keeps_coming():
     ex = _FakeExecutor([k * 0.05 for k in range(1000)])
     lifetime.drain(ex.spin_once, quiet=0.3, bound=1.5, clock=ex.clock)

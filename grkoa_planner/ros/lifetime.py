@@ -169,14 +169,15 @@ _WHY = (" (rcl's parse time grows with the square of a list's length; see the RE
 
 
 def drain(spin_once: Callable[[float], None], quiet: float, bound: float,
-          clock: Callable[[], float] = time.monotonic) -> int:
+          first: Optional[float] = None, clock: Callable[[], float] = time.monotonic) -> int:
     """
     Call ``spin_once(timeout)`` until one waits ``quiet`` s with nothing to do, or ``bound``.
 
     ``spin_once`` is an executor's: it returns as soon as it has run one callback, or
     after ``timeout`` with none. Every callback (a request taken and answered, an awaiting
-    coroutine resumed) starts the quiet period again. Return the number of calls that did
-    some work.
+    coroutine resumed) starts the quiet period again. Until the first callback the quiet
+    period is ``first`` (default ``quiet``): with nothing pending and no answer sent, there
+    is nothing to wait for. Return the number of calls that did some work.
     """
     deadline = clock() + bound
     worked = 0
@@ -184,11 +185,12 @@ def drain(spin_once: Callable[[float], None], quiet: float, bound: float,
         left = deadline - clock()
         if left <= 0:
             return worked
-        timeout = min(quiet, left)
+        period = quiet if worked or first is None else first
+        timeout = min(period, left)
         t0 = clock()
         spin_once(timeout)
         if clock() - t0 >= 0.9 * timeout:
-            if timeout >= quiet:
+            if timeout >= period:
                 return worked                # a whole quiet period with nothing to do
         else:
             worked += 1

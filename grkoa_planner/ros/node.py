@@ -107,8 +107,9 @@ from ..planner import plan
 WORKER_JOIN_SECONDS = 5.0
 SPIN_PERIOD = 0.05           # seconds; the longest the executor waits without work (and
 #                              the longest a SIGINT waits to be seen)
-DRAIN_SECONDS = 1.5          # at shutdown, the longest the executor serves on
-DRAIN_QUIET_SECONDS = 0.3    # ... until nothing has come for this long
+DRAIN_SECONDS = 1.2          # at shutdown, the longest the executor serves on
+DRAIN_QUIET_SECONDS = 0.25   # ... until nothing has come for this long
+DRAIN_FIRST_SECONDS = 0.05   # ... or, when nothing was pending at all, this long
 STOP_SIGNALS = lifetime.STOP_SIGNALS
 REQUIRE_SCENARIO = 'require_scenario'
 
@@ -786,6 +787,10 @@ class PlannerNode(Node):
                 self._log().error('planning worker did not stop')
         for request in unfinished:
             self._answer(request, None)
+        # No more input: a pose now could only be refused, and a stream of them would keep
+        # the executor's drain (main) from ever falling quiet. Services stay, to answer.
+        for subscription in list(self.subscriptions):
+            self.destroy_subscription(subscription)
 
     def interrupt(self) -> None:
         """
@@ -964,7 +969,7 @@ def main(args=None) -> int:
             # a client has them).
             if node.context.ok():
                 lifetime.drain(lambda t: executor.spin_once(timeout_sec=t),
-                               DRAIN_QUIET_SECONDS, DRAIN_SECONDS)
+                               DRAIN_QUIET_SECONDS, DRAIN_SECONDS, first=DRAIN_FIRST_SECONDS)
             executor.shutdown()
             node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException):
