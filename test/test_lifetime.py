@@ -122,26 +122,25 @@ class _FakeExecutor:
             self.now += timeout
 
 
-def test_drain_serves_until_a_whole_quiet_period_passes():
-    ex = _FakeExecutor([0.0, 0.1, 0.35, 0.6])
-    worked = lifetime.drain(ex.spin_once, quiet=0.3, bound=5.0, clock=ex.clock)
-    assert worked == 4 and ex.ran == [0.0, 0.1, 0.35, 0.6]
-    assert 0.9 <= ex.now <= 0.95            # the last work, then one quiet period
+def test_drain_serves_the_backlog_then_lingers_once():
+    # A backlog of three, then a request at 0.2 s, within the linger: served, but the
+    # linger does not start again; the one at 0.5 s comes after the exit.
+    ex = _FakeExecutor([0.0, 0.001, 0.002, 0.2, 0.5])
+    worked = lifetime.drain(ex.spin_once, gap=0.05, linger=0.25, bound=5.0, clock=ex.clock)
+    assert worked == 4 and ex.ran == [0.0, 0.001, 0.002, 0.2]
+    assert ex.now == pytest.approx(0.005 + 0.05 + 0.25, abs=0.01)
 
 
-def test_drain_waits_only_briefly_when_nothing_is_pending():
+def test_drain_waits_only_a_gap_when_nothing_is_pending():
     ex = _FakeExecutor([0.2])
-    assert lifetime.drain(ex.spin_once, quiet=0.3, bound=5.0, first=0.05, clock=ex.clock) == 0
+    assert lifetime.drain(ex.spin_once, gap=0.05, linger=0.25, bound=5.0, clock=ex.clock) == 0
     assert ex.now == pytest.approx(0.05) and ex.ran == []
-    ex = _FakeExecutor([0.01, 0.2])
-    assert lifetime.drain(ex.spin_once, quiet=0.3, bound=5.0, first=0.05, clock=ex.clock) == 2
-    assert ex.ran == [0.01, 0.2]
 
 
 def test_drain_is_bounded_however_much_keeps_coming():
-    ex = _FakeExecutor([k * 0.05 for k in range(1000)])
-    lifetime.drain(ex.spin_once, quiet=0.3, bound=1.5, clock=ex.clock)
-    assert 1.5 <= ex.now < 1.6 and len(ex.ran) < 40
+    ex = _FakeExecutor([k * 0.01 for k in range(1000)])
+    lifetime.drain(ex.spin_once, gap=0.05, linger=0.25, bound=1.5, clock=ex.clock)
+    assert 1.5 + 0.25 <= ex.now < 1.5 + 0.25 + 0.05 and len(ex.ran) < 200
 
 
 def test_dropped_goals_are_the_gaps_of_each_publisher():

@@ -31,8 +31,8 @@ a second or more to import on a busy machine):
   bytes or with more than ``PARAMS_ITEMS_LIMIT`` list items before rcl reads it. rcl's
   YAML parser takes time quadratic in a list's length (a 1 MB file of short numbers takes
   tens of seconds) and cannot be interrupted meanwhile.
-- ``drain``: at shutdown, keep serving until no callback has run for ``quiet`` seconds,
-  so that every request that reached the node is answered and the answers have left.
+- ``drain``: at shutdown, serve every request already queued, then linger briefly, so
+  that every request that reached the node is answered and the answers can leave.
 """
 
 import os
@@ -168,32 +168,36 @@ _WHY = (" (rcl's parse time grows with the square of a list's length; see the RE
         '"Parameters files")')
 
 
-def drain(spin_once: Callable[[float], None], quiet: float, bound: float,
-          first: Optional[float] = None, clock: Callable[[], float] = time.monotonic) -> int:
+def drain(spin_once: Callable[[float], None], gap: float, linger: float, bound: float,
+          clock: Callable[[], float] = time.monotonic) -> int:
     """
-    Call ``spin_once(timeout)`` until one waits ``quiet`` s with nothing to do, or ``bound``.
+    Serve what is pending, then linger ``linger`` s serving whatever comes; return calls.
 
-    ``spin_once`` is an executor's: it returns as soon as it has run one callback, or
-    after ``timeout`` with none. Every callback (a request taken and answered, an awaiting
-    coroutine resumed) starts the quiet period again. Until the first callback the quiet
-    period is ``first`` (default ``quiet``): with nothing pending and no answer sent, there
-    is nothing to wait for. Return the number of calls that did some work.
+    ``spin_once(timeout)`` is an executor's: it returns as soon as it has run one
+    callback, or after ``timeout`` with none. First the backlog: requests already queued
+    (in DDS or in the node) are ready at once, so serving goes on until one wait of
+    ``gap`` s finds nothing, or for ``bound`` s at most. Then, if anything was served, the
+    answers get ``linger`` s to leave (rclpy cannot say when a client holds one); requests
+    that come meanwhile are served too, but do not make it longer. Return how many calls
+    did some work.
     """
     deadline = clock() + bound
     worked = 0
-    while True:
-        left = deadline - clock()
-        if left <= 0:
-            return worked
-        period = quiet if worked or first is None else first
-        timeout = min(period, left)
+    while clock() < deadline:
+        timeout = min(gap, deadline - clock())
         t0 = clock()
         spin_once(timeout)
-        if clock() - t0 >= 0.9 * timeout:
-            if timeout >= period:
-                return worked                # a whole quiet period with nothing to do
-        else:
+        if clock() - t0 < 0.9 * timeout:
             worked += 1
+        elif timeout >= gap:
+            break                            # nothing came for a whole gap: no backlog
+    end = clock() + (linger if worked else 0.0)
+    while clock() < end:
+        timeout = end - clock()
+        t0 = clock()
+        spin_once(timeout)
+        worked += clock() - t0 < 0.9 * timeout
+    return worked
 
 
 def main() -> int:

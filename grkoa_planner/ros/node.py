@@ -107,9 +107,9 @@ from ..planner import plan
 WORKER_JOIN_SECONDS = 5.0
 SPIN_PERIOD = 0.05           # seconds; the longest the executor waits without work (and
 #                              the longest a SIGINT waits to be seen)
-DRAIN_SECONDS = 1.2          # at shutdown, the longest the executor serves on
-DRAIN_QUIET_SECONDS = 0.25   # ... until nothing has come for this long
-DRAIN_FIRST_SECONDS = 0.05   # ... or, when nothing was pending at all, this long
+DRAIN_SECONDS = 2.0          # at shutdown, the longest the executor serves a backlog
+DRAIN_GAP_SECONDS = 0.05     # ... which is over when nothing comes for this long
+DRAIN_LINGER_SECONDS = 0.25  # ... then the answers get this long to leave
 STOP_SIGNALS = lifetime.STOP_SIGNALS
 REQUIRE_SCENARIO = 'require_scenario'
 
@@ -962,14 +962,13 @@ def main(args=None) -> int:
                 executor.spin_once(timeout_sec=SPIN_PERIOD)
         finally:
             node.shutdown()      # stops the plans in progress and joins the workers
-            # Serve on until nothing has come for DRAIN_QUIET_SECONDS: the waiting
-            # ~/get_plan and set requests resume and are answered, requests still in DDS
-            # are taken and refused ('the node is shutting down'), and the answers have
-            # time to leave (DDS sends them after the call returns; rclpy cannot say when
-            # a client has them).
+            # Serve the backlog, then linger: the waiting ~/get_plan and set requests
+            # resume and are answered, requests still in DDS are taken and refused ('the
+            # node is shutting down'), and the answers have time to leave (rclpy cannot
+            # say when a client has one).
             if node.context.ok():
                 lifetime.drain(lambda t: executor.spin_once(timeout_sec=t),
-                               DRAIN_QUIET_SECONDS, DRAIN_SECONDS, first=DRAIN_FIRST_SECONDS)
+                               DRAIN_GAP_SECONDS, DRAIN_LINGER_SECONDS, DRAIN_SECONDS)
             executor.shutdown()
             node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException):
