@@ -23,6 +23,9 @@ Each scenario is one command, run from the repository root::
     .venv/bin/python -m stress.client_faults   # kill -9 of clients mid-plan
     .venv/bin/python -m stress.signals         # SIGINT / SIGTERM mid-plan, 20 each
     .venv/bin/python -m stress.world_changes    # threats changed at 10 Hz, goals at 50 Hz
+    .venv/bin/python -m stress.shutdown_answers # 136 get_plan callers pending at SIGINT
+    .venv/bin/python -m stress.startup_signals  # stop signals at set moments of the start-up
+    .venv/bin/python -m stress.frame_flood      # goals with a 1 MB frame_id at 20 Hz
 
 Each prints its figures and a PASS/FAIL line per criterion, and exits non-zero on a FAIL.
 ``test/test_stress_fast.py`` runs a small subset of each in the regular test suite. The
