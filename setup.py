@@ -29,6 +29,9 @@ ROS_JAZZY = [
     'ros-diagnostic-msgs==5.3.6',
     'ros-visualization-msgs==5.3.6',
 ]
+# Sweeps on a Dask cluster (grkoa-experiment --scheduler; experiment/batch.py). Ubuntu 24.04
+# packages 2023.12 as python3-distributed.
+SWEEP = ['dask[distributed]>=2023.12']
 
 setup(
     name=package_name,
@@ -45,7 +48,8 @@ setup(
     install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'pyyaml', 'matplotlib'],
     extras_require={
         'ros': ROS_JAZZY + ['rosbags>=0.10'],
-        'test': ['pytest', 'pytest-timeout', 'rosbags>=0.10', 'hypothesis>=6',
+        'sweep': SWEEP,
+        'test': SWEEP + ['pytest', 'pytest-timeout', 'rosbags>=0.10', 'hypothesis>=6',
                  # A bag reader independent of rosbags, to check the bags it writes.
                  'mcap>=1.1', 'mcap-ros2-support>=0.5',
                  # ament_lint's flake8 and pep257 as ROS packages run them (Humble-era

@@ -33,16 +33,23 @@ holds paired Wilcoxon signed-rank tests on the per-seed lengths and costs (``--p
 by default the first column against each other one), Holm-corrected over all of them, and
 ``DIR/compact.md`` one row per column and forest.
 
-Determinism: a trial depends only on (config, algorithm, seed, population, iterations): it
-owns a ``numpy.random.Generator`` seeded with its seed and shares no state with the
-others. Trials run in chunks over worker processes, and are sorted by (forest, algorithm,
-seed) before any statistic is taken. So on one machine and one set of library versions,
+Where the trials run (batch.py): in this process (``--jobs 1``), on a local process pool
+(``--jobs N``, by default one process per core), or on a Dask cluster (``--scheduler
+ADDRESS``, or ``--scheduler local`` for a LocalCluster of ``--jobs`` workers). Each
+finished trial is appended at once to ``DIR.partial/trials.jsonl``; the outputs are
+written when every trial is in and replace ``DIR`` as a whole (output.py). Ctrl-C keeps
+the finished trials, and ``--resume`` runs only the others.
+
+Determinism: a trial depends only on its task (the scenario's parameters, algorithm,
+hyper-parameters, seed, population, iterations): it owns a ``numpy.random.Generator``
+seeded with its seed and shares no state with the others, and the trials are sorted by
+(forest, algorithm, seed) before any statistic is taken. So on one set of library versions,
 every key of ``summary.json`` except ``run`` (wall times, job count, versions), and every
-column of ``trials.csv`` except ``seconds``, are the same bit for bit whatever ``--jobs``.
+column of ``trials.csv`` except ``seconds``, are the same bit for bit whatever ``--jobs``
+or ``--scheduler``, and after a ``--resume``.
 """
 
 import argparse
-from concurrent.futures import as_completed, ProcessPoolExecutor
 from dataclasses import dataclass
 import functools
 import json
@@ -53,6 +60,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .batch import add_arguments as add_batch_arguments, make_progress, TaskError
+from .output import OutputFolder
 from .report import compact_table, CONVERGED_LENGTH, markdown_table, paired_tests, \
     summarize, tests_markdown, write_trials_csv
 from ..resources import config_path
@@ -60,7 +69,6 @@ from ..resources import config_path
 DEFAULT_ALGORITHMS = ('grkoa', 'koa', 'pso', 'woa')
 DEFAULT_CONFIGS = ('simple_forest.yaml', 'complex_forest.yaml')
 PIPELINE_SUFFIX = '+pipeline'
-CHUNKS_PER_JOB = 8   # enough to balance the load, few enough to keep the overhead small
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,7 +103,7 @@ def column_algorithm(columns, column: str):
 
 @functools.lru_cache(maxsize=None)
 def _scenario(path: str, overrides: Tuple[Tuple[str, Any], ...] = ()):
-    """Load a scenario once per process (forked workers inherit the parent's cache)."""
+    """Load a scenario once per process, with the --set overrides (flat values)."""
     from ..scenario import Scenario
     scenario = Scenario.from_yaml(path)
     if overrides:
@@ -103,97 +111,89 @@ def _scenario(path: str, overrides: Tuple[Tuple[str, Any], ...] = ()):
     return scenario
 
 
-def _run_chunk(tasks, population: Optional[int], iterations: Optional[int],
-               overrides: Tuple[Tuple[str, Any], ...] = (),
-               columns: Optional[Mapping[str, Tuple[str, Dict[str, Any]]]] = None
-               ) -> List[Trial]:
-    """
-    Run (forest, config path, column, seed) tasks one after the other, here.
+@functools.lru_cache(maxsize=16)
+def _scenario_from(parameters: str):
+    """Build a scenario from its parameters' JSON once per worker process."""
+    from ..scenario import Scenario
+    return Scenario.from_dict(json.loads(parameters))
 
-    ``population``/``iterations`` None: the forest file's planner.* keys, else the
-    defaults; every other planner.* and cost.* key of the file applies as in the node.
-    ``overrides``: the scenario parameters set by ``--set``; ``columns`` maps a column to
-    (algorithm, hyper-parameters), for --variant columns and --set planner.* keys.
+
+def trial_tasks(forests: Mapping[str, Any], algorithms: Sequence[str], trials: int,
+                population: Optional[int], iterations: Optional[int],
+                columns: Optional[Mapping[str, Tuple[str, Dict[str, Any]]]] = None
+                ) -> List[dict]:
     """
-    from ..planner import plan, UNSET
-    out = []
+    Return one batch task per (forest, column, seed), in that order.
+
+    ``forests`` maps a forest name to its Scenario (--set applied); each task carries that
+    scenario's parameters, the column's algorithm, hyper-parameters and mode (the paper's
+    algorithm alone, or the pipeline for ``X+pipeline``), the budget and the seed: all a
+    worker needs (``run_trial``). ``population``/``iterations`` None: the forest file's
+    planner.* keys, else the defaults. ``columns`` maps a column to (algorithm, hyper).
+    """
     columns = columns or {}
-    for forest, path, algorithm, seed in tasks:
-        name, hyper = column_algorithm(columns, algorithm)
-        # 'grkoa+pipeline' (--refine): the planning pipeline around the same algorithm;
-        # every other column is the paper's algorithm alone, whatever the file says.
-        mode = ({'refine': True, 'seeding': 'corridors'}
-                if algorithm.endswith(PIPELINE_SUFFIX)
-                else {'refine': False, 'seeding': 'random'})
-        r = plan(_scenario(path, overrides), algorithm=name,
-                 population=UNSET if population is None else population,
-                 iterations=UNSET if iterations is None else iterations, seed=seed,
-                 hyper=hyper or None, **mode)
-        out.append(Trial(forest, algorithm, seed, r.length, r.cost, r.feasible, r.seconds,
-                         r.evaluations, len(r.history) - 1, r.check.min_clearance,
-                         r.check.min_threat_distance, r.reason, r.history, r.path,
-                         r.waypoints))
-    return out
+    tasks = []
+    for forest, scenario in forests.items():
+        parameters = scenario.to_parameters()
+        for column in algorithms:
+            name, hyper = column_algorithm(columns, column)
+            # 'grkoa+pipeline' (--refine): the planning pipeline around the same algorithm;
+            # every other column is the paper's algorithm alone, whatever the file says.
+            mode = ({'refine': True, 'seeding': 'corridors'}
+                    if column.endswith(PIPELINE_SUFFIX)
+                    else {'refine': False, 'seeding': 'random'})
+            for seed in range(trials):
+                tasks.append({'id': f'{forest}/{column}/{seed}', 'forest': forest,
+                              'column': column, 'algorithm': name, 'hyper': dict(hyper),
+                              'mode': mode, 'population': population,
+                              'iterations': iterations, 'seed': seed,
+                              'scenario': parameters})
+    return tasks
 
 
-def run_trials(forests: Dict[str, str], algorithms: Sequence[str], trials: int, jobs: int,
-               population: Optional[int], iterations: Optional[int], progress=None,
-               overrides: Tuple[Tuple[str, Any], ...] = (),
-               columns: Optional[Mapping[str, Tuple[str, Dict[str, Any]]]] = None
-               ) -> List[Trial]:
+def run_trial(task: dict) -> dict:
+    """Plan one task of ``trial_tasks``; return its record (plain data, see Trial)."""
+    from ..planner import plan, UNSET
+    scenario = _scenario_from(json.dumps(task['scenario'], sort_keys=True))
+    r = plan(scenario, algorithm=task['algorithm'],
+             population=UNSET if task['population'] is None else task['population'],
+             iterations=UNSET if task['iterations'] is None else task['iterations'],
+             seed=task['seed'], hyper=task['hyper'] or None, **task['mode'])
+    return {'forest': task['forest'], 'algorithm': task['column'], 'seed': task['seed'],
+            'length': float(r.length), 'cost': float(r.cost), 'feasible': bool(r.feasible),
+            'seconds': float(r.seconds), 'evaluations': int(r.evaluations),
+            'iterations': len(r.history) - 1,
+            'min_clearance': float(r.check.min_clearance),
+            'min_threat_distance': float(r.check.min_threat_distance),
+            'reason': r.reason, 'history': np.asarray(r.history, dtype=float).tolist(),
+            'path': np.asarray(r.path, dtype=float).tolist(),
+            'waypoints': np.asarray(r.waypoints, dtype=float).tolist()}
+
+
+def trial_of(record: dict) -> Trial:
+    """Return the Trial of a ``run_trial`` record."""
+    fields = {k: record[k] for k in Trial.__dataclass_fields__}
+    fields['history'] = np.asarray(record['history'], dtype=float)
+    fields['path'] = np.asarray(record['path'], dtype=float).reshape(-1, 3)
+    fields['waypoints'] = np.asarray(record['waypoints'], dtype=float).reshape(-1, 3)
+    return Trial(**fields)
+
+
+def run_trials(forests: Mapping[str, Any], algorithms: Sequence[str], trials: int,
+               population: Optional[int], iterations: Optional[int],
+               columns: Optional[Mapping[str, Tuple[str, Dict[str, Any]]]] = None,
+               **batch) -> List[Trial]:
     """
-    Run every (forest, algorithm, seed) and return the trials sorted by those three.
+    Run every (forest, column, seed) and return the trials sorted by those three.
 
-    ``forests`` maps a forest name to its config path. With ``jobs > 1`` the tasks are
-    dealt round-robin into ``CHUNKS_PER_JOB`` chunks per job (so every chunk mixes cheap
-    and dear forests and algorithms); ``jobs == 1`` runs them in this process.
-    ``progress(done, total)`` is called as trials complete. ``overrides`` and ``columns``
-    are passed to ``_run_chunk``.
+    ``forests`` maps a forest name to its Scenario; ``batch`` are the options of
+    ``batch.iter_batch`` (``jobs``, ``scheduler``, ``journal``, ``resume``, ``progress``):
+    where the trials run changes none of their numbers but ``seconds``.
     """
-    tasks = [(f, p, a, s) for f, p in forests.items() for a in algorithms
-             for s in range(trials)]
-    jobs = max(1, min(jobs, len(tasks)))
-    done = []
-    if jobs == 1:
-        for task in tasks:
-            done += _run_chunk([task], population, iterations, overrides, columns)
-            if progress:
-                progress(len(done), len(tasks))
-    else:
-        n_chunks = min(len(tasks), CHUNKS_PER_JOB * jobs)
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(_run_chunk, tasks[i::n_chunks], population, iterations,
-                                   overrides, columns)
-                       for i in range(n_chunks)]
-            try:
-                for fut in as_completed(futures):
-                    done += fut.result()
-                    if progress:
-                        progress(len(done), len(tasks))
-            except BaseException:   # Ctrl-C or a failed trial: drop the queued chunks
-                for fut in futures:
-                    fut.cancel()
-                raise
-    order = {f: i for i, f in enumerate(forests)}
-    rank = {a: i for i, a in enumerate(algorithms)}
-    return sorted(done, key=lambda t: (order[t.forest], rank[t.algorithm], t.seed))
-
-
-class Progress:
-    """A plain-text progress bar on stderr: ``trials [#####-----]  40/100   3.2 s``."""
-
-    def __init__(self, stream=None, width: int = 30):
-        self.stream = stream or sys.stderr
-        self.width = width
-        self.t0 = time.perf_counter()
-
-    def __call__(self, done: int, total: int):
-        filled = int(self.width * done / total)
-        bar = '#' * filled + '-' * (self.width - filled)
-        end = '\n' if done == total else ''
-        self.stream.write(f'\rtrials [{bar}] {done:>{len(str(total))}}/{total} '
-                          f'{time.perf_counter() - self.t0:6.1f} s{end}')
-        self.stream.flush()
+    from .batch import run_batch
+    records = run_batch(run_trial, trial_tasks(forests, algorithms, trials, population,
+                                               iterations, columns), **batch)
+    return [trial_of(r) for r in records]     # the tasks' order: forest, column, seed
 
 
 def _parser():
@@ -211,9 +211,6 @@ def _parser():
     p.add_argument('--trials', type=int, default=100, help='seeds 0..T-1 (default 100)')
     p.add_argument('--algorithms', default=','.join(DEFAULT_ALGORITHMS),
                    help='comma-separated; ablation variants allowed (default %(default)s)')
-    p.add_argument('--jobs', type=int, default=None,
-                   help='worker processes (default, and at most: the cores this process '
-                        'may use)')
     p.add_argument('--population', type=int, default=None,
                    help="population N (default: each file's planner.population, else 30, "
                         'the paper)')
@@ -238,7 +235,11 @@ def _parser():
                    help='add a column ALGO+pipeline per column for the planning pipeline '
                         "(corridor seeding + gradient refinement, plan()'s default) around "
                         "the same algorithm; the plain columns stay the paper's algorithms")
-    p.add_argument('--out', required=True, metavar='DIR', help='output folder')
+    p.add_argument('--out', required=True, metavar='DIR',
+                   help='output folder, replaced as a whole when the run ends (new, empty, '
+                        'or an earlier output of grkoa-experiment); meanwhile DIR.partial '
+                        'holds the finished trials for --resume')
+    add_batch_arguments(p, 'trials')
     return p
 
 
@@ -273,6 +274,16 @@ def _key_values(text: str, what: str) -> Dict[str, Any]:
     return out
 
 
+def _not_flat(value) -> str:
+    """'' for a scalar or a flat list of scalars, else the offending value as text."""
+    scalar = (bool, int, float, str, type(None))
+    if isinstance(value, scalar):
+        return ''
+    if isinstance(value, list) and all(isinstance(v, scalar) for v in value):
+        return ''
+    return repr(value)
+
+
 def _check_options(args, algorithms):
     """
     Parse --set, --variant and --pairs.
@@ -290,15 +301,19 @@ def _check_options(args, algorithms):
         key = key.strip()
         if not eq:
             return f'--set {text!r} is not KEY=VALUE'
+        value = _yaml_value(value.strip())
+        problem = _not_flat(value)
+        if problem:
+            return f'--set {text!r}: {key} takes a number, a string, a boolean or a flat list ' \
+                   f'of them, not {problem}'
         if key in scenario_keys:
-            value = _yaml_value(value.strip())
             # A tuple, not a list: the overrides key the per-process scenario cache.
             overrides[key] = tuple(value) if isinstance(value, list) else value
             continue
         parts = key.split('.')
         if (len(parts) == 3 and parts[0] == 'planner' and parts[1] in OPTIMIZERS
                 and parts[2] in hyper_parameters(parts[1])):
-            planner.setdefault(parts[1], {})[parts[2]] = _yaml_value(value.strip())
+            planner.setdefault(parts[1], {})[parts[2]] = value
             continue
         return (f'--set {text!r}: {key!r} is neither a scenario parameter nor '
                 'planner.<algorithm>.<hyper-parameter> of ' + ', '.join(OPTIMIZERS))
@@ -371,6 +386,15 @@ def _check_args(args):
         check_output_dir(args.out, '--out')
     except PlanInputError as exc:
         return str(exc)
+    if args.scheduler is not None:
+        if args.scheduler != 'local' and args.jobs is not None:
+            return (f'--jobs {args.jobs} does not apply to --scheduler {args.scheduler!r}: '
+                    "the cluster's workers run the trials (--jobs sizes --scheduler local)")
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            from .batch import DASK_MISSING
+            return DASK_MISSING
     options = _check_options(args, algorithms)
     if isinstance(options, str):
         return options
@@ -450,6 +474,8 @@ def _write_forest(folder, forest, path, scenario, trials, algorithms, args, jobs
     summary = summarize(forest, path, trials, algorithms, settings, hyper)
     summary['run'].update({'jobs': jobs, 'python': sys.version.split()[0],
                            'numpy': np.__version__})
+    if args.scheduler is not None:
+        summary['run']['scheduler'] = args.scheduler
     with open(os.path.join(folder, 'summary.json'), 'w', encoding='utf-8') as fh:
         json.dump(summary, fh, indent=2)
         fh.write('\n')
@@ -465,46 +491,97 @@ def _write_forest(folder, forest, path, scenario, trials, algorithms, args, jobs
     return table
 
 
-def main(argv=None) -> int:
-    """Run ``grkoa-experiment``; return the exit status (2 for bad arguments)."""
-    args = _parser().parse_args(argv)
-    t0 = time.perf_counter()
-    checked = _check_args(args)
-    if isinstance(checked, str):
-        return _fail(checked)
-    algorithms, forests, options = checked
-    _, overrides, columns, pairs = options
+def _is_output(path: str) -> bool:
+    """Say whether ``path`` holds an earlier grkoa-experiment output (its summary.md)."""
+    try:
+        with open(os.path.join(path, 'summary.md'), encoding='utf-8') as fh:
+            return fh.readline().startswith('# grkoa-experiment')
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _write_outputs(folder, forests, trials, algorithms, args, jobs, options):
+    """Write every output into ``folder``; return (tables, compact table, tests table)."""
+    pairs = options[3]
+    tables = [_write_forest(os.path.join(folder, forest), forest, path, scenario,
+                            [t for t in trials if t.forest == forest], algorithms, args, jobs,
+                            options)
+              for forest, (path, scenario) in forests.items()]
+    with open(os.path.join(folder, 'summary.md'), 'w', encoding='utf-8') as fh:
+        fh.write('# grkoa-experiment\n\n' + '\n'.join(tables))
+    tests = paired_tests(trials, list(forests), pairs)
+    with open(os.path.join(folder, 'tests.json'), 'w', encoding='utf-8') as fh:
+        json.dump(tests, fh, indent=2)
+        fh.write('\n')
+    tests_md = tests_markdown(tests)
+    compact = compact_table(trials, list(forests), algorithms)
+    with open(os.path.join(folder, 'tests.md'), 'w', encoding='utf-8') as fh:
+        fh.write(tests_md)
+    with open(os.path.join(folder, 'compact.md'), 'w', encoding='utf-8') as fh:
+        fh.write(compact)
+    return tables, compact, tests_md
+
+
+def _jobs(args) -> int:
+    """Worker processes: --jobs, by default and at most the cores this process may use."""
     cores = _cores()
     jobs = args.jobs or cores
     if jobs > cores:
         print(f'grkoa-experiment: --jobs {jobs} capped at {cores}, the cores this process '
               'may use', file=sys.stderr)
         jobs = cores
-    trials = run_trials({f: p for f, (p, _) in forests.items()}, algorithms, args.trials,
-                        jobs, args.population, args.iterations, progress=Progress(),
-                        overrides=overrides, columns=columns)
-    t_trials = time.perf_counter() - t0
-    tables = [_write_forest(os.path.join(args.out, forest), forest, path, scenario,
-                            [t for t in trials if t.forest == forest], algorithms, args, jobs,
-                            options)
-              for forest, (path, scenario) in forests.items()]
-    with open(os.path.join(args.out, 'summary.md'), 'w', encoding='utf-8') as fh:
-        fh.write('# grkoa-experiment\n\n' + '\n'.join(tables))
-    tests = paired_tests(trials, list(forests), pairs)
-    with open(os.path.join(args.out, 'tests.json'), 'w', encoding='utf-8') as fh:
-        json.dump(tests, fh, indent=2)
-        fh.write('\n')
-    tests_md = tests_markdown(tests)
-    compact = compact_table(trials, list(forests), algorithms)
-    with open(os.path.join(args.out, 'tests.md'), 'w', encoding='utf-8') as fh:
-        fh.write(tests_md)
-    with open(os.path.join(args.out, 'compact.md'), 'w', encoding='utf-8') as fh:
-        fh.write(compact)
+    return jobs
+
+
+def main(argv=None) -> int:
+    """Run ``grkoa-experiment``; return the exit status (2 bad arguments, 130 Ctrl-C)."""
+    from ..errors import PlanInputError
+    from .batch import read_journal
+    args = _parser().parse_args(argv)
+    t0 = time.perf_counter()
+    checked = _check_args(args)
+    if isinstance(checked, str):
+        return _fail(checked)
+    algorithms, forests, options = checked
+    out = OutputFolder(args.out, '--out', owns=_is_output)
+    try:
+        found = out.prepare(resume=args.resume)
+    except PlanInputError as exc:
+        return _fail(str(exc))
+    if found and not args.resume:
+        print(f'grkoa-experiment: starting over; the {found} finished trials of an earlier '
+              f'run in {out.journal} are dropped (--resume keeps them)', file=sys.stderr)
+    jobs = _jobs(args) if args.scheduler in (None, 'local') else 0
+    total = len(forests) * len(algorithms) * args.trials
+    try:
+        trials = run_trials({f: sc for f, (_, sc) in forests.items()}, algorithms,
+                            args.trials, args.population, args.iterations, options[2],
+                            jobs=max(1, jobs), scheduler=args.scheduler,
+                            journal=out.journal, resume=args.resume,
+                            progress=make_progress('trials'))
+        t_trials = time.perf_counter() - t0
+        tables, compact, tests_md = _write_outputs(out.result, forests, trials, algorithms,
+                                                   args, jobs, options)
+        out.commit()
+    except KeyboardInterrupt:
+        kept = len(read_journal(out.journal))
+        print(f'\ngrkoa-experiment: interrupted; {kept} of {total} trials are kept in '
+              f'{out.journal}, and {args.out} is as it was: run the same command with '
+              '--resume to run only the others', file=sys.stderr)
+        return 130
+    except PlanInputError as exc:
+        return _fail(str(exc))
+    except TaskError as exc:
+        print(f'grkoa-experiment: error: {exc}; the finished trials are kept in '
+              f'{out.journal} (--resume)', file=sys.stderr)
+        return 1
     wall = time.perf_counter() - t0
     print('\n'.join(tables))
     print(compact)
     print(tests_md)
     print(f'wrote {", ".join(os.path.join(args.out, f) for f in forests)}')
+    where = (f'{jobs} job{"s" if jobs > 1 else ""}' if args.scheduler is None
+             else f'Dask scheduler {args.scheduler}')
     print(f'total wall time {wall:.1f} s ({len(trials)} trials in {t_trials:.1f} s with '
-          f'{jobs} job{"s" if jobs > 1 else ""}, outputs in {wall - t_trials:.1f} s)')
+          f'{where}, outputs in {wall - t_trials:.1f} s)')
     return 0
