@@ -49,7 +49,7 @@ setup(
     extras_require={
         'ros': ROS_JAZZY + ['rosbags>=0.10'],
         'sweep': SWEEP,
-        'test': SWEEP + ['pytest', 'pytest-timeout', 'rosbags>=0.10', 'hypothesis>=6',
+        'test': [*SWEEP, 'pytest', 'pytest-timeout', 'rosbags>=0.10', 'hypothesis>=6',
                  # A bag reader independent of rosbags, to check the bags it writes.
                  'mcap>=1.1', 'mcap-ros2-support>=0.5',
                  # ament_lint's flake8 and pep257 as ROS packages run them (Humble-era

@@ -1,0 +1,106 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Wall time of the paper's experiment on the local process pool and on a Dask LocalCluster.
+
+    bash run.sh python -m benchmarks.sweep_overhead [--trials 100] [--workers 2] [--rounds 2]
+
+Runs the trials of ``grkoa-experiment`` (both forests, the four algorithms, seeds
+0..T-1, the paper's budget) through ``experiment.batch`` with ``--jobs W`` and with
+``--scheduler local`` (W single-threaded workers), alternating the two ``--rounds`` times
+so that a change in the machine's load hits both alike. Prints one line per run, then a
+Markdown table with the best run of each way: wall time, the ratio to the pool, the time
+to start the LocalCluster (measured on its own), and the overhead per task, (Dask - pool) /
+tasks, with and without that start-up. It also checks that both ways gave the same records
+(all but ``seconds``). A benchmark, not a test: on a shared machine the figures are noisy.
+"""
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+from grkoa_planner.experiment.batch import connect, run_batch
+from grkoa_planner.experiment.run import _scenario, DEFAULT_ALGORITHMS, DEFAULT_CONFIGS, \
+    run_trial, trial_tasks
+from grkoa_planner.resources import config_path
+
+
+def _tasks(trials: int):
+    forests = {os.path.splitext(name)[0]: _scenario(os.path.abspath(config_path(name)))
+               for name in DEFAULT_CONFIGS}
+    return trial_tasks(forests, DEFAULT_ALGORITHMS, trials, None, None)
+
+
+def _run(tasks, **where):
+    t0 = time.perf_counter()
+    records = run_batch(run_trial, tasks, **where)
+    return time.perf_counter() - t0, records
+
+
+def _startup(workers: int) -> float:
+    """Seconds to start a LocalCluster of ``workers`` processes and connect to it."""
+    t0 = time.perf_counter()
+    client, cluster = connect('local', workers)
+    seconds = time.perf_counter() - t0
+    client.close()
+    cluster.close()
+    return seconds
+
+
+def _timeless(records):
+    return [{k: v for k, v in r.items() if k != 'seconds'} for r in records]
+
+
+def main(argv=None) -> int:
+    """Run the comparison and print it."""
+    p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    p.add_argument('--trials', type=int, default=100, help='seeds per algorithm and forest')
+    p.add_argument('--workers', type=int, default=2, help='pool processes and Dask workers')
+    p.add_argument('--rounds', type=int, default=2, help='runs of each way, alternated')
+    args = p.parse_args(argv)
+    tasks = _tasks(args.trials)
+    local = f'--scheduler local ({args.workers} workers)'
+    ways = {f'--jobs {args.workers}': {'jobs': args.workers},
+            local: {'scheduler': 'local', 'jobs': args.workers}}
+    print(f'{len(tasks)} trials; {platform.machine()}, {os.cpu_count()} cores, '
+          f'load {os.getloadavg()[0]:.2f}; Python {sys.version.split()[0]}', flush=True)
+    best, records = {}, {}
+    for rnd in range(args.rounds):
+        for name, where in ways.items():
+            wall, got = _run(tasks, **where)
+            work = sum(r['seconds'] for r in got)
+            print(f'round {rnd + 1}: {name}: {wall:.2f} s wall, {work:.2f} s inside the '
+                  f'plans, load {os.getloadavg()[0]:.2f}', flush=True)
+            best[name] = min(best.get(name, wall), wall)
+            records[name] = _timeless(got)
+    startup = min(_startup(args.workers) for _ in range(args.rounds))
+    pool, dask = (best[n] for n in ways)
+    same = all(r == records[next(iter(ways))] for r in records.values())
+    print()
+    print('| way | wall time (s) | ratio to the pool | cluster start (s) | '
+          'overhead per task (ms) | same, without the start (ms) |')
+    print('|---|---:|---:|---:|---:|---:|')
+    print(f'| {next(iter(ways))} | {pool:.2f} | 1.00 | – | – | – |')
+    print(f'| {list(ways)[1]} | {dask:.2f} | {dask / pool:.2f} | {startup:.2f} | '
+          f'{1e3 * (dask - pool) / len(tasks):.2f} | '
+          f'{1e3 * (dask - pool - startup) / len(tasks):.2f} |')
+    print(f'\nsame records both ways (all but seconds): {"yes" if same else "NO"}')
+    return 0 if same else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
