@@ -30,6 +30,8 @@
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <!-- Optional at run time (the Dask scheduler option of grkoa-experiment); tested. -->
+  <test_depend>python3-distributed</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
