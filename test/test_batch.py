@@ -260,6 +260,16 @@ def test_scheduler_without_dask_says_what_to_install(tmp_path, monkeypatch, caps
     assert '--jobs 2 does not apply' in capsys.readouterr().err
 
 
+def test_a_scheduler_address_that_does_not_answer_is_refused_before_the_work(tmp_path,
+                                                                             capsys):
+    pytest.importorskip('distributed')
+    out = str(tmp_path / 'o')
+    assert main(['--config', 'simple_forest.yaml', '--trials', '1', '--scheduler', 'nowhere',
+                 '--out', out]) == 2
+    assert "--scheduler 'nowhere': cannot reach a Dask scheduler" in capsys.readouterr().err
+    assert not os.path.exists(out) and not os.path.exists(out + '.partial')
+
+
 # ---- Dask: a killed worker ---------------------------------------------------------------
 def test_a_killed_dask_worker_loses_only_its_task_which_is_run_again(tmp_path):
     pytest.importorskip('distributed')

@@ -102,3 +102,16 @@ class OutputFolder:
             os.rmdir(self.work)
         except OSError:
             pass                  # someone put other files there: leave them
+
+    def abandon(self):
+        """Remove the work folder if its journal holds nothing to resume (a failed start)."""
+        from .batch import read_journal
+        if os.path.exists(self.journal) and read_journal(self.journal):
+            return
+        if os.path.exists(self.journal):
+            os.remove(self.journal)
+        shutil.rmtree(self.result, ignore_errors=True)
+        try:
+            os.rmdir(self.work)
+        except OSError:
+            pass

@@ -548,8 +548,10 @@ def main(argv=None) -> int:
         found = out.prepare(resume=args.resume)
     except PlanInputError as exc:
         return _fail(str(exc))
-    if found and not args.resume:
-        print(f'grkoa-experiment: starting over; the {found} finished trials of an earlier '
+    if found:
+        print(f'grkoa-experiment: --resume: {found} finished trials in {out.journal}; those '
+              'with the same inputs are kept' if args.resume else
+              f'grkoa-experiment: starting over; the {found} finished trials of an earlier '
               f'run in {out.journal} are dropped (--resume keeps them)', file=sys.stderr)
     jobs = _jobs(args) if args.scheduler in (None, 'local') else 0
     total = len(forests) * len(algorithms) * args.trials
@@ -569,7 +571,8 @@ def main(argv=None) -> int:
               f'{out.journal}, and {args.out} is as it was: run the same command with '
               '--resume to run only the others', file=sys.stderr)
         return 130
-    except PlanInputError as exc:
+    except PlanInputError as exc:       # --scheduler: no Dask, or no scheduler there
+        out.abandon()
         return _fail(str(exc))
     except TaskError as exc:
         print(f'grkoa-experiment: error: {exc}; the finished trials are kept in '
