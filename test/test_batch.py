@@ -93,6 +93,32 @@ def test_bad_tasks_are_refused_and_a_failing_task_is_named(tmp_path):
     assert 't3' not in read_journal(journal)
 
 
+def test_progress_is_tqdm_when_installed_else_a_plain_bar(monkeypatch, capsys):
+    import types
+    from grkoa_planner.experiment.progress import make_progress, Progress
+    bars = []
+
+    class FakeTqdm:
+        def __init__(self, total, desc, file):
+            self.n, self.total, self.closed = 0, total, False
+            bars.append(self)
+
+        def update(self, k):
+            self.n += k
+
+        def close(self):
+            self.closed = True
+    monkeypatch.setitem(sys.modules, 'tqdm', types.SimpleNamespace(tqdm=FakeTqdm))
+    tasks = [{'id': f't{i}', 'x': i} for i in range(5)]
+    run_batch(_square, tasks, progress=True)
+    assert [(b.n, b.total, b.closed) for b in bars] == [(5, 5, True)]
+    monkeypatch.setitem(sys.modules, 'tqdm', None)
+    assert isinstance(make_progress(), Progress)
+    run_batch(_square, tasks, progress=True)
+    err = capsys.readouterr().err
+    assert err.startswith('\rtrials [') and ' 5/5 ' in err and err.endswith(' s\n'), err
+
+
 def test_resume_runs_only_the_unfinished_tasks_and_those_whose_inputs_changed(tmp_path):
     journal = str(tmp_path / 'j.jsonl')
     tasks = [{'id': f't{i}', 'x': i, 'fail': i == 4} for i in range(6)]

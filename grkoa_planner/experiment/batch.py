@@ -67,9 +67,9 @@ import logging
 import os
 import signal
 import sys
-import time
 from typing import Callable, Dict, Iterable, Iterator, List, Optional, Tuple
 
+from .progress import make_progress
 from ..errors import PlanInputError
 
 DASK_MISSING = ("--scheduler needs Dask's distributed scheduler, which is not installed: "
@@ -327,47 +327,6 @@ def _dask(function, tasks: List[dict], scheduler: str, workers: int, retries: in
         client.close()
         if cluster is not None:
             cluster.close()
-
-
-class Progress:
-    """A plain-text progress bar on stderr: ``trials [#####-----]  40/100   3.2 s``."""
-
-    def __init__(self, label: str = 'trials', stream=None, width: int = 30):
-        self.label = label
-        self.stream = stream or sys.stderr
-        self.width = width
-        self.t0 = time.perf_counter()
-
-    def __call__(self, done: int, total: int):
-        filled = int(self.width * done / total)
-        bar = '#' * filled + '-' * (self.width - filled)
-        end = '\n' if done == total else ''
-        self.stream.write(f'\r{self.label} [{bar}] {done:>{len(str(total))}}/{total} '
-                          f'{time.perf_counter() - self.t0:6.1f} s{end}')
-        self.stream.flush()
-
-
-class _Tqdm:
-    """tqdm's bar behind the ``callable(done, total)`` interface."""
-
-    def __init__(self, tqdm, label: str):
-        self._tqdm, self._label, self._bar = tqdm, label, None
-
-    def __call__(self, done: int, total: int):
-        if self._bar is None:
-            self._bar = self._tqdm(total=total, desc=self._label, file=sys.stderr)
-        self._bar.update(done - self._bar.n)
-        if done == total:
-            self._bar.close()
-
-
-def make_progress(label: str = 'trials'):
-    """Return a ``callable(done, total)`` bar on stderr: tqdm's if installed, else plain."""
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return Progress(label)
-    return _Tqdm(tqdm, label)
 
 
 def add_arguments(parser, what: str = 'tasks'):

@@ -60,8 +60,9 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .batch import add_arguments as add_batch_arguments, make_progress, TaskError
+from .batch import add_arguments as add_batch_arguments, TaskError
 from .output import OutputFolder
+from .progress import make_progress
 from .report import compact_table, CONVERGED_LENGTH, markdown_table, paired_tests, \
     summarize, tests_markdown, write_trials_csv
 from ..resources import config_path
