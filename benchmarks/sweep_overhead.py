@@ -22,9 +22,11 @@ Runs the trials of ``grkoa-experiment`` (both forests, the four algorithms, seed
 ``--scheduler local`` (W single-threaded workers), alternating the two ``--rounds`` times
 so that a change in the machine's load hits both alike. Prints one line per run, then a
 Markdown table with the best run of each way: wall time, the ratio to the pool, the time
-to start the LocalCluster (measured on its own), and the overhead per task, (Dask - pool) /
-tasks, with and without that start-up. It also checks that both ways gave the same records
-(all but ``seconds``). A benchmark, not a test: on a shared machine the figures are noisy.
+to start the LocalCluster (measured on its own), the overhead per task, (Dask - pool) /
+tasks, with and without that start-up, and the worker time spent outside the plans per
+task, (workers x wall - time inside the plans) / tasks, which a busy machine blurs less.
+It also checks that both ways gave the same records (all but ``seconds``). A benchmark,
+not a test: on a shared machine the figures are noisy.
 """
 
 import argparse
@@ -78,26 +80,31 @@ def main(argv=None) -> int:
             local: {'scheduler': 'local', 'jobs': args.workers}}
     print(f'{len(tasks)} trials; {platform.machine()}, {os.cpu_count()} cores, '
           f'load {os.getloadavg()[0]:.2f}; Python {sys.version.split()[0]}', flush=True)
-    best, records = {}, {}
+    best, idle, records = {}, {}, {}
     for rnd in range(args.rounds):
         for name, where in ways.items():
             wall, got = _run(tasks, **where)
             work = sum(r['seconds'] for r in got)
+            # Worker time outside the plans, per task: start-up, hand-over, waiting.
+            outside = (args.workers * wall - work) / len(tasks)
             print(f'round {rnd + 1}: {name}: {wall:.2f} s wall, {work:.2f} s inside the '
-                  f'plans, load {os.getloadavg()[0]:.2f}', flush=True)
-            best[name] = min(best.get(name, wall), wall)
+                  f'plans, {1e3 * outside:.1f} ms per task outside them, load '
+                  f'{os.getloadavg()[0]:.2f}', flush=True)
+            if wall < best.get(name, float('inf')):
+                best[name], idle[name] = wall, outside
             records[name] = _timeless(got)
     startup = min(_startup(args.workers) for _ in range(args.rounds))
-    pool, dask = (best[n] for n in ways)
+    (pool, dask), (pool_idle, dask_idle) = (best[n] for n in ways), (idle[n] for n in ways)
     same = all(r == records[next(iter(ways))] for r in records.values())
-    print()
+    print(f'\nbest of {args.rounds} rounds each:\n')
     print('| way | wall time (s) | ratio to the pool | cluster start (s) | '
-          'overhead per task (ms) | same, without the start (ms) |')
-    print('|---|---:|---:|---:|---:|---:|')
-    print(f'| {next(iter(ways))} | {pool:.2f} | 1.00 | – | – | – |')
-    print(f'| {list(ways)[1]} | {dask:.2f} | {dask / pool:.2f} | {startup:.2f} | '
+          '(Dask - pool) / tasks (ms) | the same less the start (ms) | '
+          'worker time outside the plans, per task (ms) |')
+    print('|---|---:|---:|---:|---:|---:|---:|')
+    print(f'| {next(iter(ways))} | {pool:.2f} | 1.00 | – | – | – | {1e3 * pool_idle:.1f} |')
+    print(f'| {local} | {dask:.2f} | {dask / pool:.2f} | {startup:.2f} | '
           f'{1e3 * (dask - pool) / len(tasks):.2f} | '
-          f'{1e3 * (dask - pool - startup) / len(tasks):.2f} |')
+          f'{1e3 * (dask - pool - startup) / len(tasks):.2f} | {1e3 * dask_idle:.1f} |')
     print(f'\nsame records both ways (all but seconds): {"yes" if same else "NO"}')
     return 0 if same else 1
 
