@@ -56,6 +56,16 @@ task that takes down three workers is given up, Dask's ``allowed-failures``), an
 that raises is tried ``retries`` more times. A task that fails for good stops the batch with
 a ``TaskError`` naming it; the records already journalled stay.
 
+**On a command line** (as ``grkoa-experiment`` does)::
+
+    add_arguments(parser)                        # --jobs, --scheduler ADDRESS|local, --resume
+    args = parser.parse_args()
+    problem = check_arguments(args)              # before any work: no Dask, --jobs 0 ...
+    out = OutputFolder(args.out, owns=...)       # output.py: checked, then written whole
+    out.prepare(resume=args.resume)
+    records = run_batch(plan_one, tasks, progress=True, **options(args, out.journal))
+    ...write the outputs into out.result...; out.commit()
+
 Dask (``pip install 'dask[distributed]'``, the package's ``sweep`` extra, or Ubuntu's
 ``python3-distributed``) is needed only for ``scheduler``.
 """
@@ -342,3 +352,46 @@ def add_arguments(parser, what: str = 'tasks'):
     parser.add_argument('--resume', action='store_true',
                         help=f'keep the {what} an interrupted run of the same command '
                              'finished, and run only the others')
+
+
+def cores() -> int:
+    """Count the cores this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, 'sched_getaffinity'):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+def check_arguments(args) -> str:
+    """Return '' if the flags of ``add_arguments`` can work, else the sentence why not."""
+    if args.jobs is not None and args.jobs < 1:
+        return f'--jobs={args.jobs} must be >= 1'
+    if args.scheduler is None:
+        return ''
+    if args.scheduler != 'local' and args.jobs is not None:
+        return (f'--jobs {args.jobs} does not apply to --scheduler {args.scheduler!r}: the '
+                "cluster's workers run the tasks (--jobs sizes --scheduler local)")
+    try:
+        _distributed()
+    except PlanInputError as exc:
+        return str(exc)
+    return ''
+
+
+def options(args, journal: Optional[str] = None, prog: str = '') -> dict:
+    """
+    Return the ``run_batch`` keywords of the flags of ``add_arguments``.
+
+    ``jobs`` defaults to, and is capped at, the cores this process may use (the cap is
+    said on stderr, after ``prog``); it is 0 for a scheduler address, where the cluster
+    decides. ``journal`` is where finished records go (``resume`` needs one).
+    """
+    jobs = 0
+    if args.scheduler in (None, 'local'):
+        n = cores()
+        jobs = args.jobs or n
+        if jobs > n:
+            print(f'{prog}: --jobs {jobs} capped at {n}, the cores this process may use',
+                  file=sys.stderr)
+            jobs = n
+    return {'jobs': max(1, jobs), 'scheduler': args.scheduler, 'journal': journal,
+            'resume': bool(args.resume)}

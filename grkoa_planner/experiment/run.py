@@ -60,7 +60,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .batch import add_arguments as add_batch_arguments, TaskError
+from .batch import add_arguments as add_batch_arguments, \
+    check_arguments as check_batch_arguments, options as batch_options, TaskError
 from .output import OutputFolder
 from .progress import make_progress
 from .report import compact_table, CONVERGED_LENGTH, markdown_table, paired_tests, \
@@ -244,13 +245,6 @@ def _parser():
     return p
 
 
-def _cores() -> int:
-    """Count the cores this process may run on (its affinity mask where the OS has one)."""
-    if hasattr(os, 'sched_getaffinity'):
-        return len(os.sched_getaffinity(0))
-    return os.cpu_count() or 1
-
-
 def _fail(message: str) -> int:
     print(f'grkoa-experiment: error: {message}', file=sys.stderr)
     return 2
@@ -377,7 +371,7 @@ def _check_args(args):
                 f'{", ".join(ALGORITHM_NAMES)}')
     if len(set(algorithms)) != len(algorithms):
         return f'--algorithms {args.algorithms!r} names an algorithm twice'
-    for name, low in (('trials', 1), ('population', 2), ('iterations', 1), ('jobs', 1)):
+    for name, low in (('trials', 1), ('population', 2), ('iterations', 1)):
         value = getattr(args, name)
         if value is not None and value < low:
             return f'--{name}={value} must be >= {low}'
@@ -387,15 +381,9 @@ def _check_args(args):
         check_output_dir(args.out, '--out')
     except PlanInputError as exc:
         return str(exc)
-    if args.scheduler is not None:
-        if args.scheduler != 'local' and args.jobs is not None:
-            return (f'--jobs {args.jobs} does not apply to --scheduler {args.scheduler!r}: '
-                    "the cluster's workers run the trials (--jobs sizes --scheduler local)")
-        try:
-            import distributed  # noqa: F401
-        except ImportError:
-            from .batch import DASK_MISSING
-            return DASK_MISSING
+    problem = check_batch_arguments(args)
+    if problem:
+        return problem
     options = _check_options(args, algorithms)
     if isinstance(options, str):
         return options
@@ -523,17 +511,6 @@ def _write_outputs(folder, forests, trials, algorithms, args, jobs, options):
     return tables, compact, tests_md
 
 
-def _jobs(args) -> int:
-    """Worker processes: --jobs, by default and at most the cores this process may use."""
-    cores = _cores()
-    jobs = args.jobs or cores
-    if jobs > cores:
-        print(f'grkoa-experiment: --jobs {jobs} capped at {cores}, the cores this process '
-              'may use', file=sys.stderr)
-        jobs = cores
-    return jobs
-
-
 def main(argv=None) -> int:
     """Run ``grkoa-experiment``; return the exit status (2 bad arguments, 130 Ctrl-C)."""
     from ..errors import PlanInputError
@@ -554,14 +531,13 @@ def main(argv=None) -> int:
               'with the same inputs are kept' if args.resume else
               f'grkoa-experiment: starting over; the {found} finished trials of an earlier '
               f'run in {out.journal} are dropped (--resume keeps them)', file=sys.stderr)
-    jobs = _jobs(args) if args.scheduler in (None, 'local') else 0
+    batch = batch_options(args, out.journal, 'grkoa-experiment')
+    jobs = batch['jobs'] if args.scheduler in (None, 'local') else 0
     total = len(forests) * len(algorithms) * args.trials
     try:
         trials = run_trials({f: sc for f, (_, sc) in forests.items()}, algorithms,
                             args.trials, args.population, args.iterations, options[2],
-                            jobs=max(1, jobs), scheduler=args.scheduler,
-                            journal=out.journal, resume=args.resume,
-                            progress=make_progress('trials'))
+                            progress=make_progress('trials'), **batch)
         t_trials = time.perf_counter() - t0
         tables, compact, tests_md = _write_outputs(out.result, forests, trials, algorithms,
                                                    args, jobs, options)
