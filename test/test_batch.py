@@ -42,6 +42,15 @@ def _square(task):
     return {'y': task['x'] ** 2}
 
 
+ATTEMPTS = []
+
+
+def _counted_square(task):
+    """_square, noting each try (for a cluster of threads in this process)."""
+    ATTEMPTS.append(task['id'])
+    return _square(task)
+
+
 def _slow_square(task):
     """Square after a pause; the task 'victim' hangs on its first try, to be killed."""
     if task['id'] == 'victim' and not os.path.exists(task['marker']):
@@ -322,3 +331,16 @@ def test_a_killed_dask_worker_loses_only_its_task_which_is_run_again(tmp_path):
     assert [r['y'] for r in records] == [49] + [i * i for i in range(12)]
     assert records[0]['pid'] != killed[0]                 # run again, by another process
     assert sorted(read_journal(journal)) == sorted(t['id'] for t in tasks)
+
+
+def test_a_task_that_raises_on_dask_is_retried_then_named():
+    distributed = pytest.importorskip('distributed')
+    tasks = [{'id': f't{i}', 'x': i, 'fail': i == 2} for i in range(4)]
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        assert run_batch(_square, tasks[:2], scheduler=client) == [{'y': 0}, {'y': 1}]
+        with pytest.raises(TaskError, match=r"task 't2' failed: ValueError: x=2 refused"):
+            run_batch(_counted_square, tasks, scheduler=client, retries=1)
+        assert ATTEMPTS.count('t2') == 2                  # tried, then tried once more
+        assert client.status == 'running'                 # the caller's client stays open

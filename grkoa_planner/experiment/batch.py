@@ -88,6 +88,7 @@ DASK_MISSING = ("--scheduler needs Dask's distributed scheduler, which is not in
                 'sudo apt install python3-distributed')
 RETRIES = 2            # extra tries of a task that raises, on Dask
 IN_FLIGHT_PER_WORKER = 4   # tasks handed out ahead of the results, per worker
+DASK_WAVE = 256            # at least this many tasks sent to Dask at once
 
 
 class TaskError(RuntimeError):
@@ -174,7 +175,8 @@ def iter_batch(function: Callable[[dict], dict], tasks: Iterable[dict], *, jobs:
     Yield ``(task, record)`` for every task, as they finish (resumed ones first).
 
     ``jobs``: processes of the local pool, or workers of ``scheduler='local'``;
-    ``scheduler``: None (this machine), ``'local'`` or a Dask scheduler's address;
+    ``scheduler``: None (this machine), ``'local'``, a Dask scheduler's address, or a
+    ``distributed.Client`` (left open);
     ``journal``/``resume``: see the module docstring; ``progress``: None, True (a bar on
     stderr) or ``callable(done, total)``; ``retries``: Dask's retries of a raising task.
     """
@@ -277,10 +279,15 @@ def connect(scheduler: str, workers: int):
     """
     Return ``(client, cluster)`` for ``scheduler``; ``cluster`` is None for an address.
 
+    ``scheduler`` may also be a ``distributed.Client`` of the caller's, to run several
+    batches on one cluster; it is returned as it is and left open.
+
     ``'local'`` starts a LocalCluster of ``workers`` single-threaded processes without a
     dashboard; an address that does not answer is refused (PlanInputError, 'scheduler').
     """
     distributed = _distributed()
+    if isinstance(scheduler, distributed.Client):
+        return scheduler, None
     if scheduler == 'local':
         cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
                                            processes=True, dashboard_address=None,
@@ -295,7 +302,13 @@ def connect(scheduler: str, workers: int):
 
 def _dask(function, tasks: List[dict], scheduler: str, workers: int, retries: int
           ) -> Iterator[Tuple[dict, dict]]:
-    """Run ``tasks`` on a Dask cluster, topping up the queue as results come back."""
+    """
+    Run ``tasks`` on a Dask cluster, in waves, collecting the results as they finish.
+
+    A wave is ``client.map`` of many tasks at once, and the results are gathered in the
+    background (``as_completed(with_results=True)``): one round trip per task costs far
+    more than a plan of 10 ms. The next wave goes out while the current one still runs.
+    """
     distributed = _distributed()
     if not tasks:
         return
@@ -307,34 +320,33 @@ def _dask(function, tasks: List[dict], scheduler: str, workers: int, retries: in
             print(f'waiting for a Dask worker to join {scheduler}', file=sys.stderr)
             client.wait_for_workers(1)
             threads = sum(client.nthreads().values())
+        wave = max(DASK_WAVE, IN_FLIGHT_PER_WORKER * threads)
         queue = iter(tasks)
-        finished = distributed.as_completed()
+        finished = distributed.as_completed(with_results=True, raise_errors=False)
 
-        def top_up():
-            while len(pending) < IN_FLIGHT_PER_WORKER * max(1, threads):
-                task = next(queue, None)
-                if task is None:
-                    return
-                fut = client.submit(function, task, pure=False, retries=retries)
-                pending[fut.key] = (fut, task)
-                finished.add(fut)
-        top_up()
-        for fut in finished:
+        def send_wave():
+            batch = [t for _, t in zip(range(wave), queue)]
+            if batch:
+                futures = client.map(function, batch, pure=False, retries=retries)
+                pending.update((f.key, (f, t)) for f, t in zip(futures, batch))
+                finished.update(futures)
+        send_wave()
+        send_wave()
+        for fut, result in finished:
             _, task = pending.pop(fut.key)
-            try:
-                record = fut.result()
-            except Exception as exc:
-                raise TaskError(task['id'], exc) from exc
-            fut.release()
-            yield task, record
-            top_up()
+            if fut.status == 'error':
+                raise TaskError(task['id'], fut.exception())
+            yield task, result
+            if len(pending) < wave:
+                send_wave()
     finally:
         try:
             if pending:
                 client.cancel([f for f, _ in pending.values()])
         except Exception:     # the cluster may be gone already (Ctrl-C reached it too)
             pass
-        client.close()
+        if client is not scheduler:
+            client.close()
         if cluster is not None:
             cluster.close()
 
