@@ -289,8 +289,11 @@ def connect(scheduler: str, workers: int):
     if isinstance(scheduler, distributed.Client):
         return scheduler, None
     if scheduler == 'local':
+        # No dashboard, and the scheduler's small HTTP server (health, metrics) on a free
+        # port rather than 8787, which another cluster may hold.
         cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
                                            processes=True, dashboard_address=None,
+                                           scheduler_kwargs={'dashboard_address': ':0'},
                                            silence_logs=logging.ERROR)
         return distributed.Client(cluster), cluster
     try:
