@@ -26,8 +26,9 @@ to start the LocalCluster (measured on its own), the overhead per task, (Dask - 
 tasks, with and without that start-up, and the worker time spent outside the plans per
 task, (workers x wall - time inside the plans) / tasks; then the CPU time of all the
 processes of each way (this one and its children, reaped), which a busy machine does not
-inflate as it does wall times, and its difference per task. It also checks that both ways gave the same records (all but ``seconds``). A benchmark,
-not a test: on a shared machine the figures are noisy.
+inflate as it does wall times, and its difference per task. It also checks that both ways
+gave the same records (all but ``seconds``). A benchmark, not a test: on a shared machine
+the figures are noisy.
 """
 
 import argparse
@@ -118,7 +119,7 @@ def main(argv=None) -> int:
     cpu_pool, cpu_dask = (min(cpus[n]) for n in ways)
     print(f'\nCPU time (all processes, least of {args.rounds} rounds): {cpu_pool:.2f} s on the '
           f'pool, {cpu_dask:.2f} s on Dask, {1e3 * (cpu_dask - cpu_pool) / len(tasks):.2f} '
-          f'ms more per task on Dask; the cluster\'s start and stop alone take '
+          f"ms more per task on Dask; the cluster's start and stop alone take "
           f'{startup_cpu:.2f} CPU s, so '
           f'{1e3 * (cpu_dask - cpu_pool - startup_cpu) / len(tasks):.2f} ms per task without '
           'them')
