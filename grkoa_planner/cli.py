@@ -22,13 +22,11 @@ a refused file gives one line on stderr naming the file or field, and exit statu
 
 import argparse
 import json
-import os
 import sys
 
 import numpy as np
 
-from .errors import PlanInputError
-from .resources import config_path
+from .resources import check_output_file, config_path
 
 
 PRECEDENCE = ('Settings: a flag given here overrides the same planner.* or cost.* key of the '
@@ -70,40 +68,6 @@ def _plan_parser():
     p.add_argument('--json', action='store_true', help='print the result as one JSON object')
     p.add_argument('--plot', metavar='OUT.png', help='write a PNG of the path over the terrain')
     return p
-
-
-def check_output_file(path: str, flag: str) -> None:
-    """Refuse (PlanInputError, naming ``flag``) an output file that cannot be written."""
-    full = os.path.abspath(path)
-    if os.path.isdir(full):
-        raise PlanInputError(f'{flag} {path!r} is a directory, not a file', flag)
-    if os.path.exists(full):
-        if not os.access(full, os.W_OK):
-            raise PlanInputError(f'{flag} {path!r} is not writable', flag)
-        return
-    _check_creatable(os.path.dirname(full), path, flag)
-
-
-def check_output_dir(path: str, flag: str) -> None:
-    """Refuse an output folder that is a file or cannot be created or written."""
-    full = os.path.abspath(path)
-    if os.path.exists(full):
-        if not os.path.isdir(full):
-            raise PlanInputError(f'{flag} {path!r} is a file, not a folder', flag)
-        if not os.access(full, os.W_OK | os.X_OK):
-            raise PlanInputError(f'{flag} {path!r} is not writable', flag)
-        return
-    _check_creatable(os.path.dirname(full), path, flag)
-
-
-def _check_creatable(folder: str, path: str, flag: str) -> None:
-    """Refuse a path whose nearest existing ancestor is not a writable folder."""
-    while not os.path.exists(folder):
-        folder = os.path.dirname(folder)
-    if not os.path.isdir(folder):
-        raise PlanInputError(f'{flag} {path!r}: {folder!r} is a file, not a folder', flag)
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise PlanInputError(f'{flag} {path!r}: folder {folder!r} is not writable', flag)
 
 
 def plan_main(argv=None):

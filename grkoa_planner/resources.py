@@ -12,10 +12,12 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Where the installed config files are, whichever way the package was installed."""
+"""Files and folders: where the bundled configs are, and whether an output can be written."""
 
 import os
 import sys
+
+from .errors import PlanInputError
 
 PACKAGE = 'grkoa_planner'
 
@@ -44,3 +46,37 @@ def config_path(name='complex_forest.yaml'):
     from .errors import BAD_CONFIG_FILE, PlanInputError
     raise PlanInputError(f'config file {name!r} not found in {share_dirs()}', 'config',
                          BAD_CONFIG_FILE)
+
+
+def check_output_file(path: str, flag: str) -> None:
+    """Refuse (PlanInputError, naming ``flag``) an output file that cannot be written."""
+    full = os.path.abspath(path)
+    if os.path.isdir(full):
+        raise PlanInputError(f'{flag} {path!r} is a directory, not a file', flag)
+    if os.path.exists(full):
+        if not os.access(full, os.W_OK):
+            raise PlanInputError(f'{flag} {path!r} is not writable', flag)
+        return
+    _check_creatable(os.path.dirname(full), path, flag)
+
+
+def check_output_dir(path: str, flag: str) -> None:
+    """Refuse an output folder that is a file or cannot be created or written."""
+    full = os.path.abspath(path)
+    if os.path.exists(full):
+        if not os.path.isdir(full):
+            raise PlanInputError(f'{flag} {path!r} is a file, not a folder', flag)
+        if not os.access(full, os.W_OK | os.X_OK):
+            raise PlanInputError(f'{flag} {path!r} is not writable', flag)
+        return
+    _check_creatable(os.path.dirname(full), path, flag)
+
+
+def _check_creatable(folder: str, path: str, flag: str) -> None:
+    """Refuse a path whose nearest existing ancestor is not a writable folder."""
+    while not os.path.exists(folder):
+        folder = os.path.dirname(folder)
+    if not os.path.isdir(folder):
+        raise PlanInputError(f'{flag} {path!r}: {folder!r} is a file, not a folder', flag)
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise PlanInputError(f'{flag} {path!r}: folder {folder!r} is not writable', flag)

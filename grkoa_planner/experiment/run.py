@@ -67,6 +67,7 @@ from .progress import make_progress
 from .report import compact_table, CONVERGED_LENGTH, markdown_table, paired_tests, \
     summarize, tests_markdown, write_trials_csv
 from ..resources import config_path
+from ..settings import PAPER_MODE
 
 DEFAULT_ALGORITHMS = ('grkoa', 'koa', 'pso', 'woa')
 DEFAULT_CONFIGS = ('simple_forest.yaml', 'complex_forest.yaml')
@@ -143,7 +144,7 @@ def trial_tasks(forests: Mapping[str, Any], algorithms: Sequence[str], trials: i
             # every other column is the paper's algorithm alone, whatever the file says.
             mode = ({'refine': True, 'seeding': 'corridors'}
                     if column.endswith(PIPELINE_SUFFIX)
-                    else {'refine': False, 'seeding': 'random'})
+                    else dict(PAPER_MODE))
             for seed in range(trials):
                 tasks.append({'id': f'{forest}/{column}/{seed}', 'forest': forest,
                               'column': column, 'algorithm': name, 'hyper': dict(hyper),
@@ -375,8 +376,8 @@ def _check_args(args):
         value = getattr(args, name)
         if value is not None and value < low:
             return f'--{name}={value} must be >= {low}'
-    from ..cli import check_output_dir
     from ..errors import PlanInputError
+    from ..resources import check_output_dir
     try:
         check_output_dir(args.out, '--out')
     except PlanInputError as exc:
