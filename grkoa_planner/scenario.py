@@ -64,7 +64,24 @@ _SCALAR_KEYS = {'uav_diameter': 'uav.diameter', 'safety_margin': 'uav.safety_mar
                 'clearance': 'uav.clearance'}
 _THREAT_MODEL_KEYS = {'threats_from_hills': 'threats.from_hills',
                       'hill_radius_scale': 'threats.hill_radius_scale'}
-PARAMETER_NAMES = {**_ARRAY_KEYS, **_VECTOR_KEYS, **_SCALAR_KEYS, **_THREAT_MODEL_KEYS}
+
+# ---- UAV dynamics: the limits of the trajectory's time parametrisation (timing.py) ------
+# Not part of the world a path is checked against: changing them re-times the path only.
+# field -> (parameter name, default, upper limit, description); each must be > 0.
+DYNAMICS = {
+    'max_speed': ('uav.max_speed', 5.0, 1e3,
+                  'Largest speed |v| of the timed trajectory (~/trajectory, the stamps of '
+                  'planned_path), in frame units per second.'),
+    'max_acceleration': ('uav.max_acceleration', 2.0, 1e3,
+                         'Largest acceleration |a| of the timed trajectory, along and across '
+                         'the path together (curvature included), in frame units per '
+                         'second squared.'),
+}
+_DYNAMICS_KEYS = {f: spec[0] for f, spec in DYNAMICS.items()}
+DYNAMICS_NAMES = frozenset(_DYNAMICS_KEYS.values())
+
+PARAMETER_NAMES = {**_ARRAY_KEYS, **_VECTOR_KEYS, **_SCALAR_KEYS, **_THREAT_MODEL_KEYS,
+                   **_DYNAMICS_KEYS}
 
 
 # Physical limits: coordinates, heights and radii within MAX_COORDINATE of the origin (a
@@ -133,6 +150,8 @@ class Scenario:
     frame_id: str = 'map'
     threats_from_hills: bool = False  # every hill is also a threat cylinder
     hill_radius_scale: float = 1.0    # its radius: scale * max(sx, sy)
+    max_speed: float = DYNAMICS['max_speed'][1]                 # uav.max_speed
+    max_acceleration: float = DYNAMICS['max_acceleration'][1]   # uav.max_acceleration
     extra: Mapping[str, Any] = field(default_factory=dict)  # other params (planner.*)
 
     def __post_init__(self):
@@ -181,6 +200,8 @@ class Scenario:
             raise PlanInputError(f'threats.hill_radius_scale={self.hill_radius_scale:g} must '
                                  'be > 0', field='threats.hill_radius_scale')
         self._set_effective_threats()
+        for f, (name, _, hi, _) in DYNAMICS.items():
+            set_(self, f, check_number(name, getattr(self, f), 0.0, hi, lo_open=True))
         if not isinstance(self.frame_id, str) or not self.frame_id:
             raise PlanInputError(f'frame_id={self.frame_id!r} must be a non-empty string',
                                  'frame_id')
@@ -397,6 +418,7 @@ class Scenario:
         out.update({key: float(getattr(self, f)) for f, key in _SCALAR_KEYS.items()})
         out['threats.from_hills'] = self.threats_from_hills
         out['threats.hill_radius_scale'] = self.hill_radius_scale
+        out.update({key: float(getattr(self, f)) for f, key in _DYNAMICS_KEYS.items()})
         out['frame_id'] = self.frame_id
         out.update(self.extra)
         return out

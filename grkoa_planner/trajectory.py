@@ -65,6 +65,20 @@ def _basis(n_waypoints: int, samples: int, degree: int) -> np.ndarray:
     return B
 
 
+def path_spline(control_points) -> BSpline:
+    """
+    Return the clamped B-spline of a control polygon (n_ctrl, 3): u in [0, 1] -> (3,).
+
+    The same curve that ``basis_matrix`` samples (degree 3, lower with fewer than four
+    control points); its ``derivative()`` gives the analytic velocity along u.
+    """
+    ctrl = np.asarray(control_points, dtype=float).reshape(-1, 3)
+    if ctrl.shape[0] < 2:
+        raise ValueError(f'a path spline needs at least 2 control points, not {ctrl.shape[0]}')
+    k = min(3, ctrl.shape[0] - 1)
+    return BSpline(clamped_knots(ctrl.shape[0], k), ctrl, k)
+
+
 class Trajectory:
     """Maps decision vectors (N, 3n) to sampled paths (N, M, 3) for fixed start and goal."""
 
