@@ -28,6 +28,7 @@ ROS_JAZZY = [
     'ros-std-msgs==5.3.6',
     'ros-diagnostic-msgs==5.3.6',
     'ros-visualization-msgs==5.3.6',
+    'ros-trajectory-msgs==5.3.6',
 ]
 
 setup(

@@ -30,6 +30,11 @@ COST_TOPIC = '~/cost'             # std_msgs/Float64, best cost after every iter
 STATUS_TOPIC = '~/status'         # diagnostic_msgs/DiagnosticStatus, one per state change
 GET_PLAN_SERVICE = '~/get_plan'   # nav_msgs/srv/GetPlan
 MARKERS_TOPIC = '~/markers'       # visualization_msgs/MarkerArray, latched: the world
+TRAJECTORY_TOPIC = '~/trajectory'  # trajectory_msgs/MultiDOFJointTrajectory, latched
+ODOM_TOPIC = '~/odom'             # nav_msgs/Odometry: the live start
+# The one "joint" of ~/trajectory: the UAV's body frame, as multirotor trajectory trackers
+# name it.
+TRAJECTORY_JOINT = 'base_link'
 # geometry_msgs/PoseWithCovarianceStamped, RViz "2D Pose Estimate": a second way to set the
 # start. Relative like goal_pose (and like Nav2's AMCL): '/initialpose', RViz's default,
 # for a node without a namespace; '/NS/initialpose' in a namespace, so one RViz tool sets
@@ -47,6 +52,13 @@ POSE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 PATH_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL,
                       history=HistoryPolicy.KEEP_LAST)
+# ~/trajectory is the timed planned_path: latched the same way, and replaced with it.
+TRAJECTORY_QOS = PATH_QOS
+# Odometry streams at the vehicle's rate: the default sensor-data profile (best effort,
+# volatile, depth 5) matches both reliable and best-effort publishers (PX4's bridge, Gazebo
+# and robot_localization publish either), and only the newest message matters.
+ODOM_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Default profile (reliable, volatile, depth 10) for progress and status. The cost topic
 # keeps a deeper queue so that a recorder keeps every iteration of a 50-iteration plan.
 COST_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,

@@ -33,6 +33,7 @@ No optimiser, no planning: just message construction.
 
 from typing import Any, Dict, Optional, Union
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Quaternion
 from nav_msgs.msg import Path
@@ -148,7 +149,8 @@ def direction_quaternions(path: np.ndarray) -> np.ndarray:
 
 
 def path_to_msg(path: np.ndarray, frame_id: str, stamp,
-                goal_orientation: Optional[QuaternionLike] = None) -> Path:
+                goal_orientation: Optional[QuaternionLike] = None,
+                times: Optional[np.ndarray] = None) -> Path:
     """
     (M, 3) points -> nav_msgs/Path; header (frame_id, stamp) on the path and every pose.
 
@@ -156,7 +158,9 @@ def path_to_msg(path: np.ndarray, frame_id: str, stamp,
     An empty array gives an empty Path that still carries the header. Poses face along
     the path (``direction_quaternions``); ``goal_orientation`` (the goal pose's
     orientation), when it is not the identity (``goal_orientation_or_none``), replaces
-    the last pose's, normalised: the UAV ends facing the way the goal asked.
+    the last pose's, normalised: the UAV ends facing the way the goal asked. ``times``
+    (M,), seconds from the start (the timed trajectory's), stamp pose i with ``stamp`` +
+    ``times[i]``; without them every pose carries ``stamp``.
     """
     P = np.asarray(path, dtype=float).reshape(-1, 3)
     msg = Path(header=Header(frame_id=frame_id, stamp=stamp))
@@ -164,13 +168,22 @@ def path_to_msg(path: np.ndarray, frame_id: str, stamp,
     final = goal_orientation_or_none(goal_orientation)
     if final is not None and len(P):
         quats[-1] = final
-    for point, quat in zip(P, quats):
-        pose = PoseStamped(header=Header(frame_id=frame_id, stamp=stamp))
+    if times is not None and len(times) != len(P):
+        raise ValueError(f'times has {len(times)} entries for a path of {len(P)} points')
+    for i, (point, quat) in enumerate(zip(P, quats)):
+        when = stamp if times is None else stamp_after(stamp, times[i])
+        pose = PoseStamped(header=Header(frame_id=frame_id, stamp=when))
         pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, point)
         o = pose.pose.orientation
         o.x, o.y, o.z, o.w = map(float, quat)
         msg.poses.append(pose)
     return msg
+
+
+def stamp_after(stamp, seconds: float) -> Time:
+    """``stamp`` + ``seconds`` (>= 0) as a builtin_interfaces/Time."""
+    ns = stamp.nanosec + int(round(float(seconds) * 1e9))
+    return Time(sec=stamp.sec + ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def msg_to_path(msg: Path) -> np.ndarray:

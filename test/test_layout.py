@@ -30,7 +30,8 @@ ALGORITHMS = 'ALGORITHMS' + '.md'
 BLOCKER = r"""
 import importlib, importlib.abc, sys
 ROS = ('rclpy', 'rcl_interfaces', 'rosidl', 'rmw', 'builtin_interfaces', 'std_msgs',
-       'geometry_msgs', 'nav_msgs', 'diagnostic_msgs', 'visualization_msgs', 'rosbags',
+       'geometry_msgs', 'nav_msgs', 'diagnostic_msgs', 'visualization_msgs',
+       'trajectory_msgs', 'rosbags',
        'ament_index_python', 'launch', 'grkoa_msgs_py')
 
 

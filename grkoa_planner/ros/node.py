@@ -96,12 +96,14 @@ from .parameters import declarations, default_values, HILLS, SCENARIO_NAMES, Set
     settings_from_parameters, THREATS
 from .requests import fmt as _fmt, WORLD_NAMES
 from .signal_watch import SignalWatch
+from .trajectory_topic import dynamics_changes, TrajectoryTopic
 from .worker import LatestRequestWorker, QueueWorker
 from .world_topics import WorldTopics
 from ..errors import BUSY, code_of, field_of, INTERNAL_ERROR, INVALID_PARAMETER, \
     MISSING_PARAMETER, NO_FEASIBLE_PATH, PlanInputError, RESOURCE_LIMIT, SHUTTING_DOWN, \
     WORLD_CHANGED
 from ..planner import plan
+from ..scenario import DYNAMICS_NAMES
 
 WORKER_JOIN_SECONDS = 5.0
 SPIN_PERIOD = 0.05           # seconds; the longest the executor waits without work (and
@@ -194,6 +196,7 @@ class PlannerNode(Node):
         self._status_pub = self.create_publisher(DiagnosticStatus, contract.STATUS_TOPIC,
                                                  contract.STATUS_LATCHED_QOS)
         self._world_topics = WorldTopics(self, self._settings.scenario)
+        self._trajectory = TrajectoryTopic(self)
         self.create_subscription(PoseStamped, contract.GOAL_TOPIC, self._on_goal,
                                  contract.POSE_QOS)
         self.create_subscription(PoseStamped, contract.START_TOPIC, self._on_start,
@@ -443,8 +446,21 @@ class PlannerNode(Node):
         if world:
             self._replan(self._replanner.decide(settings.planner.replan_on_change, withdrawn),
                          settings)
+        if names & DYNAMICS_NAMES:
+            self._retime_latched(settings)
         if names & SCENARIO_NAMES:
             self._world_topics.world_changed(settings.scenario, self._start)
+
+    def _retime_latched(self, settings: Settings) -> None:
+        """New speed or acceleration limits: re-time the latched path (same points)."""
+        with self._world_lock:
+            path = self._trajectory.retime(settings.scenario, self.get_clock().now().to_msg())
+            if path is not None:
+                self._path_pub.publish(path)
+        if path is not None:
+            self._log().info('planned_path and ~/trajectory re-timed for uav.max_speed='
+                             f'{_fmt(settings.scenario.max_speed)}, uav.max_acceleration='
+                             f'{_fmt(settings.scenario.max_acceleration)}')
 
     def _recheck_latched(self, why: str) -> str:
         """
@@ -462,6 +478,7 @@ class PlannerNode(Node):
             frame = self._latched_frame
             self._latched = None
             self._path_pub.publish(self._empty_path(frame))
+            self._trajectory.withdraw(frame, self.get_clock().now().to_msg())
             self._replanner.path_withdrawn()
         self._world_topics.plan_withdrawn()
         text = f'planned_path withdrawn: {why}: {reason}'
@@ -653,11 +670,14 @@ class PlannerNode(Node):
                     PREEMPTED, f'stopped after {contract.GET_PLAN_PATIENCE:g} s of planning '
                     'while other get_plan requests waited')
             if verdict.publish:
-                path = path_to_msg(result.path, request.frame_id,
-                                   self.get_clock().now().to_msg(),
-                                   goal_orientation=request.orientation)
+                path, trajectory = self._trajectory.messages(
+                    self._settings.scenario, request.start, result.waypoints, request.goal,
+                    result.path, request.frame_id, self.get_clock().now().to_msg(),
+                    request.orientation)
                 if request.is_goal:
                     self._path_pub.publish(path)
+                    self._trajectory.publish(trajectory, request.start, result.waypoints,
+                                             request.goal, result.path, request.orientation)
                     self._latched = np.array(result.path)
                     self._latched_frame = request.frame_id
                     self._replanner.path_published(request.number, result.path,
@@ -799,7 +819,8 @@ def validate_change(values: dict, names: set, current: Settings,
     if not world_change and not (names & SCENARIO_NAMES):
         scenario = current.scenario               # nothing of the world to set up again
     elif not world_change:
-        scenario = current.scenario.replace(start=values['start'], goal=values['goal'])
+        scenario = current.scenario.replace(start=values['start'], goal=values['goal'],
+                                            **dynamics_changes(values))
     settings = settings_from_parameters(values, scenario=scenario)
     _keep_world_setup(current.scenario, settings.scenario)
     if world_change and 'start' not in names:

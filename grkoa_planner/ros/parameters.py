@@ -40,7 +40,7 @@ from .requests import LIMITS
 from ..errors import PlanInputError
 from ..planner import build_problem
 from ..resources import config_path
-from ..scenario import MAX_COORDINATE, PARAMETER_NAMES, Scenario
+from ..scenario import DYNAMICS, MAX_COORDINATE, PARAMETER_NAMES, Scenario
 from ..settings import PlannerSettings, Spec, specs
 
 HILLS = ('terrain.hills.x', 'terrain.hills.y', 'terrain.hills.height',
@@ -150,6 +150,10 @@ def declarations() -> List[Tuple[str, Any, ParameterDescriptor]]:
             MAX_COORDINATE)),
         ('uav.clearance', v['uav.clearance'], _describe(
             'Minimum height of the path above the terrain.', 0.0, MAX_COORDINATE)),
+    ]
+    table += [(name, v[name], _describe(doc, 0.0, hi, f'> 0 and <= {hi:g}'))
+              for name, _, hi, doc in DYNAMICS.values()]
+    table += [
         ('start', v['start'], _describe(
             'Default start, used until a start_pose arrives (setting it replaces the current '
             'start).', constraints=point)),
