@@ -30,6 +30,7 @@ COST_TOPIC = '~/cost'             # std_msgs/Float64, best cost after every iter
 STATUS_TOPIC = '~/status'         # diagnostic_msgs/DiagnosticStatus, one per state change
 GET_PLAN_SERVICE = '~/get_plan'   # nav_msgs/srv/GetPlan
 MARKERS_TOPIC = '~/markers'       # visualization_msgs/MarkerArray, latched: the world
+PLAN_MARKERS_TOPIC = '~/plan_markers'  # MarkerArray, latched: start, goal, waypoints, path
 TRAJECTORY_TOPIC = '~/trajectory'  # trajectory_msgs/MultiDOFJointTrajectory, latched
 ODOM_TOPIC = '~/odom'             # nav_msgs/Odometry: the live start
 # The one "joint" of ~/trajectory: the UAV's body frame, as multirotor trajectory trackers
@@ -74,6 +75,9 @@ STATUS_LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 MARKERS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST)
+# The plan's markers: latched the same way, on a topic of their own so that a stream of
+# starts never re-sends the terrain.
+PLAN_MARKERS_QOS = MARKERS_QOS
 # Start poses from RViz: reliable + volatile, as POSE_QOS and for the same reason.
 INITIAL_POSE_QOS = POSE_QOS
 # The diagnostic aggregator subscribes reliable + volatile (the ROS default profile).

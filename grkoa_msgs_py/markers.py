@@ -15,7 +15,10 @@
 """
 The planning world as a ``visualization_msgs/MarkerArray`` for RViz and bag viewers.
 
-``scenario_markers(scenario, ...)`` draws, in the scenario's frame:
+``scenario_markers(scenario, ...)`` draws, in the scenario's frame (the node sends it in
+two parts: ``world_markers``, terrain to labels, on ``~/markers`` when the world changes,
+and ``plan_markers``, start to path, on ``~/plan_markers`` when the start or the plan
+does):
 
 ============================  ==================  ==========================================
 namespace                     type                what
@@ -207,16 +210,40 @@ def scenario_markers(scenario, start: Optional[Sequence[float]] = None,
     ``start`` and ``goal`` default to the scenario's own; ``waypoints`` (n, 3) and ``path``
     (M, 3) are drawn when given and not empty. ``stamp`` defaults to zero time. Sizes of
     spheres, lines and labels follow the box's horizontal extent. The first marker is a
-    DELETEALL, so publishing a new array replaces everything an older one drew.
+    DELETEALL, so publishing a new array replaces everything an older one drew. It is
+    ``world_markers`` followed by ``plan_markers`` without its DELETEALL.
     """
+    world = world_markers(scenario, stamp, terrain_grid)
+    plan = plan_markers(scenario, start, goal, waypoints, path, stamp)
+    return MarkerArray(markers=world.markers + plan.markers[1:])
+
+
+def _frame(scenario, stamp: Optional[Time]):
     header = Header(frame_id=scenario.frame_id, stamp=stamp if stamp is not None else Time())
     lo, hi = np.asarray(scenario.bounds_min, float), np.asarray(scenario.bounds_max, float)
-    extent = float(max(hi[0] - lo[0], hi[1] - lo[1]))
-    sphere, line = 0.025 * extent, 0.004 * extent
+    return header, lo, hi, float(max(hi[0] - lo[0], hi[1] - lo[1]))
+
+
+def world_markers(scenario, stamp: Optional[Time] = None,
+                  terrain_grid: int = TERRAIN_GRID) -> MarkerArray:
+    """The world alone (``~/markers``): DELETEALL, terrain, bounds, threats; large."""
+    header, lo, hi, extent = _frame(scenario, stamp)
     markers = [Marker(header=header, action=Marker.DELETEALL)]
     markers.append(_terrain_marker(header, scenario, terrain_grid))
-    markers.append(_bounds_marker(header, lo, hi, line))
+    markers.append(_bounds_marker(header, lo, hi, 0.004 * extent))
     markers += _threat_markers(header, scenario, lo, hi, 0.03 * extent)
+    return MarkerArray(markers=markers)
+
+
+def plan_markers(scenario, start: Optional[Sequence[float]] = None,
+                 goal: Optional[Sequence[float]] = None,
+                 waypoints: Optional[np.ndarray] = None,
+                 path: Optional[np.ndarray] = None,
+                 stamp: Optional[Time] = None) -> MarkerArray:
+    """The plan alone (``~/plan_markers``): DELETEALL, start, goal, waypoints, path; small."""
+    header, _, _, extent = _frame(scenario, stamp)
+    sphere, line = 0.025 * extent, 0.004 * extent
+    markers = [Marker(header=header, action=Marker.DELETEALL)]
     for ns, point, color in ((NS_START, scenario.start if start is None else start,
                               START_COLOR),
                              (NS_GOAL, scenario.goal if goal is None else goal, GOAL_COLOR)):

@@ -37,6 +37,7 @@ GOAL_EQUALS_START = 'GOAL_EQUALS_START'
 SHUTTING_DOWN = 'SHUTTING_DOWN'                  # the node is stopping
 BUSY = 'BUSY'                                    # too many requests waiting
 BAD_ORIENTATION = 'BAD_ORIENTATION'              # a zero-norm quaternion
+START_STALE = 'START_STALE'                      # the live start (~/odom) is too old
 # Outcomes.
 NO_FEASIBLE_PATH = 'NO_FEASIBLE_PATH'
 WORLD_CHANGED = 'WORLD_CHANGED'                  # a path no longer feasible in the new world

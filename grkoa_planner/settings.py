@@ -346,6 +346,10 @@ class PlannerSettings(_Validated):
     goal_height_above_ground: float = number(
         10.0, "Node only: a goal with z <= 0 (as RViz's 2D Goal Pose sends) is lifted to "
         'this height above the terrain under it (>= uav.clearance).', lo=0.0, hi=1e6)
+    start_timeout: float = number(
+        1.0, 'Node only: a goal is refused (START_STALE) while the start is the last ~/odom '
+        'position and that message arrived more than this many seconds ago (0: never).',
+        lo=0.0, hi=3600.0)
     grkoa: GRKOAHyper = field(default_factory=GRKOAHyper)
     koa: KOAHyper = field(default_factory=KOAHyper)
     pso: PSOHyper = field(default_factory=PSOHyper)

@@ -60,14 +60,15 @@ import yaml
 
 pytestmark = pytest.mark.ros
 
-PATH, COST, STATUS, GOAL, MARKERS = (
+PATH, COST, STATUS, GOAL, MARKERS, PLAN_MARKERS = (
     expand_topic_name(name, contract.NODE_NAME, '/') for name in (
         contract.PATH_TOPIC, contract.COST_TOPIC, contract.STATUS_TOPIC, contract.GOAL_TOPIC,
-        contract.MARKERS_TOPIC))
+        contract.MARKERS_TOPIC, contract.PLAN_MARKERS_TOPIC))
 TYPES = {PATH: ('nav_msgs/msg/Path', Path), COST: ('std_msgs/msg/Float64', Float64),
          STATUS: ('diagnostic_msgs/msg/DiagnosticStatus', DiagnosticStatus),
          GOAL: ('geometry_msgs/msg/PoseStamped', PoseStamped),
-         MARKERS: ('visualization_msgs/msg/MarkerArray', MarkerArray)}
+         MARKERS: ('visualization_msgs/msg/MarkerArray', MarkerArray),
+         PLAN_MARKERS: ('visualization_msgs/msg/MarkerArray', MarkerArray)}
 DEMO_TIMEOUT = 120
 
 
@@ -198,7 +199,7 @@ def test_the_bag_is_rosbag2_v9_mcap_with_the_five_topics(demo, bag, received):
         assert conns[topic].digest == received['topics'][topic]['type_hash']
         assert conns[topic].digest.startswith('RIHS01_')
     counts = {topic: len(v) for topic, v in raw.items()}
-    assert counts == {PATH: 1, COST: 52, STATUS: 2, GOAL: 1, MARKERS: 2}
+    assert counts == {PATH: 1, COST: 52, STATUS: 2, GOAL: 1, MARKERS: 1, PLAN_MARKERS: 2}
     assert {t['topic_metadata']['name']: t['message_count']
             for t in meta['topics_with_message_count']} == counts
 
@@ -207,7 +208,8 @@ def test_the_bag_records_each_publishers_offered_qos(bag):
     conns, _ = bag
     expected = {PATH: (QosDurability.TRANSIENT_LOCAL, 1), COST: (QosDurability.VOLATILE, 100),
                 STATUS: (QosDurability.TRANSIENT_LOCAL, 1), GOAL: (QosDurability.VOLATILE, 10),
-                MARKERS: (QosDurability.TRANSIENT_LOCAL, 1)}
+                MARKERS: (QosDurability.TRANSIENT_LOCAL, 1),
+                PLAN_MARKERS: (QosDurability.TRANSIENT_LOCAL, 1)}
     for topic, (durability, depth) in expected.items():
         (qos,) = conns[topic].ext.offered_qos_profiles
         assert qos.reliability == QosReliability.RELIABLE, topic
@@ -302,14 +304,17 @@ def test_the_statuses_are_planning_then_succeeded(bag, oracle, received):
 # ---- the world in the bag ------------------------------------------------------------------
 def test_the_bag_shows_the_world_and_the_plan(bag, oracle):
     """A viewer (Foxglove) gets terrain, threats and path from the bag alone."""
-    world, after = _bag_messages(bag, MARKERS)
-    for markers in (world, after):
-        spaces = {m.ns for m in markers.markers}
-        assert {'terrain', 'bounds', 'threats', 'start', 'goal'} <= spaces, spaces
+    (world,) = _bag_messages(bag, MARKERS)           # sent once: the world did not change
+    before, after = _bag_messages(bag, PLAN_MARKERS)
+    assert {m.ns for m in world.markers} >= {'terrain', 'bounds', 'threats'}
+    for markers in (before, after):
+        assert {m.ns for m in markers.markers} >= {'start', 'goal'}
+        assert not {m.ns for m in markers.markers} & {'terrain', 'threats'}
+    for markers in (world, before, after):
         assert all(m.header.frame_id == 'map' for m in markers.markers if m.ns)
-    (mesh,) = [m for m in after.markers if m.ns == 'terrain']
+    (mesh,) = [m for m in world.markers if m.ns == 'terrain']
     assert len(mesh.points) % 3 == 0 and len(mesh.points) == len(mesh.colors) > 0
-    assert sum(m.ns == 'threats' for m in after.markers) == 4
+    assert sum(m.ns == 'threats' for m in world.markers) == 4
     (points,) = [m for m in after.markers if m.ns == 'waypoints']
     assert np.allclose([[p.x, p.y, p.z] for p in points.points], oracle.waypoints)
     (line,) = [m for m in after.markers if m.ns == 'path']
@@ -324,6 +329,7 @@ def test_an_mcap_reader_no_one_here_wrote_reads_the_demo_bag(demo):
     assert set(channels) == set(TYPES)
     for topic, (typename, _) in TYPES.items():
         assert channels[topic][0] == typename
-    assert len(messages[COST]) == 52 and len(messages[MARKERS]) == 2
+    assert len(messages[COST]) == 52 and len(messages[MARKERS]) == 1
+    assert len(messages[PLAN_MARKERS]) == 2
     path = messages[PATH][0][1]
     assert len(path.poses) == 100

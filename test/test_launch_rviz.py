@@ -47,8 +47,12 @@ def resolve(name, namespace=''):
 
 
 def entries(config):
+    """Displays by class (a second display of a class by class:name), tools by class."""
     manager = config['Visualization Manager']
-    displays = {d['Class'].split('/')[-1]: d for d in manager['Displays']}
+    displays = {}
+    for d in manager['Displays']:
+        cls = d['Class'].split('/')[-1]
+        displays[cls if cls not in displays else f'{cls}:{d["Name"]}'] = d
     tools = {t['Class'].split('/')[-1]: t for t in manager['Tools']}
     return displays, tools
 
@@ -64,7 +68,9 @@ def test_rviz_shows_the_path_and_the_markers_with_the_latched_qos(rviz, namespac
     config = rviz_config.namespace_topics(rviz, namespace)
     displays, _ = entries(config)
     for cls, name, qos in (('Path', contract.PATH_TOPIC, contract.PATH_QOS),
-                           ('MarkerArray', contract.MARKERS_TOPIC, contract.MARKERS_QOS)):
+                           ('MarkerArray', contract.MARKERS_TOPIC, contract.MARKERS_QOS),
+                           ('MarkerArray:Plan', contract.PLAN_MARKERS_TOPIC,
+                            contract.PLAN_MARKERS_QOS)):
         topic = displays[cls]['Topic']
         assert displays[cls]['Enabled'] is True
         assert topic['Value'] == resolve(name, namespace)

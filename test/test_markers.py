@@ -195,3 +195,28 @@ def test_the_array_survives_cdr_and_ids_are_stable(forest):
     np.testing.assert_array_equal(xyz(back.markers[1].points), xyz(array.markers[1].points))
     again = mk.scenario_markers(forest, waypoints=np.ones((3, 3)))
     assert [(m.ns, m.id) for m in again.markers] == [(m.ns, m.id) for m in array.markers]
+
+
+# ---- the two parts the node sends -------------------------------------------------------------
+def test_the_world_and_the_plan_parts_make_up_the_whole_array(forest):
+    P = np.linspace(forest.start, forest.goal, 50)
+    whole = mk.scenario_markers(forest, waypoints=P[10:40:10], path=P)
+    world = mk.world_markers(forest)
+    plan = mk.plan_markers(forest, waypoints=P[10:40:10], path=P)
+    for part in (world, plan):
+        assert part.markers[0].action == Marker.DELETEALL      # each replaces its own topic's
+    assert [(m.ns, m.id, m.type) for m in world.markers + plan.markers[1:]] == \
+        [(m.ns, m.id, m.type) for m in whole.markers]
+    assert {m.ns for m in world.markers[1:]} == {mk.NS_TERRAIN, mk.NS_BOUNDS, mk.NS_THREATS,
+                                                 mk.NS_COLLISION, mk.NS_SAFETY, mk.NS_LABELS}
+    assert {m.ns for m in plan.markers[1:]} == {mk.NS_START, mk.NS_GOAL, mk.NS_WAYPOINTS,
+                                                mk.NS_PATH}
+
+
+def test_the_plan_part_is_small(forest):
+    # What a streamed start re-sends: the start and the goal (and the plan's path), not the
+    # terrain mesh.
+    P = np.linspace(forest.start, forest.goal, 100)
+    world = len(serialize_message(mk.world_markers(forest)))
+    plan = len(serialize_message(mk.plan_markers(forest, waypoints=P[::20], path=P)))
+    assert plan < 8_000 and world > 100 * plan

@@ -193,3 +193,61 @@ def test_get_plan_answers_carry_the_times_too(node):
     assert np.all(np.diff(t) > 0)
     length = np.linalg.norm(np.diff(msg_to_path(path), axis=0), axis=1).sum()
     assert t[-1] - t[0] >= length / FOREST.max_speed
+
+
+# ---- the start from odometry ------------------------------------------------------------------
+def _odometry(xyz, frame='map'):
+    from nav_msgs.msg import Odometry
+    msg = Odometry()
+    msg.header.frame_id = frame
+    msg.child_frame_id = 'base_link'
+    p = msg.pose.pose.position
+    p.x, p.y, p.z = map(float, xyz)
+    msg.pose.pose.orientation.w = 1.0
+    return msg
+
+
+def test_odometry_is_the_live_start_and_a_stale_one_is_refused(ros_domain):
+    from nav_msgs.msg import Odometry
+    args = ['-r', '__ns:=/odom_test', '-p', 'planner.seed:=3', '-p', 'planner.population:=10',
+            '-p', 'planner.iterations:=5', '-p', 'planner.start_timeout:=0.5']
+    with NodeProcess(args) as proc, PlannerClient(ros_domain, namespace='odom_test') as client:
+        assert client.wait_for_planner(), proc.log()
+        pub = client.node.create_publisher(Odometry, client.name(contract.ODOM_TOPIC),
+                                           contract.ODOM_QOS)
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+        here = (20.0, 12.0, 60.0)
+        # A 20 Hz stream: the goal plans from the latest odometry.
+        since = client.mark()
+        for i in range(10):
+            pub.publish(_odometry((here[0], here[1] + 0.1 * i, here[2])))
+            wait_until(lambda: False, 0.05)
+        client.publish_goal(GOAL)
+        path = client.wait_path(lambda m: len(m.poses) > 0, since, 30.0)
+        assert path is not None, client.statuses_since(since)
+        np.testing.assert_allclose(msg_to_path(path)[0], (here[0], here[1] + 0.9, here[2]))
+        # The stream was quiet: one INFO line for its first start, DEBUG for the others.
+        assert proc.log().count('(odom); it applies') == 1, proc.log()
+        # The odometry stops: a goal 0.5 s later is refused, with the reason.
+        wait_until(lambda: False, 0.8)
+        since = client.mark()
+        client.publish_goal(GOAL)
+        refused = client.wait_status(lambda s: s['source'] == 'goal_pose', since, 10.0)
+        assert refused is not None and refused['state'] == 'rejected', refused
+        assert refused['code'] == 'START_STALE' and 'has the odometry stopped' in \
+            refused['reason']
+        # A bad odometry (wrong frame) is refused like a start_pose, and reported once.
+        since = client.mark()
+        for _ in range(5):
+            pub.publish(_odometry(here, frame='odom'))
+            wait_until(lambda: False, 0.02)
+        wait_until(lambda: False, 0.5)
+        refusals = [s for s in client.statuses_since(since) if s['source'] == 'odom']
+        assert len(refusals) == 1 and refusals[0]['code'] == 'BAD_FRAME', refusals
+        # A start_pose replaces the live start: it is not stale, however old.
+        client.publish_start(here)
+        wait_until(lambda: False, 0.8)
+        since = client.mark()
+        client.publish_goal(GOAL)
+        status = client.wait_outcome(since, timeout=30.0)
+        assert status is not None and status['state'] == 'succeeded', status

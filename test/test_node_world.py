@@ -36,7 +36,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path, parse_status
-from grkoa_msgs_py.markers import NS_PATH, NS_TERRAIN, NS_THREATS, NS_WAYPOINTS
+from grkoa_msgs_py.markers import NS_GOAL, NS_PATH, NS_START, NS_TERRAIN, NS_THREATS, \
+    NS_WAYPOINTS
 from grkoa_planner.cost import check_path
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient, pose
@@ -296,21 +297,34 @@ def test_real_ros2_param_dump_and_load(ros_domain):
 def test_markers_show_the_world_and_follow_changes(ros_domain):
     with planner(ros_domain, 'markers', '-p', f'planner.seed:={SEED}') as (_, client):
         topic = _private_name(contract.MARKERS_TOPIC, 'markers')
-        with subscription(client, MarkerArray, topic, contract.MARKERS_QOS) as got:
-            assert wait_until(lambda: got, 10.0), 'no latched markers'
+        plan_topic = _private_name(contract.PLAN_MARKERS_TOPIC, 'markers')
+        with subscription(client, MarkerArray, topic, contract.MARKERS_QOS) as got, \
+                subscription(client, MarkerArray, plan_topic, contract.PLAN_MARKERS_QOS) as plan:
+            assert wait_until(lambda: got and plan, 10.0), 'no latched markers'
             assert threats_of(got[-1]) == list(range(COMPLEX.n_threats))
             assert any(m.ns == NS_TERRAIN for m in got[-1].markers)
-            n = len(got)
+            assert {m.ns for m in plan[-1].markers} >= {NS_START, NS_GOAL}
             _, path = plan_goal(client, GOAL)
-            assert wait_until(lambda: any(m.ns == NS_WAYPOINTS for m in got[-1].markers),
+            assert wait_until(lambda: any(m.ns == NS_WAYPOINTS for m in plan[-1].markers),
                               10.0)
-            (line,) = [m for m in got[-1].markers if m.ns == NS_PATH]
+            (line,) = [m for m in plan[-1].markers if m.ns == NS_PATH]
             np.testing.assert_allclose([[p.x, p.y, p.z] for p in line.points],
                                        msg_to_path(path))
-            n = len(got)
+            # A stream of starts moves the start marker, and never re-sends the world.
+            n, k = len(got), len(plan)
+            for i in range(20):
+                client.publish_start((10.0 + 0.1 * i, 10.0, 50.0))
+                time.sleep(0.02)
+            assert wait_until(lambda: np.isclose(_start_of(plan[-1])[0], 11.9), 10.0)
+            assert len(got) == n and len(plan) - k < 10      # at most one per 0.25 s
             results = load(client, config_path('simple_forest.yaml'))
             assert all(r.successful for r in results)
             assert wait_until(lambda: len(got) > n and not threats_of(got[-1]), 10.0)
+
+
+def _start_of(markers):
+    (start,) = [m for m in markers.markers if m.ns == NS_START]
+    return np.array([start.pose.position.x, start.pose.position.y, start.pose.position.z])
 
 
 def test_initialpose_sets_the_start(ros_domain):

@@ -104,7 +104,8 @@ def _recorded_topics(client) -> dict:
             client.name(contract.COST_TOPIC): (Float64, contract.COST_QOS),
             client.name(contract.STATUS_TOPIC): (DiagnosticStatus, contract.STATUS_LATCHED_QOS),
             client.name(contract.GOAL_TOPIC): (PoseStamped, contract.POSE_QOS),
-            client.name(contract.MARKERS_TOPIC): (MarkerArray, contract.MARKERS_QOS)}
+            client.name(contract.MARKERS_TOPIC): (MarkerArray, contract.MARKERS_QOS),
+            client.name(contract.PLAN_MARKERS_TOPIC): (MarkerArray, contract.PLAN_MARKERS_QOS)}
 
 
 def _wait(predicate, timeout: float, node: NodeProcess) -> bool:
@@ -145,12 +146,16 @@ def _wait_outcome(client, recorder, node, since, timeout):
     if not _wait(lambda: recorder.count(cost_topic) >= expected, 5.0, node):
         print(f'demo: warning: {recorder.count(cost_topic)} of {expected} cost messages '
               'arrived', file=sys.stderr)
-    # The world's markers: the latched ones from before the goal, then the node's update
-    # with the plan's start, goal, waypoints and path (it republishes at most every 0.25 s).
+    # The world's markers (latched, once), and the plan's: the latched ones from before the
+    # goal, then the node's update with the plan's start, goal, waypoints and path (it
+    # republishes at most every 0.25 s).
     markers_topic = client.name(contract.MARKERS_TOPIC)
-    if not _wait(lambda: recorder.count(markers_topic) >= 2, 5.0, node):
-        print(f'demo: warning: {recorder.count(markers_topic)} marker arrays arrived, not 2 '
-              '(the world and the plan)', file=sys.stderr)
+    plan_topic = client.name(contract.PLAN_MARKERS_TOPIC)
+    if not _wait(lambda: recorder.count(markers_topic) >= 1
+                 and recorder.count(plan_topic) >= 2, 5.0, node):
+        print(f'demo: warning: {recorder.count(markers_topic)} world and '
+              f'{recorder.count(plan_topic)} plan marker arrays arrived, not 1 and 2',
+              file=sys.stderr)
     time.sleep(0.2)                    # anything still in flight
     return status, client.paths_since(since)[-1][1]
 
@@ -186,7 +191,8 @@ def run(args) -> str:
             PlannerClient(domain, name='grkoa_demo_client') as client:
         topics = _recorded_topics(client)
         recorder = recording.Recorder(client.node, topics,
-                                      keep_latched=[client.name(contract.MARKERS_TOPIC)])
+                                      keep_latched=[client.name(contract.MARKERS_TOPIC),
+                                                    client.name(contract.PLAN_MARKERS_TOPIC)])
         if not (node.wait_log('ready:', READY_TIMEOUT) and client.wait_for_planner(READY_TIMEOUT)
                 and _wait(recorder.matched, READY_TIMEOUT, node)):
             node.check_alive()

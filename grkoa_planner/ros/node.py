@@ -74,7 +74,8 @@ from grkoa_msgs_py.convert import (FAILED, goal_orientation_or_none,
                                    initial_pose_to_pose_stamped, path_to_msg, PLANNING,
                                    pose_to_array, PREEMPTED, REJECTED, status_msg, SUCCEEDED,
                                    WITHDRAWN)
-from nav_msgs.msg import Path
+from grkoa_msgs_py.trajectory import odometry_to_pose_stamped
+from nav_msgs.msg import Odometry, Path
 from nav_msgs.srv import GetPlan
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -90,6 +91,7 @@ from rclpy.task import Future
 from std_msgs.msg import Float64
 
 from . import replan, requests
+from .live_start import LiveStart
 from .parameter_service import expand_world_request, normalise_empty_arrays, startup_arrays, \
     TransactionalParameterService
 from .parameters import declarations, default_values, HILLS, SCENARIO_NAMES, Settings, \
@@ -203,6 +205,9 @@ class PlannerNode(Node):
                                  contract.POSE_QOS)
         self.create_subscription(PoseWithCovarianceStamped, contract.INITIAL_POSE_TOPIC,
                                  self._on_initial_pose, contract.INITIAL_POSE_QOS)
+        self._live = LiveStart()
+        self.create_subscription(Odometry, contract.ODOM_TOPIC, self._on_odom,
+                                 contract.ODOM_QOS)
         self.create_service(GetPlan, contract.GET_PLAN_SERVICE, self._on_get_plan,
                             qos_profile=contract.GET_PLAN_QOS,
                             callback_group=ReentrantCallbackGroup())
@@ -524,6 +529,8 @@ class PlannerNode(Node):
             settings = self._settings
             goal = self._checked('goal_pose', msg, settings, lift=True)
             start = self._start
+            self._live.check('goal_pose', start, time.monotonic(),
+                             settings.planner.start_timeout)
             requests.check_distinct('goal_pose', start, goal)
             request = _Request(next(self._ids), 'goal_pose', start, goal, settings,
                                self._world,
@@ -539,12 +546,22 @@ class PlannerNode(Node):
             # RViz's 2D Pose Estimate sends z = 0: lifted above the ground like a goal.
             start = self._checked(source, msg, self._settings, lift=source == 'initialpose')
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
-            self._reject(source, exc, msg)
+            if self._live.should_report(source, code_of(exc, INTERNAL_ERROR),
+                                        time.monotonic()):
+                self._reject(source, exc, msg)
             return
         self._start = start
         self._world_topics.start_changed(start)
-        self._log().info(f'start set to {_fmt(start)} ({source}); it applies from the next '
-                         'goal')
+        text = f'start set to {_fmt(start)} ({source}); it applies from the next goal'
+        # A stream (start_pose, ~/odom at the vehicle's rate) logs its first start only.
+        if self._live.started(start, source, time.monotonic()):
+            self._log().info(text)
+        else:
+            self._log().debug(text)
+
+    def _on_odom(self, msg: Odometry) -> None:
+        """Take the live start from the vehicle's odometry, checked as a start_pose."""
+        self._on_start(odometry_to_pose_stamped(msg), source='odom')
 
     def _on_initial_pose(self, msg: PoseWithCovarianceStamped) -> None:
         """Take a start from RViz's "2D Pose Estimate", checked as a start_pose."""
@@ -566,6 +583,8 @@ class PlannerNode(Node):
                 raise PlanInputError('get_plan arrived during shutdown', code=SHUTTING_DOWN)
             start = (self._start if not request.start.header.frame_id else
                      self._checked('get_plan.start', request.start, settings, lift=False))
+            self._live.check('get_plan', start, time.monotonic(),
+                             settings.planner.start_timeout)
             goal = (settings.scenario.goal if not request.goal.header.frame_id else
                     self._checked('get_plan.goal', request.goal, settings, lift=True))
             requests.check_distinct('get_plan.goal', start, goal)

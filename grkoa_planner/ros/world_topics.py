@@ -15,14 +15,18 @@
 """
 The node's topics for tools: ``~/markers`` (the world for RViz and bags) and ``/diagnostics``.
 
-- ``~/markers`` (``visualization_msgs/MarkerArray``, latched): terrain mesh, bounds, threats
-  with their collision and safety bands, start, goal, and the waypoints and path of the
-  latched plan. Republished whenever the scenario changes (a parameter change), the start
-  changes, a path is published or withdrawn. Each array starts with a DELETEALL, so the
-  newest one replaces whatever an older one drew. Building and sending one takes about
-  0.1 s (the terrain mesh is some 20 000 points), so a thread of its own does it, at most
-  once per ``MARKERS_MIN_PERIOD``, always for the newest state: neither the executor nor
-  the planning thread waits for it, and a burst of changes costs one array.
+- ``~/markers`` (``visualization_msgs/MarkerArray``, latched): the world, terrain mesh,
+  bounds, threats with their collision and safety bands (some 840 KB for the complex
+  forest). Republished only when the scenario changes (a parameter change).
+- ``~/plan_markers`` (the same type and QoS): start, goal, and the waypoints and path of
+  the latched plan (under 4 KB). Republished when the start changes, a path is published
+  or withdrawn, and with the world. A start streamed at the vehicle's rate sends these
+  small arrays only, at most one per ``MARKERS_MIN_PERIOD``.
+- Each array starts with a DELETEALL, so the newest one of a topic replaces whatever an
+  older one of that topic drew. Building the world takes about 0.1 s (the terrain mesh is
+  some 20 000 points), so a thread of its own builds and sends both, at most once per
+  ``MARKERS_MIN_PERIOD``, always for the newest state: neither the executor nor the
+  planning thread waits for it, and a burst of changes costs one array.
 - ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``): every ``~/status`` message again,
   as one status named after the node's full name (namespace included, e.g.
   ``/uav1/grkoa_planner``), and the last one once a second, so that the diagnostic
@@ -35,7 +39,7 @@ from typing import Optional
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import diagnostics_array
-from grkoa_msgs_py.markers import scenario_markers
+from grkoa_msgs_py.markers import plan_markers, world_markers
 import numpy as np
 from visualization_msgs.msg import MarkerArray
 
@@ -57,6 +61,9 @@ class WorldTopics:
         self._last_status: Optional[DiagnosticStatus] = None
         self._markers_pub = node.create_publisher(MarkerArray, contract.MARKERS_TOPIC,
                                                   contract.MARKERS_QOS)
+        self._plan_pub = node.create_publisher(MarkerArray, contract.PLAN_MARKERS_TOPIC,
+                                               contract.PLAN_MARKERS_QOS)
+        self._world_dirty = True              # the world array is out of date
         self._diagnostics_pub = node.create_publisher(
             DiagnosticArray, contract.DIAGNOSTICS_TOPIC, contract.DIAGNOSTICS_QOS)
         self._timer = node.create_timer(DIAGNOSTICS_PERIOD, self._repeat_status)
@@ -76,6 +83,8 @@ class WorldTopics:
     def world_changed(self, scenario, start=None) -> None:
         """Republish the world for a new scenario (and the start to show)."""
         with self._lock:
+            if not _same_drawing(self._scenario, scenario):
+                self._world_dirty = True      # not for a new start, goal or UAV limit
             self._scenario = scenario
             if start is not None:
                 self._start = np.asarray(start, dtype=float)
@@ -113,11 +122,15 @@ class WorldTopics:
             with self._lock:
                 scenario, start, goal = self._scenario, self._start, self._goal
                 waypoints, path = self._waypoints, self._path
+                world, self._world_dirty = self._world_dirty, False
             try:
-                msg = scenario_markers(scenario, start=start, goal=goal, waypoints=waypoints,
-                                       path=path)
+                # The world first: a viewer shows the plan over the terrain it belongs to.
+                if world and not self._stopping.is_set() and self._node.context.ok():
+                    self._markers_pub.publish(world_markers(scenario))
+                msg = plan_markers(scenario, start=start, goal=goal, waypoints=waypoints,
+                                   path=path)
                 if not self._stopping.is_set() and self._node.context.ok():
-                    self._markers_pub.publish(msg)
+                    self._plan_pub.publish(msg)
             except Exception as exc:  # noqa: BLE001 - markers must never stop the node
                 if self._node.context.ok() and not self._stopping.is_set():
                     self._node.get_logger().error(f'~/markers not published: {exc}')
@@ -143,3 +156,23 @@ class WorldTopics:
         self._diagnostics_pub.publish(diagnostics_array(
             status, self._node.get_fully_qualified_name(),
             self._node.get_clock().now().to_msg()))
+
+
+# What world_markers draws: the same values draw the same world array.
+_DRAWN = ('frame_id', 'bounds_min', 'bounds_max', 'hills_x', 'hills_y', 'hills_height',
+          'hills_spread_x', 'hills_spread_y', 'effective_threats_x', 'effective_threats_y',
+          'effective_threats_radius', 'uav_diameter', 'safety_margin', 'n_threats')
+
+
+def _same_drawing(a, b) -> bool:
+    """Whether two scenarios draw the same world markers."""
+    if a is b:
+        return True
+    for name in _DRAWN:
+        x, y = getattr(a, name), getattr(b, name)
+        if isinstance(x, str) or isinstance(y, str):
+            if x != y:
+                return False
+        elif not np.array_equal(np.asarray(x), np.asarray(y)):
+            return False
+    return True
