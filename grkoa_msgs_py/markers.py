@@ -226,7 +226,7 @@ def _frame(scenario, stamp: Optional[Time]):
 
 def world_markers(scenario, stamp: Optional[Time] = None,
                   terrain_grid: int = TERRAIN_GRID) -> MarkerArray:
-    """The world alone (``~/markers``): DELETEALL, terrain, bounds, threats; large."""
+    """Build the world alone (``~/markers``): DELETEALL, terrain, bounds, threats; large."""
     header, lo, hi, extent = _frame(scenario, stamp)
     markers = [Marker(header=header, action=Marker.DELETEALL)]
     markers.append(_terrain_marker(header, scenario, terrain_grid))
@@ -240,7 +240,7 @@ def plan_markers(scenario, start: Optional[Sequence[float]] = None,
                  waypoints: Optional[np.ndarray] = None,
                  path: Optional[np.ndarray] = None,
                  stamp: Optional[Time] = None) -> MarkerArray:
-    """The plan alone (``~/plan_markers``): DELETEALL, start, goal, waypoints, path; small."""
+    """Build the plan alone (``~/plan_markers``): DELETEALL, start, goal, waypoints, path."""
     header, _, _, extent = _frame(scenario, stamp)
     sphere, line = 0.025 * extent, 0.004 * extent
     markers = [Marker(header=header, action=Marker.DELETEALL)]

@@ -89,7 +89,7 @@ def trajectory_to_msg(timed, frame_id: str, stamp: Time,
 
 
 def msg_to_trajectory(msg: MultiDOFJointTrajectory) -> Dict[str, np.ndarray]:
-    """Arrays of a MultiDOFJointTrajectory: t (M,), position, velocity, acceleration (M, 3), yaw."""
+    """Return the arrays of a MultiDOFJointTrajectory: t, position, velocity, ..., yaw."""
     def vec(v):
         return [v.x, v.y, v.z]
     pts = msg.points
@@ -108,5 +108,5 @@ def odometry_to_pose_stamped(msg) -> PoseStamped:
 
 
 def stamp_seconds(stamp: Optional[Time]) -> float:
-    """A builtin_interfaces/Time as seconds (float)."""
+    """Return a builtin_interfaces/Time as seconds (float)."""
     return 0.0 if stamp is None else stamp.sec + stamp.nanosec / _NS

@@ -45,6 +45,7 @@ from grkoa_planner.demo.run import DEFAULT_SEED
 from grkoa_planner.planner import plan
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.parameters import default_values, settings_from_parameters
+from grkoa_planner.ros.trajectory_topic import timed_plan
 from grkoa_planner.scenario import Scenario
 from nav_msgs.msg import Path
 import numpy as np
@@ -276,12 +277,16 @@ def oracle(received):
                 goal=np.array(received['goal']), **settings.plan_arguments())
 
 
-def test_the_path_is_the_plan_for_that_seed(bag, oracle):
+def test_the_path_is_the_plan_for_that_seed(bag, oracle, received):
     (path,) = _bag_messages(bag, PATH)
     assert oracle.feasible
     assert path.header.frame_id == 'map'
     assert path.header.stamp.sec > 0
-    assert path == path_to_msg(oracle.path, 'map', path.header.stamp)
+    # Its poses are stamped with the times of the plan's timed trajectory.
+    scenario = Scenario.from_yaml(received['config'])
+    timed = timed_plan(scenario, scenario.start, oracle.waypoints, np.array(received['goal']),
+                       oracle.path)
+    assert path == path_to_msg(oracle.path, 'map', path.header.stamp, times=timed.t)
 
 
 def test_the_costs_are_the_plans_history(bag, oracle):

@@ -47,7 +47,7 @@ def resolve(name, namespace=''):
 
 
 def entries(config):
-    """Displays by class (a second display of a class by class:name), tools by class."""
+    """Map displays by class (a second one of a class by class:name), tools by class."""
     manager = config['Visualization Manager']
     displays = {}
     for d in manager['Displays']:

@@ -83,7 +83,7 @@ def node(ros_domain):
 
 
 def _seconds(stamp, since=None) -> float:
-    """A stamp in seconds (after ``since``: exact to the nanosecond, not to 1e-7)."""
+    """Return a stamp in seconds (after ``since``: exact to the nanosecond, not 1e-7)."""
     ns = Time.from_msg(stamp).nanoseconds
     return (ns - (0 if since is None else Time.from_msg(since).nanoseconds)) * 1e-9
 

@@ -457,7 +457,7 @@ class PlannerNode(Node):
             self._world_topics.world_changed(settings.scenario, self._start)
 
     def _retime_latched(self, settings: Settings) -> None:
-        """New speed or acceleration limits: re-time the latched path (same points)."""
+        """Re-time the latched path for new speed or acceleration limits (same points)."""
         with self._world_lock:
             path = self._trajectory.retime(settings.scenario, self.get_clock().now().to_msg())
             if path is not None:
