@@ -32,8 +32,10 @@ solved here as TOPP-RA does, by reachability on a grid of u:
   ``|q'_j w_j + q''_j x_j| <= A`` and ``|q'_{j+1} w_j + q''_{j+1} x_{j+1}| <= A``, with
   ``w_j = (x_{j+1} - x_j) / (2 du)``. Both are convex in (x_j, x_{j+1});
 - a backward pass computes the controllable bounds ``K_j`` (the largest x_j from which the
-  rest of the path can still be flown and end at rest, ``K_N = 0``; x_j <= the speed limit),
-  by bisection on x_j, each trial a closed-form interval of x_{j+1};
+  rest of the path can still be flown and end at rest, ``K_N = 0``; x_j <= the speed limit):
+  the speed limit if it is controllable, else the largest x_j that reaches x_{j+1} = K_{j+1}
+  (closed form; exact when the bound is a deceleration), else by bisection on x_j, each
+  trial a closed-form interval of x_{j+1};
 - a forward pass from rest (``x_0 = 0``) takes on each interval the largest x_{j+1} within
   ``K_{j+1}``: the greedy, time-optimal choice on this grid, never a dead end.
 
@@ -64,7 +66,7 @@ from .settings import check_integer, check_number
 from .trajectory import path_spline
 
 # Grid intervals at least (the path's sample intervals are subdivided up to this many).
-DEFAULT_RESOLUTION = 400
+DEFAULT_RESOLUTION = 200
 # The passes plan to this fraction of each limit, so that rounding in the closed-form
 # roots cannot put a sample above the limit itself.
 _MARGIN = 1.0 - 1e-9
@@ -189,8 +191,11 @@ def _profile(u: np.ndarray, q1: np.ndarray, q2: np.ndarray, V: float, A: float):
         K[j] = _largest_start(j, cons, A2, K[j + 1], cap[j])
     x = [0.0] * (N + 1)
     for j in range(N):
-        lo, hi = _next_interval(j, cons, A2, x[j], K[j + 1])
-        x[j + 1] = max(0.0, min(hi, K[j + 1])) if hi >= lo else min(x[j], K[j + 1])
+        lo, hi = _next_interval(j, cons, A2, x[j], math.inf)
+        # The largest x_{j+1} within K_{j+1}. Its interval is never empty but for rounding
+        # (x_j or K_{j+1} on a constraint's boundary): then the nearest end is taken.
+        y = min(hi, K[j + 1]) if lo <= K[j + 1] else K[j + 1]
+        x[j + 1] = max(0.0, y) if lo <= hi else min(max(0.0, 0.5 * (lo + hi)), K[j + 1])
     x = np.array(x)
     return x, np.diff(x) / (2.0 * du)
 
@@ -245,6 +250,15 @@ def _largest_start(j: int, cons, A2: float, upper: float, cap: float) -> float:
     """
     if math.isfinite(cap) and _feasible_start(j, cons, A2, cap, upper):
         return cap
+    # Usually the bound is set by having to slow down to ``upper``: then the largest x_j is
+    # the top of the x_j-interval that reaches exactly x_{j+1} = upper (closed form). It is
+    # feasible in every case, if not always the largest; bisection otherwise.
+    lo, hi = 0.0, cap
+    for aa, ab, bb in cons:
+        r_lo, r_hi = _roots(bb[j], ab[j], aa[j], A2, upper)   # |a x + b upper| <= A in x
+        lo, hi = max(lo, r_lo), min(hi, r_hi)
+    if 0.0 < hi <= cap and lo <= hi:
+        return hi * (1.0 - 1e-12)     # just inside the constraints' boundary
     lo = 0.0
     hi = cap if math.isfinite(cap) else 1.0
     for _ in range(_BISECTIONS * 16):

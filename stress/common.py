@@ -232,6 +232,10 @@ class Session:
         args = ['--params-file', self.params_file(overrides)]
         if ns:
             args += ['-r', f'__ns:=/{ns}']
+        # The node logs each start of a stream at DEBUG after the first: the checks that
+        # wait for "start set to" read the node's own logger at DEBUG.
+        logger = '.'.join(part for part in (ns.replace('/', '.'), 'grkoa_planner') if part)
+        args += ['--log-level', f'{logger}:=debug']
         planner = Planner(args)
         self.planners.append(planner)
         return planner
@@ -300,8 +304,15 @@ def path_problems(world: World, msg, start=None, goal=None) -> List[str]:
         problems.append(f'frame_id {msg.header.frame_id!r}')
     if msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0:
         problems.append('zero stamp')
-    if any(p.header != msg.header for p in msg.poses):
-        problems.append('a pose header differs from the path header')
+    # Every pose is in the path's frame, stamped with its time along the trajectory: the
+    # first at the path's stamp, then strictly later and later.
+    if any(p.header.frame_id != msg.header.frame_id for p in msg.poses):
+        problems.append('a pose frame differs from the path frame')
+    ns = [p.header.stamp.sec * 1_000_000_000 + p.header.stamp.nanosec for p in msg.poses]
+    if ns and ns[0] != msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec:
+        problems.append('the first pose is not stamped with the path stamp')
+    if any(b <= a for a, b in zip(ns, ns[1:])):
+        problems.append('pose stamps do not increase along the path')
     if start is not None and len(P) and not np.allclose(P[0], start, atol=1e-9):
         problems.append(f'first pose {P[0].tolist()} is not the start {list(start)}')
     if goal is not None and len(P) and not np.allclose(P[-1], goal, atol=1e-9):

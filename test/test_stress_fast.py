@@ -191,7 +191,7 @@ def test_world_changes_judge_flags_a_path_infeasible_in_its_world():
     blocked = world_changes._world_with(WORLD, [(50.0, 60.0, 5.0)])
     changer = world_changes.Changer(None, open_sky, 1.0, 0)
     changer.worlds, changer.times = [open_sky, blocked], [0.0, 1.0]
-    msg = path_to_msg(P, 'map', Time(sec=1))
+    msg = path_to_msg(P, 'map', Time(sec=1), times=0.5 * np.arange(len(P)))
     for world, expected in ((0, 0), (1, 1)):
         status = {'state': 'succeeded', 'source': 'goal_pose', 'goal': P[-1], 'world': world}
         bad, *_ = world_changes._judge(changer, Fake([(2.0, msg)], [status]), None, open_sky)

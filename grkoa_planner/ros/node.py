@@ -676,6 +676,11 @@ class PlannerNode(Node):
                   'seconds': result.seconds, 'evaluations': result.evaluations,
                   'seed': result.seed, 'algorithm': result.algorithm}
         path = None
+        # Timed outside the world lock (the timing needs the limits only); timed again
+        # under it in the rare case that the limits changed meanwhile.
+        timing = self._settings.scenario
+        timed = (self._timed_messages(request, result, timing)
+                 if result.feasible and not result.stopped else None)
         with self._world_lock:
             world_reason = None
             if self._world != request.world:
@@ -689,10 +694,10 @@ class PlannerNode(Node):
                     PREEMPTED, f'stopped after {contract.GET_PLAN_PATIENCE:g} s of planning '
                     'while other get_plan requests waited')
             if verdict.publish:
-                path, trajectory = self._trajectory.messages(
-                    self._settings.scenario, request.start, result.waypoints, request.goal,
-                    result.path, request.frame_id, self.get_clock().now().to_msg(),
-                    request.orientation)
+                if timed is None or not self._trajectory.same_limits(
+                        timing, self._settings.scenario):
+                    timed = self._timed_messages(request, result, self._settings.scenario)
+                path, trajectory = timed
                 if request.is_goal:
                     self._path_pub.publish(path)
                     self._trajectory.publish(trajectory, request.start, result.waypoints,
@@ -719,6 +724,12 @@ class PlannerNode(Node):
         self._finish(request, verdict.state, reason, code=code, **values)
         if verdict.state == FAILED and request.is_goal:
             self._recheck_latched(f'request {request.number} failed')
+
+    def _timed_messages(self, request: _Request, result, scenario) -> tuple:
+        """Return the stamped Path and the trajectory of a result (not published)."""
+        return self._trajectory.messages(scenario, request.start, result.waypoints,
+                                         request.goal, result.path, request.frame_id,
+                                         self.get_clock().now().to_msg(), request.orientation)
 
     def _abandon(self, request: _Request) -> None:
         self._log().info(f'request {request.number} abandoned: shutting down')
