@@ -32,7 +32,7 @@ Timed paths <-> messages: ``~/trajectory``, the stamps of ``planned_path``, odom
 from typing import Dict, Optional
 
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import PoseStamped, Quaternion, Transform, Twist, Vector3
+from geometry_msgs.msg import PoseStamped, Transform, Twist
 import numpy as np
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
@@ -60,14 +60,6 @@ def yaw_of(q) -> float:
     return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
-def _yaw_quaternion(yaw: float) -> Quaternion:
-    return Quaternion(x=0.0, y=0.0, z=float(np.sin(yaw / 2.0)), w=float(np.cos(yaw / 2.0)))
-
-
-def _vec(v) -> Vector3:
-    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
-
-
 def trajectory_to_msg(timed, frame_id: str, stamp: Time,
                       joint: str = TRAJECTORY_JOINT) -> MultiDOFJointTrajectory:
     """Build the MultiDOFJointTrajectory of a TimedPath (None: the empty one)."""
@@ -75,15 +67,28 @@ def trajectory_to_msg(timed, frame_id: str, stamp: Time,
                                   joint_names=[joint])
     if timed is None:
         return msg
-    for i in range(len(timed.t)):
-        point = MultiDOFJointTrajectoryPoint(
-            transforms=[Transform(translation=_vec(timed.position[i]),
-                                  rotation=_yaw_quaternion(timed.yaw[i]))],
-            velocities=[Twist(linear=_vec(timed.velocity[i]),
-                              angular=Vector3(z=float(timed.yaw_rate[i])))],
-            accelerations=[Twist(linear=_vec(timed.acceleration[i]),
-                                 angular=Vector3(z=float(timed.yaw_acceleration[i])))],
-            time_from_start=duration(timed.t[i]))
+    half = 0.5 * np.asarray(timed.yaw, dtype=float)
+    rows = zip(timed.position.tolist(), timed.velocity.tolist(),
+               timed.acceleration.tolist(), np.sin(half).tolist(), np.cos(half).tolist(),
+               timed.yaw_rate.tolist(), timed.yaw_acceleration.tolist(), timed.t.tolist())
+    # Fields set in place: about a third faster than nested constructors, for 100s of points.
+    for p, v, a, qz, qw, rate, yaw_acc, t in rows:
+        point = MultiDOFJointTrajectoryPoint()
+        transform = Transform()
+        tr = transform.translation
+        tr.x, tr.y, tr.z = p
+        transform.rotation.z, transform.rotation.w = qz, qw       # the heading: yaw only
+        velocity, acceleration = Twist(), Twist()
+        lin = velocity.linear
+        lin.x, lin.y, lin.z = v
+        velocity.angular.z = rate
+        lin = acceleration.linear
+        lin.x, lin.y, lin.z = a
+        acceleration.angular.z = yaw_acc
+        point.transforms = [transform]
+        point.velocities = [velocity]
+        point.accelerations = [acceleration]
+        point.time_from_start = duration(t)
         msg.points.append(point)
     return msg
 

@@ -676,11 +676,6 @@ class PlannerNode(Node):
                   'seconds': result.seconds, 'evaluations': result.evaluations,
                   'seed': result.seed, 'algorithm': result.algorithm}
         path = None
-        # Timed outside the world lock (the timing needs the limits only); timed again
-        # under it in the rare case that the limits changed meanwhile.
-        timing = self._settings.scenario
-        timed = (self._timed_messages(request, result, timing)
-                 if result.feasible and not result.stopped else None)
         with self._world_lock:
             world_reason = None
             if self._world != request.world:
@@ -694,10 +689,9 @@ class PlannerNode(Node):
                     PREEMPTED, f'stopped after {contract.GET_PLAN_PATIENCE:g} s of planning '
                     'while other get_plan requests waited')
             if verdict.publish:
-                if timed is None or not self._trajectory.same_limits(
-                        timing, self._settings.scenario):
-                    timed = self._timed_messages(request, result, self._settings.scenario)
-                path, trajectory = timed
+                # Timed under the current limits (a few ms; the verdict stands meanwhile).
+                path, trajectory = self._timed_messages(request, result,
+                                                        self._settings.scenario)
                 if request.is_goal:
                     self._path_pub.publish(path)
                     self._trajectory.publish(trajectory, request.start, result.waypoints,

@@ -83,11 +83,6 @@ class TrajectoryTopic:
         self._pub = node.create_publisher(MultiDOFJointTrajectory, contract.TRAJECTORY_TOPIC,
                                           contract.TRAJECTORY_QOS)
 
-    @staticmethod
-    def same_limits(a, b) -> bool:
-        """Whether two scenarios time a path alike (the same speed and acceleration)."""
-        return all(getattr(a, f) == getattr(b, f) for f in DYNAMICS)
-
     def messages(self, scenario, start, waypoints, goal, path: np.ndarray, frame_id: str,
                  stamp, orientation=None) -> Tuple[Path, MultiDOFJointTrajectory]:
         """Return the stamped Path and the trajectory of a plan (nothing is published)."""
