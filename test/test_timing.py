@@ -169,3 +169,20 @@ def test_the_scenario_carries_the_limits_with_their_ranges():
     with pytest.raises(PlanInputError) as err:
         Scenario.from_dict({**params, 'uav.max_acceleration': 2000.0})
     assert err.value.field == 'uav.max_acceleration'
+
+
+@pytest.mark.parametrize('options', [{'refine': False, 'seeding': 'random'},
+                                     {'more_waypoints': 8}])
+def test_the_waypoints_of_every_mode_time_the_published_path(options):
+    # The paper's mode and the pipeline with more waypoints: result.waypoints are the
+    # control points of result.path, so the timed samples are the path's points.
+    from grkoa_planner.settings import PlannerSettings
+    scenario = Scenario.from_yaml(config_path('complex_forest.yaml'))
+    kwargs = dict(options)
+    if 'more_waypoints' in kwargs:
+        kwargs = {'settings': PlannerSettings(more_waypoints=kwargs['more_waypoints'])}
+    result = plan(scenario, start=scenario.start, goal=scenario.goal, seed=2, population=20,
+                  iterations=10, **kwargs)
+    tp = time_waypoints(scenario.start, result.waypoints, scenario.goal, 5.0, 2.0,
+                        samples=len(result.path))
+    np.testing.assert_allclose(tp.position, result.path, atol=1e-9)
