@@ -30,6 +30,10 @@
     # 2 units of clearance above the canopy model: twice the UAV diameter, small against
     # the 70-150 unit hills, so it changes which valleys are open only where a path grazes.
     uav.clearance: 2.0
+    # Limits of the timed trajectory (~/trajectory, the stamps of planned_path): |v| and
+    # |a| (along and across the path) in units per second and per second squared.
+    uav.max_speed: 5.0
+    uav.max_acceleration: 2.0
     start: [10.0, 10.0, 50.0]
     goal: [94.0, 89.0, 150.0]
     planner.algorithm: grkoa

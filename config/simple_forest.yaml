@@ -17,6 +17,8 @@
     uav.diameter: 1.0
     uav.safety_margin: 5.0      # S: same as the complex forest (no threats use it here)
     uav.clearance: 2.0          # see complex_forest.yaml
+    uav.max_speed: 5.0          # the timed trajectory's limits, as in complex_forest.yaml
+    uav.max_acceleration: 2.0
     start: [10.0, 10.0, 50.0]
     goal: [94.0, 89.0, 150.0]
     planner.algorithm: grkoa
