@@ -92,7 +92,6 @@ DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 GET_PLAN_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 GET_PLAN_QUEUE = 16
-# A query that has planned this many seconds while another waits is stopped (answered with
-# an empty path, state preempted): a long query, or one whose caller is gone, cannot hold
-# the queue for ever.
-GET_PLAN_PATIENCE = 2.0
+# A query that has planned planner.get_plan_timeout seconds (a parameter) while another
+# waits is stopped (answered with an empty path, state preempted): a long query, or one
+# whose caller is gone, cannot hold the queue for ever.

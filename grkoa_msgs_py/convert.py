@@ -58,7 +58,7 @@ STATE_LEVELS = {
 }
 # Keys whose values stay strings when parsed back, whatever they look like.
 _TEXT_KEYS = frozenset({'state', 'reason', 'source', 'algorithm', 'field', 'frame_id',
-                        'code'})
+                        'code', 'request_stamp'})
 
 
 def pose_to_array(msg: Union[PoseStamped, PoseWithCovarianceStamped]) -> np.ndarray:

@@ -26,7 +26,8 @@ Timed paths <-> messages: ``~/trajectory``, the stamps of ``planned_path``, odom
 - ``msg_to_trajectory``: back to arrays (tests, tools).
 - ``stamp_after(stamp, seconds)``: a ``builtin_interfaces/Time`` plus seconds; the poses of
   ``planned_path`` carry ``stamp_after(header.stamp, t_i)``.
-- ``yaw_of(quaternion)``, ``odometry_to_pose_stamped(Odometry)``.
+- ``yaw_of(quaternion)``, ``odometry_to_pose_stamped(Odometry)``, ``stamp_text(stamp)``
+  (the exact 'sec.nanosec' text of ``request_stamp`` on ``~/status``).
 """
 
 from typing import Dict, Optional
@@ -115,3 +116,8 @@ def odometry_to_pose_stamped(msg) -> PoseStamped:
 def stamp_seconds(stamp: Optional[Time]) -> float:
     """Return a builtin_interfaces/Time as seconds (float)."""
     return 0.0 if stamp is None else stamp.sec + stamp.nanosec / _NS
+
+
+def stamp_text(stamp: Optional[Time]) -> str:
+    """Return a stamp as exact text, 'sec.nanosec' with 9 digits ('' for None)."""
+    return '' if stamp is None else f'{stamp.sec}.{stamp.nanosec:09d}'

@@ -350,6 +350,11 @@ class PlannerSettings(_Validated):
         1.0, 'Node only: a goal is refused (START_STALE) while the start is the last ~/odom '
         'position and that message arrived more than this many seconds ago (0: never).',
         lo=0.0, hi=3600.0)
+    get_plan_timeout: float = number(
+        2.0, 'Node only: a ~/get_plan query that has planned this many seconds while another '
+        'query waits is stopped and answered with an empty path (state preempted, the '
+        'reason on ~/status), so that a long query cannot hold the queue.', lo=0.0,
+        hi=3600.0, lo_open=True)
     grkoa: GRKOAHyper = field(default_factory=GRKOAHyper)
     koa: KOAHyper = field(default_factory=KOAHyper)
     pso: PSOHyper = field(default_factory=PSOHyper)

@@ -74,7 +74,7 @@ from grkoa_msgs_py.convert import (FAILED, goal_orientation_or_none,
                                    initial_pose_to_pose_stamped, path_to_msg, PLANNING,
                                    pose_to_array, PREEMPTED, REJECTED, status_msg, SUCCEEDED,
                                    WITHDRAWN)
-from grkoa_msgs_py.trajectory import odometry_to_pose_stamped
+from grkoa_msgs_py.trajectory import odometry_to_pose_stamped, stamp_text
 from nav_msgs.msg import Odometry, Path
 from nav_msgs.srv import GetPlan
 import numpy as np
@@ -129,6 +129,7 @@ class _Request:
     answer: Optional[Future] = None    # set to a Path (possibly empty) for ~/get_plan
     orientation: Optional[np.ndarray] = None   # the goal's x, y, z, w; None: the identity
     why: str = ''                  # a re-plan's trigger ('path crosses threat 4')
+    stamp: str = ''                # the goal's header stamp: how its sender knows it
 
     @property
     def is_goal(self) -> bool:
@@ -223,7 +224,7 @@ class PlannerNode(Node):
                                            name='grkoa_planner_worker')
         self._queries = QueueWorker(self._plan_safely, contract.GET_PLAN_QUEUE,
                                     name='grkoa_planner_queries',
-                                    patience=contract.GET_PLAN_PATIENCE)
+                                    patience=self._settings.planner.get_plan_timeout)
         self._report_startup()
 
     # ---- parameters ---------------------------------------------------------------------
@@ -451,6 +452,7 @@ class PlannerNode(Node):
         if world:
             self._replan(self._replanner.decide(settings.planner.replan_on_change, withdrawn),
                          settings)
+        self._queries.patience = settings.planner.get_plan_timeout
         if names & DYNAMICS_NAMES:
             self._retime_latched(settings)
         if names & SCENARIO_NAMES:
@@ -534,7 +536,8 @@ class PlannerNode(Node):
             requests.check_distinct('goal_pose', start, goal)
             request = _Request(next(self._ids), 'goal_pose', start, goal, settings,
                                self._world,
-                               orientation=goal_orientation_or_none(msg.pose.orientation))
+                               orientation=goal_orientation_or_none(msg.pose.orientation),
+                               stamp=stamp_text(msg.header.stamp))
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
             self._reject('goal_pose', exc, msg)
             return
@@ -591,7 +594,8 @@ class PlannerNode(Node):
             answer = Future()
             job = _Request(next(self._ids), 'get_plan', start, goal, settings, self._world,
                            answer=answer,
-                           orientation=goal_orientation_or_none(request.goal.pose.orientation))
+                           orientation=goal_orientation_or_none(request.goal.pose.orientation),
+                           stamp=stamp_text(request.goal.header.stamp))
             self._waiting.add(answer)
             if not self._queries.submit(job):
                 self._waiting.discard(answer)
@@ -619,7 +623,7 @@ class PlannerNode(Node):
         self._log().warn(f'{source} refused: {text}')
         self._publish_status(REJECTED, text, source=source, code=code,
                              field=field_of(exc) or '', frame_id=msg.header.frame_id,
-                             position=position)
+                             position=position, request_stamp=stamp_text(msg.header.stamp))
 
     # ---- hand-off to the workers --------------------------------------------------------
     def _submit(self, request: _Request) -> None:
@@ -686,8 +690,9 @@ class PlannerNode(Node):
             values['world'] = self._world     # the world it was judged (and published) in
             if verdict.state == PREEMPTED and request.source == 'get_plan':
                 verdict = requests.Verdict(
-                    PREEMPTED, f'stopped after {contract.GET_PLAN_PATIENCE:g} s of planning '
-                    'while other get_plan requests waited')
+                    PREEMPTED, f'stopped after planner.get_plan_timeout='
+                    f'{self._queries.patience:g} s of planning while other get_plan requests '
+                    'waited')
             if verdict.publish:
                 # Timed under the current limits (a few ms; the verdict stands meanwhile).
                 path, trajectory = self._timed_messages(request, result,
@@ -735,7 +740,7 @@ class PlannerNode(Node):
         text = (f'request {request.number} {state}' + (f': {reason}' if reason else '')
                 + (f' ({summary})' if summary else ''))
         # rclpy fixes a logging call site's severity at its first call: one site per level.
-        if state == SUCCEEDED:
+        if state in (SUCCEEDED, PREEMPTED):    # a pre-empted goal is the normal case
             self._log().info(text)
         else:
             self._log().warn(text)
@@ -766,7 +771,7 @@ class PlannerNode(Node):
                 'code': '', 'iteration': 0, 'best_cost': float('nan'),
                 'length': float('nan'), 'feasible': False, 'seconds': 0.0}
         if request is not None:
-            base.update(start=request.start, goal=request.goal)
+            base.update(start=request.start, goal=request.goal, request_stamp=request.stamp)
         base.update(values)
         try:
             msg = status_msg(state, reason, name=self.get_name(), **base)
