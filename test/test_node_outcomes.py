@@ -120,3 +120,73 @@ def test_a_preempted_goal_is_logged_at_info(node):
                                   for line in proc.log().splitlines()), 5.0), proc.log()
     lines = proc.log().splitlines()
     assert not [line for line in lines if 'preempted' in line and '[WARN]' in line]
+
+
+# ---- /diagnostics: health -----------------------------------------------------------------
+def _health(client):
+    """Subscribe to /diagnostics; return a function giving (level, message) of the last."""
+    import threading
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from grkoa_msgs_py import contract
+    seen = []
+    lock = threading.Lock()
+    name = client.name(f'/{client.namespace.strip("/")}/grkoa_planner')
+
+    def on(msg):
+        for s in msg.status:
+            if s.name == name:
+                with lock:
+                    seen.append((int.from_bytes(s.level, 'little'), s.message))
+    client.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, on,
+                                    contract.DIAGNOSTICS_QOS)
+
+    def last():
+        with lock:
+            return seen[-1] if seen else None
+    return last, seen
+
+
+def test_diagnostics_report_persisting_health_not_the_last_event(node):
+    from grkoa_msgs_py import contract
+    from nav_msgs.msg import Odometry
+    proc, client = node
+    last, seen = _health(client)
+    assert wait_until(lambda: last() is not None, 5.0)
+    # The module's node was given no scenario file: that persists, as a WARN.
+    assert last() == (1, 'no scenario given: planning on the built-in complex forest')
+    # A failed goal: ERROR until a goal succeeds; a refusal in between changes nothing.
+    failing = [Parameter('planner.population', value=2), Parameter('planner.iterations',
+                                                                   value=0),
+               Parameter('planner.refine', value=False),
+               Parameter('planner.seeding', value='random'), Parameter('planner.seed', value=1)]
+    assert client.set_parameters(*failing, atomic=True).successful
+    since = client.mark()
+    client.goal_pub.publish(_goal(client, GOAL))
+    outcome = client.wait_outcome(since, timeout=30.0)
+    assert outcome is not None and outcome['state'] == 'failed', outcome
+    assert wait_until(lambda: last()[0] == 2 and 'the last goal failed' in last()[1], 5.0)
+    client.goal_pub.publish(_goal(client, GOAL, frame='elsewhere'))     # refused
+    n = len(seen)
+    assert wait_until(lambda: len(seen) > n + 1, 5.0) and last()[0] == 2
+    fine = [Parameter('planner.population', value=20), Parameter('planner.iterations',
+                                                                 value=10),
+            Parameter('planner.refine', value=True),
+            Parameter('planner.seeding', value='corridors')]
+    assert client.set_parameters(*fine, atomic=True).successful
+    since = client.mark()
+    client.goal_pub.publish(_goal(client, GOAL))
+    assert client.wait_outcome(since, timeout=30.0)['state'] == 'succeeded'
+    assert wait_until(lambda: last()[0] == 1, 5.0), last()      # back to the WARN above
+    # A live start that goes stale: WARN while it is stale.
+    pub = client.node.create_publisher(Odometry, client.name(contract.ODOM_TOPIC),
+                                       contract.ODOM_QOS)
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    odom = Odometry()
+    odom.header.frame_id = 'map'
+    odom.pose.pose.position.x, odom.pose.pose.position.y = 20.0, 12.0
+    odom.pose.pose.position.z = 60.0
+    odom.pose.pose.orientation.w = 1.0
+    pub.publish(odom)
+    assert wait_until(lambda: 'from ~/odom' in last()[1], 5.0), last()
+    assert last()[0] == 1

@@ -91,6 +91,7 @@ from rclpy.task import Future
 from std_msgs.msg import Float64
 
 from . import replan, requests
+from .health import Health
 from .live_start import LiveStart
 from .parameter_service import expand_world_request, normalise_empty_arrays, startup_arrays, \
     TransactionalParameterService
@@ -198,7 +199,10 @@ class PlannerNode(Node):
         self._cost_pub = self.create_publisher(Float64, contract.COST_TOPIC, contract.COST_QOS)
         self._status_pub = self.create_publisher(DiagnosticStatus, contract.STATUS_TOPIC,
                                                  contract.STATUS_LATCHED_QOS)
-        self._world_topics = WorldTopics(self, self._settings.scenario)
+        self._live = LiveStart()
+        self._health = Health(self._scenario_given, lambda: (
+            self._live.age(self._start, time.monotonic()), self._settings.planner.start_timeout))
+        self._world_topics = WorldTopics(self, self._settings.scenario, self._health)
         self._trajectory = TrajectoryTopic(self)
         self.create_subscription(PoseStamped, contract.GOAL_TOPIC, self._on_goal,
                                  contract.POSE_QOS)
@@ -206,7 +210,6 @@ class PlannerNode(Node):
                                  contract.POSE_QOS)
         self.create_subscription(PoseWithCovarianceStamped, contract.INITIAL_POSE_TOPIC,
                                  self._on_initial_pose, contract.INITIAL_POSE_QOS)
-        self._live = LiveStart()
         self.create_subscription(Odometry, contract.ODOM_TOPIC, self._on_odom,
                                  contract.ODOM_QOS)
         self.create_service(GetPlan, contract.GET_PLAN_SERVICE, self._on_get_plan,
@@ -744,6 +747,7 @@ class PlannerNode(Node):
             self._log().info(text)
         else:
             self._log().warn(text)
+        self._health.finished(request.source, state, reason)
         self._publish_status(state, reason, request, code=code, **values)
         self._replanner.finished(request.number)
         self._answer(request, None)

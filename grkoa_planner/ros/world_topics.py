@@ -27,16 +27,18 @@ The node's topics for tools: ``~/markers`` (the world for RViz and bags) and ``/
   some 20 000 points), so a thread of its own builds and sends both, at most once per
   ``MARKERS_MIN_PERIOD``, always for the newest state: neither the executor nor the
   planning thread waits for it, and a burst of changes costs one array.
-- ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``): every ``~/status`` message again,
-  as one status named after the node's full name (namespace included, e.g.
-  ``/uav1/grkoa_planner``), and the last one once a second, so that the diagnostic
-  aggregator and rqt_robot_monitor neither miss the node nor mark it stale.
+- ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``): the node's health (``health.py``:
+  level and message from the conditions that persist), as one status named after the
+  node's full name (namespace included, e.g. ``/uav1/grkoa_planner``), with the values of
+  the last ``~/status`` message beside it; on every ``~/status`` message and once a
+  second, so that the diagnostic aggregator and rqt_robot_monitor neither miss the node
+  nor mark it stale.
 """
 
 import threading
 from typing import Optional
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import diagnostics_array
 from grkoa_msgs_py.markers import plan_markers, world_markers
@@ -50,8 +52,9 @@ MARKERS_MIN_PERIOD = 0.25   # seconds between two ~/markers arrays at least
 class WorldTopics:
     """Publishers of ``~/markers`` and ``/diagnostics`` for one node; thread-safe."""
 
-    def __init__(self, node, scenario):
+    def __init__(self, node, scenario, health=None):
         self._node = node
+        self._health = health                 # health.Health, or None: mirror ~/status
         self._lock = threading.Lock()
         self._scenario = scenario
         self._start: Optional[np.ndarray] = None
@@ -147,12 +150,17 @@ class WorldTopics:
     def _repeat_status(self) -> None:
         with self._lock:
             status = self._last_status
-        if status is not None:
+        if status is not None or self._health is not None:
             self._publish_diagnostics(status)
 
-    def _publish_diagnostics(self, status: DiagnosticStatus) -> None:
+    def _publish_diagnostics(self, status: Optional[DiagnosticStatus]) -> None:
         if not self._node.context.ok():
             return
+        if self._health is not None:
+            level, message = self._health.report()
+            values = [] if status is None else list(status.values)
+            status = DiagnosticStatus(level=bytes([level]), message=message,
+                                      values=[KeyValue(key='health', value=message)] + values)
         self._diagnostics_pub.publish(diagnostics_array(
             status, self._node.get_fully_qualified_name(),
             self._node.get_clock().now().to_msg()))
