@@ -154,8 +154,10 @@ def test_goal_yields_feasible_path_with_frame_stamp_start_and_goal(client):
     assert P.shape == (100, 3)                                 # planner.samples
     np.testing.assert_allclose(P[0], START)
     np.testing.assert_allclose(P[-1], GOAL)
-    for p in msg.poses:
-        assert p.header.frame_id == 'map' and p.header.stamp == msg.header.stamp
+    # Every pose in the path's frame, stamped with its time along the trajectory.
+    assert msg.poses[0].header.stamp == msg.header.stamp
+    ns = [Time.from_msg(p.header.stamp).nanoseconds for p in msg.poses]
+    assert all(p.header.frame_id == 'map' for p in msg.poses) and np.all(np.diff(ns) > 0)
     assert check_path(FOREST, P).feasible                      # judged here, independently
     assert status['feasible'] is True and status['iteration'] == 50
     assert status['length'] == pytest.approx(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
