@@ -29,6 +29,7 @@ from grkoa_planner import errors, plan, Scenario
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient
 from grkoa_planner.ros.launching import NodeProcess
+from grkoa_planner.ros.trajectory_topic import timed_plan
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -39,6 +40,12 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 SEED = 11
 CONFIG = config_path('complex_forest.yaml')
 FOREST = Scenario.from_yaml(CONFIG)
+
+
+def _timed_msg(result, stamp):
+    """The Path the node publishes for ``result``: its poses stamped with the timing."""
+    timed = timed_plan(FOREST, FOREST.start, result.waypoints, FOREST.goal, result.path)
+    return path_to_msg(result.path, 'map', stamp, times=timed.t)
 
 
 def _goal_path(c, goal):
@@ -58,7 +65,7 @@ def test_refine_false_gives_the_papers_path_and_the_default_the_pipelines(ros_do
         assert c.wait_path(lambda m: len(m.poses) > 0, since)
         pipeline = c.paths_since(since)[-1][1]
         ours = plan(FOREST, seed=SEED)                 # the library's default: the pipeline
-        assert pipeline == path_to_msg(ours.path, 'map', pipeline.header.stamp)
+        assert pipeline == _timed_msg(ours, pipeline.header.stamp)
         assert done['length'] == ours.length
         result = c.set_parameters(Parameter('planner.refine', value=False),
                                   Parameter('planner.seeding', value='random'), atomic=True)
@@ -68,7 +75,7 @@ def test_refine_false_gives_the_papers_path_and_the_default_the_pipelines(ros_do
         assert c.wait_path(lambda m: len(m.poses) > 0, since)
         paper_msg = c.paths_since(since)[-1][1]
         paper = plan(FOREST, seed=SEED, refine=False, seeding='random')
-        assert paper_msg == path_to_msg(paper.path, 'map', paper_msg.header.stamp)
+        assert paper_msg == _timed_msg(paper, paper_msg.header.stamp)
         # What the pipeline is for: the same seed flies a shorter path.
         assert ours.length < paper.length
 
