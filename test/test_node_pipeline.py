@@ -43,7 +43,7 @@ FOREST = Scenario.from_yaml(CONFIG)
 
 
 def _timed_msg(result, stamp):
-    """The Path the node publishes for ``result``: its poses stamped with the timing."""
+    """Return the Path the node publishes for ``result``: poses stamped with the timing."""
     timed = timed_plan(FOREST, FOREST.start, result.waypoints, FOREST.goal, result.path)
     return path_to_msg(result.path, 'map', stamp, times=timed.t)
 
