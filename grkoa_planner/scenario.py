@@ -68,6 +68,20 @@ NODE_ONLY_PARAMETERS = frozenset({'use_sim_time', 'require_scenario', 'strict_pa
 _NODE_ONLY_PREFIXES = ('qos_overrides.',)
 
 
+# ---- UAV dynamics: the limits of the trajectory's time parametrisation (timing.py) ------
+# Not part of the world a path is checked against: changing them re-times the path only.
+# field -> (parameter name, default, upper limit, description); each must be > 0.
+DYNAMICS = {
+    'max_speed': ('uav.max_speed', 5.0, 1e3,
+                  'Largest speed |v| of the timed trajectory (~/trajectory, the stamps of '
+                  'planned_path), in frame units per second.'),
+    'max_acceleration': ('uav.max_acceleration', 2.0, 1e3,
+                         'Largest acceleration |a| of the timed trajectory, along and across '
+                         'the path together (curvature included), in frame units per '
+                         'second squared.'),
+}
+
+
 # ---- the scenario's parameters: one declaration ---------------------------------------------
 @dataclass(frozen=True)
 class ScenarioParameter:
@@ -157,6 +171,8 @@ PARAMETERS: Tuple[ScenarioParameter, ...] = (
     ScenarioParameter('goal', 'goal', 'point',
                       'Default goal: what ~/get_plan plans to when its goal has an empty '
                       'frame_id.', _POINT, world=False),
+    *(ScenarioParameter(name, f, 'number', doc, f'> 0 and <= {hi:g}', 0.0, hi, world=False)
+      for f, (name, _, hi, doc) in DYNAMICS.items()),
 )
 PARAMETERS_BY_NAME = {p.name: p for p in PARAMETERS}
 # Scenario field -> dotted parameter name, for every scenario parameter.
@@ -172,6 +188,8 @@ GROUND_FIELDS = ('hills_x', 'hills_y', 'hills_height', 'hills_spread_x', 'hills_
                  'bounds_min', 'bounds_max')
 _POINT_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'point'}
 _NUMBER_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'number'}
+_DYNAMICS_KEYS = {f: spec[0] for f, spec in DYNAMICS.items()}
+DYNAMICS_NAMES = frozenset(_DYNAMICS_KEYS.values())
 
 
 def _vec(name: str, value: Any, size: Optional[int] = None, limit: bool = True) -> np.ndarray:
@@ -219,6 +237,8 @@ class Scenario:
     frame_id: str = 'map'
     threats_from_hills: bool = False  # every hill is also a threat cylinder
     hill_radius_scale: float = 1.0    # its radius: scale * max(sx, sy)
+    max_speed: float = DYNAMICS['max_speed'][1]                 # uav.max_speed
+    max_acceleration: float = DYNAMICS['max_acceleration'][1]   # uav.max_acceleration
     extra: Mapping[str, Any] = field(default_factory=dict)  # other params (planner.*)
 
     def __post_init__(self):
@@ -265,6 +285,8 @@ class Scenario:
             raise PlanInputError(f'threats.hill_radius_scale={self.hill_radius_scale:g} must '
                                  'be > 0', field='threats.hill_radius_scale')
         self._set_effective_threats()
+        for f, (name, _, hi, _) in DYNAMICS.items():
+            set_(self, f, check_number(name, getattr(self, f), 0.0, hi, lo_open=True))
         if not isinstance(self.frame_id, str) or not self.frame_id:
             raise PlanInputError(f'frame_id={self.frame_id!r} must be a non-empty string',
                                  'frame_id')

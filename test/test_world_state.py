@@ -164,5 +164,6 @@ def test_the_world_is_every_scenario_parameter_but_start_and_goal():
     import dataclasses
     fields = {f.name for f in dataclasses.fields(Scenario)} - {'extra'}
     assert {p.field for p in scenario.PARAMETERS} == fields     # nothing left undeclared
-    assert WORLD_NAMES == scenario.SCENARIO_NAMES - {'start', 'goal'}
+    assert WORLD_NAMES == {p.name for p in scenario.PARAMETERS if p.world}
+    assert not WORLD_NAMES & {'start', 'goal', 'uav.max_speed', 'uav.max_acceleration'}
     assert {'threats.from_hills', 'threats.hill_radius_scale', 'frame_id'} <= WORLD_NAMES

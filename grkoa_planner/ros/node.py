@@ -75,7 +75,8 @@ from grkoa_msgs_py.convert import (BLOCKED, FAILED, goal_orientation_or_none,
                                    initial_pose_to_pose_stamped, path_to_msg, PLANNING,
                                    pose_to_array, PREEMPTED, REJECTED, status_msg, SUCCEEDED,
                                    WITHDRAWN)
-from nav_msgs.msg import Path
+from grkoa_msgs_py.trajectory import odometry_to_pose_stamped, stamp_text
+from nav_msgs.msg import Odometry, Path
 from nav_msgs.srv import GetPlan
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -91,6 +92,8 @@ from std_msgs.msg import Float64
 
 from . import lifetime, requests, world_state
 from .dropped import DroppedGoals
+from .health import Health
+from .live_start import LiveStart
 from .parameter_handler import ParameterHandler, read_value, read_values
 from .parameter_service import expand_world_request, normalise_empty_arrays, startup_arrays, \
     TransactionalParameterService
@@ -98,13 +101,14 @@ from .parameters import declarations, default_values, HILLS, SCENARIO_NAMES, Set
     settings_from_parameters, THREATS
 from .requests import fmt as _fmt
 from .signal_watch import SignalWatch
+from .trajectory_topic import TrajectoryTopic
 from .worker import LatestRequestWorker, QueueWorker
 from .world_topics import WorldTopics
 from ..errors import BUSY, code_of, field_of, INTERNAL_ERROR, INVALID_PARAMETER, \
     MISSING_PARAMETER, NO_FEASIBLE_PATH, PlanInputError, RESOURCE_LIMIT, SHUTTING_DOWN, \
     WORLD_CHANGED
 from ..planner import plan
-from ..scenario import WORLD_NAMES
+from ..scenario import DYNAMICS_NAMES, WORLD_NAMES
 from ..settings import unknown_keys_error
 
 WORKER_JOIN_SECONDS = 5.0
@@ -131,6 +135,7 @@ class _Request:
     answer: Optional[Future] = None    # set to a Path (possibly empty) for ~/get_plan
     orientation: Optional[np.ndarray] = None   # the goal's x, y, z, w; None: the identity
     why: str = ''                  # a re-plan's trigger ('path crosses threat 4')
+    stamp: str = ''                # the goal's header stamp: how its sender knows it
 
     @property
     def is_goal(self) -> bool:
@@ -177,7 +182,11 @@ class PlannerNode(Node):
         self._cost_pub = self.create_publisher(Float64, contract.COST_TOPIC, contract.COST_QOS)
         self._status_pub = self.create_publisher(DiagnosticStatus, contract.STATUS_TOPIC,
                                                  contract.STATUS_LATCHED_QOS)
-        self._world_topics = WorldTopics(self, self._settings.scenario)
+        self._live = LiveStart()
+        self._health = Health(self._scenario_given, lambda: (
+            self._live.age(self._start, time.monotonic()), self._settings.planner.start_timeout))
+        self._world_topics = WorldTopics(self, self._settings.scenario, self._health)
+        self._trajectory = TrajectoryTopic(self)
         self._dropped = DroppedGoals()
         self._goal_sub = self.create_subscription(PoseStamped, contract.GOAL_TOPIC,
                                                   self._goal_received, contract.POSE_QOS)
@@ -185,6 +194,8 @@ class PlannerNode(Node):
                                  contract.POSE_QOS)
         self.create_subscription(PoseWithCovarianceStamped, contract.INITIAL_POSE_TOPIC,
                                  self._on_initial_pose, contract.INITIAL_POSE_QOS)
+        self.create_subscription(Odometry, contract.ODOM_TOPIC, self._on_odom,
+                                 contract.ODOM_QOS)
         self.create_service(GetPlan, contract.GET_PLAN_SERVICE, self._on_get_plan,
                             qos_profile=contract.GET_PLAN_QOS,
                             callback_group=ReentrantCallbackGroup())
@@ -200,7 +211,7 @@ class PlannerNode(Node):
                                            name='grkoa_planner_worker')
         self._queries = QueueWorker(self._plan_safely, contract.GET_PLAN_QUEUE,
                                     name='grkoa_planner_queries',
-                                    patience=contract.GET_PLAN_PATIENCE)
+                                    patience=self._settings.planner.get_plan_timeout)
         self._report_startup()
         # A world that puts the start (or the default goal) inside a threat or under the
         # ground is still accepted, so that any node's dump starts an identical node.
@@ -336,6 +347,9 @@ class PlannerNode(Node):
                 self._report_blocked(settings)
                 self._replan(self._world_state.decide(settings.planner.replan_on_change,
                                                       withdrawn), settings)
+        self._queries.patience = settings.planner.get_plan_timeout
+        if names & DYNAMICS_NAMES:
+            self._retime_latched(settings)
         if names & SCENARIO_NAMES:
             self._world_topics.world_changed(settings.scenario, self._start)
 
@@ -380,6 +394,17 @@ class PlannerNode(Node):
         self._publish_status(BLOCKED, text, source='world', code=first.code,
                              field=first.field or '')
 
+    def _retime_latched(self, settings: Settings) -> None:
+        """Re-time the latched path for new speed or acceleration limits (same points)."""
+        with self._world_lock:
+            path = self._trajectory.retime(settings.scenario, self.get_clock().now().to_msg())
+            if path is not None:
+                self._path_pub.publish(path)
+        if path is not None:
+            self._log().info('planned_path and ~/trajectory re-timed for uav.max_speed='
+                             f'{_fmt(settings.scenario.max_speed)}, uav.max_acceleration='
+                             f'{_fmt(settings.scenario.max_acceleration)}')
+
     def _recheck_latched(self, why: str) -> str:
         """
         Withdraw the latched path if it is no longer feasible in the current world.
@@ -392,6 +417,7 @@ class PlannerNode(Node):
             if not reason:
                 return ''
             self._path_pub.publish(self._empty_path(frame))
+            self._trajectory.withdraw(frame, self.get_clock().now().to_msg())
         self._world_topics.plan_withdrawn()
         text = f'planned_path withdrawn: {why}: {reason}'
         self._log().warn(text)
@@ -438,10 +464,13 @@ class PlannerNode(Node):
             settings = self._settings
             goal = self._checked('goal_pose', msg, settings, lift=True)
             start = self._checked_start(settings)
+            self._live.check('goal_pose', start, time.monotonic(),
+                             settings.planner.start_timeout)
             requests.check_distinct('goal_pose', start, goal)
             request = _Request(next(self._ids), 'goal_pose', start, goal, settings,
                                self._world,
-                               orientation=goal_orientation_or_none(msg.pose.orientation))
+                               orientation=goal_orientation_or_none(msg.pose.orientation),
+                               stamp=stamp_text(msg.header.stamp))
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
             self._reject('goal_pose', exc, msg)
             return
@@ -454,12 +483,22 @@ class PlannerNode(Node):
             # RViz's 2D Pose Estimate sends z = 0: lifted above the ground like a goal.
             start = self._checked(source, msg, self._settings, lift=source == 'initialpose')
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
-            self._reject(source, exc, msg)
+            if self._live.should_report(source, code_of(exc, INTERNAL_ERROR),
+                                        time.monotonic()):
+                self._reject(source, exc, msg)
             return
         self._start = start
         self._world_topics.start_changed(start)
-        self._log().info(f'start set to {_fmt(start)} ({source}); it applies from the next '
-                         'goal')
+        text = f'start set to {_fmt(start)} ({source}); it applies from the next goal'
+        # A stream (start_pose, ~/odom at the vehicle's rate) logs its first start only.
+        if self._live.started(start, source, time.monotonic()):
+            self._log().info(text)
+        else:
+            self._log().debug(text)
+
+    def _on_odom(self, msg: Odometry) -> None:
+        """Take the live start from the vehicle's odometry, checked as a start_pose."""
+        self._on_start(odometry_to_pose_stamped(msg), source='odom')
 
     def _on_initial_pose(self, msg: PoseWithCovarianceStamped) -> None:
         """Take a start from RViz's "2D Pose Estimate", checked as a start_pose."""
@@ -481,6 +520,8 @@ class PlannerNode(Node):
                 raise PlanInputError('get_plan arrived during shutdown', code=SHUTTING_DOWN)
             start = (self._checked_start(settings) if not request.start.header.frame_id else
                      self._checked('get_plan.start', request.start, settings, lift=False))
+            self._live.check('get_plan', start, time.monotonic(),
+                             settings.planner.start_timeout)
             goal = (requests.check_point('goal', settings.scenario.goal, settings.scenario)
                     if not request.goal.header.frame_id else
                     self._checked('get_plan.goal', request.goal, settings, lift=True))
@@ -488,7 +529,8 @@ class PlannerNode(Node):
             answer = Future()
             job = _Request(next(self._ids), 'get_plan', start, goal, settings, self._world,
                            answer=answer,
-                           orientation=goal_orientation_or_none(request.goal.pose.orientation))
+                           orientation=goal_orientation_or_none(request.goal.pose.orientation),
+                           stamp=stamp_text(request.goal.header.stamp))
             self._waiting.add(answer)
             if not self._queries.submit(job):
                 self._waiting.discard(answer)
@@ -516,7 +558,7 @@ class PlannerNode(Node):
         self._log().warn(f'{source} refused: {text}')
         self._publish_status(REJECTED, text, source=source, code=code,
                              field=field_of(exc) or '', frame_id=msg.header.frame_id,
-                             position=position)
+                             position=position, request_stamp=stamp_text(msg.header.stamp))
 
     # ---- hand-off to the workers --------------------------------------------------------
     def _goal_received(self, msg: PoseStamped, info: dict) -> None:
@@ -597,14 +639,17 @@ class PlannerNode(Node):
             values['world'] = self._world     # the world it was judged (and published) in
             if verdict.state == PREEMPTED and request.source == 'get_plan':
                 verdict = requests.Verdict(
-                    PREEMPTED, f'stopped after {contract.GET_PLAN_PATIENCE:g} s of planning '
-                    'while other get_plan requests waited')
+                    PREEMPTED, f'stopped after planner.get_plan_timeout='
+                    f'{self._queries.patience:g} s of planning while other get_plan requests '
+                    'waited')
             if verdict.publish:
-                path = path_to_msg(result.path, request.frame_id,
-                                   self.get_clock().now().to_msg(),
-                                   goal_orientation=request.orientation)
+                # Timed under the current limits (a few ms; the verdict stands meanwhile).
+                path, trajectory = self._timed_messages(request, result,
+                                                        self._settings.scenario)
                 if request.is_goal:
                     self._path_pub.publish(path)
+                    self._trajectory.publish(trajectory, request.start, result.waypoints,
+                                             request.goal, result.path, request.orientation)
                     self._world_state.path_published(request.number, result.path,
                                                      request.frame_id)
             if changed and request.is_goal and verdict.state != PREEMPTED:
@@ -639,6 +684,12 @@ class PlannerNode(Node):
                 if self._world_state.last_request == request.number:
                     self._replan(decision, self._settings)
 
+    def _timed_messages(self, request: _Request, result, scenario) -> tuple:
+        """Return the stamped Path and the trajectory of a result (not published)."""
+        return self._trajectory.messages(scenario, request.start, result.waypoints,
+                                         request.goal, result.path, request.frame_id,
+                                         self.get_clock().now().to_msg(), request.orientation)
+
     def _abandon(self, request: _Request) -> None:
         self._log().info(f'request {request.number} abandoned: shutting down')
 
@@ -649,13 +700,14 @@ class PlannerNode(Node):
         text = (f'request {request.number} {state}' + (f': {reason}' if reason else '')
                 + (f' ({summary})' if summary else ''))
         # rclpy fixes a logging call site's severity at its first call: one site per level.
-        if state == SUCCEEDED:
+        if state in (SUCCEEDED, PREEMPTED):    # a pre-empted goal is the normal case
             self._log().info(text)
         else:
             self._log().warn(text)
         if request.is_goal:
             self._report_dropped(force=True)
             values.setdefault('goals_dropped', self._dropped.total)
+        self._health.finished(request.source, state, reason)
         self._publish_status(state, reason, request, code=code, **values)
         self._world_state.finished(request.number)
         self._answer(request, None)
@@ -683,7 +735,7 @@ class PlannerNode(Node):
                 'code': '', 'iteration': 0, 'best_cost': float('nan'),
                 'length': float('nan'), 'feasible': False, 'seconds': 0.0}
         if request is not None:
-            base.update(start=request.start, goal=request.goal)
+            base.update(start=request.start, goal=request.goal, request_stamp=request.stamp)
         base.update(values)
         # Echoed text is cut (requests.clip): a goal's frame_id is the caller's, of any size.
         for key, value in base.items():

@@ -46,7 +46,7 @@ from .parameters import SCENARIO_NAMES, Settings, settings_from_parameters
 from .worker import QueueWorker
 from ..errors import code_of, field_of, INTERNAL_ERROR, INVALID_PARAMETER, PlanInputError, \
     RESOURCE_LIMIT
-from ..scenario import WORLD_NAMES
+from ..scenario import PARAMETERS, WORLD_NAMES
 
 Refusal = Tuple[str, str, str]     # (reason, code, field)
 
@@ -86,7 +86,10 @@ def validate_change(values: dict, names: Iterable[str], current: Settings) -> Se
     if not world_change and not (names & SCENARIO_NAMES):
         scenario = current.scenario               # nothing of the world to set up again
     elif not world_change:
-        scenario = current.scenario.replace(start=values['start'], goal=values['goal'])
+        # Only fields that are not the world (start, goal, the UAV's dynamics): the ground
+        # and the threats, and their set-up, stay as they are.
+        scenario = current.scenario.replace(**{p.field: values[p.name] for p in PARAMETERS
+                                               if not p.world and p.name in values})
     settings = settings_from_parameters(values, scenario=scenario)
     settings.scenario.adopt_setup(current.scenario)
     if not world_change:
