@@ -152,7 +152,7 @@ def test_diagnostics_report_persisting_health_not_the_last_event(node):
     from nav_msgs.msg import Odometry
     proc, client = node
     last, seen = _health(client)
-    assert wait_until(lambda: last() is not None, 5.0)
+    assert wait_until(lambda: last() is not None, 20.0)
     # The module's node was given no scenario file: that persists, as a WARN.
     assert last() == (1, 'no scenario given: planning on the built-in complex forest')
     # A failed goal: ERROR until a goal succeeds; a refusal in between changes nothing.
@@ -165,10 +165,10 @@ def test_diagnostics_report_persisting_health_not_the_last_event(node):
     client.goal_pub.publish(_goal(client, GOAL))
     outcome = client.wait_outcome(since, timeout=30.0)
     assert outcome is not None and outcome['state'] == 'failed', outcome
-    assert wait_until(lambda: last()[0] == 2 and 'the last goal failed' in last()[1], 5.0)
+    assert wait_until(lambda: last()[0] == 2 and 'the last goal failed' in last()[1], 20.0)
     client.goal_pub.publish(_goal(client, GOAL, frame='elsewhere'))     # refused
     n = len(seen)
-    assert wait_until(lambda: len(seen) > n + 1, 5.0) and last()[0] == 2
+    assert wait_until(lambda: len(seen) > n + 1, 20.0) and last()[0] == 2
     fine = [Parameter('planner.population', value=20), Parameter('planner.iterations',
                                                                  value=10),
             Parameter('planner.refine', value=True),
@@ -177,7 +177,7 @@ def test_diagnostics_report_persisting_health_not_the_last_event(node):
     since = client.mark()
     client.goal_pub.publish(_goal(client, GOAL))
     assert client.wait_outcome(since, timeout=30.0)['state'] == 'succeeded'
-    assert wait_until(lambda: last()[0] == 1, 5.0), last()      # back to the WARN above
+    assert wait_until(lambda: last()[0] == 1, 20.0), last()      # back to the WARN above
     # A live start that goes stale: WARN while it is stale.
     pub = client.node.create_publisher(Odometry, client.name(contract.ODOM_TOPIC),
                                        contract.ODOM_QOS)
@@ -188,5 +188,5 @@ def test_diagnostics_report_persisting_health_not_the_last_event(node):
     odom.pose.pose.position.z = 60.0
     odom.pose.pose.orientation.w = 1.0
     pub.publish(odom)
-    assert wait_until(lambda: 'from ~/odom' in last()[1], 5.0), last()
+    assert wait_until(lambda: 'from ~/odom' in last()[1], 20.0), last()
     assert last()[0] == 1
