@@ -51,7 +51,7 @@ BAND_STEP = 0.5                  # longest piece of the band's trapezoid rule
 
 
 def band_rate(scenario: Scenario, threat_weight: float, xy: np.ndarray) -> np.ndarray:
-    """The band's cost per unit length at points xy (..., 2): w_T sum_k clip(...)."""
+    """Return the band's cost per unit length at points xy (..., 2): w_T sum_k clip."""
     s = scenario
     if not s.n_effective_threats:
         return np.zeros(xy.shape[:-1])
@@ -72,6 +72,13 @@ def band_integral(scenario: Scenario, threat_weight: float, P: np.ndarray,
         r = band_rate(scenario, threat_weight, Q[:, :2])
         total += float(np.linalg.norm(b - a) * (r[0] / 2 + r[1:-1].sum() + r[-1] / 2) / n)
     return total
+
+
+def path_objective(scenario: Scenario, threat_weight: float, P: np.ndarray) -> float:
+    """Length + band integral of a polyline (M, 3): the one rule every planner is scored by."""
+    P = np.asarray(P, dtype=float)
+    return float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()
+                 + band_integral(scenario, threat_weight, P))
 
 
 class ForestValidity:
@@ -165,10 +172,12 @@ class OmplForest:
         self.si.setup()
         # ompl 2.x has no ScopedState: states are allocated by the SpaceInformation and
         # indexed like sequences.
+        self.start_xyz = np.array(scenario.start if start is None else start, dtype=float)
+        self.goal_xyz = np.array(scenario.goal if goal is None else goal, dtype=float)
         self.start, self.goal = self.si.allocState(), self.si.allocState()
         for j in range(3):
-            self.start[j] = float(scenario.start[j] if start is None else start[j])
-            self.goal[j] = float(scenario.goal[j] if goal is None else goal[j])
+            self.start[j] = float(self.start_xyz[j])
+            self.goal[j] = float(self.goal_xyz[j])
 
     def objective(self, kind: str):
         """``'length'`` or ``'length+band'`` (see the module docstring)."""
@@ -202,7 +211,7 @@ class OmplForest:
 
 
 def quiet(seed: int = None):
-    """OMPL's log at errors only; its global generator seeded when ``seed`` is given."""
+    """Set OMPL's log to errors only; seed its global generator when ``seed`` is given."""
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
     if seed is not None:
         ou.RNG.setSeed(int(seed))

@@ -18,7 +18,8 @@ Our planners against what a user would pick instead: mealpy, pyswarms and OMPL.
 
     .venv/bin/pip install -e '.[bench]'
     .venv/bin/pip install mealpy==3.0.3 --no-deps
-    bash run.sh python benchmarks/peers.py [--runs 20] [--ompl-runs 10] [--core 0]
+    bash run.sh python -m benchmarks.peers [--runs 20] [--ompl-runs 10] [--core 0]
+    bash run.sh python -m benchmarks.peers --pipeline [--per-family 2]   # ompl only
 
 mealpy 3.0.3 pins numpy <= 1.26 but runs on numpy 2, hence ``--no-deps``; of its own
 requirements only pandas (imported by ``mealpy.tuner`` at package import) is missing from
@@ -35,10 +36,20 @@ On both forests, in one run, pinned to one core (``--core``) with BLAS threads s
    ``--runs`` seeds run round robin, and the part of it spent inside the objective; best and
    mean length and the feasibility rate by ``check_path``.
 2. OMPL's RRT*, BIT* and Informed RRT* in a 3-D ``RealVectorStateSpace`` over the same
-   box, minimising path length, with time limits of GRKOA's median plan time (from 1) and
-   10 x that; GRKOA with 10 x the iterations is the reference at the longer limit. A run
-   succeeds only with an exact solution whose interpolated polyline ``check_path`` accepts.
+   box, minimising our objective (path length + the threat band, benchmarks/ompl_world.py),
+   with time limits of GRKOA's median plan time (from 1) and 10 x that; GRKOA with 10 x the
+   iterations is the reference at the longer limit. A run succeeds only with an exact
+   solution whose interpolated polyline ``check_path`` accepts.
 3. One table of ratios, ours / theirs, against the targets in docs/RESULTS.md ("Peers").
+
+``--pipeline`` (needs only ompl): the pipeline (``plan()``'s default) beside OMPL's Informed
+RRT*, BIT* and AORRTC on the same objective, each given the pipeline's median wall time on
+that forest, over the named forests and ``--per-family`` generated worlds of each family.
+Every path, the pipeline's 100-sample spline and OMPL's interpolated polyline alike, is
+scored by one rule, ``ompl_world.path_objective`` (length + the band's trapezoid
+integral), and must pass ``check_path``. Per forest and planner: the ratio of the
+pipeline's mean objective to the planner's (below 1: the pipeline is cheaper), lengths
+beside; then the ratio's distribution over the forests.
 """
 
 import argparse
@@ -54,27 +65,36 @@ from typing import Callable, List
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
+from benchmarks import worlds  # noqa: E402
+from benchmarks.plan_speed import cpu_model  # noqa: E402 - the machine line, shared
 from grkoa_planner import plan, Scenario  # noqa: E402
-from grkoa_planner.cost import check_path, PathCost, segment_axis_distance  # noqa: E402
+from grkoa_planner.cost import check_path, PathCost  # noqa: E402
 from grkoa_planner.planner import build_problem, Problem as PlanProblem, solve  # noqa: E402
 from grkoa_planner.resources import config_path  # noqa: E402
 from grkoa_planner.settings import PlannerSettings  # noqa: E402
 from grkoa_planner.trajectory import polyline_length  # noqa: E402
 import numpy as np  # noqa: E402
-from plan_speed import cpu_model  # noqa: E402 - the machine line, shared
 
 try:
-    from mealpy import FloatVar, Problem, PSO as MealpyPSO, WOA as MealpyWOA  # noqa: E402
-    from ompl import base as ob, geometric as og, util as ou  # noqa: E402
-    from pyswarms.single.global_best import GlobalBestPSO  # noqa: E402
+    from benchmarks.ompl_world import OmplForest, path_objective, PLANNERS, quiet  # noqa: E402
 except ImportError as exc:  # pragma: no cover - depends on the bench extra
     sys.exit(f'peers.py needs the bench extra ({exc}); see the install lines at the top')
 
 POPULATION, ITERATIONS = 30, 50
 EVALUATIONS = POPULATION * (ITERATIONS + 1)     # N (K + 1), docs/ALGORITHMS.md §0
-OMPL_PLANNERS = {'RRT*': og.RRTstar, 'BIT*': og.BITstar, 'Informed RRT*': og.InformedRRTstar}
+OMPL_PLANNERS = {k: PLANNERS[k] for k in ('RRT*', 'BIT*', 'Informed RRT*')}
+LIKE_FOR_LIKE = [k for k in ('Informed RRT*', 'BIT*', 'AORRTC') if k in PLANNERS]
 OMPL_SCALES = (1, 10)                           # time limit = scale x GRKOA's median
-CHECK_SPACING = 0.05                            # check_path's default spacing
+
+
+def _peer_libraries():
+    """Import mealpy and pyswarms, needed only for the metaheuristics' table."""
+    try:
+        from mealpy import FloatVar, Problem, PSO, WOA
+        from pyswarms.single.global_best import GlobalBestPSO
+    except ImportError as exc:  # pragma: no cover - depends on the bench extra
+        sys.exit(f'peers.py needs mealpy and pyswarms ({exc}); see the install lines')
+    return FloatVar, Problem, PSO, WOA, GlobalBestPSO
 
 
 # ---- 1. metaheuristics --------------------------------------------------------------------
@@ -123,7 +143,7 @@ def run_ours(f: CountedObjective, algorithm: str, seed: int,
     return solve(problem).waypoints.reshape(-1)
 
 
-def mealpy_runner(model: type, problem: Problem) -> Callable:
+def mealpy_runner(model: type, problem) -> Callable:
     """Build a run of a mealpy optimiser: sequential, one solution per obj_func call."""
     def run(f: CountedObjective, seed: int) -> np.ndarray:
         optimizer = model(epoch=ITERATIONS, pop_size=POPULATION)
@@ -134,6 +154,7 @@ def mealpy_runner(model: type, problem: Problem) -> Callable:
 def run_pyswarms(f: CountedObjective, seed: int) -> np.ndarray:
     """Run pyswarms' gbest PSO set up as ours: c1 = c2 = 2, w 0.9 -> 0.4, |V| <= 0.2 range."""
     np.random.seed(seed)            # pyswarms draws from numpy's global generator
+    GlobalBestPSO = _peer_libraries()[4]
     vmax = 0.2 * (f.cost.ub - f.cost.lb)
     swarm = GlobalBestPSO(POPULATION, f.cost.dimension, options={'c1': 2.0, 'c2': 2.0, 'w': 0.9},
                           bounds=(f.cost.lb, f.cost.ub), bh_strategy='nearest',
@@ -151,6 +172,7 @@ class Stats:
     seconds: List[float] = field(default_factory=list)    # wall time per run
     lengths: List[float] = field(default_factory=list)
     feasible: List[bool] = field(default_factory=list)    # check_path's verdict
+    objectives: List[float] = field(default_factory=list)  # path_objective of each path
     inside: List[float] = field(default_factory=list)     # of seconds, inside the objective
 
     @property
@@ -172,8 +194,17 @@ class Stats:
         none = int(np.sum(np.isnan(self.lengths)))
         return f'{none} / {len(self.feasible) - none - int(np.sum(self.feasible))}'
 
+    @property
+    def good_objectives(self) -> np.ndarray:
+        """Objectives (path_objective) of the runs whose path check_path accepts."""
+        return np.array([v for v, ok in zip(self.objectives, self.feasible) if ok])
+
     def length_cell(self) -> str:
         g = self.good
+        return f'{g.min():.2f} | {g.mean():.2f}' if g.size else '— | —'
+
+    def objective_cell(self) -> str:
+        g = self.good_objectives
         return f'{g.min():.2f} | {g.mean():.2f}' if g.size else '— | —'
 
 
@@ -201,12 +232,14 @@ def time_methods(scenario: Scenario, f: CountedObjective, methods: dict, runs: i
                                    f'not {evaluations}')
             path = f.cost.path(x)
             stats.lengths.append(float(polyline_length(path)))
+            stats.objectives.append(path_objective(scenario, f.cost.threat_weight, path))
             stats.feasible.append(check_path(scenario, path).feasible)
     return out
 
 
 def metaheuristics(scenario: Scenario, runs: int) -> dict:
     """Time the six optimisers on one forest; rows keyed (library, algorithm)."""
+    FloatVar, Problem, MealpyPSO, MealpyWOA, _ = _peer_libraries()
     f = CountedObjective(our_problem(scenario).cost)
     # One mealpy Problem per forest, as for repeated runs. Its first solve probes obj_func
     # once (Problem.n_objs), inside the untimed warm-up; every timed solve then costs 1530.
@@ -229,126 +262,32 @@ def grkoa_scaled(scenario: Scenario, scale: int, runs: int) -> Stats:
     return time_methods(scenario, f, methods, runs, POPULATION * (iterations + 1))[key]
 
 
-# ---- 2. sampling-based planners -----------------------------------------------------------
-class ForestValidity:
-    """
-    Our feasibility for OMPL: a state checker and an exact, slightly strict motion check.
-
-    A state is valid when it lies in the box, at least ``clearance`` above the terrain and
-    farther than R_k + D from every threat axis: ``check_path``'s rule for one point. A
-    motion is checked as ``check_path`` checks a segment: threats exactly (horizontal
-    distance from each axis to the segment), the terrain at points ``h`` apart with a margin
-    ``kappa (h^2 + 0.05^2) / 8`` that covers both the terrain between the points and
-    ``check_path``'s own margin, so every motion accepted here passes ``check_path``. ``h`` is
-    chosen so the margin is ``tolerance`` (0.05 units, 2.5 % of the clearance).
-    """
-
-    def __init__(self, scenario: Scenario, tolerance: float = 0.05):
-        s = self.scenario = scenario
-        self._hills = [tuple(map(float, h)) for h in zip(
-            s.hills_x, s.hills_y, s.hills_height, s.hills_spread_x ** -2.0,
-            s.hills_spread_y ** -2.0)]
-        self._reach = s.threats_radius + s.uav_diameter                     # (Kt,)
-        self._threats = [(float(x), float(y), float(r * r)) for x, y, r in
-                         zip(s.threats_x, s.threats_y, self._reach)]
-        self._axes = np.stack([s.threats_x, s.threats_y], axis=-1)          # (Kt, 2)
-        self._kappa = s.curvature_bound
-        self.spacing = math.sqrt(8.0 * tolerance / self._kappa - CHECK_SPACING ** 2)
-        self.margin = tolerance
-
-    def state_valid(self, state) -> bool:
-        """One state, in plain Python: OMPL calls this per sample, not per batch."""
-        x, y, z = state[0], state[1], state[2]
-        s = self.scenario
-        if not all(lo <= v <= hi for v, lo, hi in zip((x, y, z), s.bounds_min, s.bounds_max)):
-            return False
-        ground = sum(h * math.exp(-(x - hx) ** 2 * ax - (y - hy) ** 2 * ay)
-                     for hx, hy, h, ax, ay in self._hills)
-        if z < ground + s.clearance:
-            return False
-        return all((x - tx) ** 2 + (y - ty) ** 2 > r2 for tx, ty, r2 in self._threats)
-
-    def motion_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Segment a-b, each (3,); both end states are in the box, so the segment is."""
-        if self._threats:
-            d = segment_axis_distance(a[None, :2], b[None, :2], self._axes)   # (Kt, 1)
-            if np.any(d[:, 0] <= self._reach):
-                return False
-        n = max(1, math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / self.spacing))
-        P = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)                # (n + 1, 3)
-        height = P[:, 2] - self.scenario.terrain_height(P[:, 0], P[:, 1])
-        return bool(height.min() >= self.scenario.clearance + self.margin)
-
-
-class _MotionValidator(ob.MotionValidator):
-    def __init__(self, si, validity: ForestValidity):
-        super().__init__(si)
-        self._validity = validity
-
-    def checkMotion(self, s1, s2):  # noqa: N802 - OMPL's name
-        return self._validity.motion_valid(np.array([s1[0], s1[1], s1[2]]),
-                                           np.array([s2[0], s2[1], s2[2]]))
-
-
-class OmplForest:
-    """The OMPL side of one forest: space, checkers, and one timed solve per call."""
-
-    def __init__(self, scenario: Scenario):
-        self.scenario = scenario
-        self.validity = ForestValidity(scenario)
-        space = ob.RealVectorStateSpace(3)
-        bounds = ob.RealVectorBounds(3)
-        for j in range(3):
-            bounds.setLow(j, float(scenario.bounds_min[j]))
-            bounds.setHigh(j, float(scenario.bounds_max[j]))
-        space.setBounds(bounds)
-        # Used by PathGeometric.interpolate (the motion check does not use it): states
-        # about `spacing` apart along the solution, so the polyline has its geometry.
-        space.setLongestValidSegmentFraction(self.validity.spacing / space.getMaximumExtent())
-        self.si = ob.SpaceInformation(space)
-        self.si.setStateValidityChecker(self.validity.state_valid)
-        self._mv = _MotionValidator(self.si, self.validity)
-        self.si.setMotionValidator(self._mv)
-        self.si.setup()
-        # ompl 2.x has no ScopedState: states are allocated by the SpaceInformation and
-        # indexed like sequences.
-        self.start, self.goal = self.si.allocState(), self.si.allocState()
-        for j in range(3):
-            self.start[j] = float(scenario.start[j])
-            self.goal[j] = float(scenario.goal[j])
-
-    def solve(self, planner_cls: type, limit: float):
-        """One run: (wall seconds of solve, (M, 3) polyline or None if not exact)."""
-        pdef = ob.ProblemDefinition(self.si)
-        pdef.setStartAndGoalStates(self.start, self.goal)
-        pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(self.si))
-        planner = planner_cls(self.si)
-        planner.setProblemDefinition(pdef)
-        planner.setup()
-        t0 = time.perf_counter()
-        planner.solve(limit)
-        seconds = time.perf_counter() - t0
-        if not pdef.hasExactSolution():
-            return seconds, None
-        path = og.PathGeometric(pdef.getSolutionPath())
-        path.interpolate()
-        return seconds, np.array([[s[0], s[1], s[2]] for s in path.getStates()])
-
-
+# ---- 2. sampling-based planners (benchmarks/ompl_world.py) ---------------------------------
 def sampling_planners(scenario: Scenario, grkoa_seconds: float, runs: int) -> dict:
     """Rows keyed (planner, scale): runs of each OMPL planner at each time limit, round robin."""
-    forest = OmplForest(scenario)
+    forest = OmplForest(scenario, _threat_weight(scenario))
     out = {(name, scale): Stats() for name in OMPL_PLANNERS for scale in OMPL_SCALES}
     for cls in OMPL_PLANNERS.values():
         forest.solve(cls, 0.01)                                      # warm-up
     for _ in range(runs):
         for (name, scale), stats in out.items():
-            seconds, P = forest.solve(OMPL_PLANNERS[name], scale * grkoa_seconds)
-            ok = P is not None and np.allclose(P[[0, -1]], [scenario.start, scenario.goal])
-            stats.seconds.append(seconds)
-            stats.lengths.append(float(polyline_length(P)) if P is not None else math.nan)
-            stats.feasible.append(bool(ok and check_path(scenario, P).feasible))
+            run = forest.solve(OMPL_PLANNERS[name], scale * grkoa_seconds)
+            _record(stats, scenario, forest, *run)
     return out
+
+
+def _threat_weight(scenario: Scenario) -> float:
+    return float(scenario.extra.get('cost.threat_weight', 1.0))
+
+
+def _record(stats: Stats, scenario: Scenario, forest: OmplForest, seconds: float, P):
+    """Add one OMPL run: its time, length, objective and check_path's verdict."""
+    ok = P is not None and np.allclose(P[[0, -1]], [forest.start_xyz, forest.goal_xyz])
+    stats.seconds.append(seconds)
+    stats.lengths.append(float(polyline_length(P)) if P is not None else math.nan)
+    stats.objectives.append(path_objective(scenario, forest.threat_weight, P)
+                            if P is not None else math.nan)
+    stats.feasible.append(bool(ok and check_path(scenario, P).feasible))
 
 
 # ---- 3. report ----------------------------------------------------------------------------
@@ -378,8 +317,9 @@ def ratio_rows(forest: str, meta: dict, grkoa: dict, ompl: dict, limit_ms: float
     for (name, scale), st in ompl.items():
         g = grkoa[scale]
         if st.good.size:
-            lr = mean(g) / mean(st)
-            cell, met = f'{lr:.4f}', lr <= 1.0 and g.rate >= st.rate
+            # The same objective (length + band) for both, by one rule (path_objective).
+            lr = float(g.good_objectives.mean() / st.good_objectives.mean())
+            cell, met = f'{lr:.4f} (objective)', lr <= 1.0 and g.rate >= st.rate
         else:
             cell, met = 'OMPL: no accepted path', g.rate > 0
         rows.append(f'| {forest} | GRKOA {scale * ITERATIONS} it. vs OMPL {name} @ {scale} x '
@@ -396,13 +336,15 @@ def main(argv=None):
     ap.add_argument('--core', type=int, default=0, help='CPU to pin to; -1 to not pin')
     ap.add_argument('--ompl-seed', type=int, default=1, help="OMPL's global RNG seed")
     ap.add_argument('--pipeline', action='store_true',
-                    help="only the planning pipeline (plan()'s default) beside OMPL at the "
-                         "pipeline's median wall time")
+                    help="only the planning pipeline (plan()'s default) beside OMPL on the "
+                         "same objective at the pipeline's median wall time")
+    ap.add_argument('--per-family', type=int, default=2,
+                    help='--pipeline: generated worlds per family besides the named ones')
+    ap.add_argument('--worlds', default='', help='--pipeline: only these (comma-separated)')
     args = ap.parse_args(argv)
     if args.runs < 1 or args.ompl_runs < 1:
         ap.error('--runs and --ompl-runs must be >= 1')
-    ou.RNG.setSeed(args.ompl_seed)     # before any OMPL object draws its own seed
-    ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    quiet(args.ompl_seed)              # before any OMPL object draws its own seed
     if args.core >= 0 and hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {args.core})
     print(f'machine: {platform.machine()}, {os.cpu_count()} cores, '
@@ -431,22 +373,24 @@ def main(argv=None):
         for k, st in grkoa.items():
             ompl_lines.append(f'| {short} | GRKOA (ours), {k * ITERATIONS} iterations | — | '
                               f'{st.median_ms:.1f} | {st.rate:.0%} | {st.outcomes} | '
-                              f'{st.length_cell()} |')
+                              f'{st.objective_cell()} | {st.length_cell()} |')
         for (name, scale), st in ompl.items():
             ompl_lines.append(f'| {short} | OMPL {name} | {scale * g.median_ms:.1f} | '
                               f'{st.median_ms:.1f} | {st.rate:.0%} | {st.outcomes} | '
-                              f'{st.length_cell()} |')
+                              f'{st.objective_cell()} | {st.length_cell()} |')
         ratio_lines += ratio_rows(short, meta, grkoa, ompl, g.median_ms)
         print(f'({short} forest done)', file=sys.stderr, flush=True)
     _table('Metaheuristics: same PathCost, same budget (lengths over feasible runs)',
            '| forest | library | algorithm | evaluations/run | median ms | objective ms | '
            'rest ms | best length | mean length | feasible |', meta_lines)
-    _table('Sampling-based planners (success = exact solution accepted by check_path; '
-           'lengths over successes)',
+    _table('Sampling-based planners on length + threat band (success = exact solution '
+           'accepted by check_path; objective and lengths over successes)',
            '| forest | planner | time limit ms | median wall ms | success | '
-           'no path / rejected | best length | mean length |', ompl_lines)
-    _table('Ratios, ours / theirs (speed-up = their median time / ours)',
-           '| forest | comparison | speed-up | mean length ratio | feasible / success | '
+           'no path / rejected | best objective | mean objective | best length | '
+           'mean length |', ompl_lines)
+    _table('Ratios, ours / theirs (speed-up = their median time / ours; metaheuristics: '
+           'mean length ratio; OMPL: mean objective ratio)',
+           '| forest | comparison | speed-up | mean ratio | feasible / success | '
            'target | met |', ratio_lines)
     print(f'\nload average {os.getloadavg()[0]:.2f} at the end')
     return 0
@@ -454,46 +398,60 @@ def main(argv=None):
 
 def pipeline_main(args) -> int:
     """
-    Run the pipeline (corridor seeding + GRKOA + refinement) beside OMPL at equal wall time.
+    Run the pipeline beside OMPL on the same objective at equal wall time (docstring, top).
 
-    Per forest: ``--runs`` seeds of ``plan()`` with its defaults (the pipeline around GRKOA,
-    population 30 x 50 iterations); OMPL's planners then get the pipeline's median wall time
-    (``PlanResult.seconds``) as their limit, ``--ompl-runs`` runs each.
+    Per forest: ``--runs`` seeds of ``plan()`` with its defaults (population 30 x 50
+    iterations); each OMPL planner then gets the pipeline's median wall time
+    (``PlanResult.seconds``) on that forest as its limit, ``--ompl-runs`` runs each.
     """
-    lines = []
-    for forest in ('simple_forest', 'complex_forest'):
-        scenario = Scenario.from_yaml(config_path(f'{forest}.yaml'))
-        short = forest.split('_')[0]
-        plan(scenario, seed=10_000)                                   # warm-up
+    specs = worlds.named() + worlds.population(args.per_family)
+    if args.worlds:
+        specs = [s for s in specs if s['name'] in args.worlds.split(',')]
+    lines, ratios = [], {name: [] for name in LIKE_FOR_LIKE}
+    for spec in specs:
+        scenario = worlds.scenario(spec)
+        scenario.curvature_bound                        # the world's set-up, untimed
+        w = _threat_weight(scenario)
+        plan(scenario, seed=10_000)                     # warm-up
         st = Stats()
         for seed in range(args.runs):
             r = plan(scenario, seed=seed)
             st.seconds.append(r.seconds)
             st.lengths.append(r.length)
-            st.feasible.append(bool(r.feasible))
+            st.objectives.append(path_objective(scenario, w, r.path))
+            st.feasible.append(bool(r.feasible and check_path(scenario, r.path).feasible))
         limit = float(np.median(st.seconds))
-        lines.append(f'| {short} | pipeline GRKOA (ours) | — | {st.median_ms:.1f} | '
-                     f'{st.rate:.0%} | {st.length_cell()} | 1.000 |')
-        mine = float(np.mean([v for v, ok in zip(st.lengths, st.feasible) if ok]))
-        ompl = OmplForest(scenario)
-        for name, cls in OMPL_PLANNERS.items():
-            ompl.solve(cls, 0.01)                                     # warm-up
+        mine = st.good_objectives
+        lines.append(f'| {spec["name"]} | pipeline (ours) | — | {st.median_ms:.1f} | '
+                     f'{st.rate:.0%} | {st.objective_cell()} | {st.length_cell()} | 1.000 |')
+        forest = OmplForest(scenario, w)
+        for name in LIKE_FOR_LIKE:
+            forest.solve(PLANNERS[name], 0.01)          # warm-up
             o = Stats()
             for _ in range(args.ompl_runs):
-                seconds, P = ompl.solve(cls, limit)
-                ok = P is not None and np.allclose(P[[0, -1]], [scenario.start, scenario.goal])
-                o.seconds.append(seconds)
-                o.lengths.append(float(polyline_length(P)) if P is not None else math.nan)
-                o.feasible.append(bool(ok and check_path(scenario, P).feasible))
-            theirs = [v for v, ok in zip(o.lengths, o.feasible) if ok]
-            ratio = f'{mine / np.mean(theirs):.3f}' if theirs else '—'
-            lines.append(f'| {short} | OMPL {name} | {1e3 * limit:.1f} | {o.median_ms:.1f} | '
-                         f'{o.rate:.0%} | {o.length_cell()} | {ratio} |')
-        print(f'({short} forest done)', file=sys.stderr, flush=True)
-    _table('The pipeline beside OMPL at its median wall time (lengths over feasible runs; '
-           'ratio = pipeline mean length / theirs)',
-           '| forest | planner | time limit ms | median wall ms | feasible | best length | '
-           'mean length | length ratio |', lines)
+                _record(o, scenario, forest, *forest.solve(PLANNERS[name], limit))
+            theirs = o.good_objectives
+            ratio = float(mine.mean() / theirs.mean()) if theirs.size and mine.size else None
+            # A forest where OMPL finds no accepted path counts as one the pipeline wins,
+            # if the pipeline has a feasible path there.
+            ratios[name].append(ratio if ratio is not None else
+                                (0.0 if mine.size else math.inf))
+            lines.append(f'| {spec["name"]} | OMPL {name} | {1e3 * limit:.1f} | '
+                         f'{o.median_ms:.1f} | {o.rate:.0%} | {o.objective_cell()} | '
+                         f'{o.length_cell()} | {"—" if ratio is None else f"{ratio:.3f}"} |')
+        print(f'({spec["name"]} done)', file=sys.stderr, flush=True)
+    _table("The pipeline beside OMPL on length + threat band, at the pipeline's median wall "
+           'time (objective and lengths over runs accepted by check_path; ratio = the '
+           "pipeline's mean objective / theirs)",
+           '| forest | planner | time limit ms | median wall ms | feasible | best objective | '
+           'mean objective | best length | mean length | objective ratio |', lines)
+    print('\nRatio distribution over the forests (pipeline / OMPL; <= 1: no costlier):\n')
+    print('| planner | forests | ratio <= 1 | median | p95 | max |')
+    print('|---|---|---|---|---|---|')
+    for name, r in ratios.items():
+        a = np.array(r, dtype=float)
+        print(f'| OMPL {name} | {a.size} | {int(np.sum(a <= 1.0))} ({np.mean(a <= 1.0):.0%}) | '
+              f'{np.median(a):.3f} | {np.percentile(a, 95):.3f} | {np.max(a):.3f} |')
     print(f'\nload average {os.getloadavg()[0]:.2f} at the end')
     return 0
 

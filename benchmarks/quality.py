@@ -14,205 +14,219 @@
 # limitations under the License.
 
 """
-Path quality: how far plans are from the best path, per forest, for three planners.
+Path quality: the gap of each plan to an independent reference, over many worlds.
 
-    bash run.sh python benchmarks/quality.py [--quick] [--seeds 20] [--forests a,b]
-    bash run.sh python benchmarks/quality.py --make-references      # rewrites the file
+    bash run.sh python -m benchmarks.quality [--seeds 3] [--population] [--jobs 2]
+    bash run.sh python -m benchmarks.quality --make-references     # = references --named
 
-Forests: the two bundled ones (config/) and the hard ones of benchmarks/forests/ (made by
-benchmarks/make_forests.py). Planners, at the paper's budget (population 30 x 50
-iterations, 5 waypoints, 100 samples): the paper's GRKOA (``refine=False,
-seeding='random'``), and the pipeline (the default of ``plan()``) around GRKOA and PSO.
+Worlds: the named forests (config/simple_forest.yaml, config/complex_forest.yaml,
+benchmarks/forests/*.yaml) and, with ``--population``, the generated ones of
+benchmarks/worlds.py. Planners, at the paper's budget (population 30 x 50 iterations,
+5 waypoints, 100 samples): the pipeline (``plan()``'s default, around GRKOA) and the
+paper's GRKOA (``refine=False, seeding='random'``); ``--planners`` adds the pipeline
+around PSO.
 
-Per forest and planner, over ``--seeds`` seeds: the share of feasible plans (by the
-planner's ``check_path`` *and* by the stress suite's independent checker), the mean /
-median / p95 gap of the objective (length + threat band) to the reference, the median
-plan time (``PlanResult.seconds``, wall) and CPU time of the whole ``plan()`` call (process
-time: on a shared machine it is the better guide to the time on an idle core), and the
-median number of evaluations (the optimiser's plus the refinement's).
+References: benchmarks/references.py (scipy's differential evolution and OMPL Informed
+RRT*, nothing of the planner's search), in benchmarks/forests/references.json and
+population_references.json; each file says its budget and its command.
 
-References (benchmarks/forests/references.json): for each forest the lowest objective
-found, in the same parametrisation (5 waypoints, 100 samples), by a search of more than
-100 x the paper's budget of 1530 evaluations: PSO and GRKOA with 100 x 1500 evaluations,
-each refined, 30 pipelines (GRKOA) of 60 x 200 each, and 20 pipelines each of GRKOA and
-PSO at 30 x 50 with seeds (1000+) that the table does not use. The file records the budget and the
-command. A plan may beat its reference: the gap is then negative, and shown as such.
-BLAS threads are set to 1 (the refinement's L-BFGS-B is slow with a threaded BLAS on a
-busy machine). A benchmark, not a test: the machine is shared and timings are noisy.
+Per plan: the objective (PathCost: length + threat band + penalties), feasibility by
+``check_path`` and by the stress suite's independent checker (stress/feasibility.py), the
+CPU time of the whole ``plan()`` call. Per world: the mean gap over the seeds' feasible
+plans, 100 (cost - reference) / reference. Over the worlds: the mean, p95 and max of the
+per-world gaps, the worst five named, the run-level p95 and max, feasibility rates, and
+the CPU time's median and p95. A plan may beat its reference: the gap is then negative.
+BLAS threads are set to 1; a benchmark, not a test: the machine is shared, times noisy.
 """
 
 import argparse
-import glob
 import json
 import os
 import platform
 import sys
 import time
+from typing import Dict, List
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
-from grkoa_planner import plan, Scenario  # noqa: E402
-from grkoa_planner.cost import PathCost  # noqa: E402
-from grkoa_planner.optimizers import make_optimizer  # noqa: E402
-from grkoa_planner.pipeline import refine_candidates, verdict  # noqa: E402
+from benchmarks import references, worlds  # noqa: E402
+from grkoa_planner import plan  # noqa: E402
+from grkoa_planner.cost import check_path  # noqa: E402
 import numpy as np  # noqa: E402
 from stress.feasibility import World  # noqa: E402
 
-HERE = os.path.join(ROOT, 'benchmarks', 'forests')
-REFERENCES = os.path.join(HERE, 'references.json')
 PAPER = {'refine': False, 'seeding': 'random'}
 PLANNERS = {
+    'pipeline': {'algorithm': 'grkoa'},
     'paper GRKOA': {'algorithm': 'grkoa', **PAPER},
-    'pipeline GRKOA': {'algorithm': 'grkoa'},
     'pipeline PSO': {'algorithm': 'pso'},
 }
-WAYPOINTS, SAMPLES = 5, 100
-PAPER_BUDGET = 30 * 51
+DEFAULT_PLANNERS = ('pipeline', 'paper GRKOA')
+WAYPOINTS, SAMPLES = references.WAYPOINTS, references.SAMPLES
 
 
-def forests():
-    """Forest name -> parameters file: the bundled two first, then the hard ones."""
-    out = {'simple': os.path.join(ROOT, 'config', 'simple_forest.yaml'),
-           'complex': os.path.join(ROOT, 'config', 'complex_forest.yaml')}
-    for path in sorted(glob.glob(os.path.join(HERE, '*.yaml'))):
-        out[os.path.splitext(os.path.basename(path))[0]] = path
+_SCENARIOS: Dict[str, object] = {}
+
+
+def _scenario(spec: dict):
+    """
+    Return the world's Scenario, built once per process, its curvature bound computed.
+
+    The bound is the world's set-up (the node computes it when the terrain changes, not
+    per plan), so it is kept out of the plans' CPU time.
+    """
+    if spec['name'] not in _SCENARIOS:
+        sc = worlds.scenario(spec)
+        sc.curvature_bound
+        _SCENARIOS[spec['name']] = sc
+    return _SCENARIOS[spec['name']]
+
+
+def quality_task(task: dict) -> dict:
+    """One plan: ``{'world': spec, 'planner': label, 'seed'}`` -> its figures (a dict)."""
+    spec = task['world']
+    sc = _scenario(spec)
+    kwargs = dict(PLANNERS[task['planner']], **task.get('options', {}))
+    t0 = time.process_time()
+    r = plan(sc, seed=int(task['seed']), waypoints=WAYPOINTS, samples=SAMPLES, **kwargs)
+    cpu = time.process_time() - t0
+    return {'world': spec['name'], 'family': spec.get('family', 'named'),
+            'planner': task['planner'], 'seed': int(task['seed']), 'cost': float(r.cost),
+            'length': float(r.length), 'feasible': bool(r.feasible),
+            'check_path': bool(check_path(sc, r.path).feasible),
+            'independent_checker': bool(World(worlds.parameters(spec)).check(r.path).ok),
+            'seconds': float(r.seconds), 'cpu_ms': 1e3 * cpu,
+            'evaluations': int(r.evaluations + r.refine_evaluations)}
+
+
+def load_references() -> Dict[str, dict]:
+    """World name -> reference entry, from both files (those that exist)."""
+    out = {}
+    for path in (references.NAMED_FILE, references.POPULATION_FILE):
+        if os.path.exists(path):
+            with open(path, encoding='utf-8') as fh:
+                out.update(json.load(fh).get('worlds', {}))
     return out
 
 
-def make_reference(path: str, log=print) -> dict:
-    """Return the best objective of the >= 100 x budget search on one forest (see above)."""
-    sc = Scenario.from_yaml(path)
-    cost = PathCost(sc, sc.start, sc.goal, WAYPOINTS, SAMPLES)
-    found = []                                          # (cost, x, by)
-    evaluations = 0
-    for algo in ('pso', 'grkoa'):
-        res = make_optimizer(algo).minimize(cost, cost.lb, cost.ub, 100, 1500,
-                                            np.random.default_rng(12345))
-        evaluations += res.evaluations
-        x, f, _, n, _ = refine_candidates(cost, res.x, [res.x])
-        evaluations += n
-        f, ok = verdict(cost, x)
-        if ok:
-            found.append((f, x, f'{algo} 100 x 1500, refined'))
-        log(f'  {algo} 100 x 1500: {res.fun:.3f}, refined {f:.3f} feasible {ok}')
-    runs = [('grkoa', 60, 200, 100 + k) for k in range(30)]
-    runs += [(algo, 30, 50, 1000 + k) for algo in ('grkoa', 'pso') for k in range(20)]
-    for algo, pop, iters, seed in runs:
-        r = plan(sc, algorithm=algo, population=pop, iterations=iters, seed=seed,
-                 waypoints=WAYPOINTS, samples=SAMPLES)
-        evaluations += r.evaluations + r.refine_evaluations
-        if r.feasible and verdict(cost, r.waypoints.ravel())[1]:
-            found.append((r.cost, r.waypoints.ravel(),
-                          f'pipeline {algo} {pop} x {iters} seed {r.seed}'))
-    found.sort(key=lambda t: t[0])
-    f, x, by = found[0]
-    length = float(np.linalg.norm(np.diff(cost.path(x), axis=0), axis=1).sum())
-    return {'cost': f, 'length': length, 'waypoints': np.round(x, 12).tolist(),
-            'found_by': by, 'evaluations': int(evaluations),
-            'budget_ratio': round(evaluations / PAPER_BUDGET, 1)}
+def summarise(rows: List[dict], refs: Dict[str, dict], label: str) -> List[str]:
+    """Markdown lines: the distribution of one planner's gaps over the worlds."""
+    mine = [r for r in rows if r['planner'] == label]
+    by_world: Dict[str, list] = {}
+    for r in mine:
+        by_world.setdefault(r['world'], []).append(r)
+    gaps, run_gaps, no_ref, family = {}, [], [], {}
+    for name, rs in by_world.items():
+        ref = refs.get(name, {}).get('cost')
+        if ref is None:
+            no_ref.append(name)
+            continue
+        g = [100.0 * (r['cost'] - ref) / ref for r in rs
+             if r['check_path'] and r['independent_checker']]
+        run_gaps += g
+        if g:
+            gaps[name] = float(np.mean(g))
+            family.setdefault(rs[0]['family'], []).append(gaps[name])
+    n = len(mine)
+    ok_cp = sum(r['check_path'] for r in mine)
+    ok_ind = sum(r['independent_checker'] for r in mine)
+    cpu = np.array([r['cpu_ms'] for r in mine]) if mine else np.array([np.nan])
+    v = np.array(list(gaps.values())) if gaps else np.array([np.nan])
+    rg = np.array(run_gaps) if run_gaps else np.array([np.nan])
+    worst = sorted(gaps.items(), key=lambda t: -t[1])[:5]
+    lines = [f'**{label}**: {len(by_world)} worlds x {n // max(len(by_world), 1)} seeds '
+             f'= {n} plans',
+             f'- feasible: {ok_cp}/{n} by check_path, {ok_ind}/{n} by the independent checker',
+             f'- per-world mean gap over {len(gaps)} worlds with a reference: mean '
+             f'{np.mean(v):+.2f} %, median {np.median(v):+.2f} %, p95 '
+             f'{np.percentile(v, 95):+.2f} %, max {np.max(v):+.2f} %; below the reference '
+             f'(negative) in {int(np.sum(v < -0.01))} worlds',
+             f'- per plan: p95 {np.percentile(rg, 95):+.2f} %, max {np.max(rg):+.2f} %',
+             '- worst five worlds: ' + ', '.join(f'{w} {g:+.2f} %' for w, g in worst),
+             f'- CPU time of plan(): median {np.median(cpu):.0f} ms, p95 '
+             f'{np.percentile(cpu, 95):.0f} ms, max {np.max(cpu):.0f} ms',
+             '- by family (mean of per-world gaps): ' + ', '.join(
+                 f'{f} {np.mean(g):+.2f} % ({len(g)})' for f, g in sorted(family.items()))]
+    if no_ref:
+        lines.append(f'- no independent reference (not counted): {", ".join(no_ref)}')
+    return lines
 
 
-def run_forest(name, path, planners, seeds, ref):
-    """Rows of the table for one forest."""
-    sc = Scenario.from_yaml(path)
-    world = World.from_file(path)
-    rows, raw = [], {}
-    for label, kwargs in planners.items():
-        gaps, ms, cpu, evals, feas, lengths = [], [], [], [], 0, []
-        for seed in seeds:
-            t0 = time.process_time()
-            r = plan(sc, seed=seed, waypoints=WAYPOINTS, samples=SAMPLES, **kwargs)
-            lengths.append(r.length)
-            cpu.append((time.process_time() - t0) * 1e3)
-            ok = r.feasible and world.check(r.path).ok
-            feas += ok
-            if ok:
-                gaps.append(100.0 * (r.cost - ref) / ref)
-            ms.append(r.seconds * 1e3)
-            evals.append(r.evaluations + r.refine_evaluations)
-        g = np.array(gaps) if gaps else np.array([np.nan])
-        rows.append(f'| {name} | {label} | {feas}/{len(seeds)} | {np.mean(g):+.2f} | '
-                    f'{np.median(g):+.2f} | {np.percentile(g, 95):+.2f} | {np.max(g):+.2f} | '
-                    f'{np.median(ms):.0f} | {np.median(cpu):.0f} | {int(np.median(evals))} |')
-        raw[label] = {'gaps': gaps, 'ms': ms, 'cpu_ms': cpu, 'evaluations': evals,
-                      'feasible': feas, 'lengths': lengths}
-        print(rows[-1])
-        sys.stdout.flush()
-    return rows, raw
+def named_table(rows: List[dict], refs: Dict[str, dict], labels) -> List[str]:
+    """Markdown table of the named forests: one row per forest and planner."""
+    out = ['| forest | reference | found by | planner | feasible (check_path / independent) '
+           '| mean gap % | max gap % | median CPU ms |', '|---|---|---|---|---|---|---|---|']
+    for spec in worlds.named():
+        ref = refs.get(spec['name'], {})
+        for label in labels:
+            rs = [r for r in rows if r['planner'] == label and r['world'] == spec['name']]
+            if not rs:
+                continue
+            g = [100.0 * (r['cost'] - ref['cost']) / ref['cost'] for r in rs
+                 if ref.get('cost') and r['check_path'] and r['independent_checker']]
+            gap = f'{np.mean(g):+.2f} | {np.max(g):+.2f}' if g else '— | —'
+            by = ref.get('found_by', '—').split(',')[0]
+            out.append(f'| {spec["name"]} | {ref.get("cost") or float("nan"):.3f} | {by} | '
+                       f'{label} | {sum(r["check_path"] for r in rs)}/{len(rs)} / '
+                       f'{sum(r["independent_checker"] for r in rs)}/{len(rs)} | {gap} | '
+                       f'{np.median([r["cpu_ms"] for r in rs]):.0f} |')
+    return out
 
 
-def main(argv=None):
+def run_tasks(tasks: List[dict], jobs: int) -> List[dict]:
+    """Map quality_task over the tasks (a multiprocessing pool when jobs > 1)."""
+    if jobs <= 1:
+        return [quality_task(t) for t in tasks]
+    import multiprocessing
+    with multiprocessing.get_context('spawn').Pool(jobs) as pool:
+        return pool.map(quality_task, tasks, chunksize=4)
+
+
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    ap.add_argument('--seeds', type=int, default=20)
-    ap.add_argument('--quick', action='store_true',
-                    help='5 seeds, and only the complex forest and two hard ones')
-    ap.add_argument('--forests', default='', help='comma-separated names (default: all)')
-    ap.add_argument('--planners', default='', help='comma-separated labels (default: all)')
+    ap.add_argument('--seeds', type=int, default=3)
+    ap.add_argument('--population', action='store_true', help='the generated worlds too')
+    ap.add_argument('--per-family', type=int, default=15)
+    ap.add_argument('--worlds', default='', help='comma-separated names (default: all)')
+    ap.add_argument('--planners', default=','.join(DEFAULT_PLANNERS),
+                    help=f'comma-separated, of {list(PLANNERS)}')
+    ap.add_argument('--jobs', type=int, default=1)
     ap.add_argument('--core', type=int, default=-1, help='CPU to pin to (default: none)')
     ap.add_argument('--make-references', action='store_true',
-                    help='run the reference search and rewrite references.json')
-    ap.add_argument('--more-waypoints', type=int, default=0, metavar='M',
-                    help='add a row: pipeline GRKOA that then tries M waypoints '
-                         '(plan(more_waypoints=M)); its gap is still to the 5-waypoint '
-                         'reference')
-    ap.add_argument('--out', help='also write the raw numbers as JSON here')
+                    help="make the named forests' references (benchmarks.references --named)")
+    ap.add_argument('--out', help="also write every plan's figures as JSON here")
     args = ap.parse_args(argv)
+    if args.make_references:
+        return references.main(['--named', '--jobs', str(args.jobs)])
     if args.core >= 0 and hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {args.core})
-    all_forests = forests()
-    names = [n for n in args.forests.split(',') if n] or list(all_forests)
-    if args.quick and not args.forests:
-        names = ['complex', 'ridge_pass', 'narrow_gap']
-    unknown = [n for n in names if n not in all_forests]
+    labels = [p for p in args.planners.split(',') if p]
+    unknown = [p for p in labels if p not in PLANNERS]
     if unknown:
-        print(f'quality.py: unknown forest(s) {unknown}; known: {list(all_forests)}')
-        return 2
-    if args.make_references:
-        refs = {'command': 'bash run.sh python benchmarks/quality.py --make-references',
-                'generated': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()),
-                'parametrisation': f'{WAYPOINTS} waypoints, {SAMPLES} samples',
-                'forests': {}}
-        if os.path.exists(REFERENCES):
-            with open(REFERENCES, encoding='utf-8') as fh:
-                refs['forests'] = json.load(fh).get('forests', {})
-        for n in names:
-            print(f'{n}:')
-            t0 = time.perf_counter()
-            refs['forests'][n] = make_reference(all_forests[n])
-            print(f'  reference {refs["forests"][n]["cost"]:.3f} '
-                  f'({refs["forests"][n]["found_by"]}), {time.perf_counter() - t0:.0f} s')
-            with open(REFERENCES, 'w', encoding='utf-8') as fh:
-                json.dump(refs, fh, indent=1)
-        return 0
-    with open(REFERENCES, encoding='utf-8') as fh:
-        refs = json.load(fh)['forests']
-    seeds = range(5 if args.quick else args.seeds)
-    planners = {k: v for k, v in PLANNERS.items()
-                if not args.planners or k in args.planners.split(',')}
-    if args.more_waypoints:
-        planners[f'pipeline GRKOA, then {args.more_waypoints} waypoints'] = {
-            'algorithm': 'grkoa', 'more_waypoints': args.more_waypoints}
-    print(f'machine: {platform.machine()}, {os.cpu_count()} cores; Python '
-          f'{platform.python_version()}, numpy {np.__version__}; {len(seeds)} seeds each, '
-          f'population 30 x 50 iterations, {WAYPOINTS} waypoints, {SAMPLES} samples')
-    print('gap: objective (length + threat band) over the reference, in %, feasible plans')
-    print()
-    print('| forest | planner | feasible | mean gap % | median gap % | p95 gap % | max gap % '
-          '| median ms | median CPU ms | median evaluations (optimiser + refinement) |')
-    print('|---|---|---|---|---|---|---|---|---|---|')
-    raw = {}
-    for n in names:
-        if n not in refs:
-            print(f'quality.py: no reference for {n}: run --make-references first')
-            return 2
-        _, raw[n] = run_forest(n, all_forests[n], planners, seeds, refs[n]['cost'])
+        ap.error(f'unknown planner(s) {unknown}; known: {list(PLANNERS)}')
+    specs = worlds.named() + (worlds.population(args.per_family) if args.population else [])
+    if args.worlds:
+        specs = [s for s in specs if s['name'] in args.worlds.split(',')]
+    refs = load_references()
+    tasks = [{'world': s, 'planner': p, 'seed': k} for s in specs for p in labels
+             for k in range(args.seeds)]
+    print(f'machine: {platform.machine()}, {os.cpu_count()} cores (shared); Python '
+          f'{platform.python_version()}, numpy {np.__version__}; {len(specs)} worlds x '
+          f'{args.seeds} seeds x {len(labels)} planners, population 30 x 50 iterations, '
+          f'{WAYPOINTS} waypoints, {SAMPLES} samples; {args.jobs} job(s); load average '
+          f'{os.getloadavg()[0]:.2f}', flush=True)
+    t0 = time.perf_counter()
+    rows = run_tasks(tasks, args.jobs)
+    print(f'({len(rows)} plans in {time.perf_counter() - t0:.0f} s wall)\n')
+    print('gap: 100 (objective - reference) / reference, objective = PathCost (length + '
+          'threat band + penalties), over plans feasible by both checkers\n')
+    for label in labels:
+        print('\n'.join(summarise(rows, refs, label)) + '\n')
+    print('\n'.join(named_table(rows, refs, labels)))
     if args.out:
         with open(args.out, 'w', encoding='utf-8') as fh:
-            json.dump(raw, fh, indent=1)
+            json.dump(rows, fh, indent=1)
     return 0
 
 

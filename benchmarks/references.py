@@ -77,14 +77,14 @@ DE_OPTIONS = {'strategy': 'best1bin', 'mutation': (0.5, 1.0), 'recombination': 0
 
 # ---- the objective and its independent evaluation -----------------------------------------
 def make_cost(spec: dict):
-    """The world's Scenario and its PathCost at the planner's parametrisation."""
+    """Return the world's Scenario and its PathCost at the planner's parametrisation."""
     sc = worlds.scenario(spec)
     return sc, PathCost(sc, sc.start, sc.goal, WAYPOINTS, SAMPLES,
                         threat_weight=float(sc.extra.get('cost.threat_weight', 1.0)))
 
 
 def spline_path(start, goal, x, samples: int = SAMPLES) -> np.ndarray:
-    """The clamped cubic B-spline through start, waypoints x (3n,) and goal: (samples, 3)."""
+    """Sample the clamped cubic B-spline through start, waypoints x (3n,), goal: (M, 3)."""
     ctrl = np.vstack([start, np.reshape(x, (-1, 3)), goal])
     k = min(3, len(ctrl) - 1)
     inner = np.linspace(0.0, 1.0, len(ctrl) - k + 1)[1:-1]
@@ -144,7 +144,7 @@ class Counted:
 
 
 def confirm(spec: dict, sc, cost: PathCost, x) -> dict:
-    """The three verdicts on x and its values (see the module docstring)."""
+    """Return the three verdicts on x and its values (see the module docstring)."""
     t = cost.terms(np.asarray(x)[None])
     path = cost.path(x)
     ind = independent(spec, x)
@@ -250,7 +250,7 @@ def _key(task: dict) -> tuple:
 
 
 def _read_log(path) -> dict:
-    """Runs already made: task key -> result, from a JSON-lines log (or none)."""
+    """Return the runs already made, task key -> result, from a JSON-lines log."""
     out = {}
     if path and os.path.exists(path):
         with open(path, encoding='utf-8') as fh:
@@ -289,7 +289,7 @@ def _line(r: dict) -> str:
 
 def tasks_for(specs: List[dict], budget: float, de_seeds: int, ompl_seconds: float,
               ompl_budget: float) -> List[dict]:
-    """The tasks of a set of worlds: ``de_seeds`` DE tasks and one OMPL task each."""
+    """Return the tasks of a set of worlds: ``de_seeds`` DE tasks and one OMPL task each."""
     out = []
     for spec in specs:
         for k in range(de_seeds):
@@ -390,7 +390,7 @@ def main(argv=None) -> int:
                       'de_seeds': de_seeds, 'paper_budget': PAPER_BUDGET,
                       'ompl': f'Informed RRT* {ompl_seconds:g} s, then DE '
                               f'{int(args.ompl_budget * PAPER_BUDGET)} evaluations'},
-           'de_options': {k: v for k, v in DE_OPTIONS.items()},
+           'de_options': dict(DE_OPTIONS),
            'wall_seconds': round(time.perf_counter() - t0, 1),
            'worlds': {**previous, **merged}}
     with open(out_file, 'w', encoding='utf-8') as fh:

@@ -114,7 +114,7 @@ def _world(hills, threats, box, start_xy, goal_xy, agl) -> dict:
 
 
 def _across(a, b):
-    """Unit vectors along a -> b and across it, and the midpoint."""
+    """Return the unit vectors along a -> b and across it, and the midpoint."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     u = (b - a) / np.linalg.norm(b - a)
     return u, np.array([-u[1], u[0]]), (a + b) / 2
@@ -122,7 +122,7 @@ def _across(a, b):
 
 # ---- families -----------------------------------------------------------------------------
 def ridge(rng) -> dict:
-    """A ridge across the line, with one pass at a random place and height."""
+    """Make a ridge across the line, with one pass at a random place and height."""
     L = rng.uniform(90.0, 140.0)
     a, b = _diagonal(rng, L)
     u, v, m = _across(a, b)
@@ -171,7 +171,7 @@ def valley(rng) -> dict:
 
 
 def threat_wall(rng) -> dict:
-    """A wall of threats across the line, open at one to three gaps of varied width."""
+    """Make a wall of threats across the line, open at one to three gaps."""
     L = rng.uniform(90.0, 140.0)
     a, b = _diagonal(rng, L)
     u, v, m = _across(a, b)
@@ -241,7 +241,7 @@ def low_start(rng) -> dict:
 
 
 def threat_field(rng) -> dict:
-    """A dense random field of threat cylinders over low hills."""
+    """Make a dense random field of threat cylinders over low hills."""
     L = rng.uniform(90.0, 140.0)
     a, b = _diagonal(rng, L)
     threats, tries = [], 0
@@ -258,7 +258,7 @@ def threat_field(rng) -> dict:
 
 
 def mixed_scale(rng) -> dict:
-    """A box of 150 m to 2 km with random hills and threats scaled to it."""
+    """Make a box of 150 m to 2 km with random hills and threats scaled to it."""
     L = float(np.exp(rng.uniform(math.log(150.0), math.log(2000.0))))
     a, b = _diagonal(rng, L)
     k = int(rng.integers(10, 50))
@@ -315,7 +315,7 @@ def named() -> List[dict]:
 
 
 def parameters(spec: dict) -> dict:
-    """The flat parameters mapping of a world spec (generated or named)."""
+    """Return the flat parameters mapping of a world spec (generated or named)."""
     if 'file' in spec:
         with open(spec['file'], encoding='utf-8') as fh:
             return flatten_parameters(yaml.safe_load(fh))
@@ -323,7 +323,7 @@ def parameters(spec: dict) -> dict:
 
 
 def scenario(spec: dict) -> Scenario:
-    """The Scenario of a world spec, its start and goal checked by Scenario.check_point."""
+    """Build a world spec's Scenario; its start and goal pass Scenario.check_point."""
     sc = Scenario.from_dict(parameters(spec))
     sc.check_point('start', sc.start)
     sc.check_point('goal', sc.goal)
