@@ -87,7 +87,7 @@ def quality_task(task: dict) -> dict:
     """One plan: ``{'world': spec, 'planner': label, 'seed'}`` -> its figures (a dict)."""
     spec = task['world']
     sc = _scenario(spec)
-    kwargs = dict(PLANNERS[task['planner']], **task.get('options', {}))
+    kwargs = task.get('kwargs') or PLANNERS[task['planner']]
     t0 = time.process_time()
     r = plan(sc, seed=int(task['seed']), waypoints=WAYPOINTS, samples=SAMPLES, **kwargs)
     cpu = time.process_time() - t0
@@ -195,7 +195,12 @@ def main(argv=None) -> int:
     ap.add_argument('--core', type=int, default=-1, help='CPU to pin to (default: none)')
     ap.add_argument('--make-references', action='store_true',
                     help="make the named forests' references (benchmarks.references --named)")
+    ap.add_argument('--more-waypoints', type=int, default=0, metavar='M',
+                    help='add a planner: the pipeline, then M waypoints '
+                         '(plan(more_waypoints=M)); its gap is to the 5-waypoint reference')
     ap.add_argument('--out', help="also write every plan's figures as JSON here")
+    ap.add_argument('--rows', help='plan nothing: summarise the plans of an --out file '
+                                   'against the current references')
     args = ap.parse_args(argv)
     if args.make_references:
         return references.main(['--named', '--jobs', str(args.jobs)])
@@ -209,16 +214,27 @@ def main(argv=None) -> int:
     if args.worlds:
         specs = [s for s in specs if s['name'] in args.worlds.split(',')]
     refs = load_references()
-    tasks = [{'world': s, 'planner': p, 'seed': k} for s in specs for p in labels
-             for k in range(args.seeds)]
+    kwargs = {p: PLANNERS[p] for p in labels}
+    if args.more_waypoints:
+        label = f'pipeline, then {args.more_waypoints} waypoints'
+        kwargs[label] = {**PLANNERS['pipeline'], 'more_waypoints': args.more_waypoints}
+        labels.append(label)
+    tasks = [{'world': s, 'planner': p, 'kwargs': kwargs[p], 'seed': k} for s in specs
+             for p in labels for k in range(args.seeds)]
     print(f'machine: {platform.machine()}, {os.cpu_count()} cores (shared); Python '
           f'{platform.python_version()}, numpy {np.__version__}; {len(specs)} worlds x '
           f'{args.seeds} seeds x {len(labels)} planners, population 30 x 50 iterations, '
           f'{WAYPOINTS} waypoints, {SAMPLES} samples; {args.jobs} job(s); load average '
           f'{os.getloadavg()[0]:.2f}', flush=True)
     t0 = time.perf_counter()
-    rows = run_tasks(tasks, args.jobs)
-    print(f'({len(rows)} plans in {time.perf_counter() - t0:.0f} s wall)\n')
+    if args.rows:
+        with open(args.rows, encoding='utf-8') as fh:
+            names = {s['name'] for s in specs}
+            rows = [r for r in json.load(fh) if r['world'] in names and r['planner'] in labels]
+        print(f'({len(rows)} plans read from {args.rows})\n')
+    else:
+        rows = run_tasks(tasks, args.jobs)
+        print(f'({len(rows)} plans in {time.perf_counter() - t0:.0f} s wall)\n')
     print('gap: 100 (objective - reference) / reference, objective = PathCost (length + '
           'threat band + penalties), over plans feasible by both checkers\n')
     for label in labels:

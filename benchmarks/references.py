@@ -350,6 +350,9 @@ def main(argv=None) -> int:
     ap.add_argument('--runs-log', default=None,
                     help='append each finished run here (JSON lines); runs already in it '
                          'are not run again, so an interrupted search resumes')
+    ap.add_argument('--merge-only', action='store_true',
+                    help='run nothing: write the file from every run of --runs-log on these '
+                         'worlds, whatever its budget (each run records its own)')
     args = ap.parse_args(argv)
     named = args.named
     budget = args.budget if args.budget is not None else (1000.0 if named else 100.0)
@@ -369,6 +372,9 @@ def main(argv=None) -> int:
     done = _read_log(args.runs_log)
     results = [done[_key(t)] for t in tasks if _key(t) in done]
     todo = [t for t in tasks if _key(t) not in done]
+    if args.merge_only:         # every logged run of these worlds, whatever its budget
+        names = {s['name'] for s in specs}
+        results, todo = [r for r in done.values() if r['world'] in names], []
 
     def log(r):
         print(_line(r), flush=True)
