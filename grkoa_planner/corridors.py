@@ -65,12 +65,16 @@ OFFSETS = _offsets()
 
 def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int = 14,
                    margin: float = 1.0, threat_margin: float = 0.3, separation: float = 0.12,
-                   stretch: float = 1.6) -> List[Corridor]:
+                   stretch: float = 1.6, follow_terrain: bool = False) -> List[Corridor]:
     """
     Up to ``count`` distinct corridors from cost.start to cost.goal; [] if boxed in.
 
     ``separation`` is a fraction of the start-goal distance; ``stretch`` bounds a
-    corridor's length against the shortest one.
+    corridor's length against the shortest one. With ``follow_terrain`` the layers are
+    heights above the ground instead of absolute altitudes: layer k of a column is at
+    ``g + (top - g) (k / (layers - 1))^2``, g the column's ground + clearance + margin, so
+    the lowest layer follows the terrain through passes and valleys and the layers are
+    densest near the ground.
     """
     s = cost.scenario
     lo, hi = s.bounds_min, s.bounds_max
@@ -95,9 +99,15 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
     else:
         blocked2 = np.zeros(HX.shape, dtype=bool)
     # free at half-grid (i2, j2, zk): z above ground and outside threats
-    zfree = zs[None, None, :] >= ground[..., None]                   # (2nx-1, 2ny-1, nz)
-    zfree &= ~blocked2[..., None]
-    free = zfree[::2, ::2]                                           # (nx, ny, nz)
+    if follow_terrain:
+        g = ground[::2, ::2]                                         # (nx, ny)
+        frac = (np.arange(nz) / (nz - 1)) ** 2
+        Z = g[..., None] + (hi[2] - g)[..., None] * frac             # (nx, ny, nz)
+        free = (Z <= hi[2]) & ~blocked2[::2, ::2][..., None]
+    else:
+        zfree = zs[None, None, :] >= ground[..., None]               # (2nx-1, 2ny-1, nz)
+        zfree &= ~blocked2[..., None]
+        free = zfree[::2, ::2]                                       # (nx, ny, nz)
     idx = np.arange(nx * ny * nz).reshape(nx, ny, nz)
     step = np.array([xs[1] - xs[0], ys[1] - ys[0], zs[1] - zs[0]])
     rows, cols, wts = [], [], []
@@ -113,8 +123,16 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
         # layers must clear the midpoint's ground (conservative).
         mx = slice(2 * sx.start + dx, 2 * sx.stop + dx - 1, 2)
         my = slice(2 * sy.start + dy, 2 * sy.stop + dy - 1, 2)
-        mid = zfree[mx, my]                                          # (.., .., nz)
-        ok &= mid[:, :, sz] & mid[:, :, tz]
+        if follow_terrain:
+            Za, Zb = Z[sx, sy, sz], Z[tx, ty, tz]
+            ok &= np.minimum(Za, Zb) >= ground[mx, my][..., None]
+            ok &= ~blocked2[mx, my][..., None]
+            h = np.hypot(step[0] * dx, step[1] * dy)
+            length = np.sqrt(h * h + (Zb - Za) ** 2)[ok]
+        else:
+            mid = zfree[mx, my]                                      # (.., .., nz)
+            ok &= mid[:, :, sz] & mid[:, :, tz]
+            length = float(np.linalg.norm(step * (dx, dy, dz)))
         a = idx[sx, sy, sz][ok]
         b = idx[tx, ty, tz][ok]
         rows.append(a)
@@ -122,19 +140,27 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
         # Length times (1 + the threat band, averaged over ends and midpoint), as the cost.
         expo = (band[::2, ::2][sx, sy] + 2.0 * band[mx, my] + band[::2, ::2][tx, ty]) / 4.0
         expo = np.broadcast_to(expo[..., None], ok.shape)[ok]
-        wts.append(float(np.linalg.norm(step * (dx, dy, dz))) * (1.0 + expo))
+        wts.append(length * (1.0 + expo))
     n_nodes = nx * ny * nz
     start, goal = cost.start, cost.goal
     # Start and goal join the lattice through straight links to the free nodes of the
     # nearest columns (within one cell) whose link clears the ground at its midpoint.
     S, G = n_nodes, n_nodes + 1
-    coords = np.stack(np.meshgrid(xs, ys, zs, indexing='ij'), axis=-1).reshape(-1, 3)
+    if follow_terrain:
+        XX, YY = np.meshgrid(xs, ys, indexing='ij')
+        coords = np.stack([np.broadcast_to(XX[..., None], Z.shape),
+                           np.broadcast_to(YY[..., None], Z.shape), Z], axis=-1).reshape(-1, 3)
+        # A node's vertical reach: the spacing of its layer (it grows upwards).
+        dZ = np.diff(Z, axis=-1)
+        reach_z = np.concatenate([dZ, dZ[..., -1:]], axis=-1).ravel()
+    else:
+        coords = np.stack(np.meshgrid(xs, ys, zs, indexing='ij'), axis=-1).reshape(-1, 3)
+        reach_z = None
     for node, p in ((S, start), (G, goal)):
-        near = np.flatnonzero(np.all(np.abs(coords - p) <= step * 1.0001, axis=1)
-                              & free.ravel())
+        near = _near(coords, p, step, 1.0001, reach_z) & free.ravel()
+        near = np.flatnonzero(near)
         if not near.size:
-            near = np.flatnonzero(np.all(np.abs(coords - p) <= step * 2.0001, axis=1)
-                                  & free.ravel())
+            near = np.flatnonzero(_near(coords, p, step, 2.0001, reach_z) & free.ravel())
         if near.size:
             m = (coords[near] + p) / 2
             okm = m[:, 2] >= s.terrain_height(m[:, 0], m[:, 1]) + s.clearance
@@ -169,6 +195,13 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
         picked.append((pts, float(total[v])))
         taken = np.vstack([taken, _densify(pts, sep / 2)])
     return [Corridor(points=p, length=L) for p, L in picked]
+
+
+def _near(coords, p, step, k, reach_z):
+    """Nodes within k cells of p: (nodes,) bool; vertically within k layer steps."""
+    d = np.abs(coords - p)
+    ok = (d[:, 0] <= step[0] * k) & (d[:, 1] <= step[1] * k)
+    return ok & (d[:, 2] <= (step[2] if reach_z is None else reach_z) * k)
 
 
 def _chain(pred, src, v) -> list:

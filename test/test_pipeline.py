@@ -238,3 +238,20 @@ def test_the_pipeline_sees_the_hill_threats():
     r = plan(sc, seed=0)
     paper = plan(sc, seed=0, **PAPER)
     assert r.feasible and r.seeding == 'corridors' and r.length < paper.length
+
+
+@pytest.mark.parametrize('forest', ['benchmarks/forests/ridge_pass.yaml',
+                                    'config/complex_forest.yaml'])
+def test_terrain_following_layers_find_shorter_corridors_above_the_ground(forest):
+    """Layers as heights above ground resolve the pass and the low ways the z slices miss."""
+    sc = Scenario.from_yaml(os.path.join(ROOT, forest))
+    cost = PathCost(sc, sc.start, sc.goal, 5, 100)
+    flat = find_corridors(cost)
+    follow = find_corridors(cost, follow_terrain=True)
+    assert follow and follow[0].length < 0.99 * flat[0].length
+    for c in follow:
+        P = c.points
+        assert np.all(P[:, 2] >= sc.terrain_height(P[:, 0], P[:, 1]) + sc.clearance)
+        d = np.hypot(P[:, None, 0] - sc.effective_threats_x,
+                     P[:, None, 1] - sc.effective_threats_y)
+        assert np.all(d > sc.effective_threats_radius + sc.uav_diameter)
