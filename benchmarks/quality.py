@@ -174,18 +174,36 @@ def named_table(rows: List[dict], refs: Dict[str, dict], labels) -> List[str]:
     return out
 
 
-def run_tasks(tasks: List[dict], jobs: int) -> List[dict]:
+def run_tasks(tasks: List[dict], jobs: int, log=None) -> List[dict]:
     """Map quality_task over the tasks (a multiprocessing pool when jobs > 1)."""
+    out = []
     if jobs <= 1:
-        return [quality_task(t) for t in tasks]
-    import multiprocessing
-    with multiprocessing.get_context('spawn').Pool(jobs) as pool:
-        return pool.map(quality_task, tasks, chunksize=4)
+        results = map(quality_task, tasks)
+    else:
+        import multiprocessing
+        pool = multiprocessing.get_context('spawn').Pool(jobs)
+        results = pool.imap(quality_task, tasks, chunksize=2)
+    try:
+        for r in results:
+            out.append(r)
+            if log is not None:
+                log(r)
+    finally:
+        if jobs > 1:
+            pool.close()
+            pool.join()
+    return out
+
+
+def _key(task: dict) -> tuple:
+    return (task['world']['name'], task['planner'], int(task['seed']))
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument('--seeds', type=int, default=3)
+    ap.add_argument('--population-seeds', type=int, default=None,
+                    help='seeds on the generated worlds (default: --seeds)')
     ap.add_argument('--population', action='store_true', help='the generated worlds too')
     ap.add_argument('--per-family', type=int, default=15)
     ap.add_argument('--worlds', default='', help='comma-separated names (default: all)')
@@ -199,6 +217,8 @@ def main(argv=None) -> int:
                     help='add a planner: the pipeline, then M waypoints '
                          '(plan(more_waypoints=M)); its gap is to the 5-waypoint reference')
     ap.add_argument('--out', help="also write every plan's figures as JSON here")
+    ap.add_argument('--runs-log', help='append each plan here (JSON lines); plans already '
+                                       'in it are not made again')
     ap.add_argument('--rows', help='plan nothing: summarise the plans of an --out file '
                                    'against the current references')
     args = ap.parse_args(argv)
@@ -219,11 +239,18 @@ def main(argv=None) -> int:
         label = f'pipeline, then {args.more_waypoints} waypoints'
         kwargs[label] = {**PLANNERS['pipeline'], 'more_waypoints': args.more_waypoints}
         labels.append(label)
+
+    def seeds(spec):
+        n = args.seeds if 'file' in spec or args.population_seeds is None \
+            else args.population_seeds
+        return range(n)
+
     tasks = [{'world': s, 'planner': p, 'kwargs': kwargs[p], 'seed': k} for s in specs
-             for p in labels for k in range(args.seeds)]
+             for p in labels for k in seeds(s)]
     print(f'machine: {platform.machine()}, {os.cpu_count()} cores (shared); Python '
           f'{platform.python_version()}, numpy {np.__version__}; {len(specs)} worlds x '
-          f'{args.seeds} seeds x {len(labels)} planners, population 30 x 50 iterations, '
+          f'{args.seeds} seeds (generated worlds: {args.population_seeds or args.seeds}) x '
+          f'{len(labels)} planners, population 30 x 50 iterations, '
           f'{WAYPOINTS} waypoints, {SAMPLES} samples; {args.jobs} job(s); load average '
           f'{os.getloadavg()[0]:.2f}', flush=True)
     t0 = time.perf_counter()
@@ -233,8 +260,21 @@ def main(argv=None) -> int:
             rows = [r for r in json.load(fh) if r['world'] in names and r['planner'] in labels]
         print(f'({len(rows)} plans read from {args.rows})\n')
     else:
-        rows = run_tasks(tasks, args.jobs)
-        print(f'({len(rows)} plans in {time.perf_counter() - t0:.0f} s wall)\n')
+        done = {}
+        if args.runs_log and os.path.exists(args.runs_log):
+            with open(args.runs_log, encoding='utf-8') as fh:
+                for line in fh:
+                    r = json.loads(line)
+                    done[(r['world'], r['planner'], r['seed'])] = r
+
+        def log(r):
+            if args.runs_log:
+                with open(args.runs_log, 'a', encoding='utf-8') as fh:
+                    fh.write(json.dumps(r) + '\n')
+        rows = [done[_key(t)] for t in tasks if _key(t) in done]
+        rows += run_tasks([t for t in tasks if _key(t) not in done], args.jobs, log)
+        print(f'({len(rows)} plans, {len(done)} of them from --runs-log, in '
+              f'{time.perf_counter() - t0:.0f} s wall)\n')
     print('gap: 100 (objective - reference) / reference, objective = PathCost (length + '
           'threat band + penalties), over plans feasible by both checkers\n')
     for label in labels:
