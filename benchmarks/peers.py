@@ -426,10 +426,9 @@ def pipeline_main(args) -> int:
                      f'{st.rate:.0%} | {st.objective_cell()} | {st.length_cell()} | 1.000 |')
         forest = OmplForest(scenario, w)
         for name in LIKE_FOR_LIKE:
-            forest.solve(PLANNERS[name], 0.01)          # warm-up
             o = Stats()
-            for _ in range(args.ompl_runs):
-                _record(o, scenario, forest, *forest.solve(PLANNERS[name], limit))
+            for seconds, P in _isolated(spec, name, limit, args.ompl_runs, args.ompl_seed):
+                _record(o, scenario, forest, seconds, P)
             theirs = o.good_objectives
             ratio = float(mine.mean() / theirs.mean()) if theirs.size and mine.size else None
             # A forest where OMPL finds no accepted path counts as one the pipeline wins,
@@ -439,7 +438,7 @@ def pipeline_main(args) -> int:
             lines.append(f'| {spec["name"]} | OMPL {name} | {1e3 * limit:.1f} | '
                          f'{o.median_ms:.1f} | {o.rate:.0%} | {o.objective_cell()} | '
                          f'{o.length_cell()} | {"—" if ratio is None else f"{ratio:.3f}"} |')
-        print(f'({spec["name"]} done)', file=sys.stderr, flush=True)
+        print('\n'.join(lines[-1 - len(LIKE_FOR_LIKE):]), file=sys.stderr, flush=True)
     _table("The pipeline beside OMPL on length + threat band, at the pipeline's median wall "
            'time (objective and lengths over runs accepted by check_path; ratio = the '
            "pipeline's mean objective / theirs)",
@@ -454,6 +453,37 @@ def pipeline_main(args) -> int:
               f'{np.median(a):.3f} | {np.percentile(a, 95):.3f} | {np.max(a):.3f} |')
     print(f'\nload average {os.getloadavg()[0]:.2f} at the end')
     return 0
+
+
+def ompl_runs(task: dict) -> list:
+    """Run one OMPL planner ``runs`` times on a world: [(seconds, polyline or None)]."""
+    quiet(task['seed'])
+    scenario = worlds.scenario(task['world'])
+    forest = OmplForest(scenario, _threat_weight(scenario))
+    cls = PLANNERS[task['planner']]
+    forest.solve(cls, 0.01)                             # warm-up
+    return [forest.solve(cls, task['limit']) for _ in range(task['runs'])]
+
+
+def _isolated(spec: dict, name: str, limit: float, runs: int, seed: int) -> list:
+    """
+    ompl_runs in a child process: a planner that crashes counts as runs without a path.
+
+    The 2.0.1 wheel's AORRTC ends the process with a segmentation fault on some forests
+    (big_box, after 'Failed to find any neighbours for a state'); a child keeps the
+    benchmark alive and the crash is reported.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+    import multiprocessing
+    task = {'world': spec, 'planner': name, 'limit': limit, 'runs': runs, 'seed': seed}
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as pool:
+        try:
+            return pool.submit(ompl_runs, task).result()
+        except BrokenProcessPool:
+            print(f'OMPL {name} crashed on {spec["name"]}: counted as {runs} runs without '
+                  'a path', file=sys.stderr, flush=True)
+            return [(limit, None)] * runs
 
 
 def _check_equivalence(scenario: Scenario):
