@@ -51,7 +51,7 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
 from benchmarks import references, worlds  # noqa: E402
-from grkoa_planner import plan  # noqa: E402
+from grkoa_planner import pipeline, plan  # noqa: E402
 from grkoa_planner.cost import check_path  # noqa: E402
 import numpy as np  # noqa: E402
 from stress.feasibility import World  # noqa: E402
@@ -61,6 +61,8 @@ PLANNERS = {
     'pipeline': {'algorithm': 'grkoa'},
     'paper GRKOA': {'algorithm': 'grkoa', **PAPER},
     'pipeline PSO': {'algorithm': 'pso'},
+    # The pipeline with corridors.find_corridors(follow_terrain=True): not plan()'s default.
+    'pipeline, terrain layers': {'algorithm': 'grkoa', 'follow_terrain': True},
 }
 DEFAULT_PLANNERS = ('pipeline', 'paper GRKOA')
 WAYPOINTS, SAMPLES = references.WAYPOINTS, references.SAMPLES
@@ -87,10 +89,17 @@ def quality_task(task: dict) -> dict:
     """One plan: ``{'world': spec, 'planner': label, 'seed'}`` -> its figures (a dict)."""
     spec = task['world']
     sc = _scenario(spec)
-    kwargs = task.get('kwargs') or PLANNERS[task['planner']]
-    t0 = time.process_time()
-    r = plan(sc, seed=int(task['seed']), waypoints=WAYPOINTS, samples=SAMPLES, **kwargs)
-    cpu = time.process_time() - t0
+    kwargs = dict(task.get('kwargs') or PLANNERS[task['planner']])
+    follow = kwargs.pop('follow_terrain', False)
+    saved = dict(pipeline.CORRIDOR_OPTIONS)
+    pipeline.CORRIDOR_OPTIONS['follow_terrain'] = follow
+    try:
+        t0 = time.process_time()
+        r = plan(sc, seed=int(task['seed']), waypoints=WAYPOINTS, samples=SAMPLES, **kwargs)
+        cpu = time.process_time() - t0
+    finally:
+        pipeline.CORRIDOR_OPTIONS.clear()
+        pipeline.CORRIDOR_OPTIONS.update(saved)
     return {'world': spec['name'], 'family': spec.get('family', 'named'),
             'planner': task['planner'], 'seed': int(task['seed']), 'cost': float(r.cost),
             'length': float(r.length), 'feasible': bool(r.feasible),
@@ -207,6 +216,7 @@ def main(argv=None) -> int:
     ap.add_argument('--population', action='store_true', help='the generated worlds too')
     ap.add_argument('--per-family', type=int, default=15)
     ap.add_argument('--worlds', default='', help='comma-separated names (default: all)')
+    ap.add_argument('--families', default='', help='generated worlds of these families only')
     ap.add_argument('--planners', default=','.join(DEFAULT_PLANNERS),
                     help=f'comma-separated, of {list(PLANNERS)}')
     ap.add_argument('--jobs', type=int, default=1)
@@ -233,6 +243,9 @@ def main(argv=None) -> int:
     specs = worlds.named() + (worlds.population(args.per_family) if args.population else [])
     if args.worlds:
         specs = [s for s in specs if s['name'] in args.worlds.split(',')]
+    if args.families:
+        specs = [s for s in specs if s.get('family', 'named') in
+                 args.families.split(',') + ['named']]
     refs = load_references()
     kwargs = {p: PLANNERS[p] for p in labels}
     if args.more_waypoints:
