@@ -62,7 +62,7 @@ PLANNERS = {
     'paper GRKOA': {'algorithm': 'grkoa', **PAPER},
     'pipeline PSO': {'algorithm': 'pso'},
     # The pipeline with corridors.find_corridors(follow_terrain=True): not plan()'s default.
-    'pipeline, terrain layers': {'algorithm': 'grkoa', 'follow_terrain': True},
+    'pipeline (terrain layers)': {'algorithm': 'grkoa', 'follow_terrain': True},
 }
 DEFAULT_PLANNERS = ('pipeline', 'paper GRKOA')
 WAYPOINTS, SAMPLES = references.WAYPOINTS, references.SAMPLES
