@@ -144,8 +144,7 @@ def summarise(rows: List[dict], refs: Dict[str, dict], label: str) -> List[str]:
     v = np.array(list(gaps.values())) if gaps else np.array([np.nan])
     rg = np.array(run_gaps) if run_gaps else np.array([np.nan])
     worst = sorted(gaps.items(), key=lambda t: -t[1])[:5]
-    lines = [f'**{label}**: {len(by_world)} worlds x {n // max(len(by_world), 1)} seeds '
-             f'= {n} plans',
+    lines = [f'**{label}**: {len(by_world)} worlds, {n} plans',
              f'- feasible: {ok_cp}/{n} by check_path, {ok_ind}/{n} by the independent checker',
              f'- per-world mean gap over {len(gaps)} worlds with a reference: mean '
              f'{np.mean(v):+.2f} %, median {np.median(v):+.2f} %, p95 '
