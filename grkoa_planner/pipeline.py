@@ -162,7 +162,8 @@ def run(cost: PathCost, optimizer, population: int, iterations: int, seed: int,
     sep = SEPARATION * float(np.linalg.norm(cost.goal - cost.start))
     archive = Archive(cost if objective is None else objective, REFINE_CANDIDATES, sep)
     res = optimizer.minimize(archive, cost.lb, cost.ub, population, iterations,
-                             np.random.default_rng(seed), callback=callback, init=init)
+                             np.random.default_rng(seed), callback=callback, init=init,
+                             should_stop=should_stop)
     best_x, best_f = res.x.copy(), float(res.fun)
     refined, n_eval, stopped = False, 0, False
     if refine_paths and not res.stopped:

@@ -217,7 +217,7 @@ def solve(problem: Problem, on_iteration: Optional[Callable[[int, float], None]]
         else:
             res = optimizer.minimize(objective, problem.lb, problem.ub, s.population,
                                      s.iterations, np.random.default_rng(used_seed),
-                                     callback=callback)
+                                     callback=callback, should_stop=should_stop)
             x, fun, stopped = res.x, res.fun, res.stopped
     except Stopped:
         res = stopped_result(optimizer, problem.lb, problem.ub)

@@ -637,6 +637,31 @@ def test_sequential_is_deterministic_per_seed(name):
     assert not same_run(a, run(name, seed=4, iterations=10))
 
 
+@pytest.mark.parametrize('name,hyper', [('koa', {}), ('grkoa', {}),
+                                         ('grkoa', {'partner_mode': 'mean'})])
+def test_sequential_sweep_stops_between_planets(name, hyper):
+    """A stop inside a sequential sweep ends the run after the planet then moving."""
+    f, lo, hi = PROBLEMS['sphere']
+    lb, ub = np.full(D, lo), np.full(D, hi)
+
+    def go(should_stop=None):
+        return make_optimizer(name, update_order='sequential', **hyper).minimize(
+            f, lb, ub, N, 6, np.random.default_rng(3), should_stop=should_stop)
+    polls = []
+
+    def stop_at_planet_8_of_sweep_3():
+        polls.append(1)
+        return len(polls) > 2 * N + 7
+    full, never = go(), go(lambda: False)
+    assert same_run(full, never)            # polling alone changes nothing, bit for bit
+    stopped = go(stop_at_planet_8_of_sweep_3)
+    assert stopped.stopped and stopped.iterations == 2
+    assert stopped.evaluations == N * 3 + 7  # init, two sweeps, seven planets of the third
+    assert len(stopped.history) == 3         # the completed sweeps only
+    assert np.array_equal(stopped.history, full.history[:3])
+    assert stopped.fun <= stopped.history[-1] and f(stopped.x[None])[0] == stopped.fun
+
+
 def test_update_order_is_validated():
     with pytest.raises(ValueError, match='update_order'):
         KOA(update_order='random')

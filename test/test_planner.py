@@ -75,6 +75,26 @@ def test_on_iteration_sees_every_iteration_and_should_stop_ends_early():
     assert s.stopped and s.history.size == 4 and s.evaluations == 30 * 4
 
 
+@pytest.mark.parametrize('refine', [False, True], ids=['paper', 'pipeline'])
+def test_should_stop_ends_a_sequential_sweep_between_planets(refine):
+    """The reference code's order moves one planet at a time: plan() stops inside a sweep."""
+    calls = []
+
+    def stop():
+        calls.append(1)
+        return len(calls) > 12
+    seq = {'update_order': 'sequential'}
+    r = plan(COMPLEX, seed=0, iterations=50, should_stop=stop, hyper=seq, refine=refine,
+             seeding='random')
+    # Polls: after the initial population, then one before each of the 30 planets.
+    assert r.stopped and r.history.size == 1 and r.evaluations == 30 + 11
+    assert not r.refined
+    never = plan(COMPLEX, seed=0, iterations=3, should_stop=lambda: False, hyper=seq, **PAPER)
+    plain = plan(COMPLEX, seed=0, iterations=3, hyper=seq, **PAPER)
+    assert np.array_equal(never.path, plain.path)
+    assert np.array_equal(never.history, plain.history)
+
+
 @pytest.mark.parametrize('kwargs, field', [
     ({'goal': (94.0, 89.0, float('nan'))}, 'goal'),
     ({'goal': (94.0, 89.0, 300.0)}, 'goal z=300 is outside the bounds'),

@@ -22,6 +22,12 @@ population) and ``_iterate(k)`` (one sweep: propose, evaluate, select), and call
 ``self._evaluate`` for every batch so that the evaluation count and the best-so-far are
 kept in one place.
 
+Stopping: ``callback`` is called after every sweep and may stop the run there. A sweep
+that is long in itself (KOA's sequential order moves one planet at a time) also calls
+``self._poll()`` between its steps; it ends the run at once when ``should_stop`` turns
+true, keeping the best point evaluated so far. A poll reads the flag only: a run that is
+not stopped is the same, bit for bit, with or without ``should_stop``.
+
 Budget: every algorithm evaluates ``N`` points at initialisation and ``N`` per iteration,
 ``N * (K + 1)`` in all (docs/ALGORITHMS.md §0).
 """
@@ -39,6 +45,10 @@ Objective = Callable[[np.ndarray], np.ndarray]
 Callback = Callable[[int, float], Optional[bool]]
 
 
+class _Interrupted(Exception):
+    """Raised by ``Optimizer._poll`` inside a sweep; caught by ``minimize``."""
+
+
 @dataclass(frozen=True)
 class OptimizeResult:
     """What a run returns, whatever the algorithm."""
@@ -48,7 +58,7 @@ class OptimizeResult:
     history: np.ndarray      # (iterations_done + 1,) best cost after init and each sweep
     evaluations: int         # objective evaluations used (rows evaluated)
     iterations: int          # sweeps completed
-    stopped: bool            # True if the callback asked to stop before the budget ran out
+    stopped: bool            # True if the callback or should_stop ended the run early
 
 
 class Optimizer:
@@ -81,7 +91,8 @@ class Optimizer:
     # ---- the public entry point -------------------------------------------------------
     def minimize(self, objective: Objective, lb, ub, population: int, iterations: int,
                  rng: np.random.Generator, callback: Optional[Callback] = None,
-                 init: Optional[np.ndarray] = None) -> OptimizeResult:
+                 init: Optional[np.ndarray] = None,
+                 should_stop: Optional[Callable[[], bool]] = None) -> OptimizeResult:
         """
         Minimise ``objective`` over the box; see the module docstring for the budget.
 
@@ -89,6 +100,11 @@ class Optimizer:
         the uniform initial population (clipped to the box). The uniform draw is made in
         full all the same, so the random stream, and every later step, is that of a run
         without ``init`` apart from those rows.
+
+        ``should_stop`` (optional, ``() -> bool``) is polled inside a sweep by the
+        optimisers whose sweep is a long loop (see the module text). A run stopped inside a
+        sweep returns the best point evaluated so far; its ``history`` and ``iterations``
+        count the completed sweeps only.
         """
         lb = np.asarray(lb, dtype=float)
         ub = np.asarray(ub, dtype=float)
@@ -101,15 +117,21 @@ class Optimizer:
         self.evaluations = 0
         self.best_x = None
         self.best_f = np.inf
+        self._should_stop = should_stop
         self._initialize()
         history = [self.best_f]
         stopped = bool(callback and callback(0, self.best_f))
         k = 0
-        while not stopped and k < self.K:
-            self._iterate(k)
-            k += 1
-            history.append(self.best_f)
-            stopped = bool(callback and callback(k, self.best_f)) and k < self.K
+        try:
+            while not stopped and k < self.K:
+                self._iterate(k)
+                k += 1
+                history.append(self.best_f)
+                stopped = bool(callback and callback(k, self.best_f)) and k < self.K
+        except _Interrupted:
+            stopped = True
+        finally:
+            self._should_stop = None
         return OptimizeResult(x=self.best_x.copy(), fun=float(self.best_f),
                               history=np.asarray(history, dtype=float),
                               evaluations=self.evaluations, iterations=k, stopped=stopped)
@@ -126,6 +148,12 @@ class Optimizer:
             self.best_f = float(fx[i])
             self.best_x = X[i].copy()
         return fx
+
+    def _poll(self) -> None:
+        """End the run here if ``should_stop`` says so (between the steps of a long sweep)."""
+        should_stop = getattr(self, '_should_stop', None)
+        if should_stop is not None and should_stop():
+            raise _Interrupted()
 
     def _uniform(self, n: int) -> np.ndarray:
         """Draw n points uniformly in the box: (n, D); the first draw takes ``init``."""

@@ -27,7 +27,10 @@ Two update orders (``update_order``):
   loop; but each planet's move reads the current positions of its partners X_a and X_b and
   the current sun, and its candidate is evaluated and selected (sun updated at once) before
   the next planet moves. It draws the same random numbers as a snapshot sweep, and costs
-  N objective calls of one row per sweep instead of one call of N rows.
+  N objective calls of one row per sweep instead of one call of N rows. Each planet's
+  step computes every row of the candidates (and GRKOA's pair distances), so a sweep is
+  about N snapshot sweeps of work: it polls ``should_stop`` before every planet's step
+  (``Optimizer._poll``), so a stop takes effect within one step, not one sweep.
 
 A sweep is split into small hooks that GRKOA (grkoa.py) extends: ``_draw`` (every random
 number, in one fixed order), ``_sun_quantities`` (§1.3-1.4), ``_force`` (the force in
@@ -102,6 +105,7 @@ class KOA(Optimizer):
         q = self._sun_quantities(k, rnd)                          # sweep-start, as the code
         fc = np.full(self.N, np.inf)
         for i in range(self.N):
+            self._poll()                                          # one step, not one sweep
             q.diff = self.best_x - self.X                         # the current sun
             q.Xa, q.Xb = self.X[rnd.a], self.X[rnd.b]             # current partners
             Xc = self._repair(self._sequential_candidates(q, rnd, i), rnd)   # (N, D)
