@@ -73,18 +73,7 @@ class SmoothObjective:
         self.Bi, self.off = Bi, off
         # Terrain check points: the samples and dense - 1 points inside each segment, all
         # linear in the samples: P = A Q, so P = (A Bi) W + A off.
-        f = np.arange(1, dense) / dense                       # (dense-1,)
-        rows = []
-        A = np.zeros(((M - 1) * (dense - 1), M))
-        r = np.arange(M - 1)
-        for j, fj in enumerate(f):
-            A[r * (dense - 1) + j, r] = 1.0 - fj
-            A[r * (dense - 1) + j, r + 1] = fj
-        rows.append(np.eye(M)[1:-1])                          # start, goal fixed and valid
-        rows.append(A)
-        A = np.vstack(rows)
-        self.Bt = A @ Bi                                      # (P, n)
-        self.offt = A @ off                                   # (P, 3)
+        self.Bt, self.offt = _check_point_maps(Bi, off, dense)   # (P, n), (P, 3)
         kappa = s.curvature_bound
         if terrain_margin is None:
             # The terrain's bend between two check points here, plus a reserve for the
@@ -195,6 +184,37 @@ class SmoothObjective:
         GP = np.stack([c * hx, c * hy, -c], axis=1)            # (p, 3)
         grad = self.Bi.T @ G + self.Bt.T @ GP                  # (n, 3)
         return float(J), grad.ravel()
+
+
+# Segments per block of the check-point map (_check_point_maps).
+SEGMENT_BLOCK = 64
+
+
+def _check_point_maps(Bi: np.ndarray, off: np.ndarray, dense: int):
+    """
+    Return A Bi (P, n) and A off (P, 3): the terrain check points as linear maps.
+
+    A (P, M) takes the M samples to the inner samples and ``dense - 1`` points inside each
+    segment, (1 - f) Q_r + f Q_{r+1}. Each row of A has two non-zeros, so the product is
+    taken in blocks of SEGMENT_BLOCK segments against the samples they touch: O(M) time
+    and memory instead of the O(M^2) of the whole matrix (2.4 GB at 10,000 samples), and
+    the same numbers as the whole product at the usual sizes.
+    """
+    M = Bi.shape[0]
+    f = np.arange(1, dense) / dense                           # (dense-1,)
+    rb = SEGMENT_BLOCK
+    A = np.zeros((rb * (dense - 1), rb + 1))                  # one block of A
+    r = np.arange(rb)
+    for j, fj in enumerate(f):
+        A[r * (dense - 1) + j, r] = 1.0 - fj
+        A[r * (dense - 1) + j, r + 1] = fj
+    maps, offsets = [Bi[1:-1]], [off[1:-1]]                   # start, goal fixed and valid
+    for r0 in range(0, M - 1, rb):
+        k = min(rb, M - 1 - r0)                               # segments r0 .. r0 + k - 1
+        Ab = A[:k * (dense - 1), :k + 1]
+        maps.append(Ab @ Bi[r0:r0 + k + 1])
+        offsets.append(Ab @ off[r0:r0 + k + 1])
+    return np.vstack(maps), np.vstack(offsets)
 
 
 def refine(cost: PathCost, x0: np.ndarray, max_iter: int = 60,
