@@ -51,7 +51,7 @@ from .errors import PlanInputError
 from .geometry import _segment_distance, segment_axis_distance, segment_steps, \
     terrain_deficits
 from .scenario import Scenario
-from .settings import CostSettings
+from .settings import CHECK_POINTS, CostSettings
 from .trajectory import Trajectory
 
 __all__ = ['check_path', 'CostTerms', 'PathCheck', 'PathCost', 'segment_axis_distance',
@@ -161,17 +161,10 @@ class PathCost:
 
         # Terrain: the samples, plus check points along every segment that the curvature
         # bound cannot prove clear from its ends alone (terrain_deficits, check_path).
-        f, rows, fi = terrain_deficits(self._terrain, Q, dQ, h2, seg_len,
-                                       self.scenario.clearance + self._slack,
-                                       self.check_spacing, self._kappa)
+        f, inner_viol, inner_pen = self._terrain_terms(Q, dQ, h2, seg_len, length)
         viol = f > 0                                        # (N, M)
-        n_viol = viol.sum(axis=1)
-        pen = ((f + 1.0) * viol).sum(axis=1)
-        if fi.size:
-            bad = fi > 0                                    # (T,)
-            cand = rows[bad]
-            n_viol += np.bincount(cand, minlength=N)
-            pen += np.bincount(cand, weights=fi[bad] + 1.0, minlength=N)
+        n_viol = viol.sum(axis=1) + inner_viol
+        pen = ((f + 1.0) * viol).sum(axis=1) + inner_pen
 
         # Bounds. The spline lies in its control points' convex hull, and the box is
         # convex, so only rows whose waypoints leave the box can put samples outside it.
@@ -193,6 +186,43 @@ class PathCost:
         cost = length + self.threat_weight * threat + penalty
         return CostTerms(length=length, threat=threat, violations=n_viol,
                          penalty=penalty, cost=cost)
+
+    def _terrain_terms(self, Q, dQ, h2, seg_len, length):
+        """
+        Terrain deficits at the samples f (N, M); violations and penalty sums (N,) inside.
+
+        A row has at most length / check_spacing + M check points inside its segments
+        (every segment split). Rows go to terrain_deficits together while that bound,
+        summed, stays within settings.CHECK_POINTS (one call, as a rule), else in groups
+        that each keep within it (or one row each): the memory of the check points stays
+        bounded whatever the spacing, the population and the terrain (settings.plan_memory
+        counts one group).
+        """
+        N, M = Q.shape[1:]
+        clearance = self.scenario.clearance + self._slack
+        bound = length * (1.0 / self.check_spacing) + M                 # (N,)
+        groups = _row_groups(bound, CHECK_POINTS)
+        f = None if len(groups) == 1 else np.empty((N, M))
+        inner_viol = np.zeros(N, dtype=np.intp)
+        inner_pen = np.zeros(N)
+        for a, b in groups:
+            if f is None:
+                part = (Q, dQ, h2, seg_len)
+            else:
+                part = (np.ascontiguousarray(Q[:, a:b]), np.ascontiguousarray(dQ[:, a:b]),
+                        h2[a:b], seg_len[a:b])
+            fg, rows, fi = terrain_deficits(self._terrain, *part, clearance,
+                                            self.check_spacing, self._kappa)
+            if f is None:
+                f = fg
+            else:
+                f[a:b] = fg
+            if fi.size:
+                bad = fi > 0                                            # (T,)
+                cand = rows[bad]
+                inner_viol[a:b] += np.bincount(cand, minlength=b - a)
+                inner_pen[a:b] += np.bincount(cand, weights=fi[bad] + 1.0, minlength=b - a)
+        return f, inner_viol, inner_pen
 
     def _threats(self, Q, dQ, seg_len):
         """
@@ -298,6 +328,20 @@ class PathCost:
             np.exp(E, out=E)
             np.matmul(self.scenario.hills_height, E, out=out[a:b])
         return out.reshape(shape)
+
+
+def _row_groups(bound: np.ndarray, limit: float):
+    """Return consecutive (a, b) row ranges whose ``bound`` sums stay within ``limit``."""
+    if bound.sum() <= limit:
+        return [(0, bound.size)]
+    groups, a, acc = [], 0, 0.0
+    for i, w in enumerate(bound.tolist()):
+        if i > a and acc + w > limit:
+            groups.append((a, i))
+            a, acc = i, 0.0
+        acc += w
+    groups.append((a, bound.size))
+    return groups
 
 
 @dataclass(frozen=True)

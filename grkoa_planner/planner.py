@@ -32,7 +32,7 @@ from .errors import GOAL_EQUALS_START, PlanInputError
 from .optimizers import make_optimizer
 from .scenario import Scenario
 from .settings import (check_integer, check_resources, CostSettings, hyper_for,
-                       PlannerSettings)
+                       PlannerSettings, row_check_points)
 from .stoppable import chunk_rows, StoppableObjective, Stopped, stopped_result
 
 DEFAULT_WAYPOINTS = PlannerSettings().waypoints
@@ -167,7 +167,7 @@ def build_problem(scenario: Scenario, start=None, goal=None,
     if hyper is not None:
         h = (h.replace(**dict(hyper)) if isinstance(hyper, Mapping)
              else hyper_for(s.algorithm, hyper))
-    check_resources(s)
+    check_resources(s, scenario=scenario)
     start = scenario.start if start is None else start
     goal = scenario.goal if goal is None else goal
     cost = PathCost(scenario, start, goal, n_waypoints=s.waypoints, samples=s.samples,
@@ -196,7 +196,8 @@ def solve(problem: Problem, on_iteration: Optional[Callable[[int, float], None]]
     sc = problem.scenario
     objective = problem.objective if should_stop is None else StoppableObjective(
         problem.objective, should_stop,
-        chunk_rows(s.samples, sc.n_hills, sc.n_effective_threats))
+        chunk_rows(s.samples, sc.n_hills, sc.n_effective_threats,
+                   check_points=row_check_points(s, sc)))
     t0 = time.perf_counter()
     cost, extra_fields = problem.cost, {}
     try:

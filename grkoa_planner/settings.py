@@ -30,7 +30,8 @@ settings are checked in one place whoever builds them (``plan()``, the CLIs, the
   description): the node generates its ROS parameter descriptors from it.
 - The validators (``check_number``, ``check_integer``, ``check_flag``, ``check_choice``)
   are the ones the Scenario and the optimisers use too.
-- ``check_resources`` refuses sizes that cannot be planned within ``MEMORY_BUDGET``.
+- ``check_resources`` refuses sizes that cannot be planned within ``MEMORY_BUDGET`` (and,
+  given the scenario, a terrain check of one path beyond ``CHECK_WORK``).
 
 Precedence, everywhere: an explicit argument (a ``plan()`` keyword, a CLI flag, a ROS
 parameter set at run time) overrides the parameters file, which overrides these defaults.
@@ -481,7 +482,35 @@ def unknown_keys_error(unknown: Iterable[str], known: Iterable[str]) -> PlanInpu
 
 
 # ---- resource budget ------------------------------------------------------------------------
-def plan_memory(settings: PlannerSettings) -> Dict[str, int]:
+# The cost's terrain check points inside segments go to one terrain_deficits call in groups
+# of rows of at most CHECK_POINTS points (PathCost._terrain_terms), each needing about
+# CHECK_POINT_BYTES while the call runs (measured: 128 bytes a point).
+CHECK_POINTS = 1 << 18
+CHECK_POINT_BYTES = 128
+# One path's check points x (hills + CHECK_POINT_OVERHEAD) at most: the work of the
+# smallest piece of an evaluation that cannot be split (one row), about 0.1 s of one core.
+# The overhead is the cost of a point beyond its hills, in hill terms (measured: a point
+# costs about as much as 40 hills).
+CHECK_WORK = 2e7
+CHECK_POINT_OVERHEAD = 40
+
+
+def row_check_points(settings: PlannerSettings, scenario) -> int:
+    """
+    Return the most terrain check points one path of these settings can need in the cost.
+
+    A segment the curvature bound cannot prove clear is split into pieces of at most
+    ``cost.check_spacing``: a path of length L has at most L / spacing + M check points.
+    The sampled B-spline is never longer than its control polygon (start, the n waypoints,
+    goal), and each of its n + 1 legs is at most the box's diagonal.
+    """
+    diagonal = float(np.linalg.norm(np.asarray(scenario.bounds_max, dtype=float)
+                                    - np.asarray(scenario.bounds_min, dtype=float)))
+    legs = settings.waypoints + 1
+    return int(math.ceil(legs * diagonal / settings.cost.check_spacing)) + settings.samples
+
+
+def plan_memory(settings: PlannerSettings, scenario=None) -> Dict[str, int]:
     """
     Estimate, in bytes, the largest arrays one plan builds with these settings.
 
@@ -490,41 +519,78 @@ def plan_memory(settings: PlannerSettings) -> Dict[str, int]:
       8);
     - ``population``: the optimiser's N x 3n arrays (about 40 alive during a sweep);
     - ``paths``: the cost's N x M arrays for the sampled paths (about 40 alive);
-    - ``spline``: the M x (n + 2) B-spline basis.
+    - ``spline``: the M x (n + 2) B-spline basis (of the more_waypoints too, when on);
+    - ``refine``: the refinement's maps of its ~3M check points, (3M, n);
+    - with the ``scenario`` (a ``Scenario``): ``check_points``, the cost's terrain check
+      points of one group of rows (``row_check_points``, CHECK_POINTS), and the
+      refinement's per-evaluation arrays, (3M, hills) and (threats, M).
     """
     h = settings.hyper()
     N, M, n = settings.population, settings.samples, settings.waypoints
+    fine = max(n, settings.more_waypoints) if settings.refine else n
     pairwise = 0
     if isinstance(h, GRKOAHyper) and h.gravity:
         pairwise = 8 * N * N * (8 if h.partner_mode == 'mean' else 4)
-    return {'pairwise': pairwise, 'population': 8 * N * 3 * n * 40,
-            'paths': 8 * N * M * 40, 'spline': 8 * M * (n + 2)}
+    use = {'pairwise': pairwise, 'population': 8 * N * 3 * n * 40,
+           'paths': 8 * N * M * 40, 'spline': 8 * M * (fine + 2),
+           'refine': 8 * 3 * M * fine * 2 if settings.refine else 0}
+    if scenario is not None:
+        per_row = row_check_points(settings, scenario)
+        use['check_points'] = CHECK_POINT_BYTES * min(N * per_row, max(CHECK_POINTS, per_row))
+        if settings.refine:
+            use['refine'] += 8 * M * (3 * (scenario.n_hills + 10)
+                                      + 16 * scenario.n_effective_threats)
+    return use
 
 
-def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET) -> None:
-    """Refuse (RESOURCE_LIMIT) settings whose largest arrays would not fit in ``budget``."""
-    use = plan_memory(settings)
+def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET,
+                    scenario=None) -> None:
+    """
+    Refuse (RESOURCE_LIMIT) settings that cannot be planned within the budget.
+
+    The largest arrays (``plan_memory``) must fit in ``budget``; with the ``scenario``, one
+    path's terrain check points (``row_check_points``) must also stay within CHECK_WORK,
+    the work of the smallest piece of an evaluation that a stop cannot interrupt.
+    """
+    use = plan_memory(settings, scenario)
     what, size = max(use.items(), key=lambda kv: kv[1])
-    if sum(use.values()) <= budget:
-        return
-    words = {
-        'pairwise': (f'planner.population={settings.population}',
-                     f'{settings.algorithm} builds {settings.population}^2 pairwise arrays'),
-        'population': (f'planner.population={settings.population}',
-                       f'{settings.population} x {3 * settings.waypoints} population arrays'),
-        'paths': (f'planner.samples={settings.samples}',
-                  f'{settings.population} paths of {settings.samples} samples'),
-        'spline': (f'planner.samples={settings.samples}',
-                   f'a {settings.samples} x {settings.waypoints + 2} spline basis'),
-    }
-    name, reason = words[what]
-    raise PlanInputError(f'{name}: {reason} need about {size / 2 ** 30:.2f} GiB '
-                         f'({sum(use.values()) / 2 ** 30:.2f} GiB in all); the limit is '
-                         f'{budget / 2 ** 30:.2f} GiB', name.split('=')[0], RESOURCE_LIMIT)
+    if sum(use.values()) > budget:
+        N, M, n = settings.population, settings.samples, settings.waypoints
+        spacing = f'cost.check_spacing={settings.cost.check_spacing:g}'
+        fine = max(n, settings.more_waypoints)
+        words = {
+            'pairwise': (f'planner.population={N}',
+                         f'{settings.algorithm} builds {N}^2 pairwise arrays'),
+            'population': (f'planner.population={N}', f'{N} x {3 * n} population arrays'),
+            'paths': (f'planner.samples={M}', f'{N} paths of {M} samples'),
+            'spline': ((f'planner.more_waypoints={fine}' if fine > n
+                        else f'planner.samples={M}'), f'a {M} x {fine + 2} spline basis'),
+            'refine': ((f'planner.more_waypoints={fine}' if fine > n
+                        else f'planner.samples={M}'),
+                       f'the refinement of {fine} waypoints on {M} samples'),
+            'check_points': (spacing, f'{N} paths of {n} waypoints with terrain check points '
+                             f'at most {settings.cost.check_spacing:g} apart'),
+        }
+        name, reason = words[what]
+        raise PlanInputError(f'{name}: {reason} need about {size / 2 ** 30:.2f} GiB '
+                             f'({sum(use.values()) / 2 ** 30:.2f} GiB in all); the limit is '
+                             f'{budget / 2 ** 30:.2f} GiB', name.split('=')[0], RESOURCE_LIMIT)
+    if scenario is not None:
+        points = row_check_points(settings, scenario)
+        work = float(points) * (scenario.n_hills + CHECK_POINT_OVERHEAD)
+        if work > CHECK_WORK:
+            raise PlanInputError(
+                f'cost.check_spacing={settings.cost.check_spacing:g}: a path of '
+                f'{settings.waypoints} waypoints in this box may need {points:.3g} terrain '
+                f'check points, {work:.3g} terrain terms with {scenario.n_hills} hills '
+                f'(one path\'s work, which a stop cannot interrupt); the limit is '
+                f'{CHECK_WORK:.3g}', 'cost.check_spacing', RESOURCE_LIMIT)
 
 
 __all__ = ['ALGORITHM_NAMES', 'base_algorithm', 'check_choice', 'check_flag',
-           'check_integer', 'check_number', 'check_resources', 'CostSettings', 'GRKOAHyper',
+           'CHECK_POINTS', 'check_integer', 'check_number', 'check_resources', 'CostSettings',
+           'GRKOAHyper',
            'HYPER', 'hyper_for', 'INVALID_PARAMETER', 'KOAHyper', 'MEMORY_BUDGET',
-           'PARAMETER_NAMES', 'plan_memory', 'PlannerSettings', 'PSOHyper', 'Spec', 'specs',
+           'PARAMETER_NAMES', 'plan_memory', 'PlannerSettings', 'PSOHyper', 'row_check_points',
+           'Spec', 'specs',
            'unknown_keys_error', 'VARIANTS', 'WOAHyper']

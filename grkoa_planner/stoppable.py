@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 
 from .optimizers.base import OptimizeResult
+from .settings import CHECK_POINT_OVERHEAD, CHECK_WORK
 
 # Terrain and threat terms per chunk: a few milliseconds of numpy work.
 CHUNK_WORK = 200_000
@@ -36,10 +37,21 @@ class Stopped(Exception):
     """Raised inside an optimiser's evaluation when ``should_stop`` asks for it."""
 
 
-def chunk_rows(samples: int, hills: int, threats: int, work: int = CHUNK_WORK) -> int:
-    """Rows per chunk so that one chunk computes about ``work`` terrain/threat terms."""
+def chunk_rows(samples: int, hills: int, threats: int, work: int = CHUNK_WORK,
+               check_points: int = 0) -> int:
+    """
+    Rows per chunk so that one chunk computes about ``work`` terrain/threat terms.
+
+    ``check_points``: the most terrain check points one row can need inside its segments
+    (``settings.row_check_points``); a chunk's check points, which only a path that cuts
+    the terrain needs, keep within the per-row limit ``settings.CHECK_WORK`` of them.
+    """
     per_row = max(1, int(samples)) * (int(hills) + int(threats) + 4)
-    return max(1, int(work // per_row))
+    rows = max(1, int(work // per_row))
+    if check_points:
+        check = float(check_points) * (int(hills) + CHECK_POINT_OVERHEAD)
+        rows = min(rows, max(1, int(CHECK_WORK // check)))
+    return rows
 
 
 class StoppableObjective:

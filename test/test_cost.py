@@ -200,6 +200,65 @@ def test_terrain_in_blocks_equals_the_scenario_formula():
                                rtol=1e-12, atol=1e-10)
 
 
+def narrow_hill(spread=0.05):
+    """The simple forest's box with one narrow hill: every segment near it is split."""
+    return Scenario(hills_x=[50.0], hills_y=[50.0], hills_height=[60.0],
+                    hills_spread_x=[spread], hills_spread_y=[spread],
+                    bounds_max=SIMPLE.bounds_max, start=SIMPLE.start, goal=SIMPLE.goal)
+
+
+def test_check_points_in_groups_of_rows_give_the_same_terms(monkeypatch):
+    # Many check points are evaluated in groups of rows (PathCost._terrain_terms); the
+    # terms must not depend on the grouping.
+    from grkoa_planner import cost as cost_module
+    sc = narrow_hill(spread=3.0)
+    c = PathCost(sc, sc.start, sc.goal, check_spacing=0.05)
+    X = np.random.default_rng(2).uniform(c.lb, c.ub, (12, c.dimension))
+    whole = c.terms(X)
+    calls = []
+
+    def counted(*args, **kw):
+        calls.append(args[1].shape[1])                        # rows in this call
+        return deficits(*args, **kw)
+    deficits = cost_module.terrain_deficits
+    monkeypatch.setattr(cost_module, 'terrain_deficits', counted)
+    monkeypatch.setattr(cost_module, 'CHECK_POINTS', 20000)   # two or three rows a group
+    grouped = c.terms(X)
+    assert len(calls) >= 4 and sum(calls) == 12
+    assert grouped.violations.sum() > 10                      # a path cuts the hill
+    for name in ('length', 'threat', 'violations', 'penalty', 'cost'):
+        np.testing.assert_allclose(getattr(grouped, name), getattr(whole, name),
+                                   rtol=1e-12, err_msg=name)
+
+
+def test_memory_of_the_check_points_stays_bounded(monkeypatch):
+    # 20 paths at check_spacing 0.005 past a narrow hill have ~1.5e6 check points (about
+    # 0.2 GB at once before the grouping); in groups, one evaluation stays far below.
+    import tracemalloc
+    from grkoa_planner import cost as cost_module
+    points = []
+
+    def counted(*args, **kw):
+        out = deficits(*args, **kw)
+        points.append(out[2].size)
+        return out
+    deficits = cost_module.terrain_deficits
+    monkeypatch.setattr(cost_module, 'terrain_deficits', counted)
+    sc = narrow_hill()
+    c = PathCost(sc, sc.start, sc.goal, check_spacing=0.005)
+    X = np.random.default_rng(0).uniform(c.lb, c.ub, (20, c.dimension))
+    c.terms(X[:1])
+    points.clear()
+    tracemalloc.start()
+    try:
+        c.terms(X)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert sum(points) > 1e6 and len(points) > 1
+    assert peak < 60 * 2 ** 20, f'{peak / 2 ** 20:.0f} MB for {sum(points)} check points'
+
+
 @pytest.mark.parametrize('kw, field', [({'check_spacing': 0.0}, 'cost.check_spacing'),
                                        ({'penalty': -1.0}, 'cost.penalty'),
                                        ({'threat_weight': float('nan')}, 'cost.threat_weight')])

@@ -169,6 +169,46 @@ def test_sizes_beyond_the_budget_are_refused_with_the_limit(settings, field):
     assert err.value.code == errors.RESOURCE_LIMIT
 
 
+def narrow_hill_forest():
+    """The simple forest's box with one narrow hill (spread 0.05, accepted as terrain)."""
+    sc = Scenario.from_yaml(FOREST)
+    return sc.replace(hills_x=[50.0], hills_y=[50.0], hills_height=[60.0],
+                      hills_spread_x=[0.05], hills_spread_y=[0.05])
+
+
+def test_terrain_check_points_beyond_the_budget_are_refused_naming_the_spacing():
+    # N = 300, check_spacing 0.001 and one narrow hill: each segment near the hill splits
+    # into millimetre pieces (GBs of check points before the budget counted them).
+    sc = narrow_hill_forest()
+    settings = PlannerSettings(population=300).replace(
+        cost=PlannerSettings().cost.replace(check_spacing=0.001))
+    check_resources(settings)                       # the sizes alone fit
+    with pytest.raises(errors.PlanInputError) as err:
+        check_resources(settings, scenario=sc)
+    assert (err.value.field, err.value.code) == ('cost.check_spacing', errors.RESOURCE_LIMIT)
+    assert 'check_spacing=0.001' in str(err.value) and 'the limit is 2e+07' in str(err.value)
+    with pytest.raises(errors.PlanInputError) as err:
+        plan(sc, population=300, cost_options={'check_spacing': 0.001})
+    assert err.value.field == 'cost.check_spacing'
+    # A coarser spacing, and the forests' own settings, are accepted.
+    check_resources(settings.replace(cost=settings.cost.replace(check_spacing=0.01)),
+                    scenario=sc)
+    for name in ('simple_forest.yaml', 'complex_forest.yaml'):
+        check_resources(PlannerSettings(), scenario=Scenario.from_yaml(config_path(name)))
+
+
+def test_memory_of_the_check_points_is_counted_per_group():
+    from grkoa_planner.settings import CHECK_POINTS, plan_memory, row_check_points
+    sc = Scenario.from_yaml(config_path('complex_forest.yaml'))
+    s = PlannerSettings()
+    # 6 legs of at most the box diagonal (287.2), at spacing 1, plus the 100 samples.
+    assert row_check_points(s, sc) == 1724 + 100
+    small, big = plan_memory(s, sc), plan_memory(s.replace(population=100_000), sc)
+    assert small['check_points'] == 128 * 30 * 1824
+    assert big['check_points'] == 128 * CHECK_POINTS    # one group of rows at a time
+    assert 'check_points' not in plan_memory(s)
+
+
 def test_pso_may_have_a_population_grkoa_may_not():
     check_resources(PlannerSettings(algorithm='pso', population=20000, samples=100))
     with pytest.raises(errors.PlanInputError):
