@@ -197,8 +197,8 @@ def _check_point_maps(Bi: np.ndarray, off: np.ndarray, dense: int):
     A (P, M) takes the M samples to the inner samples and ``dense - 1`` points inside each
     segment, (1 - f) Q_r + f Q_{r+1}. Each row of A has two non-zeros, so the product is
     taken in blocks of SEGMENT_BLOCK segments against the samples they touch: O(M) time
-    and memory instead of the O(M^2) of the whole matrix (2.4 GB at 10,000 samples), and
-    the same numbers as the whole product at the usual sizes.
+    and memory instead of the O(M^2) of the whole matrix (2.4 GB at 10,000 samples).
+    Each entry is the same two-term sum either way (here, at 100 samples, the same bits).
     """
     M = Bi.shape[0]
     f = np.arange(1, dense) / dense                           # (dense-1,)

@@ -139,6 +139,24 @@ def _ridge_between_samples():
     return sc, line
 
 
+@pytest.mark.parametrize('n, samples, dense', [(5, 100, 3), (5, 40, 2), (33, 3000, 3)])
+def test_check_point_maps_equal_the_whole_product(n, samples, dense):
+    """The refinement's check points, built in blocks, are the dense map A applied."""
+    from grkoa_planner.refine import _check_point_maps
+    from grkoa_planner.trajectory import basis_matrix
+    B = basis_matrix(n, samples)
+    Bi, off = B[:, 1:-1], np.outer(B[:, 0], COMPLEX.start) + np.outer(B[:, -1], COMPLEX.goal)
+    f = np.arange(1, dense) / dense
+    A = np.zeros(((samples - 1) * (dense - 1), samples))
+    r = np.arange(samples - 1)
+    for j, fj in enumerate(f):
+        A[r * (dense - 1) + j, r], A[r * (dense - 1) + j, r + 1] = 1.0 - fj, fj
+    A = np.vstack([np.eye(samples)[1:-1], A])
+    Bt, offt = _check_point_maps(Bi, off, dense)
+    np.testing.assert_allclose(Bt, A @ Bi, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(offt, A @ off, rtol=1e-15)
+
+
 def test_refined_path_that_cuts_a_hill_between_samples_is_rejected(monkeypatch):
     sc, line = _ridge_between_samples()
     cost = PathCost(sc, sc.start, sc.goal, 5, 100)

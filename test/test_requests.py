@@ -133,6 +133,7 @@ BASE.update({'planner.population': 30, 'planner.waypoints': 5, 'planner.samples'
     ({'planner.samples': 1_000_000}, 'planner.samples'),
     ({'planner.population': 1000, 'planner.waypoints': 100}, 'planner.population'),
     ({'planner.samples': 10000, 'planner.waypoints': 100}, 'planner.samples'),
+    ({'planner.samples': 10000, 'planner.more_waypoints': 100}, 'planner.more_waypoints'),
     ({'terrain.hills.spread_x': [1e-300] * 12}, 'terrain.hills.spread_x'),
     ({'bounds.max': [1500.0, 1500.0, 250.0]}, 'bounds.max'),
     ({'bounds.max': [1e300, 100.0, 250.0]}, 'bounds.max'),
@@ -147,6 +148,9 @@ def test_budget_refuses_sizes_naming_the_field_and_limit(change, field):
 
 def test_budget_accepts_the_bundled_forests_and_ignores_garbage():
     requests.check_budget(BASE)
+    requests.check_budget(dict(BASE, **{'planner.samples': 9800, 'planner.more_waypoints': 100}))
+    requests.check_budget(dict(BASE, **{'planner.samples': 10000, 'planner.more_waypoints': 100,
+                                        'planner.refine': False}))
     requests.check_budget({'planner.population': 'many', 'bounds.min': 'x', 'threats.x': 3})
 
 
@@ -171,6 +175,17 @@ def test_stoppable_objective_is_exact_and_stops_between_chunks():
     with pytest.raises(Stopped):
         StoppableObjective(f, stop, 3)(X)
     assert len(calls) == 2
+
+
+def test_chunks_count_the_check_points_a_row_may_need():
+    from grkoa_planner.settings import PlannerSettings, row_check_points
+    from grkoa_planner.stoppable import chunk_rows
+    s = PlannerSettings()
+    # The forests' defaults: the check points change nothing (100 rows of 100 samples).
+    assert chunk_rows(100, 12, 4, check_points=row_check_points(s, FOREST)) == 100
+    fine = s.replace(cost=s.cost.replace(check_spacing=0.005))
+    points = row_check_points(fine, FOREST)          # ~3.4e5: one path a chunk
+    assert points > 3e5 and chunk_rows(100, 12, 4, check_points=points) == 1
 
 
 def test_queue_worker_runs_in_turn_refuses_when_full_and_returns_unfinished():

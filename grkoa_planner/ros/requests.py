@@ -60,6 +60,7 @@ LIMITS = {
     'planner.samples': 10000,
     'population_pairs_x_dimension': 1e8,   # N^2 x 3n: the pairwise distances of GRKOA/KOA
     'basis': 1e6,                          # samples x (waypoints + 2): the spline basis
+                                           # (and x (more_waypoints + 2) with the refinement)
     'hills': 1000,
     'threats': 1000,
     'curvature_cells': 4e6,                # 0.5-unit lattice cells over the box
@@ -278,6 +279,13 @@ def check_budget(values: Mapping[str, Any]) -> None:
             raise _limit(f'planner.samples={n_samp}',
                          f'with planner.waypoints={n_way}, the spline basis has '
                          f'{n_samp} x {n_way + 2} = {basis:.3g} entries', LIMITS['basis'])
+    n_more = _int(values, 'planner.more_waypoints')
+    if n_samp is not None and n_more is not None and values.get('planner.refine') is not False:
+        basis = float(n_samp) * (n_more + 2)    # the refinement's spline of more waypoints
+        if basis > LIMITS['basis']:
+            raise _limit(f'planner.more_waypoints={n_more}',
+                         f'with planner.samples={n_samp}, the refinement\'s spline basis has '
+                         f'{n_samp} x {n_more + 2} = {basis:.3g} entries', LIMITS['basis'])
     for name in sorted(WORLD_NAMES | {'start', 'goal'}):
         try:
             a = np.asarray(values.get(name, ()), dtype=float).reshape(-1)
