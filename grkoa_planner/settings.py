@@ -583,7 +583,7 @@ def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET,
                 f'cost.check_spacing={settings.cost.check_spacing:g}: a path of '
                 f'{settings.waypoints} waypoints in this box may need {points:.3g} terrain '
                 f'check points, {work:.3g} terrain terms with {scenario.n_hills} hills '
-                f'(one path\'s work, which a stop cannot interrupt); the limit is '
+                f'(the work of one path, which a stop cannot interrupt); the limit is '
                 f'{CHECK_WORK:.3g}', 'cost.check_spacing', RESOURCE_LIMIT)
 
 

@@ -201,7 +201,7 @@ def test_terrain_in_blocks_equals_the_scenario_formula():
 
 
 def narrow_hill(spread=0.05):
-    """The simple forest's box with one narrow hill: every segment near it is split."""
+    """Return the simple forest's box with one narrow hill: segments near it are split."""
     return Scenario(hills_x=[50.0], hills_y=[50.0], hills_height=[60.0],
                     hills_spread_x=[spread], hills_spread_y=[spread],
                     bounds_max=SIMPLE.bounds_max, start=SIMPLE.start, goal=SIMPLE.goal)

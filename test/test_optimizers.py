@@ -638,7 +638,7 @@ def test_sequential_is_deterministic_per_seed(name):
 
 
 @pytest.mark.parametrize('name,hyper', [('koa', {}), ('grkoa', {}),
-                                         ('grkoa', {'partner_mode': 'mean'})])
+                                        ('grkoa', {'partner_mode': 'mean'})])
 def test_sequential_sweep_stops_between_planets(name, hyper):
     """A stop inside a sequential sweep ends the run after the planet then moving."""
     f, lo, hi = PROBLEMS['sphere']

@@ -170,7 +170,7 @@ def test_sizes_beyond_the_budget_are_refused_with_the_limit(settings, field):
 
 
 def narrow_hill_forest():
-    """The simple forest's box with one narrow hill (spread 0.05, accepted as terrain)."""
+    """Return the simple forest's box with one narrow hill (spread 0.05, accepted)."""
     sc = Scenario.from_yaml(FOREST)
     return sc.replace(hills_x=[50.0], hills_y=[50.0], hills_height=[60.0],
                       hills_spread_x=[0.05], hills_spread_y=[0.05])

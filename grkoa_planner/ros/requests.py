@@ -284,7 +284,7 @@ def check_budget(values: Mapping[str, Any]) -> None:
         basis = float(n_samp) * (n_more + 2)    # the refinement's spline of more waypoints
         if basis > LIMITS['basis']:
             raise _limit(f'planner.more_waypoints={n_more}',
-                         f'with planner.samples={n_samp}, the refinement\'s spline basis has '
+                         f'with planner.samples={n_samp}, the spline basis of the refinement has '
                          f'{n_samp} x {n_more + 2} = {basis:.3g} entries', LIMITS['basis'])
     for name in sorted(WORLD_NAMES | {'start', 'goal'}):
         try:
