@@ -23,7 +23,8 @@ In-process, the optimisers (``optimiser``): ``plan(should_stop=...)`` with the s
 sweep), per algorithm, update order and size; prints the time
 from the stop to ``plan`` returning (median and max over ``--runs``). The pipeline
 (``pipeline``): a plan with the refinement at the largest sizes (``planner.more_waypoints``
-included), run once to the end (its wall time and peak memory), then stopped at
+included), run once to the end (its wall time, and the peak of memory its arrays took,
+as tracemalloc sees numpy's allocations), then stopped at
 ``--fractions`` of that time, which lands in every stage: the optimiser, the
 refinement, the more-waypoints step. Over DDS (``ros``, unless ``--no-ros``): a node at
 the slowest iteration (GRKOA's mean partner force; snapshot and sequential order) pre-empted
@@ -44,11 +45,11 @@ import argparse
 from dataclasses import dataclass, replace
 import os
 import re
-import resource
 import signal
 import sys
 import threading
 import time
+import tracemalloc
 from typing import Optional
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
@@ -184,13 +185,17 @@ def stopped_after(size: Size, delay: float, iterations: int = 10 ** 7,
 
 
 def pipeline_run(size: Size, fractions, iterations: int):
-    """Return the plan's wall time unstopped, its peak RSS (MB) and the stop latencies."""
-    t0 = time.perf_counter()
-    plan(FOREST, algorithm=size.algorithm, population=size.population,
-         iterations=iterations, waypoints=size.waypoints, samples=size.samples,
-         more_waypoints=size.more_waypoints, hyper=size.hyper(), seed=0)
-    total = time.perf_counter() - t0
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    """Return the plan's wall time unstopped, its peak of arrays (MB), the stop latencies."""
+    tracemalloc.start()     # numpy reports its arrays to tracemalloc
+    try:
+        t0 = time.perf_counter()
+        plan(FOREST, algorithm=size.algorithm, population=size.population,
+             iterations=iterations, waypoints=size.waypoints, samples=size.samples,
+             more_waypoints=size.more_waypoints, hyper=size.hyper(), seed=0)
+        total = time.perf_counter() - t0
+        peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
+    finally:
+        tracemalloc.stop()
     latencies = []
     for f in fractions:
         lat = stopped_after(size, f * total, iterations=iterations, from_first_sweep=False)
@@ -331,7 +336,7 @@ def main(argv=None) -> int:
     if 'pipeline' in parts:
         print(f'\npipeline (refine, corridor seeding), {args.iterations} iterations, stopped '
               f'at {", ".join(f"{f:g}" for f in args.fractions)} of its time:\n')
-        print(f'{HEADER} plan unstopped | peak RSS | stop -> plan() returns |')
+        print(f'{HEADER} plan unstopped | peak of arrays | stop -> plan() returns |')
         print('|' + ' --- |' * 10)
         for size in map(corner, PIPELINE_SIZES):
             total, peak, lat = pipeline_run(size, args.fractions, args.iterations)

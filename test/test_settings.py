@@ -209,6 +209,16 @@ def test_memory_of_the_check_points_is_counted_per_group():
     assert 'check_points' not in plan_memory(s)
 
 
+def test_the_refinement_and_its_more_waypoints_are_counted():
+    from grkoa_planner.settings import plan_memory
+    s = PlannerSettings(samples=10000, waypoints=5)
+    more = s.replace(more_waypoints=90)
+    assert plan_memory(more)['spline'] == 8 * 10000 * 92        # the finer spline's basis
+    assert plan_memory(more)['refine'] == 8 * 3 * 10000 * 90 * 2
+    assert plan_memory(more.replace(refine=False))['refine'] == 0
+    assert plan_memory(more.replace(refine=False))['spline'] == 8 * 10000 * 7
+
+
 def test_pso_may_have_a_population_grkoa_may_not():
     check_resources(PlannerSettings(algorithm='pso', population=20000, samples=100))
     with pytest.raises(errors.PlanInputError):
