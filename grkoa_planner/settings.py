@@ -504,10 +504,14 @@ def row_check_points(settings: PlannerSettings, scenario) -> int:
     The sampled B-spline is never longer than its control polygon (start, the n waypoints,
     goal), and each of its n + 1 legs is at most the box's diagonal.
     """
-    diagonal = float(np.linalg.norm(np.asarray(scenario.bounds_max, dtype=float)
-                                    - np.asarray(scenario.bounds_min, dtype=float)))
     legs = settings.waypoints + 1
-    return int(math.ceil(legs * diagonal / settings.cost.check_spacing)) + settings.samples
+    return (int(math.ceil(legs * _diagonal(scenario) / settings.cost.check_spacing))
+            + settings.samples)
+
+
+def _diagonal(scenario) -> float:
+    return float(np.linalg.norm(np.asarray(scenario.bounds_max, dtype=float)
+                                - np.asarray(scenario.bounds_min, dtype=float)))
 
 
 def plan_memory(settings: PlannerSettings, scenario=None) -> Dict[str, int]:
@@ -568,8 +572,9 @@ def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET,
             'refine': ((f'planner.more_waypoints={fine}' if fine > n
                         else f'planner.samples={M}'),
                        f'the refinement of {fine} waypoints on {M} samples'),
-            'check_points': (spacing, f'{N} paths of {n} waypoints with terrain check points '
-                             f'at most {settings.cost.check_spacing:g} apart'),
+            'check_points': (spacing, f'{N} paths of planner.waypoints={n} in these bounds, '
+                             'with terrain check points at most '
+                             f'{settings.cost.check_spacing:g} apart,'),
         }
         name, reason = words[what]
         raise PlanInputError(f'{name}: {reason} need about {size / 2 ** 30:.2f} GiB '
@@ -580,9 +585,10 @@ def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET,
         work = float(points) * (scenario.n_hills + CHECK_POINT_OVERHEAD)
         if work > CHECK_WORK:
             raise PlanInputError(
-                f'cost.check_spacing={settings.cost.check_spacing:g}: a path of '
-                f'{settings.waypoints} waypoints in this box may need {points:.3g} terrain '
-                f'check points, {work:.3g} terrain terms with {scenario.n_hills} hills '
+                f'cost.check_spacing={settings.cost.check_spacing:g}: with '
+                f'planner.waypoints={settings.waypoints} in bounds of diagonal '
+                f'{_diagonal(scenario):.4g}, one path may need {points:.3g} terrain check '
+                f'points, {work:.3g} terrain terms with {scenario.n_hills} terrain.hills '
                 f'(the work of one path, which a stop cannot interrupt); the limit is '
                 f'{CHECK_WORK:.3g}', 'cost.check_spacing', RESOURCE_LIMIT)
 
