@@ -495,16 +495,20 @@ CHECK_WORK = 2e7
 CHECK_POINT_OVERHEAD = 40
 
 
-def row_check_points(settings: PlannerSettings, scenario) -> int:
+def row_check_points(settings: PlannerSettings, scenario,
+                     waypoints: Optional[int] = None) -> int:
     """
     Return the most terrain check points one path of these settings can need in the cost.
+
+    ``waypoints`` defaults to ``planner.waypoints`` (the optimiser's paths); the
+    refinement's second try has ``planner.more_waypoints``.
 
     A segment the curvature bound cannot prove clear is split into pieces of at most
     ``cost.check_spacing``: a path of length L has at most L / spacing + M check points.
     The sampled B-spline is never longer than its control polygon (start, the n waypoints,
     goal), and each of its n + 1 legs is at most the box's diagonal.
     """
-    legs = settings.waypoints + 1
+    legs = (settings.waypoints if waypoints is None else int(waypoints)) + 1
     return (int(math.ceil(legs * _diagonal(scenario) / settings.cost.check_spacing))
             + settings.samples)
 
@@ -581,12 +585,15 @@ def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET,
                              f'({sum(use.values()) / 2 ** 30:.2f} GiB in all); the limit is '
                              f'{budget / 2 ** 30:.2f} GiB', name.split('=')[0], RESOURCE_LIMIT)
     if scenario is not None:
-        points = row_check_points(settings, scenario)
+        n = settings.waypoints
+        fine = max(n, settings.more_waypoints) if settings.refine else n
+        points = row_check_points(settings, scenario, fine)
         work = float(points) * (scenario.n_hills + CHECK_POINT_OVERHEAD)
         if work > CHECK_WORK:
+            which = f'planner.more_waypoints={fine}' if fine > n else f'planner.waypoints={n}'
             raise PlanInputError(
                 f'cost.check_spacing={settings.cost.check_spacing:g}: with '
-                f'planner.waypoints={settings.waypoints} in bounds of diagonal '
+                f'{which} in bounds of diagonal '
                 f'{_diagonal(scenario):.4g}, one path may need {points:.3g} terrain check '
                 f'points, {work:.3g} terrain terms with {scenario.n_hills} terrain.hills '
                 f'(the work of one path, which a stop cannot interrupt); the limit is '

@@ -195,6 +195,12 @@ def test_terrain_check_points_beyond_the_budget_are_refused_naming_the_spacing()
                     scenario=sc)
     for name in ('simple_forest.yaml', 'complex_forest.yaml'):
         check_resources(PlannerSettings(), scenario=Scenario.from_yaml(config_path(name)))
+    # The refinement's second try with more waypoints has longer paths to check.
+    coarse = settings.replace(population=30, cost=settings.cost.replace(check_spacing=0.02))
+    check_resources(coarse, scenario=sc)
+    with pytest.raises(errors.PlanInputError, match='planner.more_waypoints=60'):
+        check_resources(coarse.replace(more_waypoints=60), scenario=sc)
+    check_resources(coarse.replace(more_waypoints=60, refine=False), scenario=sc)
 
 
 def test_memory_of_the_check_points_is_counted_per_group():
