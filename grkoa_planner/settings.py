@@ -298,7 +298,9 @@ class CostSettings(_Validated):
 
     PREFIX: ClassVar[str] = 'cost.'
     check_spacing: float = number(1.0, 'Largest spacing of the terrain check points along a '
-                                  'segment the cost cannot prove clear from its ends.',
+                                  'segment the cost cannot prove clear from its ends. A '
+                                  'spacing whose check points of one path exceed the '
+                                  'budget (settings.CHECK_WORK) is refused.',
                                   lo=1e-3, hi=100.0)
     threat_weight: float = number(1.0, 'Weight w_T of the threat-exposure term.', lo=0.0)
     penalty: float = number(1e3, 'Penalty P per violated check (plus its depth).', lo=0.0,
