@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Fingerprints of plans: has a change moved any result, bit for bit?
+Fingerprints of plans: whether a change moved any result, bit for bit.
 
     bash run.sh python -m benchmarks.fingerprints --json before.json
     ... change the code ...
