@@ -182,25 +182,20 @@ def named_table(rows: List[dict], refs: Dict[str, dict], labels) -> List[str]:
     return out
 
 
-def run_tasks(tasks: List[dict], jobs: int, log=None) -> List[dict]:
-    """Map quality_task over the tasks (a multiprocessing pool when jobs > 1)."""
+def run_tasks(tasks: List[dict], jobs: int, log=None, scheduler=None) -> List[dict]:
+    """Run quality_task over the tasks on the project's batch runner (local pool or Dask)."""
+    from grkoa_planner.experiment.batch import iter_batch
     out = []
-    if jobs <= 1:
-        results = map(quality_task, tasks)
-    else:
-        import multiprocessing
-        pool = multiprocessing.get_context('spawn').Pool(jobs)
-        results = pool.imap(quality_task, tasks, chunksize=2)
-    try:
-        for r in results:
-            out.append(r)
-            if log is not None:
-                log(r)
-    finally:
-        if jobs > 1:
-            pool.close()
-            pool.join()
+    for _, r in iter_batch(quality_task, with_ids(tasks), jobs=jobs, scheduler=scheduler):
+        out.append(r)
+        if log is not None:
+            log(r)
     return out
+
+
+def with_ids(tasks: List[dict]) -> List[dict]:
+    """Give every task the unique 'id' the batch runner wants (its place in the list)."""
+    return [t if 'id' in t else dict(t, id=f'task-{i}') for i, t in enumerate(tasks)]
 
 
 def _key(task: dict) -> tuple:
@@ -219,6 +214,9 @@ def main(argv=None) -> int:
     ap.add_argument('--planners', default=','.join(DEFAULT_PLANNERS),
                     help=f'comma-separated, of {list(PLANNERS)}')
     ap.add_argument('--jobs', type=int, default=1)
+    ap.add_argument('--scheduler', default=None, metavar='ADDRESS|local',
+                    help='run the tasks on a Dask cluster (local: a LocalCluster of '
+                         '--jobs workers); default: this machine')
     ap.add_argument('--core', type=int, default=-1, help='CPU to pin to (default: none)')
     ap.add_argument('--make-references', action='store_true',
                     help="make the named forests' references (benchmarks.references --named)")
@@ -232,7 +230,8 @@ def main(argv=None) -> int:
                                    'against the current references')
     args = ap.parse_args(argv)
     if args.make_references:
-        return references.main(['--named', '--jobs', str(args.jobs)])
+        return references.main(['--named', '--jobs', str(args.jobs)]
+                               + (['--scheduler', args.scheduler] if args.scheduler else []))
     if args.core >= 0 and hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {args.core})
     labels = [p for p in args.planners.split(',') if p]
@@ -284,7 +283,8 @@ def main(argv=None) -> int:
                 with open(args.runs_log, 'a', encoding='utf-8') as fh:
                     fh.write(json.dumps(r) + '\n')
         rows = [done[_key(t)] for t in tasks if _key(t) in done]
-        rows += run_tasks([t for t in tasks if _key(t) not in done], args.jobs, log)
+        rows += run_tasks([t for t in tasks if _key(t) not in done], args.jobs, log,
+                          scheduler=args.scheduler)
         print(f'({len(rows)} plans, {len(done)} of them from --runs-log, in '
               f'{time.perf_counter() - t0:.0f} s wall)\n')
     print('gap: 100 (objective - reference) / reference, objective = PathCost (length + '

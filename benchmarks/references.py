@@ -43,13 +43,13 @@ Budgets are in evaluations of the objective, as multiples of the paper's 30 x 51
 (``--budget``, shared by the DE tasks of a world); the OMPL task adds its own (the DE
 around the fit) on top. Each file records the command, the budget actually used and every
 run, so the spread between seeds is visible. Tasks are plain dicts in, plain dicts out
-(``de_task``, ``ompl_task``), mapped by ``run_tasks`` (a multiprocessing map at most).
+(``de_task``, ``ompl_task``), mapped by ``run_tasks`` on the project's batch runner
+(``grkoa_planner.experiment.batch``: here, a local process pool, or a Dask cluster).
 """
 
 import argparse
 import json
 import math
-import multiprocessing
 import os
 import platform
 import sys
@@ -241,6 +241,7 @@ TASKS: Dict[str, Callable[[dict], dict]] = {'de': de_task, 'ompl': ompl_task}
 
 def run_task(task: dict) -> dict:
     """Dispatch one task by its ``kind``: the one function a batch runner needs."""
+    task = {k: v for k, v in task.items() if k != 'id'}     # the batch runner's label
     return {**TASKS[task['kind']](task), 'task': task}
 
 
@@ -261,23 +262,15 @@ def _read_log(path) -> dict:
     return out
 
 
-def run_tasks(tasks: List[dict], jobs: int = 1, log=None) -> List[dict]:
-    """Map run_task over tasks: in this process, or a multiprocessing pool of ``jobs``."""
+def run_tasks(tasks: List[dict], jobs: int = 1, log=None, scheduler=None) -> List[dict]:
+    """Map run_task over tasks on the project's batch runner (here, a local pool or Dask)."""
+    from grkoa_planner.experiment.batch import iter_batch
+    ided = [dict(t, id=f'task-{i}') for i, t in enumerate(tasks)]
     out = []
-    if jobs <= 1:
-        results = map(run_task, tasks)
-    else:
-        pool = multiprocessing.get_context('spawn').Pool(jobs)
-        results = pool.imap_unordered(run_task, tasks)
-    try:
-        for r in results:
-            out.append(r)
-            if log is not None:
-                log(r)
-    finally:
-        if jobs > 1:
-            pool.close()
-            pool.join()
+    for _, r in iter_batch(run_task, ided, jobs=jobs, scheduler=scheduler):
+        out.append(r)
+        if log is not None:
+            log(r)
     return out
 
 
@@ -346,6 +339,9 @@ def main(argv=None) -> int:
     ap.add_argument('--per-family', type=int, default=15)
     ap.add_argument('--worlds', default='', help='comma-separated names (default: all)')
     ap.add_argument('--jobs', type=int, default=1)
+    ap.add_argument('--scheduler', default=None, metavar='ADDRESS|local',
+                    help='run the tasks on a Dask cluster (local: a LocalCluster of '
+                         '--jobs workers); default: this machine')
     ap.add_argument('--out', default=None, help='default: benchmarks/forests/...json')
     ap.add_argument('--runs-log', default=None,
                     help='append each finished run here (JSON lines); runs already in it '
@@ -381,7 +377,7 @@ def main(argv=None) -> int:
         if args.runs_log:
             with open(args.runs_log, 'a', encoding='utf-8') as fh:
                 fh.write(json.dumps({'key': list(_key(r['task'])), **r}) + '\n')
-    results += run_tasks(todo, args.jobs, log=log)
+    results += run_tasks(todo, args.jobs, log=log, scheduler=args.scheduler)
     merged = merge(specs, results)
     previous = {}
     if os.path.exists(out_file) and args.worlds:
