@@ -24,13 +24,12 @@ The node in a live world, over real Fast DDS.
 """
 
 import contextlib
-import threading
 
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.cost import check_path
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient
-from grkoa_planner.ros.launching import NodeProcess, wait_until
+from grkoa_planner.ros.launching import node_in_process, NodeProcess, wait_until
 from grkoa_planner.scenario import PARAMETERS_BY_NAME, Scenario, WORLD_NAMES
 import numpy as np
 import pytest
@@ -86,9 +85,7 @@ def test_the_changes_cover_every_world_parameter():
 
 @contextlib.contextmanager
 def in_process_node(ros_domain, namespace, overrides, monkeypatch):
-    """Run a PlannerNode in this process (real rclpy, real DDS); record what ``plan`` gets."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    """Run a PlannerNode in this process; record the scenario each ``plan`` call gets."""
     from grkoa_planner.ros import node as node_module
     seen = []
     original = node_module.plan
@@ -97,31 +94,13 @@ def in_process_node(ros_domain, namespace, overrides, monkeypatch):
         seen.append(scenario)
         return original(scenario, **kwargs)
     monkeypatch.setattr(node_module, 'plan', recording)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=ros_domain)
-    node = node_module.PlannerNode(context=context, namespace=namespace,
-                                   parameter_overrides=overrides)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    done = threading.Event()
-
-    def spin():
-        while not done.is_set():
-            executor.spin_once(timeout_sec=0.02)
-    spinner = threading.Thread(target=spin, name='test_executor')
-    spinner.start()
-    client = PlannerClient(ros_domain, namespace=namespace)
-    try:
-        assert client.wait_for_planner()
-        yield client, seen
-    finally:
-        client.close()
-        done.set()
-        spinner.join(10.0)
-        node.shutdown()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+    with node_in_process(ros_domain, namespace, overrides):
+        client = PlannerClient(ros_domain, namespace=namespace)
+        try:
+            assert client.wait_for_planner()
+            yield client, seen
+        finally:
+            client.close()
 
 
 def test_every_world_parameter_changed_at_run_time_reaches_the_next_plan(ros_domain,

@@ -38,7 +38,7 @@ from grkoa_planner import errors
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros import requests
 from grkoa_planner.ros.client import PlannerClient, pose
-from grkoa_planner.ros.launching import NodeProcess, wait_until
+from grkoa_planner.ros.launching import node_in_process, NodeProcess, wait_until
 from grkoa_planner.scenario import Scenario
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
@@ -356,9 +356,6 @@ def test_a_new_world_is_set_up_off_the_executor_which_keeps_serving(ros_domain, 
     # parameter query and take a goal, and it must never compute a bound itself.
     from functools import cached_property
     import threading
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from grkoa_planner.ros.node import PlannerNode
     original = Scenario.__dict__['curvature_bound'].func
     computed, hold, release = [], threading.Event(), threading.Event()
 
@@ -372,20 +369,13 @@ def test_a_new_world_is_set_up_off_the_executor_which_keeps_serving(ros_domain, 
     bound.__set_name__(Scenario, 'curvature_bound')
     monkeypatch.setattr(Scenario, 'curvature_bound', bound)
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=ros_domain)
-    node = PlannerNode(context=context, namespace='setup_off_executor',
-                       parameter_overrides=[Parameter('planner.seed', value=SEED),
-                                            Parameter('planner.iterations', value=30)])
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    done = threading.Event()
+    overrides = [Parameter('planner.seed', value=SEED),
+                 Parameter('planner.iterations', value=30)]
+    with node_in_process(ros_domain, 'setup_off_executor', overrides):
+        _set_up_off_the_executor(ros_domain, computed, hold, release)
 
-    def spin():
-        while not done.is_set():
-            executor.spin_once(timeout_sec=0.02)
-    spinner = threading.Thread(target=spin, name='test_executor')
-    spinner.start()
+
+def _set_up_off_the_executor(ros_domain, computed, hold, release):
     c = PlannerClient(ros_domain, namespace='setup_off_executor')
     try:
         assert c.wait_for_planner()
@@ -420,9 +410,3 @@ def test_a_new_world_is_set_up_off_the_executor_which_keeps_serving(ros_domain, 
     finally:
         release.set()
         c.close()
-        node.shutdown()
-        done.set()
-        spinner.join(10.0)
-        executor.shutdown()
-        node.destroy_node()
-        context.try_shutdown()

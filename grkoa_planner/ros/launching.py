@@ -263,3 +263,40 @@ class NodeProcess:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+@contextlib.contextmanager
+def node_in_process(domain: int, namespace: str, overrides: Sequence = ()):
+    """
+    Run a PlannerNode in this process, its executor on a thread of its own; yield the node.
+
+    Real rclpy over real DDS, for tests that must look inside the node while clients talk
+    to it (which thread did what). ``overrides``: ``rclpy.parameter.Parameter`` values, as
+    ``-p`` would give. Everything is shut down when the block ends.
+    """
+    import threading
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from .node import PlannerNode
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = PlannerNode(context=context, namespace=namespace,
+                       parameter_overrides=list(overrides))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    done = threading.Event()
+
+    def spin():
+        while not done.is_set():
+            executor.spin_once(timeout_sec=0.02)
+    spinner = threading.Thread(target=spin, name='test_executor')
+    spinner.start()
+    try:
+        yield node
+    finally:
+        node.shutdown()
+        done.set()
+        spinner.join(10.0)
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
