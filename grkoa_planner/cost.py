@@ -28,21 +28,22 @@ vectorised over the population, ``(N, 3n) -> (N,)``::
   length. It is the integral of T_k along the path, so it does not depend on M.
 - violations, each costing the finite ``P`` (KOA's masses need finite costs,
   docs/ALGORITHMS.md §1.9-6) plus its depth so that the optimiser feels which way is out:
-  a check point below terrain + clearance + margin; a segment within ``R_k + D`` of a
-  threat axis (analytic); a sample outside the box. A segment is proven clear from its
-  two ends with the terrain's curvature bound kappa; one that cannot be is split into
-  pieces at most ``check_spacing`` long, each check point carrying the margin
-  ``kappa h^2 / 8`` (h the piece's horizontal length) that proves its piece clear
-  (terrain_deficits): so a path the cost finds clear is one check_path accepts.
+  a point below terrain + clearance (or above the ceiling ``uav.max_height_agl``); a
+  segment within ``R_k + D`` of a threat axis (analytic); a sample outside the box. The
+  terrain answers for the ground (``Terrain.cost_deficits``, world/): a grid exactly on
+  every segment; hills by proving each segment clear from its ends with a curvature bound
+  kappa, splitting the segments it cannot prove into pieces at most ``check_spacing``
+  long, each check point carrying the margin ``kappa h^2 / 8`` (geometry.terrain_deficits).
+  The paper mode (``paper=True``) keeps the whole box's kappa, as the published experiment
+  did; otherwise each such segment takes the bound of the hills near it.
 
 ``check_path`` is the independent, exact verdict on one path, used for ``feasible``: threats
-and bounds are exact for a polyline, and the terrain is checked at a fine spacing with a
-margin equal to the worst-case error of linear interpolation between check points (from the
-terrain's curvature bound), so a segment that dips into a hill between points is caught.
+and bounds are exact for a polyline, and the terrain's ``segment_extremes`` holds the floor
+and the ceiling on every point of every segment, the first and last included (a grid: the
+exact least clearance of each bilinear piece; hills: a bisection that proves each piece).
 """
 
-from dataclasses import dataclass
-import math
+from dataclasses import dataclass, field
 from typing import Tuple
 
 import numpy as np
@@ -57,14 +58,12 @@ from .trajectory import Trajectory
 __all__ = ['check_path', 'CostTerms', 'PathCheck', 'PathCost', 'segment_axis_distance',
            'segment_steps', 'terrain_deficits']
 
-# Spacing of check_path's terrain check points: its margin, kappa h^2 / 8, is then a few
-# millimetres on these forests.
+# The paper mode's objective adds the margin that check_path's points, this far apart, once
+# needed (world/hills.py): kept so that the paper's results stay bit for bit.
 VERDICT_SPACING = 0.05
 BOUNDS_TOLERANCE = 1e-9
 # Segments per group in the threat term's bounding-box prefilter (PathCost._threats).
 THREAT_GROUP = 10
-# Points per block of the terrain evaluation (PathCost._terrain).
-TERRAIN_CHUNK = 1024
 
 
 @dataclass(frozen=True)
@@ -84,7 +83,7 @@ class PathCost:
     def __init__(self, scenario: Scenario, start, goal, n_waypoints: int = 5,
                  samples: int = 100, check_spacing: float = CostSettings.check_spacing,
                  threat_weight: float = CostSettings.threat_weight,
-                 penalty: float = CostSettings.penalty):
+                 penalty: float = CostSettings.penalty, paper: bool = False):
         # Validated by the one declaration of the cost options (settings.CostSettings).
         options = CostSettings(check_spacing=check_spacing, threat_weight=threat_weight,
                                penalty=penalty)
@@ -100,21 +99,16 @@ class PathCost:
         self.ub = np.tile(scenario.bounds_max, int(n_waypoints))   # (3n,)
         self.check_spacing = float(check_spacing)
         s = scenario
-        # Margin of the terrain check: kappa h^2 / 8 covers a piece of horizontal length h
-        # between two check points; the extra is check_path's own margin, so that a path
-        # the cost finds clear is one that check_path accepts.
-        # Both come from Scenario.curvature_bound, the costly set-up of a world: computed at
-        # the first evaluation, not here, so that building a cost (to validate settings)
-        # stays cheap; the scenario caches it for every later cost of the same world.
+        # The terrain check: the terrain's own (Terrain.cost_deficits). For hills it needs
+        # Scenario.curvature_bound, the costly set-up of a world: computed at the first
+        # evaluation, not here, so that building a cost (to validate settings) stays
+        # cheap; the scenario caches it for every later cost of the same world.
+        self.paper = bool(paper)
+        self._heights = s.terrain.height_function()  # own buffers: a PathCost is not
+        #                                               thread-safe
         # Threats: the explicit cylinders, then the hills' if threats.from_hills (Kt in all).
         self._reach = s.effective_threats_radius + s.uav_diameter                # (Kt,)
         self._band = self._reach + s.safety_margin                               # (Kt,)
-        # -((x-x0)/sx)^2 - ((y-y0)/sy)^2 = W @ F, F = (x^2, x, y^2, y, 1) per point, W (Kh, 5).
-        ax, ay = 1.0 / s.hills_spread_x ** 2, 1.0 / s.hills_spread_y ** 2
-        self._exponent_T = np.ascontiguousarray(np.stack(
-            [-ax, 2 * ax * s.hills_x, -ay, 2 * ay * s.hills_y,
-             -(ax * s.hills_x ** 2 + ay * s.hills_y ** 2)]).T)                 # (Kh, 5)
-        self._work = None   # terrain work arrays, reused: a PathCost is not thread-safe
         # Threat prefilter: axes as (2, Kt, 1, 1), and the squared band with a guard so
         # that rounding in the bounding-box distance can never drop a segment in the band.
         self._threat_c = np.stack([s.effective_threats_x,
@@ -132,11 +126,6 @@ class PathCost:
     def _kappa(self) -> float:
         """Return the terrain's curvature bound (Scenario.curvature_bound, cached there)."""
         return self.scenario.curvature_bound
-
-    @property
-    def _slack(self) -> float:
-        """Return check_path's own margin at its point spacing: kappa VERDICT_SPACING^2 / 8."""
-        return self._kappa * VERDICT_SPACING ** 2 / 8.0
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         """Objective (N, 3n) -> (N,)."""
@@ -159,11 +148,12 @@ class PathCost:
         dQ, h2, seg_len = segment_steps(Q)                  # (3, N, M-1), (N, M-1) x 2
         length = seg_len.sum(axis=1)                        # (N,)
 
-        # Terrain: the samples, plus check points along every segment that the curvature
-        # bound cannot prove clear from its ends alone (terrain_deficits, check_path).
-        f, rows, fi = terrain_deficits(self._terrain, Q, dQ, h2, seg_len,
-                                       self.scenario.clearance + self._slack,
-                                       self.check_spacing, self._kappa)
+        # Terrain: the samples, plus the checks along the segments the terrain asks for.
+        sc = self.scenario
+        f, rows, fi = sc.terrain.cost_deficits(
+            self._heights, Q, dQ, h2, seg_len, sc.clearance, self.check_spacing,
+            sc.max_height_agl, paper=self.paper,
+            kappa=self._kappa if sc.terrain_source == 'hills' else None)
         viol = f > 0                                        # (N, M)
         n_viol = viol.sum(axis=1)
         pen = ((f + 1.0) * viol).sum(axis=1)
@@ -268,36 +258,8 @@ class PathCost:
         return self._group_cache[1]
 
     def _terrain(self, XY: np.ndarray) -> np.ndarray:
-        """
-        Terrain height at points XY (2, ...) (x and y planes, contiguous) -> (...).
-
-        Each hill's exponent -((x-x0)/sx)^2 - ((y-y0)/sy)^2 is a linear form in the features
-        (x^2, x, y^2, y, 1), so the exponents of all points and hills are one small matrix
-        product, (Kh, 5) @ (5, T); then one exp and one vector-matrix product with the
-        heights. This is the hottest step of the planner: the product form is about three
-        times faster than broadcasting (Kh, T) differences, and the point axis last (rows
-        of length T) is faster than first.
-        """
-        shape = XY.shape[1:]
-        XY = XY.reshape(2, -1)
-        T = XY.shape[1]
-        if self._work is None:
-            # Reused between calls, and small: chunks of TERRAIN_CHUNK points keep the
-            # planner's working set in the core's cache (a whole batch at once touched
-            # ~0.4 MB here, and the optimiser's own steps ran slower after it).
-            F = np.empty((5, TERRAIN_CHUNK))
-            F[4] = 1.0                                      # the constant feature, once
-            self._work = (F, np.empty((self._exponent_T.shape[0], TERRAIN_CHUNK)))
-        out = np.empty(T)
-        for a in range(0, T, TERRAIN_CHUNK):
-            b = min(a + TERRAIN_CHUNK, T)
-            F, E = self._work[0][:, :b - a], self._work[1][:, :b - a]  # (5, t), (Kh, t)
-            np.multiply(XY[:, a:b], XY[:, a:b], out=F[0:4:2])  # rows 0, 2: x^2, y^2
-            F[1:4:2] = XY[:, a:b]                           # rows 1, 3: x, y
-            np.matmul(self._exponent_T, F, out=E)
-            np.exp(E, out=E)
-            np.matmul(self.scenario.hills_height, E, out=out[a:b])
-        return out.reshape(shape)
+        """Terrain height at points XY (2, ...) (x and y planes) -> (...): the hot path."""
+        return self._heights(XY)
 
 
 @dataclass(frozen=True)
@@ -313,6 +275,8 @@ class PathCheck:
     min_clearance: float            # smallest height above terrain along the path
     min_threat_distance: float      # smallest horizontal distance to a threat axis (inf)
     threat_names: Tuple[str, ...] = ()
+    ceiling_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (r, 3)
+    max_agl: float = -np.inf                        # greatest height above ground
 
 
 def check_path(scenario: Scenario, path: np.ndarray,
@@ -320,27 +284,20 @@ def check_path(scenario: Scenario, path: np.ndarray,
     """
     Check a polyline (M, 3) against terrain, threats and bounds, segments included.
 
-    Terrain: see terrain_deficits; with ``spacing`` 0.05 the margins it adds at check points
-    are a few millimetres, and the check holds for every point of every segment.
+    Terrain: ``scenario.terrain.segment_extremes`` holds clearance >= uav.clearance and,
+    with a ceiling, height above ground <= uav.max_height_agl on every point of every
+    segment (``spacing`` is not used any more: no check points are sampled).
     Threats (horizontal distance from each axis to each segment) and bounds are exact.
+    A non-finite number anywhere (a path point, a bound) proves nothing: it fails.
     """
-    spacing = VERDICT_SPACING if spacing is None else float(spacing)
     P = np.asarray(path, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 2:
         raise PlanInputError(f'path shape {P.shape} must be (M >= 2, 3)', 'path')
     if not np.all(np.isfinite(P)):
         return PathCheck(False, P[~np.isfinite(P).all(axis=1)], (), (), -np.inf, 0.0)
-    Q = np.ascontiguousarray(P.T[:, None, :])                          # (3, 1, M)
-    dQ, h2, seg_len = segment_steps(Q)
-    f, _, fi, pts = terrain_deficits(lambda XY: scenario.terrain_height(*XY), Q, dQ, h2, seg_len,
-                                     scenario.clearance, spacing, scenario.curvature_bound,
-                                     points=True)
-    terrain_points = np.vstack([P[f[0] > 0], pts[fi > 0]])
-    heights = P[:, 2] - scenario.terrain_height(P[:, 0], P[:, 1])
-    if len(pts):
-        inner = pts[:, 2] - scenario.terrain_height(pts[:, 0], pts[:, 1])
-        heights = np.concatenate([heights, inner])
-
+    ext = scenario.terrain.segment_extremes(P[:-1], P[1:], scenario.clearance,
+                                            scenario.max_height_agl)
+    terrain_points, ceiling_points = ext.floor_points, ext.ceiling_points
     # A spline on the box faces may leave it by a rounding error; that is not a violation.
     out = np.flatnonzero(np.any((P < scenario.bounds_min - BOUNDS_TOLERANCE)
                                 | (P > scenario.bounds_max + BOUNDS_TOLERANCE), axis=1))
@@ -352,19 +309,15 @@ def check_path(scenario: Scenario, path: np.ndarray,
         reach = scenario.effective_threats_radius + scenario.uav_diameter
         hits = tuple((int(i), int(k)) for k, i in zip(*np.nonzero(d <= reach[:, None])))
         dmin = float(d.min())
-    # Fail closed: a non-finite margin or height (a curvature bound that overflowed, say)
-    # proves nothing, so it counts as a violation and never switches the check off.
-    kappa = scenario.curvature_bound
-    broken = ~np.isfinite(f[0])
-    if not math.isfinite(kappa):
-        broken[:] = True
-    if np.any(broken) or not np.all(np.isfinite(fi)):
-        terrain_points = np.vstack([terrain_points, P[broken], pts[~np.isfinite(fi)]])
-        if not len(terrain_points):
-            terrain_points = P[:1].copy()
-    feasible = not (len(terrain_points) or hits or out.size)
+    # Fail closed: a non-finite clearance proves nothing, so it counts as a violation.
+    broken = ~(np.isfinite(ext.min_clearance) & np.isfinite(ext.max_agl))
+    if broken.any():
+        terrain_points = np.vstack([terrain_points, P[:-1][broken]])
+    feasible = not (len(terrain_points) or len(ceiling_points) or hits or out.size)
     return PathCheck(feasible=bool(feasible), terrain_points=terrain_points,
                      threat_hits=hits, out_of_bounds=tuple(int(i) for i in out),
-                     min_clearance=float(heights.min()), min_threat_distance=dmin,
+                     min_clearance=float(np.min(ext.min_clearance)),
+                     min_threat_distance=dmin,
                      threat_names=tuple(scenario.describe_threat(k)
-                                        for k in range(scenario.n_effective_threats)))
+                                        for k in range(scenario.n_effective_threats)),
+                     ceiling_points=ceiling_points, max_agl=float(np.max(ext.max_agl)))

@@ -73,6 +73,10 @@ class PlanResult:
             p = c.terrain_points[0]
             parts.append(f'{len(c.terrain_points)} points below terrain + clearance '
                          f'(first at x={p[0]:.1f} y={p[1]:.1f} z={p[2]:.1f})')
+        if len(getattr(c, 'ceiling_points', ())):
+            p = c.ceiling_points[0]
+            parts.append(f'{len(c.ceiling_points)} points above the ceiling '
+                         f'(first at x={p[0]:.1f} y={p[1]:.1f} z={p[2]:.1f})')
         if c.threat_hits:
             k = c.threat_hits[0][1]
             name = c.threat_names[k] if k < len(c.threat_names) else f'threat {k}'
@@ -150,6 +154,11 @@ def resolve_settings(scenario: Scenario, settings: Optional[PlannerSettings] = N
     return settings.replace(**changes) if changes else settings
 
 
+def is_paper_mode(settings: PlannerSettings) -> bool:
+    """Tell whether settings are the paper's GRKOA: no refinement, random seeding."""
+    return not settings.refine and settings.seeding == 'random'
+
+
 def build_problem(scenario: Scenario, start=None, goal=None,
                   settings: Optional[PlannerSettings] = None, hyper=None) -> Problem:
     """
@@ -171,7 +180,7 @@ def build_problem(scenario: Scenario, start=None, goal=None,
     start = scenario.start if start is None else start
     goal = scenario.goal if goal is None else goal
     cost = PathCost(scenario, start, goal, n_waypoints=s.waypoints, samples=s.samples,
-                    **s.cost.options())
+                    paper=is_paper_mode(s), **s.cost.options())
     if np.allclose(cost.start, cost.goal):
         raise PlanInputError(f'goal={cost.goal.tolist()} equals start={cost.start.tolist()}',
                              'goal', GOAL_EQUALS_START)

@@ -35,7 +35,7 @@ cost and ``check_path`` use them, while ``threats.x/y/radius`` stay the explicit
 import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
-import math
+import os
 from typing import Any, Mapping, Optional, Tuple
 
 import numpy as np
@@ -44,6 +44,7 @@ from .errors import (BAD_CONFIG_FILE, INCONSISTENT_PARAMETERS, MISSING_PARAMETER
                      NOT_FINITE, PlanInputError, point_code, RESOURCE_LIMIT)
 from .settings import check_number, PARAMETER_NAMES as SETTINGS_NAMES, PlannerSettings, \
     unknown_keys_error
+from .world import HillTerrain, load_grid, Terrain
 
 NODE_KEYS = ('grkoa_planner', '/**/grkoa_planner', '/grkoa_planner', '/**')
 
@@ -64,7 +65,24 @@ _SCALAR_KEYS = {'uav_diameter': 'uav.diameter', 'safety_margin': 'uav.safety_mar
                 'clearance': 'uav.clearance'}
 _THREAT_MODEL_KEYS = {'threats_from_hills': 'threats.from_hills',
                       'hill_radius_scale': 'threats.hill_radius_scale'}
-PARAMETER_NAMES = {**_ARRAY_KEYS, **_VECTOR_KEYS, **_SCALAR_KEYS, **_THREAT_MODEL_KEYS}
+# ---- terrain kinds and the ceiling (world/): names are the contract --------------------
+# terrain.source: hills (the arrays above) | grid (an elevation raster, world/raster.py).
+_TERRAIN_KEYS = {
+    'terrain_source': 'terrain.source',
+    'grid_file': 'terrain.grid.file',                 # GeoTIFF or .npy
+    'grid_resolution': 'terrain.grid.resolution',     # .npy only: [dx, dy]
+    'grid_origin': 'terrain.grid.origin',             # .npy only: centre of cell [0, 0]
+    'grid_nodata': 'terrain.grid.nodata',             # refuse | fill
+    'grid_offset': 'terrain.grid.offset',             # added to every height
+    'grid_canopy_file': 'terrain.grid.canopy_file',   # a second raster added on top
+    'max_height_agl': 'uav.max_height_agl',           # ceiling above ground (0: none)
+}
+TERRAIN_SOURCES = ('hills', 'grid')
+# With no ceiling, a grid's default box reaches this far above its highest ground.
+GRID_HEADROOM = 120.0
+# ------------------------------------------------------------------------------------------
+PARAMETER_NAMES = {**_ARRAY_KEYS, **_VECTOR_KEYS, **_SCALAR_KEYS, **_THREAT_MODEL_KEYS,
+                   **_TERRAIN_KEYS}
 
 
 # Physical limits: coordinates, heights and radii within MAX_COORDINATE of the origin (a
@@ -75,10 +93,6 @@ MAX_COORDINATE = 1e6
 MIN_SPREAD = 0.01
 MAX_HILLS = 10_000
 MAX_THREATS = 10_000
-# Work bound of the curvature bound (cell-hill pairs; see Scenario.curvature_bound) and
-# the size of its chunks (elements per array), so that it stays in time and memory.
-CURVATURE_WORK = 1 << 24
-CURVATURE_CHUNK = 1 << 20
 # A parameters file larger than this is refused before it is parsed.
 MAX_CONFIG_BYTES = 1 << 20
 
@@ -115,16 +129,16 @@ def _num(name: str, value: Any) -> float:
 class Scenario:
     """Terrain, threats, bounds and UAV geometry; validated at construction."""
 
-    hills_x: Any
-    hills_y: Any
-    hills_height: Any
-    hills_spread_x: Any
-    hills_spread_y: Any
+    hills_x: Any = ()
+    hills_y: Any = ()
+    hills_height: Any = ()
+    hills_spread_x: Any = ()
+    hills_spread_y: Any = ()
     threats_x: Any = ()
     threats_y: Any = ()
     threats_radius: Any = ()
-    bounds_min: Any = (0.0, 0.0, 0.0)
-    bounds_max: Any = (100.0, 100.0, 250.0)
+    bounds_min: Any = None           # None: (0, 0, 0), or a grid's own extent
+    bounds_max: Any = None           # None: (100, 100, 250), or a grid's own extent
     uav_diameter: float = 1.0        # D: a threat axis must be farther than R_k + D
     safety_margin: float = 5.0       # S: width of the threat-cost band beyond R_k + D
     clearance: float = 2.0           # minimum height above the terrain
@@ -134,11 +148,20 @@ class Scenario:
     threats_from_hills: bool = False  # every hill is also a threat cylinder
     hill_radius_scale: float = 1.0    # its radius: scale * max(sx, sy)
     extra: Mapping[str, Any] = field(default_factory=dict)  # other params (planner.*)
+    terrain_source: str = 'hills'     # hills | grid (terrain.grid.*)
+    grid_file: str = ''
+    grid_resolution: Any = (0.0, 0.0)
+    grid_origin: Any = (0.0, 0.0)
+    grid_nodata: str = 'refuse'
+    grid_offset: float = 0.0
+    grid_canopy_file: str = ''
+    max_height_agl: float = 0.0       # ceiling above ground, every point (0: none)
 
     def __post_init__(self):
         set_ = object.__setattr__
         for f in _ARRAY_KEYS:
             set_(self, f, _vec(PARAMETER_NAMES[f], getattr(self, f)))
+        self._set_terrain()
         for f in ('bounds_min', 'bounds_max'):
             set_(self, f, _vec(PARAMETER_NAMES[f], getattr(self, f), 3))
         for f in _SCALAR_KEYS:
@@ -187,8 +210,78 @@ class Scenario:
         if not isinstance(self.extra, Mapping):
             raise PlanInputError(f'extra={self.extra!r} must be a mapping', 'extra')
         set_(self, 'extra', dict(self.extra))
+        self._finish_terrain()
         set_(self, 'start', self.check_point('start', self.start))
         set_(self, 'goal', self.check_point('goal', self.goal))
+
+    # ---- terrain kinds and the ceiling (world/) -----------------------------------------
+    def _set_terrain(self):
+        """Validate terrain.source, terrain.grid.* and the ceiling; load a grid; fill bounds."""
+        set_ = object.__setattr__
+        if self.terrain_source not in TERRAIN_SOURCES:
+            raise PlanInputError(f'terrain.source={self.terrain_source!r} must be one of '
+                                 f'{", ".join(TERRAIN_SOURCES)}', 'terrain.source')
+        set_(self, 'max_height_agl', _num('uav.max_height_agl', self.max_height_agl))
+        set_(self, 'grid_offset', _num('terrain.grid.offset', self.grid_offset))
+        for f in ('grid_resolution', 'grid_origin'):
+            set_(self, f, _vec(PARAMETER_NAMES[f], getattr(self, f), 2))
+        for f in ('grid_file', 'grid_canopy_file', 'grid_nodata'):
+            if not isinstance(getattr(self, f), str):
+                raise PlanInputError(f'{PARAMETER_NAMES[f]}={getattr(self, f)!r} must be a '
+                                     'string', PARAMETER_NAMES[f])
+        if self.max_height_agl < 0:
+            raise PlanInputError(f'uav.max_height_agl={self.max_height_agl:g} must be >= 0 '
+                                 '(0: no ceiling)', 'uav.max_height_agl')
+        if self.terrain_source == 'hills':
+            terrain = None
+            defaults = ((0.0, 0.0, 0.0), (100.0, 100.0, 250.0))
+        else:
+            if self.hills_x.size:
+                raise PlanInputError(f'terrain.hills.x has {self.hills_x.size} hills but '
+                                     'terrain.source is grid: leave terrain.hills.* out',
+                                     'terrain.hills.x', INCONSISTENT_PARAMETERS)
+            if not self.grid_file:
+                raise PlanInputError("terrain.grid.file='' must name a GeoTIFF or .npy file "
+                                     'with terrain.source: grid', 'terrain.grid.file',
+                                     MISSING_PARAMETER)
+            npy = self.grid_file.lower().endswith('.npy')
+            terrain = load_grid(self.grid_file, self.grid_resolution if npy else None,
+                                self.grid_origin if npy else None, self.grid_nodata,
+                                self.grid_offset, self.grid_canopy_file)
+            x0, x1, y0, y1 = terrain.extent
+            low, high = terrain.height_range()
+            top = high + (self.max_height_agl if self.max_height_agl > 0 else GRID_HEADROOM)
+            defaults = ((x0, y0, low), (x1, y1, top))
+        for f, d in zip(('bounds_min', 'bounds_max'), defaults):
+            if getattr(self, f) is None:
+                set_(self, f, d)
+        set_(self, '_terrain', terrain)
+
+    def _finish_terrain(self):
+        """Build the hill terrain (once the box is known); check the box against a grid."""
+        if self.terrain_source == 'hills':
+            object.__setattr__(self, '_terrain', HillTerrain(
+                self.hills_x, self.hills_y, self.hills_height, self.hills_spread_x,
+                self.hills_spread_y, self.bounds_min, self.bounds_max))
+        else:
+            x0, x1, y0, y1 = self._terrain.extent
+            lo, hi = self.bounds_min, self.bounds_max
+            slack = 1e-9 * max(1.0, abs(x1), abs(y1))
+            if lo[0] < x0 - slack or lo[1] < y0 - slack:
+                raise PlanInputError(f'bounds.min={lo.tolist()} is outside the raster, which '
+                                     f'spans x {x0:g}..{x1:g}, y {y0:g}..{y1:g}', 'bounds.min')
+            if hi[0] > x1 + slack or hi[1] > y1 + slack:
+                raise PlanInputError(f'bounds.max={hi.tolist()} is outside the raster, which '
+                                     f'spans x {x0:g}..{x1:g}, y {y0:g}..{y1:g}', 'bounds.max')
+        if 0 < self.max_height_agl <= self.clearance:
+            raise PlanInputError(f'uav.max_height_agl={self.max_height_agl:g} must be above '
+                                 f'uav.clearance={self.clearance:g} (or 0: no ceiling)',
+                                 'uav.max_height_agl')
+
+    @property
+    def terrain(self) -> Terrain:
+        """The ground: hills or a grid, behind one interface (world/terrain.py)."""
+        return self._terrain
 
     def _check_lengths(self, group: str, fields: Tuple[str, ...]):
         sizes = {PARAMETER_NAMES[f]: getattr(self, f).size for f in fields}
@@ -231,52 +324,18 @@ class Scenario:
         return f'threat {k}' if k < self.n_threats else f'hill threat {k - self.n_threats}'
 
     def terrain_height(self, x, y) -> np.ndarray:
-        """Terrain z at points (x, y) of any matching shape; vectorised over hills."""
-        x = np.asarray(x, dtype=float)[..., None]
-        y = np.asarray(y, dtype=float)[..., None]
-        u = (x - self.hills_x) / self.hills_spread_x
-        v = (y - self.hills_y) / self.hills_spread_y
-        return np.exp(-(u * u) - v * v) @ self.hills_height
+        """Terrain z at points (x, y) of any matching shape (``terrain.height``)."""
+        return self._terrain.height(x, y)
 
     @cached_property
     def curvature_bound(self) -> float:
         """
-        Upper bound on |d^2 z / ds^2| along any horizontal line, over the whole box.
+        The terrain's bound on |d^2 z / ds^2| over the box (``terrain.curvature_bound``).
 
-        For one hill h g(u, v), g = exp(-(u^2 + v^2)), u = (x - x0)/sx, v = (y - y0)/sy, the
-        second derivative along a unit direction is h c g (4 (u a + v b)^2 - 2 c') with
-        a^2 + b^2 = c' <= c = 1 / min(sx, sy)^2, so its size is at most h c psi(r), where
-        psi(r) = exp(-r^2) max(2, 4 r^2 - 2) and r^2 = u^2 + v^2. The bound of the sum is
-        the maximum over the box of sum_i h_i c_i psi_hat(r_i), where psi_hat is psi's
-        non-increasing envelope; it is taken over grid cells, each hill evaluated at the
-        cell's nearest possible distance (centre distance minus the cell's half-diagonal),
-        so it is a true upper bound and not a sampled estimate. It turns a check at
-        discrete points of a straight segment into a check of the whole segment (cost.py).
-
-        The cells are 0.5 units wide unless cells x hills would exceed CURVATURE_WORK; then
-        they are widened until it does not (a looser bound, still an upper one), and the
-        rows of cells are taken in chunks of at most CURVATURE_CHUNK cell-hill pairs, so
-        that time and memory stay bounded whatever the box and the number of hills.
+        For hills it is the costly set-up of a world (world/hills.py), cached here so that
+        the node can hand it on to a scenario with the same terrain (ros/node.py).
         """
-        if not self.n_hills:
-            return 0.0
-        lo, hi = self.bounds_min, self.bounds_max
-        step = 0.5
-        while _cells(lo, hi, step) * self.n_hills > CURVATURE_WORK:
-            step *= 1.25
-        gx = np.arange(lo[0] + step / 2, hi[0] + step, step)
-        gy = np.arange(lo[1] + step / 2, hi[1] + step, step)
-        smin = np.minimum(self.hills_spread_x, self.hills_spread_y)  # (Kh,)
-        weight = self.hills_height / smin ** 2                       # (Kh,)
-        rows = max(1, CURVATURE_CHUNK // (gx.size * self.n_hills))
-        best = -np.inf
-        for a in range(0, gy.size, rows):
-            X, Y = np.meshgrid(gx, gy[a:a + rows])                   # cell centres
-            r = np.sqrt(((X[..., None] - self.hills_x) / self.hills_spread_x) ** 2
-                        + ((Y[..., None] - self.hills_y) / self.hills_spread_y) ** 2)
-            r = np.maximum(r - (step / np.sqrt(2)) / smin, 0.0)      # nearest in the cell
-            best = max(best, float((_psi_envelope(r) @ weight).max()))
-        return best
+        return self._terrain.curvature_bound
 
     def check_point(self, name: str, point: Any) -> np.ndarray:
         """
@@ -297,6 +356,10 @@ class Scenario:
             raise PlanInputError(f'{name} z={p[2]:g} is below the terrain ({ground:.2f}) plus '
                                  f'clearance {self.clearance:g}', name,
                                  point_code(name, 'terrain'))
+        if self.max_height_agl > 0 and not p[2] <= ground + self.max_height_agl:
+            raise PlanInputError(f'{name} z={p[2]:g} is above the terrain ({ground:.2f}) plus '
+                                 f'the ceiling uav.max_height_agl {self.max_height_agl:g}',
+                                 name, point_code(name, 'ceiling'))
         if self.n_threats:
             d = np.hypot(p[0] - self.threats_x, p[1] - self.threats_y)
             reach = self.threats_radius + self.uav_diameter
@@ -326,7 +389,7 @@ class Scenario:
 
     # ---- loading ------------------------------------------------------------------------
     @classmethod
-    def from_dict(cls, params: Mapping[str, Any]) -> 'Scenario':
+    def from_dict(cls, params: Mapping[str, Any], base_dir: Optional[str] = None) -> 'Scenario':
         """
         Build from a parameter mapping (dotted or nested keys, optionally node-wrapped).
 
@@ -336,9 +399,10 @@ class Scenario:
         kept in ``extra``.
         """
         flat = flatten_parameters(params)
+        hills = flat.get('terrain.source', 'hills') == 'hills'
         missing = [PARAMETER_NAMES[f] for f in ('hills_x', 'hills_y', 'hills_height',
                                                 'hills_spread_x', 'hills_spread_y')
-                   if PARAMETER_NAMES[f] not in flat]
+                   if hills and PARAMETER_NAMES[f] not in flat]
         if missing:
             raise PlanInputError(f'scenario is missing {", ".join(missing)}', missing[0],
                                  MISSING_PARAMETER)
@@ -353,6 +417,11 @@ class Scenario:
                 kwargs[f] = flat.pop(key)
         if 'frame_id' in flat:
             kwargs['frame_id'] = flat.pop('frame_id')
+        for f in ('grid_file', 'grid_canopy_file'):     # relative to the parameters file
+            v = kwargs.get(f)
+            if (base_dir and isinstance(v, str) and v and not os.path.isabs(v)
+                    and os.path.exists(os.path.join(base_dir, v))):
+                kwargs[f] = os.path.join(base_dir, v)
         PlannerSettings.from_parameters(flat)          # refuse bad planner values here
         return cls(**kwargs, extra=flat)
 
@@ -384,7 +453,7 @@ class Scenario:
         if not isinstance(data, Mapping):
             raise bad('does not hold a mapping')
         try:
-            return cls.from_dict(data)
+            return cls.from_dict(data, base_dir=os.path.dirname(os.path.abspath(name)))
         except PlanInputError as exc:
             raise exc.with_prefix(name) from None
         except ValueError as exc:
@@ -398,6 +467,14 @@ class Scenario:
         out['threats.from_hills'] = self.threats_from_hills
         out['threats.hill_radius_scale'] = self.hill_radius_scale
         out['frame_id'] = self.frame_id
+        # The terrain kinds' keys only when used: a hill world's mapping stays as it was.
+        if self.terrain_source != 'hills':
+            out.update({key: getattr(self, f) for f, key in _TERRAIN_KEYS.items()})
+            for f in ('grid_resolution', 'grid_origin'):
+                out[_TERRAIN_KEYS[f]] = [float(v) for v in getattr(self, f)]
+            out['terrain.grid.offset'] = float(self.grid_offset)
+        if self.terrain_source != 'hills' or self.max_height_agl > 0:
+            out['uav.max_height_agl'] = float(self.max_height_agl)
         out.update(self.extra)
         return out
 
@@ -407,12 +484,6 @@ class Scenario:
         if unknown:
             raise unknown_keys_error(unknown, [f.name for f in dataclasses.fields(self)])
         return dataclasses.replace(self, **changes)
-
-
-def _cells(lo, hi, step) -> float:
-    """Count the curvature-grid cells over the box for a cell width ``step``."""
-    return (math.floor((hi[0] - lo[0]) / step) + 2.0) * (math.floor((hi[1] - lo[1]) / step)
-                                                         + 2.0)
 
 
 def _load_yaml(text: str, bad):
@@ -431,18 +502,6 @@ def _load_yaml(text: str, bad):
         return yaml.load(text, Loader=_NoAliasLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         raise bad(f'is not valid YAML: {exc}') from None
-
-
-def _psi_envelope(r: np.ndarray) -> np.ndarray:
-    """
-    Non-increasing envelope of psi(r) = exp(-r^2) max(2, 4 r^2 - 2), r >= 0.
-
-    psi falls from 2 at r = 0, rises to its second maximum 4 exp(-1.5) at r^2 = 1.5, then
-    falls for good; the envelope holds that second maximum flat where psi dips below it.
-    """
-    r2 = r * r
-    psi = np.exp(-r2) * np.maximum(2.0, 4.0 * r2 - 2.0)
-    return np.where(r2 < 1.5, np.maximum(psi, 4.0 * math.exp(-1.5)), psi)
 
 
 def flatten_parameters(params: Mapping[str, Any]) -> dict:

@@ -1,0 +1,289 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+An elevation grid: heights at cell centres, bilinear between them.
+
+Cell [i, j] (row i, column j) is centred at ``(x0 + j dx, y0 + i dy)``: the row index is y,
+the column index x. Between four neighbouring centres the ground is bilinear,
+
+    z = z00 + (z10 - z00) u + (z01 - z00) v + (z00 - z10 - z01 + z11) u v,
+
+u, v in [0, 1] the position between the centres; in the half cell between the outermost
+centres and the raster's edge the nearest centres' values are held (the coordinate is
+clamped), so the ground is defined over the raster's whole extent.
+
+Along a straight segment p(t) = A + t D, u and v are linear in t inside each patch, so the
+ground is a quadratic in t there. ``segment_extremes`` splits every segment where it
+crosses a line of centres (x = x0 + j dx or y = y0 + i dy), and takes on each piece the
+least clearance and the greatest height above ground exactly: at the piece's ends and at
+the vertex of its quadratic when the vertex lies inside. No sampling, no curvature bound.
+A segment through a corner of four patches gives a piece of length zero; one along a line
+of centres has u (or v) constant: the ground is continuous, so either patch gives it.
+"""
+
+from typing import Tuple
+
+import numpy as np
+
+from .terrain import SegmentExtremes, Terrain, TOLERANCE
+
+# Pieces per block of the exact segment check (memory: some 30 arrays of this length).
+PIECE_BLOCK = 1 << 18
+
+
+class GridTerrain(Terrain):
+    """A bilinear elevation grid; Z (ny, nx) float, at least 2 x 2, finite."""
+
+    kind = 'grid'
+
+    def __init__(self, Z: np.ndarray, origin, resolution, source: str = '',
+                 digest: str = ''):
+        Z = np.ascontiguousarray(Z, dtype=float)
+        if Z.ndim != 2 or min(Z.shape) < 2:
+            raise ValueError(f'a grid needs at least 2 x 2 cells, not {Z.shape}')
+        Z.setflags(write=False)
+        self.Z = Z
+        self.ny, self.nx = Z.shape
+        self.x0, self.y0 = (float(v) for v in origin)
+        self.dx, self.dy = (float(v) for v in resolution)
+        self.source, self.digest = source, digest
+        self._curvature = None
+
+    # ---- geometry of the raster ---------------------------------------------------------
+    @property
+    def extent(self) -> Tuple[float, float, float, float]:
+        """x_min, x_max, y_min, y_max of the raster (cell edges)."""
+        return (self.x0 - self.dx / 2, self.x0 + (self.nx - 0.5) * self.dx,
+                self.y0 - self.dy / 2, self.y0 + (self.ny - 0.5) * self.dy)
+
+    def height_range(self) -> Tuple[float, float]:
+        return float(self.Z.min()), float(self.Z.max())
+
+    def setup_work(self, bounds_min=None, bounds_max=None) -> float:
+        """Return the raster's cells (loaded, checked and summarised once)."""
+        return float(self.Z.size)
+
+    def describe(self) -> str:
+        name = self.source or 'array'
+        return (f'grid {name} {self.nx} x {self.ny} cells of {self.dx:g} x {self.dy:g}'
+                + (f' sha256 {self.digest[:12]}' if self.digest else ''))
+
+    def _cell(self, x, y):
+        """Patch indices and the position inside it: ix, iy, u, v (u, v in [0, 1])."""
+        U = np.clip((np.asarray(x, dtype=float) - self.x0) / self.dx, 0.0, self.nx - 1.0)
+        V = np.clip((np.asarray(y, dtype=float) - self.y0) / self.dy, 0.0, self.ny - 1.0)
+        ix = np.minimum(U.astype(np.intp), self.nx - 2)
+        iy = np.minimum(V.astype(np.intp), self.ny - 2)
+        return ix, iy, U - ix, V - iy
+
+    def _corners(self, ix, iy):
+        Z = self.Z
+        z00 = Z[iy, ix]
+        z10 = Z[iy, ix + 1]
+        z01 = Z[iy + 1, ix]
+        z11 = Z[iy + 1, ix + 1]
+        return z00, z10 - z00, z01 - z00, z00 - z10 - z01 + z11
+
+    # ---- points -------------------------------------------------------------------------
+    def height(self, x, y) -> np.ndarray:
+        """Bilinear ground z at points (x, y) of any matching shape."""
+        ix, iy, u, v = self._cell(x, y)
+        z00, a1, a2, e = self._corners(ix, iy)
+        return z00 + a1 * u + a2 * v + e * u * v
+
+    def height_gradient(self, x, y):
+        """Ground z and its x, y derivatives (inside a patch; 0 across a clamped border)."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        ix, iy, u, v = self._cell(x, y)
+        z00, a1, a2, e = self._corners(ix, iy)
+        U = (x - self.x0) / self.dx
+        V = (y - self.y0) / self.dy
+        inx = (U >= 0) & (U <= self.nx - 1)
+        iny = (V >= 0) & (V <= self.ny - 1)
+        gx = np.where(inx, (a1 + e * v) / self.dx, 0.0)
+        gy = np.where(iny, (a2 + e * u) / self.dy, 0.0)
+        return z00 + a1 * u + a2 * v + e * u * v, gx, gy
+
+    @property
+    def curvature_bound(self) -> float:
+        """
+        Bound |d^2 z / ds^2| inside the patches: |e| / (dx dy) (the u v term).
+
+        The slope also jumps across the lines of centres, which no curvature bound covers:
+        this one only sizes the refinement's margins; every verdict is exact.
+        """
+        if self._curvature is None:
+            Z = self.Z
+            e = Z[:-1, :-1] - Z[:-1, 1:] - Z[1:, :-1] + Z[1:, 1:]
+            self._curvature = float(np.abs(e).max()) / (self.dx * self.dy)
+        return self._curvature
+
+    # ---- the exact segment check --------------------------------------------------------
+    def segment_extremes(self, A, B, floor, ceiling=0.0) -> SegmentExtremes:
+        """Exact least clearance and greatest height above ground along segments A-B."""
+        A = np.asarray(A, dtype=float).reshape(-1, 3)
+        B = np.asarray(B, dtype=float).reshape(-1, 3)
+        lo, t_lo, hi, t_hi = self.clearance_extremes(A, B)
+        D = B - A
+        floor_bad = lo < floor - TOLERANCE
+        ceiling_bad = (hi > ceiling + TOLERANCE) if ceiling > 0 else np.zeros(lo.shape, bool)
+        return SegmentExtremes(
+            min_clearance=lo, max_agl=hi, floor_bad=floor_bad, ceiling_bad=ceiling_bad,
+            floor_points=A[floor_bad] + t_lo[floor_bad, None] * D[floor_bad],
+            ceiling_points=A[ceiling_bad] + t_hi[ceiling_bad, None] * D[ceiling_bad])
+
+    def clearance_extremes(self, A, B):
+        """
+        Least and greatest z - ground along segments A-B (S, 3), and where: four (S,).
+
+        Returns (min, t of the min, max, t of the max), t in [0, 1] along each segment.
+        Segments are taken in blocks of about PIECE_BLOCK pieces.
+        """
+        S = A.shape[0]
+        D = B - A
+        n = self._crossings(A, D)[0]                                    # (S,)
+        out = np.empty((4, S))
+        a = 0
+        while a < S:
+            # As many segments as fit in the block (at least one).
+            c = np.cumsum(n[a:] + 1)
+            b = a + max(1, int(np.searchsorted(c, PIECE_BLOCK, side='right')))
+            out[:, a:b] = self._extremes_block(A[a:b], D[a:b])
+            a = b
+        return out[0], out[1], out[2], out[3]
+
+    def _crossings(self, A, D):
+        """Lines of centres crossed: count (S,), and the per-axis ranges (first, count)."""
+        ranges = []
+        for j, (o, d, n) in enumerate(((self.x0, self.dx, self.nx),
+                                       (self.y0, self.dy, self.ny))):
+            ua = (A[:, j] - o) / d
+            ub = (A[:, j] + D[:, j] - o) / d
+            first = np.maximum(np.ceil(np.minimum(ua, ub)), 0.0)
+            last = np.minimum(np.floor(np.maximum(ua, ub)), n - 1.0)
+            count = np.where(D[:, j] != 0, np.maximum(last - first + 1.0, 0.0), 0.0)
+            ranges.append((ua, first, count.astype(np.intp)))
+        return ranges[0][2] + ranges[1][2], ranges
+
+    def _extremes_block(self, A, D):
+        S = A.shape[0]
+        _, ranges = self._crossings(A, D)
+        seg_parts, t_parts = [np.arange(S), np.arange(S)], [np.zeros(S), np.ones(S)]
+        for j, (ua, first, count) in enumerate(ranges):
+            total = int(count.sum())
+            if not total:
+                continue
+            seg = np.repeat(np.arange(S), count)
+            k = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+            line = first[seg] + k                                        # (T,) line index
+            t = (line - ua[seg]) / (D[seg, j] / (self.dx if j == 0 else self.dy))
+            seg_parts.append(seg)
+            t_parts.append(np.clip(t, 0.0, 1.0))
+        seg = np.concatenate(seg_parts)
+        t = np.concatenate(t_parts)
+        order = np.lexsort((t, seg))
+        seg, t = seg[order], t[order]
+        same = seg[1:] == seg[:-1]
+        ps, ta, tb = seg[:-1][same], t[:-1][same], t[1:][same]         # (P,) pieces
+        # The patch of each piece, from its midpoint; u(t) = cu + bu t inside it.
+        tm = 0.5 * (ta + tb)
+        Ap, Dp = A[ps], D[ps]
+        coef = []
+        for j, (o, d, n) in enumerate(((self.x0, self.dx, self.nx),
+                                       (self.y0, self.dy, self.ny))):
+            U0 = (Ap[:, j] - o) / d
+            dU = Dp[:, j] / d
+            Um = U0 + tm * dU
+            i = np.clip(np.floor(Um), 0, n - 2).astype(np.intp)
+            below, above = Um < 0, Um > n - 1
+            cu = np.where(below, 0.0, np.where(above, 1.0, U0 - i))
+            bu = np.where(below | above, 0.0, dU)
+            coef.append((i, cu, bu))
+        (ix, cu, bu), (iy, cv, bv) = coef
+        z00, a1, a2, e = self._corners(ix, iy)
+        # ground(t) = c0 + c1 t + c2 t^2; clearance g(t) = (Az - c0) + (Dz - c1) t - c2 t^2
+        g0 = Ap[:, 2] - (z00 + a1 * cu + a2 * cv + e * cu * cv)
+        g1 = Dp[:, 2] - (a1 * bu + a2 * bv + e * (cu * bv + cv * bu))
+        g2 = -(e * bu * bv)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            tv = np.where(g2 != 0, -g1 / (2.0 * g2), ta)
+        tv = np.clip(tv, ta, tb)
+        cand_t = np.stack([ta, tb, tv])                                  # (3, P)
+        cand_g = g0 + cand_t * (g1 + cand_t * g2)
+        kmin = np.argmin(cand_g, axis=0)
+        kmax = np.argmax(cand_g, axis=0)
+        cols = np.arange(ps.size)
+        pmin, pmax = cand_g[kmin, cols], cand_g[kmax, cols]
+        starts = np.flatnonzero(np.concatenate([[True], ps[1:] != ps[:-1]]))
+        out = np.empty((4, S))
+        # Reduce the pieces of each segment (every segment has at least one piece).
+        for r, (vals, ts, fn) in enumerate(((pmin, cand_t[kmin, cols], np.minimum),
+                                            (pmax, cand_t[kmax, cols], np.maximum))):
+            best = fn.reduceat(vals, starts)
+            out[2 * r] = best
+            hit = vals == np.repeat(best, np.diff(np.append(starts, vals.size)))
+            first_hit = np.minimum.reduceat(np.where(hit, cols, vals.size), starts)
+            out[2 * r + 1] = ts[first_hit]
+        return out
+
+    # ---- the objective ------------------------------------------------------------------
+    def cost_deficits(self, heights, Q, dQ, h2, seg_len, floor, spacing, ceiling=0.0,
+                      paper=False, kappa=None):
+        """
+        Exact deficits: at the samples, and each segment's worst point.
+
+        f (N, M) = max(ground + floor - z, z - ground - ceiling) at the samples; one extra
+        check per violated segment, its deficit being the worst along it (exact, so a
+        polyline with no positive deficit is one that segment_extremes accepts).
+        """
+        N, M = Q.shape[1:]
+        ground = heights(Q[:2])
+        f = ground + floor - Q[2]
+        if ceiling > 0:
+            f = np.maximum(f, Q[2] - ground - ceiling)
+        A = Q[:, :, :-1].reshape(3, -1).T
+        D = dQ.reshape(3, -1).T
+        lo, _, hi, _ = self.clearance_extremes(A, A + D)
+        fi = floor - lo
+        if ceiling > 0:
+            fi = np.maximum(fi, hi - ceiling)
+        bad = np.flatnonzero(fi > 0)
+        return f, bad // (M - 1), fi[bad]
+
+    # ---- the lattice --------------------------------------------------------------------
+    def lattice_heights(self, hx, hy) -> np.ndarray:
+        """
+        Return the highest ground on each node's tile: a bound, not a sample.
+
+        Tile k of a regular lattice hx spans half a step either side of hx[k]; the bilinear
+        ground on it is at most the highest centre of the patches it touches.
+        """
+        rows = self._tile_ranges(hy, self.y0, self.dy, self.ny)
+        cols = self._tile_ranges(hx, self.x0, self.dx, self.nx)
+        # One row and column of -inf past the end, so that every window's end is an index.
+        Zp = np.full((self.ny + 1, self.nx + 1), -np.inf)
+        Zp[:-1, :-1] = self.Z
+        Zr = np.maximum.reduceat(Zp, rows, axis=0)[::2]                 # (b, nx + 1)
+        return np.maximum.reduceat(Zr, cols, axis=1)[:, ::2].T          # (a, b)
+
+    @staticmethod
+    def _tile_ranges(h, o, d, n):
+        """Return reduceat windows [first, last + 1] of the centres on each tile of h."""
+        half = (h[1] - h[0]) / 2 if h.size > 1 else d
+        first = np.clip(np.floor((h - half - o) / d), 0, n - 1).astype(np.intp)
+        last = np.clip(np.ceil((h + half - o) / d), 0, n - 1).astype(np.intp)
+        return np.stack([first, last + 1], axis=1).ravel()

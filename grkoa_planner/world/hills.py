@@ -1,0 +1,398 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+Gaussian-hill terrain (docs/ALGORITHMS.md, the seed's form).
+
+The ground is::
+
+    z(x, y) = sum_i h_i exp(-((x - x_i) / sx_i)^2 - ((y - y_i) / sy_i)^2)
+
+The curvature of one hill along any horizontal line is bounded by its height, its spread
+and the distance from its centre (``_psi_envelope``), so a bound on |d^2 z / ds^2| over a
+region is the sum over the hills of each one's bound at its nearest distance to the
+region. Two such bounds are used:
+
+- ``curvature_bound``: one number over the whole box (a lattice of cells, each hill taken
+  at its nearest possible distance to each cell): the paper mode's objective keeps it, so
+  that its results stay those of the published experiment;
+- ``local_curvature(A, D)``: one number per segment, each hill taken at its exact nearest
+  distance to the segment. A narrow hill then costs only the segments near it.
+
+``segment_extremes`` proves every point of every segment clear (or finds a point that is
+not) by bisection: on a piece of a segment, the deficit g (ground + floor - z, or
+z - ground - ceiling) is bounded from above by three quadratics, the chord bound
+``max(g0, g1) + K w^2 / 8`` and a Taylor bound from each end ``g0 + g0' t + K t^2 / 2``
+(K the piece's local curvature bound in the segment's parameter). The Taylor bound proves
+the pieces next to a start or goal validated at clearance exactly (g0 = 0), which no chord
+bound can; a piece neither proven nor violated is split in two.
+"""
+
+import math
+from typing import Tuple
+
+import numpy as np
+
+from .terrain import SegmentExtremes, Terrain, TOLERANCE
+from ..geometry import terrain_deficits
+
+# Work bound of the curvature bound (cell-hill pairs) and the size of its chunks (elements
+# per array), so that it stays in time and memory whatever the box and the hills.
+CURVATURE_WORK = 1 << 24
+CURVATURE_CHUNK = 1 << 20
+# The curvature lattice: cells of max(MIN_STEP, smallest spread / SPREAD_CELLS), widened
+# while cells x hills exceed CURVATURE_WORK.
+MIN_STEP = 0.5
+SPREAD_CELLS = 16.0
+# Spacing of the paper mode's verdict points, whose margin its objective adds (cost.py).
+PAPER_VERDICT_SPACING = 0.05
+# Bisection of segment_extremes: at most this many rounds (pieces of 2^-60 of a segment)
+# and this many open pieces at once; a piece still open is a violation (fail closed).
+MAX_ROUNDS = 60
+MAX_PIECES = 1 << 20
+# Points per block of the fast height function.
+HEIGHT_CHUNK = 1024
+
+
+class HillTerrain(Terrain):
+    """A sum of Gaussian hills over a box; the arrays are (Kh,) and validated by Scenario."""
+
+    kind = 'hills'
+
+    def __init__(self, x, y, height, spread_x, spread_y, bounds_min, bounds_max):
+        self.x, self.y, self.h = x, y, height
+        self.sx, self.sy = spread_x, spread_y
+        self.bounds_min = np.asarray(bounds_min, dtype=float)
+        self.bounds_max = np.asarray(bounds_max, dtype=float)
+        self._curvature = None
+        smin = np.minimum(spread_x, spread_y)
+        self._weight = height / smin ** 2                               # (Kh,) h c
+        self._smin = smin
+
+    @property
+    def n_hills(self) -> int:
+        return int(self.x.size)
+
+    # ---- points -------------------------------------------------------------------------
+    def height(self, x, y) -> np.ndarray:
+        """Ground z at points (x, y) of any matching shape; vectorised over hills."""
+        x = np.asarray(x, dtype=float)[..., None]
+        y = np.asarray(y, dtype=float)[..., None]
+        u = (x - self.x) / self.sx
+        v = (y - self.y) / self.sy
+        return np.exp(-(u * u) - v * v) @ self.h
+
+    def height_gradient(self, x, y):
+        """
+        Ground z and its x, y derivatives at points (x, y): three arrays of their shape.
+
+        Each hill's exponent is linear in (x^2, x, y^2, y, 1), and its x-derivative is
+        -2 a (x - x0) times the hill: so heights and both gradients are two small matrix
+        products, (p, 5) @ (5, Kh) and (p, Kh) @ (Kh, 5).
+        """
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        shape = np.broadcast(x, y).shape
+        x, y = np.broadcast_to(x, shape).ravel(), np.broadcast_to(y, shape).ravel()
+        expo, moments = self._gradient_forms()
+        F = np.stack([x * x, x, y * y, y, np.ones_like(x)], axis=1)     # (p, 5)
+        S = np.exp(F @ expo) @ moments                                 # (p, 5)
+        z = S[:, 0]
+        gx = 2.0 * (S[:, 2] - x * S[:, 1])
+        gy = 2.0 * (S[:, 4] - y * S[:, 3])
+        return z.reshape(shape), gx.reshape(shape), gy.reshape(shape)
+
+    def _gradient_forms(self):
+        ax, ay = 1.0 / self.sx ** 2, 1.0 / self.sy ** 2
+        hx, hy, hh = self.x, self.y, self.h
+        expo = np.stack([-ax, 2 * ax * hx, -ay, 2 * ay * hy,
+                         -(ax * hx ** 2 + ay * hy ** 2)])                  # (5, Kh)
+        moments = np.stack([hh, hh * ax, hh * ax * hx, hh * ay, hh * ay * hy], axis=1)
+        return expo, moments
+
+    def height_function(self):
+        """Return the product form of the heights, with its own buffers (_HillHeights)."""
+        return _HillHeights(self)
+
+    # ---- curvature ----------------------------------------------------------------------
+    @property
+    def curvature_bound(self) -> float:
+        """
+        Upper bound on |d^2 z / ds^2| along any horizontal line, over the whole box.
+
+        For one hill h g(u, v), g = exp(-(u^2 + v^2)), u = (x - x0)/sx, v = (y - y0)/sy, the
+        second derivative along a unit direction is h c g (4 (u a + v b)^2 - 2 c') with
+        a^2 + b^2 = c' <= c = 1 / min(sx, sy)^2, so its size is at most h c psi(r), where
+        psi(r) = exp(-r^2) max(2, 4 r^2 - 2) and r^2 = u^2 + v^2. The bound of the sum is
+        the maximum over the box of sum_i h_i c_i psi_hat(r_i), where psi_hat is psi's
+        non-increasing envelope; it is taken over grid cells, each hill evaluated at the
+        cell's nearest possible distance (centre distance minus the cell's half-diagonal),
+        so it is a true upper bound and not a sampled estimate.
+
+        The cells are ``curvature_step`` wide; the rows of cells are taken in chunks of at
+        most CURVATURE_CHUNK cell-hill pairs, so that time and memory stay bounded.
+        """
+        if self._curvature is None:
+            self._curvature = self._compute_curvature()
+        return self._curvature
+
+    def curvature_step(self) -> float:
+        """
+        Return the curvature lattice's cell width: from the hills' spreads, widened.
+
+        max(MIN_STEP, smallest spread / SPREAD_CELLS), times 1.25 until cells x hills fit
+        in CURVATURE_WORK (a looser bound, still an upper one).
+        """
+        lo, hi = self.bounds_min, self.bounds_max
+        step = MIN_STEP
+        if self.n_hills:
+            step = max(MIN_STEP, float(self._smin.min()) / SPREAD_CELLS)
+        while _cells(lo, hi, step) * self.n_hills > CURVATURE_WORK:
+            step *= 1.25
+        return step
+
+    def setup_work(self, bounds_min=None, bounds_max=None) -> float:
+        """Cell-hill pairs of the curvature bound (at most CURVATURE_WORK)."""
+        return _cells(self.bounds_min, self.bounds_max, self.curvature_step()) * self.n_hills
+
+    def _compute_curvature(self) -> float:
+        if not self.n_hills:
+            return 0.0
+        lo, hi = self.bounds_min, self.bounds_max
+        step = self.curvature_step()
+        gx = np.arange(lo[0] + step / 2, hi[0] + step, step)
+        gy = np.arange(lo[1] + step / 2, hi[1] + step, step)
+        smin = self._smin                                            # (Kh,)
+        weight = self.h / smin ** 2                                  # (Kh,)
+        rows = max(1, CURVATURE_CHUNK // (gx.size * self.n_hills))
+        best = -np.inf
+        for a in range(0, gy.size, rows):
+            X, Y = np.meshgrid(gx, gy[a:a + rows])                   # cell centres
+            r = np.sqrt(((X[..., None] - self.x) / self.sx) ** 2
+                        + ((Y[..., None] - self.y) / self.sy) ** 2)
+            r = np.maximum(r - (step / np.sqrt(2)) / smin, 0.0)      # nearest in the cell
+            best = max(best, float((_psi_envelope(r) @ weight).max()))
+        return best
+
+    def local_curvature(self, A: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """
+        Bound on |d^2 z / ds^2| along each segment A + t D, t in [0, 1]: (S,).
+
+        A, D are (2, S) (x and y planes). Each hill is taken at its exact nearest distance
+        to the segment in its own scaled coordinates (u, v), where the segment is still a
+        segment; the hills are summed in blocks so that memory stays bounded.
+        """
+        S = A.shape[1]
+        out = np.zeros(S)
+        if not self.n_hills or not S:
+            return out
+        block = max(1, CURVATURE_CHUNK // S)
+        for a in range(0, self.n_hills, block):
+            k = slice(a, a + block)
+            sx, sy = self.sx[k, None], self.sy[k, None]
+            Au = np.stack([(A[0] - self.x[k, None]) / sx, (A[1] - self.y[k, None]) / sy])
+            Du = np.stack([np.broadcast_to(D[0] / sx, Au.shape[1:]),
+                           np.broadcast_to(D[1] / sy, Au.shape[1:])])
+            DD = Du[0] * Du[0] + Du[1] * Du[1]
+            t = -(Au[0] * Du[0] + Au[1] * Du[1]) / np.maximum(DD, 1e-300)
+            np.clip(t, 0.0, 1.0, out=t)
+            r = np.hypot(Au[0] + t * Du[0], Au[1] + t * Du[1])      # (k, S)
+            out += self._weight[k] @ _psi_envelope(r)
+        return out
+
+    # ---- the objective ------------------------------------------------------------------
+    def cost_deficits(self, heights, Q, dQ, h2, seg_len, floor, spacing, ceiling=0.0,
+                      paper=False, kappa=None):
+        """
+        Margin-proven deficits (geometry.terrain_deficits) for the floor and the ceiling.
+
+        ``paper``: the whole box's curvature bound on every segment, and ``floor`` raised
+        by the margin of the paper mode's verdict (its points 0.05 apart), exactly as the
+        published experiment ran. Otherwise each segment that the global bound cannot prove
+        clear gets its own local bound. The start and the goal carry no margin (they are
+        validated on their own); segment_extremes is exact there too.
+        """
+        kappa = self.curvature_bound if kappa is None else kappa
+        local = None if paper else self._local_for(Q, dQ)
+        if paper:
+            floor = floor + kappa * PAPER_VERDICT_SPACING ** 2 / 8.0
+        f, rows, fi = terrain_deficits(heights, Q, dQ, h2, seg_len, floor, spacing, kappa,
+                                       local_kappa=local)
+        if ceiling > 0:
+            flip = np.array([1.0, 1.0, -1.0])[:, None, None]
+            Qc, dQc = Q * flip, dQ * flip
+            fc, rc, fic = terrain_deficits(lambda XY: -heights(XY), Qc, dQc, h2, seg_len,
+                                           -ceiling, spacing, kappa,
+                                           local_kappa=self._local_for(Qc, dQc))
+            f = np.maximum(f, fc)
+            rows, fi = np.concatenate([rows, rc]), np.concatenate([fi, fic])
+        return f, rows, fi
+
+    def _local_for(self, Q, dQ):
+        M = Q.shape[2]
+
+        def local(idx):
+            row = idx // (M - 1)
+            return self.local_curvature(Q[:2].reshape(2, -1)[:, idx + row],
+                                        dQ[:2].reshape(2, -1)[:, idx])
+        return local
+
+    # ---- the verdict --------------------------------------------------------------------
+    def segment_extremes(self, A, B, floor, ceiling=0.0) -> SegmentExtremes:
+        """Prove every point of segments A-B (S, 3) clear, by bisection (module doc)."""
+        A = np.asarray(A, dtype=float)
+        B = np.asarray(B, dtype=float)
+        S = A.shape[0]
+        lo = np.full(S, np.inf)
+        hi = np.full(S, -np.inf)
+        floor_bad, w_floor = self._prove(A, B, 1.0, float(floor), lo, hi)
+        ceiling_bad, w_ceiling = np.zeros(S, dtype=bool), np.zeros((0, 3))
+        if ceiling > 0:
+            ceiling_bad, w_ceiling = self._prove(A, B, -1.0, -float(ceiling), lo, hi)
+        return SegmentExtremes(min_clearance=lo, max_agl=hi, floor_bad=floor_bad,
+                               ceiling_bad=ceiling_bad, floor_points=w_floor,
+                               ceiling_points=w_ceiling)
+
+    def _deficit(self, A, D, seg, t, sign, c, lo, hi):
+        """Return g = sign (ground - z) + c and dg/dt at t of segments seg (and P)."""
+        P = A[seg] + t[:, None] * D[seg]                               # (p, 3)
+        z, gx, gy = self.height_gradient(P[:, 0], P[:, 1])
+        agl = P[:, 2] - z
+        np.minimum.at(lo, seg, agl)
+        np.maximum.at(hi, seg, agl)
+        slope = gx * D[seg, 0] + gy * D[seg, 1] - D[seg, 2]
+        return sign * (-agl) + c, sign * slope, P
+
+    def _prove(self, A, B, sign, c, lo, hi):
+        """Bisect until every piece is proven (g <= TOLERANCE) or violated: (bad (S,), w)."""
+        S = A.shape[0]
+        D = B - A
+        H2 = D[:, 0] ** 2 + D[:, 1] ** 2                                # (S,)
+        seg = np.arange(S)
+        t0, t1 = np.zeros(S), np.ones(S)
+        g0, d0, _ = self._deficit(A, D, seg, t0, sign, c, lo, hi)
+        g1, d1, _ = self._deficit(A, D, seg, t1, sign, c, lo, hi)
+        bad = np.zeros(S, dtype=bool)
+        witnesses = []
+        for _ in range(MAX_ROUNDS):
+            end_bad = (g0 > TOLERANCE) | (g1 > TOLERANCE)
+            if end_bad.any():
+                bad[seg[end_bad]] = True
+                witnesses.append(np.where((g0[end_bad] > TOLERANCE)[:, None],
+                                          A[seg[end_bad]] + t0[end_bad, None] * D[seg[end_bad]],
+                                          A[seg[end_bad]] + t1[end_bad, None] * D[seg[end_bad]]))
+            w = t1 - t0
+            K = self.local_curvature((A[seg, :2] + t0[:, None] * D[seg, :2]).T,
+                                     (w[:, None] * D[seg, :2]).T) * H2[seg] * w * w
+            ub = np.minimum(np.maximum(g0, g1) + K / 8.0,
+                            np.minimum(np.maximum(g0, g0 + d0 * w + K / 2.0),
+                                       np.maximum(g1, g1 - d1 * w + K / 2.0)))
+            keep = ~(end_bad | (ub <= TOLERANCE) | bad[seg])
+            if not keep.any():
+                break
+            seg, t0, t1, g0, g1, d0, d1 = (a[keep] for a in (seg, t0, t1, g0, g1, d0, d1))
+            if 2 * seg.size > MAX_PIECES:
+                keep = np.ones(seg.size, dtype=bool)
+                break
+            tm = 0.5 * (t0 + t1)
+            gm, dm, _ = self._deficit(A, D, seg, tm, sign, c, lo, hi)
+            seg = np.concatenate([seg, seg])
+            t0, t1 = np.concatenate([t0, tm]), np.concatenate([tm, t1])
+            g0, g1 = np.concatenate([g0, gm]), np.concatenate([gm, g1])
+            d0, d1 = np.concatenate([d0, dm]), np.concatenate([dm, d1])
+        else:
+            keep = np.ones(seg.size, dtype=bool)
+        open_ = keep & ~bad[seg] if seg.size else keep
+        if open_.any():                 # undecided after MAX_ROUNDS: fail closed
+            bad[seg[open_]] = True
+            tm = 0.5 * (t0[open_] + t1[open_])
+            witnesses.append(A[seg[open_]] + tm[:, None] * D[seg[open_]])
+        return bad, (np.vstack(witnesses) if witnesses else np.zeros((0, 3)))
+
+    # ---- the lattice and the box --------------------------------------------------------
+    def lattice_heights(self, hx, hy) -> np.ndarray:
+        """Return the heights at the lattice nodes (smooth at the lattice's scale)."""
+        HX, HY = np.meshgrid(hx, hy, indexing='ij')
+        return self.height(HX, HY)
+
+    def height_range(self) -> Tuple[float, float]:
+        """0 .. the sum of the heights (a bound; hills are >= 0)."""
+        return 0.0, float(self.h.sum())
+
+    def describe(self) -> str:
+        return f'{self.n_hills} hills'
+
+
+class _HillHeights:
+    """
+    Terrain height at points XY (2, ...) (x and y planes, contiguous) -> (...).
+
+    Each hill's exponent -((x-x0)/sx)^2 - ((y-y0)/sy)^2 is a linear form in the features
+    (x^2, x, y^2, y, 1), so the exponents of all points and hills are one small matrix
+    product, (Kh, 5) @ (5, T); then one exp and one vector-matrix product with the
+    heights. This is the hottest step of the planner: the product form is about three
+    times faster than broadcasting (Kh, T) differences, and the point axis last (rows
+    of length T) is faster than first. Its buffers are its own: one per user, not shared
+    between threads.
+    """
+
+    def __init__(self, terrain: HillTerrain):
+        s = terrain
+        ax, ay = 1.0 / s.sx ** 2, 1.0 / s.sy ** 2
+        self._exponent_T = np.ascontiguousarray(np.stack(
+            [-ax, 2 * ax * s.x, -ay, 2 * ay * s.y,
+             -(ax * s.x ** 2 + ay * s.y ** 2)]).T)                     # (Kh, 5)
+        self._heights = s.h
+        self._work = None
+
+    def __call__(self, XY: np.ndarray) -> np.ndarray:
+        shape = XY.shape[1:]
+        XY = XY.reshape(2, -1)
+        T = XY.shape[1]
+        if self._work is None:
+            # Reused between calls, and small: chunks of HEIGHT_CHUNK points keep the
+            # planner's working set in the core's cache (a whole batch at once touched
+            # ~0.4 MB here, and the optimiser's own steps ran slower after it).
+            F = np.empty((5, HEIGHT_CHUNK))
+            F[4] = 1.0                                      # the constant feature, once
+            self._work = (F, np.empty((self._exponent_T.shape[0], HEIGHT_CHUNK)))
+        out = np.empty(T)
+        for a in range(0, T, HEIGHT_CHUNK):
+            b = min(a + HEIGHT_CHUNK, T)
+            F, E = self._work[0][:, :b - a], self._work[1][:, :b - a]  # (5, t), (Kh, t)
+            np.multiply(XY[:, a:b], XY[:, a:b], out=F[0:4:2])  # rows 0, 2: x^2, y^2
+            F[1:4:2] = XY[:, a:b]                           # rows 1, 3: x, y
+            np.matmul(self._exponent_T, F, out=E)
+            np.exp(E, out=E)
+            np.matmul(self._heights, E, out=out[a:b])
+        return out.reshape(shape)
+
+
+def _cells(lo, hi, step) -> float:
+    """Count the curvature-grid cells over the box for a cell width ``step``."""
+    return (math.floor((hi[0] - lo[0]) / step) + 2.0) * (math.floor((hi[1] - lo[1]) / step)
+                                                         + 2.0)
+
+
+def _psi_envelope(r: np.ndarray) -> np.ndarray:
+    """
+    Non-increasing envelope of psi(r) = exp(-r^2) max(2, 4 r^2 - 2), r >= 0.
+
+    psi falls from 2 at r = 0, rises to its second maximum 4 exp(-1.5) at r^2 = 1.5, then
+    falls for good; the envelope holds that second maximum flat where psi dips below it.
+    """
+    r2 = r * r
+    psi = np.exp(-r2) * np.maximum(2.0, 4.0 * r2 - 2.0)
+    return np.where(r2 < 1.5, np.maximum(psi, 4.0 * math.exp(-1.5)), psi)
