@@ -38,11 +38,14 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'),
-         glob('config/*.yaml') + glob('config/*.rviz')),
+         glob('config/*.yaml') + glob('config/*.rviz') + glob('config/*.tif')
+         + glob('config/*.npy')),
         (os.path.join('share', package_name, 'launch'), glob('launch/*launch.py')),
     ],
     python_requires='>=3.10',
-    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'pyyaml', 'matplotlib'],
+    # rasterio reads GeoTIFF elevation rasters (terrain.source: grid; world/raster.py).
+    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'pyyaml', 'matplotlib',
+                      'rasterio>=1.3'],
     extras_require={
         'ros': ROS_JAZZY + ['rosbags>=0.10'],
         'test': ['pytest', 'pytest-timeout', 'rosbags>=0.10', 'hypothesis>=6',

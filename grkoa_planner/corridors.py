@@ -17,7 +17,8 @@ An informed start: several distinct free-space corridors from a coarse graph sea
 
 A lattice of ``cells`` x ``cells`` columns (over the box's x-y extent) and ``layers``
 altitudes covers the box. A node is free when it is at least clearance + margin above the
-terrain and farther than R_k + D + threat_margin from every threat axis; an edge of the
+terrain (the terrain's ``lattice_heights``: for a grid the highest ground of the node's
+tile), under the ceiling if there is one, and farther than R_k + D + threat_margin from every threat axis; an edge of the
 26-neighbour lattice is kept when both its ends and its midpoint are free. Its weight is
 its length times one plus the threat band (ends and midpoint), as in the path cost.
 Dijkstra's algorithm runs twice (scipy.sparse.csgraph), from the start's and the goal's
@@ -83,7 +84,9 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
     hx = np.linspace(lo[0], hi[0], 2 * nx - 1)
     hy = np.linspace(lo[1], hi[1], 2 * ny - 1)
     HX, HY = np.meshgrid(hx, hy, indexing='ij')
-    ground = s.terrain_height(HX, HY) + s.clearance + margin          # (2nx-1, 2ny-1)
+    # The ground the lattice must clear (world/: for a grid the highest on each tile).
+    high, low = s.terrain.lattice_heights(hx, hy)                    # (2nx-1, 2ny-1) x 2
+    ground = high + s.clearance + margin
     band = np.zeros(HX.shape)                                        # threat-band cost
     if s.n_effective_threats:
         dd = np.hypot(HX[..., None] - s.effective_threats_x,
@@ -96,6 +99,8 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
         blocked2 = np.zeros(HX.shape, dtype=bool)
     # free at half-grid (i2, j2, zk): z above ground and outside threats
     zfree = zs[None, None, :] >= ground[..., None]                   # (2nx-1, 2ny-1, nz)
+    if s.max_height_agl > 0:                     # and stay under the ceiling
+        zfree &= zs[None, None, :] <= (low + s.max_height_agl - margin)[..., None]
     zfree &= ~blocked2[..., None]
     free = zfree[::2, ::2]                                           # (nx, ny, nz)
     idx = np.arange(nx * ny * nz).reshape(nx, ny, nz)

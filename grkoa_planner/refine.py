@@ -19,14 +19,16 @@ The objective is the planner's own length + threat-band cost, plus smooth quadra
 penalties that keep the path off the terrain and out of the threat cylinders, all with
 analytic gradients (no finite differences)::
 
-    J_s(W) = L + w_T T + mu (sum_p max(0, g_p)^2 + sum_sk max(0, e_sk)^2)
+    J_s(W) = L + w_T T + mu (sum_p max(0, g_p)^2 + max(0, c_p)^2 + sum_sk max(0, e_sk)^2)
 
 - ``L``: length of the sampled polyline, ``T``: the threat band of the cost (Phung's
   ``T_k(d) = (R_k + D + S) - d`` in the band, times each segment's length), both exactly as
   ``PathCost`` computes them for a path that violates nothing;
 - ``g_p = terrain(x_p, y_p) + clearance + margin - z_p`` at the samples and at ``dense - 1``
   points inside every segment; the margin covers the terrain's bend between two such
-  points (from the curvature bound) plus a small reserve for the penalty's give;
+  points (from the terrain's curvature bound along the starting path) plus a small
+  reserve for the penalty's give; with a ceiling ``uav.max_height_agl`` H, likewise
+  ``c_p = z_p - terrain(x_p, y_p) - H + margin``;
 - ``e_sk = R_k + D + threat_margin - d_sk``, d_sk the exact horizontal distance from threat
   axis k to segment s;
 - the box: the waypoints are box-bounded (L-BFGS-B bounds), and a B-spline stays in its
@@ -60,7 +62,7 @@ class SmoothObjective:
     def __init__(self, cost: PathCost, dense: int = 3, terrain_margin: Optional[float] = None,
                  threat_margin: float = 0.2, mu: float = 10.0, step_hint: float = None,
                  band_eps: float = 0.5, power: int = 2, strict: bool = False,
-                 samples: Optional[int] = None):
+                 samples: Optional[int] = None, kappa: Optional[float] = None):
         s = cost.scenario
         self.cost = cost
         self.mu = float(mu)
@@ -85,7 +87,8 @@ class SmoothObjective:
         A = np.vstack(rows)
         self.Bt = A @ Bi                                      # (P, n)
         self.offt = A @ off                                   # (P, 3)
-        kappa = s.curvature_bound
+        # The terrain's bend: near the starting path (refine()), else over the whole box.
+        kappa = s.curvature_bound if kappa is None else float(kappa)
         if terrain_margin is None:
             # The terrain's bend between two check points here, plus a reserve for the
             # give of the penalty; ``strict`` adds the margin that the objective itself
@@ -97,11 +100,11 @@ class SmoothObjective:
         self.terrain_margin = float(terrain_margin)
         self.threat_margin = float(threat_margin)
         self._floor = s.clearance + self.terrain_margin
-        ax, ay = 1.0 / s.hills_spread_x ** 2, 1.0 / s.hills_spread_y ** 2
-        hx, hy, hh = s.hills_x, s.hills_y, s.hills_height
-        self._expo = np.stack([-ax, 2 * ax * hx, -ay, 2 * ay * hy,
-                               -(ax * hx ** 2 + ay * hy ** 2)])           # (5, Kh)
-        self._moments = np.stack([hh, hh * ax, hh * ax * hx, hh * ay, hh * ay * hy], axis=1)
+        # The ceiling's margin: the same, but never more than a quarter of the band.
+        self._ceiling = (s.max_height_agl - min(self.terrain_margin,
+                                                0.25 * (s.max_height_agl - s.clearance))
+                         if s.max_height_agl > 0 else None)
+        self._terrain = s.terrain
         # Every threat the cost sees: the explicit cylinders, then the hills' own.
         self._Cx = s.effective_threats_x[:, None]                  # (Kt, 1)
         self._Cy = s.effective_threats_y[:, None]                  # (Kt, 1)
@@ -116,18 +119,8 @@ class SmoothObjective:
 
     # ---- pieces -------------------------------------------------------------------------
     def _terrain_grad(self, P):
-        """
-        Terrain height and its x, y gradient at points P (p, 3): (p,), (p,), (p,).
-
-        Each hill's exponent is linear in (x^2, x, y^2, y, 1), and its x-derivative is
-        -2 a (x - x0) times the hill: so heights and both gradients are two small matrix
-        products, (p, 5) @ (5, Kh) and (p, Kh) @ (Kh, 5).
-        """
-        x, y = P[:, 0], P[:, 1]
-        F = np.stack([x * x, x, y * y, y, np.ones_like(x)], axis=1)     # (p, 5)
-        E = np.exp(F @ self._expo)                                     # (p, Kh)
-        S = E @ self._moments                                          # (p, 5)
-        return S[:, 0], 2.0 * (S[:, 2] - x * S[:, 1]), 2.0 * (S[:, 4] - y * S[:, 3])
+        """Terrain height and its x, y gradient at points P (p, 3): (p,), (p,), (p,)."""
+        return self._terrain.height_gradient(P[:, 0], P[:, 1])
 
     def value_and_grad(self, w: np.ndarray):
         """J_s(w) and dJ_s/dw for one decision vector w (3n,)."""
@@ -193,6 +186,11 @@ class SmoothObjective:
             J += self.mu * gq.sum()
             c = 2.0 * self.mu * gp
         GP = np.stack([c * hx, c * hy, -c], axis=1)            # (p, 3)
+        if self._ceiling is not None:                          # above ground + H: down
+            q = np.maximum(P[:, 2] - h - self._ceiling, 0.0)
+            J += self.mu * float((q * q).sum())
+            cq = 2.0 * self.mu * q
+            GP += np.stack([-cq * hx, -cq * hy, cq], axis=1)
         grad = self.Bi.T @ G + self.Bt.T @ GP                  # (n, 3)
         return float(J), grad.ravel()
 
@@ -206,9 +204,11 @@ def refine(cost: PathCost, x0: np.ndarray, max_iter: int = 60,
     at once and the best point evaluated so far is returned. ``options`` go to
     ``SmoothObjective``.
     """
+    Q = cost.path(np.asarray(x0, dtype=float))
     if 'step_hint' not in options:      # the terrain margin: from x0's longest step
-        Q = cost.path(np.asarray(x0, dtype=float))
         options['step_hint'] = 1.25 * float(np.hypot(*np.diff(Q[:, :2], axis=0).T).max())
+    if 'kappa' not in options and not cost.paper:   # and the terrain's bend near x0's path
+        options['kappa'] = cost.scenario.terrain.path_curvature(Q)
     obj = SmoothObjective(cost, **options)
     best = {'f': math.inf, 'x': np.array(x0, dtype=float)}
 

@@ -132,6 +132,20 @@ class GridTerrain(Terrain):
             self._curvature = float(np.abs(e).max()) / (self.dx * self.dy)
         return self._curvature
 
+    def path_curvature(self, P: np.ndarray) -> float:
+        """
+        Return max |e| / (dx dy) over the patches under the samples of P and their midpoints.
+
+        Only the refinement's margins use it (every verdict is exact); the slope's jumps
+        across the lines of centres are not in it.
+        """
+        P = np.asarray(P, dtype=float)
+        X = np.concatenate([P[:, 0], 0.5 * (P[1:, 0] + P[:-1, 0])])
+        Y = np.concatenate([P[:, 1], 0.5 * (P[1:, 1] + P[:-1, 1])])
+        ix, iy, _, _ = self._cell(X, Y)
+        e = self._corners(ix, iy)[3]
+        return float(np.abs(e).max()) / (self.dx * self.dy)
+
     # ---- the exact segment check --------------------------------------------------------
     def segment_extremes(self, A, B, floor, ceiling=0.0) -> SegmentExtremes:
         """Exact least clearance and greatest height above ground along segments A-B."""
@@ -265,20 +279,24 @@ class GridTerrain(Terrain):
         return f, bad // (M - 1), fi[bad]
 
     # ---- the lattice --------------------------------------------------------------------
-    def lattice_heights(self, hx, hy) -> np.ndarray:
+    def lattice_heights(self, hx, hy):
         """
-        Return the highest ground on each node's tile: a bound, not a sample.
+        Return the highest and the lowest ground on each node's tile: bounds, not samples.
 
         Tile k of a regular lattice hx spans half a step either side of hx[k]; the bilinear
-        ground on it is at most the highest centre of the patches it touches.
+        ground on it lies between the lowest and the highest centre of the patches it
+        touches.
         """
         rows = self._tile_ranges(hy, self.y0, self.dy, self.ny)
         cols = self._tile_ranges(hx, self.x0, self.dx, self.nx)
-        # One row and column of -inf past the end, so that every window's end is an index.
-        Zp = np.full((self.ny + 1, self.nx + 1), -np.inf)
-        Zp[:-1, :-1] = self.Z
-        Zr = np.maximum.reduceat(Zp, rows, axis=0)[::2]                 # (b, nx + 1)
-        return np.maximum.reduceat(Zr, cols, axis=1)[:, ::2].T          # (a, b)
+        out = []
+        for fn, pad in ((np.maximum, -np.inf), (np.minimum, np.inf)):
+            # One row and column past the end, so that every window's end is an index.
+            Zp = np.full((self.ny + 1, self.nx + 1), pad)
+            Zp[:-1, :-1] = self.Z
+            Zr = fn.reduceat(Zp, rows, axis=0)[::2]                     # (b, nx + 1)
+            out.append(fn.reduceat(Zr, cols, axis=1)[:, ::2].T)         # (a, b)
+        return out[0], out[1]
 
     @staticmethod
     def _tile_ranges(h, o, d, n):

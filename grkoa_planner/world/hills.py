@@ -212,6 +212,13 @@ class HillTerrain(Terrain):
             out += self._weight[k] @ _psi_envelope(r)
         return out
 
+    def path_curvature(self, P: np.ndarray) -> float:
+        """Return the largest local curvature bound over the segments of P (M, 3)."""
+        P = np.asarray(P, dtype=float)
+        if len(P) < 2:
+            return 0.0
+        return float(self.local_curvature(P[:-1, :2].T, np.diff(P[:, :2], axis=0).T).max())
+
     # ---- the objective ------------------------------------------------------------------
     def cost_deficits(self, heights, Q, dQ, h2, seg_len, floor, spacing, ceiling=0.0,
                       paper=False, kappa=None):
@@ -322,10 +329,11 @@ class HillTerrain(Terrain):
         return bad, (np.vstack(witnesses) if witnesses else np.zeros((0, 3)))
 
     # ---- the lattice and the box --------------------------------------------------------
-    def lattice_heights(self, hx, hy) -> np.ndarray:
-        """Return the heights at the lattice nodes (smooth at the lattice's scale)."""
+    def lattice_heights(self, hx, hy):
+        """Return the heights at the lattice nodes, twice (smooth at the lattice's scale)."""
         HX, HY = np.meshgrid(hx, hy, indexing='ij')
-        return self.height(HX, HY)
+        z = self.height(HX, HY)
+        return z, z
 
     def height_range(self) -> Tuple[float, float]:
         """0 .. the sum of the heights (a bound; hills are >= 0)."""

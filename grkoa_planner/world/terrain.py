@@ -88,6 +88,14 @@ class Terrain(ABC):
     def curvature_bound(self) -> float:
         """A bound on |d^2 z / ds^2| along horizontal lines inside cells/hills (margins)."""
 
+    def path_curvature(self, P: np.ndarray) -> float:
+        """
+        Return a bound on the ground's bend near a polyline P (M, 3), for margins only.
+
+        The default is ``curvature_bound``; a kind may give a tighter, local one.
+        """
+        return self.curvature_bound
+
     @abstractmethod
     def segment_extremes(self, A: np.ndarray, B: np.ndarray, floor: float,
                          ceiling: float = 0.0) -> SegmentExtremes:
@@ -109,8 +117,13 @@ class Terrain(ABC):
         """
 
     @abstractmethod
-    def lattice_heights(self, hx: np.ndarray, hy: np.ndarray) -> np.ndarray:
-        """Ground to clear at the nodes of a regular lattice hx (a,) x hy (b,): (a, b)."""
+    def lattice_heights(self, hx: np.ndarray, hy: np.ndarray):
+        """
+        Return the ground at the nodes of a regular lattice hx (a,) x hy (b,): two (a, b).
+
+        (highest, lowest): the ground the corridor search must clear at each node, and the
+        ground its ceiling counts from.
+        """
 
     @abstractmethod
     def setup_work(self, bounds_min, bounds_max) -> float:
