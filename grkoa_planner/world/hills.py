@@ -98,29 +98,17 @@ class HillTerrain(Terrain):
         """
         Ground z and its x, y derivatives at points (x, y): three arrays of their shape.
 
-        Each hill's exponent is linear in (x^2, x, y^2, y, 1), and its x-derivative is
-        -2 a (x - x0) times the hill: so heights and both gradients are two small matrix
-        products, (p, 5) @ (5, Kh) and (p, Kh) @ (Kh, 5).
+        From the differences (x - x0) / sx, as ``height``: the product form of the hot path
+        (``height_function``) loses digits to cancellation for a narrow hill far from the
+        origin (its x^2 / sx^2 terms), which a verdict at 1e-9 cannot afford.
         """
-        x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        shape = np.broadcast(x, y).shape
-        x, y = np.broadcast_to(x, shape).ravel(), np.broadcast_to(y, shape).ravel()
-        expo, moments = self._gradient_forms()
-        F = np.stack([x * x, x, y * y, y, np.ones_like(x)], axis=1)     # (p, 5)
-        S = np.exp(F @ expo) @ moments                                 # (p, 5)
-        z = S[:, 0]
-        gx = 2.0 * (S[:, 2] - x * S[:, 1])
-        gy = 2.0 * (S[:, 4] - y * S[:, 3])
-        return z.reshape(shape), gx.reshape(shape), gy.reshape(shape)
-
-    def _gradient_forms(self):
-        ax, ay = 1.0 / self.sx ** 2, 1.0 / self.sy ** 2
-        hx, hy, hh = self.x, self.y, self.h
-        expo = np.stack([-ax, 2 * ax * hx, -ay, 2 * ay * hy,
-                         -(ax * hx ** 2 + ay * hy ** 2)])                  # (5, Kh)
-        moments = np.stack([hh, hh * ax, hh * ax * hx, hh * ay, hh * ay * hy], axis=1)
-        return expo, moments
+        x = np.asarray(x, dtype=float)[..., None]
+        y = np.asarray(y, dtype=float)[..., None]
+        u = (x - self.x) / self.sx
+        v = (y - self.y) / self.sy
+        g = np.exp(-(u * u) - v * v)                                   # (..., Kh)
+        return (g @ self.h, (g * u) @ (-2.0 * self.h / self.sx),
+                (g * v) @ (-2.0 * self.h / self.sy))
 
     def height_function(self):
         """Return the product form of the heights, with its own buffers (_HillHeights)."""
