@@ -232,8 +232,9 @@ def _to_utm(ds, Z):
               src_crs=ds.crs, dst_transform=T, dst_crs=dst_crs,
               resampling=Resampling.nearest, src_nodata=0, dst_nodata=0)
     r0, r1, c0, c1 = _trim(cover.astype(bool))
-    from rasterio.transform import Affine
-    T = T * Affine.translation(c0, r0)
+    from rasterio.transform import Affine     # the window's own corner (no operator: the
+    T = Affine(T.a, T.b, T.c + c0 * T.a + r0 * T.b,   # affine versions disagree on * and @)
+               T.d, T.e, T.f + c0 * T.d + r0 * T.e)
     return out[r0:r1, c0:c1], T, dst_crs
 
 
