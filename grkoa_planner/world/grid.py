@@ -42,6 +42,9 @@ from .terrain import SegmentExtremes, Terrain, TOLERANCE
 
 # Pieces per block of the exact segment check (memory: some 30 arrays of this length).
 PIECE_BLOCK = 1 << 18
+# Up to this many cells, each patch's four bilinear coefficients are kept side by side (32
+# bytes a cell): one gather per piece instead of four scattered ones.
+COEFFICIENT_CELLS = 1 << 22
 
 
 class GridTerrain(Terrain):
@@ -61,6 +64,8 @@ class GridTerrain(Terrain):
         self.dx, self.dy = (float(v) for v in resolution)
         self.source, self.digest = source, digest
         self._curvature = None
+        self._coefficients = None
+        self._pyramid = None
 
     # ---- geometry of the raster ---------------------------------------------------------
     @property
@@ -90,6 +95,15 @@ class GridTerrain(Terrain):
         return ix, iy, U - ix, V - iy
 
     def _corners(self, ix, iy):
+        if self.Z.size <= COEFFICIENT_CELLS:
+            if self._coefficients is None:
+                Z = self.Z
+                z00, z10, z01, z11 = Z[:-1, :-1], Z[:-1, 1:], Z[1:, :-1], Z[1:, 1:]
+                self._coefficients = np.stack([z00, z10 - z00, z01 - z00,
+                                               z00 - z10 - z01 + z11], axis=-1).reshape(-1, 4)
+            # np.take on the flat index: several times faster than c[iy, ix] here.
+            c = np.take(self._coefficients, iy * (self.nx - 1) + ix, axis=0)  # (..., 4)
+            return c[..., 0], c[..., 1], c[..., 2], c[..., 3]
         Z = self.Z
         z00 = Z[iy, ix]
         z10 = Z[iy, ix + 1]
@@ -209,7 +223,7 @@ class GridTerrain(Terrain):
             t_parts.append(np.clip(t, 0.0, 1.0))
         seg = np.concatenate(seg_parts)
         t = np.concatenate(t_parts)
-        order = np.lexsort((t, seg))
+        order = np.argsort(seg + 0.5 * t)       # by segment, then along it (t in [0, 1])
         seg, t = seg[order], t[order]
         same = seg[1:] == seg[:-1]
         ps, ta, tb = seg[:-1][same], t[:-1][same], t[1:][same]         # (P,) pieces
@@ -269,14 +283,71 @@ class GridTerrain(Terrain):
         f = ground + floor - Q[2]
         if ceiling > 0:
             f = np.maximum(f, Q[2] - ground - ceiling)
+        # Only the segments whose two ends are clear need their inside checked (a violated
+        # end already counts), and of those only the ones the block bounds cannot prove.
+        ends_ok = ((f[:, :-1] <= 0) & (f[:, 1:] <= 0)).ravel()
         A = Q[:, :, :-1].reshape(3, -1).T
         D = dQ.reshape(3, -1).T
-        lo, _, hi, _ = self.clearance_extremes(A, A + D)
+        idx = np.flatnonzero(ends_ok)
+        idx = idx[~self.proven_clear(A[idx], A[idx] + D[idx], floor, ceiling)]
+        if not idx.size:
+            return f, np.zeros(0, dtype=np.intp), np.zeros(0)
+        lo, _, hi, _ = self.clearance_extremes(A[idx], A[idx] + D[idx])
         fi = floor - lo
         if ceiling > 0:
             fi = np.maximum(fi, hi - ceiling)
-        bad = np.flatnonzero(fi > 0)
-        return f, bad // (M - 1), fi[bad]
+        bad = fi > 0
+        return f, idx[bad] // (M - 1), fi[bad]
+
+    def proven_clear(self, A, B, floor, ceiling=0.0) -> np.ndarray:
+        """
+        Segments A-B (S, 3) proven clear by block bounds alone: (S,) bool (False: unknown).
+
+        The ground over a segment's bounding box lies between the lowest and the highest
+        centre of the patches it touches; those come from a pyramid of block minima and
+        maxima (blocks of 2^k x 2^k patches, k chosen so that the box spans at most 2 x 2
+        blocks): four look-ups a segment. A segment whose lowest end clears the highest
+        ground by ``floor`` (and whose highest end stays within ``ceiling`` of the lowest
+        ground) is clear on every point.
+        """
+        if not len(A):
+            return np.zeros(0, dtype=bool)
+        low_g, high_g = self._box_ground(np.minimum(A[:, :2], B[:, :2]),
+                                         np.maximum(A[:, :2], B[:, :2]))
+        ok = np.minimum(A[:, 2], B[:, 2]) - high_g >= floor
+        if ceiling > 0:
+            ok &= np.maximum(A[:, 2], B[:, 2]) - low_g <= ceiling
+        return ok
+
+    def _box_ground(self, lo, hi):
+        """Lowest and highest centre of the patches under boxes lo-hi (S, 2): two (S,)."""
+        if self._pyramid is None:
+            self._pyramid = _pyramid(self.Z)
+        mins, maxs = self._pyramid
+        j = []
+        for a, (o, d, n) in enumerate(((self.x0, self.dx, self.nx),
+                                       (self.y0, self.dy, self.ny))):
+            j0 = np.clip(np.floor((lo[:, a] - o) / d), 0, n - 2).astype(np.intp)
+            j1 = np.clip(np.floor((hi[:, a] - o) / d), 0, n - 2).astype(np.intp)
+            j.append((j0, j1))
+        (x0, x1), (y0, y1) = j
+        span = np.maximum(x1 - x0, y1 - y0)
+        level = np.zeros(span.shape, dtype=np.intp)
+        while np.any((1 << level) < span):
+            level += (1 << level) < span
+        level = np.minimum(level, len(maxs) - 1)
+        low = np.empty(span.shape)
+        high = np.empty(span.shape)
+        for k in np.unique(level):
+            m = level == k
+            Mx, Mn = maxs[k], mins[k]
+            a0, a1 = x0[m] >> k, np.minimum(x1[m] >> k, Mx.shape[1] - 1)
+            b0, b1 = y0[m] >> k, np.minimum(y1[m] >> k, Mx.shape[0] - 1)
+            high[m] = np.maximum(np.maximum(Mx[b0, a0], Mx[b0, a1]),
+                                 np.maximum(Mx[b1, a0], Mx[b1, a1]))
+            low[m] = np.minimum(np.minimum(Mn[b0, a0], Mn[b0, a1]),
+                                np.minimum(Mn[b1, a0], Mn[b1, a1]))
+        return low, high
 
     # ---- the lattice --------------------------------------------------------------------
     def lattice_heights(self, hx, hy):
@@ -305,3 +376,25 @@ class GridTerrain(Terrain):
         first = np.clip(np.floor((h - half - o) / d), 0, n - 1).astype(np.intp)
         last = np.clip(np.ceil((h + half - o) / d), 0, n - 1).astype(np.intp)
         return np.stack([first, last + 1], axis=1).ravel()
+
+
+def _pyramid(Z: np.ndarray):
+    """Block minima and maxima of the patches' corners, level k blocks of 2^k x 2^k patches."""
+    mx = np.maximum(np.maximum(Z[:-1, :-1], Z[:-1, 1:]), np.maximum(Z[1:, :-1], Z[1:, 1:]))
+    mn = np.minimum(np.minimum(Z[:-1, :-1], Z[:-1, 1:]), np.minimum(Z[1:, :-1], Z[1:, 1:]))
+    maxs, mins = [mx], [mn]
+    while max(mx.shape) > 1:
+        mx, mn = _halve(mx, np.maximum, -np.inf), _halve(mn, np.minimum, np.inf)
+        maxs.append(mx)
+        mins.append(mn)
+    return mins, maxs
+
+
+def _halve(a: np.ndarray, fn, pad: float) -> np.ndarray:
+    """Reduce 2 x 2 blocks with fn (odd sizes padded with ``pad``)."""
+    h, w = a.shape
+    if h % 2 or w % 2:
+        b = np.full((h + h % 2, w + w % 2), pad)
+        b[:h, :w] = a
+        a = b
+    return fn(fn(a[0::2, 0::2], a[0::2, 1::2]), fn(a[1::2, 0::2], a[1::2, 1::2]))
