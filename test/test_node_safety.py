@@ -234,7 +234,7 @@ def test_built_in_fallback_warns_and_unknown_keys_are_named(ros_domain):
 HOSTILE = {
     'population 20000': ([Parameter('planner.population', value=20000)], None),
     'samples 1e6': ([Parameter('planner.samples', value=1_000_000)], None),
-    'a 1.5 km box': ([Parameter('bounds.max', ARR, [1500.0, 1500.0, 250.0])],
+    'a 200 km box': ([Parameter('bounds.max', ARR, [2e5, 2e5, 250.0])],
                      errors.RESOURCE_LIMIT),
     'a 1e300 box': ([Parameter('bounds.max', ARR, [1e300, 100.0, 250.0])],
                     errors.RESOURCE_LIMIT),
@@ -282,7 +282,7 @@ def test_declared_ranges_are_the_budget(ros_domain):
 
 
 def test_a_file_beyond_the_budget_is_refused_at_startup_without_a_traceback(ros_domain):
-    path = _write(_forest_params(**{'bounds.max': [1500.0, 1500.0, 250.0]}))
+    path = _write(_forest_params(**{'bounds.max': [2e5, 2e5, 250.0]}))
     try:
         with NodeProcess(['-r', '__ns:=/bigfile', '--params-file', path]) as proc:
             code = proc.wait(30.0)

@@ -134,7 +134,7 @@ BASE.update({'planner.population': 30, 'planner.waypoints': 5, 'planner.samples'
     ({'planner.population': 1000, 'planner.waypoints': 100}, 'planner.population'),
     ({'planner.samples': 10000, 'planner.waypoints': 100}, 'planner.samples'),
     ({'terrain.hills.spread_x': [1e-300] * 12}, 'terrain.hills.spread_x'),
-    ({'bounds.max': [1500.0, 1500.0, 250.0]}, 'bounds.max'),
+    ({'bounds.max': [2e5, 2e5, 250.0]}, 'bounds.max'),
     ({'bounds.max': [1e300, 100.0, 250.0]}, 'bounds.max'),
     ({'terrain.hills.x': [0.0] * 10000}, 'terrain.hills.x'),
     ({'terrain.hills.x': [5e154] * 12}, 'terrain.hills.x'),     # its square overflows
@@ -147,6 +147,14 @@ def test_budget_refuses_sizes_naming_the_field_and_limit(change, field):
 
 def test_budget_accepts_the_bundled_forests_and_ignores_garbage():
     requests.check_budget(BASE)
+    # Kilometre boxes: the curvature bound's lattice comes from the hills' own spreads and
+    # is widened to fit its work bound, so the work charged never exceeds the limit.
+    three = {'terrain.hills.x': [100.0, 250.0, 400.0], 'terrain.hills.y': [100.0, 300.0, 450.0],
+             'terrain.hills.height': [60.0, 80.0, 50.0], 'terrain.hills.spread_x': [30.0] * 3,
+             'terrain.hills.spread_y': [40.0] * 3}
+    for box in ([500.0, 500.0, 250.0], [1000.0, 1000.0, 250.0], [1500.0, 1500.0, 250.0]):
+        requests.check_budget(dict(BASE, **three, **{'bounds.max': box}))
+        requests.check_budget(dict(BASE, **{'bounds.max': box}))
     requests.check_budget({'planner.population': 'many', 'bounds.min': 'x', 'threats.x': 3})
 
 

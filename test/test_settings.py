@@ -176,11 +176,11 @@ def test_pso_may_have_a_population_grkoa_may_not():
 
 
 def test_curvature_bound_is_bounded_and_still_an_upper_bound(monkeypatch):
-    from grkoa_planner import scenario as scenario_module
+    from grkoa_planner.world import hills as hills_module
     sc = Scenario.from_yaml(config_path('complex_forest.yaml'))
     fine = sc.curvature_bound
-    monkeypatch.setattr(scenario_module, 'CURVATURE_WORK', 5000)   # force a coarse lattice
-    monkeypatch.setattr(scenario_module, 'CURVATURE_CHUNK', 999)   # and many chunks
+    monkeypatch.setattr(hills_module, 'CURVATURE_WORK', 5000)      # force a coarse lattice
+    monkeypatch.setattr(hills_module, 'CURVATURE_CHUNK', 999)      # and many chunks
     coarse = sc.replace(uav_diameter=1.0).curvature_bound
     assert coarse >= fine and np.isfinite(coarse)
     # A 1.5 km box with 10 000 hills: the lattice coarsens instead of needing gigabytes.
@@ -206,7 +206,9 @@ def test_a_needle_hill_is_refused_and_check_path_fails_closed():
     needle = sc.replace(uav_diameter=1.0)
     needle.__dict__['curvature_bound'] = float('nan')
     assert not check_path(needle, under).feasible
-    assert not check_path(needle, r.path).feasible          # nothing is proven without it
+    # check_path needs no global bound (world/hills.py proves each segment with the
+    # bounds of the hills near it), so a broken one changes no verdict.
+    assert check_path(needle, r.path).feasible == check_path(sc, r.path).feasible
 
 
 def test_a_huge_bound_is_refused_naming_the_field(tmp_path):

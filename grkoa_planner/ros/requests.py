@@ -38,6 +38,7 @@ from ..cost import check_path, PathCheck
 from ..errors import (BAD_FRAME, BAD_ORIENTATION, GOAL_EQUALS_START, NO_FEASIBLE_PATH,
                       NOT_FINITE, PlanInputError, point_code, RESOURCE_LIMIT, WORLD_CHANGED)
 from ..scenario import Scenario
+from ..world.hills import CURVATURE_WORK, curvature_work
 
 # Outcome states, as ~/status names them (grkoa_msgs_py.convert holds the same strings).
 SUCCEEDED, FAILED, PREEMPTED = 'succeeded', 'failed', 'preempted'
@@ -62,14 +63,14 @@ LIMITS = {
     'basis': 1e6,                          # samples x (waypoints + 2): the spline basis
     'hills': 1000,
     'threats': 1000,
-    'curvature_cells': 4e6,                # 0.5-unit lattice cells over the box
-    'curvature_work': 2e6,                 # cells x hills for the curvature bound
+    # cells x hills of the curvature bound, at the resolution the hills' own spreads ask
+    # for (world/hills.py widens it until it fits: the work charged is the work done)
+    'curvature_work': CURVATURE_WORK,
     'row_work': 2e6,                       # samples x (hills + threats): one path's cost
     'spread_min': 0.01,                    # a hill narrower than 1 cm is not terrain
     'extent': 1e5,                         # each side of the box, in frame units
     'magnitude': 1e6,                      # any coordinate, size or height of the world
 }
-CURVATURE_STEP = 0.5   # the lattice of Scenario.curvature_bound
 
 
 def fmt(value: Any) -> str:
@@ -328,16 +329,19 @@ def check_budget(values: Mapping[str, Any]) -> None:
         if extent[j] > LIMITS['extent']:
             raise _limit(f'bounds.max {axis}={hi[j]:g}',
                          f'the box is {extent[j]:.3g} wide along {axis}', LIMITS['extent'])
-    if extent[0] > 0 and extent[1] > 0:
-        cells = math.ceil(extent[0] / CURVATURE_STEP + 1) * math.ceil(
-            extent[1] / CURVATURE_STEP + 1)
-        if hills and cells > LIMITS['curvature_cells']:
-            raise _limit('bounds.max', f'the terrain curvature bound needs {cells:.3g} '
-                         f'lattice cells over the box', LIMITS['curvature_cells'])
-        if hills and cells * hills > LIMITS['curvature_work']:
-            raise _limit('bounds.max', f'the terrain curvature bound needs {cells:.3g} cells '
-                         f'x {hills} hills = {cells * hills:.3g} evaluations',
-                         LIMITS['curvature_work'])
+    if extent[0] > 0 and extent[1] > 0 and hills:
+        try:
+            spreads = np.concatenate([
+                np.asarray(values.get(n, ()), dtype=float).reshape(-1)
+                for n in ('terrain.hills.spread_x', 'terrain.hills.spread_y')])
+        except (TypeError, ValueError):
+            spreads = np.zeros(0)
+        spreads = spreads[np.isfinite(spreads) & (spreads > 0)]
+        smallest = float(spreads.min()) if spreads.size else 0.0
+        work = curvature_work(lo, hi, smallest, hills)
+        if work > LIMITS['curvature_work']:
+            raise _limit('bounds.max', f'the terrain curvature bound needs {work:.3g} '
+                         f'cell-hill evaluations ({hills} hills)', LIMITS['curvature_work'])
 
 
 def same_world(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:

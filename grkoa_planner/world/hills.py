@@ -48,9 +48,10 @@ import numpy as np
 from .terrain import SegmentExtremes, Terrain, TOLERANCE
 from ..geometry import terrain_deficits
 
-# Work bound of the curvature bound (cell-hill pairs) and the size of its chunks (elements
-# per array), so that it stays in time and memory whatever the box and the hills.
-CURVATURE_WORK = 1 << 24
+# Work bound of the curvature bound (cell-hill pairs: some 0.3 s on one core) and the size
+# of its chunks (elements per array), so that it stays in time and memory whatever the box
+# and the hills; the node's resource budget charges the same (ros/requests.py).
+CURVATURE_WORK = 1 << 21
 CURVATURE_CHUNK = 1 << 20
 # The curvature lattice: cells of max(MIN_STEP, smallest spread / SPREAD_CELLS), widened
 # while cells x hills exceed CURVATURE_WORK.
@@ -143,13 +144,8 @@ class HillTerrain(Terrain):
         max(MIN_STEP, smallest spread / SPREAD_CELLS), times 1.25 until cells x hills fit
         in CURVATURE_WORK (a looser bound, still an upper one).
         """
-        lo, hi = self.bounds_min, self.bounds_max
-        step = MIN_STEP
-        if self.n_hills:
-            step = max(MIN_STEP, float(self._smin.min()) / SPREAD_CELLS)
-        while _cells(lo, hi, step) * self.n_hills > CURVATURE_WORK:
-            step *= 1.25
-        return step
+        smallest = float(self._smin.min()) if self.n_hills else 0.0
+        return curvature_step(self.bounds_min, self.bounds_max, smallest, self.n_hills)
 
     def setup_work(self, bounds_min=None, bounds_max=None) -> float:
         """Cell-hill pairs of the curvature bound (at most CURVATURE_WORK)."""
@@ -374,6 +370,26 @@ class _HillHeights:
             np.exp(E, out=E)
             np.matmul(self._heights, E, out=out[a:b])
         return out.reshape(shape)
+
+
+def curvature_step(lo, hi, smallest_spread: float, n_hills: int) -> float:
+    """
+    Return the curvature lattice's cell width for a box and hills (HillTerrain's rule).
+
+    max(MIN_STEP, smallest spread / SPREAD_CELLS), times 1.25 until cells x hills fit in
+    CURVATURE_WORK. Plain arithmetic: the node's budget check uses it before any work.
+    """
+    step = max(MIN_STEP, float(smallest_spread) / SPREAD_CELLS)
+    while _cells(lo, hi, step) * n_hills > CURVATURE_WORK:
+        step *= 1.25
+    return step
+
+
+def curvature_work(lo, hi, smallest_spread: float, n_hills: int) -> float:
+    """Return the cell-hill pairs the curvature bound computes (<= CURVATURE_WORK)."""
+    if not n_hills:
+        return 0.0
+    return _cells(lo, hi, curvature_step(lo, hi, smallest_spread, n_hills)) * n_hills
 
 
 def _cells(lo, hi, step) -> float:
