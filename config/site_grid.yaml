@@ -27,7 +27,7 @@
     planner.algorithm: grkoa
     planner.population: 30
     planner.iterations: 50
-    planner.waypoints: 5
+    planner.waypoints: 0                 # 0: chosen from the route (docs/TERRAIN.md)
     planner.samples: 100
     planner.seed: -1
     planner.refine: true

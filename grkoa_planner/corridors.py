@@ -205,3 +205,58 @@ def corridor_waypoints(cost: PathCost, corridor: Corridor) -> np.ndarray:
     off = np.outer(traj.B[:, 0], cost.start) + np.outer(traj.B[:, -1], cost.goal)
     W, *_ = np.linalg.lstsq(Bi, Qc - off, rcond=None)
     return np.minimum(np.maximum(W.ravel(), cost.lb), cost.ub)
+
+
+# planner.waypoints: 0 picks n = clip(2 + turns, AUTO_MIN, AUTO_MAX) (route_waypoints).
+AUTO_MIN, AUTO_MAX = 5, 15
+TURN_DEGREES = 20.0
+
+
+def route_waypoints(cost: PathCost) -> int:
+    """
+    Return the number of waypoints that fits the route: 2 + the shortest corridor's turns.
+
+    The shortest corridor of the lattice search is simplified (Ramer-Douglas-Peucker, one
+    lattice cell of tolerance, so that the lattice's staircase is not counted), and each
+    vertex where its direction turns by more than TURN_DEGREES counts once; a spline needs
+    about one waypoint per turn plus one at each end to follow it. Clipped to
+    [AUTO_MIN, AUTO_MAX]; AUTO_MIN when no corridor is found.
+    """
+    corridors = find_corridors(cost, count=1)
+    if not corridors:
+        return AUTO_MIN
+    P = corridors[0].points
+    lo, hi = cost.scenario.bounds_min, cost.scenario.bounds_max
+    tol = float(np.max((hi - lo)[:2])) / 27.0                    # one lattice cell
+    keep = _simplify(P, tol)
+    V = np.diff(P[keep], axis=0)
+    V = V[np.linalg.norm(V, axis=1) > 0]
+    if len(V) < 2:
+        return AUTO_MIN
+    U = V / np.linalg.norm(V, axis=1)[:, None]
+    cos = np.clip((U[:-1] * U[1:]).sum(axis=1), -1.0, 1.0)
+    turns = int(np.sum(np.degrees(np.arccos(cos)) > TURN_DEGREES))
+    return int(np.clip(2 + turns, AUTO_MIN, AUTO_MAX))
+
+
+def _simplify(P: np.ndarray, tol: float) -> np.ndarray:
+    """Indices of the vertices of P (p, 3) that Ramer-Douglas-Peucker keeps at ``tol``."""
+    keep = np.zeros(len(P), dtype=bool)
+    keep[[0, -1]] = True
+    stack = [(0, len(P) - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b <= a + 1:
+            continue
+        d = P[b] - P[a]
+        n = float(np.linalg.norm(d))
+        rel = P[a + 1:b] - P[a]
+        if n > 0:
+            dist = np.linalg.norm(rel - np.outer(rel @ d / (n * n), d), axis=1)
+        else:
+            dist = np.linalg.norm(rel, axis=1)
+        k = int(np.argmax(dist))
+        if dist[k] > tol:
+            keep[a + 1 + k] = True
+            stack += [(a, a + 1 + k), (a + 1 + k, b)]
+    return np.flatnonzero(keep)

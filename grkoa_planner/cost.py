@@ -34,8 +34,9 @@ vectorised over the population, ``(N, 3n) -> (N,)``::
   every segment; hills by proving each segment clear from its ends with a curvature bound
   kappa, splitting the segments it cannot prove into pieces at most ``check_spacing``
   long, each check point carrying the margin ``kappa h^2 / 8`` (geometry.terrain_deficits).
-  The paper mode (``paper=True``) keeps the whole box's kappa, as the published experiment
-  did; otherwise each such segment takes the bound of the hills near it.
+  By default the whole box's kappa is used, as the published experiment did (the paper's
+  mode keeps it, bit for bit); with ``local_margin`` (the pipeline) each segment that kappa
+  cannot prove takes the bound of the hills near it, so a narrow hill costs only near it.
 
 ``check_path`` is the independent, exact verdict on one path, used for ``feasible``: threats
 and bounds are exact for a polyline, and the terrain's ``segment_extremes`` holds the floor
@@ -83,7 +84,7 @@ class PathCost:
     def __init__(self, scenario: Scenario, start, goal, n_waypoints: int = 5,
                  samples: int = 100, check_spacing: float = CostSettings.check_spacing,
                  threat_weight: float = CostSettings.threat_weight,
-                 penalty: float = CostSettings.penalty, paper: bool = False):
+                 penalty: float = CostSettings.penalty, local_margin: bool = False):
         # Validated by the one declaration of the cost options (settings.CostSettings).
         options = CostSettings(check_spacing=check_spacing, threat_weight=threat_weight,
                                penalty=penalty)
@@ -103,7 +104,7 @@ class PathCost:
         # Scenario.curvature_bound, the costly set-up of a world: computed at the first
         # evaluation, not here, so that building a cost (to validate settings) stays
         # cheap; the scenario caches it for every later cost of the same world.
-        self.paper = bool(paper)
+        self.local_margin = bool(local_margin)
         self._heights = s.terrain.height_function()  # own buffers: a PathCost is not
         #                                               thread-safe
         # Threats: the explicit cylinders, then the hills' if threats.from_hills (Kt in all).
@@ -152,7 +153,7 @@ class PathCost:
         sc = self.scenario
         f, rows, fi = sc.terrain.cost_deficits(
             self._heights, Q, dQ, h2, seg_len, sc.clearance, self.check_spacing,
-            sc.max_height_agl, paper=self.paper,
+            sc.max_height_agl, paper=not self.local_margin,
             kappa=self._kappa if sc.terrain_source == 'hills' else None)
         viol = f > 0                                        # (N, M)
         n_viol = viol.sum(axis=1)

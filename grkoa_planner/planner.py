@@ -36,6 +36,7 @@ from .settings import (check_integer, check_resources, CostSettings, hyper_for,
 from .stoppable import chunk_rows, StoppableObjective, Stopped, stopped_result
 
 DEFAULT_WAYPOINTS = PlannerSettings().waypoints
+PAPER_WAYPOINTS = 5       # the paper's n: planner.waypoints 0 keeps it in the paper's mode
 DEFAULT_SAMPLES = PlannerSettings().samples
 
 
@@ -154,6 +155,14 @@ def resolve_settings(scenario: Scenario, settings: Optional[PlannerSettings] = N
     return settings.replace(**changes) if changes else settings
 
 
+def _route_waypoints(scenario, start, goal, s: PlannerSettings) -> int:
+    """Waypoints from the route (corridors.route_waypoints) for planner.waypoints 0."""
+    from .corridors import route_waypoints
+    probe = PathCost(scenario, start, goal, n_waypoints=PAPER_WAYPOINTS, samples=s.samples,
+                     **s.cost.options())
+    return route_waypoints(probe)
+
+
 def is_paper_mode(settings: PlannerSettings) -> bool:
     """Tell whether settings are the paper's GRKOA: no refinement, random seeding."""
     return not settings.refine and settings.seeding == 'random'
@@ -179,8 +188,12 @@ def build_problem(scenario: Scenario, start=None, goal=None,
     check_resources(s)
     start = scenario.start if start is None else start
     goal = scenario.goal if goal is None else goal
+    if s.waypoints == 0:                # from the route; the paper's n in the paper's mode
+        s = s.replace(waypoints=PAPER_WAYPOINTS if is_paper_mode(s) else _route_waypoints(
+            scenario, start, goal, s))
+        check_resources(s)
     cost = PathCost(scenario, start, goal, n_waypoints=s.waypoints, samples=s.samples,
-                    paper=is_paper_mode(s), **s.cost.options())
+                    local_margin=not is_paper_mode(s), **s.cost.options())
     if np.allclose(cost.start, cost.goal):
         raise PlanInputError(f'goal={cost.goal.tolist()} equals start={cost.start.tolist()}',
                              'goal', GOAL_EQUALS_START)
@@ -214,7 +227,8 @@ def solve(problem: Problem, on_iteration: Optional[Callable[[int, float], None]]
                 cost, optimizer, s.population, s.iterations, used_seed, callback, s.refine,
                 s.seeding, should_stop=should_stop, more_waypoints=s.more_waypoints,
                 cost_factory=lambda k: PathCost(sc, cost.start, cost.goal, n_waypoints=k,
-                                                samples=s.samples, **s.cost.options()),
+                                                samples=s.samples, local_margin=True,
+                                                **s.cost.options()),
                 objective=objective)
             x, fun, stopped = out.x, out.fun, res.stopped or out.refine_stopped
             cost = out.cost

@@ -207,7 +207,7 @@ def refine(cost: PathCost, x0: np.ndarray, max_iter: int = 60,
     Q = cost.path(np.asarray(x0, dtype=float))
     if 'step_hint' not in options:      # the terrain margin: from x0's longest step
         options['step_hint'] = 1.25 * float(np.hypot(*np.diff(Q[:, :2], axis=0).T).max())
-    if 'kappa' not in options and not cost.paper:   # and the terrain's bend near x0's path
+    if 'kappa' not in options and cost.local_margin:   # and the terrain's bend near x0
         options['kappa'] = cost.scenario.terrain.path_curvature(Q)
     obj = SmoothObjective(cost, **options)
     best = {'f': math.inf, 'x': np.array(x0, dtype=float)}

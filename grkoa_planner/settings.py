@@ -322,7 +322,8 @@ class PlannerSettings(_Validated):
     iterations: int = integer(50, 'Iterations K; N (K + 1) objective evaluations in all.',
                               lo=0, hi=10_000_000)
     waypoints: int = integer(5, 'Optimised intermediate waypoints n (3n decision '
-                             'variables).', lo=1, hi=1000)
+                             'variables); 0: chosen from the route (the turns of the '
+                             "shortest corridor; 5 in the paper's mode).", lo=0, hi=1000)
     samples: int = integer(100, 'Samples M of the smoothed path.', lo=2, hi=1_000_000)
     seed: int = integer(0, 'Random seed; -1 draws a fresh seed for every plan.', lo=-1,
                         hi=_INT_MAX)

@@ -73,7 +73,7 @@ def test_a_variant_keeps_the_settings_that_define_it():
     ({'planner.grkoa.partner_mode': 'x'}, "planner.grkoa.partner_mode='x'"),
     ({'planner.pso.c1': -1.0}, 'planner.pso.c1=-1.0'),
     ({'planner.population': 1}, 'planner.population=1 must be an integer >= 2'),
-    ({'planner.waypoints': 0}, 'planner.waypoints=0'),
+    ({'planner.waypoints': -1}, 'planner.waypoints=-1'),
     ({'planner.goal_height_above_ground': 1.0}, 'planner.goal_height_above_ground=1 must be'),
     ({'cost.penalty': 0.0}, 'cost.penalty=0.0'),
     ({'uav.clearance': 60.0}, 'start z=50 is below the terrain'),

@@ -86,7 +86,7 @@ def test_on_iteration_sees_every_iteration_and_should_stop_ends_early():
     ({'population': 2.5}, 'population=2.5'),
     ({'iterations': -1}, 'iterations=-1'),
     ({'seed': -7}, 'seed=-7'),
-    ({'waypoints': 0}, 'waypoints=0'),
+    ({'waypoints': -1}, 'waypoints=-1'),
     ({'samples': 1}, 'samples=1'),
 ])
 def test_invalid_input_raises_naming_the_field(kwargs, field):
@@ -105,3 +105,12 @@ def test_infeasible_result_says_why():
             assert not check_path(COMPLEX, r.path).feasible
             return
     pytest.fail('no infeasible random path in 40 seeds')
+
+
+def test_waypoints_0_are_chosen_from_the_route_and_5_in_the_paper_mode():
+    from grkoa_planner.corridors import AUTO_MAX, AUTO_MIN
+    r = plan(COMPLEX, seed=0, iterations=5, waypoints=0)
+    assert AUTO_MIN <= len(r.waypoints) <= AUTO_MAX and r.feasible
+    paper = plan(COMPLEX, seed=0, iterations=5, waypoints=0, refine=False, seeding='random')
+    same = plan(COMPLEX, seed=0, iterations=5, waypoints=5, refine=False, seeding='random')
+    assert len(paper.waypoints) == 5 and np.array_equal(paper.path, same.path)

@@ -203,12 +203,12 @@ def test_a_narrow_hill_far_away_costs_nothing_near_the_path():
     assert pole.curvature_bound > 50 * COMPLEX.curvature_bound
     x = r.waypoints.ravel()
     for sc in (COMPLEX, pole):
-        cost = PathCost(sc, COMPLEX.start, COMPLEX.goal, n_waypoints=r.waypoints.shape[0])
+        cost = PathCost(sc, COMPLEX.start, COMPLEX.goal, n_waypoints=r.waypoints.shape[0],
+                        local_margin=True)
         assert cost.terms(x[None]).violations[0] == 0
         assert check_path(sc, cost.path(x)).feasible
     # The paper mode keeps the whole box's bound: there the pole is felt everywhere.
-    paper = PathCost(pole, COMPLEX.start, COMPLEX.goal, n_waypoints=r.waypoints.shape[0],
-                     paper=True)
+    paper = PathCost(pole, COMPLEX.start, COMPLEX.goal, n_waypoints=r.waypoints.shape[0])
     assert paper.terms(x[None]).violations[0] > 0
 
 

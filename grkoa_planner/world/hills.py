@@ -63,6 +63,8 @@ PAPER_VERDICT_SPACING = 0.05
 # and this many open pieces at once; a piece still open is a violation (fail closed).
 MAX_ROUNDS = 60
 MAX_PIECES = 1 << 20
+# The least clearance and greatest height that segment_extremes reports: to this much.
+REPORT_TOLERANCE = 1e-6
 # Points per block of the fast height function.
 HEIGHT_CHUNK = 1024
 
@@ -252,6 +254,10 @@ class HillTerrain(Terrain):
         ceiling_bad, w_ceiling = np.zeros(S, dtype=bool), np.zeros((0, 3))
         if ceiling > 0:
             ceiling_bad, w_ceiling = self._prove(A, B, -1.0, -float(ceiling), lo, hi)
+        # The least clearance (and greatest height) to within REPORT_TOLERANCE: the same
+        # bounds, now pruning every piece that cannot beat the best point found.
+        lo = -self._extreme(A, B, 1.0)
+        hi = self._extreme(A, B, -1.0)
         return SegmentExtremes(min_clearance=lo, max_agl=hi, floor_bad=floor_bad,
                                ceiling_bad=ceiling_bad, floor_points=w_floor,
                                ceiling_points=w_ceiling)
@@ -311,6 +317,42 @@ class HillTerrain(Terrain):
             tm = 0.5 * (t0[open_] + t1[open_])
             witnesses.append(A[seg[open_]] + tm[:, None] * D[seg[open_]])
         return bad, (np.vstack(witnesses) if witnesses else np.zeros((0, 3)))
+
+    def _extreme(self, A, B, sign):
+        """
+        Return max over each segment of g = sign (ground - z) to within REPORT_TOLERANCE.
+
+        Branch and bound on the pieces: a piece whose upper bound (chord or Taylor, as in
+        _prove) is within REPORT_TOLERANCE of the best value found is dropped.
+        """
+        D = B - A
+        H2 = D[:, 0] ** 2 + D[:, 1] ** 2
+        S = A.shape[0]
+        scratch = (np.full(S, np.inf), np.full(S, -np.inf))
+        seg = np.arange(S)
+        t0, t1 = np.zeros(S), np.ones(S)
+        g0, d0, _ = self._deficit(A, D, seg, t0, sign, 0.0, *scratch)
+        g1, d1, _ = self._deficit(A, D, seg, t1, sign, 0.0, *scratch)
+        best = np.maximum(g0, g1)
+        for _ in range(MAX_ROUNDS):
+            w = t1 - t0
+            K = self.local_curvature((A[seg, :2] + t0[:, None] * D[seg, :2]).T,
+                                     (w[:, None] * D[seg, :2]).T) * H2[seg] * w * w
+            ub = np.minimum(np.maximum(g0, g1) + K / 8.0,
+                            np.minimum(np.maximum(g0, g0 + d0 * w + K / 2.0),
+                                       np.maximum(g1, g1 - d1 * w + K / 2.0)))
+            keep = ub > best[seg] + REPORT_TOLERANCE
+            if not keep.any() or 2 * keep.sum() > MAX_PIECES:
+                break
+            seg, t0, t1, g0, g1, d0, d1 = (a[keep] for a in (seg, t0, t1, g0, g1, d0, d1))
+            tm = 0.5 * (t0 + t1)
+            gm, dm, _ = self._deficit(A, D, seg, tm, sign, 0.0, *scratch)
+            np.maximum.at(best, seg, gm)
+            seg = np.concatenate([seg, seg])
+            t0, t1 = np.concatenate([t0, tm]), np.concatenate([tm, t1])
+            g0, g1 = np.concatenate([g0, gm]), np.concatenate([gm, g1])
+            d0, d1 = np.concatenate([d0, dm]), np.concatenate([dm, d1])
+        return best
 
     # ---- the lattice and the box --------------------------------------------------------
     def lattice_heights(self, hx, hy):
