@@ -62,6 +62,9 @@ NS_PATH = 'path'
 NAMESPACES = (NS_TERRAIN, NS_BOUNDS, NS_THREATS, NS_COLLISION, NS_SAFETY, NS_LABELS,
               NS_START, NS_GOAL, NS_WAYPOINTS, NS_PATH)
 
+# The triangle budget: the mesh samples the terrain (hills or an elevation grid of any
+# size) on grid x grid vertices over the box, 2 (grid - 1)^2 triangles, so a raster of
+# millions of cells is drawn decimated and the message stays a few MB at most.
 TERRAIN_GRID = 60       # default vertices per side of the terrain mesh (60 x 60 at most)
 MAX_TERRAIN_GRID = 200  # 200 x 200 vertices: ~240 000 triangle corners, a 6 MB message
 

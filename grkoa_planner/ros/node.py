@@ -850,7 +850,8 @@ def _plain(value: Any) -> Any:
 
 # What the terrain's curvature bound depends on (Scenario.curvature_bound).
 _TERRAIN_FIELDS = ('hills_x', 'hills_y', 'hills_height', 'hills_spread_x', 'hills_spread_y',
-                   'bounds_min', 'bounds_max')
+                   'bounds_min', 'bounds_max', 'terrain_source', 'grid_file', 'grid_resolution',
+                   'grid_origin', 'grid_nodata', 'grid_offset', 'grid_canopy_file')
 
 
 def _keep_world_setup(old, new) -> None:

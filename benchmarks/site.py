@@ -1,0 +1,156 @@
+# Copyright 2026 grkoa_planner developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+Planning over kilometre-scale elevation rasters: set-up and plan time, feasibility, memory.
+
+    bash run.sh python -m benchmarks.site [--sites 1000:1,5000:5] [--plans 5] [--core 0]
+
+For each site (side in metres : cell in metres) a raster with ridges, valleys and rough
+ground is generated (benchmarks/make_site.py), saved as .npy with a parameters file beside
+it (three threat cylinders across the diagonal, clearance 10 m, ceiling 120 m above
+ground), and, in a fresh process pinned to one core:
+
+- load + prepare: ``Scenario.from_yaml`` (reading the raster, checking it, the box) and
+  the terrain's set-up that the first plan would otherwise pay (bilinear coefficients,
+  block pyramid), wall time;
+- plan: ``plan()`` in the pipeline's mode (corridors, GRKOA, refinement) for ``--plans``
+  seeds, and in the paper's mode (refine off, random seeding); median wall time;
+- feasibility: by ``check_path`` and by the stress suite's independent judge
+  (stress/feasibility.py, dense sampling every cell / 4 on its own bilinear surface), and
+  on how many paths the two agree;
+- peak RSS of that process (``ru_maxrss``).
+
+Prints one Markdown table. A benchmark, not a test: the machine is shared and noisy.
+"""
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+os.environ.setdefault('OMP_NUM_THREADS', '1')
+
+import numpy as np  # noqa: E402
+
+CLEARANCE, CEILING = 10.0, 120.0
+
+
+def write_site(folder: str, side: float, cell: float, seed: int = 3) -> str:
+    """Write the raster and its parameters file; return the file's path."""
+    from benchmarks.make_site import site_heights
+    Z = site_heights(side, side, cell, seed=seed)
+    np.save(os.path.join(folder, 'site.npy'), Z)
+
+    def ground(x, y):
+        j = min(int(x / cell), Z.shape[1] - 1)
+        i = min(int(y / cell), Z.shape[0] - 1)
+        return float(Z[max(i - 2, 0):i + 3, max(j - 2, 0):j + 3].max())
+    a, b = 0.05 * side, 0.95 * side
+    lines = [
+        '/**:', '  ros__parameters:', '    terrain.source: grid',
+        '    terrain.grid.file: site.npy', f'    terrain.grid.resolution: [{cell}, {cell}]',
+        f'    terrain.grid.origin: [{cell / 2}, {cell / 2}]',
+        f'    threats.x: [{0.35 * side}, {0.55 * side}, {0.7 * side}]',
+        f'    threats.y: [{0.4 * side}, {0.5 * side}, {0.75 * side}]',
+        f'    threats.radius: [{0.05 * side}, {0.04 * side}, {0.05 * side}]',
+        '    uav.diameter: 1.0', f'    uav.safety_margin: {0.02 * side}',
+        f'    uav.clearance: {CLEARANCE}', f'    uav.max_height_agl: {CEILING}',
+        f'    start: [{a}, {a}, {ground(a, a) + 40.0}]',
+        f'    goal: [{b}, {b}, {ground(b, b) + 40.0}]',
+    ]
+    path = os.path.join(folder, 'site.yaml')
+    with open(path, 'w') as fh:
+        fh.write('\n'.join(lines) + '\n')
+    return path
+
+
+def measure(path: str, plans: int, cell: float) -> dict:
+    """Run in a fresh process: time the set-up and the plans; judge every path."""
+    import resource
+    from grkoa_planner import plan, Scenario
+    from grkoa_planner.cost import check_path
+    from stress.feasibility import World
+    t0 = time.perf_counter()
+    sc = Scenario.from_yaml(path)
+    t = sc.terrain
+    t.proven_clear(np.zeros((1, 3)), np.zeros((1, 3)), 0.0)       # pyramid
+    t.height_gradient(0.0, 0.0)
+    t.clearance_extremes(np.zeros((1, 3)), np.ones((1, 3)))        # coefficients
+    setup = time.perf_counter() - t0
+    judge = World.from_file(path)
+    out = {'cells': int(t.Z.size), 'setup': setup}
+    for mode, kw in (('pipeline', {}), ('paper', {'refine': False, 'seeding': 'random'})):
+        times, ok_check, ok_judge, agree, lengths = [], 0, 0, 0, []
+        for seed in range(plans):
+            t1 = time.perf_counter()
+            r = plan(sc, seed=seed, **kw)
+            times.append(time.perf_counter() - t1)
+            lengths.append(r.length)
+            verdicts = (check_path(sc, r.path).feasible, judge.check(r.path, spacing=cell / 4).ok)
+            ok_check += verdicts[0]
+            ok_judge += verdicts[1]
+            agree += verdicts[0] == verdicts[1]
+        out[mode] = {'median': float(np.median(times)), 'check': ok_check, 'judge': ok_judge,
+                     'agree': agree, 'length': float(np.median(lengths)), 'n': plans}
+    out['rss_mb'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[1])
+    p.add_argument('--sites', default='1000:1,5000:5',
+                   help='comma-separated side:cell pairs in metres')
+    p.add_argument('--plans', type=int, default=5)
+    p.add_argument('--core', type=int, default=0)
+    p.add_argument('--child', nargs=3, metavar=('PATH', 'PLANS', 'CELL'),
+                   help=argparse.SUPPRESS)
+    a = p.parse_args(argv)
+    if a.child:
+        print(json.dumps(measure(a.child[0], int(a.child[1]), float(a.child[2]))))
+        return 0
+    print(f'# benchmarks.site on {platform.platform()}, {os.cpu_count()} cores '
+          f'(one pinned), Python {platform.python_version()}\n')
+    print('| site | cells | load + prepare s | mode | plan s (median) | feasible check_path '
+          '| feasible judge | verdicts agree | length m | peak RSS MB |')
+    print('|---|---|---|---|---|---|---|---|---|---|')
+    for item in a.sites.split(','):
+        side, cell = (float(v) for v in item.split(':'))
+        with tempfile.TemporaryDirectory() as folder:
+            path = write_site(folder, side, cell)
+            cmd = [sys.executable, '-m', 'benchmarks.site', '--child', path, str(a.plans),
+                   str(cell)]
+            if hasattr(os, 'sched_setaffinity'):
+                cmd = ['taskset', '-c', str(a.core)] + cmd
+            res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            if res.returncode:
+                print(f'| {side:g} m at {cell:g} m | failed: {res.stderr.strip()[-300:]} |')
+                continue
+            r = json.loads(res.stdout.strip().splitlines()[-1])
+        for mode in ('pipeline', 'paper'):
+            m = r[mode]
+            print(f'| {side / 1000:g} km at {cell:g} m | {r["cells"]} | {r["setup"]:.2f} | '
+                  f'{mode} | {m["median"]:.2f} | {m["check"]}/{m["n"]} | {m["judge"]}/{m["n"]} '
+                  f'| {m["agree"]}/{m["n"]} | {m["length"]:.0f} | {r["rss_mb"]:.0f} |')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
