@@ -77,9 +77,9 @@ def write_geotiff(path: str, Z: np.ndarray, cell: float, easting: float, northin
     import rasterio
     from rasterio.transform import from_origin
     top = northing + Z.shape[0] * cell
-    profile = dict(driver='GTiff', height=Z.shape[0], width=Z.shape[1], count=1,
-                   dtype=str(Z.dtype), crs=f'EPSG:{epsg}', compress='deflate',
-                   transform=from_origin(easting, top, cell, cell))
+    profile = {'driver': 'GTiff', 'height': Z.shape[0], 'width': Z.shape[1], 'count': 1,
+               'dtype': str(Z.dtype), 'crs': f'EPSG:{epsg}', 'compress': 'deflate',
+               'transform': from_origin(easting, top, cell, cell)}
     if nodata is not None:
         profile['nodata'] = nodata
     with rasterio.open(path, 'w', **profile) as ds:

@@ -1,4 +1,4 @@
-# Copyright 2026 grkoa_planner developers
+# Copyright 2026 grkoa_planner developers  # noqa: A005 (benchmarks.site, not site)
 #
 # Licensed under the Apache License, Version 2.0 (the "License");
 # you may not use this file except in compliance with the License.

@@ -18,9 +18,10 @@ An informed start: several distinct free-space corridors from a coarse graph sea
 A lattice of ``cells`` x ``cells`` columns (over the box's x-y extent) and ``layers``
 altitudes covers the box. A node is free when it is at least clearance + margin above the
 terrain (the terrain's ``lattice_heights``: for a grid the highest ground of the node's
-tile), under the ceiling if there is one, and farther than R_k + D + threat_margin from every threat axis; an edge of the
-26-neighbour lattice is kept when both its ends and its midpoint are free. Its weight is
-its length times one plus the threat band (ends and midpoint), as in the path cost.
+tile), under the ceiling if there is one, and farther than R_k + D + threat_margin from
+every threat axis; an edge of the 26-neighbour lattice is kept when both its ends and its
+midpoint are free. Its weight is its length times one plus the threat band (ends and
+midpoint), as in the path cost.
 Dijkstra's algorithm runs twice (scipy.sparse.csgraph), from the start's and the goal's
 lattice nodes; every node v then has the length ``d_s(v) + d_g(v)`` of the shortest path
 through it. Corridors are picked greedily by that length (the first is the shortest path):
@@ -240,7 +241,7 @@ def route_waypoints(cost: PathCost) -> int:
 
 
 def _simplify(P: np.ndarray, tol: float) -> np.ndarray:
-    """Indices of the vertices of P (p, 3) that Ramer-Douglas-Peucker keeps at ``tol``."""
+    """Return the vertices of P (p, 3) that Ramer-Douglas-Peucker keeps at ``tol``."""
     keep = np.zeros(len(P), dtype=bool)
     keep[[0, -1]] = True
     stack = [(0, len(P) - 1)]

@@ -280,7 +280,7 @@ class Scenario:
 
     @property
     def terrain(self) -> Terrain:
-        """The ground: hills or a grid, behind one interface (world/terrain.py)."""
+        """Return the ground: hills or a grid, behind one interface (world/terrain.py)."""
         return self._terrain
 
     def _check_lengths(self, group: str, fields: Tuple[str, ...]):
@@ -330,7 +330,7 @@ class Scenario:
     @cached_property
     def curvature_bound(self) -> float:
         """
-        The terrain's bound on |d^2 z / ds^2| over the box (``terrain.curvature_bound``).
+        Return the terrain's bound on |d^2 z / ds^2| over the box (its curvature_bound).
 
         For hills it is the costly set-up of a world (world/hills.py), cached here so that
         the node can hand it on to a scenario with the same terrain (ros/node.py).

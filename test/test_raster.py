@@ -32,8 +32,8 @@ from rasterio.transform import from_origin  # noqa: E402, I100 - after the impor
 
 def write_tif(path, Z, transform, crs='EPSG:32633', nodata=None, dtype='float32'):
     """Write Z (rows north first, as a GeoTIFF stores them)."""
-    profile = dict(driver='GTiff', height=Z.shape[0], width=Z.shape[1], count=1, dtype=dtype,
-                   crs=crs, transform=transform)
+    profile = {'driver': 'GTiff', 'height': Z.shape[0], 'width': Z.shape[1], 'count': 1,
+               'dtype': dtype, 'crs': crs, 'transform': transform}
     if nodata is not None:
         profile['nodata'] = nodata
     with rasterio.open(path, 'w', **profile) as ds:
@@ -157,8 +157,8 @@ def test_scenario_bounds_default_to_the_raster_and_must_lie_inside_it(tmp_path):
     Z[4, 7] = 80.0
     f = str(tmp_path / 'z.npy')
     np.save(f, Z)
-    kw = dict(terrain_source='grid', grid_file=f, grid_resolution=(5.0, 5.0),
-              grid_origin=(2.5, 2.5), start=(10.0, 10.0, 60.0), goal=(90.0, 40.0, 60.0))
+    kw = {'terrain_source': 'grid', 'grid_file': f, 'grid_resolution': (5.0, 5.0),
+          'grid_origin': (2.5, 2.5), 'start': (10.0, 10.0, 60.0), 'goal': (90.0, 40.0, 60.0)}
     sc = Scenario(**kw, max_height_agl=40.0)
     np.testing.assert_allclose(sc.bounds_min, [0.0, 0.0, 50.0])
     np.testing.assert_allclose(sc.bounds_max, [100.0, 50.0, 120.0])   # highest + ceiling

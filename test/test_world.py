@@ -28,7 +28,7 @@ COMPLEX = Scenario.from_yaml(config_path('complex_forest.yaml'))
 
 
 def dense_agl(terrain, A, B, n=20001):
-    """z - ground at n evenly spaced points of each segment A-B (S, 3): (S, n)."""
+    """Return z - ground at n even points of each segment A-B (S, 3): (S, n)."""
     t = np.linspace(0.0, 1.0, n)
     P = A[:, None] + t[None, :, None] * (B - A)[:, None]
     return P[..., 2] - terrain.height(P[..., 0], P[..., 1])

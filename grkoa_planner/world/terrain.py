@@ -86,7 +86,7 @@ class Terrain(ABC):
     @property
     @abstractmethod
     def curvature_bound(self) -> float:
-        """A bound on |d^2 z / ds^2| along horizontal lines inside cells/hills (margins)."""
+        """Return a bound on |d^2 z / ds^2| along horizontal lines (for margins)."""
 
     def path_curvature(self, P: np.ndarray) -> float:
         """
