@@ -63,8 +63,9 @@ PAPER_VERDICT_SPACING = 0.05
 # and this many open pieces at once; a piece still open is a violation (fail closed).
 MAX_ROUNDS = 60
 MAX_PIECES = 1 << 20
-# The least clearance and greatest height that segment_extremes reports: to this much.
-REPORT_TOLERANCE = 1e-6
+# The least clearance (and, with a ceiling, the greatest height) that segment_extremes
+# reports: to this much (the verdict itself is not affected).
+REPORT_TOLERANCE = 1e-3
 # Points per block of the fast height function.
 HEIGHT_CHUNK = 1024
 
@@ -255,9 +256,11 @@ class HillTerrain(Terrain):
         if ceiling > 0:
             ceiling_bad, w_ceiling = self._prove(A, B, -1.0, -float(ceiling), lo, hi)
         # The least clearance (and greatest height) to within REPORT_TOLERANCE: the same
-        # bounds, now pruning every piece that cannot beat the best point found.
+        # bounds, now pruning every piece that cannot beat the best point found. With no
+        # ceiling the greatest height is the greatest found.
         lo = -self._extreme(A, B, 1.0)
-        hi = self._extreme(A, B, -1.0)
+        if ceiling > 0:
+            hi = self._extreme(A, B, -1.0)
         return SegmentExtremes(min_clearance=lo, max_agl=hi, floor_bad=floor_bad,
                                ceiling_bad=ceiling_bad, floor_points=w_floor,
                                ceiling_points=w_ceiling)
