@@ -80,9 +80,10 @@ def terrain_deficits(terrain, Q, dQ, h2, seg_len, clearance, spacing, kappa, poi
     A segment that this does not prove is split into ceil(length / spacing) equal pieces,
     and f is evaluated at their inner points too, each with its piece's margin; the ends
     take the larger margin of their two segments. Start and goal (validated on their own)
-    have margin 0. ``local_kappa`` (flat segment indices (U,) -> bounds (U,)), if given,
-    replaces kappa on the segments that kappa cannot prove clear: a tighter bound near them
-    alone (world/hills.py), so a narrow hill far away costs nothing here.
+    have margin 0. ``local_kappa(idx, room)`` (flat segment indices (U,) and the margin
+    each can afford, -max(f_a, f_b) (U,) -> bounds (U,)), if given, replaces kappa on the
+    segments that kappa cannot prove clear: a tighter bound near them alone
+    (world/hills.py), so a narrow hill far away costs nothing here.
 
     Inputs: ``terrain`` maps points XY (2, ...) to heights (...); Q (3, N, M) the
     samples' x, y, z; dQ (3, N, M-1) the segment steps; h2 and
@@ -99,8 +100,8 @@ def terrain_deficits(terrain, Q, dQ, h2, seg_len, clearance, spacing, kappa, poi
     worst += m_full
     unsafe = np.flatnonzero(worst > 0)                                  # (U,) flat
     if local_kappa is not None and unsafe.size:
-        m_full.ravel()[unsafe] = h2.ravel()[unsafe] * (local_kappa(unsafe) / 8.0)
         ends = np.maximum(f[:, :-1], f[:, 1:]).ravel()[unsafe]
+        m_full.ravel()[unsafe] = h2.ravel()[unsafe] * (local_kappa(unsafe, -ends) / 8.0)
         unsafe = unsafe[ends + m_full.ravel()[unsafe] > 0]
     p = np.maximum(np.ceil(seg_len.ravel()[unsafe] / spacing), 1.0)     # (U,) pieces
     m_seg = m_full.copy()

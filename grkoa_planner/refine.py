@@ -104,7 +104,7 @@ class SmoothObjective:
         self._ceiling = (s.max_height_agl - min(self.terrain_margin,
                                                 0.25 * (s.max_height_agl - s.clearance))
                          if s.max_height_agl > 0 else None)
-        self._terrain = s.terrain
+        self._gradient = s.terrain.gradient_function()
         # Every threat the cost sees: the explicit cylinders, then the hills' own.
         self._Cx = s.effective_threats_x[:, None]                  # (Kt, 1)
         self._Cy = s.effective_threats_y[:, None]                  # (Kt, 1)
@@ -120,7 +120,7 @@ class SmoothObjective:
     # ---- pieces -------------------------------------------------------------------------
     def _terrain_grad(self, P):
         """Terrain height and its x, y gradient at points P (p, 3): (p,), (p,), (p,)."""
-        return self._terrain.height_gradient(P[:, 0], P[:, 1])
+        return self._gradient(P[:, 0], P[:, 1])
 
     def value_and_grad(self, w: np.ndarray):
         """J_s(w) and dJ_s/dw for one decision vector w (3n,)."""

@@ -66,6 +66,8 @@ MAX_PIECES = 1 << 20
 # The least clearance (and, with a ceiling, the greatest height) that segment_extremes
 # reports: to this much (the verdict itself is not affected).
 REPORT_TOLERANCE = 1e-3
+# Cells per side of the coarse curvature map of the objective's local margins.
+MAP_CELLS = 64
 # Points per block of the fast height function.
 HEIGHT_CHUNK = 1024
 
@@ -81,6 +83,7 @@ class HillTerrain(Terrain):
         self.bounds_min = np.asarray(bounds_min, dtype=float)
         self.bounds_max = np.asarray(bounds_max, dtype=float)
         self._curvature = None
+        self._map = None
         smin = np.minimum(spread_x, spread_y)
         self._weight = height / smin ** 2                               # (Kh,) h c
         self._smin = smin
@@ -113,6 +116,27 @@ class HillTerrain(Terrain):
         g = np.exp(-(u * u) - v * v)                                   # (..., Kh)
         return (g @ self.h, (g * u) @ (-2.0 * self.h / self.sx),
                 (g * v) @ (-2.0 * self.h / self.sy))
+
+    def gradient_function(self):
+        """
+        Return the product form of heights and gradients (the refinement's hot loop).
+
+        Each hill's exponent is linear in (x^2, x, y^2, y, 1), and its x-derivative is
+        -2 a (x - x0) times the hill: so heights and both gradients are two small matrix
+        products, (p, 5) @ (5, Kh) and (p, Kh) @ (Kh, 5). Faster than height_gradient, but
+        it loses digits for a narrow hill far from the origin: for proposals, not verdicts.
+        """
+        ax, ay = 1.0 / self.sx ** 2, 1.0 / self.sy ** 2
+        hx, hy, hh = self.x, self.y, self.h
+        expo = np.stack([-ax, 2 * ax * hx, -ay, 2 * ay * hy,
+                         -(ax * hx ** 2 + ay * hy ** 2)])                  # (5, Kh)
+        moments = np.stack([hh, hh * ax, hh * ax * hx, hh * ay, hh * ay * hy], axis=1)
+
+        def gradient(x, y):
+            F = np.stack([x * x, x, y * y, y, np.ones_like(x)], axis=1)  # (p, 5)
+            S = np.exp(F @ expo) @ moments                             # (p, 5)
+            return S[:, 0], 2.0 * (S[:, 2] - x * S[:, 1]), 2.0 * (S[:, 4] - y * S[:, 3])
+        return gradient
 
     def height_function(self):
         """Return the product form of the heights, with its own buffers (_HillHeights)."""
@@ -235,13 +259,83 @@ class HillTerrain(Terrain):
         return f, rows, fi
 
     def _local_for(self, Q, dQ):
+        """
+        The objective's local bound: the coarse map first, each hill only where needed.
+
+        ``map_curvature`` (four look-ups a segment) proves most segments; the ones it
+        cannot, with room for a margin, get ``local_curvature`` (each hill's distance).
+        """
         M = Q.shape[2]
 
-        def local(idx):
+        def local(idx, room):
             row = idx // (M - 1)
-            return self.local_curvature(Q[:2].reshape(2, -1)[:, idx + row],
-                                        dQ[:2].reshape(2, -1)[:, idx])
+            A = Q[:2].reshape(2, -1)[:, idx + row]
+            D = dQ[:2].reshape(2, -1)[:, idx]
+            k = self.map_curvature(A, D)
+            h2 = D[0] * D[0] + D[1] * D[1]
+            need = (room > 0) & (h2 * (k / 8.0) > room)
+            if need.any():
+                k[need] = self.local_curvature(A[:, need], D[:, need])
+            return k
         return local
+
+    def map_curvature(self, A: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """
+        Bound on |d^2 z / ds^2| along segments A + t D (2, S), from a coarse map: (S,).
+
+        The box is cut into MAP_CELLS x MAP_CELLS cells, each holding the lattice bound of
+        curvature_bound over that cell (every hill at its nearest possible distance); a
+        pyramid of block maxima gives the bound over a segment's bounding box in four
+        look-ups. Looser than local_curvature, far cheaper; still an upper bound.
+        """
+        if self._map is None:
+            self._map = self._build_map()
+        levels, (ox, oy, cx, cy) = self._map
+        j = []
+        for a, (o, c) in enumerate(((ox, cx), (oy, cy))):
+            lo = np.minimum(A[a], A[a] + D[a])
+            hi = np.maximum(A[a], A[a] + D[a])
+            j.append((np.clip(np.floor((lo - o) / c), 0, MAP_CELLS - 1).astype(np.intp),
+                      np.clip(np.floor((hi - o) / c), 0, MAP_CELLS - 1).astype(np.intp)))
+        (x0, x1), (y0, y1) = j
+        span = np.maximum(x1 - x0, y1 - y0)
+        level = np.zeros(span.shape, dtype=np.intp)
+        while np.any((1 << level) < span):
+            level += (1 << level) < span
+        out = np.empty(span.shape)
+        for k in np.unique(level):
+            m = level == k
+            L = levels[k]
+            a0, a1 = x0[m] >> k, np.minimum(x1[m] >> k, L.shape[1] - 1)
+            b0, b1 = y0[m] >> k, np.minimum(y1[m] >> k, L.shape[0] - 1)
+            out[m] = np.maximum(np.maximum(L[b0, a0], L[b0, a1]),
+                                np.maximum(L[b1, a0], L[b1, a1]))
+        return out
+
+    def _build_map(self):
+        lo, hi = self.bounds_min, self.bounds_max
+        cx, cy = (hi[0] - lo[0]) / MAP_CELLS, (hi[1] - lo[1]) / MAP_CELLS
+        X, Y = np.meshgrid(lo[0] + (np.arange(MAP_CELLS) + 0.5) * cx,
+                           lo[1] + (np.arange(MAP_CELLS) + 0.5) * cy)    # rows = y
+        cell = np.zeros(X.shape)
+        half = 0.5 * float(np.hypot(cx, cy))
+        for a in range(0, self.n_hills, 64):
+            k = slice(a, a + 64)
+            r = np.sqrt(((X[..., None] - self.x[k]) / self.sx[k]) ** 2
+                        + ((Y[..., None] - self.y[k]) / self.sy[k]) ** 2)
+            r = np.maximum(r - half / self._smin[k], 0.0)                # nearest in it
+            cell += _psi_envelope(r) @ self._weight[k]
+        levels = [cell]
+        while max(cell.shape) > 1:
+            h, w = cell.shape
+            if h % 2 or w % 2:
+                pad = np.zeros((h + h % 2, w + w % 2))
+                pad[:h, :w] = cell
+                cell = pad
+            cell = np.maximum(np.maximum(cell[0::2, 0::2], cell[0::2, 1::2]),
+                              np.maximum(cell[1::2, 0::2], cell[1::2, 1::2]))
+            levels.append(cell)
+        return levels, (lo[0], lo[1], cx, cy)
 
     # ---- the verdict --------------------------------------------------------------------
     def segment_extremes(self, A, B, floor, ceiling=0.0) -> SegmentExtremes:
