@@ -260,7 +260,7 @@ class HillTerrain(Terrain):
 
     def _local_for(self, Q, dQ):
         """
-        The objective's local bound: the coarse map first, each hill only where needed.
+        Return the objective's local bound: the coarse map first, each hill if needed.
 
         ``map_curvature`` (four look-ups a segment) proves most segments; the ones it
         cannot, with room for a margin, get ``local_curvature`` (each hill's distance).
