@@ -33,7 +33,14 @@ ground), and, in a fresh process pinned to one core:
   on how many paths the two agree;
 - peak RSS of that process (``ru_maxrss``).
 
-Prints one Markdown table. A benchmark, not a test: the machine is shared and noisy.
+With ``--ompl`` (the ``bench`` extra: ompl 2.0.1), OMPL's Informed RRT* solves the same
+problems at the pipeline's median wall time: the same box, the same validity (clearance
+and ceiling over the same bilinear surface by ``segment_extremes``, threat cylinders
+exactly) and the same objective, length + w_T x the threat band, as a
+``MultiOptimizationObjective`` (path length + a state-cost integral). Both sides' paths are
+then scored by one function, ``polyline_cost``, and judged by ``check_path``.
+
+Prints Markdown tables. A benchmark, not a test: the machine is shared and noisy.
 """
 
 import argparse
@@ -82,7 +89,92 @@ def write_site(folder: str, side: float, cell: float, seed: int = 3) -> str:
     return path
 
 
-def measure(path: str, plans: int, cell: float) -> dict:
+def polyline_cost(sc, P: np.ndarray, threat_weight: float = 1.0) -> float:
+    """L + w_T T of a polyline (M, 3): T is the threat band at each segment's exact distance."""
+    from grkoa_planner.cost import segment_axis_distance
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    if not sc.n_effective_threats:
+        return float(seg.sum())
+    d = segment_axis_distance(P[:-1, :2], P[1:, :2], np.stack(
+        [sc.effective_threats_x, sc.effective_threats_y], axis=-1))        # (Kt, M-1)
+    reach = (sc.effective_threats_radius + sc.uav_diameter)[:, None]
+    band = np.clip(reach + sc.safety_margin - d, 0.0, sc.safety_margin)
+    return float(seg.sum() + threat_weight * (band * seg).sum())
+
+
+def ompl_runs(sc, limit: float, seeds: int) -> dict:
+    """Informed RRT* at ``limit`` s per run: median cost, length, feasible count."""
+    from ompl import base as ob, geometric as og, util as ou
+    from grkoa_planner.cost import check_path, segment_axis_distance
+    ou.setLogLevel(ou.LOG_ERROR)
+    t = sc.terrain
+    axes = np.stack([sc.threats_x, sc.threats_y], axis=-1)
+    reach = sc.threats_radius + sc.uav_diameter
+
+    def point_ok(x, y, z):
+        g = float(t.height(x, y))
+        return (sc.clearance <= z - g <= (sc.max_height_agl or np.inf)
+                and bool(np.all(np.hypot(x - axes[:, 0], y - axes[:, 1]) > reach)))
+
+    class Motion(ob.MotionValidator):
+        def checkMotion(self, s1, s2):  # noqa: N802 - OMPL's name
+            a, b = np.array([[s1[0], s1[1], s1[2]]]), np.array([[s2[0], s2[1], s2[2]]])
+            if len(axes) and np.any(segment_axis_distance(a[:, :2], b[:, :2], axes)[:, 0]
+                                    <= reach):
+                return False
+            e = t.segment_extremes(a, b, sc.clearance, sc.max_height_agl)
+            return not (e.floor_bad[0] or e.ceiling_bad[0])
+
+    class Band(ob.StateCostIntegralObjective):
+        def __init__(self, si):
+            super().__init__(si, True)
+
+        def stateCost(self, s):  # noqa: N802 - OMPL's name
+            d = np.hypot(s[0] - sc.threats_x, s[1] - sc.threats_y)
+            return ob.Cost(float(np.clip(reach + sc.safety_margin - d, 0.0,
+                                         sc.safety_margin).sum()))
+    space = ob.RealVectorStateSpace(3)
+    bounds = ob.RealVectorBounds(3)
+    for j in range(3):
+        bounds.setLow(j, float(sc.bounds_min[j]))
+        bounds.setHigh(j, float(sc.bounds_max[j]))
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda s: point_ok(s[0], s[1], s[2]))
+    mv = Motion(si)
+    si.setMotionValidator(mv)
+    si.setup()
+    start, goal = si.allocState(), si.allocState()
+    for j in range(3):
+        start[j], goal[j] = float(sc.start[j]), float(sc.goal[j])
+    costs, lengths, ok = [], [], 0
+    for seed in range(seeds):
+        ou.RNG.setSeed(seed + 1)
+        objective = ob.MultiOptimizationObjective(si)
+        objective.addObjective(ob.PathLengthOptimizationObjective(si), 1.0)
+        band = Band(si)
+        objective.addObjective(band, 1.0)                      # w_T = 1 (cost.threat_weight)
+        pdef = ob.ProblemDefinition(si)
+        pdef.setStartAndGoalStates(start, goal)
+        pdef.setOptimizationObjective(objective)
+        planner = og.InformedRRTstar(si)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        planner.solve(limit)
+        if not pdef.hasExactSolution():
+            costs.append(np.inf)
+            lengths.append(np.inf)
+            continue
+        P = np.array([[s[0], s[1], s[2]] for s in pdef.getSolutionPath().getStates()])
+        feasible = check_path(sc, P).feasible
+        ok += feasible
+        costs.append(polyline_cost(sc, P) if feasible else np.inf)
+        lengths.append(float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()))
+    return {'cost': float(np.median(costs)), 'length': float(np.median(lengths)), 'ok': ok,
+            'n': seeds, 'limit': limit}
+
+
+def measure(path: str, plans: int, cell: float, ompl: bool = False) -> dict:
     """Run in a fresh process: time the set-up and the plans; judge every path."""
     import resource
     from grkoa_planner import plan, Scenario
@@ -98,19 +190,23 @@ def measure(path: str, plans: int, cell: float) -> dict:
     judge = World.from_file(path)
     out = {'cells': int(t.Z.size), 'setup': setup}
     for mode, kw in (('pipeline', {}), ('paper', {'refine': False, 'seeding': 'random'})):
-        times, ok_check, ok_judge, agree, lengths = [], 0, 0, 0, []
+        times, ok_check, ok_judge, agree, lengths, costs = [], 0, 0, 0, [], []
         for seed in range(plans):
             t1 = time.perf_counter()
             r = plan(sc, seed=seed, **kw)
             times.append(time.perf_counter() - t1)
             lengths.append(r.length)
+            costs.append(polyline_cost(sc, r.path) if r.feasible else np.inf)
             verdicts = (check_path(sc, r.path).feasible, judge.check(r.path, spacing=cell / 4).ok)
             ok_check += verdicts[0]
             ok_judge += verdicts[1]
             agree += verdicts[0] == verdicts[1]
         out[mode] = {'median': float(np.median(times)), 'check': ok_check, 'judge': ok_judge,
-                     'agree': agree, 'length': float(np.median(lengths)), 'n': plans}
+                     'agree': agree, 'length': float(np.median(lengths)), 'n': plans,
+                     'cost': float(np.median(costs))}
     out['rss_mb'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    if ompl:
+        out['ompl'] = ompl_runs(sc, out['pipeline']['median'], plans)
     return out
 
 
@@ -120,23 +216,27 @@ def main(argv=None) -> int:
                    help='comma-separated side:cell pairs in metres')
     p.add_argument('--plans', type=int, default=5)
     p.add_argument('--core', type=int, default=0)
-    p.add_argument('--child', nargs=3, metavar=('PATH', 'PLANS', 'CELL'),
+    p.add_argument('--ompl', action='store_true',
+                   help="also OMPL's Informed RRT* at the pipeline's median wall time")
+    p.add_argument('--child', nargs=4, metavar=('PATH', 'PLANS', 'CELL', 'OMPL'),
                    help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.child:
-        print(json.dumps(measure(a.child[0], int(a.child[1]), float(a.child[2]))))
-        return 0
+        print(json.dumps(measure(a.child[0], int(a.child[1]), float(a.child[2]),
+                                 a.child[3] == '1')), flush=True)
+        os._exit(0)             # skip interpreter teardown (nanobind's leak report)
     print(f'# benchmarks.site on {platform.platform()}, {os.cpu_count()} cores '
           f'(one pinned), Python {platform.python_version()}\n')
     print('| site | cells | load + prepare s | mode | plan s (median) | feasible check_path '
           '| feasible judge | verdicts agree | length m | peak RSS MB |')
     print('|---|---|---|---|---|---|---|---|---|---|')
+    rows = []
     for item in a.sites.split(','):
         side, cell = (float(v) for v in item.split(':'))
         with tempfile.TemporaryDirectory() as folder:
             path = write_site(folder, side, cell)
             cmd = [sys.executable, '-m', 'benchmarks.site', '--child', path, str(a.plans),
-                   str(cell)]
+                   str(cell), '1' if a.ompl else '0']
             if hasattr(os, 'sched_setaffinity'):
                 cmd = ['taskset', '-c', str(a.core)] + cmd
             res = subprocess.run(cmd, capture_output=True, text=True, check=False)
@@ -144,11 +244,22 @@ def main(argv=None) -> int:
                 print(f'| {side:g} m at {cell:g} m | failed: {res.stderr.strip()[-300:]} |')
                 continue
             r = json.loads(res.stdout.strip().splitlines()[-1])
+            rows.append((side, cell, r))
         for mode in ('pipeline', 'paper'):
             m = r[mode]
             print(f'| {side / 1000:g} km at {cell:g} m | {r["cells"]} | {r["setup"]:.2f} | '
                   f'{mode} | {m["median"]:.2f} | {m["check"]}/{m["n"]} | {m["judge"]}/{m["n"]} '
                   f'| {m["agree"]}/{m["n"]} | {m["length"]:.0f} | {r["rss_mb"]:.0f} |')
+    if a.ompl:
+        print('\n| site | planner | wall s per run | feasible (check_path) | cost L + w_T T '
+              '(median) | length m (median) |')
+        print('|---|---|---|---|---|---|')
+        for side, cell, r in rows:
+            m, o = r['pipeline'], r['ompl']
+            print(f'| {side / 1000:g} km at {cell:g} m | grkoa pipeline | {m["median"]:.2f} | '
+                  f'{m["check"]}/{m["n"]} | {m["cost"]:.0f} | {m["length"]:.0f} |')
+            print(f'| {side / 1000:g} km at {cell:g} m | Informed RRT* | {o["limit"]:.2f} | '
+                  f'{o["ok"]}/{o["n"]} | {o["cost"]:.0f} | {o["length"]:.0f} |')
     return 0
 
 
