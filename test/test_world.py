@@ -276,3 +276,18 @@ def _reason(check):
                    feasible=False, history=np.zeros(1), evaluations=0, seconds=0.0,
                    check=check)
     return r.reason
+
+
+def test_grid_block_bounds_never_prove_a_violated_segment():
+    """The objective's prefilter (a pyramid of block bounds) is sound, and proves some."""
+    rng = np.random.default_rng(9)
+    Z = np.cumsum(np.cumsum(rng.normal(0, 1, (120, 150)), axis=0), axis=1) * 0.05
+    g = GridTerrain(Z, (0.0, 0.0), (2.0, 2.0))
+    S = 4000
+    A = np.stack([rng.uniform(0, 298, S), rng.uniform(0, 238, S), rng.uniform(-20, 60, S)], 1)
+    B = A + rng.normal(0, [8.0, 8.0, 3.0], (S, 3))
+    np.clip(B[:, :2], 0, [298, 238], out=B[:, :2])
+    ok = g.proven_clear(A, B, 2.0, 30.0)
+    lo, _, hi, _ = g.clearance_extremes(A, B)
+    assert ok.sum() > 100
+    assert not np.any(ok & ((lo < 2.0) | (hi > 30.0)))

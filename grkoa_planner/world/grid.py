@@ -379,9 +379,15 @@ class GridTerrain(Terrain):
 
 
 def _pyramid(Z: np.ndarray):
-    """Block minima and maxima of the patches' corners, level k blocks of 2^k x 2^k patches."""
+    """
+    Block minima and maxima of the patches' corners, level k blocks of 2^k x 2^k patches.
+
+    Held as float32 rounded outwards (maxima up, minima down): still bounds, at half the
+    memory (a third of the raster's own for both pyramids).
+    """
     mx = np.maximum(np.maximum(Z[:-1, :-1], Z[:-1, 1:]), np.maximum(Z[1:, :-1], Z[1:, 1:]))
     mn = np.minimum(np.minimum(Z[:-1, :-1], Z[:-1, 1:]), np.minimum(Z[1:, :-1], Z[1:, 1:]))
+    mx, mn = _outward(mx, np.inf), _outward(mn, -np.inf)
     maxs, mins = [mx], [mn]
     while max(mx.shape) > 1:
         mx, mn = _halve(mx, np.maximum, -np.inf), _halve(mn, np.minimum, np.inf)
@@ -394,7 +400,15 @@ def _halve(a: np.ndarray, fn, pad: float) -> np.ndarray:
     """Reduce 2 x 2 blocks with fn (odd sizes padded with ``pad``)."""
     h, w = a.shape
     if h % 2 or w % 2:
-        b = np.full((h + h % 2, w + w % 2), pad)
+        b = np.full((h + h % 2, w + w % 2), pad, dtype=a.dtype)
         b[:h, :w] = a
         a = b
     return fn(fn(a[0::2, 0::2], a[0::2, 1::2]), fn(a[1::2, 0::2], a[1::2, 1::2]))
+
+
+def _outward(a: np.ndarray, direction: float) -> np.ndarray:
+    """Return a as float32, each value rounded towards ``direction`` where it was not exact."""
+    b = a.astype(np.float32)
+    off = (b < a) if direction > 0 else (b > a)
+    b[off] = np.nextafter(b[off], np.float32(direction))
+    return b
