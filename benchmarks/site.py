@@ -190,11 +190,12 @@ def measure(path: str, plans: int, cell: float, ompl: bool = False) -> dict:
     judge = World.from_file(path)
     out = {'cells': int(t.Z.size), 'setup': setup}
     for mode, kw in (('pipeline', {}), ('paper', {'refine': False, 'seeding': 'random'})):
-        times, ok_check, ok_judge, agree, lengths, costs = [], 0, 0, 0, [], []
+        times, cpu, ok_check, ok_judge, agree, lengths, costs = [], [], 0, 0, 0, [], []
         for seed in range(plans):
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             r = plan(sc, seed=seed, **kw)
             times.append(time.perf_counter() - t1)
+            cpu.append(time.process_time() - c1)
             lengths.append(r.length)
             costs.append(polyline_cost(sc, r.path) if r.feasible else np.inf)
             verdicts = (check_path(sc, r.path).feasible, judge.check(r.path, spacing=cell / 4).ok)
@@ -203,7 +204,7 @@ def measure(path: str, plans: int, cell: float, ompl: bool = False) -> dict:
             agree += verdicts[0] == verdicts[1]
         out[mode] = {'median': float(np.median(times)), 'check': ok_check, 'judge': ok_judge,
                      'agree': agree, 'length': float(np.median(lengths)), 'n': plans,
-                     'cost': float(np.median(costs))}
+                     'cost': float(np.median(costs)), 'cpu': float(np.median(cpu))}
     out['rss_mb'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     if ompl:
         out['ompl'] = ompl_runs(sc, out['pipeline']['median'], plans)
@@ -227,9 +228,9 @@ def main(argv=None) -> int:
         os._exit(0)             # skip interpreter teardown (nanobind's leak report)
     print(f'# benchmarks.site on {platform.platform()}, {os.cpu_count()} cores '
           f'(one pinned), Python {platform.python_version()}\n')
-    print('| site | cells | load + prepare s | mode | plan s (median) | feasible check_path '
-          '| feasible judge | verdicts agree | length m | peak RSS MB |')
-    print('|---|---|---|---|---|---|---|---|---|---|')
+    print('| site | cells | load + prepare s | mode | plan s (median) | plan CPU s (median) '
+          '| feasible check_path | feasible judge | verdicts agree | length m | peak RSS MB |')
+    print('|---|---|---|---|---|---|---|---|---|---|---|')
     rows = []
     for item in a.sites.split(','):
         side, cell = (float(v) for v in item.split(':'))
@@ -248,7 +249,8 @@ def main(argv=None) -> int:
         for mode in ('pipeline', 'paper'):
             m = r[mode]
             print(f'| {side / 1000:g} km at {cell:g} m | {r["cells"]} | {r["setup"]:.2f} | '
-                  f'{mode} | {m["median"]:.2f} | {m["check"]}/{m["n"]} | {m["judge"]}/{m["n"]} '
+                  f'{mode} | {m["median"]:.2f} | {m["cpu"]:.2f} | {m["check"]}/{m["n"]} '
+                  f'| {m["judge"]}/{m["n"]} '
                   f'| {m["agree"]}/{m["n"]} | {m["length"]:.0f} | {r["rss_mb"]:.0f} |')
     if a.ompl:
         print('\n| site | planner | wall s per run | feasible (check_path) | cost L + w_T T '
