@@ -281,13 +281,15 @@ class PathCheck:
 
 
 def check_path(scenario: Scenario, path: np.ndarray,
-               spacing: float = None) -> PathCheck:
+               spacing: float = None, report: bool = True) -> PathCheck:
     """
     Check a polyline (M, 3) against terrain, threats and bounds, segments included.
 
     Terrain: ``scenario.terrain.segment_extremes`` holds clearance >= uav.clearance and,
     with a ceiling, height above ground <= uav.max_height_agl on every point of every
-    segment (``spacing`` is not used any more: no check points are sampled).
+    segment (``spacing`` is not used any more: no check points are sampled). With
+    ``report`` False the verdict is the same, but ``min_clearance`` and ``max_agl`` may be
+    the extremes found on the way rather than searched out (cheaper, for screening).
     Threats (horizontal distance from each axis to each segment) and bounds are exact.
     A non-finite number anywhere (a path point, a bound) proves nothing: it fails.
     """
@@ -297,7 +299,7 @@ def check_path(scenario: Scenario, path: np.ndarray,
     if not np.all(np.isfinite(P)):
         return PathCheck(False, P[~np.isfinite(P).all(axis=1)], (), (), -np.inf, 0.0)
     ext = scenario.terrain.segment_extremes(P[:-1], P[1:], scenario.clearance,
-                                            scenario.max_height_agl)
+                                            scenario.max_height_agl, report=report)
     terrain_points, ceiling_points = ext.floor_points, ext.ceiling_points
     # A spline on the box faces may leave it by a rounding error; that is not a violation.
     out = np.flatnonzero(np.any((P < scenario.bounds_min - BOUNDS_TOLERANCE)

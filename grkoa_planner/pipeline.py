@@ -131,7 +131,8 @@ def corridor_seeds(cost: PathCost, population: int, seed: int):
 def verdict(cost: PathCost, x):
     """Return (cost, feasible) of x: the objective and check_path must both find it clear."""
     t = cost.terms(np.asarray(x)[None])
-    ok = bool(t.violations[0] == 0) and check_path(cost.scenario, cost.path(x)).feasible
+    ok = bool(t.violations[0] == 0) and check_path(cost.scenario, cost.path(x),
+                                                   report=False).feasible
     return float(t.cost[0]), ok
 
 

@@ -161,7 +161,7 @@ class GridTerrain(Terrain):
         return float(np.abs(e).max()) / (self.dx * self.dy)
 
     # ---- the exact segment check --------------------------------------------------------
-    def segment_extremes(self, A, B, floor, ceiling=0.0) -> SegmentExtremes:
+    def segment_extremes(self, A, B, floor, ceiling=0.0, report=True) -> SegmentExtremes:
         """Exact least clearance and greatest height above ground along segments A-B."""
         A = np.asarray(A, dtype=float).reshape(-1, 3)
         B = np.asarray(B, dtype=float).reshape(-1, 3)

@@ -338,7 +338,7 @@ class HillTerrain(Terrain):
         return levels, (lo[0], lo[1], cx, cy)
 
     # ---- the verdict --------------------------------------------------------------------
-    def segment_extremes(self, A, B, floor, ceiling=0.0) -> SegmentExtremes:
+    def segment_extremes(self, A, B, floor, ceiling=0.0, report=True) -> SegmentExtremes:
         """Prove every point of segments A-B (S, 3) clear, by bisection (module doc)."""
         A = np.asarray(A, dtype=float)
         B = np.asarray(B, dtype=float)
@@ -352,9 +352,10 @@ class HillTerrain(Terrain):
         # The least clearance (and greatest height) to within REPORT_TOLERANCE: the same
         # bounds, now pruning every piece that cannot beat the best point found. With no
         # ceiling the greatest height is the greatest found.
-        lo = -self._extreme(A, B, 1.0)
-        if ceiling > 0:
-            hi = self._extreme(A, B, -1.0)
+        if report:
+            lo = -self._extreme(A, B, 1.0)
+            if ceiling > 0:
+                hi = self._extreme(A, B, -1.0)
         return SegmentExtremes(min_clearance=lo, max_agl=hi, floor_bad=floor_bad,
                                ceiling_bad=ceiling_bad, floor_points=w_floor,
                                ceiling_points=w_ceiling)

@@ -107,8 +107,13 @@ class Terrain(ABC):
 
     @abstractmethod
     def segment_extremes(self, A: np.ndarray, B: np.ndarray, floor: float,
-                         ceiling: float = 0.0) -> SegmentExtremes:
-        """Check every point of segments A-B (S, 3): clearance >= floor, AGL <= ceiling."""
+                         ceiling: float = 0.0, report: bool = True) -> SegmentExtremes:
+        """
+        Check every point of segments A-B (S, 3): clearance >= floor, AGL <= ceiling.
+
+        ``report`` False: the verdicts alone (a kind may then report the extremes it
+        happened to find rather than search them out).
+        """
 
     @abstractmethod
     def cost_deficits(self, heights, Q, dQ, h2, seg_len, floor, spacing, ceiling=0.0,
