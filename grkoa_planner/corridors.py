@@ -17,9 +17,11 @@ An informed start: several distinct free-space corridors from a coarse graph sea
 
 A lattice of ``cells`` x ``cells`` columns (over the box's x-y extent) and ``layers``
 altitudes covers the box. A node is free when it is at least clearance + margin above the
-terrain and farther than R_k + D + threat_margin from every threat axis; an edge of the
-26-neighbour lattice is kept when both its ends and its midpoint are free. Its weight is
-its length times one plus the threat band (ends and midpoint), as in the path cost.
+terrain (the terrain's ``lattice_heights``: for a grid the highest ground of the node's
+tile), under the ceiling if there is one, and farther than R_k + D + threat_margin from
+every threat axis; an edge of the 26-neighbour lattice is kept when both its ends and its
+midpoint are free. Its weight is its length times one plus the threat band (ends and
+midpoint), as in the path cost.
 Dijkstra's algorithm runs twice (scipy.sparse.csgraph), from the start's and the goal's
 lattice nodes; every node v then has the length ``d_s(v) + d_g(v)`` of the shortest path
 through it. Corridors are picked greedily by that length (the first is the shortest path):
@@ -87,7 +89,9 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
     hx = np.linspace(lo[0], hi[0], 2 * nx - 1)
     hy = np.linspace(lo[1], hi[1], 2 * ny - 1)
     HX, HY = np.meshgrid(hx, hy, indexing='ij')
-    ground = s.terrain_height(HX, HY) + s.clearance + margin          # (2nx-1, 2ny-1)
+    # The ground the lattice must clear (world/: for a grid the highest on each tile).
+    high, low = s.terrain.lattice_heights(hx, hy)                    # (2nx-1, 2ny-1) x 2
+    ground = high + s.clearance + margin
     band = np.zeros(HX.shape)                                        # threat-band cost
     if s.n_effective_threats:
         dd = np.hypot(HX[..., None] - s.effective_threats_x,
@@ -104,8 +108,12 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
         frac = (np.arange(nz) / (nz - 1)) ** 2
         Z = g[..., None] + (hi[2] - g)[..., None] * frac             # (nx, ny, nz)
         free = (Z <= hi[2]) & ~blocked2[::2, ::2][..., None]
+        if s.max_height_agl > 0:                 # and stay under the ceiling
+            free &= Z <= (low[::2, ::2] + s.max_height_agl - margin)[..., None]
     else:
         zfree = zs[None, None, :] >= ground[..., None]               # (2nx-1, 2ny-1, nz)
+        if s.max_height_agl > 0:                 # and stay under the ceiling
+            zfree &= zs[None, None, :] <= (low + s.max_height_agl - margin)[..., None]
         zfree &= ~blocked2[..., None]
         free = zfree[::2, ::2]                                       # (nx, ny, nz)
     idx = np.arange(nx * ny * nz).reshape(nx, ny, nz)
@@ -233,3 +241,58 @@ def corridor_waypoints(cost: PathCost, corridor: Corridor) -> np.ndarray:
     off = np.outer(traj.B[:, 0], cost.start) + np.outer(traj.B[:, -1], cost.goal)
     W, *_ = np.linalg.lstsq(Bi, Qc - off, rcond=None)
     return np.minimum(np.maximum(W.ravel(), cost.lb), cost.ub)
+
+
+# planner.waypoints: 0 picks n = clip(2 + turns, AUTO_MIN, AUTO_MAX) (route_waypoints).
+AUTO_MIN, AUTO_MAX = 5, 15
+TURN_DEGREES = 20.0
+
+
+def route_waypoints(cost: PathCost) -> int:
+    """
+    Return the number of waypoints that fits the route: 2 + the shortest corridor's turns.
+
+    The shortest corridor of the lattice search is simplified (Ramer-Douglas-Peucker, one
+    lattice cell of tolerance, so that the lattice's staircase is not counted), and each
+    vertex where its direction turns by more than TURN_DEGREES counts once; a spline needs
+    about one waypoint per turn plus one at each end to follow it. Clipped to
+    [AUTO_MIN, AUTO_MAX]; AUTO_MIN when no corridor is found.
+    """
+    corridors = find_corridors(cost, count=1)
+    if not corridors:
+        return AUTO_MIN
+    P = corridors[0].points
+    lo, hi = cost.scenario.bounds_min, cost.scenario.bounds_max
+    tol = float(np.max((hi - lo)[:2])) / 27.0                    # one lattice cell
+    keep = _simplify(P, tol)
+    V = np.diff(P[keep], axis=0)
+    V = V[np.linalg.norm(V, axis=1) > 0]
+    if len(V) < 2:
+        return AUTO_MIN
+    U = V / np.linalg.norm(V, axis=1)[:, None]
+    cos = np.clip((U[:-1] * U[1:]).sum(axis=1), -1.0, 1.0)
+    turns = int(np.sum(np.degrees(np.arccos(cos)) > TURN_DEGREES))
+    return int(np.clip(2 + turns, AUTO_MIN, AUTO_MAX))
+
+
+def _simplify(P: np.ndarray, tol: float) -> np.ndarray:
+    """Return the vertices of P (p, 3) that Ramer-Douglas-Peucker keeps at ``tol``."""
+    keep = np.zeros(len(P), dtype=bool)
+    keep[[0, -1]] = True
+    stack = [(0, len(P) - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b <= a + 1:
+            continue
+        d = P[b] - P[a]
+        n = float(np.linalg.norm(d))
+        rel = P[a + 1:b] - P[a]
+        if n > 0:
+            dist = np.linalg.norm(rel - np.outer(rel @ d / (n * n), d), axis=1)
+        else:
+            dist = np.linalg.norm(rel, axis=1)
+        k = int(np.argmax(dist))
+        if dist[k] > tol:
+            keep[a + 1 + k] = True
+            stack += [(a, a + 1 + k), (a + 1 + k, b)]
+    return np.flatnonzero(keep)

@@ -62,6 +62,7 @@ and after every iteration of a goal plan, and once more after the refinement
 
 from dataclasses import dataclass
 import itertools
+import os
 import signal
 import sys
 import threading
@@ -156,6 +157,9 @@ class PlannerNode(Node):
         super().__init__(contract.NODE_NAME, start_parameter_services=False, **kwargs)
         # Not a sublogger registered with rosout: it prints only.
         self._console = rclpy.logging.get_logger(f'{self.get_logger().name}.shutdown')
+        # Where a relative terrain.grid.file is looked for: the parameters files' folders.
+        self._base_dirs = tuple(os.path.dirname(os.path.abspath(f))
+                                for f in lifetime.params_files(sys.argv))
         settings = self._declare_parameters()   # raises ValueError when invalid
         self._start = settings.scenario.start   # the last start_pose, or `start`
         self._ids = itertools.count(1)
@@ -171,7 +175,8 @@ class PlannerNode(Node):
         # The parameter transaction: validated, and a new world set up, on a thread of its
         # own; applied here (_apply_settings) in one step.
         self._params = ParameterHandler(self, self._names, settings, self._apply_settings,
-                                        normalise, self._resume_awaiting, self._world_lock)
+                                        normalise, self._resume_awaiting, self._world_lock,
+                                        self._base_dirs)
         self._parameter_services = TransactionalParameterService(
             self, lambda ps: expand_world_request(ps, HILLS, THREATS, SCENARIO_NAMES, defaults),
             on_refused=lambda names, reason: self._report_refusal(
@@ -251,25 +256,39 @@ class PlannerNode(Node):
         # neither given, the defaults are the complex forest, threats included.
         overrides = getattr(self, '_parameter_overrides', {}) or {}
         given = {n: n in overrides or read_value(self, n) is not None for n in HILLS + THREATS}
-        self._scenario_given = any(given[n] for n in HILLS)
+        # An elevation raster is a terrain too; under it, hills left out mean none.
+        grid = read_value(self, 'terrain.source') == 'grid'
+        self._scenario_given = grid or any(given[n] for n in HILLS)
         if require is True and not self._scenario_given:
             raise PlanInputError(
-                f'{REQUIRE_SCENARIO} is true but no terrain was given: terrain.hills.* are '
-                "not among the parameters (is the parameters file keyed to this node's "
-                f"name '{self.get_fully_qualified_name()}' or to '/**'?)",
-                field='terrain.hills.x', code=MISSING_PARAMETER)
+                f'{REQUIRE_SCENARIO} is true but no terrain was given: terrain.hills.* (or '
+                'terrain.source: grid) are not among the parameters (is the parameters file '
+                f"keyed to this node's name '{self.get_fully_qualified_name()}' or to "
+                "'/**'?)", field='terrain.hills.x', code=MISSING_PARAMETER)
+        if grid:          # a raster given: hills and threats left out mean none
+            defaults = dict(defaults, **{n: [] for n in HILLS + THREATS})
         fill = startup_arrays(given, HILLS, THREATS, defaults)
         fill.update({n: [] for n in HILLS + THREATS
                      if given[n] and read_value(self, n) is None})
         self.set_parameters([Parameter(n, Parameter.Type.DOUBLE_ARRAY, v)
                              for n, v in fill.items()])
         values = read_values(self, self._names)
+        box = ('bounds.min', 'bounds.max')
+        if grid and not any(n in overrides for n in box):
+            for name in box:           # a raster's own extent (Scenario fills them in)
+                values.pop(name)
         try:
             requests.check_budget(values)
-            return settings_from_parameters(values)
+            settings = settings_from_parameters(values, base_dirs=self._base_dirs)
         except MemoryError:
             raise PlanInputError('the parameters need more memory than there is',
                                  code=RESOURCE_LIMIT) from None
+        if grid and not any(n in overrides for n in box):
+            sc = settings.scenario           # every parameter holds what is in force
+            self.set_parameters([Parameter(n, Parameter.Type.DOUBLE_ARRAY,
+                                           [float(v) for v in getattr(sc, f)])
+                                 for n, f in zip(box, ('bounds_min', 'bounds_max'))])
+        return settings
 
     def _unknown_overrides(self) -> list:
         """Parameter overrides (file, -p) that match no declared parameter."""

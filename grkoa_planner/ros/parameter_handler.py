@@ -34,7 +34,7 @@ Validation runs once per request. Nothing here publishes: refusals go to ``repor
 
 import array
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, List, Optional, Tuple
+from typing import Any, Callable, Iterable, List, Optional, Sequence, Tuple
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterUninitializedException
@@ -68,7 +68,8 @@ class Change:
                 and _same_values(self.values, other.values))
 
 
-def validate_change(values: dict, names: Iterable[str], current: Settings) -> Settings:
+def validate_change(values: dict, names: Iterable[str], current: Settings,
+                    base_dirs: Sequence[str] = ()) -> Settings:
     """
     Validate the parameter set ``values`` after a change of ``names``; return its Settings.
 
@@ -90,7 +91,7 @@ def validate_change(values: dict, names: Iterable[str], current: Settings) -> Se
         # and the threats, and their set-up, stay as they are.
         scenario = current.scenario.replace(**{p.field: values[p.name] for p in PARAMETERS
                                                if not p.world and p.name in values})
-    settings = settings_from_parameters(values, scenario=scenario)
+    settings = settings_from_parameters(values, scenario=scenario, base_dirs=base_dirs)
     settings.scenario.adopt_setup(current.scenario)
     if not world_change:
         for name in sorted(names & {'start', 'goal'}):
@@ -98,7 +99,8 @@ def validate_change(values: dict, names: Iterable[str], current: Settings) -> Se
     return settings
 
 
-def check_change(values: dict, names: Iterable[str], current: Settings):
+def check_change(values: dict, names: Iterable[str], current: Settings,
+                 base_dirs: Sequence[str] = ()):
     """
     Run ``validate_change`` and never raise: return (Settings, None) or (None, refusal).
 
@@ -106,7 +108,7 @@ def check_change(values: dict, names: Iterable[str], current: Settings):
     a bug) is a refusal, so a parameter callback cannot raise.
     """
     try:
-        return validate_change(values, names, current), None
+        return validate_change(values, names, current, base_dirs), None
     except PlanInputError as exc:
         return None, (str(exc), exc.code, exc.field)
     except MemoryError:
@@ -134,8 +136,9 @@ class ParameterHandler:
     def __init__(self, node, names: Iterable[str], settings: Settings,
                  apply: Callable[[Settings, frozenset], None],
                  normalise: Callable[[List[Parameter]], List[Parameter]],
-                 wake: Callable[[], None], lock):
+                 wake: Callable[[], None], lock, base_dirs: Sequence[str] = ()):
         self._node = node
+        self._base_dirs = tuple(base_dirs)   # where a relative raster file is looked for
         self._lock = lock                 # held while the settings swap and apply runs
         self.names = tuple(names)
         self._known = frozenset(self.names)
@@ -196,7 +199,8 @@ class ParameterHandler:
         """On the set-up thread: validate a change and compute its world's costly set-up."""
         change, done = job
         try:
-            settings, refusal = check_change(change.values, change.names, change.base)
+            settings, refusal = check_change(change.values, change.names, change.base,
+                                             self._base_dirs)
             if settings is not None and change.names & WORLD_NAMES:
                 try:
                     settings.scenario.curvature_bound      # cached on the scenario
@@ -228,7 +232,7 @@ class ParameterHandler:
             change = prepared                      # validated and set up off the executor
         else:
             change.settings, change.refusal = check_change(change.values, change.names,
-                                                           change.base)
+                                                           change.base, self._base_dirs)
             change.validated = True
             if change.settings is not None and prepared is not None \
                     and prepared.settings is not None:
@@ -253,7 +257,7 @@ class ParameterHandler:
             # Not through on_set (cannot happen with rclpy's callbacks): validate once.
             change = Change(names, self.values(), self.settings)
             change.settings, change.refusal = check_change(change.values, names,
-                                                           self.settings)
+                                                           self.settings, self._base_dirs)
             if change.settings is None:
                 self._node.get_logger().error(
                     f'parameters set ({", ".join(sorted(names))}) but not applied: '

@@ -113,24 +113,31 @@ def startup_arrays(given: Mapping[str, bool], hills: Sequence[str], threats: Seq
     return out
 
 
+TERRAIN_SOURCE = 'terrain.source'
+
+
 def expand_world_request(parameters: Sequence[Parameter], hills: Sequence[str],
                          threats: Sequence[str], scenario_names: Iterable[str],
                          defaults: Mapping[str, object]) -> List[Parameter]:
     """
     Complete a request that replaces the world; return any other request unchanged.
 
-    A request that holds every hill array is a new world: each scenario parameter it leaves
-    out is added at its start-up value (``defaults``; threats: none). Later duplicates of a
-    name win, as they would in a parameters file.
+    A request that holds every hill array, or names the kind of terrain
+    (``terrain.source``), is a new world: each scenario parameter it leaves out is added at
+    its start-up value (``defaults``; threats: none; hills: none under a grid). Later
+    duplicates of a name win, as they would in a parameters file.
     """
     by_name = {p.name: p for p in parameters}        # the last of each name wins
-    if not all(n in by_name for n in hills):
+    source = by_name.get(TERRAIN_SOURCE)
+    if not (all(n in by_name for n in hills) or source is not None):
         return list(by_name.values())
+    grid = source is not None and source.value == 'grid'
+    none = set(threats) | (set(hills) if grid else set())
     out = dict(by_name)
     for name in sorted(scenario_names):
         if name in out:
             continue
-        value = [] if name in threats else defaults.get(name)
+        value = [] if name in none else defaults.get(name)
         if value is None:
             continue
         type_ = (Parameter.Type.DOUBLE_ARRAY if isinstance(value, (list, tuple))

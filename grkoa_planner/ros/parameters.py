@@ -31,7 +31,8 @@ node started without a parameters file plans there.
 import dataclasses
 from dataclasses import dataclass
 import math
-from typing import Any, Dict, List, Mapping, Tuple
+import os
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
@@ -114,6 +115,17 @@ def declarations() -> List[Tuple[str, Any, ParameterDescriptor]]:
     return table
 
 
+def grid_base_dir(values: Mapping[str, Any], base_dirs: Sequence[str]) -> Optional[str]:
+    """Return the first of ``base_dirs`` that holds the relative raster file, if any."""
+    name = values.get('terrain.grid.file')
+    if not isinstance(name, str) or not name or os.path.isabs(name):
+        return None
+    for folder in base_dirs:
+        if os.path.exists(os.path.join(folder, name)):
+            return folder
+    return None
+
+
 @dataclass(frozen=True, eq=False)
 class Settings:
     """One validated, immutable snapshot of all parameters; the worker plans with one."""
@@ -167,17 +179,21 @@ class Settings:
         return {'settings': self.planner}
 
 
-def settings_from_parameters(values: Mapping[str, Any], scenario: Scenario = None) -> Settings:
+def settings_from_parameters(values: Mapping[str, Any], scenario: Scenario = None,
+                             base_dirs: Sequence[str] = ()) -> Settings:
     """
     Validate a whole parameter set (name -> value, unset ones left out) together.
 
     ``scenario``, when given, is the already validated scenario of ``values`` (the node
     passes it when no scenario parameter changed, so the world's set-up is not redone).
-    Raises PlanInputError naming the bad parameter and its value.
+    ``base_dirs``: the folders of the node's parameters files, where a relative
+    ``terrain.grid.file`` is looked for first. Raises PlanInputError naming the bad
+    parameter and its value.
     """
     if scenario is None:
         scenario = Scenario.from_dict({k: v for k, v in values.items()
-                                       if k in SCENARIO_NAMES})
+                                       if k in SCENARIO_NAMES},
+                                      base_dir=grid_base_dir(values, base_dirs))
     planner = PlannerSettings.from_parameters(
         {k: v for k, v in values.items() if k not in SCENARIO_NAMES})
     # Everything plan() checks before it optimises: sizes, options, the optimiser. Where
