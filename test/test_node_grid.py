@@ -40,8 +40,8 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
 SITE = config_path('site_grid.yaml')
 
 
-def test_a_geotiff_site_plans_and_a_bad_raster_is_refused_keeping_the_world(ros_domain,
-                                                                             tmp_path):
+def test_a_geotiff_site_plans_and_a_bad_raster_is_refused_keeping_the_world(
+        ros_domain, tmp_path):
     world = World.from_file(SITE)
     with NodeProcess(['-r', '__ns:=/site', '--params-file', SITE,
                       '-p', 'planner.seed:=3']) as proc:
