@@ -60,7 +60,7 @@ STATE_LEVELS = {
 }
 # Keys whose values stay strings when parsed back, whatever they look like.
 _TEXT_KEYS = frozenset({'state', 'reason', 'source', 'algorithm', 'field', 'frame_id',
-                        'code', 'request_stamp'})
+                        'code', 'request_stamp', 'terrain'})
 
 
 def pose_to_array(msg: Union[PoseStamped, PoseWithCovarianceStamped]) -> np.ndarray:

@@ -216,12 +216,13 @@ def test_check_points_in_groups_of_rows_give_the_same_terms(monkeypatch):
     X = np.random.default_rng(2).uniform(c.lb, c.ub, (12, c.dimension))
     whole = c.terms(X)
     calls = []
+    terrain = type(sc.terrain)
 
-    def counted(*args, **kw):
-        calls.append(args[1].shape[1])                        # rows in this call
-        return deficits(*args, **kw)
-    deficits = cost_module.terrain_deficits
-    monkeypatch.setattr(cost_module, 'terrain_deficits', counted)
+    def counted(self, heights, Q, *args, **kw):
+        calls.append(Q.shape[1])                              # rows in this call
+        return deficits(self, heights, Q, *args, **kw)
+    deficits = terrain.cost_deficits
+    monkeypatch.setattr(terrain, 'cost_deficits', counted)
     monkeypatch.setattr(cost_module, 'CHECK_POINTS', 20000)   # two or three rows a group
     grouped = c.terms(X)
     assert len(calls) >= 4 and sum(calls) == 12
@@ -235,16 +236,16 @@ def test_memory_of_the_check_points_stays_bounded(monkeypatch):
     # 20 paths at check_spacing 0.005 past a narrow hill have ~1.5e6 check points (about
     # 0.2 GB at once before the grouping); in groups, one evaluation stays far below.
     import tracemalloc
-    from grkoa_planner import cost as cost_module
     points = []
+    sc = narrow_hill()
+    terrain = type(sc.terrain)
 
     def counted(*args, **kw):
         out = deficits(*args, **kw)
         points.append(out[2].size)
         return out
-    deficits = cost_module.terrain_deficits
-    monkeypatch.setattr(cost_module, 'terrain_deficits', counted)
-    sc = narrow_hill()
+    deficits = terrain.cost_deficits
+    monkeypatch.setattr(terrain, 'cost_deficits', counted)
     c = PathCost(sc, sc.start, sc.goal, check_spacing=0.005)
     X = np.random.default_rng(0).uniform(c.lb, c.ub, (20, c.dimension))
     c.terms(X[:1])

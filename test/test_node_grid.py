@@ -57,6 +57,8 @@ def test_a_geotiff_site_plans_and_a_bad_raster_is_refused_keeping_the_world(
             done = c.wait_status(lambda s: s['source'] == 'goal_pose'
                                  and s['state'] in ('succeeded', 'failed'), since, 180.0)
             assert done is not None and done['state'] == 'succeeded', c.statuses_since(since)
+            # ~/status names the raster in force: file, size, cells and a short hash.
+            assert 'site_grid.tif' in done['terrain'] and 'sha256' in done['terrain']
             msg = c.wait_path(lambda m: len(m.poses) > 0, since, 10.0)
             verdict = World({**world.params, 'bounds.min': list(lo), 'bounds.max': list(hi)},
                             os.path.dirname(SITE)).check(msg_to_path(msg))

@@ -301,7 +301,7 @@ class PlannerNode(Node):
     def _report_startup(self) -> None:
         s = self._settings
         hill_threats = s.scenario.n_effective_threats - s.scenario.n_threats
-        text = (f'ready: {s.scenario.n_hills} hills, {s.scenario.n_threats} threats'
+        text = (f'ready: {s.scenario.terrain.describe()}, {s.scenario.n_threats} threats'
                 + (f' (+{hill_threats} hill threats)' if hill_threats else '') + ', frame '
                 f"'{s.frame_id}', {s.algorithm} N={s.population} K={s.iterations}; start "
                 f'{_fmt(self._start)}; goals on {self.resolve_topic_name(contract.GOAL_TOPIC)}')
@@ -752,7 +752,9 @@ class PlannerNode(Node):
         base = {'source': request.source if request else source,
                 'request_id': request.number if request else -1,
                 'code': '', 'iteration': 0, 'best_cost': float('nan'),
-                'length': float('nan'), 'feasible': False, 'seconds': 0.0}
+                'length': float('nan'), 'feasible': False, 'seconds': 0.0,
+                # The ground in force: '12 hills', or a raster's file, size, cells and hash.
+                'terrain': self._settings.scenario.terrain.describe()}
         if request is not None:
             base.update(start=request.start, goal=request.goal, request_stamp=request.stamp)
         base.update(values)
