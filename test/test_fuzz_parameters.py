@@ -131,10 +131,17 @@ def world_change(rng: np.random.Generator) -> dict:
         default = BASE[name]
         if name == 'frame_id':
             change[name] = str(rng.choice(['map', 'odom', 'world']))
+        elif kind == 'text':              # the raster's settings: kept (a hill world here)
+            change[name] = default
+        elif kind == 'pair':
+            change[name] = [float(v + rng.uniform(0.5, 5.0)) for v in default]
         elif kind == 'flag':
             change[name] = bool(rng.integers(2))
+        elif name == 'uav.max_height_agl':        # no ceiling, or one above the forest
+            change[name] = float(rng.choice([0.0, rng.uniform(160.0, 300.0)]))
         elif kind == 'number':
-            change[name] = float(default * rng.uniform(0.3, 2.0))
+            change[name] = float(default * rng.uniform(0.3, 2.0) if default
+                                 else rng.uniform(-5.0, 5.0))
         elif kind == 'point':             # the box: grow or shrink a little
             change[name] = [float(v + rng.uniform(-5.0, 5.0) * (v > 0 or name == 'bounds.min'))
                             for v in default]

@@ -24,6 +24,7 @@ The node in a live world, over real Fast DDS.
 """
 
 import contextlib
+import os
 
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.cost import check_path
@@ -42,6 +43,7 @@ SEED = 7
 GOAL = (94.0, 89.0, 150.0)
 FOREST = Scenario.from_yaml(config_path('complex_forest.yaml'))
 SIMPLE = config_path('simple_forest.yaml')
+SITE_TIF = os.path.join(os.path.dirname(config_path('site_grid.yaml')), 'site_grid.tif')
 ARR = Parameter.Type.DOUBLE_ARRAY
 
 
@@ -71,7 +73,32 @@ CHANGES = [
     ('uav.diameter', 1.5),
     ('uav.safety_margin', 4.0),
     ('uav.clearance', 2.5),
+    ('uav.max_height_agl', 220.0),
+    # The raster's settings are held with hill terrain too; the last change switches to it.
+    ('terrain.grid.offset', 1.0),
+    ('terrain.grid.nodata', 'fill'),
+    ('terrain.grid.resolution', [2.0, 2.0]),
+    ('terrain.grid.origin', [1.0, 1.0]),
+    ('terrain.grid.canopy_file', 'none.tif'),
+    ('terrain.grid.file', SITE_TIF),
+    ('terrain.source', 'grid'),
 ]
+# What must change with a switch to the site's raster: no hills, no canopy, its box, and a
+# start and goal above it (the site's own).
+SITE_WORLD = Scenario.from_yaml(config_path('site_grid.yaml'))
+# (A request that names terrain.source is a new world: what it leaves out takes its start-up
+# value, as `ros2 param load` of a site's file would.)
+WITH = {'terrain.source': [
+    Parameter('terrain.grid.file', value=SITE_TIF),
+    Parameter('bounds.min', ARR, [float(v) for v in SITE_WORLD.bounds_min]),
+    Parameter('bounds.max', ARR, [float(v) for v in SITE_WORLD.bounds_max]),
+    Parameter('start', ARR, [float(v) for v in SITE_WORLD.start]),
+    Parameter('goal', ARR, [float(v) for v in SITE_WORLD.goal]),
+    Parameter('threats.x', ARR, [float(v) for v in SITE_WORLD.threats_x]),
+    Parameter('threats.y', ARR, [float(v) for v in SITE_WORLD.threats_y]),
+    Parameter('threats.radius', ARR, [float(v) for v in SITE_WORLD.threats_radius]),
+    Parameter('uav.clearance', value=float(SITE_WORLD.clearance)),
+    Parameter('uav.max_height_agl', value=float(SITE_WORLD.max_height_agl))]}
 
 
 def _field(scenario, name):
@@ -112,11 +139,12 @@ def test_every_world_parameter_changed_at_run_time_reaches_the_next_plan(ros_dom
             before = len(seen)
             kind = ARR if isinstance(value, list) else None
             result = c.set_parameters(Parameter(name, kind, value) if kind else
-                                      Parameter(name, value=value), atomic=True)
+                                      Parameter(name, value=value), *WITH.get(name, ()),
+                                      atomic=True)
             assert result.successful, (name, result.reason)
             since = c.mark()
-            path = c.get_plan(None, None)        # the node's own start and default goal
-            assert wait_until(lambda: len(seen) > before, 30.0), name
+            path = c.get_plan(None, None, timeout=120.0)   # its own start and default goal
+            assert wait_until(lambda: len(seen) > before, 60.0), name
             planned = _field(seen[-1], name)
             if isinstance(value, (str, bool)):
                 assert planned == value, name

@@ -166,9 +166,10 @@ def test_a_threat_over_the_live_start_is_applied_and_goals_are_refused(ros_domai
         assert 'inside threat 4' in refused['reason'] and 'until the start moves' in \
             refused['reason']
         assert not c.paths_since(since)
-        # The start moves out: goals plan again, in the new world.
-        c.publish_start((15.0, 30.0, 60.0))
-        assert proc.wait_log('start set to (15, 30, 60)')
+        # The start moves out (a stream's later starts log at DEBUG: set it by parameter):
+        # goals plan again, in the new world.
+        (moved,) = c.set_parameters(Parameter('start', ARR, [15.0, 30.0, 60.0]))
+        assert moved.successful, moved.reason
         since = c.mark()
         c.publish_goal(GOAL)
         done = c.wait_status(with_state('succeeded'), since, 30.0)

@@ -171,7 +171,9 @@ def test_sigterm_in_the_middle_of_a_plan(ros_domain):
 @pytest.mark.ros
 @pytest.mark.timeout(120)
 def test_short_world_changes(ros_domain):
-    _passes(world_changes.run(seconds=4.0, domain=ros_domain, namespace='stress_world'))
+    # Goals at 10 Hz: a plan (30-60 ms here) finishes before the next, so paths get judged.
+    _passes(world_changes.run(seconds=6.0, goal_rate=10.0, domain=ros_domain,
+                              namespace='stress_world'))
 
 
 def test_world_changes_judge_flags_a_path_infeasible_in_its_world():

@@ -236,9 +236,12 @@ def test_the_ceiling_holds_on_every_point_of_a_segment():
 
 
 def test_a_point_above_the_ceiling_is_refused_naming_it():
+    # The world accepts its default start wherever it is (the world is a fact); a start
+    # above the ceiling is refused where it is planned from.
+    sc = Scenario(hills_x=[50.0], hills_y=[50.0], hills_height=[10.0], hills_spread_x=[5.0],
+                  hills_spread_y=[5.0], max_height_agl=50.0, start=(10.0, 10.0, 80.0))
     with pytest.raises(ValueError) as err:
-        Scenario(hills_x=[50.0], hills_y=[50.0], hills_height=[10.0], hills_spread_x=[5.0],
-                 hills_spread_y=[5.0], max_height_agl=50.0, start=(10.0, 10.0, 80.0))
+        sc.check_point('start', sc.start)
     assert err.value.field == 'start' and 'uav.max_height_agl' in str(err.value)
     with pytest.raises(ValueError) as err:
         Scenario(hills_x=[50.0], hills_y=[50.0], hills_height=[10.0], hills_spread_x=[5.0],

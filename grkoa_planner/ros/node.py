@@ -342,7 +342,7 @@ class PlannerNode(Node):
 
     @property
     def _settings(self) -> Settings:
-        """The applied settings: one snapshot, owned by the parameter handler."""
+        """Return the applied settings: one snapshot, owned by the parameter handler."""
         return self._params.settings
 
     def _resume_awaiting(self) -> None:

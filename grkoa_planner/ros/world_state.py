@@ -117,7 +117,7 @@ class WorldState:
 
     @property
     def last_request(self) -> int:
-        """The number of the last goal or re-plan request (0: none yet)."""
+        """Return the number of the last goal or re-plan request (0: none yet)."""
         with self._lock:
             return self._last
 
