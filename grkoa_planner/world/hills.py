@@ -389,11 +389,7 @@ class HillTerrain(Terrain):
                                           A[seg[end_bad]] + t0[end_bad, None] * D[seg[end_bad]],
                                           A[seg[end_bad]] + t1[end_bad, None] * D[seg[end_bad]]))
             w = t1 - t0
-            K = self.local_curvature((A[seg, :2] + t0[:, None] * D[seg, :2]).T,
-                                     (w[:, None] * D[seg, :2]).T) * H2[seg] * w * w
-            ub = np.minimum(np.maximum(g0, g1) + K / 8.0,
-                            np.minimum(np.maximum(g0, g0 + d0 * w + K / 2.0),
-                                       np.maximum(g1, g1 - d1 * w + K / 2.0)))
+            ub = self._piece_bound(A, D, H2, seg, t0, w, g0, g1, d0, d1)
             keep = ~(end_bad | (ub <= TOLERANCE) | bad[seg])
             if not keep.any():
                 break
@@ -434,11 +430,7 @@ class HillTerrain(Terrain):
         best = np.maximum(g0, g1)
         for _ in range(MAX_ROUNDS):
             w = t1 - t0
-            K = self.local_curvature((A[seg, :2] + t0[:, None] * D[seg, :2]).T,
-                                     (w[:, None] * D[seg, :2]).T) * H2[seg] * w * w
-            ub = np.minimum(np.maximum(g0, g1) + K / 8.0,
-                            np.minimum(np.maximum(g0, g0 + d0 * w + K / 2.0),
-                                       np.maximum(g1, g1 - d1 * w + K / 2.0)))
+            ub = self._piece_bound(A, D, H2, seg, t0, w, g0, g1, d0, d1)
             keep = ub > best[seg] + REPORT_TOLERANCE
             if not keep.any() or 2 * keep.sum() > MAX_PIECES:
                 break
@@ -462,6 +454,20 @@ class HillTerrain(Terrain):
     def height_range(self) -> Tuple[float, float]:
         """0 .. the sum of the heights (a bound; hills are >= 0)."""
         return 0.0, float(self.h.sum())
+
+    def _piece_bound(self, A, D, H2, seg, t0, w, g0, g1, d0, d1):
+        """
+        Upper bound of the deficit on each piece [t0, t0 + w] of segments ``seg``: (k,).
+
+        The ends' deficits g0, g1 and slopes d0, d1, and the hills' local curvature over the
+        piece, K = kappa |D_xy|^2 w^2: the deficit is at most max(g0, g1) + K / 8, and at
+        most each end's tangent line plus K / 2.
+        """
+        K = self.local_curvature((A[seg, :2] + t0[:, None] * D[seg, :2]).T,
+                                 (w[:, None] * D[seg, :2]).T) * H2[seg] * w * w
+        return np.minimum(np.maximum(g0, g1) + K / 8.0,
+                          np.minimum(np.maximum(g0, g0 + d0 * w + K / 2.0),
+                                     np.maximum(g1, g1 - d1 * w + K / 2.0)))
 
     def describe(self) -> str:
         return f'{self.n_hills} hills'
