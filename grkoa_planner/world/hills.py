@@ -457,7 +457,7 @@ class HillTerrain(Terrain):
 
     def _piece_bound(self, A, D, H2, seg, t0, w, g0, g1, d0, d1):
         """
-        Upper bound of the deficit on each piece [t0, t0 + w] of segments ``seg``: (k,).
+        Return an upper bound of the deficit on each piece [t0, t0 + w] of ``seg``: (k,).
 
         The ends' deficits g0, g1 and slopes d0, d1, and the hills' local curvature over the
         piece, K = kappa |D_xy|^2 w^2: the deficit is at most max(g0, g1) + K / 8, and at
