@@ -35,9 +35,7 @@ from .settings import (check_integer, check_resources, CostSettings, hyper_for,
                        PlannerSettings, row_check_points)
 from .stoppable import chunk_rows, StoppableObjective, Stopped, stopped_result
 
-DEFAULT_WAYPOINTS = PlannerSettings().waypoints
 PAPER_WAYPOINTS = 5       # the paper's n: planner.waypoints 0 keeps it in the paper's mode
-DEFAULT_SAMPLES = PlannerSettings().samples
 
 
 @dataclass(frozen=True, eq=False)

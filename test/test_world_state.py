@@ -47,6 +47,11 @@ def blocking(path):
 FAR = with_threat(5.0, 95.0, 2.0)      # far from every path of the forest
 
 
+def changed(s, world, mode):
+    """A world change as the node makes it: re-check the latched path, then decide."""
+    return s.decide(mode, s.recheck(world))
+
+
 def served(path):
     s = ws.WorldState()
     s.goal_requested(1, GOAL)
@@ -68,7 +73,7 @@ def test_the_states_follow_the_goal_and_the_world(path):
     s.finished(2)
     assert s.state == ws.LATCHED and s.path is not None and s.frame == 'map'
     assert not s.path.flags.writeable              # stored once, read-only
-    s.world_changed(blocking(path), ws.NEVER)
+    changed(s, blocking(path), ws.NEVER)
     assert s.state == ws.WITHDRAWN and s.path is None
     s.goal_requested(3, GOAL, replan=True)
     assert s.state == ws.REPLANNING and s.last_request == 3
@@ -90,7 +95,7 @@ def test_the_states_follow_the_goal_and_the_world(path):
 ])
 def test_a_world_change_with_no_plan_running(path, mode, world, withdraw, replan):
     s = served(path)
-    d = s.world_changed(blocking(path) if world == 'blocking' else FAR, mode)
+    d = changed(s, blocking(path) if world == 'blocking' else FAR, mode)
     assert (d.withdraw, d.replan) == (withdraw, replan)
     assert (s.path is None) is withdraw
     if withdraw:
@@ -104,7 +109,7 @@ def test_a_running_plan_is_never_restarted_by_a_world_change(path, mode):
     s = served(path)
     s.goal_requested(2, GOAL)                      # a new plan runs
     for world in (FAR, blocking(path), FOREST):
-        d = s.world_changed(world, mode)
+        d = changed(s, world, mode)
         assert not d.replan, (mode, world)
 
 
@@ -137,7 +142,7 @@ def test_a_plan_superseded_by_a_newer_goal_decides_nothing():
 def test_no_goal_no_replan(path):
     s = ws.WorldState()
     s.path_published(1, path, 'map')
-    d = s.world_changed(blocking(path), ws.ALWAYS)
+    d = changed(s, blocking(path), ws.ALWAYS)
     assert d.withdraw and not d.replan
 
 
@@ -145,12 +150,12 @@ def test_a_goal_without_a_path_is_planned_again_after_a_change():
     s = ws.WorldState()
     s.goal_requested(1, GOAL)
     s.finished(1)
-    d = s.world_changed(FOREST, ws.IF_BLOCKED)
+    d = changed(s, FOREST, ws.IF_BLOCKED)
     assert d.replan and not d.withdraw and d.reason == 'the last goal had no feasible path'
 
 
 def test_a_new_frame_withdraws_the_path(path):
-    d = served(path).world_changed(FOREST.replace(frame_id='odom'), ws.IF_BLOCKED)
+    d = changed(served(path), FOREST.replace(frame_id='odom'), ws.IF_BLOCKED)
     assert d.withdraw and "frame is now 'odom'" in d.reason
 
 

@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from .base import Optimizer
-from ..settings import L_MODES, WOAHyper  # noqa: F401 - L_MODES kept importable here
+from ..settings import WOAHyper
 
 
 class WOA(Optimizer):

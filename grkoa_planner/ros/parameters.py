@@ -167,10 +167,6 @@ class Settings:
         return self.planner.hyper()
 
     @property
-    def cost_options(self) -> Dict[str, Any]:
-        return self.planner.cost.options()
-
-    @property
     def goal_height(self) -> float:
         return self.planner.goal_height_above_ground
 

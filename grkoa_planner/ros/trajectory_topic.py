@@ -32,7 +32,7 @@ world lock, next to its own ``planned_path`` publisher.
 
 from dataclasses import dataclass
 import threading
-from typing import Any, Mapping, Optional, Tuple
+from typing import Optional, Tuple
 
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import goal_orientation_or_none, path_to_msg
@@ -41,13 +41,7 @@ from nav_msgs.msg import Path
 import numpy as np
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..scenario import DYNAMICS
 from ..timing import time_waypoints, TimedPath
-
-
-def dynamics_changes(values: Mapping[str, Any]) -> dict:
-    """Scenario fields of the dynamics limits in a parameter set (name -> value)."""
-    return {f: values[spec[0]] for f, spec in DYNAMICS.items() if spec[0] in values}
 
 
 @dataclass(frozen=True, eq=False)

@@ -31,8 +31,8 @@ withdrawn     the latched path was withdrawn by a world change, and nothing re-p
 ============  ===========================================================================
 
 The node reports what happens (``goal_requested``, ``path_published``, ``finished``) and
-asks what to do on a world change (``world_changed``) and when a goal plan ends in a world
-that changed while it ran (``plan_ended``). ``planner.replan_on_change`` decides:
+asks what to do on a world change (``recheck``, then ``decide``) and when a goal plan ends
+in a world that changed while it ran (``plan_ended``). ``planner.replan_on_change`` decides:
 
 - whatever the mode, a latched path that is no longer feasible is withdrawn at once;
 - a running plan is never restarted by a world change: it finishes, is re-checked against
@@ -195,10 +195,6 @@ class WorldState:
         else:
             return Decision()
         return Decision(bool(withdrawn), True, why, goal, orientation)
-
-    def world_changed(self, scenario: Scenario, mode: str) -> Decision:
-        """``recheck`` against the new world, then ``decide``."""
-        return self.decide(mode, self.recheck(scenario))
 
     def plan_ended(self, number: int, published: bool, world_reason: str,
                    mode: str) -> Decision:
