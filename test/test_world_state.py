@@ -48,7 +48,7 @@ FAR = with_threat(5.0, 95.0, 2.0)      # far from every path of the forest
 
 
 def changed(s, world, mode):
-    """A world change as the node makes it: re-check the latched path, then decide."""
+    """Make a world change as the node does: re-check the latched path, then decide."""
     return s.decide(mode, s.recheck(world))
 
 
