@@ -44,7 +44,7 @@ cmd=${1:-demo}
 bootstrap
 export PATH="$PWD/$VENV/bin:$PATH"
 case "$cmd" in
-  demo)       exec "$VENV/bin/python" -m grkoa_planner.demo "$@" ;;
+  demo)       exec "$VENV/bin/python" -m grkoa_planner.apps.demo "$@" ;;
   test)       exec "$VENV/bin/python" -m pytest "$@" ;;
   test-fast)  exec "$VENV/bin/python" -m pytest -m 'not ros and not linter and not slow' "$@" ;;
   plan)       exec "$VENV/bin/grkoa-plan" "$@" ;;

@@ -73,8 +73,8 @@ setup(
     entry_points={
         'console_scripts': [
             'planner = grkoa_planner.ros.lifetime:main',
-            'grkoa-plan = grkoa_planner.cli:plan_main',
-            'grkoa-experiment = grkoa_planner.cli:experiment_main',
+            'grkoa-plan = grkoa_planner.apps.cli:plan_main',
+            'grkoa-experiment = grkoa_planner.apps.cli:experiment_main',
         ],
     },
 )

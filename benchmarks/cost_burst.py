@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     from grkoa_msgs_py.convert import parse_status
     from grkoa_planner.resources import config_path
     from grkoa_planner.ros.launching import NodeProcess, use_private_domain
-    from grkoa_planner.scenario import Scenario
+    from grkoa_planner.world.scenario import Scenario
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.expand_topic_name import expand_topic_name

@@ -39,7 +39,7 @@ import math
 import time
 
 from grkoa_planner import Scenario
-from grkoa_planner.cost import segment_axis_distance
+from grkoa_planner.path.cost import segment_axis_distance
 import numpy as np
 from ompl import base as ob, geometric as og, util as ou
 

@@ -68,11 +68,12 @@ os.environ.setdefault('OMP_NUM_THREADS', '1')
 from benchmarks import worlds  # noqa: E402
 from benchmarks.plan_speed import cpu_model  # noqa: E402 - the machine line, shared
 from grkoa_planner import PAPER_MODE, plan, Scenario  # noqa: E402
-from grkoa_planner.cost import check_path, PathCost  # noqa: E402
-from grkoa_planner.planner import build_problem, Problem as PlanProblem, solve  # noqa: E402
+from grkoa_planner.path.cost import check_path, PathCost  # noqa: E402
+from grkoa_planner.path.trajectory import polyline_length  # noqa: E402
+from grkoa_planner.planning.planner import build_problem, Problem as PlanProblem, \
+    solve  # noqa: E402
 from grkoa_planner.resources import config_path  # noqa: E402
 from grkoa_planner.settings import PlannerSettings  # noqa: E402
-from grkoa_planner.trajectory import polyline_length  # noqa: E402
 import numpy as np  # noqa: E402
 
 try:

@@ -35,7 +35,7 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
 from grkoa_planner import PAPER_MODE, Scenario  # noqa: E402
-from grkoa_planner.planner import build_problem, resolve_settings, solve  # noqa: E402
+from grkoa_planner.planning.planner import build_problem, resolve_settings, solve  # noqa: E402
 from grkoa_planner.resources import config_path  # noqa: E402
 import numpy as np  # noqa: E402
 

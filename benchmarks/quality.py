@@ -51,8 +51,9 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
 from benchmarks import references, worlds  # noqa: E402
-from grkoa_planner import PAPER_MODE, pipeline, plan  # noqa: E402
-from grkoa_planner.cost import check_path  # noqa: E402
+from grkoa_planner import PAPER_MODE, plan  # noqa: E402
+from grkoa_planner.path.cost import check_path  # noqa: E402
+from grkoa_planner.planning import pipeline  # noqa: E402
 import numpy as np  # noqa: E402
 from stress.feasibility import World  # noqa: E402
 
@@ -184,7 +185,7 @@ def named_table(rows: List[dict], refs: Dict[str, dict], labels) -> List[str]:
 
 def run_tasks(tasks: List[dict], jobs: int, log=None, scheduler=None) -> List[dict]:
     """Run quality_task over the tasks on the project's batch runner (local pool or Dask)."""
-    from grkoa_planner.experiment.batch import iter_batch
+    from grkoa_planner.apps.experiment.batch import iter_batch
     out = []
     for _, r in iter_batch(quality_task, with_ids(tasks), jobs=jobs, scheduler=scheduler):
         out.append(r)

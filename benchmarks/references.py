@@ -44,7 +44,7 @@ Budgets are in evaluations of the objective, as multiples of the paper's 30 x 51
 around the fit) on top. Each file records the command, the budget actually used and every
 run, so the spread between seeds is visible. Tasks are plain dicts in, plain dicts out
 (``de_task``, ``ompl_task``), mapped by ``run_tasks`` on the project's batch runner
-(``grkoa_planner.experiment.batch``: here, a local process pool, or a Dask cluster).
+(``grkoa_planner.apps.experiment.batch``: here, a local process pool, or a Dask cluster).
 """
 
 import argparse
@@ -60,7 +60,7 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
 from benchmarks import worlds  # noqa: E402
-from grkoa_planner.cost import check_path, PathCost  # noqa: E402
+from grkoa_planner.path.cost import check_path, PathCost  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.interpolate import BSpline  # noqa: E402
 from scipy.optimize import differential_evolution  # noqa: E402
@@ -264,7 +264,7 @@ def _read_log(path) -> dict:
 
 def run_tasks(tasks: List[dict], jobs: int = 1, log=None, scheduler=None) -> List[dict]:
     """Map run_task over tasks on the project's batch runner (here, a local pool or Dask)."""
-    from grkoa_planner.experiment.batch import iter_batch
+    from grkoa_planner.apps.experiment.batch import iter_batch
     ided = [dict(t, id=f'task-{i}') for i, t in enumerate(tasks)]
     out = []
     for _, r in iter_batch(run_task, ided, jobs=jobs, scheduler=scheduler):

@@ -91,7 +91,7 @@ def write_site(folder: str, side: float, cell: float, seed: int = 3) -> str:
 
 def polyline_cost(sc, P: np.ndarray, threat_weight: float = 1.0) -> float:
     """L + w_T T of a polyline (M, 3): T is the threat band at each segment's exact distance."""
-    from grkoa_planner.cost import segment_axis_distance
+    from grkoa_planner.path.cost import segment_axis_distance
     seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
     if not sc.n_effective_threats:
         return float(seg.sum())
@@ -105,7 +105,7 @@ def polyline_cost(sc, P: np.ndarray, threat_weight: float = 1.0) -> float:
 def ompl_runs(sc, limit: float, seeds: int) -> dict:
     """Informed RRT* at ``limit`` s per run: median cost, length, feasible count."""
     from ompl import base as ob, geometric as og, util as ou
-    from grkoa_planner.cost import check_path, segment_axis_distance
+    from grkoa_planner.path.cost import check_path, segment_axis_distance
     ou.setLogLevel(ou.LOG_ERROR)
     t = sc.terrain
     axes = np.stack([sc.threats_x, sc.threats_y], axis=-1)
@@ -178,7 +178,7 @@ def measure(path: str, plans: int, cell: float, ompl: bool = False) -> dict:
     """Run in a fresh process: time the set-up and the plans; judge every path."""
     import resource
     from grkoa_planner import plan, Scenario
-    from grkoa_planner.cost import check_path
+    from grkoa_planner.path.cost import check_path
     from stress.feasibility import World
     t0 = time.perf_counter()
     sc = Scenario.from_yaml(path)

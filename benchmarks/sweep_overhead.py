@@ -38,9 +38,9 @@ import resource
 import sys
 import time
 
-from grkoa_planner.experiment.batch import connect, run_batch
-from grkoa_planner.experiment.run import _scenario, DEFAULT_ALGORITHMS, DEFAULT_CONFIGS, \
-    run_trial, trial_tasks
+from grkoa_planner.apps.experiment.batch import connect, run_batch
+from grkoa_planner.apps.experiment.run import _scenario, DEFAULT_ALGORITHMS, DEFAULT_CONFIGS, \
+                                              run_trial, trial_tasks
 from grkoa_planner.resources import config_path
 
 

@@ -48,7 +48,7 @@ import sys
 from typing import Callable, Dict, List
 
 from grkoa_planner import Scenario
-from grkoa_planner.scenario import flatten_parameters
+from grkoa_planner.world.scenario import flatten_parameters
 import numpy as np
 import yaml
 

@@ -15,8 +15,10 @@
 """
 grkoa_planner: GRKOA 3-D UAV trajectory planning over forested, hilly terrain.
 
-The core (this package minus ``ros/``, ``demo/`` and the ``node.py`` shim) imports no ROS
-module; ``test/test_layout.py`` checks it::
+The layers: ``world/`` (scenario, terrain), ``path/`` (spline, timing, cost, check),
+``planning/`` (optimisers, corridors, pipeline, plan), ``ros/`` (the node) and ``apps/`` (CLI,
+experiment, demo, plotting). The core (this package minus ``ros/``, ``apps/demo/`` and the
+``node.py`` shim) imports no ROS module; ``test/test_layout.py`` checks it::
 
     from grkoa_planner import Scenario, plan, PlanResult
     scenario = Scenario.from_yaml('config/complex_forest.yaml')
@@ -32,8 +34,9 @@ process must be able to take hold of its stop signals before numpy and scipy are
 import importlib
 
 # Each public name and the module that defines it.
-_EXPORTS = {'build_problem': 'planner', 'plan': 'planner', 'PlanResult': 'planner',
-            'solve': 'planner', 'Scenario': 'scenario', 'PlannerSettings': 'settings',
+_EXPORTS = {'build_problem': 'planning.planner', 'plan': 'planning.planner',
+            'PlanResult': 'planning.planner', 'solve': 'planning.planner',
+            'Scenario': 'world.scenario', 'PlannerSettings': 'settings',
             'PAPER_MODE': 'settings'}
 
 __all__ = ['build_problem', 'PAPER_MODE', 'Scenario', 'plan', 'PlannerSettings', 'PlanResult',

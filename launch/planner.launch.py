@@ -34,7 +34,7 @@ falling back to the built-in forest. Arguments:
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from grkoa_planner.rviz_config import write_namespaced_config
+from grkoa_planner.apps.rviz_config import write_namespaced_config
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.conditions import IfCondition

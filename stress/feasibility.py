@@ -27,7 +27,7 @@ plain YAML, and ``World.check`` decides whether a polyline is flyable by its own
 - each segment's closest approach to each threat axis is found by projecting the axis onto
   the segment (exact for a straight segment) and must exceed ``radius + uav.diameter``.
 
-The planner's own verdict (``grkoa_planner.cost.check_path``) is deliberately not used: if
+The planner's own verdict (``grkoa_planner.path.cost.check_path``) is deliberately not used: if
 both shared a bug, a path into a hill would pass both.
 """
 

@@ -30,9 +30,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import path_to_msg, status_msg
 from grkoa_msgs_py.markers import NS_TERRAIN, scenario_markers
-from grkoa_planner.demo.bag import write_bag
+from grkoa_planner.apps.demo.bag import write_bag
 from grkoa_planner.resources import config_path
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 from nav_msgs.msg import Path
 import numpy as np
 import pytest

@@ -23,11 +23,11 @@ import sys
 import threading
 import time
 
+from grkoa_planner.apps.experiment import main
+from grkoa_planner.apps.experiment import run as run_module
+from grkoa_planner.apps.experiment.batch import DASK_MISSING, iter_batch, read_journal, \
+                                                run_batch, TaskError
 from grkoa_planner.errors import PlanInputError
-from grkoa_planner.experiment import main
-from grkoa_planner.experiment import run as run_module
-from grkoa_planner.experiment.batch import DASK_MISSING, iter_batch, read_journal, \
-    run_batch, TaskError
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -104,7 +104,7 @@ def test_bad_tasks_are_refused_and_a_failing_task_is_named(tmp_path):
 
 def test_progress_is_tqdm_when_installed_else_a_plain_bar(monkeypatch, capsys):
     import types
-    from grkoa_planner.experiment.progress import make_progress, Progress
+    from grkoa_planner.apps.experiment.progress import make_progress, Progress
     bars = []
 
     class FakeTqdm:
@@ -155,7 +155,7 @@ def test_resume_runs_only_the_unfinished_tasks_and_those_whose_inputs_changed(tm
 def test_local_pool_stops_on_ctrl_c_and_keeps_the_finished_trials(tmp_path):
     # A sweep far too long to finish; SIGINT once some trials are in.
     out = tmp_path / 'out'
-    code = ('import sys; from grkoa_planner.cli import experiment_main; '
+    code = ('import sys; from grkoa_planner.apps.cli import experiment_main; '
             'sys.exit(experiment_main(sys.argv[1:]))')
     proc = subprocess.Popen(
         [sys.executable, '-c', code, '--config', 'simple_forest.yaml', '--algorithms', 'pso',

@@ -24,7 +24,7 @@ import numpy as np
 
 
 def run(*args):
-    return subprocess.run([sys.executable, '-m', 'grkoa_planner.cli', *args],
+    return subprocess.run([sys.executable, '-m', 'grkoa_planner.apps.cli', *args],
                           capture_output=True, text=True, timeout=120)
 
 

@@ -118,7 +118,7 @@ def test_the_install_space_has_the_executable_index_marker_and_share_files(works
     assert 'generate_launch_description' in {f.name for f in tree.body
                                              if isinstance(f, ast.FunctionDef)}
     site = prefix / os.path.relpath(sysconfig.get_path('purelib'), sys.prefix)
-    for module in ('grkoa_planner/ros/node.py', 'grkoa_planner/demo/run.py',
+    for module in ('grkoa_planner/ros/node.py', 'grkoa_planner/apps/demo/run.py',
                    'grkoa_msgs_py/contract.py'):
         assert (site / module).is_file(), module
 

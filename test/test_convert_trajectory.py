@@ -21,7 +21,7 @@ from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import path_to_msg, stamp_after
 from grkoa_msgs_py.trajectory import msg_to_trajectory, odometry_to_pose_stamped, \
     trajectory_to_msg, yaw_of
-from grkoa_planner.timing import time_spline
+from grkoa_planner.path.timing import time_spline
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest

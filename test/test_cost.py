@@ -14,9 +14,9 @@
 
 """Cost: length, threat band, violations; and the exact verdict of check_path."""
 
-from grkoa_planner.cost import check_path, PathCost, segment_axis_distance
+from grkoa_planner.path.cost import check_path, PathCost, segment_axis_distance
 from grkoa_planner.resources import config_path
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 import numpy as np
 import pytest
 
@@ -210,7 +210,7 @@ def narrow_hill(spread=0.05):
 def test_check_points_in_groups_of_rows_give_the_same_terms(monkeypatch):
     # Many check points are evaluated in groups of rows (PathCost._terrain_terms); the
     # terms must not depend on the grouping.
-    from grkoa_planner import cost as cost_module
+    from grkoa_planner.path import cost as cost_module
     sc = narrow_hill(spread=3.0)
     c = PathCost(sc, sc.start, sc.goal, check_spacing=0.05)
     X = np.random.default_rng(2).uniform(c.lb, c.ub, (12, c.dimension))

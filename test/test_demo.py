@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The README's demo (``python -m grkoa_planner.demo``), run as a user runs it.
+The README's demo (``python -m grkoa_planner.apps.demo``), run as a user runs it.
 
 One demo run (module fixture) into a temporary directory, in the session's private ROS
 domain. Its bag is checked three ways:
@@ -41,12 +41,12 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import parse_status, path_to_msg, PLANNING, SUCCEEDED
-from grkoa_planner.demo.run import DEFAULT_SEED
-from grkoa_planner.planner import plan
+from grkoa_planner.apps.demo.run import DEFAULT_SEED
+from grkoa_planner.planning.planner import plan
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.parameters import default_values, settings_from_parameters
 from grkoa_planner.ros.trajectory_topic import timed_plan
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
@@ -94,7 +94,7 @@ def _planner_nodes_in(domain):
 
 def run_demo(out, *args):
     t0 = time.monotonic()
-    proc = subprocess.run([sys.executable, '-m', 'grkoa_planner.demo', '--out', str(out),
+    proc = subprocess.run([sys.executable, '-m', 'grkoa_planner.apps.demo', '--out', str(out),
                            *args], capture_output=True, text=True, timeout=DEMO_TIMEOUT,
                           stdin=subprocess.DEVNULL)
     return proc, time.monotonic() - t0

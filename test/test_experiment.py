@@ -20,8 +20,8 @@ import os
 import subprocess
 import sys
 
-from grkoa_planner.experiment import main
-from grkoa_planner.experiment.report import compute_metrics
+from grkoa_planner.apps.experiment import main
+from grkoa_planner.apps.experiment.report import compute_metrics
 import pytest
 
 FORESTS = ('simple_forest', 'complex_forest')
@@ -145,7 +145,7 @@ def test_jobs_1_and_2_give_identical_summaries(tmp_path, capsys):
 
 def test_bad_algorithm_name_exits_nonzero_naming_it(tmp_path):
     out = tmp_path / 'out'
-    cmd = [sys.executable, '-c', 'import sys; from grkoa_planner.cli import experiment_main;'
+    cmd = [sys.executable, '-c', 'import sys; from grkoa_planner.apps.cli import experiment_main;'
            ' sys.exit(experiment_main())', '--algorithms', 'grkoa,grkoa-nope',
            '--trials', '1', '--out', str(out)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
@@ -169,7 +169,7 @@ def test_missing_config_exits_nonzero_naming_it(tmp_path, capsys):
 
 # ---- --set, --variant, --pairs and the paired tests ---------------------------------------
 def test_holm_matches_hand_values():
-    from grkoa_planner.experiment.report import holm
+    from grkoa_planner.apps.experiment.report import holm
     assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
     assert holm([0.5, 0.9]) == pytest.approx([1.0, 1.0])
     assert holm([]) == []
@@ -177,7 +177,7 @@ def test_holm_matches_hand_values():
 
 def test_paired_tests_pair_by_seed_and_match_scipy():
     from types import SimpleNamespace
-    from grkoa_planner.experiment.report import paired_tests
+    from grkoa_planner.apps.experiment.report import paired_tests
     from scipy.stats import wilcoxon
     import numpy as np
     rng = np.random.default_rng(0)
@@ -259,7 +259,7 @@ def test_bad_options_exit_nonzero_naming_them(tmp_path, capsys, args, words):
 
 
 def test_pool_drops_shared_tests_and_corrects_once(small_run, capsys):
-    from grkoa_planner.experiment.pool import main as pool_main, pooled
+    from grkoa_planner.apps.experiment.pool import main as pool_main, pooled
     rows = pooled([small_run, small_run])              # the same run twice: shared tests
     with open(os.path.join(small_run, 'tests.json'), encoding='utf-8') as fh:
         own = json.load(fh)

@@ -32,11 +32,11 @@ Property-based fuzzing of the node's parameter validation (hypothesis, derandomi
 import math
 
 from grkoa_planner.errors import PLACEMENT_CODES, PlanInputError
-from grkoa_planner.planner import plan
+from grkoa_planner.planning.planner import plan
 from grkoa_planner.ros.parameter_handler import check_change
 from grkoa_planner.ros.parameters import declarations, default_values, \
-    settings_from_parameters
-from grkoa_planner.scenario import PARAMETERS_BY_NAME, WORLD_NAMES
+                                         settings_from_parameters
+from grkoa_planner.world.scenario import PARAMETERS_BY_NAME, WORLD_NAMES
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest

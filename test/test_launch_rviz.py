@@ -24,7 +24,7 @@ import ast
 import os
 
 from grkoa_msgs_py import contract
-from grkoa_planner import rviz_config
+from grkoa_planner.apps import rviz_config
 import pytest
 from rclpy.qos import DurabilityPolicy
 import yaml

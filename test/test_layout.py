@@ -23,7 +23,7 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PACKAGE = os.path.join(ROOT, 'grkoa_planner')
 # The parts of grkoa_planner that may import ROS; everything else is the core.
-ROS_SIDE = ('ros', 'demo', 'node.py')
+ROS_SIDE = ('ros', os.path.join('apps', 'demo'), 'node.py')
 ALGORITHMS = 'ALGORITHMS' + '.md'
 
 # Run in a fresh interpreter where any ROS module (or a message package) cannot be imported.
@@ -54,7 +54,7 @@ def core_modules():
     names = []
     for folder, dirs, files in os.walk(PACKAGE):
         rel = os.path.relpath(folder, PACKAGE)
-        if rel.split(os.sep)[0] in ROS_SIDE:
+        if any(rel == side or rel.startswith(side + os.sep) for side in ROS_SIDE):
             continue
         dirs[:] = [d for d in dirs if d != '__pycache__']
         for f in sorted(files):
@@ -69,8 +69,9 @@ def core_modules():
 
 def test_every_core_module_imports_without_ros():
     modules = core_modules()
-    assert {'grkoa_planner.planner', 'grkoa_planner.settings', 'grkoa_planner.cost',
-            'grkoa_planner.experiment.run', 'grkoa_planner.optimizers.grkoa'} <= set(modules)
+    assert {'grkoa_planner.planning.planner', 'grkoa_planner.settings', 'grkoa_planner.path.cost',
+            'grkoa_planner.apps.experiment.run',
+            'grkoa_planner.planning.optimizers.grkoa'} <= set(modules)
     proc = subprocess.run([sys.executable, '-c', BLOCKER, *modules], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -111,3 +112,56 @@ def test_nothing_points_to_files_outside_the_repository():
                 if ALGORITHMS in bare and rel != 'docs/' + ALGORITHMS:
                     hits.append(f'{rel}:{n}: {line.strip()}')
     assert not hits, 'references to files outside the repository:\n' + '\n'.join(hits)
+
+
+# Each layer may import only the layers below it (the top-level modules settings, errors,
+# resources and limits are below every layer).
+LAYERS = ('world', 'path', 'planning', 'apps')
+
+
+def _imported_layers(path, layer_parts):
+    """Yield (line, layer) for each grkoa_planner layer that the file at path imports."""
+    import ast
+    with open(path, encoding='utf-8') as fh:
+        tree = ast.parse(fh.read(), path)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                package = layer_parts[:-1]  # the file's package, relative to grkoa_planner
+                base = package[:len(package) - node.level + 1]
+                target = base + (node.module.split('.') if node.module else [])
+                if not node.module:
+                    target = target + [alias.name for alias in node.names][:1]
+            elif node.module and node.module.startswith('grkoa_planner.'):
+                target = node.module.split('.')[1:]
+            else:
+                continue
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names if a.name.startswith('grkoa_planner.')]
+            if not names:
+                continue
+            target = names[0].split('.')[1:]
+        else:
+            continue
+        if target and target[0] in LAYERS + ('ros',):
+            yield node.lineno, target[0]
+
+
+def test_layers_import_only_the_layers_below():
+    order = {name: n for n, name in enumerate(LAYERS)}
+    order['ros'] = len(LAYERS)  # the node may use every library layer
+    order['apps'] = len(LAYERS) + 1  # the demo starts the node
+    bad = []
+    for layer in LAYERS:
+        folder = os.path.join(PACKAGE, layer)
+        for parent, dirs, files in os.walk(folder):
+            dirs[:] = [d for d in dirs if d != '__pycache__']
+            for f in files:
+                if not f.endswith('.py'):
+                    continue
+                rel = os.path.relpath(os.path.join(parent, f), PACKAGE)
+                parts = rel[:-3].split(os.sep)
+                for line, target in _imported_layers(os.path.join(parent, f), parts):
+                    if order[target] > order[layer]:
+                        bad.append(f'{rel}:{line} imports {target}/ from {layer}/')
+    assert not bad, 'imports against the layering:\n' + '\n'.join(bad)

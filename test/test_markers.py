@@ -17,7 +17,7 @@
 from builtin_interfaces.msg import Time
 from grkoa_msgs_py import markers as mk
 from grkoa_planner.resources import config_path
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message

@@ -31,11 +31,11 @@ import time
 
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path
-from grkoa_planner.cost import check_path
+from grkoa_planner.path.cost import check_path
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient, pose
 from grkoa_planner.ros.launching import NodeProcess, wait_until
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 from nav_msgs.srv import GetPlan
 import numpy as np
 import pytest

@@ -27,11 +27,11 @@ import contextlib
 import os
 
 from grkoa_msgs_py.convert import msg_to_path
-from grkoa_planner.cost import check_path
+from grkoa_planner.path.cost import check_path
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient
 from grkoa_planner.ros.launching import node_in_process, NodeProcess, wait_until
-from grkoa_planner.scenario import PARAMETERS_BY_NAME, Scenario, WORLD_NAMES
+from grkoa_planner.world.scenario import PARAMETERS_BY_NAME, Scenario, WORLD_NAMES
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter

@@ -27,7 +27,7 @@ from grkoa_msgs_py.trajectory import stamp_text
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient, pose
 from grkoa_planner.ros.launching import NodeProcess, wait_until
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 from nav_msgs.srv import GetPlan
 import pytest
 from rclpy.parameter import Parameter

@@ -15,12 +15,12 @@
 """ros/parameters.py: the parameter table and the whole-set validation (no ROS graph)."""
 
 from grkoa_planner import errors
-from grkoa_planner.optimizers import hyper_parameters, OPTIMIZERS
+from grkoa_planner.planning.optimizers import hyper_parameters, OPTIMIZERS
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.parameters import (declarations, default_values, HILLS, node_spec,
                                           settings_from_parameters, THREATS)
-from grkoa_planner.scenario import Scenario
 from grkoa_planner.settings import specs
+from grkoa_planner.world.scenario import Scenario
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter

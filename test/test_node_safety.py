@@ -39,7 +39,7 @@ from grkoa_planner.resources import config_path
 from grkoa_planner.ros import requests
 from grkoa_planner.ros.client import PlannerClient, pose
 from grkoa_planner.ros.launching import node_in_process, NodeProcess, wait_until
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 import numpy as np

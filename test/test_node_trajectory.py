@@ -27,7 +27,7 @@ from grkoa_msgs_py.trajectory import msg_to_trajectory
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient, pose
 from grkoa_planner.ros.launching import NodeProcess, wait_until
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter

@@ -38,11 +38,11 @@ from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path, parse_status
 from grkoa_msgs_py.markers import NS_GOAL, NS_PATH, NS_START, NS_TERRAIN, NS_THREATS, \
     NS_WAYPOINTS
-from grkoa_planner.cost import check_path
+from grkoa_planner.path.cost import check_path
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient, pose
 from grkoa_planner.ros.launching import NodeProcess, wait_until
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 import numpy as np
 import pytest
 from rcl_interfaces.srv import GetParameters, ListParameters

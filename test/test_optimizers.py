@@ -23,9 +23,9 @@ import re
 from types import SimpleNamespace
 import warnings
 
-from grkoa_planner.optimizers import (ALGORITHM_NAMES, hyper_parameters, KOA,
-                                      make_optimizer, OPTIMIZERS, PSO, VARIANTS)
-from grkoa_planner.optimizers.grkoa import mantegna_sigma
+from grkoa_planner.planning.optimizers import (ALGORITHM_NAMES, hyper_parameters, KOA,
+                                               make_optimizer, OPTIMIZERS, PSO, VARIANTS)
+from grkoa_planner.planning.optimizers.grkoa import mantegna_sigma
 import numpy as np
 import pytest
 

@@ -18,7 +18,7 @@ from grkoa_planner.resources import config_path
 from grkoa_planner.ros.parameter_service import expand_world_request, is_empty, \
     normalise_empty_arrays, startup_arrays, TransactionalParameterService, undeclared
 from grkoa_planner.ros.parameters import default_values, HILLS, SCENARIO_NAMES, THREATS
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 import pytest
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rcl_interfaces.srv import GetParameters, SetParameters

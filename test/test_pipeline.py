@@ -16,12 +16,13 @@
 
 import os
 
-from grkoa_planner import PAPER_MODE, pipeline, plan, Scenario
-from grkoa_planner.corridors import corridor_waypoints, find_corridors
-from grkoa_planner.cost import check_path, PathCost
+from grkoa_planner import PAPER_MODE, plan, Scenario
 from grkoa_planner.errors import PlanInputError
-from grkoa_planner.optimizers import make_optimizer
-from grkoa_planner.refine import SmoothObjective
+from grkoa_planner.path.cost import check_path, PathCost
+from grkoa_planner.planning import pipeline
+from grkoa_planner.planning.corridors import corridor_waypoints, find_corridors
+from grkoa_planner.planning.optimizers import make_optimizer
+from grkoa_planner.planning.refine import SmoothObjective
 from grkoa_planner.resources import config_path
 import numpy as np
 import pytest
@@ -143,8 +144,8 @@ def _ridge_between_samples():
 @pytest.mark.parametrize('n, samples, dense', [(5, 100, 3), (5, 40, 2), (33, 3000, 3)])
 def test_check_point_maps_equal_the_whole_product(n, samples, dense):
     """The refinement's check points, built in blocks, are the dense map A applied."""
-    from grkoa_planner.refine import _check_point_maps
-    from grkoa_planner.trajectory import basis_matrix
+    from grkoa_planner.planning.refine import _check_point_maps
+    from grkoa_planner.path.trajectory import basis_matrix
     B = basis_matrix(n, samples)
     Bi, off = B[:, 1:-1], np.outer(B[:, 0], COMPLEX.start) + np.outer(B[:, -1], COMPLEX.goal)
     f = np.arange(1, dense) / dense
@@ -216,7 +217,7 @@ def test_corridors_are_distinct_and_turn_into_waypoints():
 def test_cli_switches_give_the_paper_or_the_pipeline(capsys):
     import json
 
-    from grkoa_planner.cli import plan_main
+    from grkoa_planner.apps.cli import plan_main
     assert plan_main(['--seed', '3', '--no-refine', '--seeding', 'random', '--json']) == 0
     paper = json.loads(capsys.readouterr().out)
     assert paper['seeding'] == 'random' and not paper['refined']

@@ -15,7 +15,7 @@
 """plan(): feasible paths on both forests, determinism, stopping, and its errors."""
 
 from grkoa_planner import plan, PlanResult, Scenario
-from grkoa_planner.cost import check_path
+from grkoa_planner.path.cost import check_path
 from grkoa_planner.resources import config_path
 import numpy as np
 import pytest
@@ -129,7 +129,7 @@ def test_infeasible_result_says_why():
 
 
 def test_waypoints_0_are_chosen_from_the_route_and_5_in_the_paper_mode():
-    from grkoa_planner.corridors import AUTO_MAX, AUTO_MIN
+    from grkoa_planner.planning.corridors import AUTO_MAX, AUTO_MIN
     r = plan(COMPLEX, seed=0, iterations=5, waypoints=0)
     assert AUTO_MIN <= len(r.waypoints) <= AUTO_MAX and r.feasible
     paper = plan(COMPLEX, seed=0, iterations=5, waypoints=0, refine=False, seeding='random')

@@ -20,9 +20,9 @@ import os
 from grkoa_planner import plan
 from grkoa_planner.errors import PlanInputError, RESOURCE_LIMIT
 from grkoa_planner.resources import config_path
-from grkoa_planner.scenario import Scenario
 from grkoa_planner.world import load_grid
 from grkoa_planner.world import raster as raster_module
+from grkoa_planner.world.scenario import Scenario
 import numpy as np
 import pytest
 

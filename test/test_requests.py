@@ -20,11 +20,11 @@ import threading
 import time
 
 from grkoa_planner import errors
+from grkoa_planner.planning.stoppable import StoppableObjective, Stopped
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros import requests
 from grkoa_planner.ros.worker import QueueWorker
-from grkoa_planner.scenario import Scenario
-from grkoa_planner.stoppable import StoppableObjective, Stopped
+from grkoa_planner.world.scenario import Scenario
 import numpy as np
 import pytest
 
@@ -179,7 +179,7 @@ def test_stoppable_objective_is_exact_and_stops_between_chunks():
 
 def test_chunks_count_the_check_points_a_row_may_need():
     from grkoa_planner.settings import PlannerSettings, row_check_points
-    from grkoa_planner.stoppable import chunk_rows
+    from grkoa_planner.planning.stoppable import chunk_rows
     s = PlannerSettings()
     # The forests' defaults: the check points change nothing (100 rows of 100 samples).
     assert chunk_rows(100, 12, 4, check_points=row_check_points(s, FOREST)) == 100

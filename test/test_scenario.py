@@ -17,9 +17,9 @@
 import math
 import re
 
-from grkoa_planner.planner import plan
+from grkoa_planner.planning.planner import plan
 from grkoa_planner.resources import config_path
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 import numpy as np
 import pytest
 import yaml

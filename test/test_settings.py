@@ -22,8 +22,8 @@ import subprocess
 import sys
 
 from grkoa_planner import errors, plan, Scenario
-from grkoa_planner.cost import check_path
-from grkoa_planner.planner import build_problem, solve
+from grkoa_planner.path.cost import check_path
+from grkoa_planner.planning.planner import build_problem, solve
 from grkoa_planner.resources import config_path
 from grkoa_planner.settings import (check_resources, GRKOAHyper, KOAHyper, PlannerSettings,
                                     specs)
@@ -50,9 +50,9 @@ def forest_file(tmp_path, name='forest.yaml', **changes):
     return str(out)
 
 
-def cli(*args, module='grkoa_planner.cli'):
+def cli(*args, module='grkoa_planner.apps.cli'):
     if module == 'experiment':
-        code = 'import sys; from grkoa_planner.cli import experiment_main; ' \
+        code = 'import sys; from grkoa_planner.apps.cli import experiment_main; ' \
                'sys.exit(experiment_main(sys.argv[1:]))'
         cmd = [sys.executable, '-c', code, *args]
     else:

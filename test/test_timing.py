@@ -23,9 +23,9 @@ import math
 
 from grkoa_planner import plan, Scenario
 from grkoa_planner.errors import PlanInputError
+from grkoa_planner.path.timing import time_spline, time_waypoints
+from grkoa_planner.path.trajectory import basis_matrix
 from grkoa_planner.resources import config_path
-from grkoa_planner.timing import time_spline, time_waypoints
-from grkoa_planner.trajectory import basis_matrix
 import numpy as np
 import pytest
 

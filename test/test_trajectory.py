@@ -14,7 +14,7 @@
 
 """Trajectory: the clamped cubic B-spline and its basis matrix."""
 
-from grkoa_planner.trajectory import basis_matrix, clamped_knots, polyline_length, Trajectory
+from grkoa_planner.path.trajectory import basis_matrix, clamped_knots, polyline_length, Trajectory
 import numpy as np
 import pytest
 from scipy.interpolate import BSpline
@@ -72,7 +72,7 @@ def test_bad_sizes_raise_naming_the_parameter(n, m, field):
 
 
 def test_basis_is_built_once_per_size_and_read_only():
-    from grkoa_planner.trajectory import basis_matrix
+    from grkoa_planner.path.trajectory import basis_matrix
     a = basis_matrix(7, 123)
     assert basis_matrix(7, 123) is a                     # kept, not built again
     assert not a.flags.writeable

@@ -16,10 +16,10 @@
 """The terrain kinds (world/): exact segment checks against dense sampling, the ceiling."""
 
 from grkoa_planner import plan
-from grkoa_planner.cost import check_path, PathCost
+from grkoa_planner.path.cost import check_path, PathCost
 from grkoa_planner.resources import config_path
-from grkoa_planner.scenario import Scenario
 from grkoa_planner.world import GridTerrain, HillTerrain, TOLERANCE
+from grkoa_planner.world.scenario import Scenario
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
@@ -274,7 +274,7 @@ def _grid_scenario(Z, **kw):
 
 
 def _reason(check):
-    from grkoa_planner.planner import PlanResult
+    from grkoa_planner.planning.planner import PlanResult
     r = PlanResult(path=np.zeros((2, 3)), waypoints=np.zeros((1, 3)), length=0.0, cost=0.0,
                    feasible=False, history=np.zeros(1), evaluations=0, seconds=0.0,
                    check=check)

@@ -14,11 +14,11 @@
 
 """The world state: what is latched, and what a world change or a plan's end does, no DDS."""
 
-from grkoa_planner.cost import check_path
-from grkoa_planner.planner import plan
+from grkoa_planner.path.cost import check_path
+from grkoa_planner.planning.planner import plan
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros import requests, world_state as ws
-from grkoa_planner.scenario import Scenario, WORLD_NAMES
+from grkoa_planner.world.scenario import Scenario, WORLD_NAMES
 import numpy as np
 import pytest
 
@@ -165,7 +165,7 @@ def test_the_reason_names_the_threat_crossed(path):
 
 
 def test_the_world_is_every_scenario_parameter_but_start_and_goal():
-    from grkoa_planner import scenario
+    from grkoa_planner.world import scenario
     import dataclasses
     fields = {f.name for f in dataclasses.fields(Scenario)} - {'extra'}
     assert {p.field for p in scenario.PARAMETERS} == fields     # nothing left undeclared

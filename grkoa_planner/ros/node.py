@@ -97,9 +97,9 @@ from .health import Health
 from .live_start import LiveStart
 from .parameter_handler import ParameterHandler, read_value, read_values
 from .parameter_service import expand_world_request, normalise_empty_arrays, startup_arrays, \
-    TransactionalParameterService
+                               TransactionalParameterService
 from .parameters import declarations, default_values, HILLS, SCENARIO_NAMES, Settings, \
-    settings_from_parameters, THREATS
+                        settings_from_parameters, THREATS
 from .requests import fmt as _fmt
 from .signal_watch import SignalWatch
 from .trajectory_topic import TrajectoryTopic
@@ -108,9 +108,9 @@ from .world_topics import WorldTopics
 from ..errors import BUSY, code_of, field_of, INTERNAL_ERROR, INVALID_PARAMETER, \
     MISSING_PARAMETER, NO_FEASIBLE_PATH, PlanInputError, RESOURCE_LIMIT, SHUTTING_DOWN, \
     WORLD_CHANGED
-from ..planner import plan
-from ..scenario import DYNAMICS_NAMES, WORLD_NAMES
+from ..planning.planner import plan
 from ..settings import unknown_keys_error
+from ..world.scenario import DYNAMICS_NAMES, WORLD_NAMES
 
 WORKER_JOIN_SECONDS = 5.0
 SPIN_PERIOD = 0.05           # seconds; the longest the executor waits without work (and

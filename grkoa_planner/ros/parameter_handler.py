@@ -45,8 +45,8 @@ from . import requests
 from .parameters import SCENARIO_NAMES, Settings, settings_from_parameters
 from .worker import QueueWorker
 from ..errors import code_of, field_of, INTERNAL_ERROR, INVALID_PARAMETER, PlanInputError, \
-    RESOURCE_LIMIT
-from ..scenario import PARAMETERS, WORLD_NAMES
+                     RESOURCE_LIMIT
+from ..world.scenario import PARAMETERS, WORLD_NAMES
 
 Refusal = Tuple[str, str, str]     # (reason, code, field)
 

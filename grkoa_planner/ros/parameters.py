@@ -39,11 +39,11 @@ from rclpy.parameter import Parameter
 
 from .requests import LIMITS
 from ..errors import PLACEMENT_CODES, PlanInputError
-from ..planner import build_problem
+from ..planning.planner import build_problem
 from ..resources import config_path
-from ..scenario import HILL_ARRAYS, PARAMETERS as SCENARIO_PARAMETERS, Scenario, \
-    SCENARIO_NAMES, THREAT_ARRAYS
 from ..settings import PlannerSettings, Spec, specs
+from ..world.scenario import HILL_ARRAYS, PARAMETERS as SCENARIO_PARAMETERS, Scenario, \
+                             SCENARIO_NAMES, THREAT_ARRAYS
 
 HILLS = HILL_ARRAYS
 THREATS = THREAT_ARRAYS
@@ -200,7 +200,7 @@ def settings_from_parameters(values: Mapping[str, Any], scenario: Scenario = Non
     except PlanInputError as exc:
         if exc.code not in PLACEMENT_CODES or exc.field not in ('start', 'goal'):
             raise
-    from ..optimizers import OPTIMIZERS
+    from ..planning.optimizers import OPTIMIZERS
     for algo, cls in OPTIMIZERS.items():        # every algorithm's, not only the selected
         cls(getattr(planner, algo))
     goal_height = planner.goal_height_above_ground

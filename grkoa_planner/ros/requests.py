@@ -35,11 +35,11 @@ from typing import Any, Mapping, Optional, Sequence
 from grkoa_msgs_py.convert import FAILED, PREEMPTED, SUCCEEDED
 import numpy as np
 
-from ..cost import check_path, PathCheck
 from ..errors import (BAD_FRAME, BAD_ORIENTATION, GOAL_EQUALS_START, NO_FEASIBLE_PATH,
                       NOT_FINITE, PlanInputError, point_code, RESOURCE_LIMIT, WORLD_CHANGED)
-from ..scenario import Scenario, WORLD_NAMES
+from ..path.cost import check_path, PathCheck
 from ..world.hills import CURVATURE_WORK, curvature_work
+from ..world.scenario import Scenario, WORLD_NAMES
 
 
 # The resource budget. Each limit keeps one piece of work that cannot be interrupted (an

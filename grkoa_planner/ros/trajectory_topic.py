@@ -16,7 +16,7 @@
 The timed output of a plan: the stamps of ``planned_path`` and ``~/trajectory``.
 
 A published plan is timed under the current ``uav.max_speed`` and ``uav.max_acceleration``
-(``grkoa_planner.timing``). Its ``planned_path`` poses carry ``header.stamp + t_i``, and
+(``grkoa_planner.path.timing``). Its ``planned_path`` poses carry ``header.stamp + t_i``, and
 ``~/trajectory`` (``trajectory_msgs/MultiDOFJointTrajectory``, latched like the path) the
 same samples with velocities, accelerations and heading. The two always go together:
 
@@ -41,7 +41,7 @@ from nav_msgs.msg import Path
 import numpy as np
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..timing import time_waypoints, TimedPath
+from ..path.timing import time_waypoints, TimedPath
 
 
 @dataclass(frozen=True, eq=False)

@@ -54,8 +54,8 @@ from typing import Optional
 import numpy as np
 
 from .requests import recheck
-from ..scenario import Scenario
 from ..settings import REPLAN_MODES
+from ..world.scenario import Scenario
 
 IF_BLOCKED, ALWAYS, NEVER = REPLAN_MODES
 

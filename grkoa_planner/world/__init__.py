@@ -13,7 +13,12 @@
 # limitations under the License.
 
 
-"""The world a plan lives in: terrain kinds behind one interface (terrain.py)."""
+"""
+The world a plan lives in.
+
+The scenario (scenario.py), terrain kinds behind one interface (terrain.py) and the geometry
+of segments (geometry.py).
+"""
 
 from .grid import GridTerrain
 from .hills import HillTerrain

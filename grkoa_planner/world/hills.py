@@ -45,8 +45,8 @@ from typing import Tuple
 
 import numpy as np
 
+from .geometry import terrain_deficits
 from .terrain import SegmentExtremes, Terrain, TOLERANCE
-from ..geometry import terrain_deficits
 
 # Work bound of the curvature bound (cell-hill pairs: some 0.3 s on one core) and the size
 # of its chunks (elements per array), so that it stays in time and memory whatever the box

@@ -27,13 +27,13 @@ from typing import Any, Callable, Mapping, Optional
 import numpy as np
 
 from . import pipeline
-from .cost import check_path, PathCheck, PathCost
-from .errors import GOAL_EQUALS_START, PlanInputError
 from .optimizers import make_optimizer
-from .scenario import Scenario
-from .settings import (check_integer, check_resources, CostSettings, hyper_for,
-                       PlannerSettings, row_check_points)
 from .stoppable import chunk_rows, StoppableObjective, Stopped, stopped_result
+from ..errors import GOAL_EQUALS_START, PlanInputError
+from ..path.cost import check_path, PathCheck, PathCost
+from ..settings import (check_integer, check_resources, CostSettings, hyper_for,
+                        PlannerSettings, row_check_points)
+from ..world.scenario import Scenario
 
 PAPER_WAYPOINTS = 5       # the paper's n: planner.waypoints 0 keeps it in the paper's mode
 

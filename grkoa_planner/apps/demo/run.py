@@ -38,9 +38,9 @@ import sys
 import time
 
 from ..plotting import plot_paths
-from ..resources import config_path
-from ..ros.launching import LaunchError, NodeProcess, use_private_domain, wait_until
-from ..scenario import Scenario
+from ...resources import config_path
+from ...ros.launching import LaunchError, NodeProcess, use_private_domain, wait_until
+from ...world.scenario import Scenario
 
 DEFAULT_OUT = os.path.join('out', 'demo')
 DEFAULT_SEED = 42         # any fixed seed; this one plans a clean path round the hills
@@ -172,7 +172,7 @@ def run(args) -> str:
     from grkoa_msgs_py.convert import msg_to_path
 
     from . import bag as recording
-    from ..ros.client import PlannerClient
+    from ...ros.client import PlannerClient
 
     try:
         config = config_path(args.config)

@@ -26,8 +26,8 @@ from .grkoa import GRKOA
 from .koa import KOA
 from .pso import PSO
 from .woa import WOA
-from ..errors import PlanInputError
-from ..settings import ALGORITHM_NAMES, base_algorithm, hyper_for, VARIANTS
+from ...errors import PlanInputError
+from ...settings import ALGORITHM_NAMES, base_algorithm, hyper_for, VARIANTS
 
 OPTIMIZERS = {'grkoa': GRKOA, 'koa': KOA, 'pso': PSO, 'woa': WOA}
 

@@ -12,10 +12,4 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``python -m grkoa_planner.demo``: run the demo (see ``run.main``)."""
-
-import sys
-
-from .run import main
-
-sys.exit(main())
+"""Planning: the optimisers, the corridor search, the pipeline, the refinement and plan()."""

@@ -61,13 +61,13 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from .batch import add_arguments as add_batch_arguments, \
-    check_arguments as check_batch_arguments, options as batch_options, TaskError
+                   check_arguments as check_batch_arguments, options as batch_options, TaskError
 from .output import OutputFolder
 from .progress import make_progress
 from .report import compact_table, CONVERGED_LENGTH, markdown_table, paired_tests, \
-    summarize, tests_markdown, write_trials_csv
-from ..resources import config_path
-from ..settings import PAPER_MODE
+                    summarize, tests_markdown, write_trials_csv
+from ...resources import config_path
+from ...settings import PAPER_MODE
 
 DEFAULT_ALGORITHMS = ('grkoa', 'koa', 'pso', 'woa')
 DEFAULT_CONFIGS = ('simple_forest.yaml', 'complex_forest.yaml')
@@ -107,7 +107,7 @@ def column_algorithm(columns, column: str):
 @functools.lru_cache(maxsize=None)
 def _scenario(path: str, overrides: Tuple[Tuple[str, Any], ...] = ()):
     """Load a scenario once per process, with the --set overrides (flat values)."""
-    from ..scenario import Scenario
+    from ...world.scenario import Scenario
     scenario = Scenario.from_yaml(path)
     if overrides:
         scenario = Scenario.from_dict({**scenario.to_parameters(), **dict(overrides)})
@@ -117,7 +117,7 @@ def _scenario(path: str, overrides: Tuple[Tuple[str, Any], ...] = ()):
 @functools.lru_cache(maxsize=16)
 def _scenario_from(parameters: str):
     """Build a scenario from its parameters' JSON once per worker process."""
-    from ..scenario import Scenario
+    from ...world.scenario import Scenario
     return Scenario.from_dict(json.loads(parameters))
 
 
@@ -156,7 +156,7 @@ def trial_tasks(forests: Mapping[str, Any], algorithms: Sequence[str], trials: i
 
 def run_trial(task: dict) -> dict:
     """Plan one task of ``trial_tasks``; return its record (plain data, see Trial)."""
-    from ..planner import plan, UNSET
+    from ...planning.planner import plan, UNSET
     scenario = _scenario_from(json.dumps(task['scenario'], sort_keys=True))
     r = plan(scenario, algorithm=task['algorithm'],
              population=UNSET if task['population'] is None else task['population'],
@@ -287,9 +287,9 @@ def _check_options(args, algorithms):
     Return (columns, overrides, column mapping, pairs) or an error message: ``overrides``
     are the scenario keys of --set, the mapping gives every column its (algorithm, hyper).
     """
-    from ..optimizers import ALGORITHM_NAMES, hyper_parameters, make_optimizer, OPTIMIZERS, \
-        VARIANTS
-    from ..scenario import PARAMETER_NAMES
+    from ...planning.optimizers import ALGORITHM_NAMES, hyper_parameters, make_optimizer, \
+        OPTIMIZERS, VARIANTS
+    from ...world.scenario import PARAMETER_NAMES
     scenario_keys = set(PARAMETER_NAMES.values()) | {'frame_id'}
     overrides, planner = {}, {}
     for text in args.overrides:
@@ -360,7 +360,7 @@ def _check_options(args, algorithms):
 
 def _check_args(args):
     """Return (algorithms, {forest: (path, Scenario)}, options), or an error message."""
-    from ..optimizers import ALGORITHM_NAMES
+    from ...planning.optimizers import ALGORITHM_NAMES
     algorithms = [a.strip() for a in args.algorithms.split(',') if a.strip()]
     labels = set()
     for text in args.variant:
@@ -376,8 +376,8 @@ def _check_args(args):
         value = getattr(args, name)
         if value is not None and value < low:
             return f'--{name}={value} must be >= {low}'
-    from ..errors import PlanInputError
-    from ..resources import check_output_dir
+    from ...errors import PlanInputError
+    from ...resources import check_output_dir
     try:
         check_output_dir(args.out, '--out')
     except PlanInputError as exc:
@@ -418,8 +418,8 @@ def _check_args(args):
 
 def _check_plannable(scenario, algorithms, args, columns=None) -> str:
     """Build every column's problem once (no optimisation): '' or the refusal."""
-    from ..planner import build_problem, resolve_settings, UNSET
-    from ..optimizers import make_optimizer
+    from ...planning.planner import build_problem, resolve_settings, UNSET
+    from ...planning.optimizers import make_optimizer
     columns = columns or {}
     for a in algorithms:
         name, hyper = column_algorithm(columns, a)
@@ -441,7 +441,7 @@ def _write_forest(folder, forest, path, scenario, trials, algorithms, args, jobs
     """Write one forest's summary.json, summary.md, trials.csv and plots; return the table."""
     from . import plots
     os.makedirs(folder, exist_ok=True)
-    from ..planner import resolve_settings, UNSET
+    from ...planning.planner import resolve_settings, UNSET
     s = resolve_settings(scenario, population=UNSET if args.population is None
                          else args.population,
                          iterations=UNSET if args.iterations is None else args.iterations)
@@ -514,7 +514,7 @@ def _write_outputs(folder, forests, trials, algorithms, args, jobs, options):
 
 def main(argv=None) -> int:
     """Run ``grkoa-experiment``; return the exit status (2 bad arguments, 130 Ctrl-C)."""
-    from ..errors import PlanInputError
+    from ...errors import PlanInputError
     from .batch import read_journal
     args = _parser().parse_args(argv)
     t0 = time.perf_counter()

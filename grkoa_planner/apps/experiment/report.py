@@ -136,7 +136,7 @@ def summarize(forest: str, config: str, trials, algorithms: Sequence[str],
 
     ``hyper``: algorithm -> the hyper-parameters its trials used (default: the defaults).
     """
-    from ..optimizers import hyper_parameters
+    from ...planning.optimizers import hyper_parameters
     table, seconds = {}, {}
     for a in algorithms:
         ts = [t for t in trials if t.algorithm == a]

@@ -32,7 +32,7 @@ import os
 import shutil
 from typing import Callable, Optional
 
-from ..errors import PlanInputError
+from ...errors import PlanInputError
 
 SUFFIX = '.partial'
 JOURNAL = 'trials.jsonl'

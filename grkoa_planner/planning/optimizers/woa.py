@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from .base import Optimizer
-from ..settings import WOAHyper
+from ...settings import WOAHyper
 
 
 class WOA(Optimizer):

@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 
 from .optimizers.base import OptimizeResult
-from .settings import CHECK_POINT_OVERHEAD, CHECK_WORK
+from ..settings import CHECK_POINT_OVERHEAD, CHECK_WORK
 
 # Terrain and threat terms per chunk: a few milliseconds of numpy work.
 CHUNK_WORK = 200_000

@@ -39,8 +39,8 @@ from typing import Callable, List, Optional
 import numpy as np
 
 from .corridors import corridor_waypoints, find_corridors
-from .cost import check_path, PathCost
 from .refine import refine
+from ..path.cost import check_path, PathCost
 
 SEEDINGS = ('random', 'corridors')
 # Share of the population seeded from corridors, and copies per corridor (first exact).

@@ -23,7 +23,7 @@ Kennedy & Eberhart (1995), with the inertia weight of Shi & Eberhart (1998).
 import numpy as np
 
 from .base import inertia, Optimizer, pso_velocity
-from ..settings import PSOHyper
+from ...settings import PSOHyper
 
 
 class PSO(Optimizer):

@@ -15,7 +15,7 @@
 """
 Pool the paired tests of several grkoa-experiment runs into one Holm family.
 
-``python -m grkoa_planner.experiment.pool DIR [DIR ...]`` reads each ``DIR/tests.json``
+``python -m grkoa_planner.apps.experiment.pool DIR [DIR ...]`` reads each ``DIR/tests.json``
 (and the settings in its forests' ``summary.json``), drops the tests that two runs share
 (the same forest, scenario overrides, column definitions and metric: the same data), applies
 Holm's correction once over the rest, and prints how many tests there are and every test
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     """Print the pooled family's size and the tests whose verdict it changes."""
     folders = (sys.argv[1:] if argv is None else argv)
     if not folders:
-        print('usage: python -m grkoa_planner.experiment.pool DIR [DIR ...]', file=sys.stderr)
+        print('usage: python -m grkoa_planner.apps.experiment.pool DIR [DIR ...]', file=sys.stderr)
         return 2
     rows = pooled(folders)
     changed = [r for r in rows if (r['p_holm'] < 0.05) != (r['p_pooled'] < 0.05)]

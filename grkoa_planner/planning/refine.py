@@ -44,8 +44,8 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.optimize import minimize
 
-from .cost import PathCost
-from .trajectory import basis_matrix
+from ..path.cost import PathCost
+from ..path.trajectory import basis_matrix
 
 
 # L-BFGS-B stops when an iteration lowers J_s by less than this fraction of it.

@@ -61,9 +61,9 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import PlanInputError
-from .settings import check_integer, check_number
 from .trajectory import path_spline
+from ..errors import PlanInputError
+from ..settings import check_integer, check_number
 
 # Grid intervals at least (the path's sample intervals are subdivided up to this many).
 DEFAULT_RESOLUTION = 200

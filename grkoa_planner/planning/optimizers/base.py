@@ -37,8 +37,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ..errors import PlanInputError, UNKNOWN_PARAMETER
-from ..settings import check_integer
+from ...errors import PlanInputError, UNKNOWN_PARAMETER
+from ...settings import check_integer
 
 Objective = Callable[[np.ndarray], np.ndarray]
 # callback(iteration, best_cost) -> truthy to stop. iteration 0 is the initial population.

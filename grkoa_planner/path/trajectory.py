@@ -27,7 +27,7 @@ import functools
 import numpy as np
 from scipy.interpolate import BSpline
 
-from .settings import check_integer
+from ..settings import check_integer
 
 
 def clamped_knots(n_ctrl: int, k: int) -> np.ndarray:

@@ -40,7 +40,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .cost import PathCost
+from ..path.cost import PathCost
 
 
 @dataclass(frozen=True)

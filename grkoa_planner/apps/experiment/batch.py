@@ -17,7 +17,7 @@ Run a batch of independent tasks here, in local processes or on a Dask cluster.
 
 One function for every sweep (the paper's experiment, the quality benchmark, any other)::
 
-    from grkoa_planner.experiment.batch import run_batch
+    from grkoa_planner.apps.experiment.batch import run_batch
 
     def plan_one(task: dict) -> dict:          # top level of a module: workers import it
         ...                                    # every input comes from the task
@@ -80,7 +80,7 @@ import sys
 from typing import Callable, Dict, Iterable, Iterator, List, Optional, Tuple
 
 from .progress import make_progress
-from ..errors import PlanInputError
+from ...errors import PlanInputError
 
 DASK_MISSING = ("--scheduler needs Dask's distributed scheduler, which is not installed: "
                 "pip install 'dask[distributed]' (this package's 'sweep' extra: "

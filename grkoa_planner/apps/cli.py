@@ -26,7 +26,7 @@ import sys
 
 import numpy as np
 
-from .resources import check_output_file, config_path
+from ..resources import check_output_file, config_path
 
 
 PRECEDENCE = ('Settings: a flag given here overrides the same planner.* or cost.* key of the '
@@ -72,8 +72,8 @@ def _plan_parser():
 
 def plan_main(argv=None):
     """Entry point of ``grkoa-plan``."""
-    from .planner import plan
-    from .scenario import Scenario
+    from ..planning.planner import plan
+    from ..world.scenario import Scenario
     args = _plan_parser().parse_args(argv)
     try:
         if args.plot:

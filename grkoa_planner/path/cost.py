@@ -49,12 +49,12 @@ from typing import Tuple
 
 import numpy as np
 
-from .errors import PlanInputError
-from .geometry import _segment_distance, segment_axis_distance, segment_steps, \
-    terrain_deficits
-from .scenario import Scenario
-from .settings import CHECK_POINTS, CostSettings
 from .trajectory import Trajectory
+from ..errors import PlanInputError
+from ..settings import CHECK_POINTS, CostSettings
+from ..world.geometry import _segment_distance, segment_axis_distance, segment_steps, \
+                             terrain_deficits
+from ..world.scenario import Scenario
 
 __all__ = ['check_path', 'CostTerms', 'PathCheck', 'PathCost', 'segment_axis_distance',
            'segment_steps', 'terrain_deficits']

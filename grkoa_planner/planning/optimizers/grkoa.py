@@ -33,7 +33,7 @@ from scipy.special import gamma as gamma_fn
 
 from .base import inertia, pso_velocity
 from .koa import EPS, KOA
-from ..settings import GRKOAHyper
+from ...settings import GRKOAHyper
 
 
 def mantegna_sigma(beta: float) -> float:

@@ -40,11 +40,13 @@ from typing import Any, Mapping, Optional, Tuple
 
 import numpy as np
 
-from .errors import (BAD_CONFIG_FILE, INCONSISTENT_PARAMETERS, MISSING_PARAMETER,
-                     NOT_FINITE, PlanInputError, point_code, RESOURCE_LIMIT)
-from .settings import check_number, PARAMETER_NAMES as SETTINGS_NAMES, PlannerSettings, \
-    unknown_keys_error
-from .world import HillTerrain, load_grid, Terrain
+from .hills import HillTerrain
+from .raster import load_grid
+from .terrain import Terrain
+from ..errors import (BAD_CONFIG_FILE, INCONSISTENT_PARAMETERS, MISSING_PARAMETER,
+                      NOT_FINITE, PlanInputError, point_code, RESOURCE_LIMIT)
+from ..settings import check_number, PARAMETER_NAMES as SETTINGS_NAMES, PlannerSettings, \
+                       unknown_keys_error
 
 NODE_KEYS = ('grkoa_planner', '/**/grkoa_planner', '/grkoa_planner', '/**')
 

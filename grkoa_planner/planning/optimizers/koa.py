@@ -43,7 +43,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .base import Optimizer
-from ..settings import KOAHyper
+from ...settings import KOAHyper
 
 EPS = np.finfo(float).eps          # MATLAB's eps, 2.22e-16 (§1.1)
 _SCALARS = 18                      # (N,) uniform draws per sweep, see KOA._draw
