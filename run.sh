@@ -37,6 +37,20 @@ bootstrap() {
     "$VENV/bin/python" -m pip install -q --disable-pip-version-check -e '.[ros,test]'
     touch "$STAMP"
   fi
+  register_in_ament_index
+}
+
+# pip installs the package into the venv but not its ament index entries (setup.py's
+# data_files), so `ros2 run grkoa_planner planner` (with AMENT_PREFIX_PATH=$VENV and a ros2
+# command line in the venv) would not find it. Register it as colcon would.
+register_in_ament_index() {
+  local index="$VENV/share/ament_index/resource_index/packages"
+  if [ ! -f "$index/grkoa_planner" ] || [ package.xml -nt "$VENV/share/grkoa_planner/package.xml" ]; then
+    mkdir -p "$index" "$VENV/share/grkoa_planner" "$VENV/lib/grkoa_planner"
+    : > "$index/grkoa_planner"
+    cp package.xml "$VENV/share/grkoa_planner/package.xml"
+    ln -sf ../../bin/planner "$VENV/lib/grkoa_planner/planner"
+  fi
 }
 
 cmd=${1:-demo}
