@@ -31,6 +31,9 @@
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
+  <test_depend>python3-mypy</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <!-- Optional at run time (the Dask scheduler option of grkoa-experiment); tested. -->
   <test_depend>python3-distributed</test_depend>

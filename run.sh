@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # One entry point that sets everything up on a fresh Debian/Ubuntu machine with Python >= 3.10:
 #   bash run.sh demo          start the ROS 2 node on the default scenario, plan, record a bag
-#   bash run.sh test          run every test (real rclpy over Fast DDS included)
+#   bash run.sh test          run every test (real rclpy over Fast DDS included) on parallel
+#                             workers (GRKOA_TEST_WORKERS, default 4), with the fast lints
 #   bash run.sh test-fast     the core's tests only (no DDS, no style checks): the edit loop
+#   bash run.sh lint          every style and type check: ruff, mypy, ament_flake8, ament_pep257
 #   bash run.sh plan ...      grkoa-plan with the given arguments
 #   bash run.sh experiment .. grkoa-experiment with the given arguments
 #   bash run.sh python ...    the venv's python
@@ -59,13 +61,19 @@ bootstrap
 export PATH="$PWD/$VENV/bin:$PATH"
 case "$cmd" in
   demo)       exec "$VENV/bin/python" -m grkoa_planner.apps.demo "$@" ;;
-  test)       exec "$VENV/bin/python" -m pytest "$@" ;;
+  # Workers: most DDS tests wait on discovery and answers, not on the CPU, so 4 on 2 cores.
+  # --dist loadfile keeps a module on one worker, where its module-scoped node is shared;
+  # each worker runs in a ROS domain of its own (test/conftest.py). ament's own lints (some
+  # 20 s of CPU) are left to `bash run.sh lint` and CI: ruff checks the same rules here.
+  test)       exec "$VENV/bin/python" -m pytest -n "${GRKOA_TEST_WORKERS:-4}" --dist loadfile \
+                -m 'not ament' "$@" ;;
   test-fast)  exec "$VENV/bin/python" -m pytest -m 'not ros and not linter and not slow' "$@" ;;
+  lint)       exec "$VENV/bin/python" -m pytest -m linter "$@" test/test_lint.py ;;
   plan)       exec "$VENV/bin/grkoa-plan" "$@" ;;
   experiment) exec "$VENV/bin/grkoa-experiment" "$@" ;;
   python)     exec "$VENV/bin/python" "$@" ;;
   setup)      echo "set up in $VENV" ;;
-  *) echo "run.sh: unknown command '$cmd' (demo | test | test-fast | plan | experiment |" \
-          "python | setup)" >&2
+  *) echo "run.sh: unknown command '$cmd' (demo | test | test-fast | lint | plan |" \
+          "experiment | python | setup)" >&2
      exit 2 ;;
 esac

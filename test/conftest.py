@@ -19,7 +19,34 @@ The ROS tests start the node with ``grkoa_planner.ros.launching.NodeProcess`` an
 it through ``grkoa_planner.ros.client.PlannerClient``, as users do.
 """
 
+import os
+
 import pytest
+
+
+def time_factor() -> float:
+    """
+    Return ``GRKOA_TEST_TIME_FACTOR`` (default 1): how much slower than usual the machine is.
+
+    The one knob for a slow or busy machine: every test's time limit is scaled by it.
+    Assertions never time the code; the limits only stop a test that hangs.
+    """
+    try:
+        factor = float(os.environ.get('GRKOA_TEST_TIME_FACTOR', '1'))
+    except ValueError:
+        raise pytest.UsageError('GRKOA_TEST_TIME_FACTOR must be a number') from None
+    if not factor > 0:
+        raise pytest.UsageError(f'GRKOA_TEST_TIME_FACTOR must be > 0, not {factor}')
+    return factor
+
+
+def _worker() -> tuple:
+    """Return (index, count) of this pytest-xdist worker; (0, 1) without xdist."""
+    name = os.environ.get('PYTEST_XDIST_WORKER', '')
+    count = os.environ.get('PYTEST_XDIST_WORKER_COUNT', '')
+    if name.startswith('gw') and name[2:].isdigit() and count.isdigit():
+        return int(name[2:]), max(1, int(count))
+    return 0, 1
 
 
 @pytest.fixture(scope='session')
@@ -29,11 +56,18 @@ def ros_domain():
 
     A free id other than the caller's is set, with LOCALHOST discovery, in os.environ for
     every process the tests start, so parallel runs and other ROS users never see each
-    other. Imported lazily: the ROS-free tests run without rclpy.
+    other. Under pytest-xdist each worker is a session: worker k of n takes its id among
+    those equal to k modulo n, so no two workers can choose the same one. Imported lazily:
+    the ROS-free tests run without rclpy.
     """
-    from grkoa_planner.ros.launching import domain_environment, select_domain
+    from grkoa_planner.ros.launching import DOMAIN_IDS, domain_environment, pick_domain_id
 
-    domain = select_domain()
+    index, count = _worker()
+    others = [d for d in DOMAIN_IDS if d % count != index]
+    ambient = os.environ.get('ROS_DOMAIN_ID', '').strip()
+    if ambient.isdigit():
+        others.append(int(ambient))
+    domain = pick_domain_id(others)
     with pytest.MonkeyPatch.context() as mp:
         for key, value in domain_environment(domain).items():
             mp.setenv(key, value)
@@ -41,18 +75,8 @@ def ros_domain():
 
 
 def pytest_collection_modifyitems(config, items):
-    """
-    Scale every test's time limit by ``GRKOA_TEST_TIME_FACTOR`` (default 1).
-
-    One knob for a slow or busy machine: a CPU-bound neighbour can make the DDS tests take
-    several times longer without making them wrong. Assertions never time the code; the
-    limits only stop a test that hangs.
-    """
-    import os
-    try:
-        factor = float(os.environ.get('GRKOA_TEST_TIME_FACTOR', '1'))
-    except ValueError:
-        raise pytest.UsageError('GRKOA_TEST_TIME_FACTOR must be a number') from None
+    """Scale every test's time limit (pytest-timeout) by ``time_factor()``."""
+    factor = time_factor()
     if factor == 1.0:
         return
     default = float(config.getini('timeout') or 0)

@@ -71,6 +71,9 @@ TYPES = {PATH: ('nav_msgs/msg/Path', Path), COST: ('std_msgs/msg/Float64', Float
          MARKERS: ('visualization_msgs/msg/MarkerArray', MarkerArray),
          PLAN_MARKERS: ('visualization_msgs/msg/MarkerArray', MarkerArray)}
 DEMO_TIMEOUT = 120
+# Exactly one message each on these topics (on ~/plan_markers the node sends the newest state
+# at most every MARKERS_MIN_PERIOD s: the goal's markers and the plan's may come as one).
+COUNTS = {PATH: 1, COST: 52, STATUS: 2, GOAL: 1, MARKERS: 1}
 
 
 def _planner_nodes_in(domain):
@@ -169,7 +172,8 @@ def test_a_rerun_replaces_the_old_outputs_and_is_repeatable(demo, bag, tmp_path)
     assert (out / 'summary.txt').read_text() != 'old'
     assert (out / 'keep.txt').read_text() == 'not from the demo'
     with Reader(out / 'bag') as reader:
-        assert reader.message_count == sum(len(v) for v in bag[1].values())
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert {t: counts[t] for t in COUNTS} == COUNTS and counts[PLAN_MARKERS] >= 1
         (conn,) = [c for c in reader.connections if c.topic == PATH]
         (_, _, data), = list(reader.messages(connections=[conn]))
     again, first = deserialize_message(bytes(data), Path), _bag_messages(bag, PATH)[0]
@@ -200,7 +204,7 @@ def test_the_bag_is_rosbag2_v9_mcap_with_the_five_topics(demo, bag, received):
         assert conns[topic].digest == received['topics'][topic]['type_hash']
         assert conns[topic].digest.startswith('RIHS01_')
     counts = {topic: len(v) for topic, v in raw.items()}
-    assert counts == {PATH: 1, COST: 52, STATUS: 2, GOAL: 1, MARKERS: 1, PLAN_MARKERS: 2}
+    assert {t: counts[t] for t in COUNTS} == COUNTS and 1 <= counts[PLAN_MARKERS] <= 2
     assert {t['topic_metadata']['name']: t['message_count']
             for t in meta['topics_with_message_count']} == counts
 
@@ -310,12 +314,13 @@ def test_the_statuses_are_planning_then_succeeded(bag, oracle, received):
 def test_the_bag_shows_the_world_and_the_plan(bag, oracle):
     """A viewer (Foxglove) gets terrain, threats and path from the bag alone."""
     (world,) = _bag_messages(bag, MARKERS)           # sent once: the world did not change
-    before, after = _bag_messages(bag, PLAN_MARKERS)
+    # The goal's markers, then the plan's (one array when they came within 0.25 s).
+    *before, after = _bag_messages(bag, PLAN_MARKERS)
     assert {m.ns for m in world.markers} >= {'terrain', 'bounds', 'threats'}
-    for markers in (before, after):
+    for markers in (*before, after):
         assert {m.ns for m in markers.markers} >= {'start', 'goal'}
         assert not {m.ns for m in markers.markers} & {'terrain', 'threats'}
-    for markers in (world, before, after):
+    for markers in (world, *before, after):
         assert all(m.header.frame_id == 'map' for m in markers.markers if m.ns)
     (mesh,) = [m for m in world.markers if m.ns == 'terrain']
     assert len(mesh.points) % 3 == 0 and len(mesh.points) == len(mesh.colors) > 0
@@ -326,7 +331,7 @@ def test_the_bag_shows_the_world_and_the_plan(bag, oracle):
     assert np.allclose([[p.x, p.y, p.z] for p in line.points], oracle.path)
 
 
-def test_an_mcap_reader_no_one_here_wrote_reads_the_demo_bag(demo):
+def test_an_mcap_reader_no_one_here_wrote_reads_the_demo_bag(demo, bag):
     """The mcap packages (not rosbags, which wrote it) decode every message of the bag."""
     from test_bag_mcap import read_bag
     out, _ = demo
@@ -334,7 +339,8 @@ def test_an_mcap_reader_no_one_here_wrote_reads_the_demo_bag(demo):
     assert set(channels) == set(TYPES)
     for topic, (typename, _) in TYPES.items():
         assert channels[topic][0] == typename
+        assert len(messages[topic]) == len(bag[1][topic]), topic
     assert len(messages[COST]) == 52 and len(messages[MARKERS]) == 1
-    assert len(messages[PLAN_MARKERS]) == 2
+    assert len(messages[PLAN_MARKERS]) >= 1
     path = messages[PATH][0][1]
     assert len(path.poses) == 100

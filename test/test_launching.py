@@ -111,8 +111,8 @@ def test_signal_goes_to_the_whole_process_group(tmp_path):
 def test_stop_interrupts_and_reports_the_exit_code(tmp_path):
     log = tmp_path / 'node.log'
     proc = NodeProcess(log_path=str(log), command=_program(
-        'import sys, time\nprint("up", flush=True)\ntry:\n    time.sleep(30)\n'
-        'except KeyboardInterrupt:\n    sys.exit(0)'))
+        'import sys, time\ntry:\n    print("up", flush=True)\n    time.sleep(30)\n'
+        'except KeyboardInterrupt:\n    sys.exit(0)'))       # "up": SIGINT is handled
     assert proc.wait_log('up', 20.0)
     assert proc.stop() == 0 and not proc.killed
     assert proc.close() == 0

@@ -187,6 +187,9 @@ def test_diagnostics_report_persisting_health_not_the_last_event(node):
     odom.pose.pose.position.x, odom.pose.pose.position.y = 20.0, 12.0
     odom.pose.pose.position.z = 60.0
     odom.pose.pose.orientation.w = 1.0
-    pub.publish(odom)
+    # Best effort, as odometry is: sent until the node has it (a message sent before the
+    # node's subscription matched this publisher is lost), then no more, so it goes stale.
+    assert wait_until(lambda: pub.publish(odom) or 'start set to (20, 12, 60) (odom)'
+                      in proc.log(), 20.0, period=0.2), proc.log()
     assert wait_until(lambda: 'from ~/odom' in last()[1], 20.0), last()
     assert last()[0] == 1

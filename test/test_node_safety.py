@@ -29,6 +29,7 @@ The node's safety rules over real Fast DDS, each test with a node process of its
 
 import contextlib
 import os
+import re
 import tempfile
 import time
 
@@ -203,20 +204,29 @@ def test_every_get_plan_is_answered_busy_beyond_the_queue(ros_domain):
         # empty. How many of each depends on the machine's speed; the sum does not.
         assert wait_until(lambda: all(f.done() for f in futures), 300.0), \
             f'{sum(f.done() for f in futures)} of {n} answered'
-        assert wait_until(lambda: len([s for s in c.statuses_since(since)
-                                       if s['source'] == 'get_plan' and s['state'] in
-                                       ('succeeded', 'failed', 'preempted', 'rejected')]) >= n,
-                          30.0)
-        outcomes = [s for s in c.statuses_since(since) if s['source'] == 'get_plan'
-                    and s['state'] in ('succeeded', 'failed', 'preempted', 'rejected')]
-        busy = [s for s in outcomes if s['state'] == 'rejected' and s['code'] == errors.BUSY]
-        accepted = n - len(busy)
         planned = [f for f in futures if len(f.result().plan.poses)]
-        assert contract.GET_PLAN_QUEUE <= accepted < n, (accepted, n)
-        assert len(planned) == sum(1 for s in outcomes if s['state'] == 'succeeded') >= 1
-        stopped = [s for s in outcomes if s['state'] == 'preempted']
-        assert all('while other get_plan requests waited' in s['reason'] for s in stopped)
-        assert len(planned) + len(stopped) == accepted, (len(planned), len(stopped), accepted)
+        # Why each answer was given is counted in the node's log, which keeps every line: a
+        # burst of ~32 BUSY statuses can overrun a subscriber's queue (STATUS_QOS keeps 10).
+
+        def lines(pattern):
+            return re.findall(pattern, proc.log())
+        busy = lines(r'get_plan refused: busy: ')
+        accepted = lines(r'request \d+ \(get_plan\): ')
+        assert len(busy) + len(accepted) == n, (len(busy), len(accepted), n)
+        assert contract.GET_PLAN_QUEUE <= len(accepted) < n, (len(accepted), n)
+        # The outcome lines follow the answers closely: wait for all of them.
+        assert wait_until(lambda: len(lines(r'request \d+ (?:succeeded|preempted)'))
+                          >= len(accepted), 30.0), proc.log()
+        succeeded = lines(r'request \d+ succeeded')
+        stopped = lines(r'request \d+ preempted: [^\n]*')
+        assert len(planned) == len(succeeded) >= 1, (len(planned), len(succeeded))
+        assert all('while other get_plan requests waited' in line for line in stopped), stopped
+        assert len(planned) + len(stopped) == len(accepted), \
+            (len(planned), len(stopped), len(accepted))
+        # What did arrive on ~/status agrees with the log.
+        statuses = [s for s in c.statuses_since(since) if s['source'] == 'get_plan']
+        assert all(s['code'] == errors.BUSY for s in statuses if s['state'] == 'rejected')
+        assert sum(s['state'] == 'succeeded' for s in statuses) <= len(succeeded)
 
 
 # ---- startup: no silent built-in scenario ----------------------------------------------------
