@@ -150,7 +150,7 @@ class _Validated:
     PREFIX: ClassVar[str] = ''
 
     def __post_init__(self):
-        for f in fields(self):
+        for f in fields(self):  # type: ignore[arg-type]  # every subclass is a dataclass
             if 'kind' in f.metadata:
                 object.__setattr__(self, f.name, _check_field(
                     self.PREFIX + f.name, f.metadata, getattr(self, f.name)))
@@ -161,18 +161,19 @@ class _Validated:
 
     def replace(self, **changes):
         """Return a copy with some fields changed (validated again); unknown names refused."""
-        names = {f.name for f in fields(self)}
+        names = {f.name for f in fields(self)}  # type: ignore[arg-type]
         unknown = sorted(set(changes) - names)
         if unknown:
             raise PlanInputError(
                 f'{self.PREFIX.rstrip(".") or "settings"}: unknown hyper-parameter(s) '
                 f'{unknown}; known: {", ".join(sorted(names))}',
                 self.PREFIX + unknown[0], UNKNOWN_PARAMETER)
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
     def to_dict(self) -> Dict[str, Any]:
         """Field name -> value (this level only)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return {f.name: getattr(self, f.name)
+                for f in fields(self)}  # type: ignore[arg-type]
 
 
 # ---- per-algorithm hyper-parameters ---------------------------------------------------------
@@ -424,7 +425,7 @@ class PlannerSettings(_Validated):
         return out
 
 
-_NESTED = {'grkoa': GRKOAHyper, 'koa': KOAHyper, 'pso': PSOHyper, 'woa': WOAHyper,
+_NESTED: Dict[str, Any] = {'grkoa': GRKOAHyper, 'koa': KOAHyper, 'pso': PSOHyper, 'woa': WOAHyper,
            'cost': CostSettings}
 
 
@@ -433,7 +434,7 @@ def _nested_prefix(group: str) -> str:
 
 
 def _build_index() -> Dict[str, Tuple[Optional[str], str]]:
-    index = {}
+    index: Dict[str, Tuple[Optional[str], str]] = {}
     for f in fields(PlannerSettings):
         if f.name in _NESTED:
             for g in fields(_NESTED[f.name]):

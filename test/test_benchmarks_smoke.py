@@ -12,14 +12,106 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The benchmarks of the independent references run, on a tiny budget (not their figures)."""
+"""
+Every program in benchmarks/ and stress/ runs, on a tiny budget, so that none can rot.
+
+Their figures are not checked here (they are measurements, not tests): only that each runs
+to its end and says what it should. ``EVERY_MODULE`` names the test that runs each file;
+a new file without one fails ``test_every_program_has_a_smoke_run``. The stress scenarios
+that test_stress_fast.py runs (goal_flood, random_soak, bad_input, client_faults,
+signals, world_changes, with feasibility, figures, common and client_proc) are named
+there.
+"""
 
 import json
+import os
+import subprocess
+import sys
 
 from benchmarks import quality, references, worlds
 from grkoa_planner import Scenario
 import numpy as np
 import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+STRESS_FAST = 'test_stress_fast.py'
+EVERY_MODULE = {
+    'benchmarks.check_points': 'test_check_points_runs',
+    'benchmarks.cost_burst': 'test_cost_burst_runs',
+    'benchmarks.fingerprints': 'test_fingerprints_write_and_compare',
+    'benchmarks.make_forests': 'test_make_forests_writes_the_committed_forests',
+    'benchmarks.make_site': 'test_make_site_writes_the_committed_site',
+    'benchmarks.ompl_world': 'test_ompl_reference_and_like_for_like_peers',
+    'benchmarks.params_parse': 'test_params_parse_runs',
+    'benchmarks.peers': 'test_ompl_reference_and_like_for_like_peers',
+    'benchmarks.plan_speed': 'test_plan_speed_runs',
+    'benchmarks.quality': 'test_quality_module_runs',
+    'benchmarks.references': 'test_references_module_writes_a_file',
+    'benchmarks.site': 'test_site_runs',
+    'benchmarks.stop_latency': 'test_stop_latency_runs',
+    'benchmarks.sweep_overhead': 'test_sweep_overhead_runs',
+    'benchmarks.worlds': 'test_worlds_module_runs',
+    'stress.bad_input': STRESS_FAST,
+    'stress.client_faults': STRESS_FAST,
+    'stress.client_proc': STRESS_FAST,
+    'stress.common': STRESS_FAST,
+    'stress.feasibility': STRESS_FAST,
+    'stress.figures': STRESS_FAST,
+    'stress.frame_flood': 'test_frame_flood_runs',
+    'stress.goal_flood': STRESS_FAST,
+    'stress.random_soak': STRESS_FAST,
+    'stress.shutdown_answers': 'test_shutdown_answers_runs',
+    'stress.signals': STRESS_FAST,
+    'stress.startup_signals': 'test_startup_signals_runs',
+    'stress.world_changes': STRESS_FAST,
+}
+# Modules that need the bench extra (OMPL) to import.
+NEEDS_OMPL = {'benchmarks.ompl_world'}
+
+
+def _modules():
+    out = set()
+    for package in ('benchmarks', 'stress'):
+        for name in os.listdir(os.path.join(ROOT, package)):
+            if name.endswith('.py') and name != '__init__.py':
+                out.add(f'{package}.{name[:-3]}')
+    return out
+
+
+def test_every_program_has_a_smoke_run():
+    assert _modules() == set(EVERY_MODULE), sorted(_modules() ^ set(EVERY_MODULE))
+    here = open(__file__, encoding='utf-8').read()
+    stress = open(os.path.join(ROOT, 'test', STRESS_FAST), encoding='utf-8').read()
+    for module, test in EVERY_MODULE.items():
+        if test == STRESS_FAST:
+            assert module.split('.')[1] in stress, module
+        else:
+            assert f'def {test}(' in here, (module, test)
+
+
+def test_every_program_runs_as_a_module_without_path_edits():
+    """``python -m package.module --help`` for each, as __main__ (runpy, one process)."""
+    for module in sorted(_modules()):
+        with open(os.path.join(ROOT, *module.split('.')) + '.py', encoding='utf-8') as fh:
+            assert 'sys.path' not in fh.read(), f'{module} edits sys.path'
+    mains = sorted(m for m in _modules() - NEEDS_OMPL
+                   if m not in ('stress.common', 'stress.feasibility', 'stress.figures'))
+    script = (
+        'import runpy, sys\n'
+        f'for m in {mains!r}:\n'
+        '    sys.argv = [m, "--help"]\n'
+        '    try:\n'
+        '        runpy.run_module(m, run_name="__main__", alter_sys=True)\n'
+        '    except SystemExit as e:\n'
+        '        assert e.code in (0, None), (m, e.code)\n'
+        '        print("HELP-OK", m)\n'
+        '    else:\n'
+        '        print("NO-EXIT", m)\n')
+    run = subprocess.run([sys.executable, '-c', script], cwd=ROOT, capture_output=True,
+                         text=True, timeout=300, env=dict(os.environ, PYTHONPATH=''))
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
+    ok = {line.split()[1] for line in run.stdout.splitlines() if line.startswith('HELP-OK')}
+    assert ok == set(mains), sorted(set(mains) - ok)
 
 
 def test_every_family_makes_valid_worlds_as_a_function_of_family_index_seed():
@@ -100,3 +192,132 @@ def test_ompl_reference_and_like_for_like_peers(capsys):
     assert peers.main(['--pipeline', '--worlds', 'simple', '--runs', '1', '--ompl-runs', '1',
                        '--core', '-1']) == 0
     assert 'Ratio distribution' in capsys.readouterr().out
+
+
+# ---- the other benchmarks, each on a tiny budget ---------------------------------------------
+def test_check_points_runs(capfd):
+    from benchmarks import check_points
+    assert check_points.main(['--population', '4', '--spacing', '0.05']) == 0
+    out = capfd.readouterr().out
+    assert 'spacing 0.05: planned' in out, out
+
+
+def test_fingerprints_write_and_compare(tmp_path, monkeypatch, capsys):
+    from benchmarks import fingerprints
+    real = fingerprints.plan
+
+    def tiny(scenario, **kwargs):       # every plan of the list, at a toy size
+        kwargs.update(population=6, iterations=2)
+        return real(scenario, **kwargs)
+    monkeypatch.setattr(fingerprints, 'plan', tiny)
+    out = tmp_path / 'fp.json'
+    assert fingerprints.main(['--json', str(out)]) == 0
+    assert len(json.loads(out.read_text())) == 64
+    assert fingerprints.main(['--compare', str(out)]) == 0          # repeatable, bit for bit
+    assert '64 plans, 0 moved' in capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    doc[sorted(doc)[0]] = '0' * 64
+    out.write_text(json.dumps(doc))
+    assert fingerprints.main(['--compare', str(out)]) == 1
+    assert '64 plans, 1 moved' in capsys.readouterr().out
+
+
+def test_make_forests_writes_the_committed_forests(tmp_path, monkeypatch):
+    from benchmarks import make_forests
+    monkeypatch.setattr(make_forests, 'HERE', str(tmp_path))
+    make_forests.main()
+    written = sorted(p.name for p in tmp_path.glob('*.yaml'))
+    assert written
+    for name in written:
+        committed = os.path.join(ROOT, 'benchmarks', 'forests', name)
+        assert (tmp_path / name).read_text() == open(committed, encoding='utf-8').read(), name
+
+
+def test_make_site_writes_the_committed_site(tmp_path, monkeypatch):
+    import rasterio
+    from benchmarks import make_site
+    monkeypatch.setattr(make_site, 'CONFIG', str(tmp_path))
+    make_site.main()
+    assert np.array_equal(np.load(tmp_path / 'site_grid.npy'),
+                          np.load(os.path.join(ROOT, 'config', 'site_grid.npy')))
+    with rasterio.open(tmp_path / 'site_grid.tif') as new, \
+            rasterio.open(os.path.join(ROOT, 'config', 'site_grid.tif')) as old:
+        assert new.crs == old.crs and new.transform == old.transform
+        assert np.array_equal(new.read(1), old.read(1))
+
+
+def test_plan_speed_runs(capsys):
+    from benchmarks import plan_speed
+    assert plan_speed.main(['--runs', '1', '--core', '-1', '--algorithms', 'pso']) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if '| pso |' in line]
+    assert len(rows) == 2, rows                       # both forests
+
+
+def test_site_runs(capfd):
+    from benchmarks import site
+    assert site.main(['--sites', '300:10', '--plans', '1', '--core', '-1']) == 0
+    out = capfd.readouterr().out
+    assert '| 300 m at 10 m |' in out and 'failed' not in out, out
+
+
+def test_sweep_overhead_runs(capsys):
+    pytest.importorskip('distributed')
+    from benchmarks import sweep_overhead
+    assert sweep_overhead.main(['--trials', '1', '--workers', '1', '--rounds', '1']) == 0
+    assert 'same records both ways (all but seconds): yes' in capsys.readouterr().out
+
+
+@pytest.mark.ros
+def test_params_parse_runs(ros_domain, capsys):
+    from benchmarks import params_parse
+    assert params_parse.main(['--sizes', '0', '--timeout', '60']) == 0
+    (row,) = [line.split() for line in capsys.readouterr().out.splitlines()[1:]]
+    assert row[0] == '0' and not row[2].startswith('>'), row
+
+
+@pytest.mark.ros
+def test_cost_burst_runs(ros_domain, capsys):
+    from benchmarks import cost_burst
+    assert cost_burst.main(['--plans', '1', '--depths', '1', '100']) == 0
+    assert capsys.readouterr().out.strip()
+
+
+@pytest.mark.ros
+def test_stop_latency_runs(ros_domain, monkeypatch, capsys):
+    from benchmarks import stop_latency
+    small = stop_latency.Size('grkoa', 'single', population=8, waypoints=4, samples=40)
+    for name in ('OPTIMISER_SIZES', 'PIPELINE_SIZES', 'NODE_SIZES'):
+        monkeypatch.setattr(stop_latency, name, [small])
+    # The set-up test's world: the forest itself (not a terrain at the set-up budget).
+    monkeypatch.setattr(stop_latency, 'big_world', lambda height: stop_latency.forest_world())
+    assert stop_latency.main(['--runs', '1', '--delay', '0.05', '--fractions', '0.5',
+                              '--iterations', '1']) == 0
+    out = capsys.readouterr().out
+    assert 'stop -> plan() returns' in out and 'SIGINT mid-plan -> process exit' in out, out
+    assert 'change answered' in out
+
+
+# ---- the other stress scenarios, each small -------------------------------------------------
+def _passes(report):
+    text = report.text()
+    print(text)
+    assert report.ok, text
+
+
+@pytest.mark.ros
+def test_frame_flood_runs(ros_domain):
+    from stress import frame_flood
+    _passes(frame_flood.run(rate=5.0, seconds=1.0, size=5000, domain=ros_domain))
+
+
+@pytest.mark.ros
+def test_shutdown_answers_runs(ros_domain):
+    from stress import shutdown_answers
+    _passes(shutdown_answers.run(runs=1, callers=4, sets=1, domain=ros_domain,
+                                 namespace='smoke_shutdown'))
+
+
+@pytest.mark.ros
+def test_startup_signals_runs(ros_domain):
+    from stress import startup_signals
+    _passes(startup_signals.run(moments=('ready',), domain=ros_domain))

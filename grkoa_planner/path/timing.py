@@ -196,8 +196,8 @@ def _profile(u: np.ndarray, q1: np.ndarray, q2: np.ndarray, V: float, A: float):
         # (x_j or K_{j+1} on a constraint's boundary): then the nearest end is taken.
         y = min(hi, K[j + 1]) if lo <= K[j + 1] else K[j + 1]
         x[j + 1] = max(0.0, y) if lo <= hi else min(max(0.0, 0.5 * (lo + hi)), K[j + 1])
-    x = np.array(x)
-    return x, np.diff(x) / (2.0 * du)
+    xs = np.array(x)
+    return xs, np.diff(xs) / (2.0 * du)
 
 
 def _curvature_cap(q1: np.ndarray, q2: np.ndarray, A: float) -> np.ndarray:

@@ -33,7 +33,7 @@ Budget: every algorithm evaluates ``N`` points at initialisation and ``N`` per i
 """
 
 from dataclasses import dataclass, fields
-from typing import Callable, Optional
+from typing import Any, Callable, cast, Optional
 
 import numpy as np
 
@@ -72,7 +72,7 @@ class Optimizer:
     """
 
     name = 'base'
-    Hyper = None        # the settings dataclass of the hyper-parameters (settings.py)
+    Hyper: Any = None   # the settings dataclass of the hyper-parameters (settings.py)
 
     def __init__(self, hyper=None, **overrides):
         if self.Hyper is None:
@@ -132,7 +132,8 @@ class Optimizer:
             stopped = True
         finally:
             self._should_stop = None
-        return OptimizeResult(x=self.best_x.copy(), fun=float(self.best_f),
+        # best_x is set by the first _evaluate (of the initial population).
+        return OptimizeResult(x=cast(np.ndarray, self.best_x).copy(), fun=float(self.best_f),
                               history=np.asarray(history, dtype=float),
                               evaluations=self.evaluations, iterations=k, stopped=stopped)
 

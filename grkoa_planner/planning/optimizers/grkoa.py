@@ -58,6 +58,19 @@ class GRKOA(KOA):
     name = 'grkoa'
 
     Hyper = GRKOAHyper
+    # The hyper-parameters GRKOAHyper adds to KOA's, set by Optimizer.__init__.
+    gravity: bool
+    levy: bool
+    pso: bool
+    partner_mode: str
+    levy_beta: float
+    levy_scale: float
+    vmax_frac: float
+    w_max: float
+    w_min: float
+    c1: float
+    c2: float
+    literal_brackets: bool
 
     def __init__(self, hyper=None, **overrides):
         super().__init__(hyper, **overrides)

@@ -65,6 +65,12 @@ class KOA(Optimizer):
     name = 'koa'
 
     Hyper = KOAHyper
+    # The hyper-parameters (KOAHyper's fields), set by Optimizer.__init__.
+    mu0: float
+    gamma: float
+    Tc: int
+    reference_mu_bug: bool
+    update_order: str
 
     def __init__(self, hyper=None, **overrides):
         super().__init__(hyper, **overrides)

@@ -37,6 +37,12 @@ class PSO(Optimizer):
     name = 'pso'
 
     Hyper = PSOHyper
+    # The hyper-parameters (PSOHyper's fields), set by Optimizer.__init__.
+    w_max: float
+    w_min: float
+    c1: float
+    c2: float
+    vmax_frac: float
 
     def _initialize(self) -> None:
         """X uniform, V = 0 (as SPSO/Yarpiz), personal bests = the first positions."""

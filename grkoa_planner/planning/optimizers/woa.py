@@ -42,6 +42,10 @@ class WOA(Optimizer):
     name = 'woa'
 
     Hyper = WOAHyper
+    # The hyper-parameters (WOAHyper's fields), set by Optimizer.__init__.
+    b: float
+    l_mode: str
+    per_dim_random: bool
 
     def _initialize(self) -> None:
         """Uniform pod, evaluated; the leader is kept by the base class (best_x)."""
