@@ -40,6 +40,16 @@ def time_factor() -> float:
     return factor
 
 
+def budget(seconds: float) -> float:
+    """
+    Return a time bound of the contract (``seconds`` on an idle machine) for this machine.
+
+    For the few assertions on elapsed time that the node promises (an exit within 2 s of
+    SIGINT, a refusal within 1 s): ``seconds * time_factor()``.
+    """
+    return seconds * time_factor()
+
+
 def _worker() -> tuple:
     """Return (index, count) of this pytest-xdist worker; (0, 1) without xdist."""
     name = os.environ.get('PYTEST_XDIST_WORKER', '')

@@ -16,11 +16,11 @@
 Every program in benchmarks/ and stress/ runs, on a tiny budget, so that none can rot.
 
 Their figures are not checked here (they are measurements, not tests): only that each runs
-to its end and says what it should. ``EVERY_MODULE`` names the test that runs each file;
-a new file without one fails ``test_every_program_has_a_smoke_run``. The stress scenarios
-that test_stress_fast.py runs (goal_flood, random_soak, bad_input, client_faults,
-signals, world_changes, with feasibility, figures, common and client_proc) are named
-there.
+to its end and says what it should. ``EVERY_MODULE`` names the test here that runs each
+file, or the file that runs it (test_stress_fast.py runs goal_flood, random_soak,
+bad_input, client_faults, signals and world_changes, with feasibility, figures and common;
+Session.client of common runs client_proc). A new file without a run fails
+``test_every_program_has_a_smoke_run``.
 """
 
 import json
@@ -34,7 +34,7 @@ import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-STRESS_FAST = 'test_stress_fast.py'
+STRESS_FAST = 'test/test_stress_fast.py'
 EVERY_MODULE = {
     'benchmarks.check_points': 'test_check_points_runs',
     'benchmarks.cost_burst': 'test_cost_burst_runs',
@@ -53,7 +53,7 @@ EVERY_MODULE = {
     'benchmarks.worlds': 'test_worlds_module_runs',
     'stress.bad_input': STRESS_FAST,
     'stress.client_faults': STRESS_FAST,
-    'stress.client_proc': STRESS_FAST,
+    'stress.client_proc': 'stress/common.py',    # Session.client, for goal_flood and others
     'stress.common': STRESS_FAST,
     'stress.feasibility': STRESS_FAST,
     'stress.figures': STRESS_FAST,
@@ -66,7 +66,10 @@ EVERY_MODULE = {
     'stress.world_changes': STRESS_FAST,
 }
 # Modules that need the bench extra (OMPL) to import.
-NEEDS_OMPL = {'benchmarks.ompl_world'}
+NEEDS_OMPL = {'benchmarks.ompl_world', 'benchmarks.peers'}
+# Modules without a command line: libraries, and the two generators of committed files.
+NO_COMMAND_LINE = {'stress.common', 'stress.feasibility', 'stress.figures',
+                   'benchmarks.make_forests', 'benchmarks.make_site'}
 
 
 def _modules():
@@ -81,10 +84,10 @@ def _modules():
 def test_every_program_has_a_smoke_run():
     assert _modules() == set(EVERY_MODULE), sorted(_modules() ^ set(EVERY_MODULE))
     here = open(__file__, encoding='utf-8').read()
-    stress = open(os.path.join(ROOT, 'test', STRESS_FAST), encoding='utf-8').read()
     for module, test in EVERY_MODULE.items():
-        if test == STRESS_FAST:
-            assert module.split('.')[1] in stress, module
+        if test.endswith('.py'):                # run by that file
+            with open(os.path.join(ROOT, test), encoding='utf-8') as fh:
+                assert module.split('.')[1] in fh.read(), (module, test)
         else:
             assert f'def {test}(' in here, (module, test)
 
@@ -94,8 +97,7 @@ def test_every_program_runs_as_a_module_without_path_edits():
     for module in sorted(_modules()):
         with open(os.path.join(ROOT, *module.split('.')) + '.py', encoding='utf-8') as fh:
             assert 'sys.path' not in fh.read(), f'{module} edits sys.path'
-    mains = sorted(m for m in _modules() - NEEDS_OMPL
-                   if m not in ('stress.common', 'stress.feasibility', 'stress.figures'))
+    mains = sorted(_modules() - NEEDS_OMPL - NO_COMMAND_LINE)
     script = (
         'import runpy, sys\n'
         f'for m in {mains!r}:\n'
@@ -255,9 +257,10 @@ def test_plan_speed_runs(capsys):
 
 def test_site_runs(capfd):
     from benchmarks import site
-    assert site.main(['--sites', '300:10', '--plans', '1', '--core', '-1']) == 0
+    assert site.main(['--sites', '300:10', '--plans', '1', '--core', '0']) == 0
     out = capfd.readouterr().out
-    assert '| 300 m at 10 m |' in out and 'failed' not in out, out
+    rows = [line for line in out.splitlines() if line.startswith('| 0.3 km at 10 m |')]
+    assert len(rows) == 2 and all('| 1/1 | 1/1 | 1/1 |' in r for r in rows), out
 
 
 def test_sweep_overhead_runs(capsys):

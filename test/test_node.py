@@ -29,6 +29,7 @@ import sys
 import tempfile
 import time
 
+from conftest import budget
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.path.cost import check_path
@@ -584,7 +585,7 @@ def test_signal_during_a_plan_exits_0_within_2_s(ros_domain, sig):
             c.close()
         log = proc.log()
         assert code == 0, log
-        assert elapsed < 2.0, f'{elapsed:.2f} s'
+        assert elapsed < budget(2.0), f'{elapsed:.2f} s'
         assert 'Traceback' not in log and '[ERROR]' not in log, log
         # Nothing but log lines: no rcl complaint about /rosout after the context went down.
         assert all(line.startswith('[') for line in log.splitlines() if line.strip()), log

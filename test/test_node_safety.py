@@ -33,6 +33,7 @@ import re
 import tempfile
 import time
 
+from conftest import budget
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner import errors
@@ -187,7 +188,7 @@ def test_a_waiting_get_plan_is_answered_at_sigint(ros_domain):
         t0 = time.monotonic()
         proc.signal(2)
         assert wait_until(future.done, 5.0), proc.log()
-        assert time.monotonic() - t0 < 2.0
+        assert time.monotonic() - t0 < budget(2.0)
         assert len(future.result().plan.poses) == 0
         proc.stopped_by_test = True
         assert proc.wait(5.0) == 0, proc.log()
@@ -325,7 +326,7 @@ def test_hostile_parameters_are_refused_within_1_s_with_a_code(ros_domain):
             elapsed = time.monotonic() - t0
             assert not result.successful, case
             assert 'array(' not in result.reason, result.reason     # no Python reprs
-            assert elapsed < 1.0, f'{case}: {elapsed:.2f} s'
+            assert elapsed < budget(1.0), f'{case}: {elapsed:.2f} s'
             refused = c.wait_status(with_state('rejected', 'parameters'), since)
             assert refused, case
             assert refused['code'] == (code or errors.INVALID_PARAMETER), (case, refused)

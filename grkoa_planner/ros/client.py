@@ -122,6 +122,7 @@ class PlannerClient:
         self.set_atomic_client = n.create_client(SetParametersAtomically,
                                                  self.name('~/set_parameters_atomically'))
         self.get_client = n.create_client(GetParameters, self.name('~/get_parameters'))
+        self._closing = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -130,8 +131,14 @@ class PlannerClient:
         return expand_topic_name(relative, self.node_name, self.namespace)
 
     def _spin(self) -> None:
-        with contextlib.suppress(Exception):
-            self.executor.spin()
+        # spin_once, not spin: an entity destroyed from another thread (cost_messages'
+        # subscription) can make one wait raise (InvalidHandle); the client must keep
+        # spinning, or it goes deaf for good. Ends with the context (close).
+        while self.context.ok() and not self._closing.is_set():
+            try:
+                self.executor.spin_once(timeout_sec=0.1)
+            except Exception:  # noqa: BLE001 - see above; close() ends the loop
+                time.sleep(0.01)
 
     def _on_path(self, msg: Path) -> None:
         with self._lock:
@@ -295,6 +302,7 @@ class PlannerClient:
 
     def close(self) -> None:
         """Stop spinning and destroy the node and its context."""
+        self._closing.set()
         with contextlib.suppress(Exception):
             self.executor.shutdown()
         with contextlib.suppress(Exception):
