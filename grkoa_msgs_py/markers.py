@@ -165,7 +165,10 @@ _last_terrain: list = [None, None]        # [key, Marker]
 
 
 def _terrain_key(scenario, grid: int) -> tuple:
-    return (scenario.frame_id, int(grid)) + tuple(
+    # A raster is told apart by its heights' sha256 (another file, offset or canopy).
+    terrain = getattr(scenario, 'terrain', None)
+    return (scenario.frame_id, int(grid), getattr(terrain, 'kind', ''),
+            getattr(terrain, 'digest', '')) + tuple(
         np.asarray(getattr(scenario, f), dtype=float).tobytes() for f in TERRAIN_FIELDS)
 
 

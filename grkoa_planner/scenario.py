@@ -607,10 +607,14 @@ class Scenario:
         Take ``other``'s costly set-up (the curvature bound) if it stands on the same ground.
 
         The bound depends on the hills and the box only: a scenario that differs in threats,
-        start, goal or UAV reuses it, bit for bit; one on new ground computes its own.
+        start, goal or UAV reuses it, bit for bit; one on new ground computes its own. A
+        raster is the same ground only if its heights are (the same sha256): a file
+        rewritten in place and named again is read again, and used.
         """
         if other is self or not all(np.array_equal(getattr(self, f), getattr(other, f))
                                     for f in GROUND_FIELDS):
+            return
+        if getattr(self._terrain, 'digest', None) != getattr(other._terrain, 'digest', None):
             return
         object.__setattr__(self, '_terrain', other._terrain)   # its caches come along
         cached = other.__dict__.get('curvature_bound')

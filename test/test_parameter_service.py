@@ -61,6 +61,16 @@ def test_a_complete_terrain_replaces_the_world():
     assert out['frame_id'].value == defaults['frame_id']
 
 
+def test_a_switch_to_a_grid_leaves_the_box_to_the_raster_and_keeps_the_file():
+    request = [Parameter('terrain.source', value='grid')]
+    out = {p.name: p for p in expand_world_request(request, HILLS, THREATS, SCENARIO_NAMES,
+                                                   default_values())}
+    # Left out, so the box comes from the raster and the file keeps its current value.
+    assert not {'bounds.min', 'bounds.max', 'terrain.grid.file'} & set(out)
+    assert all(out[n].value == [] for n in HILLS + THREATS)
+    assert out['uav.max_height_agl'].value == default_values()['uav.max_height_agl']
+
+
 def test_a_partial_request_is_left_alone_and_the_last_duplicate_wins():
     request = [Parameter('terrain.hills.x', value=[1.0]),
                Parameter('planner.seed', value=3), Parameter('planner.seed', value=4)]

@@ -205,7 +205,7 @@ class PlannerNode(Node):
                             qos_profile=contract.GET_PLAN_QOS,
                             callback_group=ReentrantCallbackGroup())
         self._waiting = set()     # Futures of ~/get_plan calls not yet answered
-        self.add_pre_set_parameters_callback(normalise)
+        self.add_pre_set_parameters_callback(self._params.pre_set)   # normalise, box
         self.add_on_set_parameters_callback(self._params.on_set)
         self.add_post_set_parameters_callback(self._params.post_set)
         self._world_topics.world_changed(self._settings.scenario, self._start)

@@ -17,19 +17,32 @@ One owner of a parameter change, from the request to the applied Settings.
 
 As Nav2's planner server has a parameter handler, the node asks this one for nothing but
 the current values; it is told, through ``apply``, when a change has been applied. A change
-goes through four steps, all of them here, with one pending-change object (``Change``):
+goes through five steps, all of them here, with one pending-change object (``Change``):
 
 1. ``prepare`` (awaited by the parameter services, on the executor): the request is read,
    and validated together with every other parameter on the set-up thread, which also sets
-   up a new world (its terrain curvature bound), so the executor keeps serving meanwhile;
-2. rclpy's own checks (types, descriptor ranges, read-only) in ``set_parameters_atomically``;
-3. ``on_set`` (rclpy's on-set callback): the prepared result is the verdict when it is for
+   up a new world (loads its raster, computes its terrain curvature bound), so the
+   executor keeps serving meanwhile;
+2. ``pre_set`` (rclpy's pre-set callback): empty arrays are normalised, and a change that
+   takes its box from the raster (below) gets ``bounds.min`` and ``bounds.max`` added, at
+   the raster's box, so that the parameters hold the box in force;
+3. rclpy's own checks (types, descriptor ranges, read-only) in ``set_parameters_atomically``;
+4. ``on_set`` (rclpy's on-set callback): the prepared result is the verdict when it is for
    this very change against the settings still current; otherwise (a change the node makes
    itself, or the request changed on the way) the change is validated here, once;
-4. ``post_set`` (rclpy's post-set callback): the validated Settings are applied, through
+5. ``post_set`` (rclpy's post-set callback): the validated Settings are applied, through
    ``apply(settings, names)``.
 
 Validation runs once per request. Nothing here publishes: refusals go to ``report``.
+
+**The box of a raster.** A change that makes or changes a raster world (it names
+``terrain.source`` or any ``terrain.grid.*``, and the terrain is then ``grid``) without
+naming ``bounds.min`` or ``bounds.max`` takes the box from the raster, as the node does at
+start-up: its extent in x and y, from its lowest ground to its highest ground plus the
+ceiling (``Scenario``'s default). A change that names a box keeps it, and the box must lie
+inside the raster (refused otherwise, naming the field and its value). A change made in
+this process (``node.set_parameters``) follows the same rule, validated on the caller's
+thread in ``pre_set``.
 """
 
 import array
@@ -49,6 +62,17 @@ from ..errors import code_of, field_of, INTERNAL_ERROR, INVALID_PARAMETER, PlanI
 from ..scenario import PARAMETERS, WORLD_NAMES
 
 Refusal = Tuple[str, str, str]     # (reason, code, field)
+BOX = ('bounds.min', 'bounds.max')
+# The parameters that make a raster: a change of any of them is a new raster.
+RASTER_NAMES = frozenset(p.name for p in PARAMETERS
+                         if p.name == 'terrain.source' or p.name.startswith('terrain.grid.'))
+
+
+def takes_raster_box(values: dict, names: Iterable[str]) -> bool:
+    """Whether a change of ``names`` to ``values`` takes its box from the raster."""
+    names = set(names)
+    return (values.get('terrain.source') == 'grid' and bool(names & RASTER_NAMES)
+            and not names & set(BOX))
 
 
 @dataclass(eq=False)
@@ -61,11 +85,44 @@ class Change:
     settings: Optional[Settings] = None   # the result, when accepted
     refusal: Optional[Refusal] = None     # why not, when refused
     validated: bool = False
+    box: Optional[Tuple[list, list]] = None   # the raster's box it took (then in names)
 
     def same_as(self, other: 'Change') -> bool:
         """Whether ``other`` is this change, against the same settings."""
         return (self.validated and self.names == other.names and self.base is other.base
                 and _same_values(self.values, other.values))
+
+    def asked_as(self, other: 'Change') -> bool:
+        """Whether ``other`` is this change as it was asked, before it took its box."""
+        if self.box is None:
+            return self.same_as(other)
+        skip = set(BOX)
+        return (self.validated and self.names - skip == other.names and self.base is other.base
+                and _same_values({k: v for k, v in self.values.items() if k not in skip},
+                                 {k: v for k, v in other.values.items() if k not in skip}))
+
+    def validate(self, base_dirs: Sequence[str] = ()) -> 'Change':
+        """
+        Validate this change (``check_change``); take the raster's box when it should.
+
+        The box taken joins the change: ``names`` and ``values`` then hold it, as they will
+        once ``pre_set`` has added it to the request.
+        """
+        self.settings, self.refusal = check_change(self.values, self.names, self.base,
+                                                   base_dirs)
+        self.validated = True
+        self.take_box()
+        return self
+
+    def take_box(self) -> None:
+        """Make the box in force part of the change, if it was taken from the raster."""
+        if self.settings is None or self.box is not None \
+                or not takes_raster_box(self.values, self.names):
+            return
+        sc = self.settings.scenario
+        self.box = ([float(v) for v in sc.bounds_min], [float(v) for v in sc.bounds_max])
+        self.values = dict(self.values, **dict(zip(BOX, self.box)))
+        self.names = self.names | frozenset(BOX)
 
 
 def validate_change(values: dict, names: Iterable[str], current: Settings,
@@ -73,7 +130,9 @@ def validate_change(values: dict, names: Iterable[str], current: Settings,
     """
     Validate the parameter set ``values`` after a change of ``names``; return its Settings.
 
-    ``current`` is the node's settings before the change. The budget is checked first (no
+    ``current`` is the node's settings before the change. A change that takes its box
+    from the raster (``takes_raster_box``) is validated without ``bounds.*``, so the
+    Scenario fills them in from the raster, as at start-up. The budget is checked first (no
     allocation), and the world's set-up is reused when the change leaves the ground alone.
     A change of the world is never refused for where the start or the goal lies (the world
     is a fact: the node reports a start it puts inside a threat, and refuses goals from
@@ -81,6 +140,8 @@ def validate_change(values: dict, names: Iterable[str], current: Settings,
     Raises ValueError (PlanInputError with a code).
     """
     names = set(names)
+    if takes_raster_box(values, names):
+        values = {k: v for k, v in values.items() if k not in BOX}   # the raster's box
     requests.check_budget(values)
     world_change = bool(names & WORLD_NAMES)
     scenario = None
@@ -204,6 +265,7 @@ class ParameterHandler:
             if settings is not None and change.names & WORLD_NAMES:
                 try:
                     settings.scenario.curvature_bound      # cached on the scenario
+                    settings.scenario.terrain.prepare()    # a raster's tables, cached on it
                 except MemoryError:
                     settings, refusal = None, ('the terrain needs more memory than there is',
                                                RESOURCE_LIMIT, 'terrain.hills.x')
@@ -212,11 +274,35 @@ class ParameterHandler:
                         f'the terrain cannot be set up: {type(exc).__name__}: {exc}',
                         INTERNAL_ERROR, 'terrain.hills.x')
             change.settings, change.refusal, change.validated = settings, refusal, True
+            change.take_box()
         finally:
             done.set_result(True)
             self._wake()
 
-    # ---- 3. rclpy's on-set callback -----------------------------------------------------
+    # ---- 2. rclpy's pre-set callback ----------------------------------------------------
+    def pre_set(self, parameters: List[Parameter]) -> List[Parameter]:
+        """
+        Normalise a request; add the raster's box to one that takes it (see the module text).
+
+        The box is the prepared change's; a change that was not prepared (one made in this
+        process) is validated here, once, and ``on_set`` then uses that verdict.
+        """
+        parameters = self._normalise(list(parameters))
+        try:
+            change = self._change(parameters)
+        except Exception:  # noqa: BLE001 - on_set refuses it, with the reason
+            return parameters
+        if change is None or not takes_raster_box(change.values, change.names):
+            return parameters
+        prepared = self._pending
+        if prepared is None or not prepared.asked_as(change):
+            prepared = self._pending = change.validate(self._base_dirs)
+        if prepared.box is None:
+            return parameters                      # refused: on_set says why
+        return parameters + [Parameter(name, Parameter.Type.DOUBLE_ARRAY, value)
+                             for name, value in zip(BOX, prepared.box)]
+
+    # ---- 4. rclpy's on-set callback -----------------------------------------------------
     def on_set(self, parameters) -> SetParametersResult:
         """Validate the whole set as it would be after the change; refuse with a reason."""
         prepared, self._pending = self._pending, None
@@ -229,11 +315,9 @@ class ParameterHandler:
         if change is None:
             return SetParametersResult(successful=True)
         if prepared is not None and prepared.same_as(change):
-            change = prepared                      # validated and set up off the executor
+            change = prepared                      # validated (and set up off the executor)
         else:
-            change.settings, change.refusal = check_change(change.values, change.names,
-                                                           change.base, self._base_dirs)
-            change.validated = True
+            change.validate(self._base_dirs)
             if change.settings is not None and prepared is not None \
                     and prepared.settings is not None:
                 change.settings.scenario.adopt_setup(prepared.settings.scenario)
@@ -246,7 +330,7 @@ class ParameterHandler:
         self.last_refusal = refusal
         return SetParametersResult(successful=False, reason=refusal[0])
 
-    # ---- 4. rclpy's post-set callback ---------------------------------------------------
+    # ---- 5. rclpy's post-set callback ---------------------------------------------------
     def post_set(self, parameters) -> None:
         """Apply the change that ``on_set`` accepted."""
         names = frozenset(p.name for p in parameters)
@@ -255,9 +339,7 @@ class ParameterHandler:
             return
         if change is None or change.settings is None or change.names != names:
             # Not through on_set (cannot happen with rclpy's callbacks): validate once.
-            change = Change(names, self.values(), self.settings)
-            change.settings, change.refusal = check_change(change.values, names,
-                                                           self.settings, self._base_dirs)
+            change = Change(names, self.values(), self.settings).validate(self._base_dirs)
             if change.settings is None:
                 self._node.get_logger().error(
                     f'parameters set ({", ".join(sorted(names))}) but not applied: '

@@ -114,6 +114,8 @@ def startup_arrays(given: Mapping[str, bool], hills: Sequence[str], threats: Seq
 
 
 TERRAIN_SOURCE = 'terrain.source'
+# Left out of a request that switches to a grid: the box (from the raster), the file (kept).
+GRID_KEPT = ('bounds.min', 'bounds.max', 'terrain.grid.file')
 
 
 def expand_world_request(parameters: Sequence[Parameter], hills: Sequence[str],
@@ -124,7 +126,11 @@ def expand_world_request(parameters: Sequence[Parameter], hills: Sequence[str],
 
     A request that holds every hill array, or names the kind of terrain
     (``terrain.source``), is a new world: each scenario parameter it leaves out is added at
-    its start-up value (``defaults``; threats: none; hills: none under a grid). Later
+    its start-up value (``defaults``; threats: none; hills: none under a grid). Under a
+    grid, two are not added: ``bounds.*``, so that the box comes from the raster as at
+    start-up (ros/parameter_handler.py), and ``terrain.grid.file``, which keeps its current
+    value (a grid has no start-up value without one), so that ``ros2 param set ...
+    terrain.grid.file`` then ``ros2 param set ... terrain.source grid`` switches. Later
     duplicates of a name win, as they would in a parameters file.
     """
     by_name = {p.name: p for p in parameters}        # the last of each name wins
@@ -134,8 +140,9 @@ def expand_world_request(parameters: Sequence[Parameter], hills: Sequence[str],
     grid = source is not None and source.value == 'grid'
     none = set(threats) | (set(hills) if grid else set())
     out = dict(by_name)
+    kept = GRID_KEPT if grid else ()
     for name in sorted(scenario_names):
-        if name in out:
+        if name in out or name in kept:
             continue
         value = [] if name in none else defaults.get(name)
         if value is None:

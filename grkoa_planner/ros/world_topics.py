@@ -176,6 +176,8 @@ def _same_drawing(a, b) -> bool:
     """Whether two scenarios draw the same world markers."""
     if a is b:
         return True
+    if getattr(a.terrain, 'digest', None) != getattr(b.terrain, 'digest', None):
+        return False                          # another raster (its heights' sha256)
     for name in _DRAWN:
         x, y = getattr(a, name), getattr(b, name)
         if isinstance(x, str) or isinstance(y, str):

@@ -94,15 +94,34 @@ class GridTerrain(Terrain):
         iy = np.minimum(V.astype(np.intp), self.ny - 2)
         return ix, iy, U - ix, V - iy
 
+    def prepare(self) -> 'GridTerrain':
+        """Build the bilinear coefficients, the block pyramid and the curvature bound now."""
+        self.curvature_bound
+        self._coefficient_table()
+        self._block_pyramid()
+        return self
+
+    def _coefficient_table(self):
+        """Each patch's four coefficients side by side, (patches, 4); None for big rasters."""
+        if self.Z.size > COEFFICIENT_CELLS:
+            return None
+        if self._coefficients is None:
+            Z = self.Z
+            z00, z10, z01, z11 = Z[:-1, :-1], Z[:-1, 1:], Z[1:, :-1], Z[1:, 1:]
+            self._coefficients = np.stack([z00, z10 - z00, z01 - z00,
+                                           z00 - z10 - z01 + z11], axis=-1).reshape(-1, 4)
+        return self._coefficients
+
+    def _block_pyramid(self):
+        if self._pyramid is None:
+            self._pyramid = _pyramid(self.Z)
+        return self._pyramid
+
     def _corners(self, ix, iy):
-        if self.Z.size <= COEFFICIENT_CELLS:
-            if self._coefficients is None:
-                Z = self.Z
-                z00, z10, z01, z11 = Z[:-1, :-1], Z[:-1, 1:], Z[1:, :-1], Z[1:, 1:]
-                self._coefficients = np.stack([z00, z10 - z00, z01 - z00,
-                                               z00 - z10 - z01 + z11], axis=-1).reshape(-1, 4)
+        table = self._coefficient_table()
+        if table is not None:
             # np.take on the flat index: several times faster than c[iy, ix] here.
-            c = np.take(self._coefficients, iy * (self.nx - 1) + ix, axis=0)  # (..., 4)
+            c = np.take(table, iy * (self.nx - 1) + ix, axis=0)  # (..., 4)
             return c[..., 0], c[..., 1], c[..., 2], c[..., 3]
         Z = self.Z
         z00 = Z[iy, ix]
@@ -321,9 +340,7 @@ class GridTerrain(Terrain):
 
     def _box_ground(self, lo, hi):
         """Lowest and highest centre of the patches under boxes lo-hi (S, 2): two (S,)."""
-        if self._pyramid is None:
-            self._pyramid = _pyramid(self.Z)
-        mins, maxs = self._pyramid
+        mins, maxs = self._block_pyramid()
         j = []
         for a, (o, d, n) in enumerate(((self.x0, self.dx, self.nx),
                                        (self.y0, self.dy, self.ny))):

@@ -29,7 +29,7 @@ A terrain answers, for points and for straight segments of a path:
 - ``lattice_heights(hx, hy)``: the ground the corridor search must clear at the nodes of
   a regular half-step lattice;
 - ``setup_work(bounds_min, bounds_max)``: the work of preparing the terrain for a box, in
-  the units the node's resource budget charges.
+  the units the node's resource budget charges; ``prepare()`` does that work now.
 
 Two kinds implement it: Gaussian hills (world/hills.py) and a bilinear elevation grid
 (world/grid.py, loaded from GeoTIFF or .npy by world/raster.py). The cost, ``check_path``,
@@ -138,6 +138,18 @@ class Terrain(ABC):
         (highest, lowest): the ground the corridor search must clear at each node, and the
         ground its ceiling counts from.
         """
+
+    def prepare(self) -> 'Terrain':
+        """
+        Compute now the set-up that the first check or plan would otherwise pay; return self.
+
+        The node calls it on its set-up thread, so that neither the executor (which
+        re-checks the latched path after a change) nor a plan pays it. The tables are
+        cached on the terrain, which may be shared between threads: building one twice is
+        harmless.
+        """
+        self.curvature_bound
+        return self
 
     @abstractmethod
     def setup_work(self, bounds_min, bounds_max) -> float:
