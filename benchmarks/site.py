@@ -24,14 +24,18 @@ it (three threat cylinders across the diagonal, clearance 10 m, ceiling 120 m ab
 ground), and, in a fresh process pinned to one core:
 
 - load + prepare: ``Scenario.from_yaml`` (reading the raster, checking it, the box) and
-  the terrain's set-up that the first plan would otherwise pay (bilinear coefficients,
-  block pyramid), wall time;
+  ``Terrain.prepare()``, the set-up that the first plan would otherwise pay (bilinear
+  coefficients, block pyramid; the node does it on its set-up thread), wall and CPU time;
 - plan: ``plan()`` in the pipeline's mode (corridors, GRKOA, refinement) for ``--plans``
-  seeds, and in the paper's mode (refine off, random seeding); median wall time;
+  seeds, and in the paper's mode (refine off, random seeding); median wall and CPU time
+  (``time.process_time``; on a shared machine the wall time also counts the time the
+  pinned core spent on other processes, so the 1-minute load average is printed beside);
 - feasibility: by ``check_path`` and by the stress suite's independent judge
   (stress/feasibility.py, dense sampling every cell / 4 on its own bilinear surface), and
   on how many paths the two agree;
-- peak RSS of that process (``ru_maxrss``).
+- peak RSS of that process (``ru_maxrss``);
+- the node's ``~/markers`` world array for the site (``world_markers``, serialised by
+  rclpy when it is installed): its size in bytes and the terrain mesh's triangles.
 
 With ``--ompl`` (the ``bench`` extra: ompl 2.0.1), OMPL's Informed RRT* solves the same
 problems at the pipeline's median wall time: the same box, the same validity (clearance
@@ -174,21 +178,31 @@ def ompl_runs(sc, limit: float, seeds: int) -> dict:
             'n': seeds, 'limit': limit}
 
 
+def marker_bytes(sc) -> dict:
+    """The node's ~/markers world array for ``sc``: serialised size and triangles."""
+    try:
+        from grkoa_msgs_py.markers import NS_TERRAIN, world_markers
+        from rclpy.serialization import serialize_message
+    except ImportError:                     # no ROS in this venv: not measured
+        return {}
+    msg = world_markers(sc)
+    (mesh,) = [m for m in msg.markers if m.ns == NS_TERRAIN]
+    return {'bytes': len(serialize_message(msg)), 'triangles': len(mesh.points) // 3}
+
+
 def measure(path: str, plans: int, cell: float, ompl: bool = False) -> dict:
     """Run in a fresh process: time the set-up and the plans; judge every path."""
     import resource
     from grkoa_planner import plan, Scenario
     from grkoa_planner.cost import check_path
     from stress.feasibility import World
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sc = Scenario.from_yaml(path)
-    t = sc.terrain
-    t.proven_clear(np.zeros((1, 3)), np.zeros((1, 3)), 0.0)       # pyramid
-    t.height_gradient(0.0, 0.0)
-    t.clearance_extremes(np.zeros((1, 3)), np.ones((1, 3)))        # coefficients
-    setup = time.perf_counter() - t0
+    t = sc.terrain.prepare()        # what the node's set-up thread does: the tables
+    setup, setup_cpu = time.perf_counter() - t0, time.process_time() - c0
     judge = World.from_file(path)
-    out = {'cells': int(t.Z.size), 'setup': setup}
+    out = {'cells': int(t.Z.size), 'setup': setup, 'setup_cpu': setup_cpu,
+           'markers': marker_bytes(sc)}
     for mode, kw in (('pipeline', {}), ('paper', {'refine': False, 'seeding': 'random'})):
         times, cpu, ok_check, ok_judge, agree, lengths, costs = [], [], 0, 0, 0, [], []
         for seed in range(plans):
@@ -211,6 +225,18 @@ def measure(path: str, plans: int, cell: float, ompl: bool = False) -> dict:
     return out
 
 
+def cpu_name() -> str:
+    """The processor's model name (Linux), or the platform's word for it."""
+    try:
+        with open('/proc/cpuinfo', encoding='utf-8') as fh:
+            for line in fh:
+                if line.startswith('model name'):
+                    return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or 'unknown CPU'
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     p.add_argument('--sites', default='1000:1,5000:5',
@@ -226,11 +252,13 @@ def main(argv=None) -> int:
         print(json.dumps(measure(a.child[0], int(a.child[1]), float(a.child[2]),
                                  a.child[3] == '1')), flush=True)
         os._exit(0)             # skip interpreter teardown (nanobind's leak report)
-    print(f'# benchmarks.site on {platform.platform()}, {os.cpu_count()} cores '
-          f'(one pinned), Python {platform.python_version()}\n')
-    print('| site | cells | load + prepare s | mode | plan s (median) | plan CPU s (median) '
-          '| feasible check_path | feasible judge | verdicts agree | length m | peak RSS MB |')
-    print('|---|---|---|---|---|---|---|---|---|---|---|')
+    print(f'# benchmarks.site on {platform.node()}: {platform.platform()}, {cpu_name()}, '
+          f'{os.cpu_count()} cores (one pinned), Python {platform.python_version()}, '
+          f'numpy {np.__version__}\n')
+    print('| site | cells | load + prepare s (CPU s) | mode | plan s (median) '
+          '| plan CPU s (median) | feasible check_path | feasible judge | verdicts agree '
+          '| length m | peak RSS MB | load average |')
+    print('|---|---|---|---|---|---|---|---|---|---|---|---|')
     rows = []
     for item in a.sites.split(','):
         side, cell = (float(v) for v in item.split(':'))
@@ -240,7 +268,9 @@ def main(argv=None) -> int:
                    str(cell), '1' if a.ompl else '0']
             if hasattr(os, 'sched_setaffinity'):
                 cmd = ['taskset', '-c', str(a.core)] + cmd
+            before = os.getloadavg()[0]
             res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            load = f'{before:.1f} -> {os.getloadavg()[0]:.1f}'     # 1-minute, start -> end
             if res.returncode:
                 print(f'| {side:g} m at {cell:g} m | failed: {res.stderr.strip()[-300:]} |')
                 continue
@@ -248,10 +278,17 @@ def main(argv=None) -> int:
             rows.append((side, cell, r))
         for mode in ('pipeline', 'paper'):
             m = r[mode]
-            print(f'| {side / 1000:g} km at {cell:g} m | {r["cells"]} | {r["setup"]:.2f} | '
-                  f'{mode} | {m["median"]:.2f} | {m["cpu"]:.2f} | {m["check"]}/{m["n"]} '
-                  f'| {m["judge"]}/{m["n"]} '
-                  f'| {m["agree"]}/{m["n"]} | {m["length"]:.0f} | {r["rss_mb"]:.0f} |')
+            print(f'| {side / 1000:g} km at {cell:g} m | {r["cells"]} | {r["setup"]:.2f} '
+                  f'({r["setup_cpu"]:.2f}) | {mode} | {m["median"]:.2f} | {m["cpu"]:.2f} '
+                  f'| {m["check"]}/{m["n"]} | {m["judge"]}/{m["n"]} '
+                  f'| {m["agree"]}/{m["n"]} | {m["length"]:.0f} | {r["rss_mb"]:.0f} | {load} |')
+    if any(r['markers'] for _, _, r in rows):
+        print('\n| site | ~/markers world array | terrain mesh triangles |')
+        print('|---|---|---|')
+        for side, cell, r in rows:
+            if r['markers']:
+                print(f'| {side / 1000:g} km at {cell:g} m | {r["markers"]["bytes"] / 1e6:.2f} MB '
+                      f'| {r["markers"]["triangles"]} |')
     if a.ompl:
         print('\n| site | planner | wall s per run | feasible (check_path) | cost L + w_T T '
               '(median) | length m (median) |')

@@ -294,3 +294,54 @@ def test_grid_block_bounds_never_prove_a_violated_segment():
     lo, _, hi, _ = g.clearance_extremes(A, B)
     assert ok.sum() > 100
     assert not np.any(ok & ((lo < 2.0) | (hi > 30.0)))
+
+
+def test_grid_block_bounds_hold_the_ground_of_every_box():
+    """The pyramid's look-up (any level, one gather) bounds the centres under each box."""
+    rng = np.random.default_rng(4)
+    Z = rng.normal(0, 5, (37, 53))                    # odd sizes: padded levels
+    g = GridTerrain(Z, (0.5, 0.5), (1.0, 1.0))
+    lo = rng.uniform(-3, 56, (3000, 2))
+    hi = lo + rng.exponential([4.0, 4.0], (3000, 2)) * rng.integers(0, 12, (3000, 1))
+    low, high = g._box_ground(lo, hi)
+    for k in range(lo.shape[0]):
+        c0, c1 = (np.clip(np.floor(v - 0.5), 0, n - 2).astype(int)
+                  for v, n in ((lo[k, 0], 53), (hi[k, 0], 53)))
+        r0, r1 = (np.clip(np.floor(v - 0.5), 0, n - 2).astype(int)
+                  for v, n in ((lo[k, 1], 37), (hi[k, 1], 37)))
+        under = Z[r0:r1 + 2, c0:c1 + 2]                # the corners of the patches touched
+        assert low[k] <= under.min() and high[k] >= under.max()
+    assert np.mean(high - low) < np.ptp(Z)            # and not the whole raster's range
+
+
+def test_grid_extremes_alone_are_the_same_values():
+    g, rng = random_grid(7, nx=30, ny=20)
+    A, B = special_segments(g, rng, 900)
+    lo, t_lo, hi, t_hi = g.clearance_extremes(A, B)
+    lo2, t2, hi2, t3 = g.clearance_extremes(A, B, where=False)
+    assert np.array_equal(lo, lo2) and np.array_equal(hi, hi2)
+    assert np.isnan(t2).all() and np.isnan(t3).all()
+
+
+def test_grid_lattice_heights_are_the_extremes_of_the_centres_on_each_tile():
+    for seed, (nx, ny) in enumerate(((40, 30), (7, 5), (2, 2))):
+        g, rng = random_grid(seed, nx=nx, ny=ny)
+        x0, x1, y0, y1 = g.extent
+        # Tiles that reach the raster's last row and column, and tiles beyond it.
+        hx = np.linspace(x0 - 1.0, x1 + 1.0, int(rng.integers(2, 15)))
+        hy = np.linspace(y0, y1, int(rng.integers(2, 11)))
+        high, low = g.lattice_heights(hx, hy)
+        cols = g._tile_ranges(hx, g.x0, g.dx, g.nx).reshape(-1, 2)
+        rows = g._tile_ranges(hy, g.y0, g.dy, g.ny).reshape(-1, 2)
+        assert cols[:, 1].max() == g.nx and rows[:, 1].max() == g.ny
+        for a, (c0, c1) in enumerate(cols):
+            for b, (r0, r1) in enumerate(rows):
+                assert high[a, b] == g.Z[r0:r1, c0:c1].max()
+                assert low[a, b] == g.Z[r0:r1, c0:c1].min()
+
+
+def test_a_prepared_grid_has_its_tables():
+    g, _ = random_grid(3)
+    assert g.prepare() is g
+    assert g._coefficients is not None and g._pyramid is not None
+    assert g._curvature is not None

@@ -113,6 +113,7 @@ class GridTerrain(Terrain):
         return self._coefficients
 
     def _block_pyramid(self):
+        """The pyramid's levels end to end: (mins, maxs, offsets, widths, heights)."""
         if self._pyramid is None:
             self._pyramid = _pyramid(self.Z)
         return self._pyramid
@@ -193,11 +194,12 @@ class GridTerrain(Terrain):
             floor_points=A[floor_bad] + t_lo[floor_bad, None] * D[floor_bad],
             ceiling_points=A[ceiling_bad] + t_hi[ceiling_bad, None] * D[ceiling_bad])
 
-    def clearance_extremes(self, A, B):
+    def clearance_extremes(self, A, B, where: bool = True):
         """
         Least and greatest z - ground along segments A-B (S, 3), and where: four (S,).
 
-        Returns (min, t of the min, max, t of the max), t in [0, 1] along each segment.
+        Returns (min, t of the min, max, t of the max), t in [0, 1] along each segment;
+        ``where`` False: the two t are not searched for (NaN), the extremes are the same.
         Segments are taken in blocks of about PIECE_BLOCK pieces.
         """
         S = A.shape[0]
@@ -209,7 +211,7 @@ class GridTerrain(Terrain):
             # As many segments as fit in the block (at least one).
             c = np.cumsum(n[a:] + 1)
             b = a + max(1, int(np.searchsorted(c, PIECE_BLOCK, side='right')))
-            out[:, a:b] = self._extremes_block(A[a:b], D[a:b])
+            out[:, a:b] = self._extremes_block(A[a:b], D[a:b], where)
             a = b
         return out[0], out[1], out[2], out[3]
 
@@ -226,7 +228,7 @@ class GridTerrain(Terrain):
             ranges.append((ua, first, count.astype(np.intp)))
         return ranges[0][2] + ranges[1][2], ranges
 
-    def _extremes_block(self, A, D):
+    def _extremes_block(self, A, D, where=True):
         S = A.shape[0]
         _, ranges = self._crossings(A, D)
         seg_parts, t_parts = [np.arange(S), np.arange(S)], [np.zeros(S), np.ones(S)]
@@ -248,35 +250,47 @@ class GridTerrain(Terrain):
         ps, ta, tb = seg[:-1][same], t[:-1][same], t[1:][same]         # (P,) pieces
         # The patch of each piece, from its midpoint; u(t) = cu + bu t inside it.
         tm = 0.5 * (ta + tb)
-        Ap, Dp = A[ps], D[ps]
         coef = []
         for j, (o, d, n) in enumerate(((self.x0, self.dx, self.nx),
                                        (self.y0, self.dy, self.ny))):
-            U0 = (Ap[:, j] - o) / d
-            dU = Dp[:, j] / d
+            U0 = ((A[:, j] - o) / d)[ps]
+            dU = (D[:, j] / d)[ps]
             Um = U0 + tm * dU
-            i = np.clip(np.floor(Um), 0, n - 2).astype(np.intp)
+            i = np.floor(Um)
             below, above = Um < 0, Um > n - 1
-            cu = np.where(below, 0.0, np.where(above, 1.0, U0 - i))
-            bu = np.where(below | above, 0.0, dU)
+            if below.any() or above.any():         # beyond the outermost centres: flat
+                np.clip(i, 0, n - 2, out=i)
+                i = i.astype(np.intp)
+                cu = np.where(below, 0.0, np.where(above, 1.0, U0 - i))
+                bu = np.where(below | above, 0.0, dU)
+            else:
+                i = np.minimum(i, n - 2).astype(np.intp)     # Um = n - 1: the last patch
+                cu, bu = U0 - i, dU
             coef.append((i, cu, bu))
         (ix, cu, bu), (iy, cv, bv) = coef
         z00, a1, a2, e = self._corners(ix, iy)
         # ground(t) = c0 + c1 t + c2 t^2; clearance g(t) = (Az - c0) + (Dz - c1) t - c2 t^2
-        g0 = Ap[:, 2] - (z00 + a1 * cu + a2 * cv + e * cu * cv)
-        g1 = Dp[:, 2] - (a1 * bu + a2 * bv + e * (cu * bv + cv * bu))
+        g0 = A[:, 2][ps] - (z00 + a1 * cu + a2 * cv + e * cu * cv)
+        g1 = D[:, 2][ps] - (a1 * bu + a2 * bv + e * (cu * bv + cv * bu))
         g2 = -(e * bu * bv)
         with np.errstate(divide='ignore', invalid='ignore'):
             tv = np.where(g2 != 0, -g1 / (2.0 * g2), ta)
         tv = np.clip(tv, ta, tb)
+        starts = np.flatnonzero(np.concatenate([[True], ps[1:] != ps[:-1]]))
+        out = np.empty((4, S))
+        if not where:
+            # The extremes alone: the same candidates, the same values, no search for t.
+            ga, gb, gv = (g0 + c * (g1 + c * g2) for c in (ta, tb, tv))
+            out[0] = np.minimum.reduceat(np.minimum(np.minimum(ga, gb), gv), starts)
+            out[2] = np.maximum.reduceat(np.maximum(np.maximum(ga, gb), gv), starts)
+            out[1] = out[3] = np.nan
+            return out
         cand_t = np.stack([ta, tb, tv])                                  # (3, P)
         cand_g = g0 + cand_t * (g1 + cand_t * g2)
         kmin = np.argmin(cand_g, axis=0)
         kmax = np.argmax(cand_g, axis=0)
         cols = np.arange(ps.size)
         pmin, pmax = cand_g[kmin, cols], cand_g[kmax, cols]
-        starts = np.flatnonzero(np.concatenate([[True], ps[1:] != ps[:-1]]))
-        out = np.empty((4, S))
         # Reduce the pieces of each segment (every segment has at least one piece).
         for r, (vals, ts, fn) in enumerate(((pmin, cand_t[kmin, cols], np.minimum),
                                             (pmax, cand_t[kmax, cols], np.maximum))):
@@ -311,7 +325,7 @@ class GridTerrain(Terrain):
         idx = idx[~self.proven_clear(A[idx], A[idx] + D[idx], floor, ceiling)]
         if not idx.size:
             return f, np.zeros(0, dtype=np.intp), np.zeros(0)
-        lo, _, hi, _ = self.clearance_extremes(A[idx], A[idx] + D[idx])
+        lo, _, hi, _ = self.clearance_extremes(A[idx], A[idx] + D[idx], where=False)
         fi = floor - lo
         if ceiling > 0:
             fi = np.maximum(fi, hi - ceiling)
@@ -340,7 +354,7 @@ class GridTerrain(Terrain):
 
     def _box_ground(self, lo, hi):
         """Lowest and highest centre of the patches under boxes lo-hi (S, 2): two (S,)."""
-        mins, maxs = self._block_pyramid()
+        mins, maxs, offsets, widths, heights = self._block_pyramid()
         j = []
         for a, (o, d, n) in enumerate(((self.x0, self.dx, self.nx),
                                        (self.y0, self.dy, self.ny))):
@@ -349,22 +363,16 @@ class GridTerrain(Terrain):
             j.append((j0, j1))
         (x0, x1), (y0, y1) = j
         span = np.maximum(x1 - x0, y1 - y0)
-        level = np.zeros(span.shape, dtype=np.intp)
-        while np.any((1 << level) < span):
-            level += (1 << level) < span
-        level = np.minimum(level, len(maxs) - 1)
-        low = np.empty(span.shape)
-        high = np.empty(span.shape)
-        for k in np.unique(level):
-            m = level == k
-            Mx, Mn = maxs[k], mins[k]
-            a0, a1 = x0[m] >> k, np.minimum(x1[m] >> k, Mx.shape[1] - 1)
-            b0, b1 = y0[m] >> k, np.minimum(y1[m] >> k, Mx.shape[0] - 1)
-            high[m] = np.maximum(np.maximum(Mx[b0, a0], Mx[b0, a1]),
-                                 np.maximum(Mx[b1, a0], Mx[b1, a1]))
-            low[m] = np.minimum(np.minimum(Mn[b0, a0], Mn[b0, a1]),
-                                np.minimum(Mn[b1, a0], Mn[b1, a1]))
-        return low, high
+        # The level: the least k with 2^k >= span (span = m 2^e, m in [0.5, 1), exactly).
+        m, e = np.frexp(span.astype(float))
+        level = np.minimum(np.where(m == 0.5, e - 1, e), len(offsets) - 1).astype(np.intp)
+        off, w = offsets[level], widths[level]
+        a0, a1 = x0 >> level, np.minimum(x1 >> level, w - 1)
+        b0, b1 = (y0 >> level) * w + off, np.minimum(y1 >> level, heights[level] - 1) * w + off
+        i00, i01, i10, i11 = b0 + a0, b0 + a1, b1 + a0, b1 + a1
+        high = np.maximum(np.maximum(maxs[i00], maxs[i01]), np.maximum(maxs[i10], maxs[i11]))
+        low = np.minimum(np.minimum(mins[i00], mins[i01]), np.minimum(mins[i10], mins[i11]))
+        return low.astype(float), high.astype(float)
 
     # ---- the lattice --------------------------------------------------------------------
     def lattice_heights(self, hx, hy):
@@ -378,12 +386,9 @@ class GridTerrain(Terrain):
         rows = self._tile_ranges(hy, self.y0, self.dy, self.ny)
         cols = self._tile_ranges(hx, self.x0, self.dx, self.nx)
         out = []
-        for fn, pad in ((np.maximum, -np.inf), (np.minimum, np.inf)):
-            # One row and column past the end, so that every window's end is an index.
-            Zp = np.full((self.ny + 1, self.nx + 1), pad)
-            Zp[:-1, :-1] = self.Z
-            Zr = fn.reduceat(Zp, rows, axis=0)[::2]                     # (b, nx + 1)
-            out.append(fn.reduceat(Zr, cols, axis=1)[:, ::2].T)         # (a, b)
+        for fn in (np.maximum, np.minimum):
+            Zr = _window_reduce(fn, self.Z, rows, 0)                     # (b, nx)
+            out.append(_window_reduce(fn, Zr, cols, 1).T)                # (a, b)
         return out[0], out[1]
 
     @staticmethod
@@ -395,22 +400,59 @@ class GridTerrain(Terrain):
         return np.stack([first, last + 1], axis=1).ravel()
 
 
+def _window_reduce(fn, a: np.ndarray, windows: np.ndarray, axis: int) -> np.ndarray:
+    """
+    Reduce ``a`` along ``axis`` over windows [first, end), given as [f0, e0, f1, e1, ...].
+
+    ``fn.reduceat`` over the pairs, taking every other result; an end at the axis's length
+    (not an index) is taken one short, and the last slice is folded in afterwards.
+    """
+    n = a.shape[axis]
+    ends = windows[1::2]
+    idx = windows.copy()
+    idx[1::2] = np.minimum(ends, n - 1)
+    out = np.take(fn.reduceat(a, idx, axis=axis), np.arange(0, idx.size, 2), axis=axis)
+    tail = np.flatnonzero(ends == n)
+    if tail.size:
+        last = np.take(a, [n - 1], axis=axis)                  # keeps the axis, length 1
+        picked = np.take(out, tail, axis=axis)
+        if axis == 0:
+            out[tail] = fn(picked, last)
+        else:
+            out[:, tail] = fn(picked, last)
+    return out
+
+
 def _pyramid(Z: np.ndarray):
     """
     Block minima and maxima of the patches' corners, level k blocks of 2^k x 2^k patches.
 
     Held as float32 rounded outwards (maxima up, minima down): still bounds, at half the
-    memory (a third of the raster's own for both pyramids).
+    memory (a third of the raster's own for both pyramids). The levels lie end to end in
+    two flat arrays: returns (mins, maxs, offsets, widths, heights), level k's block
+    [b, a] at ``offsets[k] + b widths[k] + a``, so a look-up at any level is one gather.
     """
+    shapes = [(Z.shape[0] - 1, Z.shape[1] - 1)]
+    while max(shapes[-1]) > 1:
+        h, w = shapes[-1]
+        shapes.append(((h + 1) // 2, (w + 1) // 2))
+    sizes = [h * w for h, w in shapes]
+    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
+    mins, maxs = np.empty(sum(sizes), np.float32), np.empty(sum(sizes), np.float32)
+
+    def level(flat, k):
+        return flat[offsets[k]:offsets[k] + sizes[k]].reshape(shapes[k])
     mx = np.maximum(np.maximum(Z[:-1, :-1], Z[:-1, 1:]), np.maximum(Z[1:, :-1], Z[1:, 1:]))
+    level(maxs, 0)[...] = _outward(mx, np.inf)
+    del mx
     mn = np.minimum(np.minimum(Z[:-1, :-1], Z[:-1, 1:]), np.minimum(Z[1:, :-1], Z[1:, 1:]))
-    mx, mn = _outward(mx, np.inf), _outward(mn, -np.inf)
-    maxs, mins = [mx], [mn]
-    while max(mx.shape) > 1:
-        mx, mn = _halve(mx, np.maximum, -np.inf), _halve(mn, np.minimum, np.inf)
-        maxs.append(mx)
-        mins.append(mn)
-    return mins, maxs
+    level(mins, 0)[...] = _outward(mn, -np.inf)
+    del mn
+    for k in range(1, len(shapes)):
+        level(maxs, k)[...] = _halve(level(maxs, k - 1), np.maximum, -np.inf)
+        level(mins, k)[...] = _halve(level(mins, k - 1), np.minimum, np.inf)
+    return (mins, maxs, offsets, np.array([w for _, w in shapes], dtype=np.intp),
+            np.array([h for h, _ in shapes], dtype=np.intp))
 
 
 def _halve(a: np.ndarray, fn, pad: float) -> np.ndarray:
