@@ -68,8 +68,8 @@ NAMESPACES = (NS_TERRAIN, NS_BOUNDS, NS_THREATS, NS_COLLISION, NS_SAFETY, NS_LAB
 # The triangle budget: the mesh samples the terrain (hills or an elevation grid of any
 # size) on grid x grid vertices over the box, 2 (grid - 1)^2 triangles, so a raster of
 # millions of cells is drawn decimated and the message stays a few MB at most.
-TERRAIN_GRID = 60       # default vertices per side of the terrain mesh (60 x 60 at most)
-MAX_TERRAIN_GRID = 200  # 200 x 200 vertices: ~240 000 triangle corners, a 6 MB message
+TERRAIN_GRID = 60       # the node's: 60 x 60 vertices, 6962 triangles, a 0.84 MB world array
+MAX_TERRAIN_GRID = 200  # 200 x 200 vertices: ~240 000 triangle corners, a 9.5 MB message
 
 # RGBA, 0..1.
 THREAT_COLOR = (0.80, 0.10, 0.10, 0.85)
