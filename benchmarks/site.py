@@ -179,7 +179,7 @@ def ompl_runs(sc, limit: float, seeds: int) -> dict:
 
 
 def marker_bytes(sc) -> dict:
-    """The node's ~/markers world array for ``sc``: serialised size and triangles."""
+    """Return the size of the node's ~/markers world array for ``sc``, and its triangles."""
     try:
         from grkoa_msgs_py.markers import NS_TERRAIN, world_markers
         from rclpy.serialization import serialize_message
@@ -226,7 +226,7 @@ def measure(path: str, plans: int, cell: float, ompl: bool = False) -> dict:
 
 
 def cpu_name() -> str:
-    """The processor's model name (Linux), or the platform's word for it."""
+    """Return the processor's model name (Linux), or the platform's word for it."""
     try:
         with open('/proc/cpuinfo', encoding='utf-8') as fh:
             for line in fh:

@@ -44,8 +44,8 @@ from grkoa_planner import errors
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient
 from grkoa_planner.ros.launching import node_in_process, NodeProcess, wait_until
-from grkoa_planner.scenario import flatten_parameters, Scenario
 from grkoa_planner.world import grid as grid_module
+from grkoa_planner.world.scenario import flatten_parameters, Scenario
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -65,7 +65,7 @@ NO_ROS2 = ('the ros2 command line (ros2cli, ros2param) is not installed: it has 
 
 
 def site_parameters() -> dict:
-    """The site's scenario parameters, the raster by its absolute path, no box."""
+    """Return the site's scenario parameters, the raster by its absolute path, no box."""
     with open(SITE, encoding='utf-8') as fh:
         data = yaml.safe_load(fh)
     (params,) = [v['ros__parameters'] for v in data.values()]
@@ -80,7 +80,7 @@ def as_parameters(values: dict) -> list:
 
 
 def raster_box(path, ceiling: float = 120.0):
-    """The box a raster gives, read by the independent checker: (lo, hi)."""
+    """Return the box a raster gives, as the independent checker reads it: (lo, hi)."""
     world = World({**site_parameters(), 'terrain.grid.file': str(path),
                    'uav.max_height_agl': ceiling})
     return world.lo, world.hi
@@ -141,7 +141,7 @@ def test_a_switch_to_a_raster_at_run_time_takes_the_box_from_it_off_the_executor
         ros_domain, monkeypatch, tmp_path):
     # In process, with real rclpy over DDS: the node's executor spins on a thread of the
     # test's ('test_executor'); where the raster is loaded and its tables built is recorded.
-    import grkoa_planner.scenario as scenario_module
+    import grkoa_planner.world.scenario as scenario_module
     expected = Scenario.from_dict(site_parameters())        # the box at start-up
     loads, tables = [], []
     load = scenario_module.load_grid

@@ -113,7 +113,7 @@ class GridTerrain(Terrain):
         return self._coefficients
 
     def _block_pyramid(self):
-        """The pyramid's levels end to end: (mins, maxs, offsets, widths, heights)."""
+        """Return the pyramid, its levels end to end (see ``_pyramid``), built once."""
         if self._pyramid is None:
             self._pyramid = _pyramid(self.Z)
         return self._pyramid
