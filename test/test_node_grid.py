@@ -24,6 +24,7 @@ The node on a real site: an elevation raster from a params file, over real Fast 
 - at run time, one SetParameters request switches a hills node to the raster without
   naming ``bounds.*``: the box comes from the raster (as at start-up), and the parameters
   hold it; the raster is loaded and prepared on the set-up thread, never on the executor;
+  ``/diagnostics`` names it and ``~/markers`` draws it, decimated to the triangle budget;
   a change made in the node's own process follows the same rule; a box given with the
   raster must lie inside it, or the change is refused naming the field and its value;
 - the real ``ros2 param set ... terrain.grid.file`` reloads another raster with the box
@@ -39,7 +40,10 @@ import sys
 import threading
 
 from benchmarks.make_site import write_geotiff
+from diagnostic_msgs.msg import DiagnosticArray
+from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path
+from grkoa_msgs_py.markers import NS_TERRAIN, TERRAIN_GRID
 from grkoa_planner import errors
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient
@@ -49,7 +53,9 @@ from grkoa_planner.world.scenario import flatten_parameters, Scenario
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from stress.feasibility import World
+from visualization_msgs.msg import MarkerArray
 import yaml
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
@@ -161,6 +167,11 @@ def test_a_switch_to_a_raster_at_run_time_takes_the_box_from_it_off_the_executor
         try:
             assert c.wait_for_planner(60.0)
             assert c.get_parameters('terrain.source') == ['hills']
+            diagnostics, markers = [], []
+            c.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS_TOPIC,
+                                       diagnostics.append, contract.DIAGNOSTICS_QOS)
+            c.node.create_subscription(MarkerArray, '/switch/grkoa_planner/markers',
+                                       markers.append, contract.MARKERS_QOS)
             # One request: the raster and the site's threats, UAV, start and goal; no box.
             since = c.mark()
             results = c.set_parameters(*as_parameters(site_parameters()))
@@ -185,6 +196,18 @@ def test_a_switch_to_a_raster_at_run_time_takes_the_box_from_it_off_the_executor
             verdict = judge.check(msg_to_path(msg))
             assert verdict.ok, verdict.problems[:3]
             assert 'test_executor' not in loads + tables, (loads, tables)
+            # /diagnostics names the raster too, and ~/markers draws it: a decimated mesh
+            # on the raster's ground, within the triangle budget, under 2 MB in all.
+            assert wait_until(lambda: any(
+                'site_grid.tif' in v.value for d in diagnostics for st in d.status
+                for v in st.values if v.key == 'terrain'), 10.0)
+            assert wait_until(lambda: markers and _mesh(markers[-1]) is not None
+                              and _mesh(markers[-1])[:, 0].max() > 1000.0, 10.0)
+            mesh = _mesh(markers[-1])
+            assert len(mesh) == 3 * 2 * (TERRAIN_GRID - 1) ** 2
+            z = expected.terrain.height(mesh[:, 0], mesh[:, 1])
+            np.testing.assert_allclose(mesh[:, 2], z, atol=1e-6)
+            assert len(serialize_message(markers[-1])) < 2e6
             # A box given with the raster must lie inside it: refused, naming the field and
             # its value; the box in force stays.
             result = c.set_parameters(
@@ -207,6 +230,14 @@ def test_a_switch_to_a_raster_at_run_time_takes_the_box_from_it_off_the_executor
             assert west_hi[0] == pytest.approx(hi[0] / 2)
         finally:
             c.close()
+
+
+def _mesh(array):
+    """Return the terrain mesh's triangle corners (3 T, 3) of a world array, or None."""
+    meshes = [m for m in array.markers if m.ns == NS_TERRAIN]
+    if not meshes:
+        return None
+    return np.array([[p.x, p.y, p.z] for p in meshes[0].points])
 
 
 @pytest.mark.skipif(not ROS2, reason=NO_ROS2)
