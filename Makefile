@@ -7,6 +7,6 @@ test:
 experiment:
 	bash run.sh experiment --config simple_forest.yaml --config complex_forest.yaml --out out/experiment
 bench:
-	bash run.sh python benchmarks/plan_speed.py
+	bash run.sh python -m benchmarks.plan_speed
 clean:
 	rm -rf .venv build install log out *.egg-info
