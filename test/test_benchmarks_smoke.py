@@ -259,7 +259,8 @@ def test_site_runs(capfd):
     from benchmarks import site
     assert site.main(['--sites', '300:10', '--plans', '1', '--core', '0']) == 0
     out = capfd.readouterr().out
-    rows = [line for line in out.splitlines() if line.startswith('| 0.3 km at 10 m |')]
+    rows = [line for line in out.splitlines() if line.startswith('| 0.3 km at 10 m |')
+            and ('| pipeline |' in line or '| paper |' in line)]
     assert len(rows) == 2 and all('| 1/1 | 1/1 | 1/1 |' in r for r in rows), out
 
 

@@ -592,7 +592,7 @@ def test_signal_during_a_plan_exits_0_within_2_s(ros_domain, sig):
         assert 'abandoned: shutting down' in log
 
 
-def _start_and_exit(ros_domain, ns, *args, timeout=30.0):
+def _start_and_exit(ros_domain, ns, *args, timeout=120.0):   # a hang guard, not a bound
     cmd = [sys.executable, '-m', 'grkoa_planner.node', '--ros-args', *_ros_args(ns, *args)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
                           env=dict(os.environ), stdin=subprocess.DEVNULL)

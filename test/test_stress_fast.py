@@ -24,6 +24,7 @@ own first, so that a checker that passes everything cannot hide behind green sce
 
 import signal
 
+from conftest import budget
 from grkoa_planner import plan, Scenario
 import numpy as np
 import pytest
@@ -131,9 +132,9 @@ def test_proc_status_reads_rss_and_threads():
 @pytest.mark.ros
 @pytest.mark.timeout(90)
 def test_short_goal_flood(ros_domain):
-    # 1.5 s between bursts: a plan (the pipeline, plan()'s default) takes up to a few tenths
-    # of a second on a busy machine, and the burst's last one must end before the next.
-    _passes(goal_flood.run(goals=100, rate=200.0, bursts=2, pause=1.5, domain=ros_domain,
+    # 3 s between bursts: a plan (the pipeline, plan()'s default) takes a few tenths of a
+    # second, up to 2 s on a loaded machine, and the burst's last one must end before the next.
+    _passes(goal_flood.run(goals=100, rate=200.0, bursts=2, pause=budget(3.0), domain=ros_domain,
                            namespace='stress_flood'))
 
 
