@@ -33,6 +33,12 @@ MARKERS_TOPIC = '~/markers'       # visualization_msgs/MarkerArray, latched: the
 PLAN_MARKERS_TOPIC = '~/plan_markers'  # MarkerArray, latched: start, goal, waypoints, path
 TRAJECTORY_TOPIC = '~/trajectory'  # trajectory_msgs/MultiDOFJointTrajectory, latched
 ODOM_TOPIC = '~/odom'             # nav_msgs/Odometry: the live start
+# The lifecycle (rcl_lifecycle's own names, served by rclpy.lifecycle): lifecycle_msgs.
+CHANGE_STATE_SERVICE = '~/change_state'                  # srv ChangeState
+GET_STATE_SERVICE = '~/get_state'                        # srv GetState
+GET_AVAILABLE_STATES_SERVICE = '~/get_available_states'  # srv GetAvailableStates
+GET_AVAILABLE_TRANSITIONS_SERVICE = '~/get_available_transitions'  # GetAvailableTransitions
+TRANSITION_EVENT_TOPIC = '~/transition_event'            # msg TransitionEvent
 # The one "joint" of ~/trajectory: the UAV's body frame, as multirotor trajectory trackers
 # name it.
 TRAJECTORY_JOINT = 'base_link'
@@ -78,6 +84,11 @@ MARKERS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # The plan's markers: latched the same way, on a topic of their own so that a stream of
 # starts never re-sends the terrain.
 PLAN_MARKERS_QOS = MARKERS_QOS
+# rcl_lifecycle publishes transition events with rcl's default profile: reliable,
+# volatile, depth 10. Not latched: the current state is what ~/get_state answers.
+TRANSITION_EVENT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                  durability=DurabilityPolicy.VOLATILE,
+                                  history=HistoryPolicy.KEEP_LAST)
 # Start poses from RViz: reliable + volatile, as POSE_QOS and for the same reason.
 INITIAL_POSE_QOS = POSE_QOS
 # The diagnostic aggregator subscribes reliable + volatile (the ROS default profile).

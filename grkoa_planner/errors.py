@@ -38,6 +38,7 @@ SHUTTING_DOWN = 'SHUTTING_DOWN'                  # the node is stopping
 BUSY = 'BUSY'                                    # too many requests waiting
 BAD_ORIENTATION = 'BAD_ORIENTATION'              # a zero-norm quaternion
 START_STALE = 'START_STALE'                      # the live start (~/odom) is too old
+NOT_ACTIVE = 'NOT_ACTIVE'                        # the lifecycle state is not active
 # Outcomes.
 NO_FEASIBLE_PATH = 'NO_FEASIBLE_PATH'
 WORLD_CHANGED = 'WORLD_CHANGED'                  # a path no longer feasible in the new world

@@ -48,3 +48,15 @@ def test_a_stale_live_start_and_a_missing_scenario_warn():
     assert level == WARN and 'from ~/odom is 3.0 s old' in message
     h.finished('goal_pose', 'failed', 'x')
     assert h.report()[0] == ERROR                        # the most severe first
+
+
+def test_a_node_that_is_not_active_warns_and_a_new_world_starts_afresh():
+    why = ['the node is inactive: activate it to plan (~/change_state)']
+    h = Health(scenario_given=False, not_active=lambda: why[0])
+    assert h.report() == (WARN, why[0])                  # before the missing scenario
+    h.finished('goal_pose', 'failed', 'no feasible path')
+    assert h.report()[0] == ERROR
+    h.configured(scenario_given=True)                    # a configure: a new world
+    assert h.report() == (WARN, why[0])
+    why[0] = None                                        # active
+    assert h.report() == (OK, 'ready')

@@ -12,12 +12,12 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""worker.LatestRequestWorker: the latest request wins, pre-emption, stop (no ROS)."""
+"""The workers: the latest request wins, pre-emption, cancel, stop (no ROS)."""
 
 import threading
 import time
 
-from grkoa_planner.ros.worker import LatestRequestWorker
+from grkoa_planner.ros.worker import LatestRequestWorker, QueueWorker
 
 
 class Recorder:
@@ -170,3 +170,47 @@ def test_interrupt_stops_the_job_and_leaves_the_pending_one_for_request_stop():
     assert not worker.is_alive()
     assert started == ['a'] and stops == [True]
     assert worker.request_stop() == ['b']  # left for shutdown to answer
+
+
+def test_cancel_stops_the_job_hands_back_the_waiting_one_and_keeps_serving():
+    gate, started, stops = threading.Event(), [], []
+
+    def run(job):
+        started.append(job)
+        if job == 'a':
+            gate.wait(5.0)                 # 'a' runs until the test opens the gate
+            stops.append(worker.should_stop())
+    worker = LatestRequestWorker(run, lambda old, new: None)
+    worker.submit('a')
+    wait(lambda: started == ['a'])
+    worker.submit('b')                     # pending behind 'a'
+    assert worker.cancel() == ['b'] and worker.should_stop() and not worker.stopping
+    gate.set()
+    wait(lambda: stops == [True])
+    assert worker.cancel() == []           # nothing runs, nothing waits
+    assert worker.submit('c')              # still serving, and 'c' is not told to stop
+    wait(lambda: started == ['a', 'c'])
+    assert not worker.should_stop()
+    worker.stop(2.0)
+
+
+def test_a_query_queue_cancel_stops_the_current_hands_back_the_queue_and_keeps_serving():
+    gate, started, stops = threading.Event(), [], []
+
+    def run(job):
+        started.append(job)
+        if job == 'a':
+            gate.wait(5.0)
+        stops.append((job, worker.should_stop()))
+    worker = QueueWorker(run, 4)
+    worker.submit('a')
+    wait(lambda: started == ['a'])
+    worker.submit('b')
+    worker.submit('c')
+    assert worker.cancel() == ['b', 'c'] and worker.waiting() == 0
+    gate.set()
+    wait(lambda: stops == [('a', True)])
+    worker.submit('d')
+    wait(lambda: stops == [('a', True), ('d', False)])   # the next job is not cancelled
+    assert started == ['a', 'd']
+    worker.stop(2.0)

@@ -20,7 +20,9 @@ is a node of its own, in an rclpy Context of its own, spun by a background
 thread, so it can live beside other rclpy users in one process. It publishes goals and
 starts, records every ``planned_path`` and ``~/status`` it receives (``mark`` /
 ``statuses_since`` / ``paths_since`` / ``wait_status`` / ``wait_path``), calls
-``~/get_plan`` and the parameter services, and records ``~/cost`` on request. The
+``~/get_plan`` and the parameter services, drives the lifecycle (``lifecycle=True``:
+``change_state``, ``lifecycle_state`` ..., with every ``~/transition_event`` recorded), and
+records ``~/cost`` on request. The
 planner's names are expanded by rclpy's own rules for the planner's node name and
 namespace, so a namespaced planner (one per UAV) is addressed by its namespace alone::
 
@@ -39,6 +41,9 @@ from geometry_msgs.msg import PoseStamped
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import (FAILED, msg_to_path, parse_status, PREEMPTED, REJECTED,
                                    SUCCEEDED)
+from lifecycle_msgs.msg import Transition, TransitionEvent
+from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetAvailableTransitions, \
+    GetState
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 import numpy as np
@@ -83,10 +88,12 @@ class PlannerClient:
     A client node of the planner ``node_name`` in ``namespace``.
 
     ``domain_id``: the ROS domain (default: ROS_DOMAIN_ID, as every ROS process does).
+    ``lifecycle``: also make the lifecycle clients and record ``~/transition_event``.
     """
 
     def __init__(self, domain_id: Optional[int] = None, namespace: str = '',
-                 name: str = 'grkoa_client', node_name: str = contract.NODE_NAME):
+                 name: str = 'grkoa_client', node_name: str = contract.NODE_NAME,
+                 lifecycle: bool = False):
         self.namespace = '/' + namespace.strip('/')
         self.node_name = node_name
         self.context = rclpy.Context()
@@ -104,7 +111,20 @@ class PlannerClient:
         self._lock = threading.Lock()
         self.paths: List[Tuple[float, Path]] = []   # (receive time.time(), Path)
         self.statuses: List[dict] = []              # parsed ~/status, with 'received'
+        self.transitions: List[Tuple[str, str]] = []   # (start, goal) of each event
         n = self.node
+        self._lifecycle = []
+        if lifecycle:
+            # First of all the endpoints: the events are volatile, and the readiness probe
+            # (wait_for_planner) then also covers this reader's discovery by the node.
+            self.transition_sub = n.create_subscription(
+                TransitionEvent, self.name(contract.TRANSITION_EVENT_TOPIC),
+                self._on_transition, contract.TRANSITION_EVENT_QOS)
+            self._lifecycle = [n.create_client(srv, self.name(name)) for srv, name in (
+                (ChangeState, contract.CHANGE_STATE_SERVICE),
+                (GetState, contract.GET_STATE_SERVICE),
+                (GetAvailableStates, contract.GET_AVAILABLE_STATES_SERVICE),
+                (GetAvailableTransitions, contract.GET_AVAILABLE_TRANSITIONS_SERVICE))]
         self.goal_pub = n.create_publisher(PoseStamped, self.name(contract.GOAL_TOPIC),
                                            contract.POSE_QOS)
         self.start_pub = n.create_publisher(PoseStamped, self.name(contract.START_TOPIC),
@@ -137,6 +157,10 @@ class PlannerClient:
         with self._lock:
             self.paths.append((time.time(), msg))
 
+    def _on_transition(self, msg: TransitionEvent) -> None:
+        with self._lock:
+            self.transitions.append((msg.start_state.label, msg.goal_state.label))
+
     def _on_status(self, msg: DiagnosticStatus) -> None:
         status = parse_status(msg)
         status['received'] = time.time()
@@ -157,8 +181,10 @@ class PlannerClient:
         """
         deadline = time.monotonic() + timeout
         clients = (self.get_plan_client, self.set_client, self.set_atomic_client,
-                   self.get_client)
+                   self.get_client, *self._lifecycle)
+        events = getattr(self, 'transition_sub', None)
         if not wait_until(lambda: (self.goal_pub.get_subscription_count() > 0
+                                   and (events is None or events.get_publisher_count() > 0)
                                    and self.start_pub.get_subscription_count() > 0
                                    and self.path_sub.get_publisher_count() > 0
                                    and self.status_sub.get_publisher_count() > 0
@@ -219,6 +245,37 @@ class PlannerClient:
         """
         return self.wait_status(lambda s: s.get('source') == source and (
             s.get('state') in TERMINAL_STATES or s.get('state') == REJECTED), since, timeout)
+
+    # ---- the lifecycle (lifecycle=True) ---------------------------------------------------
+    def change_state(self, transition, timeout: float = 30.0) -> bool:
+        """
+        Ask ``~/change_state`` for a transition, by label ('configure') or id; return success.
+
+        The shutdown transitions share the label 'shutdown'.
+        """
+        msg = (Transition(label=transition) if isinstance(transition, str)
+               else Transition(id=int(transition)))
+        return self.call(self._lifecycle[0], ChangeState.Request(transition=msg),
+                         timeout).success
+
+    def lifecycle_state(self, timeout: float = 30.0) -> str:
+        """Return the label of the node's lifecycle state ('unconfigured', 'active' ...)."""
+        return self.call(self._lifecycle[1], GetState.Request(), timeout).current_state.label
+
+    def available_states(self, timeout: float = 30.0) -> List[str]:
+        """Return the labels of every state of the node's state machine."""
+        return [s.label for s in self.call(self._lifecycle[2], GetAvailableStates.Request(),
+                                           timeout).available_states]
+
+    def available_transitions(self, timeout: float = 30.0) -> List[Tuple[str, str]]:
+        """Return the transitions possible now: (label, the primary state it aims at)."""
+        answer = self.call(self._lifecycle[3], GetAvailableTransitions.Request(), timeout)
+        return [(t.transition.label, t.goal_state.label) for t in answer.available_transitions]
+
+    def transitions_since(self, count: int) -> List[Tuple[str, str]]:
+        """Return the transition events after the first ``count`` (start, goal labels)."""
+        with self._lock:
+            return list(self.transitions[count:])
 
     # ---- actions ----------------------------------------------------------------------
     def publish_goal(self, xyz: Sequence[float], frame_id: str = 'map') -> PoseStamped:

@@ -22,7 +22,9 @@ so ``/diagnostics`` carries the node's *health* instead, from the conditions tha
 =======  =============================================================================
 level    condition (the first that holds, most severe first)
 =======  =============================================================================
-ERROR    the last goal plan failed (no feasible path), until a later goal succeeds
+ERROR    the last goal plan failed (no feasible path), until a later goal succeeds or
+         the node is configured again
+WARN     the node is not active (lifecycle): unconfigured, inactive or finalized
 WARN     the start is the last ``~/odom`` position and older than planner.start_timeout
 WARN     no scenario was given: the node plans on the built-in forest
 OK       ready: it can plan
@@ -43,11 +45,19 @@ class Health:
     """Persistent conditions of one node; thread-safe."""
 
     def __init__(self, scenario_given: bool,
-                 start_age: Optional[Callable[[], Tuple[Optional[float], float]]] = None):
+                 start_age: Optional[Callable[[], Tuple[Optional[float], float]]] = None,
+                 not_active: Optional[Callable[[], Optional[str]]] = None):
         self._lock = threading.Lock()
         self._scenario_given = bool(scenario_given)
         self._start_age = start_age        # () -> (age of the live start or None, timeout)
+        self._not_active = not_active      # () -> why the node does not plan, or None
         self._failed: Optional[str] = None  # why the last goal failed
+
+    def configured(self, scenario_given: bool) -> None:
+        """Start afresh on a newly loaded world (a lifecycle configure)."""
+        with self._lock:
+            self._scenario_given = bool(scenario_given)
+            self._failed = None
 
     def finished(self, source: str, state: str, reason: str) -> None:
         """Record a request's outcome; only goals' successes and failures count."""
@@ -65,6 +75,9 @@ class Health:
             failed = self._failed
         if failed is not None:
             return ERROR, f'the last goal failed: {failed}'
+        idle = self._not_active() if self._not_active is not None else None
+        if idle:
+            return WARN, idle
         if self._start_age is not None:
             age, timeout = self._start_age()
             if age is not None and timeout > 0 and age > timeout:

@@ -30,6 +30,11 @@ goes through four steps, all of them here, with one pending-change object (``Cha
    ``apply(settings, names)``.
 
 Validation runs once per request. Nothing here publishes: refusals go to ``report``.
+
+While the node is unconfigured (``settings`` is None: no world is loaded) a change is
+taken as it comes, with rclpy's own checks only: the node reads and validates every
+parameter together when it is configured, as a Nav2 server reads its parameters in
+``on_configure``.
 """
 
 import array
@@ -57,7 +62,7 @@ class Change:
 
     names: frozenset               # the parameter names it sets
     values: dict                   # every planner parameter's value after it
-    base: Settings                 # the settings it is validated against
+    base: Optional[Settings]       # the settings it is validated against (None: none yet)
     settings: Optional[Settings] = None   # the result, when accepted
     refusal: Optional[Refusal] = None     # why not, when refused
     validated: bool = False
@@ -125,7 +130,8 @@ class ParameterHandler:
     The node's parameter transaction (see the module text).
 
     ``node``: the rclpy node whose parameters these are; ``names``: the declared planner and
-    scenario parameters; ``settings``: the validated settings at start-up; ``apply``:
+    scenario parameters; ``settings``: the validated settings (None while the node is
+    unconfigured; the node sets them when it configures, and None at cleanup); ``apply``:
     called on the executor with the new Settings and the names that changed; ``wake``:
     called from the set-up thread when a prepared change is ready (the node triggers a
     guard condition, so the awaiting service coroutine resumes); ``lock``: held while the
@@ -133,7 +139,7 @@ class ParameterHandler:
     world, then publish" is one step against a change.
     """
 
-    def __init__(self, node, names: Iterable[str], settings: Settings,
+    def __init__(self, node, names: Iterable[str], settings: Optional[Settings],
                  apply: Callable[[Settings, frozenset], None],
                  normalise: Callable[[List[Parameter]], List[Parameter]],
                  wake: Callable[[], None], lock, base_dirs: Sequence[str] = ()):
@@ -184,8 +190,8 @@ class ParameterHandler:
             change = self._change(self._normalise(list(parameters)))
         except Exception:  # noqa: BLE001 - on_set refuses it, with the reason
             return ''
-        if change is None:
-            return ''
+        if change is None or change.base is None:
+            return ''                              # unconfigured: checked at configure
         done = Future()
         if not self._setup.submit((change, done)):
             return 'the node is shutting down' if self._setup.stopping else ''
@@ -226,8 +232,8 @@ class ParameterHandler:
             return self._refuse((str(exc), exc.code, exc.field))
         except Exception as exc:  # noqa: BLE001 - a callback must never raise
             return self._refuse((f'the change could not be read: {exc}', INTERNAL_ERROR, ''))
-        if change is None:
-            return SetParametersResult(successful=True)
+        if change is None or change.base is None:
+            return SetParametersResult(successful=True)     # unconfigured: see the module
         if prepared is not None and prepared.same_as(change):
             change = prepared                      # validated and set up off the executor
         else:
@@ -252,6 +258,11 @@ class ParameterHandler:
         names = frozenset(p.name for p in parameters)
         change, self._pending = self._pending, None
         if not names & self._known:
+            return
+        if self.settings is None:
+            self._node.get_logger().info(
+                f'parameters set ({", ".join(sorted(names))}); the node is unconfigured: '
+                'they are checked when it is configured')
             return
         if change is None or change.settings is None or change.names != names:
             # Not through on_set (cannot happen with rclpy's callbacks): validate once.

@@ -19,7 +19,9 @@ The node's planning threads: one for goals (the latest wins), one for queries (i
 newer one replaces it), an Event wakes the thread, and a preempt Event tells the job in
 progress to stop; the job polls ``should_stop`` (the node passes it to
 ``plan(should_stop=...)``). ``QueueWorker`` (``~/get_plan``): a bounded FIFO, one job at a
-time, refused when full. No ROS here: the node supplies the callables.
+time, refused when full. ``cancel`` (both): the job in progress is told to stop and the
+waiting ones are handed back, but the worker goes on taking jobs (the node's deactivation).
+No ROS here: the node supplies the callables.
 """
 
 import threading
@@ -145,6 +147,14 @@ class LatestRequestWorker(_Thread):
     def _stop_current(self) -> None:
         self._preempt.set()
 
+    def cancel(self) -> List[Any]:
+        """Tell the current job to stop; return the job that waited (not to be run)."""
+        with self._lock:
+            dropped, self._pending = self._pending, None
+            if self._current is not None:
+                self._preempt.set()
+        return [dropped] if dropped is not None else []
+
     def _take_unfinished(self) -> List[Any]:
         unfinished = [j for j in (self._pending, self._current) if j is not None]
         self._pending = None
@@ -175,6 +185,7 @@ class QueueWorker(_Thread):
         self.patience = float(patience)
         self._started = 0.0
         self._queue: List[Any] = []
+        self._cancelled = threading.Event()     # the current job must stop (cancel)
         self._start(run, name)
 
     def submit(self, job: Any) -> bool:
@@ -191,10 +202,18 @@ class QueueWorker(_Thread):
             return len(self._queue)
 
     def should_stop(self) -> bool:
-        """Whether the current job should stop: the worker stops, or its time is up."""
-        if self._stopping.is_set():
+        """Whether the current job should stop: the worker stops, a cancel, or time is up."""
+        if self._stopping.is_set() or self._cancelled.is_set():
             return True
         return bool(self._queue) and time.monotonic() - self._started > self.patience
+
+    def cancel(self) -> List[Any]:
+        """Tell the current job to stop; return the jobs that waited (not to be run)."""
+        with self._lock:
+            waiting, self._queue = self._queue, []
+            if self._current is not None:
+                self._cancelled.set()
+        return waiting
 
     def superseded(self) -> bool:
         """Return False: queries are never superseded."""
@@ -211,4 +230,5 @@ class QueueWorker(_Thread):
             return None
         self._current = self._queue.pop(0)
         self._started = time.monotonic()
+        self._cancelled.clear()
         return self._current
