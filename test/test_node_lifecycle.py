@@ -20,12 +20,14 @@ Every node runs in its own process (``NodeProcess``); a client node here calls t
 ``~/get_available_states``, ``~/get_available_transitions``) and records
 ``~/transition_event``:
 
-- ``autostart:=false``: the node waits unconfigured; every transition (configure,
-  activate, deactivate, cleanup and the three shutdowns) is driven through the service, each
-  with its pair of events; a goal and ``~/get_plan`` are refused with the reason (code
-  ``NOT_ACTIVE``) unless the node is active, where a goal is planned; deactivation stops a
-  plan in progress; cleanup withdraws the latched path; a transition not possible from the
-  current state is answered ``success: false`` and the node carries on;
+- ``autostart:=false``: the node waits unconfigured, with its parameter and lifecycle
+  services only (as a Nav2 server, it makes its topics and ``~/get_plan`` at configure);
+  every transition (configure, activate, deactivate, cleanup and the three shutdowns) is
+  driven through the service, each with its pair of events; an inactive node refuses a
+  goal and ``~/get_plan`` with the reason (code ``NOT_ACTIVE``), an active one plans the
+  goal; deactivation stops a plan in progress; cleanup withdraws the latched path and
+  takes the topics down; a transition not possible from the current state is answered
+  ``success: false`` and the node carries on;
 - a configure on a bad world answers ``success: false``, logs the reason and leaves the
   node unconfigured, with the parameters still settable; a good world then configures;
 - ``autostart`` (the default): active on its own, no driving; with a bad world it exits 1
@@ -63,9 +65,10 @@ EVENTS = {
 }
 
 
-def _client(ros_domain, namespace: str, proc: NodeProcess) -> PlannerClient:
+def _client(ros_domain, namespace: str, proc: NodeProcess, planner: bool) -> PlannerClient:
+    """Return a client once the node answers (its lifecycle only, or as a planner)."""
     client = PlannerClient(ros_domain, namespace=namespace, lifecycle=True)
-    if not client.wait_for_planner(60.0):
+    if not (client.wait_for_planner(60.0) if planner else client.wait_for_lifecycle(60.0)):
         client.close()
         pytest.fail(f'the node did not come up: {proc.log()}')
     return client
@@ -75,7 +78,7 @@ def _client(ros_domain, namespace: str, proc: NodeProcess) -> PlannerClient:
 def managed(ros_domain):
     """One node with autostart:=false, driven through the tests of this module in turn."""
     with NodeProcess(['-r', '__ns:=/managed', *MANAGED, *FAST]) as proc:
-        client = _client(ros_domain, 'managed', proc)
+        client = _client(ros_domain, 'managed', proc, planner=False)
         try:
             yield proc, client
         finally:
@@ -87,10 +90,18 @@ def _drive(client: PlannerClient, label: str, then: str) -> None:
     seen = len(client.transitions)
     assert client.change_state(label), f'{label} refused'
     assert client.lifecycle_state() == then
-    expected = EVENTS.get(label, [])
+    expected = EVENTS[label]
     assert wait_until(lambda: len(client.transitions_since(seen)) >= len(expected), 10.0)
-    if expected:
-        assert client.transitions_since(seen) == expected
+    assert client.transitions_since(seen) == expected
+    if label == 'configure':
+        assert client.wait_for_planner(60.0)        # its topics and services are up
+
+
+def _no_interfaces(client: PlannerClient) -> None:
+    """Check that the node has no goal subscription, no ~/get_plan and no ~/status."""
+    assert wait_until(lambda: (client.goal_pub.get_subscription_count() == 0
+                               and client.status_sub.get_publisher_count() == 0
+                               and not client.get_plan_client.service_is_ready()), 10.0)
 
 
 def _refused(client: PlannerClient, state: str) -> None:
@@ -117,8 +128,9 @@ def test_the_node_waits_unconfigured_and_refuses_goals_with_the_reason(managed):
     assert set(PRIMARY) <= set(client.available_states())
     assert sorted(client.available_transitions()) == [('configure', 'configuring'),
                                                       ('shutdown', 'shuttingdown')]
-    _refused(client, 'unconfigured')
-    assert 'configure' in proc.log() and 'ready:' not in proc.log()
+    _no_interfaces(client)
+    assert client.get_parameters('planner.population') == [20]     # parameters answer
+    assert 'unconfigured' in proc.log() and 'ready:' not in proc.log()
 
 
 def test_a_transition_not_possible_now_is_refused_and_the_node_carries_on(managed):
@@ -184,7 +196,7 @@ def test_cleanup_releases_the_world_and_withdraws_the_latched_path(managed):
     assert client.wait_path(lambda m: len(m.poses) == 0, since, 10.0) is not None
     withdrawn = client.wait_status(lambda s: s['state'] == 'withdrawn', since, 10.0)
     assert withdrawn is not None and 'cleanup' in withdrawn['reason'], withdrawn
-    _refused(client, 'unconfigured')
+    _no_interfaces(client)
     # Configured and active again, as Nav2's lifecycle manager's reset and startup do.
     _drive(client, 'configure', 'inactive')
     _drive(client, 'activate', 'active')
@@ -200,7 +212,7 @@ def test_shutdown_from_active_finalizes_and_the_process_stays_until_a_signal(man
     assert client.transitions_since(seen) == [('active', 'shuttingdown'),
                                               ('shuttingdown', 'finalized')]
     assert client.available_transitions() == []
-    _refused(client, 'finalized')
+    _no_interfaces(client)
     assert not client.change_state('configure') and proc.alive()
     proc.signal(signal.SIGINT)
     assert proc.wait(20.0) == 0, proc.log()
@@ -215,7 +227,7 @@ def test_shutdown_from_every_other_primary_state(ros_domain, before, path):
     """Nav2's lifecycle manager shuts nodes down from unconfigured; a user may from inactive."""
     ns = f'shutdown_{before}'
     with NodeProcess(['-r', f'__ns:=/{ns}', *MANAGED, *FAST]) as proc:
-        client = _client(ros_domain, ns, proc)
+        client = _client(ros_domain, ns, proc, planner=False)
         try:
             for label in path:
                 _drive(client, label, 'inactive')
@@ -228,7 +240,7 @@ def test_shutdown_from_every_other_primary_state(ros_domain, before, path):
             assert wait_until(lambda: len(client.transitions_since(seen)) >= 2, 10.0)
             assert client.transitions_since(seen) == [(before, 'shuttingdown'),
                                                       ('shuttingdown', 'finalized')]
-            _refused(client, 'finalized')
+            _no_interfaces(client)
         finally:
             client.close()
         assert proc.stop() == 0 and not proc.killed, proc.log()
@@ -239,22 +251,19 @@ def test_configure_on_a_bad_world_fails_and_leaves_the_node_unconfigured(ros_dom
     with NodeProcess(['-r', '__ns:=/bad_world', *MANAGED, *FAST,
                       '-p', 'terrain.source:=grid',
                       '-p', f'terrain.grid.file:={missing}']) as proc:
-        client = _client(ros_domain, 'bad_world', proc)
+        client = _client(ros_domain, 'bad_world', proc, planner=False)
         try:
-            seen, since = len(client.transitions), client.mark()
+            seen = len(client.transitions)
             assert not client.change_state('configure')
             assert client.lifecycle_state() == 'unconfigured' and proc.alive()
             assert wait_until(lambda: len(client.transitions_since(seen)) >= 2, 10.0)
             assert client.transitions_since(seen) == [('unconfigured', 'configuring'),
                                                       ('configuring', 'unconfigured')]
-            # The reason: on the log and on ~/status, naming the file.
+            # The reason, on the log with its code, naming the file.
             assert proc.wait_log('configure failed', 10.0), proc.log()
             line = [x for x in proc.log().splitlines() if 'configure failed' in x][0]
-            assert 'no_such_site.tif' in line, line
-            failed = client.wait_status(lambda s: s['source'] == 'lifecycle', since, 10.0)
-            assert failed is not None and failed['state'] == REJECTED, failed
-            assert 'no_such_site.tif' in failed['reason'] and failed['code'], failed
-            _refused(client, 'unconfigured')
+            assert 'no_such_site.tif' in line and '[' in line, line
+            _no_interfaces(client)
             # Unconfigured, the parameters are taken as they come and checked at configure.
             (result,) = client.set_parameters(Parameter('terrain.source', value='hills'),
                                               atomic=True)
@@ -268,7 +277,7 @@ def test_configure_on_a_bad_world_fails_and_leaves_the_node_unconfigured(ros_dom
 
 def test_autostart_is_the_default_and_needs_no_driving(ros_domain):
     with NodeProcess(['-r', '__ns:=/auto', *FAST]) as proc:
-        client = _client(ros_domain, 'auto', proc)
+        client = _client(ros_domain, 'auto', proc, planner=True)
         try:
             assert client.lifecycle_state() == 'active'
             assert sorted(label for label, _ in client.available_transitions()) == [

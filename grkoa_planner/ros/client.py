@@ -247,6 +247,25 @@ class PlannerClient:
             s.get('state') in TERMINAL_STATES or s.get('state') == REJECTED), since, timeout)
 
     # ---- the lifecycle (lifecycle=True) ---------------------------------------------------
+    def wait_for_lifecycle(self, timeout: float = READY_TIMEOUT) -> bool:
+        """
+        Wait until the lifecycle services answer and ``~/transition_event`` is matched.
+
+        For a node that is not configured yet, which has no other interface. The round trip
+        (``~/get_state`` answered) shows that the node knows this client's readers: its
+        answer reached one, and the event reader was announced before it.
+        """
+        deadline = time.monotonic() + timeout
+        if not wait_until(lambda: (self.transition_sub.get_publisher_count() > 0
+                                   and all(c.service_is_ready() for c in self._lifecycle)),
+                          timeout):
+            return False
+        while time.monotonic() < deadline:
+            with contextlib.suppress(TimeoutError):
+                self.lifecycle_state(timeout=1.0)
+                return True
+        return False
+
     def change_state(self, transition, timeout: float = 30.0) -> bool:
         """
         Ask ``~/change_state`` for a transition, by label ('configure') or id; return success.
