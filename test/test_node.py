@@ -551,8 +551,8 @@ def test_goal_during_shutdown_is_refused_without_error(ros_domain, capfd):
     try:
         node = PlannerNode(context=context, namespace='shutdown_test')
         node.shutdown()
-        node._on_goal(pose(GOAL))                           # the subscription's callback
-        assert not node._worker.is_alive()
+        node._inputs.on_goal(pose(GOAL))                    # the subscription's callback
+        assert not node._plans.worker.is_alive()
         node.destroy_node()
     finally:
         context.try_shutdown()

@@ -113,14 +113,14 @@ def test_the_changes_cover_every_world_parameter():
 @contextlib.contextmanager
 def in_process_node(ros_domain, namespace, overrides, monkeypatch):
     """Run a PlannerNode in this process; record the scenario each ``plan`` call gets."""
-    from grkoa_planner.ros import node as node_module
+    from grkoa_planner.ros import plans as plans_module
     seen = []
-    original = node_module.plan
+    original = plans_module.plan
 
     def recording(scenario, **kwargs):
         seen.append(scenario)
         return original(scenario, **kwargs)
-    monkeypatch.setattr(node_module, 'plan', recording)
+    monkeypatch.setattr(plans_module, 'plan', recording)
     with node_in_process(ros_domain, namespace, overrides):
         client = PlannerClient(ros_domain, namespace=namespace)
         try:

@@ -102,7 +102,7 @@ def declarations() -> List[Tuple[str, Any, ParameterDescriptor]]:
     (name, default or Parameter.Type, descriptor) for every parameter, in a stable order.
 
     The terrain and threat arrays are declared by type only: the node fills the ones a
-    parameters file left out (see ``PlannerNode._declare_parameters``), because an absent
+    parameters file left out (see ``startup.declare_parameters``), because an absent
     threat list must mean "no threats" and an empty list cannot be typed by ROS.
     """
     v = default_values()

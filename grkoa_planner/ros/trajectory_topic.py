@@ -26,8 +26,8 @@ same samples with velocities, accelerations and heading. The two always go toget
 - a change of the limits re-times the latched plan: the same positions, new stamps on a
   new ``planned_path`` and a new trajectory.
 
-``TrajectoryTopic`` owns the publisher and what was latched; the node calls it under its
-world lock, next to its own ``planned_path`` publisher.
+``TrajectoryTopic`` owns the publisher and what was latched; ``plans.Plans`` calls it under
+the node's world lock, next to its ``planned_path`` publisher.
 """
 
 from dataclasses import dataclass
@@ -76,6 +76,9 @@ class TrajectoryTopic:
         self._latched: Optional[_Latched] = None
         self._pub = node.create_publisher(MultiDOFJointTrajectory, contract.TRAJECTORY_TOPIC,
                                           contract.TRAJECTORY_QOS)
+
+    def destroy(self) -> None:
+        self._node.destroy_publisher(self._pub)
 
     def messages(self, scenario, start, waypoints, goal, path: np.ndarray, frame_id: str,
                  stamp, orientation=None) -> Tuple[Path, MultiDOFJointTrajectory]:

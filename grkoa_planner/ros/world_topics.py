@@ -82,6 +82,12 @@ class WorldTopics:
         self._dirty.set()
         self._thread.join(timeout)
 
+    def destroy(self) -> None:
+        """Destroy the publishers and the timer (after ``stop``)."""
+        for pub in (self._markers_pub, self._plan_pub, self._diagnostics_pub):
+            self._node.destroy_publisher(pub)
+        self._node.destroy_timer(self._timer)
+
     # ---- ~/markers --------------------------------------------------------------------
     def world_changed(self, scenario, start=None) -> None:
         """Republish the world for a new scenario (and the start to show)."""
