@@ -73,7 +73,7 @@ from .status import ClippedLogger, StatusTopic
 from .world_state import WorldState
 from .world_topics import WorldTopics
 from ..errors import INVALID_PARAMETER
-from ..scenario import DYNAMICS_NAMES, WORLD_NAMES
+from ..world.scenario import DYNAMICS_NAMES, WORLD_NAMES
 
 WORKER_JOIN_SECONDS = 5.0
 SPIN_PERIOD = 0.05           # seconds; the longest the executor waits without work (and

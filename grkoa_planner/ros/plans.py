@@ -57,7 +57,7 @@ from .trajectory_topic import TrajectoryTopic
 from .worker import LatestRequestWorker, QueueWorker
 from ..errors import code_of, INTERNAL_ERROR, NO_FEASIBLE_PATH, RESOURCE_LIMIT, \
     SHUTTING_DOWN, WORLD_CHANGED
-from ..planner import plan
+from ..planning.planner import plan
 
 
 @dataclass(eq=False)
