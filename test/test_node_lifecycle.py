@@ -42,7 +42,7 @@ from grkoa_planner import errors
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import ends_at, PlannerClient, pose
 from grkoa_planner.ros.launching import NodeProcess, wait_until
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 from lifecycle_msgs.msg import Transition
 import pytest
 from rcl_interfaces.srv import DescribeParameters
@@ -151,9 +151,9 @@ def test_configure_loads_the_world_and_an_inactive_node_refuses_goals(managed):
         'activate', 'cleanup', 'shutdown']
     # The world is loaded and checked: the parameters answer, and a bad start is refused.
     since = client.mark()
-    client.publish_start((GOAL[0], GOAL[1], -50.0))          # under the terrain
+    client.publish_start((GOAL[0], GOAL[1], -50.0))          # below the box
     refused = client.wait_outcome(since, source=contract.START_TOPIC, timeout=20.0)
-    assert refused is not None and refused['code'] == errors.START_BELOW_TERRAIN, refused
+    assert refused is not None and refused['code'] == errors.START_OUTSIDE_BOUNDS, refused
     _refused(client, 'inactive')
 
 
@@ -172,9 +172,8 @@ def test_an_active_node_plans_a_goal_and_answers_get_plan(managed):
 
 def test_deactivate_stops_the_plan_in_progress_and_refuses_goals(managed):
     proc, client = managed
-    (result,) = client.set_parameters(Parameter('planner.population', value=400),
-                                      Parameter('planner.iterations', value=5000),
-                                      atomic=True)
+    result = client.set_parameters(Parameter('planner.population', value=400),
+                                   Parameter('planner.iterations', value=5000), atomic=True)
     assert result.successful, result.reason
     since = client.mark()
     client.publish_goal((GOAL[0] - 5.0, GOAL[1] - 5.0, GOAL[2]))
@@ -183,8 +182,8 @@ def test_deactivate_stops_the_plan_in_progress_and_refuses_goals(managed):
     stopped = client.wait_outcome(since, timeout=20.0)
     assert stopped is not None and stopped['state'] == PREEMPTED, client.statuses_since(since)
     assert stopped['code'] == errors.NOT_ACTIVE and 'deactivated' in stopped['reason']
-    (result,) = client.set_parameters(Parameter('planner.population', value=20),
-                                      Parameter('planner.iterations', value=20), atomic=True)
+    result = client.set_parameters(Parameter('planner.population', value=20),
+                                   Parameter('planner.iterations', value=20), atomic=True)
     assert result.successful, result.reason
     _refused(client, 'inactive')
 
@@ -265,8 +264,8 @@ def test_configure_on_a_bad_world_fails_and_leaves_the_node_unconfigured(ros_dom
             assert 'no_such_site.tif' in line and '[' in line, line
             _no_interfaces(client)
             # Unconfigured, the parameters are taken as they come and checked at configure.
-            (result,) = client.set_parameters(Parameter('terrain.source', value='hills'),
-                                              atomic=True)
+            result = client.set_parameters(Parameter('terrain.source', value='hills'),
+                                           atomic=True)
             assert result.successful, result.reason
             _drive(client, 'configure', 'inactive')
             _drive(client, 'activate', 'active')

@@ -185,8 +185,10 @@ def test_cancel_stops_the_job_hands_back_the_waiting_one_and_keeps_serving():
     wait(lambda: started == ['a'])
     worker.submit('b')                     # pending behind 'a'
     assert worker.cancel() == ['b'] and worker.should_stop() and not worker.stopping
+    assert not worker.idle()               # 'a' is still running
     gate.set()
     wait(lambda: stops == [True])
+    wait(worker.idle)
     assert worker.cancel() == []           # nothing runs, nothing waits
     assert worker.submit('c')              # still serving, and 'c' is not told to stop
     wait(lambda: started == ['a', 'c'])

@@ -26,14 +26,16 @@ The node's inputs: goals, starts and ``~/get_plan`` queries, checked or refused.
 
 A pose must be in the ``frame_id`` frame, finite, with a finite non-zero quaternion, inside
 the bounds, above terrain + clearance and outside the threats; a goal with z <= 0 is lifted
-first (``planner.goal_height_above_ground``, logged at INFO). A world change is applied
+first (``planner.goal_height_above_ground``, logged at INFO). Goals and queries are refused
+while the node is not active (``NOT_ACTIVE``, the lifecycle state named); starts are taken
+in any state the inputs exist in (inactive or active). A world change is applied
 wherever it puts the start; goals from a start that is invalid in the current world are
 refused with the reason (``blocked`` on ~/status, ``report_blocked``). A refusal is logged
 and published on ~/status (``rejected``); a callback never raises.
 
 What ``Inputs`` reads of the node (``node.py``): ``settings``, ``start`` (which it sets),
-``world``, ``world_lock``, ``world_state``, ``live``, ``ids``, ``dropped``, ``log()`` and
-``report_dropped()``.
+``world``, ``world_lock``, ``world_state``, ``live``, ``ids``, ``dropped``, ``active``,
+``log()`` and ``report_dropped()``.
 """
 
 import time
@@ -51,6 +53,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.task import Future
 
 from . import requests
+from .lifecycle import current_state, not_active
 from .parameters import Settings
 from .plans import Request
 from .requests import fmt as _fmt
@@ -155,6 +158,8 @@ class Inputs:
         """Take a goal_pose: check it and the start, and hand it to the goal worker."""
         node = self._node
         try:
+            if not node.active:
+                raise not_active(current_state(node))
             settings = node.settings
             goal = self._checked('goal_pose', msg, settings, lift=True)
             start = self._checked_start(settings)
@@ -216,6 +221,8 @@ class Inputs:
         try:
             if queries.stopping:
                 raise PlanInputError('get_plan arrived during shutdown', code=SHUTTING_DOWN)
+            if not node.active:
+                raise not_active(current_state(node))
             start = (self._checked_start(settings) if not request.start.header.frame_id else
                      self._checked('get_plan.start', request.start, settings, lift=False))
             node.live.check('get_plan', start, time.monotonic(),

@@ -100,9 +100,9 @@ def not_active_reason(state: str) -> str:
     return f'the node is {state}: {_REFUSALS.get(state, "it is changing state")}'
 
 
-def not_active(name: str, state: str) -> PlanInputError:
-    """Return the refusal of request ``name`` (goal_pose, get_plan ...) in ``state``."""
-    return PlanInputError(f'{name} refused: {not_active_reason(state)}', code=NOT_ACTIVE)
+def not_active(state: str) -> PlanInputError:
+    """Return the refusal of a goal or a query in ``state`` (code NOT_ACTIVE)."""
+    return PlanInputError(not_active_reason(state), code=NOT_ACTIVE)
 
 
 def current_state(node) -> str:

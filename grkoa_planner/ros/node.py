@@ -15,29 +15,33 @@
 """
 The ROS 2 node ``grkoa_planner``: wiring only.
 
-What is made once, for the node's life (``__init__``): the parameters (``startup``), their
-transaction (``parameter_handler``, ``parameter_service``), the start of the next plan, the
-world's number and lock, and what is latched in it (``world_state``), the live start and
-the health. The ROS interfaces (``_create_interfaces``, torn down by
-``_destroy_interfaces``): ``~/status`` (``status``), ``~/markers`` and ``/diagnostics``
-(``world_topics``), ``planned_path``, ``~/trajectory``, ``~/cost`` and the two planning
-threads (``plans``), the pose subscriptions and ``~/get_plan`` (``inputs``). The checks
-and verdicts are ``requests``, the planning is ``planner.plan``, the messages are
-``grkoa_msgs_py``.
+A managed node (``rclpy.lifecycle``; the states, the transitions and ``autostart`` are
+``lifecycle``). What is made once, for the node's life (``__init__``): the parameters
+(``startup.declare_parameters``), their transaction (``parameter_handler``,
+``parameter_service``), the lifecycle services, the world's number and lock, the live
+start and the health. What a configure loads (``startup.load_world``): the settings, the
+start of the next plan and what is latched in the world (``world_state``); then the ROS
+interfaces (``_create_interfaces``, torn down by ``_destroy_interfaces`` at cleanup):
+``~/status`` (``status``), ``~/markers`` and ``/diagnostics`` (``world_topics``),
+``planned_path``, ``~/trajectory``, ``~/cost`` and the two planning threads (``plans``),
+the pose subscriptions and ``~/get_plan`` (``inputs``). ``active`` lets goals and queries
+in. The checks and verdicts are ``requests``, the planning is ``planner.plan``, the
+messages are ``grkoa_msgs_py``.
 
 Threads. One SingleThreadedExecutor runs every callback: the pose subscriptions, the
-parameter services and ``~/get_plan``. Goals and queries are planned on two worker threads
-(``plans``). A parameter set request is validated, and a new world's costly set-up (the
-terrain curvature bound) computed, on a third thread (``grkoa_planner_setup``) while its
-coroutine waits; the executor then applies the prepared change in one step
+parameter and lifecycle services and ``~/get_plan``. Goals and queries are planned on two
+worker threads (``plans``). A parameter set request is validated, and a new world's costly
+set-up (the terrain curvature bound) computed, on a third thread (``grkoa_planner_setup``)
+while its coroutine waits; the executor then applies the prepared change in one step
 (``_apply_settings``), so it is never blocked by a world's set-up. SIGINT and SIGTERM
 reach the planning threads at once through ``signal_watch.SignalWatch``; the main thread
-then shuts the node down in order.
+then shuts the node down in order, from whatever lifecycle state it is in.
 
 The world. Every accepted change of the world's parameters (``scenario.WORLD_NAMES``,
-derived from the scenario's parameter table) is a new world, numbered (``world``). What is
-latched and what a change does to it is ``world_state.WorldState``; ``world_lock`` makes a
-plan's "check against the current world, then publish" one step against a change.
+derived from the scenario's parameter table) is a new world, numbered (``world``), and so
+is every configure. What is latched and what a change does to it is
+``world_state.WorldState``; ``world_lock`` makes a plan's "check against the current
+world, then publish" one step against a change or a deactivation.
 """
 
 import itertools
@@ -49,18 +53,19 @@ import time
 
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import REJECTED
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.exceptions import ParameterException, ParameterNotDeclaredException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode
 from rclpy.signals import SignalHandlerOptions
 
 from . import lifetime
 from .dropped import DroppedGoals
 from .health import Health
 from .inputs import Inputs
+from .lifecycle import ACTIVE, current_state, ERROR, FAILURE, guard_change_state, \
+    INACTIVE, not_active_reason, SUCCESS, UNCONFIGURED
 from .live_start import LiveStart
 from .parameter_handler import ParameterHandler
 from .parameter_service import expand_world_request, normalise_empty_arrays, \
@@ -68,11 +73,11 @@ from .parameter_service import expand_world_request, normalise_empty_arrays, \
 from .parameters import default_values, HILLS, SCENARIO_NAMES, Settings, THREATS
 from .plans import Plans
 from .signal_watch import SignalWatch
-from .startup import declare_parameters, report_startup
+from .startup import declare_parameters, load_world, report_startup
 from .status import ClippedLogger, StatusTopic
 from .world_state import WorldState
 from .world_topics import WorldTopics
-from ..errors import INVALID_PARAMETER
+from ..errors import code_of, INTERNAL_ERROR, INVALID_PARAMETER
 from ..world.scenario import DYNAMICS_NAMES, WORLD_NAMES
 
 WORKER_JOIN_SECONDS = 5.0
@@ -82,9 +87,11 @@ DRAIN_SECONDS = 2.0          # at shutdown, the longest the executor serves a ba
 DRAIN_GAP_SECONDS = 0.05     # ... which is over when nothing comes for this long
 DRAIN_LINGER_SECONDS = 0.25  # ... then the answers get this long to leave
 STOP_SIGNALS = lifetime.STOP_SIGNALS
+CLEANED_UP = ('the node was cleaned up (lifecycle cleanup): it no longer checks the path '
+              'against the world')
 
 
-class PlannerNode(Node):
+class PlannerNode(LifecycleNode):
     """Plans start -> goal paths on request and publishes them (see the README)."""
 
     def __init__(self, **kwargs):
@@ -97,25 +104,26 @@ class PlannerNode(Node):
         # Where a relative terrain.grid.file is looked for: the parameters files' folders.
         self._base_dirs = tuple(os.path.dirname(os.path.abspath(f))
                                 for f in lifetime.params_files(sys.argv))
-        startup = declare_parameters(self, self._base_dirs)   # ValueError when invalid
-        self.scenario_given = startup.scenario_given
-        self.start: np.ndarray = startup.settings.scenario.start   # the last start_pose ...
+        self._declared = declare_parameters(self)       # ValueError when invalid
+        self.scenario_given = False
+        self.start = None           # the start of the next plan (from configure on)
         self.ids = itertools.count(1)
-        # The world: bumped on every accepted change of WORLD_NAMES. The lock makes "check
-        # against the current world, then publish" one step against a parameter change.
+        # The world: bumped on every accepted change of WORLD_NAMES and every configure.
+        # The lock makes "check against the current world, then publish" one step against
+        # a parameter change or a deactivation.
         self.world = 0
         self.world_lock = threading.RLock()
+        self.active = False         # goals and queries are planned (lifecycle: active)
         # What planned_path holds, the last goal and the re-planning decisions.
         self.world_state = WorldState()
         self.live = LiveStart()
-        self.health = Health(self.scenario_given, lambda: (
-            self.live.age(self.start, time.monotonic()), self.settings.planner.start_timeout))
+        self.health = Health(False, self._start_age, self._not_active)
         self.dropped = DroppedGoals()
         self._answer_ready = self.create_guard_condition(lambda: None)
         normalise = normalise_empty_arrays(HILLS + THREATS)
         # The parameter transaction: validated, and a new world set up, on a thread of its
-        # own; applied here (_apply_settings) in one step.
-        self._params = ParameterHandler(self, startup.names, startup.settings,
+        # own; applied here (_apply_settings) in one step. No settings until configured.
+        self._params = ParameterHandler(self, self._declared.names, None,
                                         self._apply_settings, normalise, self.wake,
                                         self.world_lock, self._base_dirs)
         defaults = default_values()
@@ -127,12 +135,26 @@ class PlannerNode(Node):
         self.add_pre_set_parameters_callback(normalise)
         self.add_on_set_parameters_callback(self._params.on_set)
         self.add_post_set_parameters_callback(self._params.post_set)
-        # ---- (b) the ROS interfaces ----------------------------------------------------
-        self._create_interfaces()
-        report_startup(self, self.settings, self.start, self.scenario_given)
-        # A world that puts the start (or the default goal) inside a threat or under the
-        # ground is still accepted, so that any node's dump starts an identical node.
-        self._inputs.report_blocked(self.settings, 'at start-up')
+        guard_change_state(self, lambda text: self.log().warn(text))
+        self._has_interfaces = False
+        self._failure = None        # why the last transition failed (an exception)
+        self._autostarting = False
+        # ---- (b) the lifecycle ---------------------------------------------------------
+        if self._declared.autostart:
+            self._autostart()
+        else:
+            self.log().info('unconfigured (autostart is false): waiting to be configured '
+                            'and activated through ~/change_state')
+
+    def _autostart(self) -> None:
+        """Configure and activate at once; raise why if the world is bad (exit 1)."""
+        self._autostarting = True
+        try:
+            if self.trigger_configure() != SUCCESS or self.trigger_activate() != SUCCESS:
+                self._params.request_stop()
+                raise self._failure or RuntimeError('the node could not be started')
+        finally:
+            self._autostarting = False
 
     def _create_interfaces(self) -> None:
         """Create the publishers, subscriptions, service, timer and planning threads."""
@@ -144,14 +166,128 @@ class PlannerNode(Node):
         self._has_interfaces = True
 
     def _destroy_interfaces(self) -> None:
-        """Destroy what ``_create_interfaces`` made (``shutdown`` stopped the threads)."""
-        if not getattr(self, '_has_interfaces', False):
+        """Destroy what ``_create_interfaces`` made (``_stop_threads`` stopped the threads)."""
+        if not self._has_interfaces:
             return
         self._has_interfaces = False
         self._inputs.destroy()
         self._plans.destroy()
         self._status.destroy()
         self._world_topics.destroy()
+
+    # ---- the lifecycle's transitions (see lifecycle.py) -----------------------------------
+    def on_configure(self, state):
+        """Read and check the parameters, load the world, make the interfaces."""
+        return self._transition('configure', self._configure, UNCONFIGURED)
+
+    def on_activate(self, state):
+        """Take goals and queries."""
+        return self._transition('activate', self._activate, INACTIVE)
+
+    def on_deactivate(self, state):
+        """Stop the plans in progress and refuse goals and queries."""
+        return self._transition('deactivate', self._deactivate, ACTIVE)
+
+    def on_cleanup(self, state):
+        """Withdraw the latched path, release the world and the interfaces."""
+        return self._transition('cleanup', self._cleanup, INACTIVE)
+
+    def on_shutdown(self, state):
+        """Go down from ``state`` to nothing; the process stays until a signal."""
+        return self._transition('shutdown', lambda: self._shut_down(state.label), state.label)
+
+    def on_error(self, state):
+        """Release what a failed transition left, as far as possible: unconfigured."""
+        try:
+            self._shut_down(state.label)
+        except Exception as exc:  # noqa: BLE001 - FAILURE: rcl finalizes the node
+            self.log().error(f'could not recover from the failed transition: '
+                             f'{type(exc).__name__}: {exc}; the node is finalized')
+            return FAILURE
+        return SUCCESS
+
+    def _transition(self, name: str, step, stays: str):
+        """Run one transition's ``step``: SUCCESS, FAILURE on bad parameters, else ERROR."""
+        try:
+            step()
+        except (ValueError, ParameterException, MemoryError) as exc:
+            self._failure = exc
+            if not self._autostarting:     # main says why, as it did before the lifecycle
+                code = code_of(exc, INVALID_PARAMETER)
+                self.log().error(f'{name} failed: [{code}] {exc}; the node stays {stays}')
+            return FAILURE
+        except Exception as exc:  # noqa: BLE001 - rclpy would swallow it without a word
+            self._failure = exc
+            self.log().error(f'{name} failed: [{INTERNAL_ERROR}] {type(exc).__name__}: {exc}')
+            return ERROR
+        return SUCCESS
+
+    def _configure(self) -> None:
+        self._params.quiet = True          # the node's own filling of the arrays
+        try:
+            loaded = load_world(self, self._declared, self._base_dirs)
+        finally:
+            self._params.quiet = False
+        settings = loaded.settings
+        with self.world_lock:
+            self.world += 1
+            self.world_state = WorldState()
+            self.start = settings.scenario.start     # the last start_pose, or `start`
+            self.scenario_given = loaded.scenario_given
+            self._params.settings = settings
+        self.live = LiveStart()
+        self.health.configured(loaded.scenario_given)
+        self._create_interfaces()
+        # A world that puts the start (or the default goal) inside a threat or under the
+        # ground is still accepted, so that any node's dump starts an identical node.
+        self._inputs.report_blocked(settings, 'at start-up' if self._autostarting else
+                                    'at configure')
+        if not self._autostarting:
+            self.log().info(f'configured: {settings.scenario.terrain.describe()}, '
+                            f'{settings.scenario.n_threats} threats; inactive: goals are '
+                            'refused until the node is activated')
+
+    def _activate(self) -> None:
+        with self.world_lock:
+            self.active = True
+        report_startup(self, self.settings, self.start, self.scenario_given)
+
+    def _deactivate(self) -> None:
+        with self.world_lock:
+            self.active = False
+        self._plans.cancel()
+        if not self._plans.wait_idle(WORKER_JOIN_SECONDS):
+            self.log().error('a plan did not stop on deactivation')
+        self.log().info('deactivated: goals and get_plan are refused until the node is '
+                        'activated')
+
+    def _cleanup(self) -> None:
+        self._plans.withdraw(CLEANED_UP)
+        self._stop_threads()
+        self._destroy_interfaces()
+        with self.world_lock:
+            self._params.settings = None
+            self.world_state = WorldState()
+        self.log().info('cleaned up: unconfigured, the world released')
+
+    def _shut_down(self, state: str) -> None:
+        """Take the steps down from ``state`` (a primary state) to unconfigured."""
+        if self.active:
+            self._deactivate()
+        if self._has_interfaces:
+            self._cleanup()
+        self.log().info(f'shut down from {state}: finalized; the node plans no more (end '
+                        'the process with SIGINT or SIGTERM)')
+
+    def _not_active(self):
+        """Say why the node does not plan now (None when it is active)."""
+        return None if self.active else not_active_reason(current_state(self))
+
+    def _start_age(self):
+        settings = self.settings
+        if settings is None:
+            return None, 0.0
+        return self.live.age(self.start, time.monotonic()), settings.planner.start_timeout
 
     # ---- what the parts read ------------------------------------------------------------
     @property
@@ -206,8 +342,9 @@ class PlannerNode(Node):
 
     def _report_refusal(self, names: str, reason: str, code: str, field: str) -> None:
         self.log().warn(f'parameter change refused ({names}): {reason}')
-        self._status.publish(REJECTED, f'parameters: {reason}', source='parameters',
-                             code=code, field=field)
+        if self._has_interfaces:        # unconfigured: no ~/status, the log says it
+            self._status.publish(REJECTED, f'parameters: {reason}', source='parameters',
+                                 code=code, field=field)
 
     def _apply_settings(self, settings: Settings, names: frozenset) -> None:
         """Apply validated settings (the handler holds the world lock and swapped them)."""
@@ -233,22 +370,32 @@ class PlannerNode(Node):
             self._world_topics.world_changed(settings.scenario, self.start)
 
     # ---- lifetime -----------------------------------------------------------------------
-    def shutdown(self) -> None:
-        """Stop the plans in progress, join the workers and answer waiting service calls."""
+    def _stop_threads(self) -> list:
+        """Stop the planning and markers threads; return the requests left unanswered."""
         # Every thread is told first, so that a plan in progress stops at its next check
         # whatever the others are doing; then they are joined.
         unfinished = [r for w in self._plans.workers for r in w.request_stop()]
-        set_ups = self._params.request_stop()
         self._world_topics.stop(WORKER_JOIN_SECONDS)
-        workers = (*self._plans.workers, self._params)
-        for worker in workers:
+        for worker in self._plans.workers:
             worker.join(WORKER_JOIN_SECONDS)
-        self._params.abandon(set_ups)              # refused: the node is shutting down
-        for worker in workers:
             if worker.is_alive():
                 self.log().error('planning worker did not stop')
         for request in unfinished:
             self._plans.answer(request, None)
+        return unfinished
+
+    def shutdown(self) -> None:
+        """Stop the plans in progress, join the workers and answer waiting service calls."""
+        if self._has_interfaces:
+            for worker in self._plans.workers:     # told before the set-up thread is joined
+                worker.interrupt()
+        set_ups = self._params.request_stop()
+        if self._has_interfaces:
+            self._stop_threads()
+        self._params.join(WORKER_JOIN_SECONDS)
+        self._params.abandon(set_ups)              # refused: the node is shutting down
+        if self._params.is_alive():
+            self.log().error('parameter set-up worker did not stop')
         # No more input: a pose now could only be refused, and a stream of them would keep
         # the executor's drain (main) from ever falling quiet. Services stay, to answer.
         for subscription in list(self.subscriptions):
@@ -260,7 +407,8 @@ class PlannerNode(Node):
 
         ``shutdown`` does the rest; nothing is answered or joined here.
         """
-        for worker in self._plans.workers:
+        plans = getattr(self, '_plans', None) if self._has_interfaces else None
+        for worker in (plans.workers if plans is not None else ()):
             worker.interrupt()
 
     def destroy_node(self) -> None:

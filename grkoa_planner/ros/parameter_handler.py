@@ -154,6 +154,7 @@ class ParameterHandler:
         self._wake = wake
         self._pending: Optional[Change] = None      # the change being applied
         self.last_refusal: Optional[Refusal] = None
+        self.quiet = False                # the node's own sets while configuring: no log
         self._setup = QueueWorker(self._set_up, 4, name='grkoa_planner_setup')
 
     # ---- values -------------------------------------------------------------------------
@@ -260,6 +261,8 @@ class ParameterHandler:
         if not names & self._known:
             return
         if self.settings is None:
+            if self.quiet:
+                return
             self._node.get_logger().info(
                 f'parameters set ({", ".join(sorted(names))}); the node is unconfigured: '
                 'they are checked when it is configured')

@@ -34,12 +34,18 @@ or acceleration limits re-time it (``retime_latched``).
 plan, and once more after the refinement (iterations + 2 messages per plan; iterations + 1
 with ``planner.refine`` false).
 
+The lifecycle (``lifecycle.py``): a plan that ends while the node is not active (it was
+deactivated as the plan ran) publishes nothing and is ``preempted`` (``NOT_ACTIVE``);
+``cancel`` stops the plans of a deactivation, and nothing is re-planned while the node is
+not active; ``withdraw`` empties the latched path at cleanup.
+
 What ``Plans`` reads of the node (``node.py``): ``settings``, ``world`` (the world's
 number), ``world_lock``, ``world_state``, ``start``, ``ids``, ``health``, ``dropped``,
-``log()``, ``report_dropped()`` and ``wake()``.
+``active``, ``log()``, ``report_dropped()`` and ``wake()``.
 """
 
 from dataclasses import dataclass
+import time
 from typing import Optional
 
 from grkoa_msgs_py import contract
@@ -47,6 +53,7 @@ from grkoa_msgs_py.convert import FAILED, path_to_msg, PLANNING, PREEMPTED, SUCC
     WITHDRAWN
 from nav_msgs.msg import Path
 import numpy as np
+from rclpy.duration import Duration
 from rclpy.task import Future
 from std_msgs.msg import Float64
 
@@ -55,9 +62,12 @@ from .parameters import Settings
 from .requests import fmt as _fmt
 from .trajectory_topic import TrajectoryTopic
 from .worker import LatestRequestWorker, QueueWorker
-from ..errors import code_of, INTERNAL_ERROR, NO_FEASIBLE_PATH, RESOURCE_LIMIT, \
+from ..errors import code_of, INTERNAL_ERROR, NO_FEASIBLE_PATH, NOT_ACTIVE, RESOURCE_LIMIT, \
     SHUTTING_DOWN, WORLD_CHANGED
 from ..planning.planner import plan
+
+DEACTIVATED = 'the node was deactivated'
+ACK_SECONDS = 1.0      # at cleanup, the longest the withdrawal waits for its readers
 
 
 @dataclass(eq=False)
@@ -117,6 +127,43 @@ class Plans:
         for pub in (self._path_pub, self._cost_pub):
             self._node.destroy_publisher(pub)
         self._trajectory.destroy()
+
+    # ---- the lifecycle ------------------------------------------------------------------
+    def cancel(self) -> None:
+        """
+        Stop the plans of a deactivation: the running ones end preempted (``_run``).
+
+        Call with ``node.active`` false. The requests that waited are answered here.
+        """
+        for request in self.worker.cancel() + self.queries.cancel():
+            self._finish(request, PREEMPTED, f'{DEACTIVATED} before it started',
+                         code=NOT_ACTIVE)
+
+    def wait_idle(self, timeout: float) -> bool:
+        """Wait until neither worker runs a plan (True), or ``timeout`` seconds pass."""
+        deadline = time.monotonic() + timeout
+        while not all(w.idle() for w in self.workers):
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.005)
+        return True
+
+    def withdraw(self, why: str) -> None:
+        """Empty the latched path and trajectory, whatever the world (the cleanup)."""
+        node = self._node
+        with node.world_lock:
+            if node.world_state.path is None:
+                return
+            frame = node.world_state.frame
+            self._path_pub.publish(self.empty_path(frame))
+            self._trajectory.withdraw(frame, node.get_clock().now().to_msg())
+        self._world_topics.plan_withdrawn()
+        text = f'planned_path withdrawn: {why}'
+        node.log().info(text)
+        self._status.publish(WITHDRAWN, text, source='lifecycle', code=NOT_ACTIVE)
+        # The publishers go next: their readers get the empty path first.
+        for pub in (self._path_pub, self._trajectory.publisher):
+            pub.wait_for_all_acked(Duration(seconds=ACK_SECONDS))
 
     # ---- hand-off to the workers --------------------------------------------------------
     def submit(self, request: Request) -> None:
@@ -185,7 +232,9 @@ class Plans:
             verdict = requests.classify(result.stopped, worker.superseded(), result.feasible,
                                         result.reason, world_reason)
             values['world'] = node.world     # the world it was judged (and published) in
-            if verdict.state == PREEMPTED and request.source == 'get_plan':
+            if not node.active:            # deactivated as it ran: nothing is published
+                verdict = requests.Verdict(PREEMPTED, f'stopped: {DEACTIVATED}', NOT_ACTIVE)
+            elif verdict.state == PREEMPTED and request.source == 'get_plan':
                 verdict = requests.Verdict(
                     PREEMPTED, f'stopped after planner.get_plan_timeout='
                     f'{self.queries.patience:g} s of planning while other get_plan requests '
@@ -315,6 +364,10 @@ class Plans:
         if not decision.replan:
             return
         node = self._node
+        if not node.active:
+            node.log().info(f'the last goal is not re-planned ({decision.reason}): the node '
+                            'is not active')
+            return
         try:
             start = requests.check_point('start', node.start, settings.scenario)
             goal = requests.check_point('goal', decision.goal, settings.scenario)

@@ -13,14 +13,16 @@
 # limitations under the License.
 
 """
-The node's parameters at start-up: declared, checked, completed; and the line that says so.
+The node's parameters: declared at start-up, read and checked at configure; the ready line.
 
-``declare_parameters`` declares every planner and scenario parameter (descriptors from the
-core's tables, ``parameters.declarations``) and the two read-only start-up switches
-(``require_scenario``, ``strict_parameters``), refuses overrides that match no parameter
-(unless ``strict_parameters`` is false), fills the terrain and threat arrays left out, and
-validates the whole set (the budget first). Raises ValueError (``PlanInputError`` with its
-field and code) when the parameters are invalid: the node does not start.
+``declare_parameters`` (the node's construction) declares every planner and scenario
+parameter (descriptors from the core's tables, ``parameters.declarations``) and the three
+read-only start-up switches (``autostart``, ``require_scenario``, ``strict_parameters``),
+and refuses overrides that match no parameter (unless ``strict_parameters`` is false).
+``load_world`` (the lifecycle's configure) fills the terrain and threat arrays left out and
+validates the whole set (the budget first). Both raise ValueError (``PlanInputError`` with
+its field and code) when the parameters are invalid: with ``autostart`` the node does not
+start; a driven configure fails and the node stays unconfigured.
 """
 
 from dataclasses import dataclass
@@ -31,6 +33,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 
 from . import requests
+from .lifecycle import AUTOSTART, AUTOSTART_DESCRIPTOR
 from .parameter_handler import read_value, read_values
 from .parameter_service import startup_arrays
 from .parameters import declarations, default_values, HILLS, Settings, \
@@ -44,19 +47,27 @@ STRICT_PARAMETERS = 'strict_parameters'
 
 
 @dataclass(frozen=True)
-class Startup:
-    """What the start-up parameters gave."""
+class Declared:
+    """What the node's construction gave: the names, and the start-up switches."""
 
     names: Tuple[str, ...]     # the declared planner and scenario parameters
-    settings: Settings         # their validated settings
+    autostart: bool            # configure and activate at once
+    require_scenario: bool     # refuse the built-in complex forest
+
+
+@dataclass(frozen=True)
+class Startup:
+    """What a configure loaded."""
+
+    settings: Settings         # the validated settings
     scenario_given: bool       # a terrain came from the parameters (not the built-in one)
 
 
-def declare_parameters(node, base_dirs: Sequence[str] = ()) -> Startup:
-    """Declare, complete and validate ``node``'s parameters (see the module text)."""
-    defaults = default_values()
+def declare_parameters(node) -> Declared:
+    """Declare ``node``'s parameters; refuse overrides that match none (see the module)."""
     table = declarations()
     names = tuple(name for name, _, _ in table)
+    autostart = node.declare_parameter(AUTOSTART, True, AUTOSTART_DESCRIPTOR).value
     require = node.declare_parameter(REQUIRE_SCENARIO, False, ParameterDescriptor(
         description='Refuse to start unless the terrain (terrain.hills.*) comes from '
                     'the parameters (a file or -p), instead of falling back to the '
@@ -79,6 +90,12 @@ def declare_parameters(node, base_dirs: Sequence[str] = ()) -> Startup:
                 field=error.field, code=error.code)
         node.log().warn(f'{error}: ignored, and their defaults are in force '
                         '(strict_parameters is false)')
+    return Declared(names, autostart is not False, require is True)
+
+
+def load_world(node, declared: Declared, base_dirs: Sequence[str] = ()) -> Startup:
+    """Complete and validate ``node``'s parameters; return the settings (see the module)."""
+    defaults = default_values()
     # The terrain and threat arrays were declared by type: fill the ones left out. An
     # empty list in a parameters file reaches rclpy as an unset override: it is given,
     # and empty. Every parameter holds a value, so that `ros2 param dump` lists them
@@ -89,7 +106,7 @@ def declare_parameters(node, base_dirs: Sequence[str] = ()) -> Startup:
     # An elevation raster is a terrain too; under it, hills left out mean none.
     grid = read_value(node, 'terrain.source') == 'grid'
     scenario_given = grid or any(given[n] for n in HILLS)
-    if require is True and not scenario_given:
+    if declared.require_scenario and not scenario_given:
         raise PlanInputError(
             f'{REQUIRE_SCENARIO} is true but no terrain was given: terrain.hills.* (or '
             'terrain.source: grid) are not among the parameters (is the parameters file '
@@ -100,9 +117,10 @@ def declare_parameters(node, base_dirs: Sequence[str] = ()) -> Startup:
     fill = startup_arrays(given, HILLS, THREATS, defaults)
     fill.update({n: [] for n in HILLS + THREATS
                  if given[n] and read_value(node, n) is None})
-    node.set_parameters([Parameter(n, Parameter.Type.DOUBLE_ARRAY, v)
-                         for n, v in fill.items()])
-    values = read_values(node, names)
+    if fill:
+        node.set_parameters([Parameter(n, Parameter.Type.DOUBLE_ARRAY, v)
+                             for n, v in fill.items()])
+    values = read_values(node, declared.names)
     box = ('bounds.min', 'bounds.max')
     if grid and not any(n in overrides for n in box):
         for name in box:           # a raster's own extent (Scenario fills them in)
@@ -118,7 +136,7 @@ def declare_parameters(node, base_dirs: Sequence[str] = ()) -> Startup:
         node.set_parameters([Parameter(n, Parameter.Type.DOUBLE_ARRAY,
                                        [float(v) for v in getattr(sc, f)])
                              for n, f in zip(box, ('bounds_min', 'bounds_max'))])
-    return Startup(names, settings, scenario_given)
+    return Startup(settings, scenario_given)
 
 
 def unknown_overrides(node) -> list:

@@ -77,6 +77,10 @@ class TrajectoryTopic:
         self._pub = node.create_publisher(MultiDOFJointTrajectory, contract.TRAJECTORY_TOPIC,
                                           contract.TRAJECTORY_QOS)
 
+    @property
+    def publisher(self):
+        return self._pub
+
     def destroy(self) -> None:
         self._node.destroy_publisher(self._pub)
 

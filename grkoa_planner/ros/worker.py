@@ -75,6 +75,15 @@ class _Thread:
     def join(self, timeout: float) -> None:
         self._thread.join(timeout)
 
+    def idle(self) -> bool:
+        """Whether no job runs and none waits."""
+        with self._lock:
+            return self._current is None and not self._waiting()
+
+    def _waiting(self) -> bool:
+        """Under the lock: whether a job waits."""
+        raise NotImplementedError
+
     def is_alive(self) -> bool:
         return self._thread.is_alive()
 
@@ -155,6 +164,9 @@ class LatestRequestWorker(_Thread):
                 self._preempt.set()
         return [dropped] if dropped is not None else []
 
+    def _waiting(self) -> bool:
+        return self._pending is not None
+
     def _take_unfinished(self) -> List[Any]:
         unfinished = [j for j in (self._pending, self._current) if j is not None]
         self._pending = None
@@ -218,6 +230,9 @@ class QueueWorker(_Thread):
     def superseded(self) -> bool:
         """Return False: queries are never superseded."""
         return False
+
+    def _waiting(self) -> bool:
+        return bool(self._queue)
 
     def _take_unfinished(self) -> List[Any]:
         unfinished = ([self._current] if self._current is not None else []) + self._queue
