@@ -13,7 +13,8 @@
 # limitations under the License.
 
 """
-ros2 launch grkoa_planner planner.launch.py [namespace:=NS] [params_file:=FILE] [rviz:=true].
+ros2 launch grkoa_planner planner.launch.py [namespace:=NS] [params_file:=FILE] [rviz:=true]
+[autostart:=false].
 
 Starts the planner node with a scenario parameters file (default: the installed complex
 forest) and ``require_scenario:=true``, so a file without a scenario is refused instead of
@@ -25,6 +26,9 @@ falling back to the built-in forest. Arguments:
 - ``params_file``: ROS parameters file of the scenario and planner. The bundled files key
   their parameters under ``/**/grkoa_planner``, so they apply in any namespace.
 - ``use_sim_time``: follow ``/clock`` (default false).
+- ``autostart``: the node configures and activates itself (default true); false leaves it
+  unconfigured for a lifecycle manager (Nav2's ``lifecycle_manager`` with
+  ``node_names: [grkoa_planner]`` and ``bond_timeout: 0.0``) to drive.
 - ``rviz``: also start RViz with the installed ``planner.rviz``: the latched path, the
   world markers, and the "2D Goal Pose" and "2D Pose Estimate" tools. For a namespace, a
   copy of the config with every topic under ``/NS`` is written to a temporary directory and
@@ -64,12 +68,17 @@ def generate_launch_description():
             'use_sim_time', default_value='false', description='use the /clock topic'),
         DeclareLaunchArgument(
             'rviz', default_value='false', description='also start RViz with planner.rviz'),
+        DeclareLaunchArgument(
+            'autostart', default_value='true',
+            description='configure and activate the node at once (false: a lifecycle '
+                        'manager drives it)'),
         Node(package='grkoa_planner', executable='planner', name='grkoa_planner',
              namespace=LaunchConfiguration('namespace'),
              # require_scenario: refuse to start unless the file gives a terrain (a file
              # keyed to another node name would otherwise fly the built-in forest).
              parameters=[LaunchConfiguration('params_file'),
                          {'use_sim_time': LaunchConfiguration('use_sim_time'),
+                          'autostart': LaunchConfiguration('autostart'),
                           'require_scenario': True}],
              output='screen', emulate_tty=True),
         OpaqueFunction(function=_rviz, kwargs={'share': share},

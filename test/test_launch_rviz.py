@@ -142,7 +142,7 @@ def test_launch_declares_its_arguments_and_passes_them_to_the_node():
     with open(LAUNCH, encoding='utf-8') as fh:
         tree = ast.parse(fh.read(), LAUNCH)
     declared = {c.args[0].value for c in _calls(tree, 'DeclareLaunchArgument')}
-    assert declared == {'namespace', 'params_file', 'use_sim_time', 'rviz'}
+    assert declared == {'namespace', 'params_file', 'use_sim_time', 'rviz', 'autostart'}
     nodes = {next(k.value.value for k in c.keywords if k.arg == 'executable'): c
              for c in _calls(tree, 'Node')}
     assert set(nodes) == {'planner', 'rviz2'}
@@ -153,6 +153,7 @@ def test_launch_declares_its_arguments_and_passes_them_to_the_node():
     assert _launch_configuration(params.elts[0]) == ['params_file']
     overrides = {k.value: v for k, v in zip(params.elts[1].keys, params.elts[1].values)}
     assert _launch_configuration(overrides['use_sim_time']) == ['use_sim_time']
+    assert _launch_configuration(overrides['autostart']) == ['autostart']
     assert isinstance(overrides['require_scenario'], ast.Constant)
     assert overrides['require_scenario'].value is True
     # RViz: only with rviz:=true, in the namespace, with the namespaced config.
