@@ -39,7 +39,7 @@ then shuts the node down in order, from whatever lifecycle state it is in.
 
 The world. Every accepted change of the world's parameters (``scenario.WORLD_NAMES``,
 derived from the scenario's parameter table) is a new world, numbered (``world``), and so
-is every configure. What is latched and what a change does to it is
+is every configure after the first. What is latched and what a change does to it is
 ``world_state.WorldState``; ``world_lock`` makes a plan's "check against the current
 world, then publish" one step against a change or a deactivation.
 """
@@ -108,10 +108,12 @@ class PlannerNode(LifecycleNode):
         self.scenario_given = False
         self.start = None           # the start of the next plan (from configure on)
         self.ids = itertools.count(1)
-        # The world: bumped on every accepted change of WORLD_NAMES and every configure.
+        # The world: bumped on every accepted change of WORLD_NAMES and every configure
+        # after the first.
         # The lock makes "check against the current world, then publish" one step against
         # a parameter change or a deactivation.
         self.world = 0
+        self._configured_before = False
         self.world_lock = threading.RLock()
         self.active = False         # goals and queries are planned (lifecycle: active)
         # What planned_path holds, the last goal and the re-planning decisions.
@@ -230,7 +232,9 @@ class PlannerNode(LifecycleNode):
             self._params.quiet = False
         settings = loaded.settings
         with self.world_lock:
-            self.world += 1
+            if self._configured_before:      # a new world; the first one is world 0
+                self.world += 1
+            self._configured_before = True
             self.world_state = WorldState()
             self.start = settings.scenario.start     # the last start_pose, or `start`
             self.scenario_given = loaded.scenario_given
