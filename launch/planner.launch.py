@@ -13,8 +13,7 @@
 # limitations under the License.
 
 """
-ros2 launch grkoa_planner planner.launch.py [namespace:=NS] [params_file:=FILE] [rviz:=true]
-[autostart:=false].
+ros2 launch grkoa_planner planner.launch.py [namespace:=NS] [params_file:=FILE] [rviz:=true].
 
 Starts the planner node with a scenario parameters file (default: the installed complex
 forest) and ``require_scenario:=true``, so a file without a scenario is refused instead of
@@ -26,9 +25,10 @@ falling back to the built-in forest. Arguments:
 - ``params_file``: ROS parameters file of the scenario and planner. The bundled files key
   their parameters under ``/**/grkoa_planner``, so they apply in any namespace.
 - ``use_sim_time``: follow ``/clock`` (default false).
-- ``autostart``: the node configures and activates itself (default true); false leaves it
-  unconfigured for a lifecycle manager (Nav2's ``lifecycle_manager`` with
-  ``node_names: [grkoa_planner]`` and ``bond_timeout: 0.0``) to drive.
+- ``autostart``: the node configures and activates itself (default true);
+  ``autostart:=false`` leaves it unconfigured for a lifecycle manager (Nav2's
+  ``lifecycle_manager`` with ``node_names: [grkoa_planner]`` and ``bond_timeout: 0.0``)
+  to drive.
 - ``rviz``: also start RViz with the installed ``planner.rviz``: the latched path, the
   world markers, and the "2D Goal Pose" and "2D Pose Estimate" tools. For a namespace, a
   copy of the config with every topic under ``/NS`` is written to a temporary directory and
