@@ -30,8 +30,8 @@ settings are checked in one place whoever builds them (``plan()``, the CLIs, the
   description): the node generates its ROS parameter descriptors from it.
 - The validators (``check_number``, ``check_integer``, ``check_flag``, ``check_choice``)
   are the ones the Scenario and the optimisers use too.
-- ``check_resources`` refuses sizes that cannot be planned within ``MEMORY_BUDGET`` (and,
-  given the scenario, a terrain check of one path beyond ``CHECK_WORK``).
+- ``check_resources`` refuses sizes that cannot be planned within ``limits.MEMORY_BUDGET``
+  (and, given the scenario, a terrain check of one path beyond ``limits.CHECK_WORK``).
 
 Precedence, everywhere: an explicit argument (a ``plan()`` keyword, a CLI flag, a ROS
 parameter set at run time) overrides the parameters file, which overrides these defaults.
@@ -46,10 +46,7 @@ from typing import Any, ClassVar, Dict, Iterable, List, Mapping, Optional, Tuple
 import numpy as np
 
 from .errors import INVALID_PARAMETER, PlanInputError, RESOURCE_LIMIT, UNKNOWN_PARAMETER
-
-# Memory the planner may use for one plan's large arrays (bytes): sizes whose estimate
-# (``plan_memory``) exceeds it are refused with code RESOURCE_LIMIT before any work.
-MEMORY_BUDGET = 1 << 30   # 1 GiB
+from .limits import CHECK_POINTS, CHECK_WORK, MEMORY_BUDGET
 
 _INT_MAX = 2 ** 31 - 1
 
@@ -300,7 +297,7 @@ class CostSettings(_Validated):
     check_spacing: float = number(1.0, 'Largest spacing of the terrain check points along a '
                                   'segment the cost cannot prove clear from its ends. A '
                                   'spacing whose check points of one path exceed the '
-                                  'budget (settings.CHECK_WORK) is refused.',
+                                  'budget (limits.CHECK_WORK) is refused.',
                                   lo=1e-3, hi=100.0)
     threat_weight: float = number(1.0, 'Weight w_T of the threat-exposure term.', lo=0.0)
     penalty: float = number(1e3, 'Penalty P per violated check (plus its depth).', lo=0.0,
@@ -346,7 +343,7 @@ class PlannerSettings(_Validated):
                                   'with this many waypoints (0: off), kept if it costs less.',
                                   lo=0, hi=100)
     replan_on_change: str = choice(
-        'if_blocked', 'Node only: what the node does with the last goal when the world '
+        REPLAN_MODES[0], 'Node only: what the node does with the last goal when the world '
         '(terrain, threats, bounds, UAV geometry, frame) changes at run time: if_blocked '
         're-plans it from the current start when its path is no longer feasible (or it has '
         'none); always re-plans after every change; never does not. A running plan is not '
@@ -504,16 +501,12 @@ def unknown_keys_error(unknown: Iterable[str], known: Iterable[str]) -> PlanInpu
 
 
 # ---- resource budget ------------------------------------------------------------------------
-# The cost's terrain check points inside segments go to one terrain_deficits call in groups
-# of rows of at most CHECK_POINTS points (PathCost._terrain_terms), each needing about
-# CHECK_POINT_BYTES while the call runs (measured: 128 bytes a point).
-CHECK_POINTS = 1 << 18
+# The limits (MEMORY_BUDGET; CHECK_POINTS, the cost's terrain check points per
+# terrain_deficits call, in groups of rows (PathCost._terrain_terms); CHECK_WORK, one path's
+# check points x (hills + CHECK_POINT_OVERHEAD), the smallest piece of an evaluation that
+# cannot be split) are in limits.py. Measured: a check point needs about CHECK_POINT_BYTES
+# while the call runs, and costs about as much as CHECK_POINT_OVERHEAD hills.
 CHECK_POINT_BYTES = 128
-# One path's check points x (hills + CHECK_POINT_OVERHEAD) at most: the work of the
-# smallest piece of an evaluation that cannot be split (one row), about 0.1 s of one core.
-# The overhead is the cost of a point beyond its hills, in hill terms (measured: a point
-# costs about as much as 40 hills).
-CHECK_WORK = 2e7
 CHECK_POINT_OVERHEAD = 40
 
 
@@ -622,9 +615,9 @@ def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET,
                 f'{CHECK_WORK:.3g}', 'cost.check_spacing', RESOURCE_LIMIT)
 
 
-__all__ = ['ALGORITHM_NAMES', 'base_algorithm', 'check_choice', 'check_flag', 'CHECK_POINTS',
+__all__ = ['ALGORITHM_NAMES', 'base_algorithm', 'check_choice', 'check_flag',
            'check_integer', 'check_number', 'check_resources', 'CostSettings', 'GRKOAHyper',
-           'HYPER', 'hyper_for', 'INVALID_PARAMETER', 'KOAHyper', 'MEMORY_BUDGET', 'PAPER_MODE',
+           'HYPER', 'hyper_for', 'INVALID_PARAMETER', 'KOAHyper', 'PAPER_MODE',
            'PARAMETER_NAMES', 'plan_memory', 'PlannerSettings', 'PSOHyper', 'REPLAN_MODES',
            'row_check_points', 'SEEDINGS', 'Spec', 'specs', 'unknown_keys_error', 'VARIANTS',
            'with_suggestion', 'WOAHyper']

@@ -57,13 +57,13 @@ def test_a_missing_file_is_left_to_rcl():
 
 
 def test_the_largest_world_of_the_budget_passes_the_limits():
-    from grkoa_planner.ros.requests import LIMITS
+    from grkoa_planner.limits import NODE_HILLS, NODE_THREATS
     import yaml
-    n = LIMITS['hills']
+    n = NODE_HILLS
     params = {name: [123.45678901234567] * n for name in (
         'terrain.hills.x', 'terrain.hills.y', 'terrain.hills.height',
         'terrain.hills.spread_x', 'terrain.hills.spread_y')}
-    params.update({name: [12.345678901234567] * LIMITS['threats']
+    params.update({name: [12.345678901234567] * NODE_THREATS
                    for name in ('threats.x', 'threats.y', 'threats.radius')})
     for flow in (True, False):       # as written by hand, and as ros2 param dump writes it
         text = yaml.safe_dump({'/**': {'ros__parameters': params}}, default_flow_style=flow)

@@ -31,8 +31,9 @@ import time
 
 from geometry_msgs.msg import PoseStamped
 from grkoa_msgs_py import contract
+from grkoa_planner.limits import ECHO_LIMIT
 from grkoa_planner.resources import config_path
-from grkoa_planner.ros import lifetime, requests
+from grkoa_planner.ros import lifetime
 from grkoa_planner.ros.client import PlannerClient, pose
 from grkoa_planner.ros.launching import NodeProcess, wait_until
 from nav_msgs.srv import GetPlan
@@ -241,7 +242,7 @@ def test_a_huge_frame_id_is_cut_in_the_log_and_on_status(ros_domain):
     for s in refused:
         reason = s['reason']
         assert '(1000000 characters)' in reason and len(reason) < 400, reason[:300]
-        assert len(s['frame_id']) <= requests.ECHO_LIMIT + 40, len(s['frame_id'])
+        assert len(s['frame_id']) <= ECHO_LIMIT + 40, len(s['frame_id'])
     assert grown < 20000, f'the log grew by {grown} bytes for 5 refusals'
 
 

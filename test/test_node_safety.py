@@ -36,7 +36,6 @@ from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner import errors
 from grkoa_planner.resources import config_path
-from grkoa_planner.ros import requests
 from grkoa_planner.ros.client import PlannerClient, pose
 from grkoa_planner.ros.launching import node_in_process, NodeProcess, wait_until
 from grkoa_planner.world.scenario import Scenario
@@ -329,11 +328,12 @@ def test_hostile_parameters_are_refused_within_1_s_with_a_code(ros_domain):
 
 
 def test_declared_ranges_are_the_budget(ros_domain):
+    from grkoa_planner.limits import PARAMETER_CAPS
     from grkoa_planner.ros.parameters import declarations
     ranges = {name: d.integer_range[0].to_value for name, _, d in declarations()
               if d.integer_range}
     for name in ('planner.population', 'planner.waypoints', 'planner.samples'):
-        assert ranges[name] == requests.LIMITS[name]
+        assert ranges[name] == PARAMETER_CAPS[name]
 
 
 def test_a_file_beyond_the_budget_is_refused_at_startup_without_a_traceback(ros_domain):

@@ -15,11 +15,11 @@
 
 """The node's pure logic (grkoa_planner.ros.requests): checks and verdicts, no DDS."""
 
-import math
 import threading
 import time
 
 from grkoa_planner import errors
+from grkoa_planner.limits import ECHO_LIMIT
 from grkoa_planner.planning.stoppable import StoppableObjective, Stopped
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros import requests
@@ -221,10 +221,6 @@ def wait(predicate, timeout=5.0):
     return False
 
 
-def test_limits_are_finite_numbers():
-    assert all(math.isfinite(v) and v > 0 for v in requests.LIMITS.values())
-
-
 def test_queue_worker_stops_a_long_job_only_when_another_waits():
     stopped = []
 
@@ -260,7 +256,7 @@ def test_a_pose_inside_a_hill_threat_is_refused():
 def test_clip_cuts_a_string_and_says_how_long_it_was():
     assert requests.clip('map') == 'map'
     cut = requests.clip('x' * 10 ** 6)
-    assert cut == 'x' * requests.ECHO_LIMIT + '... (1000000 characters)'
+    assert cut == 'x' * ECHO_LIMIT + '... (1000000 characters)'
     assert requests.clip('abcdef', 3) == 'abc... (6 characters)'
     assert requests.fmt('y' * 500) == requests.clip('y' * 500)
 
@@ -272,3 +268,26 @@ def test_a_huge_frame_id_is_echoed_cut_in_the_refusal():
     text = str(err.value)
     assert err.value.code == errors.BAD_FRAME and len(text) < 300
     assert '(1000000 characters)' in text and "not the planning frame 'map'" in text
+
+
+def test_a_recheck_names_the_ceiling_and_hill_threats():
+    # One description of a failed check (PathCheck.describe) for plan() and the node.
+    from grkoa_planner.path.cost import check_path
+    from grkoa_planner.planning.planner import PlanResult
+    sc = Scenario(hills_x=[30.0, 70.0], hills_y=[50.0, 50.0], hills_height=[80.0, 80.0],
+                  hills_spread_x=[8.0, 8.0], hills_spread_y=[30.0, 30.0],
+                  max_height_agl=60.0, start=(30.0, 50.0, 130.0), goal=(70.0, 50.0, 130.0))
+    path = np.array([sc.start, sc.goal])
+    reason = requests.recheck(sc, path)
+    assert 'above the ceiling' in reason, reason
+    check = check_path(sc, path)
+    result = PlanResult(path=path, waypoints=np.zeros((1, 3)), length=0.0, cost=0.0,
+                        feasible=False, history=np.zeros(1), evaluations=0, seconds=0.0,
+                        check=check)
+    assert result.reason == reason == check.describe()
+    hills = sc.replace(threats_from_hills=True)
+    low = np.array([(30.0, 10.0, 60.0), (30.0, 90.0, 60.0), (70.0, 90.0, 60.0),
+                    (70.0, 10.0, 60.0)])
+    text = requests.recheck(hills, low)
+    assert text.startswith('path crosses hill threat 0 in '), text
+    assert '(and hill threat 1)' in text, text

@@ -204,7 +204,8 @@ def test_terrain_check_points_beyond_the_budget_are_refused_naming_the_spacing()
 
 
 def test_memory_of_the_check_points_is_counted_per_group():
-    from grkoa_planner.settings import CHECK_POINTS, plan_memory, row_check_points
+    from grkoa_planner.limits import CHECK_POINTS
+    from grkoa_planner.settings import plan_memory, row_check_points
     sc = Scenario.from_yaml(config_path('complex_forest.yaml'))
     s = PlannerSettings()
     # 6 legs of at most the box diagonal (287.2), at spacing 1, plus the 100 samples.

@@ -17,7 +17,7 @@
 from grkoa_planner.path.cost import check_path
 from grkoa_planner.planning.planner import plan
 from grkoa_planner.resources import config_path
-from grkoa_planner.ros import requests, world_state as ws
+from grkoa_planner.ros import world_state as ws
 from grkoa_planner.world.scenario import Scenario, WORLD_NAMES
 import numpy as np
 import pytest
@@ -161,7 +161,7 @@ def test_a_new_frame_withdraws_the_path(path):
 
 def test_the_reason_names_the_threat_crossed(path):
     check = check_path(blocking(path), path)
-    assert requests.describe(check).startswith('path crosses threat 4 in ')
+    assert check.describe().startswith('path crosses threat 4 in ')
 
 
 def test_the_world_is_every_scenario_parameter_but_start_and_goal():

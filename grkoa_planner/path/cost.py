@@ -51,7 +51,8 @@ import numpy as np
 
 from .trajectory import Trajectory
 from ..errors import PlanInputError
-from ..settings import CHECK_POINTS, CostSettings
+from ..limits import CHECK_POINTS
+from ..settings import CostSettings
 from ..world.geometry import _segment_distance, segment_axis_distance, segment_steps, \
                              terrain_deficits
 from ..world.scenario import Scenario
@@ -183,7 +184,7 @@ class PathCost:
 
         A row has at most length / check_spacing + M check points inside its segments
         (every segment split). Rows go to terrain_deficits together while that bound,
-        summed, stays within settings.CHECK_POINTS (one call, as a rule), else in groups
+        summed, stays within limits.CHECK_POINTS (one call, as a rule), else in groups
         that each keep within it (or one row each): the memory of the check points stays
         bounded whatever the spacing, the population and the terrain (settings.plan_memory
         counts one group).
@@ -323,6 +324,35 @@ class PathCheck:
     threat_names: Tuple[str, ...] = ()
     ceiling_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (r, 3)
     max_agl: float = -np.inf                        # greatest height above ground
+
+    def describe(self) -> str:
+        """
+        Say in one line where the path fails ('the path is not finite' if nowhere else).
+
+        The threats first (the usual change), then the terrain, the ceiling and the bounds.
+        The one description of a failed check: ``PlanResult.reason`` and the node's
+        re-check of a latched path (``ros/requests.recheck``) both give it.
+        """
+        parts = []
+        if self.threat_hits:
+            threats = sorted({k for _, k in self.threat_hits})
+            first = threats[0]
+            n = sum(1 for _, k in self.threat_hits if k == first)
+            parts.append(f'path crosses {self._threat(first)} in {n} segments'
+                         + (f' (and {", ".join(self._threat(k) for k in threats[1:])})'
+                            if len(threats) > 1 else ''))
+        for points, where in ((self.terrain_points, 'below terrain + clearance'),
+                              (self.ceiling_points, 'above the ceiling')):
+            if len(points):
+                p = points[0]
+                parts.append(f'{len(points)} points {where} (first at x={p[0]:.1f} '
+                             f'y={p[1]:.1f} z={p[2]:.1f})')
+        if self.out_of_bounds:
+            parts.append(f'{len(self.out_of_bounds)} samples outside the bounds')
+        return '; '.join(parts) or 'the path is not finite'
+
+    def _threat(self, k: int) -> str:
+        return self.threat_names[k] if k < len(self.threat_names) else f'threat {k}'
 
 
 def check_path(scenario: Scenario, path: np.ndarray,

@@ -63,26 +63,10 @@ class PlanResult:
 
     @property
     def reason(self) -> str:
-        """Explain in one line why the path is infeasible (empty when feasible)."""
+        """Explain in one line why the path is infeasible (``PathCheck.describe``; '' if not)."""
         if self.feasible or self.check is None:
             return ''
-        c = self.check
-        parts = []
-        if len(c.terrain_points):
-            p = c.terrain_points[0]
-            parts.append(f'{len(c.terrain_points)} points below terrain + clearance '
-                         f'(first at x={p[0]:.1f} y={p[1]:.1f} z={p[2]:.1f})')
-        if len(getattr(c, 'ceiling_points', ())):
-            p = c.ceiling_points[0]
-            parts.append(f'{len(c.ceiling_points)} points above the ceiling '
-                         f'(first at x={p[0]:.1f} y={p[1]:.1f} z={p[2]:.1f})')
-        if c.threat_hits:
-            k = c.threat_hits[0][1]
-            name = c.threat_names[k] if k < len(c.threat_names) else f'threat {k}'
-            parts.append(f'{len(c.threat_hits)} segments inside {name}')
-        if c.out_of_bounds:
-            parts.append(f'{len(c.out_of_bounds)} samples outside the bounds')
-        return '; '.join(parts) or 'path is not finite'
+        return self.check.describe()
 
 
 class _Unset:

@@ -15,8 +15,8 @@
 """
 The node process from its first moment to its last: stop signals, params files, drain.
 
-Standard library only, so that it runs before the heavy imports (numpy, scipy, rclpy take
-a second or more to import on a busy machine):
+Standard library only (and ``grkoa_planner.limits``, which is too), so that it runs before
+the heavy imports (numpy, scipy, rclpy take a second or more to import on a busy machine):
 
 - ``hold_stop_signals``: from now until the process exits, SIGINT, SIGTERM and SIGHUP
   only set an Event; the node's ``main`` stops when it sees it. Before, a SIGINT during
@@ -42,18 +42,18 @@ import threading
 import time
 from typing import Callable, List, Optional, Sequence
 
+from ..limits import PARAMS_FILE_LIMIT, PARAMS_ITEMS_LIMIT
+
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 NODE_MODULES = ('grkoa_planner.node', 'grkoa_planner.ros.node')
 
-# The largest params file the node reads. rcl's parse time grows with the square of a
-# list's length: on a busy 2-core machine, 16,000 numbers in one list take ~0.2 s,
-# 32,000 ~0.7 s and 64,000 ~4 s, and nothing (not even SIGINT) interrupts it. A file may
-# hold at most PARAMS_ITEMS_LIMIT list items in all, counted by a linear scan before rcl
-# sees the file, and at most PARAMS_FILE_LIMIT bytes. The largest world the budget
+# The largest params file the node reads (limits.py). rcl's parse time grows with the
+# square of a list's length: on a busy 2-core machine, 16,000 numbers in one list take
+# ~0.2 s, 32,000 ~0.7 s and 64,000 ~4 s, and nothing (not even SIGINT) interrupts it. A file
+# may hold at most PARAMS_ITEMS_LIMIT list items in all, counted by a linear scan before
+# rcl sees the file, and at most PARAMS_FILE_LIMIT bytes. The largest world the budget
 # allows (1000 hills and 1000 threats: 8000 numbers) fits with room to spare, written as
 # ``ros2 param dump`` writes it. docs/RELIABILITY.md, "Params files", has the figures.
-PARAMS_FILE_LIMIT = 512 * 1024
-PARAMS_ITEMS_LIMIT = 20000
 
 _held: Optional[threading.Event] = None
 

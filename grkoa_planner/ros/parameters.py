@@ -37,8 +37,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
-from .requests import LIMITS
 from ..errors import PLACEMENT_CODES, PlanInputError
+from ..limits import PARAMETER_CAPS
 from ..planning.planner import build_problem
 from ..resources import config_path
 from ..settings import PlannerSettings, Spec, specs
@@ -77,13 +77,13 @@ def spec_descriptor(spec: Spec) -> ParameterDescriptor:
 
 def node_spec(spec: Spec) -> Spec:
     """
-    Return ``spec`` with the node's tighter upper limit where it has one (``LIMITS``).
+    Return ``spec`` with the node's tighter upper limit where it has one.
 
     The library allows larger sizes than the node: the node must answer every request and
-    parameter change within a second, so its budget (ros/requests.py) is stricter, and the
-    declared range is the one it enforces.
+    parameter change within a second, so its budget (``limits.PARAMETER_CAPS``, checked by
+    ros/requests.py) is stricter, and the declared range is the one it enforces.
     """
-    limit = LIMITS.get(spec.name)
+    limit = PARAMETER_CAPS.get(spec.name)
     if limit is None or (spec.hi is not None and spec.hi <= limit):
         return spec
     return dataclasses.replace(spec, hi=limit, hi_open=False)

@@ -22,8 +22,9 @@ What the node decides, without ROS: is a request acceptable, what did a plan giv
   longer feasible in a world that changed while it ran, succeeded), as a ``Verdict``.
 - ``recheck``: whether a path is feasible in a given world (for the latched path on
   every world change); fails closed.
-- ``check_budget``: the node's resource budget (``LIMITS``), checked before any costly
-  set-up, so a size that cannot be planned is refused naming the field and the limit.
+- ``check_budget``: the node's resource budget (the ``NODE_*`` limits of ``limits.py``),
+  checked before any costly set-up, so a size that cannot be planned is refused naming the
+  field and the limit.
 
 The node (``node.py``) only wires these to topics, services and parameters.
 """
@@ -35,40 +36,18 @@ from typing import Any, Mapping, Optional, Sequence
 from grkoa_msgs_py.convert import FAILED, PREEMPTED, SUCCEEDED
 import numpy as np
 
+from .. import limits
 from ..errors import (BAD_FRAME, BAD_ORIENTATION, GOAL_EQUALS_START, NO_FEASIBLE_PATH,
                       NOT_FINITE, PlanInputError, point_code, RESOURCE_LIMIT, WORLD_CHANGED)
-from ..path.cost import check_path, PathCheck
-from ..world.hills import CURVATURE_WORK, curvature_work
+from ..limits import ECHO_LIMIT
+from ..path.cost import check_path
+from ..world.hills import curvature_work
 from ..world.scenario import Scenario, WORLD_NAMES
-
-
-# The resource budget. Each limit keeps one piece of work that cannot be interrupted (an
-# optimiser's population step, the spline basis, the terrain curvature bound) within
-# ~0.1-0.5 s and ~100 MB on one core, so pre-emption and SIGINT stay prompt and a
-# parameter change is answered within a second. docs/RELIABILITY.md shows the figures.
-LIMITS = {
-    'planner.population': 1000,            # GRKOA/KOA build N x N arrays every iteration
-    'planner.waypoints': 100,
-    'planner.samples': 10000,
-    'population_pairs_x_dimension': 1e8,   # N^2 x 3n: the pairwise distances of GRKOA/KOA
-    'basis': 1e6,                          # samples x (waypoints + 2): the spline basis
-                                           # (and x (more_waypoints + 2) with the refinement)
-    'hills': 1000,
-    'threats': 1000,
-    # cells x hills of the curvature bound, at the resolution the hills' own spreads ask
-    # for (world/hills.py widens it until it fits: the work charged is the work done)
-    'curvature_work': CURVATURE_WORK,
-    'row_work': 2e6,                       # samples x (hills + threats): one path's cost
-    'spread_min': 0.01,                    # a hill narrower than 1 cm is not terrain
-    'extent': 1e5,                         # each side of the box, in frame units
-    'magnitude': 1e6,                      # any coordinate, size or height of the world
-}
 
 # Strings that come from outside (a goal's frame_id, a parameter's text) are echoed into
 # the log, ~/status and /diagnostics cut to ECHO_LIMIT characters; any one log line or
-# status value to TEXT_LIMIT. A flood of 1 MB frame ids once wrote 46 MB/s to each log.
-ECHO_LIMIT = 64
-TEXT_LIMIT = 2000
+# status value to TEXT_LIMIT (limits.py). A flood of 1 MB frame ids once wrote 46 MB/s to
+# each log.
 
 
 def clip(text: Any, limit: int = ECHO_LIMIT) -> str:
@@ -179,25 +158,6 @@ def check_distinct(name: str, start: np.ndarray, goal: np.ndarray) -> None:
 
 
 # ---- verdicts ---------------------------------------------------------------------------
-def describe(check: PathCheck) -> str:
-    """One line saying where a path fails its check (threats first: the usual change)."""
-    parts = []
-    if check.threat_hits:
-        threats = sorted({k for _, k in check.threat_hits})
-        first = threats[0]
-        n = sum(1 for _, k in check.threat_hits if k == first)
-        parts.append(f'path crosses threat {first} in {n} segments'
-                     + (f' (and threats {", ".join(map(str, threats[1:]))})'
-                        if len(threats) > 1 else ''))
-    if len(check.terrain_points):
-        p = check.terrain_points[0]
-        parts.append(f'{len(check.terrain_points)} points below terrain + clearance (first '
-                     f'at x={p[0]:.1f} y={p[1]:.1f} z={p[2]:.1f})')
-    if check.out_of_bounds:
-        parts.append(f'{len(check.out_of_bounds)} samples outside the bounds')
-    return '; '.join(parts) or 'the path is not finite'
-
-
 def recheck(scenario: Scenario, path: np.ndarray, frame_id: str = '') -> str:
     """
     Return '' if ``path`` is feasible in ``scenario`` (and in its frame), else why not.
@@ -214,7 +174,7 @@ def recheck(scenario: Scenario, path: np.ndarray, frame_id: str = '') -> str:
             return 'the terrain check gave no finite clearance'
     except Exception as exc:  # noqa: BLE001 - fail closed on any error
         return f'the path could not be checked: {type(exc).__name__}: {exc}'
-    return '' if check.feasible else describe(check)
+    return '' if check.feasible else check.describe()
 
 
 @dataclass(frozen=True)
@@ -269,7 +229,7 @@ def _int(values: Mapping[str, Any], name: str) -> Optional[int]:
 
 def check_budget(values: Mapping[str, Any]) -> None:
     """
-    Refuse, with RESOURCE_LIMIT, a parameter set whose set-up or planning exceeds LIMITS.
+    Refuse, with RESOURCE_LIMIT, a parameter set whose set-up or planning exceeds the budget.
 
     ``values`` maps dotted parameter names to values (missing or mistyped ones are left
     to the full validation). Only cheap arithmetic: nothing is allocated.
@@ -279,65 +239,66 @@ def check_budget(values: Mapping[str, Any]) -> None:
     n_samp = _int(values, 'planner.samples')
     for name, n in (('planner.population', n_pop), ('planner.waypoints', n_way),
                     ('planner.samples', n_samp)):
-        if n is not None and n > LIMITS[name]:
-            raise _limit(f'{name}={n}', 'too large for the resource budget', LIMITS[name])
+        cap = limits.PARAMETER_CAPS[name]
+        if n is not None and n > cap:
+            raise _limit(f'{name}={n}', 'too large for the resource budget', cap)
     if n_pop is not None and n_way is not None:
         work = float(n_pop) ** 2 * 3 * n_way
-        if work > LIMITS['population_pairs_x_dimension']:
+        if work > limits.NODE_PAIR_WORK:
             raise _limit(f'planner.population={n_pop}',
                          f'with planner.waypoints={n_way}, one iteration computes '
                          f'{n_pop}^2 x {3 * n_way} = {work:.3g} pair terms',
-                         LIMITS['population_pairs_x_dimension'])
+                         limits.NODE_PAIR_WORK)
     if n_samp is not None and n_way is not None:
         basis = float(n_samp) * (n_way + 2)
-        if basis > LIMITS['basis']:
+        if basis > limits.NODE_BASIS:
             raise _limit(f'planner.samples={n_samp}',
                          f'with planner.waypoints={n_way}, the spline basis has '
-                         f'{n_samp} x {n_way + 2} = {basis:.3g} entries', LIMITS['basis'])
+                         f'{n_samp} x {n_way + 2} = {basis:.3g} entries', limits.NODE_BASIS)
     n_more = _int(values, 'planner.more_waypoints')
     if n_samp is not None and n_more is not None and values.get('planner.refine') is not False:
         basis = float(n_samp) * (n_more + 2)    # the refinement's spline of more waypoints
-        if basis > LIMITS['basis']:
+        if basis > limits.NODE_BASIS:
             raise _limit(f'planner.more_waypoints={n_more}',
                          f'with planner.samples={n_samp}, the spline basis of the refinement has '
-                         f'{n_samp} x {n_more + 2} = {basis:.3g} entries', LIMITS['basis'])
+                         f'{n_samp} x {n_more + 2} = {basis:.3g} entries', limits.NODE_BASIS)
     for name in sorted(WORLD_NAMES | {'start', 'goal'}):
         try:
             a = np.asarray(values.get(name, ()), dtype=float).reshape(-1)
         except (TypeError, ValueError):
             continue
-        big = np.isfinite(a) & (np.abs(a) > LIMITS['magnitude'])
+        big = np.isfinite(a) & (np.abs(a) > limits.MAX_COORDINATE)
         if big.any():
             i = int(np.argmax(big))
             raise PlanInputError(
                 f'{name}[{i}]={a[i]:g} is too large: squares of world coordinates must stay '
-                f'finite; the limit is {LIMITS["magnitude"]:g}', field=name,
+                f'finite; the limit is {limits.MAX_COORDINATE:g}', field=name,
                 code=RESOURCE_LIMIT)
     hills = _size(values, 'terrain.hills.x')
     threats = _size(values, 'threats.x')
-    if hills is not None and hills > LIMITS['hills']:
-        raise _limit(f'terrain.hills.x has {hills} hills', 'too many', LIMITS['hills'])
-    if threats is not None and threats > LIMITS['threats']:
-        raise _limit(f'threats.x has {threats} threats', 'too many', LIMITS['threats'])
+    if hills is not None and hills > limits.NODE_HILLS:
+        raise _limit(f'terrain.hills.x has {hills} hills', 'too many', limits.NODE_HILLS)
+    if threats is not None and threats > limits.NODE_THREATS:
+        raise _limit(f'threats.x has {threats} threats', 'too many', limits.NODE_THREATS)
     if n_samp is not None and (hills is not None or threats is not None):
         work = float(n_samp) * ((hills or 0) + (threats or 0))
-        if work > LIMITS['row_work']:
+        if work > limits.NODE_ROW_WORK:
             raise _limit(f'planner.samples={n_samp}',
                          f'with {hills or 0} hills and {threats or 0} threats, the cost of '
                          f'one path takes {work:.3g} terrain and threat terms',
-                         LIMITS['row_work'])
+                         limits.NODE_ROW_WORK)
     for name in ('terrain.hills.spread_x', 'terrain.hills.spread_y'):
         try:
             spreads = np.asarray(values.get(name, ()), dtype=float).reshape(-1)
         except (TypeError, ValueError):
             continue
         small = spreads[np.isfinite(spreads) & (spreads > 0)
-                        & (spreads < LIMITS['spread_min'])]
+                        & (spreads < limits.MIN_SPREAD)]
         if small.size:
             i = int(np.flatnonzero(spreads == small[0])[0])
             raise PlanInputError(
                 f'{name}[{i}]={small[0]:g} is narrower than a physical hill; the limit is '
-                f'{LIMITS["spread_min"]:g}', field=name, code=RESOURCE_LIMIT)
+                f'{limits.MIN_SPREAD:g}', field=name, code=RESOURCE_LIMIT)
     try:
         lo = np.asarray(values.get('bounds.min'), dtype=float).reshape(-1)
         hi = np.asarray(values.get('bounds.max'), dtype=float).reshape(-1)
@@ -348,9 +309,9 @@ def check_budget(values: Mapping[str, Any]) -> None:
     with np.errstate(over='ignore', invalid='ignore'):
         extent = hi - lo
     for j, axis in enumerate('xyz'):
-        if extent[j] > LIMITS['extent']:
+        if extent[j] > limits.NODE_EXTENT:
             raise _limit(f'bounds.max {axis}={hi[j]:g}',
-                         f'the box is {extent[j]:.3g} wide along {axis}', LIMITS['extent'])
+                         f'the box is {extent[j]:.3g} wide along {axis}', limits.NODE_EXTENT)
     if extent[0] > 0 and extent[1] > 0 and hills:
         try:
             spreads = np.concatenate([
@@ -361,6 +322,6 @@ def check_budget(values: Mapping[str, Any]) -> None:
         spreads = spreads[np.isfinite(spreads) & (spreads > 0)]
         smallest = float(spreads.min()) if spreads.size else 0.0
         work = curvature_work(lo, hi, smallest, hills)
-        if work > LIMITS['curvature_work']:
+        if work > limits.CURVATURE_WORK:
             raise _limit('bounds.max', f'the terrain curvature bound needs {work:.3g} '
-                         f'cell-hill evaluations ({hills} hills)', LIMITS['curvature_work'])
+                         f'cell-hill evaluations ({hills} hills)', limits.CURVATURE_WORK)

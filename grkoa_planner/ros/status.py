@@ -30,6 +30,7 @@ from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import status_msg
 
 from . import requests
+from ..limits import ECHO_LIMIT, TEXT_LIMIT
 
 
 class StatusTopic:
@@ -68,10 +69,10 @@ class StatusTopic:
         # Echoed text is cut (requests.clip): a goal's frame_id is the caller's, of any size.
         for key, value in base.items():
             if isinstance(value, str):
-                base[key] = requests.clip(value, requests.ECHO_LIMIT if key == 'frame_id'
-                                          else requests.TEXT_LIMIT)
+                base[key] = requests.clip(value, ECHO_LIMIT if key == 'frame_id'
+                                          else TEXT_LIMIT)
         try:
-            msg = status_msg(state, requests.clip(reason, requests.TEXT_LIMIT),
+            msg = status_msg(state, requests.clip(reason, TEXT_LIMIT),
                              name=node.get_name(), **base)
             self._pub.publish(msg)
             self._world_topics.status_published(msg)
@@ -82,7 +83,7 @@ class StatusTopic:
 
 class ClippedLogger:
     """
-    A node logger whose lines are cut to ``requests.TEXT_LIMIT`` characters.
+    A node logger whose lines are cut to ``limits.TEXT_LIMIT`` characters.
 
     One method per level: rclpy ties a call site to one severity.
     """
@@ -91,16 +92,16 @@ class ClippedLogger:
         self._logger = logger
 
     def debug(self, text: str) -> None:
-        self._logger.debug(requests.clip(text, requests.TEXT_LIMIT))
+        self._logger.debug(requests.clip(text, TEXT_LIMIT))
 
     def info(self, text: str) -> None:
-        self._logger.info(requests.clip(text, requests.TEXT_LIMIT))
+        self._logger.info(requests.clip(text, TEXT_LIMIT))
 
     def warn(self, text: str) -> None:
-        self._logger.warn(requests.clip(text, requests.TEXT_LIMIT))
+        self._logger.warn(requests.clip(text, TEXT_LIMIT))
 
     def error(self, text: str) -> None:
-        self._logger.error(requests.clip(text, requests.TEXT_LIMIT))
+        self._logger.error(requests.clip(text, TEXT_LIMIT))
 
     def fatal(self, text: str) -> None:
-        self._logger.fatal(requests.clip(text, requests.TEXT_LIMIT))
+        self._logger.fatal(requests.clip(text, TEXT_LIMIT))

@@ -47,11 +47,11 @@ import numpy as np
 
 from .geometry import terrain_deficits
 from .terrain import SegmentExtremes, Terrain, TOLERANCE
+from ..limits import CURVATURE_WORK
 
-# Work bound of the curvature bound (cell-hill pairs: some 0.3 s on one core) and the size
-# of its chunks (elements per array), so that it stays in time and memory whatever the box
-# and the hills; the node's resource budget charges the same (ros/requests.py).
-CURVATURE_WORK = 1 << 21
+# The work of the curvature bound is bounded by limits.CURVATURE_WORK (cell-hill pairs);
+# its chunks (elements per array) keep it in memory whatever the box and the hills; the
+# node's resource budget charges the same work (ros/requests.py).
 CURVATURE_CHUNK = 1 << 20
 # The curvature lattice: cells of max(MIN_STEP, smallest spread / SPREAD_CELLS), widened
 # while cells x hills exceed CURVATURE_WORK.

@@ -46,12 +46,11 @@ import numpy as np
 
 from .grid import GridTerrain
 from ..errors import PlanInputError, RESOURCE_LIMIT
+from ..limits import MAX_CELLS
 
 FILE = 'terrain.grid.file'
 CANOPY = 'terrain.grid.canopy_file'
 NODATA_POLICIES = ('refuse', 'fill')
-# 25 M cells: a 5 km square at 1 m, 200 MB as float64.
-MAX_CELLS = 25_000_000
 CACHE_SIZE = 2
 _cache: 'OrderedDict[tuple, GridTerrain]' = OrderedDict()
 _cache_lock = threading.Lock()

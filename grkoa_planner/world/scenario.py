@@ -45,6 +45,8 @@ from .raster import load_grid
 from .terrain import Terrain
 from ..errors import (BAD_CONFIG_FILE, INCONSISTENT_PARAMETERS, MISSING_PARAMETER,
                       NOT_FINITE, PlanInputError, point_code, RESOURCE_LIMIT)
+from ..limits import MAX_CONFIG_BYTES, MAX_COORDINATE, MAX_HILLS, MAX_THREATS, MIN_SPREAD, \
+    show
 from ..settings import check_number, PARAMETER_NAMES as SETTINGS_NAMES, PlannerSettings, \
                        unknown_keys_error
 
@@ -55,16 +57,8 @@ TERRAIN_SOURCES = ('hills', 'grid')
 GRID_HEADROOM = 120.0
 
 
-# Physical limits: coordinates, heights and radii within MAX_COORDINATE of the origin (a
-# 1e300 bound is a typo, not a map), hill spreads of at least MIN_SPREAD (a narrower hill
-# is a needle whose curvature bound, h / spread^2, is meaningless), at most MAX_HILLS and
-# MAX_THREATS of each.
-MAX_COORDINATE = 1e6
-MIN_SPREAD = 0.01
-MAX_HILLS = 10_000
-MAX_THREATS = 10_000
-# A parameters file larger than this is refused before it is parsed.
-MAX_CONFIG_BYTES = 1 << 20
+# Physical limits (coordinates, hill spreads, how many hills and threats, the size of a
+# parameters file) are in limits.py, the table of every limit.
 
 # Keys a parameters file may hold that neither the Scenario nor the planner settings use:
 # the node's own parameters. Anything else is refused by from_dict as unknown.
@@ -110,8 +104,8 @@ class ScenarioParameter:
     world: bool = True
 
 
-_HILL_WORDS = ('one entry per hill, all terrain.hills.* of equal length; spreads >= 0.01, '
-               'heights >= 0, |values| <= 1e6')
+_HILL_WORDS = ('one entry per hill, all terrain.hills.* of equal length; spreads >= '
+               f'{show(MIN_SPREAD)}, heights >= 0, |values| <= {show(MAX_COORDINATE)}')
 _THREAT_WORDS = ("Left out: no threats when the terrain is given, the complex forest's "
                  'threats when nothing is.')
 _HILL = 'Terrain z = sum h exp(-((x-x0)/sx)^2 - ((y-y0)/sy)^2): '
@@ -197,14 +191,15 @@ PARAMETERS: Tuple[ScenarioParameter, ...] = (
                       'Cells without data: refuse (the raster is refused, naming where they '
                       'are) or fill (from their neighbours).', 'refuse or fill'),
     ScenarioParameter('terrain.grid.offset', 'grid_offset', 'number',
-                      'Added to every height of the raster (a datum change).', '', -1e6, 1e6),
+                      'Added to every height of the raster (a datum change).', '',
+                      -MAX_COORDINATE, MAX_COORDINATE),
     ScenarioParameter('terrain.grid.canopy_file', 'grid_canopy_file', 'text',
                       'Optional second raster added on top of terrain.grid.file (a canopy '
                       'height model over a DTM), on the same grid.', "a file, or ''"),
     ScenarioParameter('uav.max_height_agl', 'max_height_agl', 'number',
                       'Ceiling above ground on every point of every segment (120 m is the '
                       'usual regulatory limit); 0: none.', '>= 0; 0 or > uav.clearance',
-                      0.0, 1e6),
+                      0.0, MAX_COORDINATE),
 )
 PARAMETERS_BY_NAME = {p.name: p for p in PARAMETERS}
 # Scenario field -> dotted parameter name, for every scenario parameter.
