@@ -47,11 +47,11 @@ def narrow_hill():
 
 def one(spacing: float, population: int) -> dict:
     """Plan once in this process; return what happened."""
-    from grkoa_planner import plan
+    from grkoa_planner import PAPER_MODE, plan
     t0 = time.perf_counter()
     try:
-        plan(narrow_hill(), population=population, iterations=1, seed=0, refine=False,
-             seeding='random', cost_options={'check_spacing': spacing})
+        plan(narrow_hill(), population=population, iterations=1, seed=0,
+             cost_options={'check_spacing': spacing}, **PAPER_MODE)
         out = {'planned': True}
     except MemoryError as exc:
         out = {'planned': False, 'error': f'MemoryError: {exc}'}

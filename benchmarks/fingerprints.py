@@ -32,10 +32,10 @@ import hashlib
 import json
 import sys
 
-from grkoa_planner import plan, Scenario
+from grkoa_planner import PAPER_MODE, plan, Scenario
 from grkoa_planner.resources import config_path
 
-PAPER = {'refine': False, 'seeding': 'random'}
+PAPER = PAPER_MODE
 SEQUENTIAL = [('grkoa', {'update_order': 'sequential'}),
               ('grkoa', {'update_order': 'sequential', 'partner_mode': 'mean'}),
               ('koa', {'update_order': 'sequential'}),

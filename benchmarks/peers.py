@@ -131,8 +131,7 @@ def our_problem(scenario: Scenario, algorithm: str = 'grkoa',
                 iterations: int = ITERATIONS) -> PlanProblem:
     """plan()'s own problem (its first step) on the scenario's start and goal."""
     return build_problem(scenario, settings=PlannerSettings(
-        algorithm=algorithm, population=POPULATION, iterations=iterations, refine=False,
-        seeding='random'))
+        algorithm=algorithm, population=POPULATION, iterations=iterations, **PAPER_MODE))
 
 
 def run_ours(f: CountedObjective, algorithm: str, seed: int,

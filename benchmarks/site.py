@@ -55,6 +55,7 @@ import time
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
+from grkoa_planner import PAPER_MODE  # noqa: E402
 import numpy as np  # noqa: E402
 
 CLEARANCE, CEILING = 10.0, 120.0
@@ -189,7 +190,7 @@ def measure(path: str, plans: int, cell: float, ompl: bool = False) -> dict:
     setup = time.perf_counter() - t0
     judge = World.from_file(path)
     out = {'cells': int(t.Z.size), 'setup': setup}
-    for mode, kw in (('pipeline', {}), ('paper', {'refine': False, 'seeding': 'random'})):
+    for mode, kw in (('pipeline', {}), ('paper', dict(PAPER_MODE))):
         times, cpu, ok_check, ok_judge, agree, lengths, costs = [], [], 0, 0, 0, [], []
         for seed in range(plans):
             t1, c1 = time.perf_counter(), time.process_time()

@@ -36,6 +36,7 @@ from grkoa_planner.planning.planner import plan
 from grkoa_planner.ros.parameter_handler import check_change
 from grkoa_planner.ros.parameters import declarations, default_values, \
                                          settings_from_parameters
+from grkoa_planner.settings import PAPER_MODE
 from grkoa_planner.world.scenario import PARAMETERS_BY_NAME, WORLD_NAMES
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
@@ -172,8 +173,8 @@ def test_accepted_world_changes_plan_only_independently_feasible_paths():
             continue
         counts['accepted'] += 1
         args = result.plan_arguments()
-        fast = args['settings'].replace(refine=False, seeding='random', population=12,
-                                        iterations=8, seed=int(rng.integers(1 << 30)))
+        fast = args['settings'].replace(population=12, iterations=8,
+                                        seed=int(rng.integers(1 << 30)), **PAPER_MODE)
         try:
             r = plan(result.scenario, settings=fast)
         except PlanInputError as exc:     # the world put the start or goal out of bounds

@@ -25,7 +25,7 @@ import tempfile
 
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import path_to_msg
-from grkoa_planner import errors, plan, Scenario
+from grkoa_planner import errors, PAPER_MODE, plan, Scenario
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient
 from grkoa_planner.ros.launching import NodeProcess
@@ -74,7 +74,7 @@ def test_refine_false_gives_the_papers_path_and_the_default_the_pipelines(ros_do
         assert done['state'] == 'succeeded', done
         assert c.wait_path(lambda m: len(m.poses) > 0, since)
         paper_msg = c.paths_since(since)[-1][1]
-        paper = plan(FOREST, seed=SEED, refine=False, seeding='random')
+        paper = plan(FOREST, seed=SEED, **PAPER_MODE)
         assert paper_msg == _timed_msg(paper, paper_msg.header.stamp)
         # What the pipeline is for: the same seed flies a shorter path.
         assert ours.length < paper.length

@@ -14,14 +14,14 @@
 
 """plan(): feasible paths on both forests, determinism, stopping, and its errors."""
 
-from grkoa_planner import plan, PlanResult, Scenario
+from grkoa_planner import PAPER_MODE, plan, PlanResult, Scenario
 from grkoa_planner.path.cost import check_path
 from grkoa_planner.resources import config_path
 import numpy as np
 import pytest
 
 # The paper's GRKOA alone (the pipeline, plan()'s default, is tested in test_pipeline.py).
-PAPER = {'refine': False, 'seeding': 'random'}
+PAPER = PAPER_MODE
 SIMPLE = Scenario.from_yaml(config_path('simple_forest.yaml'))
 COMPLEX = Scenario.from_yaml(config_path('complex_forest.yaml'))
 
@@ -132,6 +132,6 @@ def test_waypoints_0_are_chosen_from_the_route_and_5_in_the_paper_mode():
     from grkoa_planner.planning.corridors import AUTO_MAX, AUTO_MIN
     r = plan(COMPLEX, seed=0, iterations=5, waypoints=0)
     assert AUTO_MIN <= len(r.waypoints) <= AUTO_MAX and r.feasible
-    paper = plan(COMPLEX, seed=0, iterations=5, waypoints=0, refine=False, seeding='random')
-    same = plan(COMPLEX, seed=0, iterations=5, waypoints=5, refine=False, seeding='random')
+    paper = plan(COMPLEX, seed=0, iterations=5, waypoints=0, **PAPER)
+    same = plan(COMPLEX, seed=0, iterations=5, waypoints=5, **PAPER)
     assert len(paper.waypoints) == 5 and np.array_equal(paper.path, same.path)

@@ -21,7 +21,7 @@ the method keeps them exactly on its grid, whose points the samples are).
 
 import math
 
-from grkoa_planner import plan, Scenario
+from grkoa_planner import PAPER_MODE, plan, Scenario
 from grkoa_planner.errors import PlanInputError
 from grkoa_planner.path.timing import time_spline, time_waypoints
 from grkoa_planner.path.trajectory import basis_matrix
@@ -171,7 +171,7 @@ def test_the_scenario_carries_the_limits_with_their_ranges():
     assert err.value.field == 'uav.max_acceleration'
 
 
-@pytest.mark.parametrize('options', [{'refine': False, 'seeding': 'random'},
+@pytest.mark.parametrize('options', [PAPER_MODE,
                                      {'more_waypoints': 8}])
 def test_the_waypoints_of_every_mode_time_the_published_path(options):
     # The paper's mode and the pipeline with more waypoints: result.waypoints are the

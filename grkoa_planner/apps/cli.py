@@ -27,6 +27,7 @@ import sys
 import numpy as np
 
 from ..resources import check_output_file, config_path
+from ..settings import SEEDINGS
 
 
 PRECEDENCE = ('Settings: a flag given here overrides the same planner.* or cost.* key of the '
@@ -61,7 +62,7 @@ def _plan_parser():
                    help='skip the gradient refinement of the best paths (with --seeding '
                         "random: the paper's algorithm alone; default: planner.refine of the "
                         'file, else refine)')
-    p.add_argument('--seeding', choices=('corridors', 'random'), default=None,
+    p.add_argument('--seeding', choices=SEEDINGS, default=None,
                    help='initial population: partly from free-space corridors, or all '
                         'uniform as in the paper (default: planner.seeding of the file, else '
                         'corridors)')

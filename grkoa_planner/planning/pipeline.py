@@ -42,7 +42,6 @@ from .corridors import corridor_waypoints, find_corridors
 from .refine import refine
 from ..path.cost import check_path, PathCost
 
-SEEDINGS = ('random', 'corridors')
 # Share of the population seeded from corridors, and copies per corridor (first exact).
 SEED_SHARE = 1.0 / 3.0
 COPIES = 3

@@ -44,16 +44,13 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.optimize import minimize
 
+from .stoppable import Stopped
 from ..path.cost import PathCost
 from ..path.trajectory import basis_matrix
 
 
 # L-BFGS-B stops when an iteration lowers J_s by less than this fraction of it.
 FTOL = 1e-7
-
-
-class Stop(Exception):
-    """Raised inside the objective when ``should_stop`` asks the refinement to end."""
 
 
 class SmoothObjective:
@@ -234,7 +231,7 @@ def refine(cost: PathCost, x0: np.ndarray, max_iter: int = 60,
 
     def fun(w):
         if should_stop is not None and should_stop():
-            raise Stop
+            raise Stopped()
         f, g = obj.value_and_grad(w)
         if f < best['f']:
             best['f'], best['x'] = f, np.array(w, dtype=float)
@@ -246,6 +243,6 @@ def refine(cost: PathCost, x0: np.ndarray, max_iter: int = 60,
         res = minimize(fun, x0, jac=True, method='L-BFGS-B', bounds=bounds,
                        options={'maxiter': int(max_iter), 'ftol': FTOL, 'gtol': 1e-5,
                                 'maxcor': 10})
-    except Stop:
+    except Stopped:
         return best['x'], best['f'], 0, True, obj.evaluations
     return best['x'], best['f'], int(res.nit), False, obj.evaluations

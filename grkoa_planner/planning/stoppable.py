@@ -27,14 +27,15 @@ from typing import Callable
 import numpy as np
 
 from .optimizers.base import OptimizeResult
-from ..settings import CHECK_POINT_OVERHEAD, CHECK_WORK
+from ..limits import CHECK_WORK
+from ..settings import CHECK_POINT_OVERHEAD
 
 # Terrain and threat terms per chunk: a few milliseconds of numpy work.
 CHUNK_WORK = 200_000
 
 
 class Stopped(Exception):
-    """Raised inside an optimiser's evaluation when ``should_stop`` asks for it."""
+    """Raised inside an evaluation (an optimiser's or the refinement's) to stop it."""
 
 
 def chunk_rows(samples: int, hills: int, threats: int, work: int = CHUNK_WORK,
@@ -44,7 +45,7 @@ def chunk_rows(samples: int, hills: int, threats: int, work: int = CHUNK_WORK,
 
     ``check_points``: the most terrain check points one row can need inside its segments
     (``settings.row_check_points``); a chunk's check points, which only a path that cuts
-    the terrain needs, keep within the per-row limit ``settings.CHECK_WORK`` of them.
+    the terrain needs, keep within the per-row limit ``limits.CHECK_WORK`` of them.
     """
     per_row = max(1, int(samples)) * (int(hills) + int(threats) + 4)
     rows = max(1, int(work // per_row))

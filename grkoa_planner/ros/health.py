@@ -28,12 +28,15 @@ WARN     no scenario was given: the node plans on the built-in forest
 OK       ready: it can plan
 =======  =============================================================================
 
-A refused, pre-empted or withdrawn request changes nothing here. ROS-free: the node feeds
-it outcomes and a function that tells the live start's age.
+A refused, pre-empted or withdrawn request changes nothing here. No graph and no clock:
+the node feeds it outcomes (the state names of ``grkoa_msgs_py.convert``) and a function
+that tells the live start's age.
 """
 
 import threading
 from typing import Callable, Optional, Tuple
+
+from grkoa_msgs_py.convert import FAILED, SUCCEEDED
 
 OK, WARN, ERROR = 0, 1, 2
 GOAL_SOURCES = frozenset({'goal_pose', 'replan'})
@@ -54,9 +57,9 @@ class Health:
         if source not in GOAL_SOURCES:
             return
         with self._lock:
-            if state == 'succeeded':
+            if state == SUCCEEDED:
                 self._failed = None
-            elif state == 'failed':
+            elif state == FAILED:
                 self._failed = reason or 'no reason given'
 
     def report(self) -> Tuple[int, str]:
