@@ -124,7 +124,7 @@ class PlannerNode(Node):
             on_refused=lambda names, reason: self._report_refusal(
                 names, reason, INVALID_PARAMETER, names),
             prepare=self._params.prepare)
-        self.add_pre_set_parameters_callback(normalise)
+        self.add_pre_set_parameters_callback(self._params.pre_set)   # normalise, box
         self.add_on_set_parameters_callback(self._params.on_set)
         self.add_post_set_parameters_callback(self._params.post_set)
         # ---- (b) the ROS interfaces ----------------------------------------------------
