@@ -422,8 +422,8 @@ class PlannerSettings(_Validated):
         return out
 
 
-_NESTED: Dict[str, Any] = {'grkoa': GRKOAHyper, 'koa': KOAHyper, 'pso': PSOHyper, 'woa': WOAHyper,
-           'cost': CostSettings}
+_NESTED: Dict[str, Any] = {'grkoa': GRKOAHyper, 'koa': KOAHyper, 'pso': PSOHyper,
+                           'woa': WOAHyper, 'cost': CostSettings}
 
 
 def _nested_prefix(group: str) -> str:
@@ -534,7 +534,7 @@ def _diagonal(scenario) -> float:
                                 - np.asarray(scenario.bounds_min, dtype=float)))
 
 
-def plan_memory(settings: PlannerSettings, scenario=None) -> Dict[str, int]:
+def plan_memory(settings: PlannerSettings, scenario=None) -> Dict[str, float]:
     """
     Estimate, in bytes, the largest arrays one plan builds with these settings.
 
@@ -555,9 +555,9 @@ def plan_memory(settings: PlannerSettings, scenario=None) -> Dict[str, int]:
     pairwise = 0
     if isinstance(h, GRKOAHyper) and h.gravity:
         pairwise = 8 * N * N * (8 if h.partner_mode == 'mean' else 4)
-    use = {'pairwise': pairwise, 'population': 8 * N * 3 * n * 40,
-           'paths': 8 * N * M * 40, 'spline': 8 * M * (fine + 2),
-           'refine': 8 * 3 * M * fine * 2 if settings.refine else 0}
+    use: Dict[str, float] = {'pairwise': pairwise, 'population': 8 * N * 3 * n * 40,
+                             'paths': 8 * N * M * 40, 'spline': 8 * M * (fine + 2),
+                             'refine': 8 * 3 * M * fine * 2 if settings.refine else 0}
     if scenario is not None:
         per_row = row_check_points(settings, scenario)
         use['check_points'] = CHECK_POINT_BYTES * min(N * per_row, max(CHECK_POINTS, per_row))
@@ -567,7 +567,7 @@ def plan_memory(settings: PlannerSettings, scenario=None) -> Dict[str, int]:
     return use
 
 
-def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET,
+def check_resources(settings: PlannerSettings, budget: float = MEMORY_BUDGET,
                     scenario=None) -> None:
     """
     Refuse (RESOURCE_LIMIT) settings that cannot be planned within the budget.

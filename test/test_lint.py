@@ -15,11 +15,12 @@
 """
 Style is a test, as in every ROS 2 package; in the suite it is cheap.
 
-``bash run.sh test`` runs, in about a second:
+``bash run.sh test`` runs, in a few seconds:
 - ruff with the ament rules (pyproject.toml: ament_flake8's pycodestyle, pyflakes,
   flake8-builtins, -comprehensions and -quotes checks, and ament_pep257's docstring checks);
-- the import order as ament_flake8 checks it (flake8-import-order's google style, run
-  alone: ruff's isort would also rewrap imports);
+- what ruff does not check as ament_flake8 does: the import order (flake8-import-order's
+  google style, run alone: ruff's isort would also rewrap imports) and continuation-line
+  indents (pycodestyle's E12x);
 - the copyright header;
 - mypy on the core library (skipped when mypy is absent).
 
@@ -75,6 +76,17 @@ def test_import_order_is_ament_flake8s():
         errors += [f'{os.path.relpath(path, ROOT)}:{e.lineno}: {e.message}'
                    for e in checker.check_order() if e.code != 'I202']   # ament ignores I202
     assert not errors, '\n'.join(errors)
+
+
+def test_continuation_lines_are_ament_flake8s():
+    """Check continuation-line indents (pycodestyle's E12x), which ruff does not check."""
+    run = subprocess.run([sys.executable, '-m', 'pycodestyle', '--select=E12,E13',
+                          '--max-line-length=99', *PATHS], cwd=ROOT, capture_output=True,
+                         text=True, timeout=120)
+    # E121, E123 and E126 are pycodestyle's default ignores, which ament_flake8 keeps.
+    errors = [line for line in run.stdout.splitlines()
+              if line and not any(f' {c} ' in line for c in ('E121', 'E123', 'E126'))]
+    assert not errors and not run.stderr, '\n'.join(errors) + run.stderr
 
 
 def test_copyright_header_on_every_python_file():
