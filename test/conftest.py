@@ -23,6 +23,13 @@ import os
 
 import pytest
 
+# The suite runs many processes at once on a few cores (xdist workers, node processes):
+# OpenBLAS's threads spin while they wait for work, which doubled the CPU time of a plan
+# (test_pipeline's narrow-gap test: 19.9 s of CPU with 2 threads, 9.6 s with 1, on this
+# 2-core machine under load). Set before numpy is imported; inherited by every process the
+# tests start. A caller's own setting is kept.
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
 
 def time_factor() -> float:
     """

@@ -105,6 +105,7 @@ def named(reason, names):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)      # some 60 s of CPU, much longer on a loaded machine
 @settings(max_examples=10_000, deadline=None, derandomize=True, database=None,
           suppress_health_check=list(HealthCheck))
 @given(CHANGES)
