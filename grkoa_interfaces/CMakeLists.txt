@@ -1,0 +1,18 @@
+cmake_minimum_required(VERSION 3.8)
+project(grkoa_interfaces)
+
+# The interfaces of the grkoa_planner node (see action/PlanPath.action).
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(geometry_msgs REQUIRED)
+find_package(nav_msgs REQUIRED)
+find_package(trajectory_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "action/PlanPath.action"
+  DEPENDENCIES builtin_interfaces geometry_msgs nav_msgs trajectory_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
