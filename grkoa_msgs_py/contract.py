@@ -33,6 +33,7 @@ MARKERS_TOPIC = '~/markers'       # visualization_msgs/MarkerArray, latched: the
 PLAN_MARKERS_TOPIC = '~/plan_markers'  # MarkerArray, latched: start, goal, waypoints, path
 TRAJECTORY_TOPIC = '~/trajectory'  # trajectory_msgs/MultiDOFJointTrajectory, latched
 ODOM_TOPIC = '~/odom'             # nav_msgs/Odometry: the live start
+PLAN_PATH_ACTION = '~/plan_path'  # grkoa_interfaces/action/PlanPath (when it is built)
 # The one "joint" of ~/trajectory: the UAV's body frame, as multirotor trajectory trackers
 # name it.
 TRAJECTORY_JOINT = 'base_link'
@@ -64,6 +65,9 @@ ODOM_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
 # keeps a deeper queue so that a recorder keeps every iteration of a 50-iteration plan.
 COST_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# ~/plan_path's feedback (one per iteration, in a burst): as deep as ~/cost on the node's
+# side. A client keeps what its own subscription's depth allows (rclpy's default: 10).
+PLAN_PATH_FEEDBACK_QOS = COST_QOS
 STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # ~/status latched: a late subscriber gets the current state at once. It replaces

@@ -41,6 +41,9 @@ START_STALE = 'START_STALE'                      # the live start (~/odom) is to
 # Outcomes.
 NO_FEASIBLE_PATH = 'NO_FEASIBLE_PATH'
 WORLD_CHANGED = 'WORLD_CHANGED'                  # a path no longer feasible in the new world
+# Outcomes of a goal of the ~/plan_path action (its result's error_code; not on ~/status).
+PREEMPTED = 'PREEMPTED'                          # a newer goal stopped it
+CANCELED = 'CANCELED'                            # its sender cancelled it
 # Configuration.
 INVALID_PARAMETER = 'INVALID_PARAMETER'          # a value of the wrong type or out of range
 UNKNOWN_PARAMETER = 'UNKNOWN_PARAMETER'          # a key that matches no declared parameter
