@@ -20,7 +20,8 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PATHS = [os.path.join(ROOT, p) for p in ('grkoa_planner', 'grkoa_msgs_py', 'test',
-                                         'benchmarks', 'stress', 'launch', 'setup.py')]
+                                         'benchmarks', 'stress', 'launch', 'tools',
+                                         'setup.py')]
 
 
 @pytest.mark.linter
