@@ -247,8 +247,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     prefix = sys.prefix
     if prefix == sys.base_prefix:
-        say(f'{sys.executable} is not a virtual environment: run it with the venv\'s python '
-            '(.venv/bin/python tools/build_interfaces.py); on a ROS install use colcon build')
+        say(f'{sys.executable} is not a virtual environment: run it with the python of the '
+            'venv (.venv/bin/python tools/build_interfaces.py); on a ROS install use colcon '
+            'build')
         return 1
     try:
         seconds = build(prefix, max(1, args.jobs), args.keep)
