@@ -36,7 +36,7 @@ import threading
 from typing import Callable, Optional, Tuple
 
 OK, WARN, ERROR = 0, 1, 2
-GOAL_SOURCES = frozenset({'goal_pose', 'replan'})
+GOAL_SOURCES = frozenset({'goal_pose', 'plan_path', 'replan'})
 
 
 class Health:
