@@ -23,6 +23,9 @@ The node's inputs: goals, starts and ``~/get_plan`` queries, checked or refused.
 - ``~/get_plan`` plans its own start and goal (an empty frame_id stands for the current
   start or the ``goal`` parameter); its callback is a coroutine in a reentrant group that
   hands the request to the query worker and *awaits* the answer.
+- A ``~/plan_path`` goal (``plan_action``) is checked as a ``~/get_plan`` request is, with
+  its options in force (``plan_path_request``), and goes to the goal worker as a goal
+  (``submit_goal``).
 
 A pose must be in the ``frame_id`` frame, finite, with a finite non-zero quaternion, inside
 the bounds, above terrain + clearance and outside the threats; a goal with z <= 0 is lifted
@@ -50,7 +53,7 @@ import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.task import Future
 
-from . import requests
+from . import plan_action, requests
 from .parameters import Settings
 from .plans import Request
 from .requests import fmt as _fmt
@@ -165,11 +168,32 @@ class Inputs:
                               orientation=goal_orientation_or_none(msg.pose.orientation),
                               stamp=stamp_text(msg.header.stamp))
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
-            self._reject('goal_pose', exc, msg)
+            self.reject('goal_pose', exc, msg)
             return
+        self.submit_goal(request)
+
+    def submit_goal(self, request: Request) -> None:
+        """Hand a goal (goal_pose, ~/plan_path) to the goal worker: the latest wins."""
+        node = self._node
         with node.world_lock:
-            node.world_state.goal_requested(request.number, goal, request.orientation)
+            node.world_state.goal_requested(request.number, request.goal,
+                                            request.orientation)
             self._plans.submit(request)
+
+    def plan_path_request(self, goal, tracker) -> Request:
+        """Check a ~/plan_path goal as a ~/get_plan request is; return its request."""
+        node = self._node
+        settings = plan_action.with_options(node.settings, goal)
+        start = (self._checked_start(settings) if not goal.start.header.frame_id else
+                 self._checked('plan_path.start', goal.start, settings, lift=False))
+        node.live.check('plan_path', start, time.monotonic(), settings.planner.start_timeout)
+        point = (requests.check_point('goal', settings.scenario.goal, settings.scenario)
+                 if not goal.goal.header.frame_id else
+                 self._checked('plan_path.goal', goal.goal, settings, lift=True))
+        requests.check_distinct('plan_path.goal', start, point)
+        return Request(next(node.ids), 'plan_path', start, point, settings, node.world,
+                       orientation=goal_orientation_or_none(goal.goal.pose.orientation),
+                       stamp=stamp_text(goal.goal.header.stamp), action=tracker)
 
     def on_start(self, msg: PoseStamped, source: str = 'start_pose') -> None:
         """Take a start (start_pose, or ``source``): the start of later plans."""
@@ -180,7 +204,7 @@ class Inputs:
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
             if node.live.should_report(source, code_of(exc, INTERNAL_ERROR),
                                        time.monotonic()):
-                self._reject(source, exc, msg)
+                self.reject(source, exc, msg)
             return
         node.start = start
         self._world_topics.start_changed(start)
@@ -238,7 +262,7 @@ class Inputs:
                 raise PlanInputError(f'busy: {queries.depth} get_plan requests already '
                                      'wait; try again later', code=BUSY)
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
-            self._reject('get_plan', exc, request.goal)
+            self.reject('get_plan', exc, request.goal)
             response.plan = self._plans.empty_path(settings.frame_id)
             return response
         node.log().info(f'request {job.number} (get_plan): {_fmt(start)} -> {_fmt(goal)}')
@@ -248,7 +272,8 @@ class Inputs:
             self._waiting.discard(answer)
         return response
 
-    def _reject(self, source: str, exc: Exception, msg: PoseStamped) -> None:
+    def reject(self, source: str, exc: Exception, msg: PoseStamped) -> None:
+        """Log a refused request and publish it on ~/status (``rejected``, its code)."""
         position = pose_to_array(msg)
         code = code_of(exc) if isinstance(exc, ValueError) else INTERNAL_ERROR
         text = str(exc) if isinstance(exc, ValueError) else \

@@ -21,8 +21,9 @@ world's number and lock, and what is latched in it (``world_state``), the live s
 the health. The ROS interfaces (``_create_interfaces``, torn down by
 ``_destroy_interfaces``): ``~/status`` (``status``), ``~/markers`` and ``/diagnostics``
 (``world_topics``), ``planned_path``, ``~/trajectory``, ``~/cost`` and the two planning
-threads (``plans``), the pose subscriptions and ``~/get_plan`` (``inputs``). The checks
-and verdicts are ``requests``, the planning is ``planner.plan``, the messages are
+threads (``plans``), the pose subscriptions and ``~/get_plan`` (``inputs``), the
+``~/plan_path`` action when grkoa_interfaces is built (``plan_action``). The checks and
+verdicts are ``requests``, the planning is ``planner.plan``, the messages are
 ``grkoa_msgs_py``.
 
 Threads. One SingleThreadedExecutor runs every callback: the pose subscriptions, the
@@ -57,7 +58,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from . import lifetime
+from . import lifetime, plan_action
 from .dropped import DroppedGoals
 from .health import Health
 from .inputs import Inputs
@@ -140,6 +141,10 @@ class PlannerNode(Node):
         self._status = StatusTopic(self, self._world_topics, lambda: self._plans.stopping)
         self._plans = Plans(self, self._status, self._world_topics)
         self._inputs = Inputs(self, self._status, self._plans, self._world_topics)
+        # None without grkoa_interfaces (logged once at INFO): no ~/plan_path then.
+        self._plan_path = plan_action.create(
+            self, self._inputs.plan_path_request, self._inputs.submit_goal,
+            lambda exc, goal: self._inputs.reject('plan_path', exc, goal.goal))
         self._world_topics.world_changed(self.settings.scenario, self.start)
         self._has_interfaces = True
 
@@ -148,6 +153,8 @@ class PlannerNode(Node):
         if not getattr(self, '_has_interfaces', False):
             return
         self._has_interfaces = False
+        if self._plan_path is not None:
+            self._plan_path.destroy()
         self._inputs.destroy()
         self._plans.destroy()
         self._status.destroy()
@@ -249,6 +256,8 @@ class PlannerNode(Node):
                 self.log().error('planning worker did not stop')
         for request in unfinished:
             self._plans.answer(request, None)
+        if self._plan_path is not None:
+            self._plan_path.shutdown()       # goals not ended: aborted, SHUTTING_DOWN
         # No more input: a pose now could only be refused, and a stream of them would keep
         # the executor's drain (main) from ever falling quiet. Services stay, to answer.
         for subscription in list(self.subscriptions):

@@ -299,7 +299,9 @@ class PlanPathServer:
             tracker.abandon('the node is shutting down')
 
     def destroy(self) -> None:
+        """Destroy the action server and its guard condition (the node's executor stopped)."""
         self._server.destroy()
+        self._node.destroy_guard_condition(self._wake)
 
 
 def create(node, make_request, submit, refused) -> Optional[PlanPathServer]:

@@ -15,8 +15,8 @@
 """
 The node's plans: the two planning threads, and what a finished plan publishes.
 
-Goals (``goal_pose``, and re-plans of the last goal) go to one worker thread that runs
-``plan()`` for the latest; a newer goal pre-empts it (``plan(should_stop=...)`` polls
+Goals (``goal_pose``, ``~/plan_path`` and re-plans of the last goal) go to one worker thread
+that runs ``plan()`` for the latest; a newer goal pre-empts it (``plan(should_stop=...)`` polls
 between chunks of the population's evaluation). ``~/get_plan`` queries go to a second
 worker, in turn (a queue of at most ``GET_PLAN_QUEUE``, BUSY beyond); queries never pre-empt
 goals and never publish on ``planned_path``. The workers publish cost, status and path
@@ -32,7 +32,9 @@ or acceleration limits re-time it (``retime_latched``).
 
 ``~/cost`` carries the best cost after initialisation and after every iteration of a goal
 plan, and once more after the refinement (iterations + 2 messages per plan; iterations + 1
-with ``planner.refine`` false).
+with ``planner.refine`` false). A ``~/plan_path`` goal's ``request.action`` (a
+``plan_action.GoalTracker``) gets the same values as feedback, adds its cancel to the
+plan's stop check, and is told the published messages and the outcome.
 
 What ``Plans`` reads of the node (``node.py``): ``settings``, ``world`` (the world's
 number), ``world_lock``, ``world_state``, ``start``, ``ids``, ``health``, ``dropped``,
@@ -40,7 +42,7 @@ number), ``world_lock``, ``world_state``, ``start``, ``ids``, ``health``, ``drop
 """
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Optional
 
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import FAILED, path_to_msg, PLANNING, PREEMPTED, SUCCEEDED, \
@@ -55,17 +57,17 @@ from .parameters import Settings
 from .requests import fmt as _fmt
 from .trajectory_topic import TrajectoryTopic
 from .worker import LatestRequestWorker, QueueWorker
-from ..errors import code_of, INTERNAL_ERROR, NO_FEASIBLE_PATH, RESOURCE_LIMIT, \
+from ..errors import CANCELED, code_of, INTERNAL_ERROR, NO_FEASIBLE_PATH, RESOURCE_LIMIT, \
     SHUTTING_DOWN, WORLD_CHANGED
 from ..planning.planner import plan
 
 
 @dataclass(eq=False)
 class Request:
-    """One plan request, from a goal_pose or from ~/get_plan."""
+    """One plan request, from a goal_pose, a ~/plan_path goal or ~/get_plan."""
 
     number: int
-    source: str                    # 'goal_pose' | 'get_plan' | 'replan'
+    source: str                    # 'goal_pose' | 'plan_path' | 'get_plan' | 'replan'
     start: np.ndarray              # (3,)
     goal: np.ndarray               # (3,)
     settings: Settings             # the snapshot it is planned with
@@ -74,6 +76,7 @@ class Request:
     orientation: Optional[np.ndarray] = None   # the goal's x, y, z, w; None: the identity
     why: str = ''                  # a re-plan's trigger ('path crosses threat 4')
     stamp: str = ''                # the goal's header stamp: how its sender knows it
+    action: Any = None             # a ~/plan_path goal's plan_action.GoalTracker
 
     @property
     def is_goal(self) -> bool:
@@ -156,10 +159,20 @@ class Plans:
         self._status.publish(PLANNING, f're-planning: {request.why}' if request.why else '',
                              request, algorithm=settings.algorithm,
                              iterations_budget=settings.iterations)
+        on_iteration, should_stop = self._publish_cost if request.is_goal else None, \
+            worker.should_stop
+        tracker = request.action             # a ~/plan_path goal: feedback, cancel
+        if tracker is not None:
+            def on_iteration(k, best):
+                self._publish_cost(k, best)
+                tracker.feedback(k, best)
+
+            def should_stop():
+                return worker.should_stop() or tracker.should_stop()
         try:
             result = plan(settings.scenario, start=request.start, goal=request.goal,
-                          on_iteration=self._publish_cost if request.is_goal else None,
-                          should_stop=worker.should_stop, **settings.plan_arguments())
+                          on_iteration=on_iteration, should_stop=should_stop,
+                          **settings.plan_arguments())
         except MemoryError:
             self._finish(request, FAILED, 'the plan needs more memory than there is',
                          code=RESOURCE_LIMIT)
@@ -190,10 +203,15 @@ class Plans:
                     PREEMPTED, f'stopped after planner.get_plan_timeout='
                     f'{self.queries.patience:g} s of planning while other get_plan requests '
                     'waited')
+            elif verdict.state == PREEMPTED and tracker is not None and tracker.should_stop():
+                verdict = requests.Verdict(PREEMPTED, 'canceled by its ~/plan_path client',
+                                           CANCELED)
             if verdict.publish:
                 # Timed under the current limits (a few ms; the verdict stands meanwhile).
                 path, trajectory = self._timed_messages(request, result,
                                                         node.settings.scenario)
+                if tracker is not None:
+                    tracker.planned(path, trajectory)
                 if request.is_goal:
                     self._path_pub.publish(path)
                     self._trajectory.publish(trajectory, request.start, result.waypoints,
@@ -260,6 +278,8 @@ class Plans:
         node.health.finished(request.source, state, reason)
         self._status.publish(state, reason, request, code=code, **values)
         node.world_state.finished(request.number)
+        if request.action is not None:
+            request.action.finished(state, reason, code, values.get('seconds', 0.0))
         self.answer(request, None)
 
     def answer(self, request: Request, path: Optional[Path]) -> None:
