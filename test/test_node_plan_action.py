@@ -136,6 +136,8 @@ def test_a_goal_gives_feedback_per_iteration_and_a_feasible_result(node):
     planning_time = result.planning_time.sec + 1e-9 * result.planning_time.nanosec
     assert planning_time > 0.0
     # Feedback: initialisation, every iteration, the refinement (planner.refine is true).
+    # A topic, not the result's service: its last messages may arrive after the result.
+    wait_until(lambda: len(action.feedback_of(handle)) >= ITERATIONS + 2, 10.0)
     feedback = action.feedback_of(handle)
     assert [f.iteration for f in feedback] == list(range(ITERATIONS + 2))
     # The result is the path the node latched, and ~/status reports the same plan.
