@@ -39,6 +39,7 @@ from grkoa_planner.world.scenario import Scenario
 import numpy as np
 import pytest
 from rclpy.action import ActionClient
+from rclpy.parameter import Parameter
 
 try:
     from grkoa_interfaces.action import PlanPath
@@ -172,6 +173,23 @@ def test_a_cancel_is_acknowledged_and_the_goal_ends_canceled(node):
     status = client.wait_outcome(since, source='plan_path', timeout=10.0)
     assert status['state'] == 'preempted' and status['code'] == 'CANCELED', status
     assert not [m for _, m in client.paths_since(since) if m.poses]    # nothing published
+
+
+def test_a_canceled_goal_is_not_planned_again_when_the_world_changes(node):
+    # planner.replan_on_change if_blocked re-plans a last goal that has no path; a goal its
+    # sender cancelled is not one to fly to any more.
+    proc, client, action = node
+    handle = action.send(GOAL, iterations=SLOW)
+    assert handle.accepted and _wait_feedback(action, handle), proc.log()
+    cancel = handle.cancel_goal_async()
+    assert wait_until(cancel.done, 10.0)
+    assert action.result(handle, timeout=10.0).status == GoalStatus.STATUS_CANCELED
+    since = client.mark()
+    (result,) = client.set_parameters(Parameter('threats.radius', value=[6.0, 5.0, 5.0, 5.5]))
+    assert result.successful, result.reason
+    assert wait_until(lambda: 'parameters set (threats.radius)' in proc.log(), 10.0)
+    assert client.wait_status(lambda s: s['source'] == 'replan', since, 3.0) is None, \
+        client.statuses_since(since)
 
 
 def test_a_newer_goal_preempts_the_running_one(node):

@@ -172,3 +172,23 @@ def test_the_world_is_every_scenario_parameter_but_start_and_goal():
     assert WORLD_NAMES == {p.name for p in scenario.PARAMETERS if p.world}
     assert not WORLD_NAMES & {'start', 'goal', 'uav.max_speed', 'uav.max_acceleration'}
     assert {'threats.from_hills', 'threats.hill_radius_scale', 'frame_id'} <= WORLD_NAMES
+
+
+def test_a_canceled_last_goal_is_not_replanned_but_the_latched_path_still_checked(path):
+    unserved = ws.WorldState()
+    unserved.goal_requested(1, GOAL)
+    unserved.finished(1)
+    assert changed(unserved, FAR, ws.IF_BLOCKED).replan      # a goal with no path: re-planned
+    s = served(path)                  # an earlier goal's path is latched
+    s.goal_requested(2, GOAL)
+    s.canceled(2)
+    s.finished(2)
+    for mode in (ws.IF_BLOCKED, ws.ALWAYS):
+        assert not changed(s, FAR, mode).replan
+    decision = changed(s, blocking(path), ws.IF_BLOCKED)
+    assert decision.withdraw and not decision.replan
+    s.canceled(1)                     # an older request: not the last goal, no effect
+    s.goal_requested(3, GOAL)
+    s.canceled(2)
+    s.finished(3)
+    assert changed(s, FAR, ws.IF_BLOCKED).replan

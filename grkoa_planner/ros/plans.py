@@ -277,6 +277,8 @@ class Plans:
             values.setdefault('goals_dropped', node.dropped.total)
         node.health.finished(request.source, state, reason)
         self._status.publish(state, reason, request, code=code, **values)
+        if code == CANCELED:            # its sender does not want it any more: no re-plan
+            node.world_state.canceled(request.number)
         node.world_state.finished(request.number)
         if request.action is not None:
             request.action.finished(state, reason, code, values.get('seconds', 0.0))

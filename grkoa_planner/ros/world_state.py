@@ -143,6 +143,18 @@ class WorldState:
             if self._running is None:
                 self._state = LATCHED
 
+    def canceled(self, number: int) -> None:
+        """
+        Request ``number`` was cancelled by its sender: if it is the last goal, forget it.
+
+        A world change then re-plans nothing (a latched path, from an earlier goal, stays
+        and is still re-checked).
+        """
+        with self._lock:
+            if self._last == number:
+                self._goal = self._orientation = None
+                self._served = False
+
     def finished(self, number: int) -> None:
         """Request ``number`` ended, whatever its outcome."""
         with self._lock:
