@@ -304,9 +304,15 @@ class PlanPathServer:
         self._node.destroy_guard_condition(self._wake)
 
 
+_said_off = []       # the node logs the missing interface once, not at every configure
+
+
 def create(node, make_request, submit, refused) -> Optional[PlanPathServer]:
     """Return the ``~/plan_path`` server, or None (logged once at INFO) without the interface."""
     if PlanPath is None:
+        if _said_off:
+            return None
+        _said_off.append(True)
         node.get_logger().info(
             f'~/plan_path is off: grkoa_interfaces cannot be imported ({IMPORT_ERROR}); bash '
             'run.sh builds it into the venv, colcon build on a ROS install')
