@@ -25,8 +25,9 @@ interfaces (``_create_interfaces``, torn down by ``_destroy_interfaces`` at clea
 ``~/status`` (``status``), ``~/markers`` and ``/diagnostics`` (``world_topics``),
 ``planned_path``, ``~/trajectory``, ``~/cost`` and the two planning threads (``plans``),
 the pose subscriptions and ``~/get_plan`` (``inputs``), the ``~/plan_path`` action when
-grkoa_interfaces is built (``plan_action``). ``active`` lets goals and queries in. The checks and verdicts are ``requests``, the planning is ``planner.plan``, the
-messages are ``grkoa_msgs_py``.
+grkoa_interfaces is built (``plan_action``). ``active`` lets goals and queries in. The
+checks and verdicts are ``requests``, the planning is ``planner.plan``, the messages are
+``grkoa_msgs_py``.
 
 Threads. One SingleThreadedExecutor runs every callback: the pose subscriptions, the
 parameter and lifecycle services and ``~/get_plan``. Goals and queries are planned on two
