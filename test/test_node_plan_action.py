@@ -259,3 +259,35 @@ def test_without_the_interface_the_node_runs_and_says_so_once(ros_domain, tmp_pa
         lines = [line for line in proc.log().splitlines() if 'plan_path' in line]
         assert len(lines) == 1 and '[INFO]' in lines[0] and 'hidden by the test' in lines[0], \
             lines
+
+
+def test_a_managed_node_serves_goals_only_while_active(ros_domain):
+    # autostart:=false: the action comes with configure; inactive, a goal ends aborted with
+    # NOT_ACTIVE; a deactivation stops the running goal the same way.
+    if PlanPath is None:
+        pytest.fail(f'grkoa_interfaces is not built ({MISSING})')
+    ns = f'action{next(_NAMESPACES)}'
+    with NodeProcess(['-r', f'__ns:=/{ns}', '-p', 'autostart:=false',
+                      '-p', 'planner.seed:=3']) as proc, \
+            PlannerClient(ros_domain, namespace=ns, lifecycle=True) as client:
+        assert client.wait_for_lifecycle(60.0), proc.log()
+        assert client.change_state('configure') and client.wait_for_planner(60.0), proc.log()
+        action = Action(client)
+        try:
+            assert action.client.wait_for_server(timeout_sec=20.0), proc.log()
+            refused = action.result(action.send(GOAL), timeout=10.0)
+            assert refused.status == GoalStatus.STATUS_ABORTED
+            assert refused.result.error_code == 'NOT_ACTIVE'
+            assert 'inactive' in refused.result.message, refused.result.message
+            assert client.change_state('activate')
+            running = action.send(GOAL, iterations=SLOW)
+            assert running.accepted and _wait_feedback(action, running), proc.log()
+            assert client.change_state('deactivate')
+            stopped = action.result(running, timeout=10.0)
+            assert stopped.status == GoalStatus.STATUS_ABORTED
+            assert stopped.result.error_code == 'NOT_ACTIVE', stopped.result.message
+            assert client.change_state('activate')
+            done = action.result(action.send(GOAL, iterations=ITERATIONS))
+            assert done.status == GoalStatus.STATUS_SUCCEEDED, done.result.message
+        finally:
+            action.destroy()
