@@ -41,7 +41,7 @@ from typing import Callable, Optional, Tuple
 from grkoa_msgs_py.convert import FAILED, SUCCEEDED
 
 OK, WARN, ERROR = 0, 1, 2
-GOAL_SOURCES = frozenset({'goal_pose', 'replan'})
+GOAL_SOURCES = frozenset({'goal_pose', 'plan_path', 'replan'})
 
 
 class Health:

@@ -24,9 +24,10 @@ start of the next plan and what is latched in the world (``world_state``); then 
 interfaces (``_create_interfaces``, torn down by ``_destroy_interfaces`` at cleanup):
 ``~/status`` (``status``), ``~/markers`` and ``/diagnostics`` (``world_topics``),
 ``planned_path``, ``~/trajectory``, ``~/cost`` and the two planning threads (``plans``),
-the pose subscriptions and ``~/get_plan`` (``inputs``). ``active`` lets goals and queries
-in. The checks and verdicts are ``requests``, the planning is ``planner.plan``, the
-messages are ``grkoa_msgs_py``.
+the pose subscriptions and ``~/get_plan`` (``inputs``), the ``~/plan_path`` action when
+grkoa_interfaces is built (``plan_action``). ``active`` lets goals and queries in. The
+checks and verdicts are ``requests``, the planning is ``planner.plan``, the messages are
+``grkoa_msgs_py``.
 
 Threads. One SingleThreadedExecutor runs every callback: the pose subscriptions, the
 parameter and lifecycle services and ``~/get_plan``. Goals and queries are planned on two
@@ -60,7 +61,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode
 from rclpy.signals import SignalHandlerOptions
 
-from . import lifetime
+from . import lifetime, plan_action
 from .dropped import DroppedGoals
 from .health import Health
 from .inputs import Inputs
@@ -164,6 +165,10 @@ class PlannerNode(LifecycleNode):
         self._status = StatusTopic(self, self._world_topics, lambda: self._plans.stopping)
         self._plans = Plans(self, self._status, self._world_topics)
         self._inputs = Inputs(self, self._status, self._plans, self._world_topics)
+        # None without grkoa_interfaces (logged once at INFO): no ~/plan_path then.
+        self._plan_path = plan_action.create(
+            self, self._inputs.plan_path_request, self._inputs.submit_goal,
+            lambda exc, goal: self._inputs.reject('plan_path', exc, goal.goal))
         self._world_topics.world_changed(self.settings.scenario, self.start)
         self._has_interfaces = True
 
@@ -172,6 +177,8 @@ class PlannerNode(LifecycleNode):
         if not self._has_interfaces:
             return
         self._has_interfaces = False
+        if self._plan_path is not None:
+            self._plan_path.destroy()
         self._inputs.destroy()
         self._plans.destroy()
         self._status.destroy()
@@ -396,6 +403,8 @@ class PlannerNode(LifecycleNode):
         set_ups = self._params.request_stop()
         if self._has_interfaces:
             self._stop_threads()
+            if self._plan_path is not None:
+                self._plan_path.shutdown()   # goals not ended: aborted, SHUTTING_DOWN
         self._params.join(WORKER_JOIN_SECONDS)
         self._params.abandon(set_ups)              # refused: the node is shutting down
         if self._params.is_alive():
