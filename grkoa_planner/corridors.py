@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-An informed start: several distinct free-space corridors from a coarse graph search.
+An informed start: topologically distinct free-space corridors from a coarse graph search.
 
 A lattice of ``cells`` x ``cells`` columns (over the box's x-y extent) and ``layers``
 altitudes covers the box. A node is free when it is at least clearance + margin above the
@@ -21,26 +21,40 @@ terrain (the terrain's ``lattice_heights``: for a grid the highest ground of the
 tile), under the ceiling if there is one, and farther than R_k + D + threat_margin from
 every threat axis; an edge of the 26-neighbour lattice is kept when both its ends and its
 midpoint are free. Its weight is its length times one plus the threat band (ends and
-midpoint), as in the path cost.
+midpoint), as in the path cost. The layers are absolute altitudes, or heights above the
+ground (``follow_terrain``), or both lattices searched side by side (``'both'``).
+
 Dijkstra's algorithm runs twice (scipy.sparse.csgraph), from the start's and the goal's
 lattice nodes; every node v then has the length ``d_s(v) + d_g(v)`` of the shortest path
-through it. Corridors are picked greedily by that length (the first is the shortest path):
-a node becomes the via point of a new corridor when it is farther than ``separation`` from
-every corridor already picked, and its path at most ``stretch`` times the shortest. So the
-corridors pass on different sides of hills and threats, or over rather than around.
+through it, start -> v -> goal along the two shortest-path trees. The candidates are these
+via paths, shortest first, up to ``stretch`` times the shortest: first the nodes on a
+*plateau* (the edge from v towards the goal is in both trees, so the via path does not
+kink at v: the classic choice-routing test), then the others; a via path that runs to v
+and back along the same nodes is dropped, and every node near a path already looked at is
+skipped. A candidate becomes a new corridor unless it can be *deformed* into one already
+kept (Zhou et al. 2020, Fast-Planner's topological paths: both paths resampled at equal
+fractions of their length, the straight segment between each pair of points free of the
+terrain, the threats and the ceiling); so the corridors pass on different sides of hills
+and threats, or over rather than around a ridge, and not twice through the same gap.
 
-Each corridor is turned into the spline's n waypoints by least squares: the control
-points whose sampled spline is closest to the corridor resampled evenly by arc length.
+Each corridor is turned into the spline's n waypoints by least squares with the
+corridor's bends tied to the waypoints (``corridor_waypoints``): the spline's parameter is
+mapped onto the corridor so that each bend falls on a waypoint's Greville abscissa, where
+that control point pulls hardest, and the rest of the waypoints are spread along the legs.
 """
 
 from dataclasses import dataclass
-from typing import List, Tuple
+import heapq
+from typing import List, NamedTuple, Optional, Tuple
 
 import numpy as np
+from scipy.ndimage import maximum_filter
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .cost import PathCost
+from .geometry import _segment_distance
+from .trajectory import clamped_knots
 
 
 @dataclass(frozen=True)
@@ -49,6 +63,7 @@ class Corridor:
 
     points: np.ndarray     # (p, 3) start, lattice nodes, goal
     length: float
+    fill: bool = False     # not a class of its own: one more of a class already picked
 
 
 def _offsets():
@@ -63,21 +78,235 @@ def _offsets():
 
 
 OFFSETS = _offsets()
+# The deformation test's step, in half lattice cells.
+STEP = 2.0
+# Fewer distinct classes than wanted: fill up with corridors of the same classes that are
+# this far (a fraction of the start-goal distance) from every corridor picked.
+FILL = True
+FILL_SEPARATION = 0.12
+# The corridors picked are pulled taut (_FreeSpace.shortcut) before they are fitted; if
+# that takes one into another class, it is pulled SHORTCUT_WINDOW vertices at a time.
+SHORTCUT_WINDOW = 6
+# Via paths looked at (built and tested) at most, per lattice.
+EXAMINE = 12
+# Lattice nodes within this many steps (each axis) of a path looked at are not via nodes.
+COVER = 2
+
+
+class Lattice(NamedTuple):
+    """The corridor graph: CSR weights, node coordinates (start, goal last), its shape."""
+
+    graph: object
+    coords: np.ndarray      # (nodes + 2, 3)
+    shape: Tuple[int, int, int]
+    cell: float             # the larger horizontal step
 
 
 def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int = 14,
-                   margin: float = 1.0, threat_margin: float = 0.3, separation: float = 0.12,
-                   stretch: float = 1.6, follow_terrain: bool = False) -> List[Corridor]:
+                   margin: float = 1.0, threat_margin: float = 0.3, stretch: float = 1.6,
+                   follow_terrain=False, examine: int = EXAMINE,
+                   shortcut: bool = True) -> List[Corridor]:
     """
-    Up to ``count`` distinct corridors from cost.start to cost.goal; [] if boxed in.
+    Up to ``count`` topologically distinct corridors from cost.start to cost.goal; [] if none.
 
-    ``separation`` is a fraction of the start-goal distance; ``stretch`` bounds a
-    corridor's length against the shortest one. With ``follow_terrain`` the layers are
-    heights above the ground instead of absolute altitudes: layer k of a column is at
-    ``g + (top - g) (k / (layers - 1))^2``, g the column's ground + clearance + margin, so
-    the lowest layer follows the terrain through passes and valleys and the layers are
-    densest near the ground.
+    ``stretch`` bounds a corridor's lattice length against the shortest one. With
+    ``follow_terrain`` True the layers are heights above the ground instead of absolute
+    altitudes: layer k of a column is at ``g + (top - g) (k / (layers - 1))^2``, g the
+    column's ground + clearance + margin, so the lowest layer follows the terrain through
+    passes and valleys and the layers are densest near the ground; ``'both'`` searches both
+    lattices and pools their candidates (the shortest of each class is kept). ``examine``
+    bounds the via paths built and tested per lattice.
     """
+    modes = (False, True) if follow_terrain == 'both' else (bool(follow_terrain),)
+    lattices = [_lattice(cost, cells, layers, margin, threat_margin, mode) for mode in modes]
+    lo, hi = cost.scenario.bounds_min, cost.scenario.bounds_max
+    free = _FreeSpace(cost.scenario, (hi[2] - lo[2]) / max(int(layers) - 1, 1))
+    step = min(lat.cell for lat in lattices) / 2.0 * STEP
+    # Candidates of every lattice, shortest first (heapq.merge of the lazy streams).
+    streams = [((group, length, i, path, lat)
+                for group, length, path in _candidates(lat, stretch, examine))
+               for i, lat in enumerate(lattices)]
+    picked: List[Corridor] = []
+    spare: List[Corridor] = []
+    for _, length, _, path, lat in heapq.merge(*streams, key=lambda t: t[:3]):
+        if len(picked) >= count:
+            break
+        c = Corridor(points=lat.coords[path], length=float(length))
+        if any(free.deformable(c.points, p.points, step) for p in picked):
+            spare.append(c)
+        else:
+            picked.append(c)
+    # Fewer classes than count: the rest from the same class, far enough from the others.
+    sep = FILL_SEPARATION * float(np.linalg.norm(cost.goal - cost.start))
+    for c in sorted(spare, key=lambda c: c.length) if FILL else ():
+        if len(picked) >= count:
+            break
+        if all(_apart(c.points, p.points, step) > sep for p in picked):
+            picked.append(Corridor(points=c.points, length=c.length, fill=True))
+    if not shortcut:
+        return picked
+    room = _FreeSpace(cost.scenario, -margin, threat_margin, margin)
+    taut: List[Corridor] = []
+    for c in picked:
+        P = room.shortcut(c.points, step)
+        if not free.deformable(P, c.points, step):      # pulled into another class: again,
+            P = room.shortcut(c.points, step, window=SHORTCUT_WINDOW)    # a little at a time
+            if not free.deformable(P, c.points, step):
+                P = c.points
+        if not any(_apart(P, t.points, step) < step for t in taut):   # pulled into one
+            taut.append(Corridor(points=P, length=_length(P), fill=c.fill))
+    return taut
+
+
+def _apart(P, Q, step) -> float:
+    """Return the largest distance between points of P and Q at equal length fractions."""
+    k = _pairs(P, Q, step)
+    return float(np.linalg.norm(_resample(P, k) - _resample(Q, k), axis=1).max())
+
+
+def _pairs(P, Q, step) -> int:
+    """Return the points at equal fractions for comparing P and Q: a multiple of 16."""
+    k = int(np.ceil(max(_length(P), _length(Q)) / step)) + 1
+    return -(-k // 16) * 16
+
+
+def _candidates(lat: Lattice, stretch: float, examine: int):
+    """Yield the lattice's via paths worth testing: (group, length, node path), in order."""
+    graph, coords = lat.graph, lat.coords
+    n_nodes = coords.shape[0] - 2
+    S, G = n_nodes, n_nodes + 1
+    dist, pred = dijkstra(graph, directed=True, indices=[S, G], return_predecessors=True)
+    total = dist[0] + dist[1]
+    best = total[G]
+    if not np.isfinite(best):
+        return
+    yield 0, float(best), _chain(pred[0], S, G)
+    within = np.flatnonzero(total[:n_nodes] <= stretch * best)
+    nxt = pred[1][within]                    # each node's next node towards the goal
+    ok = nxt >= 0
+    plateau = np.zeros(within.size, dtype=bool)
+    plateau[ok] = pred[0][nxt[ok]] == within[ok]
+    # Plateau nodes (their via paths run straight through them), then the rest; each group
+    # by length, and the group first in the key that orders the streams of two lattices.
+    covered = np.zeros(lat.shape, dtype=bool)
+    _cover(covered, _chain(pred[0], S, G), n_nodes)
+    built = 0
+    for group, g in enumerate((within[plateau], within[~plateau])):
+        g = g[np.argsort(total[g], kind='stable')]
+        while built < examine:
+            g = g[~covered.ravel()[g]]
+            if not g.size:
+                break
+            v = int(g[0])
+            built += 1
+            a = _chain(pred[0], S, v)
+            b = _chain(pred[1], G, v)
+            _cover(covered, a + b, n_nodes)
+            if not set(a[:-1]) & set(b[:-1]):   # not out to v and back the same way
+                yield group, float(total[v]), a + b[::-1][1:]
+
+
+def _cover(covered, path, n_nodes):
+    """Mark the lattice nodes within COVER steps (each axis) of a path's nodes."""
+    p = np.asarray([v for v in path if v < n_nodes], dtype=np.intp)
+    if not p.size:
+        return
+    mark = np.zeros(covered.shape, dtype=bool)
+    mark.ravel()[p] = True
+    covered |= maximum_filter(mark, size=2 * COVER + 1, mode='constant')
+
+
+class _FreeSpace:
+    """
+    The deformation test's world: the threats (R + D), the terrain, the ceiling.
+
+    Above a height field without threats every path deforms into every other (lift it),
+    so the terrain counts as an obstacle only where a segment runs deeper than ``depth``
+    under terrain + clearance: two ways up the same slope are one corridor, while over a
+    hill and around it, or two passes of a ridge, are two. ``depth`` is one layer of the
+    lattice.
+    """
+
+    def __init__(self, scenario, depth: float, threat_margin: float = 0.0,
+                 ceiling_margin: float = 0.0):
+        self.s = scenario
+        self.depth = float(depth)
+        self.ceiling = (scenario.max_height_agl - ceiling_margin
+                        if scenario.max_height_agl > 0 else None)
+        self.C = np.stack([scenario.effective_threats_x,
+                           scenario.effective_threats_y])[:, :, None]             # (2, K, 1)
+        self.reach = scenario.effective_threats_radius + scenario.uav_diameter + threat_margin
+        self.cache = {}             # resampled polylines: one is compared with several
+        self.heights = scenario.terrain.height_function()
+
+    def deformable(self, P: np.ndarray, Q: np.ndarray, step: float) -> bool:
+        """
+        Tell whether polyline P deforms into Q: the segments between points at equal
+        fractions of their lengths are all free (uniform visibility deformation).
+        """
+        k = _pairs(P, Q, step)
+        return bool(self.free(_resample(P, k, self.cache), _resample(Q, k, self.cache),
+                              step).all())
+
+    def free(self, A: np.ndarray, B: np.ndarray, step: float) -> np.ndarray:
+        """Tell which segments A_i B_i (k, 3) are free, each sampled every ``step``: (k,)."""
+        ok = np.ones(len(A), dtype=bool)
+        D = B - A
+        if self.C.size:
+            d = _segment_distance(A[:, :2].T[:, None], D[:, :2].T[:, None], self.C)  # (K, k)
+            ok &= np.all(d > self.reach[:, None], axis=0)
+        m = np.maximum(np.ceil(np.sqrt((D * D).sum(axis=1)) / step).astype(np.intp), 1)
+        owner = np.repeat(np.arange(len(A)), m + 1)                     # m pieces: m + 1
+        frac = np.arange(owner.size) - np.repeat(np.cumsum(m + 1) - (m + 1), m + 1)
+        frac = frac / np.repeat(m, m + 1)
+        X = (A[owner] + D[owner] * frac[:, None]).T                      # (3, T)
+        z = self.heights(np.ascontiguousarray(X[:2]))
+        bad = X[2] < z + (self.s.clearance - self.depth)
+        if self.ceiling is not None:
+            bad |= X[2] > z + self.ceiling
+        ok &= np.bincount(owner, weights=bad, minlength=len(A)) == 0
+        return ok
+
+    def shortcut(self, P: np.ndarray, step: float, window: int = 0) -> np.ndarray:
+        """
+        Pull polyline P taut: from each kept vertex straight to the farthest free one.
+
+        The lattice's staircase goes, and the vertices left are the corridor's real bends
+        (around a hill, a threat, through a pass). A step of P itself always counts as
+        free (the lattice checked it, with its margins). ``window`` > 0 looks at most that
+        many vertices ahead.
+        """
+        keep = [0]
+        i, last = 0, len(P) - 1
+        while i < last:
+            js = np.arange(min(last, i + window) if window else last, i + 1, -1)  # far first
+            ok = self.free(np.broadcast_to(P[i], (js.size, 3)), P[js], step) \
+                if js.size else np.zeros(0, dtype=bool)
+            i = int(js[np.argmax(ok)]) if ok.any() else i + 1
+            keep.append(i)
+        return P[keep]
+
+
+def _length(P) -> float:
+    return float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+
+
+def _resample(P: np.ndarray, k: int, cache=None) -> np.ndarray:
+    """Return k points of polyline P (p, 3) at equal fractions of its length."""
+    key = (id(P), k)
+    if cache is not None and key in cache and cache[key][0] is P:
+        return cache[key][1]
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+    u = np.linspace(0.0, s[-1], k)
+    out = np.stack([np.interp(u, s, P[:, j]) for j in range(3)], axis=1)
+    if cache is not None:
+        cache[key] = (P, out)       # P held too, so that its id is not reused meanwhile
+    return out
+
+
+def _lattice(cost: PathCost, cells: int, layers: int, margin: float, threat_margin: float,
+             follow_terrain: bool) -> Lattice:
+    """Build the corridor graph of one lattice (absolute or terrain-following layers)."""
     s = cost.scenario
     lo, hi = s.bounds_min, s.bounds_max
     nx = ny = int(cells)
@@ -179,30 +408,10 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
     r = np.concatenate(rows)
     c = np.concatenate(cols)
     w = np.concatenate(wts)
-    graph = coo_matrix((w, (r, c)), shape=(n_nodes + 2, n_nodes + 2)).tocsr()
-    dist, pred = dijkstra(graph, directed=False, indices=[S, G], return_predecessors=True)
-    total = dist[0] + dist[1]
-    best = total[G]
-    if not np.isfinite(best):
-        return []
-    allc = np.vstack([coords, start, goal])
-    sep = separation * float(np.linalg.norm(goal - start))
-    order = np.argsort(total[:n_nodes], kind='stable')
-    order = order[total[order] <= stretch * best]
-    picked: List[Tuple[np.ndarray, float]] = []
-    taken = np.zeros((0, 3))
-    for v in np.concatenate([[G], order]):
-        if len(picked) >= count:
-            break
-        if taken.size and np.min(np.linalg.norm(taken - allc[v], axis=1)) <= sep:
-            continue
-        path = _chain(pred[0], S, v)
-        if v != G:
-            path = path + _chain(pred[1], G, v)[::-1][1:]
-        pts = allc[path]
-        picked.append((pts, float(total[v])))
-        taken = np.vstack([taken, _densify(pts, sep / 2)])
-    return [Corridor(points=p, length=L) for p, L in picked]
+    graph = coo_matrix((np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+                       shape=(n_nodes + 2, n_nodes + 2)).tocsr()     # both directions
+    return Lattice(graph=graph, coords=np.vstack([coords, start, goal]), shape=(nx, ny, nz),
+                   cell=float(max(step[0], step[1])))
 
 
 def _near(coords, p, step, k, reach_z):
@@ -220,27 +429,97 @@ def _chain(pred, src, v) -> list:
     return out[::-1]
 
 
-def _densify(P, step):
-    """Points along polyline P at most ``step`` apart (its vertices included)."""
-    out = [P[:1]]
-    for a, b in zip(P[:-1], P[1:]):
-        k = max(int(np.ceil(np.linalg.norm(b - a) / max(step, 1e-9))), 1)
-        out.append(a + (b - a) * (np.arange(1, k + 1) / k)[:, None])
-    return np.vstack(out)
+def corridor_waypoints(cost: PathCost, corridor: Corridor, bends: bool = True) -> np.ndarray:
+    """
+    Return the waypoints (3n,) whose spline is closest (least squares) to the corridor.
 
-
-def corridor_waypoints(cost: PathCost, corridor: Corridor) -> np.ndarray:
-    """Return the waypoints (3n,) whose spline is closest (least squares) to the corridor."""
+    The spline's M samples are matched to points of the corridor: with ``bends`` (the
+    default) through the piecewise-linear map of ``bend_anchors``, which puts each bend of
+    the corridor at the parameter where one waypoint pulls hardest, so that the spline
+    turns where the corridor does (a narrow diagonal gap stays within its reach); without,
+    evenly by arc length.
+    """
     traj = cost.trajectory
     P = corridor.points
     seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    u = np.linspace(0.0, s[-1], traj.samples)
-    Qc = np.stack([np.interp(u, s, P[:, j]) for j in range(3)], axis=1)   # (M, 3)
+    u = np.linspace(0.0, 1.0, traj.samples)
+    if bends:
+        knots_u, knots_s = bend_anchors(P, traj.n, _cell(cost))
+        su = np.interp(u, knots_u, knots_s)
+    else:
+        su = u * s[-1]
+    Qc = np.stack([np.interp(su, s, P[:, j]) for j in range(3)], axis=1)   # (M, 3)
     Bi = traj.B[:, 1:-1]
     off = np.outer(traj.B[:, 0], cost.start) + np.outer(traj.B[:, -1], cost.goal)
     W, *_ = np.linalg.lstsq(Bi, Qc - off, rcond=None)
     return np.minimum(np.maximum(W.ravel(), cost.lb), cost.ub)
+
+
+def greville(n_waypoints: int) -> np.ndarray:
+    """Return the Greville abscissae (n + 2,) of the spline's control points in u."""
+    n_ctrl = int(n_waypoints) + 2
+    k = min(3, n_ctrl - 1)
+    t = clamped_knots(n_ctrl, k)
+    return np.array([t[j + 1:j + k + 1].mean() for j in range(n_ctrl)])
+
+
+def bend_anchors(P: np.ndarray, n: int, tol: float):
+    """
+    Map the spline's parameter u onto the corridor's arc length s: knots (u, s), (n + 2,).
+
+    The corridor's bends (``corridor_bends``; the sharpest n if there are more) are tied to
+    waypoints, each bend to the waypoint whose Greville abscissa is nearest to the bend's
+    share of the length, in order; between two tied points the map is linear, so that the
+    waypoints that are not tied are spread along the legs in proportion, and with no bend
+    the map is s = u L (even by arc length).
+    """
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+    L = float(s[-1])
+    xi = greville(n)
+    idx, turn = corridor_bends(P, tol)
+    if len(idx) > n:                                   # keep the n sharpest, in order
+        idx = np.sort(idx[np.argsort(-turn, kind='stable')[:n]])
+    tied_u, tied_s = [0.0], [0.0]
+    j = 0                                              # last waypoint index used
+    m = len(idx)
+    for i, v in enumerate(idx):
+        share = s[v] / L if L > 0 else 0.0
+        lo, hi = j + 1, n - (m - 1 - i)                # leave room for the bends after it
+        cand = np.arange(lo, hi + 1)
+        j = int(cand[np.argmin(np.abs(xi[cand] - share))])
+        tied_u.append(float(xi[j]))
+        tied_s.append(float(s[v]))
+    tied_u.append(1.0)
+    tied_s.append(L)
+    return np.array(tied_u), np.array(tied_s)
+
+
+def corridor_bends(P: np.ndarray, tol: float):
+    """
+    Return the corridor's bends: vertex indices of P (b,) and their turns in degrees (b,).
+
+    P is simplified (Ramer-Douglas-Peucker at ``tol``, about one lattice cell, so that the
+    lattice's staircase does not count); a kept vertex is a bend where the direction
+    turns by more than TURN_DEGREES.
+    """
+    keep = _simplify(P, tol)
+    V = np.diff(P[keep], axis=0)
+    good = np.linalg.norm(V, axis=1) > 0
+    keep = np.concatenate([keep[:-1][good], keep[-1:]])
+    V = V[good]
+    if len(V) < 2:
+        return np.zeros(0, dtype=np.intp), np.zeros(0)
+    U = V / np.linalg.norm(V, axis=1)[:, None]
+    turn = np.degrees(np.arccos(np.clip((U[:-1] * U[1:]).sum(axis=1), -1.0, 1.0)))
+    bend = turn > TURN_DEGREES
+    return keep[1:-1][bend], turn[bend]
+
+
+def _cell(cost: PathCost) -> float:
+    """Return one lattice cell of the default lattice: the bends' tolerance."""
+    lo, hi = cost.scenario.bounds_min, cost.scenario.bounds_max
+    return float(np.max((hi - lo)[:2])) / 27.0
 
 
 # planner.waypoints: 0 picks n = clip(2 + turns, AUTO_MIN, AUTO_MAX) (route_waypoints).
@@ -254,24 +533,14 @@ def route_waypoints(cost: PathCost) -> int:
 
     The shortest corridor of the lattice search is simplified (Ramer-Douglas-Peucker, one
     lattice cell of tolerance, so that the lattice's staircase is not counted), and each
-    vertex where its direction turns by more than TURN_DEGREES counts once; a spline needs
-    about one waypoint per turn plus one at each end to follow it. Clipped to
-    [AUTO_MIN, AUTO_MAX]; AUTO_MIN when no corridor is found.
+    vertex where its direction turns by more than TURN_DEGREES counts once
+    (``corridor_bends``); a spline needs about one waypoint per turn plus one at each end
+    to follow it. Clipped to [AUTO_MIN, AUTO_MAX]; AUTO_MIN when no corridor is found.
     """
-    corridors = find_corridors(cost, count=1)
+    corridors = find_corridors(cost, count=1, examine=0)
     if not corridors:
         return AUTO_MIN
-    P = corridors[0].points
-    lo, hi = cost.scenario.bounds_min, cost.scenario.bounds_max
-    tol = float(np.max((hi - lo)[:2])) / 27.0                    # one lattice cell
-    keep = _simplify(P, tol)
-    V = np.diff(P[keep], axis=0)
-    V = V[np.linalg.norm(V, axis=1) > 0]
-    if len(V) < 2:
-        return AUTO_MIN
-    U = V / np.linalg.norm(V, axis=1)[:, None]
-    cos = np.clip((U[:-1] * U[1:]).sum(axis=1), -1.0, 1.0)
-    turns = int(np.sum(np.degrees(np.arccos(cos)) > TURN_DEGREES))
+    turns = len(corridor_bends(corridors[0].points, _cell(cost))[0])
     return int(np.clip(2 + turns, AUTO_MIN, AUTO_MAX))
 
 

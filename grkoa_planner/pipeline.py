@@ -61,6 +61,8 @@ FINAL_ITERATIONS = 40
 SCREEN_OPTIONS = {'samples': 40, 'dense': 2}
 # The lattice of the corridor search (corridors.find_corridors).
 CORRIDOR_OPTIONS = {'cells': 28, 'layers': 14}
+# Corridor waypoints tied to the corridor's bends (corridors.corridor_waypoints).
+BENDS = True
 # The penalty of the refinement's objective (refine.SmoothObjective).
 PENALTY = {'mu': 10.0, 'power': 2}
 
@@ -120,12 +122,24 @@ def corridor_seeds(cost: PathCost, population: int, seed: int):
     rng = np.random.default_rng([int(seed), 0x5EED])   # its own stream: the optimiser's
     span = cost.ub - cost.lb                            # draws stay those of the seed
     n_seed = max(1, int(population * SEED_SHARE))
-    base = [corridor_waypoints(cost, c) for c in corridors]
+    base = [_seed_waypoints(cost, c) for c in corridors]
     rows = []
     for copy in range(COPIES):
         for w in base:
             rows.append(w if copy == 0 else w + rng.normal(0.0, JITTER, w.size) * span)
     return np.clip(np.array(rows[:n_seed]), cost.lb, cost.ub), len(corridors)
+
+
+def _seed_waypoints(cost: PathCost, corridor):
+    """Return the corridor's waypoints: of its two fits (even, at its bends) the cheaper."""
+    if BENDS == 'only':
+        return corridor_waypoints(cost, corridor, bends=True)
+    even = corridor_waypoints(cost, corridor, bends=False)
+    if not BENDS:
+        return even
+    bend = corridor_waypoints(cost, corridor, bends=True)
+    f = cost(np.stack([even, bend]))
+    return bend if f[1] < f[0] else even
 
 
 def verdict(cost: PathCost, x):

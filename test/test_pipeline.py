@@ -203,7 +203,7 @@ def test_boxed_in_start_falls_back_to_random_seeding():
 def test_corridors_are_distinct_and_turn_into_waypoints():
     cost = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, 5, 100)
     cs = find_corridors(cost)
-    assert len(cs) >= 3
+    assert len(cs) >= 3 and not cs[0].fill
     W = [corridor_waypoints(cost, c).reshape(5, 3) for c in cs]
     for i in range(len(W)):
         for j in range(i):
@@ -265,8 +265,8 @@ def test_terrain_following_layers_find_shorter_corridors_above_the_ground(forest
     """Layers as heights above ground resolve the pass and the low ways the z slices miss."""
     sc = Scenario.from_yaml(os.path.join(ROOT, forest))
     cost = PathCost(sc, sc.start, sc.goal, 5, 100)
-    flat = find_corridors(cost)
-    follow = find_corridors(cost, follow_terrain=True)
+    flat = find_corridors(cost, shortcut=False)       # the lattices' own paths
+    follow = find_corridors(cost, follow_terrain=True, shortcut=False)
     assert follow and follow[0].length < 0.99 * flat[0].length
     for c in follow:
         P = c.points
@@ -274,3 +274,102 @@ def test_terrain_following_layers_find_shorter_corridors_above_the_ground(forest
         d = np.hypot(P[:, None, 0] - sc.effective_threats_x,
                      P[:, None, 1] - sc.effective_threats_y)
         assert np.all(d > sc.effective_threats_radius + sc.uav_diameter)
+
+
+def _flat_world(**threats):
+    """Return a 100 x 100 x 60 box over flat ground, start and goal low on either side."""
+    return Scenario.from_dict({
+        'bounds.min': [0.0, 0.0, 0.0], 'bounds.max': [100.0, 100.0, 60.0],
+        'terrain.hills.x': [50.0], 'terrain.hills.y': [50.0], 'terrain.hills.height': [0.0],
+        'terrain.hills.spread_x': [10.0], 'terrain.hills.spread_y': [10.0],
+        'uav.diameter': 1.0, 'uav.safety_margin': 5.0, 'uav.clearance': 2.0,
+        'start': [10.0, 50.0, 10.0], 'goal': [90.0, 50.0, 10.0], **threats})
+
+
+def _classes(scenario, corridors):
+    """Tell for each pair of corridors whether one deforms into the other."""
+    from grkoa_planner.corridors import _FreeSpace
+    free = _FreeSpace(scenario, 1.0)
+    return {(i, j): free.deformable(a.points, b.points, 2.0)
+            for i, a in enumerate(corridors) for j, b in enumerate(corridors) if i < j}
+
+
+def test_paths_either_side_of_a_threat_do_not_deform_into_each_other():
+    """The deformation test (equal fractions, straight segments): sides of a cylinder."""
+    from grkoa_planner.corridors import _FreeSpace
+    sc = _flat_world(**{'threats.x': [50.0], 'threats.y': [50.0], 'threats.radius': [8.0]})
+    free = _FreeSpace(sc, 1.0)
+    left = np.array([[10.0, 50.0, 10.0], [50.0, 65.0, 10.0], [90.0, 50.0, 10.0]])
+    left2 = np.array([[10.0, 50.0, 10.0], [50.0, 75.0, 12.0], [90.0, 50.0, 10.0]])
+    right = left * [1.0, -1.0, 1.0] + [0.0, 100.0, 0.0]
+    assert free.deformable(left, left2, 1.0)
+    assert not free.deformable(left, right, 1.0)
+    # Over a ridge and around its end are two; two ways up the same slope are one.
+    ys = np.arange(20.0, 81.0, 5.0)
+    ridge = _flat_world().replace(hills_x=np.full(ys.size, 50.0), hills_y=ys,
+                                  hills_height=np.full(ys.size, 20.0),
+                                  hills_spread_x=np.full(ys.size, 6.0),
+                                  hills_spread_y=np.full(ys.size, 6.0))
+    free = _FreeSpace(ridge, 5.0)
+    over = np.array([[10.0, 50.0, 10.0], [50.0, 50.0, 55.0], [90.0, 50.0, 10.0]])
+    over2 = np.array([[10.0, 50.0, 10.0], [50.0, 47.0, 57.0], [90.0, 50.0, 10.0]])
+    around = np.array([[10.0, 50.0, 10.0], [50.0, 95.0, 10.0], [90.0, 50.0, 10.0]])
+    assert free.deformable(over, over2, 1.0)
+    assert not free.deformable(over, around, 1.0)
+
+
+def test_corridors_take_every_gap_of_a_threat_wall():
+    """A wall of threats with two gaps: a corridor through each, and one per class."""
+    ys = [y for y in np.arange(4.0, 100.0, 8.0) if not 28 < y < 40 and not 60 < y < 72]
+    sc = _flat_world(**{'threats.x': [50.0] * len(ys), 'threats.y': ys,
+                        'threats.radius': [4.0] * len(ys)})
+    cost = PathCost(sc, sc.start, sc.goal, 5, 100)
+    cs = find_corridors(cost)
+    crossing = []
+    for c in cs:
+        P = c.points
+        k = np.flatnonzero(np.diff(np.sign(P[:, 0] - 50.0)))[0]
+        t = (50.0 - P[k, 0]) / (P[k + 1, 0] - P[k, 0])
+        crossing.append(P[k, 1] + t * (P[k + 1, 1] - P[k, 1]))
+    assert any(28 < y < 40 for y in crossing) and any(60 < y < 72 for y in crossing)
+    distinct = [c for c in cs if not c.fill]
+    assert len(distinct) >= 2
+    assert not any(_classes(sc, distinct).values())
+    for c in cs:                               # pulled taut, still clear of every threat
+        check = check_path(sc, np.vstack([np.linspace(a, b, 20) for a, b in
+                                          zip(c.points[:-1], c.points[1:])]))
+        assert not check.threat_hits
+
+
+def test_taut_corridors_keep_their_class_and_are_shorter():
+    sc = Scenario.from_yaml(os.path.join(ROOT, 'benchmarks', 'forests', 'narrow_gap.yaml'))
+    cost = PathCost(sc, sc.start, sc.goal, 5, 100)
+    from grkoa_planner.corridors import _FreeSpace
+    free = _FreeSpace(sc, (sc.bounds_max[2] - sc.bounds_min[2]) / 13.0)
+    raw = find_corridors(cost, shortcut=False)
+    taut = find_corridors(cost)
+    assert len(taut) >= 2
+    for t in taut:      # each taut corridor is one of the lattice's, pulled straight
+        assert any(free.deformable(t.points, r.points, 3.6) and t.length <= r.length + 1e-9
+                   for r in raw)
+    # The way through the gap and the way around the wall both survive the pulling.
+    assert min(t.length for t in taut) < 120.0 < max(t.length for t in taut)
+
+
+def test_waypoints_placed_at_the_bends_follow_a_sharp_turn_closer():
+    """An L-shaped corridor: the fit tied to its bend passes nearer the corner."""
+    from grkoa_planner.corridors import bend_anchors, Corridor, greville
+    sc = _flat_world()
+    cost = PathCost(sc, (10.0, 10.0, 10.0), (90.0, 90.0, 10.0), 5, 100)
+    corner = np.array([80.0, 15.0, 10.0])
+    P = np.array([[10.0, 10.0, 10.0], [45.0, 12.5, 10.0], corner, [85.0, 50.0, 10.0],
+                  [90.0, 90.0, 10.0]])
+    c = Corridor(points=P, length=float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()))
+    u, s = bend_anchors(P, 5, 3.7)
+    assert u[0] == 0.0 and u[-1] == 1.0 and np.all(np.diff(u) > 0) and np.all(np.diff(s) > 0)
+    assert set(u[1:-1]) <= set(greville(5)[1:-1])
+    near = {}
+    for bends in (False, True):
+        w = corridor_waypoints(cost, c, bends=bends)
+        near[bends] = np.linalg.norm(cost.path(w) - corner, axis=1).min()
+    assert near[True] < near[False]

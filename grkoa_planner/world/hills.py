@@ -290,7 +290,7 @@ class HillTerrain(Terrain):
         """
         if self._map is None:
             self._map = self._build_map()
-        levels, (ox, oy, cx, cy) = self._map
+        flat, offset, width, rows, (ox, oy, cx, cy) = self._map
         j = []
         for a, (o, c) in enumerate(((ox, cx), (oy, cy))):
             lo = np.minimum(A[a], A[a] + D[a])
@@ -299,18 +299,13 @@ class HillTerrain(Terrain):
                       np.clip(np.floor((hi - o) / c), 0, MAP_CELLS - 1).astype(np.intp)))
         (x0, x1), (y0, y1) = j
         span = np.maximum(x1 - x0, y1 - y0)
-        level = np.zeros(span.shape, dtype=np.intp)
-        while np.any((1 << level) < span):
-            level += (1 << level) < span
-        out = np.empty(span.shape)
-        for k in np.unique(level):
-            m = level == k
-            L = levels[k]
-            a0, a1 = x0[m] >> k, np.minimum(x1[m] >> k, L.shape[1] - 1)
-            b0, b1 = y0[m] >> k, np.minimum(y1[m] >> k, L.shape[0] - 1)
-            out[m] = np.maximum(np.maximum(L[b0, a0], L[b0, a1]),
-                                np.maximum(L[b1, a0], L[b1, a1]))
-        return out
+        # The level: the least k with 2^k >= span (0 for span 0 or 1), all levels at once.
+        k = np.frexp(np.maximum(span, 1) - 1)[1].astype(np.intp)
+        w, base = width[k], offset[k]
+        a0, a1 = x0 >> k, np.minimum(x1 >> k, w - 1)
+        b0, b1 = (y0 >> k) * w + base, np.minimum(y1 >> k, rows[k] - 1) * w + base
+        return np.maximum(np.maximum(flat[b0 + a0], flat[b0 + a1]),
+                          np.maximum(flat[b1 + a0], flat[b1 + a1]))
 
     def _build_map(self):
         lo, hi = self.bounds_min, self.bounds_max
@@ -335,7 +330,12 @@ class HillTerrain(Terrain):
             cell = np.maximum(np.maximum(cell[0::2, 0::2], cell[0::2, 1::2]),
                               np.maximum(cell[1::2, 0::2], cell[1::2, 1::2]))
             levels.append(cell)
-        return levels, (lo[0], lo[1], cx, cy)
+        # One flat array of every level, row-major, with each level's offset and shape.
+        offset = np.cumsum([0] + [L.size for L in levels[:-1]]).astype(np.intp)
+        width = np.array([L.shape[1] for L in levels], dtype=np.intp)
+        rows = np.array([L.shape[0] for L in levels], dtype=np.intp)
+        flat = np.concatenate([L.ravel() for L in levels])
+        return flat, offset, width, rows, (lo[0], lo[1], cx, cy)
 
     # ---- the verdict --------------------------------------------------------------------
     def segment_extremes(self, A, B, floor, ceiling=0.0, report=True) -> SegmentExtremes:
