@@ -61,8 +61,9 @@ PLANNERS = {
     'pipeline': {'algorithm': 'grkoa'},
     'paper GRKOA': {'algorithm': 'grkoa', **PAPER},
     'pipeline PSO': {'algorithm': 'pso'},
-    # The pipeline with corridors.find_corridors(follow_terrain=True): not plan()'s default.
-    'pipeline (terrain layers)': {'algorithm': 'grkoa', 'follow_terrain': True},
+    # The pipeline with absolute lattice layers (corridors.find_corridors(follow_terrain=
+    # False)); plan()'s default has layers above the ground (pipeline.CORRIDOR_OPTIONS).
+    'pipeline (absolute layers)': {'algorithm': 'grkoa', 'follow_terrain': False},
 }
 DEFAULT_PLANNERS = ('pipeline', 'paper GRKOA')
 WAYPOINTS, SAMPLES = references.WAYPOINTS, references.SAMPLES
@@ -90,9 +91,9 @@ def quality_task(task: dict) -> dict:
     spec = task['world']
     sc = _scenario(spec)
     kwargs = dict(task.get('kwargs') or PLANNERS[task['planner']])
-    follow = kwargs.pop('follow_terrain', False)
     saved = dict(pipeline.CORRIDOR_OPTIONS)
-    pipeline.CORRIDOR_OPTIONS['follow_terrain'] = follow
+    if 'follow_terrain' in kwargs:
+        pipeline.CORRIDOR_OPTIONS['follow_terrain'] = kwargs.pop('follow_terrain')
     try:
         t0 = time.process_time()
         r = plan(sc, seed=int(task['seed']), waypoints=WAYPOINTS, samples=SAMPLES, **kwargs)

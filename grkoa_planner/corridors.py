@@ -45,7 +45,7 @@ that control point pulls hardest, and the rest of the waypoints are spread along
 
 from dataclasses import dataclass
 import heapq
-from typing import List, NamedTuple, Optional, Tuple
+from typing import List, NamedTuple, Tuple
 
 import numpy as np
 from scipy.ndimage import maximum_filter
@@ -241,8 +241,10 @@ class _FreeSpace:
 
     def deformable(self, P: np.ndarray, Q: np.ndarray, step: float) -> bool:
         """
-        Tell whether polyline P deforms into Q: the segments between points at equal
-        fractions of their lengths are all free (uniform visibility deformation).
+        Tell whether polyline P deforms into Q (uniform visibility deformation).
+
+        It does when the segments between points at equal fractions of their lengths are
+        all free.
         """
         k = _pairs(P, Q, step)
         return bool(self.free(_resample(P, k, self.cache), _resample(Q, k, self.cache),

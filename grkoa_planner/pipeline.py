@@ -15,9 +15,10 @@
 """
 The planning pipeline: informed start, the chosen optimiser as global search, refinement.
 
-1. Seeding (``seeding='corridors'``): the waypoints of a few distinct free-space corridors
-   (corridors.py), each with jittered copies, replace part of the optimiser's uniform
-   initial population; the rest stays uniform. When the lattice search finds no corridor
+1. Seeding (``seeding='corridors'``): the waypoints of a few topologically distinct
+   free-space corridors (corridors.py; of each corridor's two fits, evenly by arc length
+   and at its bends, the cheaper), each with jittered copies, replace part of the
+   optimiser's uniform initial population; the rest stays uniform. When the lattice search finds no corridor
    (start or goal boxed in), the population is all uniform and the result says so.
 2. Global search: the optimiser, unchanged, on the planner's objective. An archive kept
    on the side records the best few *distinct* candidates it evaluated (waypoints farther
@@ -59,9 +60,12 @@ FINALIST_BAND = 0.05
 FINAL_ITERATIONS = 40
 # The screening looks at a coarser curve (40 samples, one check point inside a segment).
 SCREEN_OPTIONS = {'samples': 40, 'dense': 2}
-# The lattice of the corridor search (corridors.find_corridors).
-CORRIDOR_OPTIONS = {'cells': 28, 'layers': 14}
-# Corridor waypoints tied to the corridor's bends (corridors.corridor_waypoints).
+# The lattice of the corridor search (corridors.find_corridors): its layers heights above
+# the ground (docs/RESULTS.md, "Topologically distinct corridors": better than absolute
+# layers on average and in the tail over 218 generated worlds).
+CORRIDOR_OPTIONS = {'cells': 28, 'layers': 14, 'follow_terrain': True}
+# Corridor waypoints (corridors.corridor_waypoints): True, the cheaper of the even fit and
+# the fit at the corridor's bends; False, the even fit; 'only', the fit at the bends.
 BENDS = True
 # The penalty of the refinement's objective (refine.SmoothObjective).
 PENALTY = {'mu': 10.0, 'power': 2}
