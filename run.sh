@@ -37,6 +37,20 @@ bootstrap() {
     "$VENV/bin/python" -m pip install -q --disable-pip-version-check -e '.[ros,test]'
     touch "$STAMP"
   fi
+  register_in_ament_index
+}
+
+# pip installs the package into the venv but not its ament index entries (setup.py's
+# data_files), so `ros2 run grkoa_planner planner` (with AMENT_PREFIX_PATH=$VENV and a ros2
+# command line in the venv) would not find it. Register it as colcon would.
+register_in_ament_index() {
+  local index="$VENV/share/ament_index/resource_index/packages"
+  if [ ! -f "$index/grkoa_planner" ] || [ package.xml -nt "$VENV/share/grkoa_planner/package.xml" ]; then
+    mkdir -p "$index" "$VENV/share/grkoa_planner" "$VENV/lib/grkoa_planner"
+    : > "$index/grkoa_planner"
+    cp package.xml "$VENV/share/grkoa_planner/package.xml"
+    ln -sf ../../bin/planner "$VENV/lib/grkoa_planner/planner"
+  fi
 }
 
 cmd=${1:-demo}
@@ -44,7 +58,7 @@ cmd=${1:-demo}
 bootstrap
 export PATH="$PWD/$VENV/bin:$PATH"
 case "$cmd" in
-  demo)       exec "$VENV/bin/python" -m grkoa_planner.demo "$@" ;;
+  demo)       exec "$VENV/bin/python" -m grkoa_planner.apps.demo "$@" ;;
   test)       exec "$VENV/bin/python" -m pytest "$@" ;;
   test-fast)  exec "$VENV/bin/python" -m pytest -m 'not ros and not linter and not slow' "$@" ;;
   plan)       exec "$VENV/bin/grkoa-plan" "$@" ;;

@@ -18,7 +18,7 @@ from grkoa_planner.resources import config_path
 from grkoa_planner.ros.parameter_service import expand_world_request, is_empty, \
     normalise_empty_arrays, startup_arrays, TransactionalParameterService, undeclared
 from grkoa_planner.ros.parameters import default_values, HILLS, SCENARIO_NAMES, THREATS
-from grkoa_planner.scenario import Scenario
+from grkoa_planner.world.scenario import Scenario
 import pytest
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -59,6 +59,16 @@ def test_a_complete_terrain_replaces_the_world():
         assert out[n].type_ == Parameter.Type.DOUBLE_ARRAY and out[n].value == []
     assert out['bounds.max'].value == defaults['bounds.max']
     assert out['frame_id'].value == defaults['frame_id']
+
+
+def test_a_switch_to_a_grid_leaves_the_box_to_the_raster_and_keeps_the_file():
+    request = [Parameter('terrain.source', value='grid')]
+    out = {p.name: p for p in expand_world_request(request, HILLS, THREATS, SCENARIO_NAMES,
+                                                   default_values())}
+    # Left out, so the box comes from the raster and the file keeps its current value.
+    assert not {'bounds.min', 'bounds.max', 'terrain.grid.file'} & set(out)
+    assert all(out[n].value == [] for n in HILLS + THREATS)
+    assert out['uav.max_height_agl'].value == default_values()['uav.max_height_agl']
 
 
 def test_a_partial_request_is_left_alone_and_the_last_duplicate_wins():

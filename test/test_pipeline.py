@@ -16,12 +16,13 @@
 
 import os
 
-from grkoa_planner import PAPER_MODE, pipeline, plan, Scenario
-from grkoa_planner.corridors import corridor_waypoints, find_corridors
-from grkoa_planner.cost import check_path, PathCost
+from grkoa_planner import PAPER_MODE, plan, Scenario
 from grkoa_planner.errors import PlanInputError
-from grkoa_planner.optimizers import make_optimizer
-from grkoa_planner.refine import SmoothObjective
+from grkoa_planner.path.cost import check_path, PathCost
+from grkoa_planner.planning import pipeline
+from grkoa_planner.planning.corridors import corridor_waypoints, find_corridors
+from grkoa_planner.planning.optimizers import make_optimizer
+from grkoa_planner.planning.refine import SmoothObjective
 from grkoa_planner.resources import config_path
 import numpy as np
 import pytest
@@ -143,8 +144,8 @@ def _ridge_between_samples():
 @pytest.mark.parametrize('n, samples, dense', [(5, 100, 3), (5, 40, 2), (33, 3000, 3)])
 def test_check_point_maps_equal_the_whole_product(n, samples, dense):
     """The refinement's check points, built in blocks, are the dense map A applied."""
-    from grkoa_planner.refine import _check_point_maps
-    from grkoa_planner.trajectory import basis_matrix
+    from grkoa_planner.planning.refine import _check_point_maps
+    from grkoa_planner.path.trajectory import basis_matrix
     B = basis_matrix(n, samples)
     Bi, off = B[:, 1:-1], np.outer(B[:, 0], COMPLEX.start) + np.outer(B[:, -1], COMPLEX.goal)
     f = np.arange(1, dense) / dense
@@ -216,7 +217,7 @@ def test_corridors_are_distinct_and_turn_into_waypoints():
 def test_cli_switches_give_the_paper_or_the_pipeline(capsys):
     import json
 
-    from grkoa_planner.cli import plan_main
+    from grkoa_planner.apps.cli import plan_main
     assert plan_main(['--seed', '3', '--no-refine', '--seeding', 'random', '--json']) == 0
     paper = json.loads(capsys.readouterr().out)
     assert paper['seeding'] == 'random' and not paper['refined']
@@ -288,7 +289,7 @@ def _flat_world(**threats):
 
 def _classes(scenario, corridors):
     """Tell for each pair of corridors whether one deforms into the other."""
-    from grkoa_planner.corridors import _FreeSpace
+    from grkoa_planner.planning.corridors import _FreeSpace
     free = _FreeSpace(scenario, 1.0)
     return {(i, j): free.deformable(a.points, b.points, 2.0)
             for i, a in enumerate(corridors) for j, b in enumerate(corridors) if i < j}
@@ -296,7 +297,7 @@ def _classes(scenario, corridors):
 
 def test_paths_either_side_of_a_threat_do_not_deform_into_each_other():
     """The deformation test (equal fractions, straight segments): sides of a cylinder."""
-    from grkoa_planner.corridors import _FreeSpace
+    from grkoa_planner.planning.corridors import _FreeSpace
     sc = _flat_world(**{'threats.x': [50.0], 'threats.y': [50.0], 'threats.radius': [8.0]})
     free = _FreeSpace(sc, 1.0)
     left = np.array([[10.0, 50.0, 10.0], [50.0, 65.0, 10.0], [90.0, 50.0, 10.0]])
@@ -344,7 +345,7 @@ def test_corridors_take_every_gap_of_a_threat_wall():
 def test_taut_corridors_keep_their_class_and_are_shorter():
     sc = Scenario.from_yaml(os.path.join(ROOT, 'benchmarks', 'forests', 'narrow_gap.yaml'))
     cost = PathCost(sc, sc.start, sc.goal, 5, 100)
-    from grkoa_planner.corridors import _FreeSpace
+    from grkoa_planner.planning.corridors import _FreeSpace
     free = _FreeSpace(sc, (sc.bounds_max[2] - sc.bounds_min[2]) / 13.0)
     raw = find_corridors(cost, shortcut=False)
     taut = find_corridors(cost)
@@ -358,7 +359,7 @@ def test_taut_corridors_keep_their_class_and_are_shorter():
 
 def test_waypoints_placed_at_the_bends_follow_a_sharp_turn_closer():
     """An L-shaped corridor: the fit tied to its bend passes nearer the corner."""
-    from grkoa_planner.corridors import bend_anchors, Corridor, greville
+    from grkoa_planner.planning.corridors import bend_anchors, Corridor, greville
     sc = _flat_world()
     cost = PathCost(sc, (10.0, 10.0, 10.0), (90.0, 90.0, 10.0), 5, 100)
     corner = np.array([80.0, 15.0, 10.0])

@@ -22,8 +22,8 @@ import subprocess
 import sys
 
 from grkoa_planner import errors, plan, Scenario
-from grkoa_planner.cost import check_path
-from grkoa_planner.planner import build_problem, solve
+from grkoa_planner.path.cost import check_path
+from grkoa_planner.planning.planner import build_problem, solve
 from grkoa_planner.resources import config_path
 from grkoa_planner.settings import (check_resources, GRKOAHyper, KOAHyper, PlannerSettings,
                                     specs)
@@ -50,9 +50,9 @@ def forest_file(tmp_path, name='forest.yaml', **changes):
     return str(out)
 
 
-def cli(*args, module='grkoa_planner.cli'):
+def cli(*args, module='grkoa_planner.apps.cli'):
     if module == 'experiment':
-        code = 'import sys; from grkoa_planner.cli import experiment_main; ' \
+        code = 'import sys; from grkoa_planner.apps.cli import experiment_main; ' \
                'sys.exit(experiment_main(sys.argv[1:]))'
         cmd = [sys.executable, '-c', code, *args]
     else:
@@ -204,7 +204,8 @@ def test_terrain_check_points_beyond_the_budget_are_refused_naming_the_spacing()
 
 
 def test_memory_of_the_check_points_is_counted_per_group():
-    from grkoa_planner.settings import CHECK_POINTS, plan_memory, row_check_points
+    from grkoa_planner.limits import CHECK_POINTS
+    from grkoa_planner.settings import plan_memory, row_check_points
     sc = Scenario.from_yaml(config_path('complex_forest.yaml'))
     s = PlannerSettings()
     # 6 legs of at most the box diagonal (287.2), at spacing 1, plus the 100 samples.

@@ -37,13 +37,13 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
-from .requests import LIMITS
 from ..errors import PLACEMENT_CODES, PlanInputError
-from ..planner import build_problem
+from ..limits import PARAMETER_CAPS
+from ..planning.planner import build_problem
 from ..resources import config_path
-from ..scenario import HILL_ARRAYS, PARAMETERS as SCENARIO_PARAMETERS, Scenario, \
-    SCENARIO_NAMES, THREAT_ARRAYS
 from ..settings import PlannerSettings, Spec, specs
+from ..world.scenario import HILL_ARRAYS, PARAMETERS as SCENARIO_PARAMETERS, Scenario, \
+                             SCENARIO_NAMES, THREAT_ARRAYS
 
 HILLS = HILL_ARRAYS
 THREATS = THREAT_ARRAYS
@@ -77,13 +77,13 @@ def spec_descriptor(spec: Spec) -> ParameterDescriptor:
 
 def node_spec(spec: Spec) -> Spec:
     """
-    Return ``spec`` with the node's tighter upper limit where it has one (``LIMITS``).
+    Return ``spec`` with the node's tighter upper limit where it has one.
 
     The library allows larger sizes than the node: the node must answer every request and
-    parameter change within a second, so its budget (ros/requests.py) is stricter, and the
-    declared range is the one it enforces.
+    parameter change within a second, so its budget (``limits.PARAMETER_CAPS``, checked by
+    ros/requests.py) is stricter, and the declared range is the one it enforces.
     """
-    limit = LIMITS.get(spec.name)
+    limit = PARAMETER_CAPS.get(spec.name)
     if limit is None or (spec.hi is not None and spec.hi <= limit):
         return spec
     return dataclasses.replace(spec, hi=limit, hi_open=False)
@@ -102,7 +102,7 @@ def declarations() -> List[Tuple[str, Any, ParameterDescriptor]]:
     (name, default or Parameter.Type, descriptor) for every parameter, in a stable order.
 
     The terrain and threat arrays are declared by type only: the node fills the ones a
-    parameters file left out (see ``PlannerNode._declare_parameters``), because an absent
+    parameters file left out (see ``startup.declare_parameters``), because an absent
     threat list must mean "no threats" and an empty list cannot be typed by ROS.
     """
     v = default_values()
@@ -200,7 +200,7 @@ def settings_from_parameters(values: Mapping[str, Any], scenario: Scenario = Non
     except PlanInputError as exc:
         if exc.code not in PLACEMENT_CODES or exc.field not in ('start', 'goal'):
             raise
-    from ..optimizers import OPTIMIZERS
+    from ..planning.optimizers import OPTIMIZERS
     for algo, cls in OPTIMIZERS.items():        # every algorithm's, not only the selected
         cls(getattr(planner, algo))
     goal_height = planner.goal_height_above_ground

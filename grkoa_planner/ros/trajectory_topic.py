@@ -16,7 +16,7 @@
 The timed output of a plan: the stamps of ``planned_path`` and ``~/trajectory``.
 
 A published plan is timed under the current ``uav.max_speed`` and ``uav.max_acceleration``
-(``grkoa_planner.timing``). Its ``planned_path`` poses carry ``header.stamp + t_i``, and
+(``grkoa_planner.path.timing``). Its ``planned_path`` poses carry ``header.stamp + t_i``, and
 ``~/trajectory`` (``trajectory_msgs/MultiDOFJointTrajectory``, latched like the path) the
 same samples with velocities, accelerations and heading. The two always go together:
 
@@ -26,8 +26,8 @@ same samples with velocities, accelerations and heading. The two always go toget
 - a change of the limits re-times the latched plan: the same positions, new stamps on a
   new ``planned_path`` and a new trajectory.
 
-``TrajectoryTopic`` owns the publisher and what was latched; the node calls it under its
-world lock, next to its own ``planned_path`` publisher.
+``TrajectoryTopic`` owns the publisher and what was latched; ``plans.Plans`` calls it under
+the node's world lock, next to its ``planned_path`` publisher.
 """
 
 from dataclasses import dataclass
@@ -41,7 +41,7 @@ from nav_msgs.msg import Path
 import numpy as np
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..timing import time_waypoints, TimedPath
+from ..path.timing import time_waypoints, TimedPath
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,6 +76,13 @@ class TrajectoryTopic:
         self._latched: Optional[_Latched] = None
         self._pub = node.create_publisher(MultiDOFJointTrajectory, contract.TRAJECTORY_TOPIC,
                                           contract.TRAJECTORY_QOS)
+
+    @property
+    def publisher(self):
+        return self._pub
+
+    def destroy(self) -> None:
+        self._node.destroy_publisher(self._pub)
 
     def messages(self, scenario, start, waypoints, goal, path: np.ndarray, frame_id: str,
                  stamp, orientation=None) -> Tuple[Path, MultiDOFJointTrajectory]:

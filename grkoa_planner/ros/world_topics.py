@@ -82,6 +82,12 @@ class WorldTopics:
         self._dirty.set()
         self._thread.join(timeout)
 
+    def destroy(self) -> None:
+        """Destroy the publishers and the timer (after ``stop``)."""
+        for pub in (self._markers_pub, self._plan_pub, self._diagnostics_pub):
+            self._node.destroy_publisher(pub)
+        self._node.destroy_timer(self._timer)
+
     # ---- ~/markers --------------------------------------------------------------------
     def world_changed(self, scenario, start=None) -> None:
         """Republish the world for a new scenario (and the start to show)."""
@@ -176,6 +182,8 @@ def _same_drawing(a, b) -> bool:
     """Whether two scenarios draw the same world markers."""
     if a is b:
         return True
+    if getattr(a.terrain, 'digest', None) != getattr(b.terrain, 'digest', None):
+        return False                          # another raster (its heights' sha256)
     for name in _DRAWN:
         x, y = getattr(a, name), getattr(b, name)
         if isinstance(x, str) or isinstance(y, str):
