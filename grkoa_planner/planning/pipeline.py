@@ -18,8 +18,9 @@ The planning pipeline: informed start, the chosen optimiser as global search, re
 1. Seeding (``seeding='corridors'``): the waypoints of a few topologically distinct
    free-space corridors (corridors.py; of each corridor's two fits, evenly by arc length
    and at its bends, the cheaper), each with jittered copies, replace part of the
-   optimiser's uniform initial population; the rest stays uniform. When the lattice search finds no corridor
-   (start or goal boxed in), the population is all uniform and the result says so.
+   optimiser's uniform initial population; the rest stays uniform. When the lattice
+   search finds no corridor (start or goal boxed in), the population is all uniform and
+   the result says so.
 2. Global search: the optimiser, unchanged, on the planner's objective. An archive kept
    on the side records the best few *distinct* candidates it evaluated (waypoints farther
    apart than a separation), so that the refinement does not see one corridor only.
