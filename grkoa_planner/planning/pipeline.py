@@ -15,10 +15,12 @@
 """
 The planning pipeline: informed start, the chosen optimiser as global search, refinement.
 
-1. Seeding (``seeding='corridors'``): the waypoints of a few distinct free-space corridors
-   (corridors.py), each with jittered copies, replace part of the optimiser's uniform
-   initial population; the rest stays uniform. When the lattice search finds no corridor
-   (start or goal boxed in), the population is all uniform and the result says so.
+1. Seeding (``seeding='corridors'``): the waypoints of a few topologically distinct
+   free-space corridors (corridors.py; of each corridor's two fits, evenly by arc length
+   and at its bends, the cheaper), each with jittered copies, replace part of the
+   optimiser's uniform initial population; the rest stays uniform. When the lattice
+   search finds no corridor (start or goal boxed in), the population is all uniform and
+   the result says so.
 2. Global search: the optimiser, unchanged, on the planner's objective. An archive kept
    on the side records the best few *distinct* candidates it evaluated (waypoints farther
    apart than a separation), so that the refinement does not see one corridor only.
@@ -58,8 +60,13 @@ FINALIST_BAND = 0.05
 FINAL_ITERATIONS = 40
 # The screening looks at a coarser curve (40 samples, one check point inside a segment).
 SCREEN_OPTIONS = {'samples': 40, 'dense': 2}
-# The lattice of the corridor search (corridors.find_corridors).
-CORRIDOR_OPTIONS = {'cells': 28, 'layers': 14}
+# The lattice of the corridor search (corridors.find_corridors): its layers heights above
+# the ground (docs/RESULTS.md, "Topologically distinct corridors": better than absolute
+# layers on average and in the tail over 218 generated worlds).
+CORRIDOR_OPTIONS = {'cells': 28, 'layers': 14, 'follow_terrain': True}
+# Corridor waypoints (corridors.corridor_waypoints): True, the cheaper of the even fit and
+# the fit at the corridor's bends; False, the even fit; 'only', the fit at the bends.
+BENDS = True
 # The penalty of the refinement's objective (refine.SmoothObjective).
 PENALTY = {'mu': 10.0, 'power': 2}
 
@@ -119,12 +126,24 @@ def corridor_seeds(cost: PathCost, population: int, seed: int):
     rng = np.random.default_rng([int(seed), 0x5EED])   # its own stream: the optimiser's
     span = cost.ub - cost.lb                            # draws stay those of the seed
     n_seed = max(1, int(population * SEED_SHARE))
-    base = [corridor_waypoints(cost, c) for c in corridors]
+    base = [_seed_waypoints(cost, c) for c in corridors]
     rows = []
     for copy in range(COPIES):
         for w in base:
             rows.append(w if copy == 0 else w + rng.normal(0.0, JITTER, w.size) * span)
     return np.clip(np.array(rows[:n_seed]), cost.lb, cost.ub), len(corridors)
+
+
+def _seed_waypoints(cost: PathCost, corridor):
+    """Return the corridor's waypoints: of its two fits (even, at its bends) the cheaper."""
+    if BENDS == 'only':
+        return corridor_waypoints(cost, corridor, bends=True)
+    even = corridor_waypoints(cost, corridor, bends=False)
+    if not BENDS:
+        return even
+    bend = corridor_waypoints(cost, corridor, bends=True)
+    f = cost(np.stack([even, bend]))
+    return bend if f[1] < f[0] else even
 
 
 def verdict(cost: PathCost, x):
