@@ -120,13 +120,19 @@ def test_koa_refuses_an_unknown_update_order():
 
 # ---- plan(): the file's keys apply, arguments override them ---------------------------------
 def test_plan_takes_the_files_settings(tmp_path):
-    base = plan(Scenario.from_yaml(FOREST), seed=3)
+    # The optimiser alone (the paper's mode): the pipeline's corridors and refinement can
+    # reach the same path whatever the optimiser's settings.
+    paper = {'refine': False, 'seeding': 'random'}
+    base = plan(Scenario.from_yaml(FOREST), seed=3, **paper)
     for key, value in (('planner.grkoa.levy_scale', 0.05), ('cost.penalty', 10.0),
                        ('planner.population', 12)):
-        changed = plan(Scenario.from_yaml(forest_file(tmp_path, **{key: value})), seed=3)
+        changed = plan(Scenario.from_yaml(forest_file(tmp_path, **{key: value})), seed=3,
+                       **paper)
         assert not np.array_equal(changed.path, base.path), key
-    seeded = plan(Scenario.from_yaml(forest_file(tmp_path, **{'planner.seed': 3})))
+    seeded = plan(Scenario.from_yaml(forest_file(tmp_path, **{'planner.seed': 3})), **paper)
     assert seeded.seed == 3 and np.array_equal(seeded.path, base.path)
+    assert np.array_equal(plan(Scenario.from_yaml(forest_file(tmp_path, **{'planner.seed': 3}))
+                               ).path, plan(Scenario.from_yaml(FOREST), seed=3).path)
 
 
 def test_explicit_arguments_override_the_file(tmp_path):
