@@ -19,6 +19,9 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
+  <!-- The ~/plan_path action's interface: grkoa_interfaces/ in this repository. -->
+  <exec_depend>grkoa_interfaces</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
@@ -31,6 +34,9 @@
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
+  <test_depend>python3-mypy</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <!-- Optional at run time (the Dask scheduler option of grkoa-experiment); tested. -->
   <test_depend>python3-distributed</test_depend>

@@ -147,7 +147,7 @@ class _Validated:
     PREFIX: ClassVar[str] = ''
 
     def __post_init__(self):
-        for f in fields(self):
+        for f in fields(self):  # type: ignore[arg-type]  # every subclass is a dataclass
             if 'kind' in f.metadata:
                 object.__setattr__(self, f.name, _check_field(
                     self.PREFIX + f.name, f.metadata, getattr(self, f.name)))
@@ -158,18 +158,19 @@ class _Validated:
 
     def replace(self, **changes):
         """Return a copy with some fields changed (validated again); unknown names refused."""
-        names = {f.name for f in fields(self)}
+        names = {f.name for f in fields(self)}  # type: ignore[arg-type]
         unknown = sorted(set(changes) - names)
         if unknown:
             raise PlanInputError(
                 f'{self.PREFIX.rstrip(".") or "settings"}: unknown hyper-parameter(s) '
                 f'{unknown}; known: {", ".join(sorted(names))}',
                 self.PREFIX + unknown[0], UNKNOWN_PARAMETER)
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
     def to_dict(self) -> Dict[str, Any]:
         """Field name -> value (this level only)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return {f.name: getattr(self, f.name)
+                for f in fields(self)}  # type: ignore[arg-type]
 
 
 # ---- per-algorithm hyper-parameters ---------------------------------------------------------
@@ -421,8 +422,8 @@ class PlannerSettings(_Validated):
         return out
 
 
-_NESTED = {'grkoa': GRKOAHyper, 'koa': KOAHyper, 'pso': PSOHyper, 'woa': WOAHyper,
-           'cost': CostSettings}
+_NESTED: Dict[str, Any] = {'grkoa': GRKOAHyper, 'koa': KOAHyper, 'pso': PSOHyper,
+                           'woa': WOAHyper, 'cost': CostSettings}
 
 
 def _nested_prefix(group: str) -> str:
@@ -430,7 +431,7 @@ def _nested_prefix(group: str) -> str:
 
 
 def _build_index() -> Dict[str, Tuple[Optional[str], str]]:
-    index = {}
+    index: Dict[str, Tuple[Optional[str], str]] = {}
     for f in fields(PlannerSettings):
         if f.name in _NESTED:
             for g in fields(_NESTED[f.name]):
@@ -533,7 +534,7 @@ def _diagonal(scenario) -> float:
                                 - np.asarray(scenario.bounds_min, dtype=float)))
 
 
-def plan_memory(settings: PlannerSettings, scenario=None) -> Dict[str, int]:
+def plan_memory(settings: PlannerSettings, scenario=None) -> Dict[str, float]:
     """
     Estimate, in bytes, the largest arrays one plan builds with these settings.
 
@@ -554,9 +555,9 @@ def plan_memory(settings: PlannerSettings, scenario=None) -> Dict[str, int]:
     pairwise = 0
     if isinstance(h, GRKOAHyper) and h.gravity:
         pairwise = 8 * N * N * (8 if h.partner_mode == 'mean' else 4)
-    use = {'pairwise': pairwise, 'population': 8 * N * 3 * n * 40,
-           'paths': 8 * N * M * 40, 'spline': 8 * M * (fine + 2),
-           'refine': 8 * 3 * M * fine * 2 if settings.refine else 0}
+    use: Dict[str, float] = {'pairwise': pairwise, 'population': 8 * N * 3 * n * 40,
+                             'paths': 8 * N * M * 40, 'spline': 8 * M * (fine + 2),
+                             'refine': 8 * 3 * M * fine * 2 if settings.refine else 0}
     if scenario is not None:
         per_row = row_check_points(settings, scenario)
         use['check_points'] = CHECK_POINT_BYTES * min(N * per_row, max(CHECK_POINTS, per_row))
@@ -566,7 +567,7 @@ def plan_memory(settings: PlannerSettings, scenario=None) -> Dict[str, int]:
     return use
 
 
-def check_resources(settings: PlannerSettings, budget: int = MEMORY_BUDGET,
+def check_resources(settings: PlannerSettings, budget: float = MEMORY_BUDGET,
                     scenario=None) -> None:
     """
     Refuse (RESOURCE_LIMIT) settings that cannot be planned within the budget.

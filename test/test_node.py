@@ -29,6 +29,7 @@ import sys
 import tempfile
 import time
 
+from conftest import budget
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.path.cost import check_path
@@ -584,14 +585,14 @@ def test_signal_during_a_plan_exits_0_within_2_s(ros_domain, sig):
             c.close()
         log = proc.log()
         assert code == 0, log
-        assert elapsed < 2.0, f'{elapsed:.2f} s'
+        assert elapsed < budget(2.0), f'{elapsed:.2f} s'
         assert 'Traceback' not in log and '[ERROR]' not in log, log
         # Nothing but log lines: no rcl complaint about /rosout after the context went down.
         assert all(line.startswith('[') for line in log.splitlines() if line.strip()), log
         assert 'abandoned: shutting down' in log
 
 
-def _start_and_exit(ros_domain, ns, *args, timeout=30.0):
+def _start_and_exit(ros_domain, ns, *args, timeout=120.0):   # a hang guard, not a bound
     cmd = [sys.executable, '-m', 'grkoa_planner.node', '--ros-args', *_ros_args(ns, *args)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
                           env=dict(os.environ), stdin=subprocess.DEVNULL)
