@@ -162,6 +162,11 @@ def test_a_switch_to_a_raster_at_run_time_takes_the_box_from_it_off_the_executor
         return pyramid(Z)
     monkeypatch.setattr(scenario_module, 'load_grid', recorded_load)
     monkeypatch.setattr(grid_module, '_pyramid', recorded_pyramid)
+    # An earlier test in this process may have loaded the same raster: start with an empty
+    # cache of loaded grids, so that the load and the tables happen here.
+    import collections
+    import grkoa_planner.world.raster as raster_module
+    monkeypatch.setattr(raster_module, '_cache', collections.OrderedDict())
     with node_in_process(ros_domain, 'switch', [Parameter('planner.seed', value=3)]) as node:
         c = PlannerClient(ros_domain, namespace='switch')
         try:

@@ -165,8 +165,9 @@ def test_a_client_killed_while_waiting_for_get_plan(ros_domain):
 @pytest.mark.ros
 @pytest.mark.timeout(90)
 def test_sigterm_in_the_middle_of_a_plan(ros_domain):
-    _passes(signals.run(runs=1, domain=ros_domain, namespace='stress_signals',
-                        signals=(signal.SIGTERM,), modes=('endless plan',)))
+    _passes(signals.run(runs=1, bound=budget(2.0), domain=ros_domain,
+                        namespace='stress_signals', signals=(signal.SIGTERM,),
+                        modes=('endless plan',)))
 
 
 @pytest.mark.ros
