@@ -36,7 +36,7 @@ The planning pipeline: informed start, the chosen optimiser as global search, re
 
 from dataclasses import dataclass
 import math
-from typing import Callable, List, Optional
+from typing import Callable, List, Optional, Union
 
 import numpy as np
 
@@ -66,7 +66,7 @@ SCREEN_OPTIONS = {'samples': 40, 'dense': 2}
 CORRIDOR_OPTIONS = {'cells': 28, 'layers': 14, 'follow_terrain': True}
 # Corridor waypoints (corridors.corridor_waypoints): True, the cheaper of the even fit and
 # the fit at the corridor's bends; False, the even fit; 'only', the fit at the bends.
-BENDS = True
+BENDS: Union[bool, str] = True
 # The penalty of the refinement's objective (refine.SmoothObjective).
 PENALTY = {'mu': 10.0, 'power': 2}
 
