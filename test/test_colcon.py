@@ -190,9 +190,11 @@ def test_the_installed_planner_answers_get_plan_and_exits_0_on_sigint(workspace,
         from rclpy.action import ActionClient
         action = ActionClient(client.node, PlanPath, client.name(contract.PLAN_PATH_ACTION))
         assert action.wait_for_server(timeout_sec=READY_TIMEOUT), node.log()
-        sent = action.send_goal_async(PlanPath.Goal(goal=pose((94.0, 89.0, 150.0))))
+        with client.paused():   # ros2/rclpy#1123: see PlannerClient.paused
+            sent = action.send_goal_async(PlanPath.Goal(goal=pose((94.0, 89.0, 150.0))))
         assert wait_until(sent.done, 30.0) and sent.result().accepted
-        result = sent.result().get_result_async()
+        with client.paused():
+            result = sent.result().get_result_async()
         assert wait_until(result.done, 60.0), node.log()
         assert result.result().status == GoalStatus.STATUS_SUCCEEDED
         assert len(result.result().result.path.poses) == 100

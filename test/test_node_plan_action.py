@@ -29,6 +29,7 @@ import threading
 import time
 
 from action_msgs.msg import GoalStatus
+from conftest import budget
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.path.cost import check_path
@@ -63,6 +64,7 @@ class Action:
     """An ActionClient of ``~/plan_path`` on the PlannerClient's node (spun by its thread)."""
 
     def __init__(self, client: PlannerClient):
+        self.planner = client
         self.client = ActionClient(client.node, PlanPath, client.name(contract.PLAN_PATH_ACTION),
                                    feedback_sub_qos_profile=contract.PLAN_PATH_FEEDBACK_QOS)
         self._lock = threading.Lock()
@@ -75,8 +77,9 @@ class Action:
             goal.goal = pose(goal_xyz)
         if start_xyz is not None:
             goal.start = pose(start_xyz)
-        future = self.client.send_goal_async(goal, feedback_callback=self._on_feedback)
-        assert wait_until(future.done, timeout), 'the goal request was not answered'
+        with self.planner.paused():     # ros2/rclpy#1123: see PlannerClient.paused
+            future = self.client.send_goal_async(goal, feedback_callback=self._on_feedback)
+        assert wait_until(future.done, budget(timeout)), 'the goal request was not answered'
         return future.result()
 
     def _on_feedback(self, msg) -> None:
@@ -90,8 +93,16 @@ class Action:
 
     def result(self, handle, timeout: float = 60.0):
         """Wait for a goal's result; return the GetResult response (status, result)."""
-        future = handle.get_result_async()
-        assert wait_until(future.done, timeout), 'no result in time'
+        with self.planner.paused():
+            future = handle.get_result_async()
+        assert wait_until(future.done, budget(timeout)), 'no result in time'
+        return future.result()
+
+    def cancel(self, handle, timeout: float = 10.0):
+        """Ask to cancel a goal; return the CancelGoal response."""
+        with self.planner.paused():
+            future = handle.cancel_goal_async()
+        assert wait_until(future.done, budget(timeout)), 'the cancel request was not answered'
         return future.result()
 
     def destroy(self) -> None:
@@ -116,7 +127,7 @@ def node(ros_domain):
 
 
 def _wait_feedback(action, handle, timeout: float = 20.0) -> bool:
-    return wait_until(lambda: bool(action.feedback_of(handle)), timeout)
+    return wait_until(lambda: bool(action.feedback_of(handle)), budget(timeout))
 
 
 def test_a_goal_gives_feedback_per_iteration_and_a_feasible_result(node):
@@ -157,10 +168,9 @@ def test_a_cancel_is_acknowledged_and_the_goal_ends_canceled(node):
     assert handle.accepted
     assert _wait_feedback(action, handle), proc.log()     # it plans
     t0 = time.monotonic()
-    cancel = handle.cancel_goal_async()
-    assert wait_until(cancel.done, 10.0)
+    cancel = action.cancel(handle)
     acknowledged = time.monotonic() - t0
-    assert [bytes(g.goal_id.uuid) for g in cancel.result().goals_canceling] == \
+    assert [bytes(g.goal_id.uuid) for g in cancel.goals_canceling] == \
         [bytes(handle.goal_id.uuid)]
     response = action.result(handle, timeout=10.0)
     ended = time.monotonic() - t0
@@ -181,8 +191,7 @@ def test_a_canceled_goal_is_not_planned_again_when_the_world_changes(node):
     proc, client, action = node
     handle = action.send(GOAL, iterations=SLOW)
     assert handle.accepted and _wait_feedback(action, handle), proc.log()
-    cancel = handle.cancel_goal_async()
-    assert wait_until(cancel.done, 10.0)
+    action.cancel(handle)
     assert action.result(handle, timeout=10.0).status == GoalStatus.STATUS_CANCELED
     since = client.mark()
     (result,) = client.set_parameters(Parameter('threats.radius', value=[6.0, 5.0, 5.0, 5.5]))

@@ -34,7 +34,7 @@ namespace, so a namespaced planner (one per UAV) is addressed by its namespace a
 import contextlib
 import threading
 import time
-from typing import Callable, List, Optional, Sequence, Tuple
+from typing import Callable, Iterator, List, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
@@ -143,6 +143,8 @@ class PlannerClient:
                                                  self.name('~/set_parameters_atomically'))
         self.get_client = n.create_client(GetParameters, self.name('~/get_parameters'))
         self._closing = threading.Event()
+        self._spinning = threading.Lock()   # held by the spin thread around each spin_once
+        self._pause_wanted = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -156,9 +158,31 @@ class PlannerClient:
         # spinning, or it goes deaf for good. Ends with the context (close).
         while self.context.ok() and not self._closing.is_set():
             try:
-                self.executor.spin_once(timeout_sec=0.1)
+                with self._spinning:
+                    self.executor.spin_once(timeout_sec=0.1)
+                if self._pause_wanted.is_set():
+                    time.sleep(0.001)   # let paused() take the lock
             except Exception:  # noqa: BLE001 - see above; close() ends the loop
                 time.sleep(0.01)
+
+    @contextlib.contextmanager
+    def paused(self) -> Iterator[None]:
+        """
+        Hold the spin thread between two waits while the block runs.
+
+        rclpy's ActionClient sends a request and only then records its sequence number;
+        an answer taken by the spin thread in between is dropped as "unexpected" and its
+        future never completes (ros2/rclpy#1123). Call ``send_goal_async``,
+        ``get_result_async`` and ``cancel_goal_async`` of an ActionClient on this node
+        inside ``with client.paused():``.
+        """
+        self._pause_wanted.set()
+        try:
+            with self._spinning:
+                self._pause_wanted.clear()
+                yield
+        finally:
+            self._pause_wanted.clear()
 
     def _on_path(self, msg: Path) -> None:
         with self._lock:
