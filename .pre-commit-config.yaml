@@ -1,6 +1,6 @@
 # pre-commit (https://pre-commit.com): `pip install pre-commit && pre-commit install`.
-# ruff's settings are in pyproject.toml (the ament style). The formatter hook checks only
-# (--check) until the tree has been formatted once; then drop --check.
+# ruff's settings are in pyproject.toml (the ament style): the lint (with the import order)
+# and the formatter, which the tree follows.
 repos:
   - repo: https://github.com/pre-commit/pre-commit-hooks
     rev: v5.0.0
@@ -19,5 +19,5 @@ repos:
     rev: v0.17.7
     hooks:
       - id: ruff
+        args: [--fix]
       - id: ruff-format
-        args: [--check]

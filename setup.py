@@ -58,32 +58,59 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        (os.path.join('share', package_name, 'config'),
-         glob('config/*.yaml') + glob('config/*.rviz') + glob('config/*.tif')
-         + glob('config/*.npy')),
+        (
+            os.path.join('share', package_name, 'config'),
+            glob('config/*.yaml')
+            + glob('config/*.rviz')
+            + glob('config/*.tif')
+            + glob('config/*.npy'),
+        ),
         (os.path.join('share', package_name, 'launch'), glob('launch/*launch.py')),
     ],
     python_requires='>=3.10',
     # rasterio reads GeoTIFF elevation rasters (terrain.source: grid; world/raster.py).
-    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'pyyaml', 'matplotlib',
-                      'rasterio>=1.3'],
+    install_requires=[
+        'setuptools',
+        'numpy>=1.24',
+        'scipy>=1.10',
+        'pyyaml',
+        'matplotlib',
+        'rasterio>=1.3',
+    ],
     extras_require={
         'ros': ROS_JAZZY + ['rosbags>=0.10'],
         'sweep': SWEEP,
         'interfaces': INTERFACES,
         # pytest-xdist: bash run.sh test runs the DDS tests on parallel workers. ruff and
         # mypy: the suite's lint and type check (pyproject.toml).
-        'test': [*SWEEP, 'pytest', 'pytest-timeout', 'pytest-xdist>=3.5', 'rosbags>=0.10',
-                 'hypothesis>=6', 'ruff>=0.6', 'mypy>=1.9', 'types-PyYAML',
-                 # A bag reader independent of rosbags, to check the bags it writes.
-                 'mcap>=1.1', 'mcap-ros2-support>=0.5',
-                 # ament_lint's flake8 and pep257 as ROS packages run them (Humble-era
-                 # uploads with the same configuration as Jazzy's; no ament_copyright).
-                 'ament-lint-flake8==0.14.4', 'ament-lint-pep257==0.14.3',
-                 'flake8-builtins', 'flake8-comprehensions', 'flake8-docstrings',
-                 'flake8-import-order', 'flake8-quotes',
-                 'colcon-core', 'colcon-ros', 'colcon-python-setup-py',
-                 'colcon-package-selection', 'setuptools<80'],
+        'test': [
+            *SWEEP,
+            'pytest',
+            'pytest-timeout',
+            'pytest-xdist>=3.5',
+            'rosbags>=0.10',
+            'hypothesis>=6',
+            'ruff>=0.6',
+            'mypy>=1.9',
+            'types-PyYAML',
+            # A bag reader independent of rosbags, to check the bags it writes.
+            'mcap>=1.1',
+            'mcap-ros2-support>=0.5',
+            # ament_lint's flake8 and pep257 as ROS packages run them (Humble-era
+            # uploads with the same configuration as Jazzy's; no ament_copyright).
+            'ament-lint-flake8==0.14.4',
+            'ament-lint-pep257==0.14.3',
+            'flake8-builtins',
+            'flake8-comprehensions',
+            'flake8-docstrings',
+            'flake8-import-order',
+            'flake8-quotes',
+            'colcon-core',
+            'colcon-ros',
+            'colcon-python-setup-py',
+            'colcon-package-selection',
+            'setuptools<80',
+        ],
         'bench': ['pyswarms==1.3.0', 'ompl==2.0.1', 'pandas>=1.2'],  # + mealpy, see peers.py
     },
     zip_safe=True,

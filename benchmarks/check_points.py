@@ -38,26 +38,44 @@ def narrow_hill():
     """Return the simple forest's box with one narrow hill at its centre."""
     from grkoa_planner import Scenario
     from grkoa_planner.resources import config_path
+
     values = Scenario.from_yaml(config_path('simple_forest.yaml')).to_parameters()
-    values.update({'terrain.hills.x': [50.0], 'terrain.hills.y': [50.0],
-                   'terrain.hills.height': [60.0], 'terrain.hills.spread_x': [0.05],
-                   'terrain.hills.spread_y': [0.05]})
+    values.update(
+        {
+            'terrain.hills.x': [50.0],
+            'terrain.hills.y': [50.0],
+            'terrain.hills.height': [60.0],
+            'terrain.hills.spread_x': [0.05],
+            'terrain.hills.spread_y': [0.05],
+        }
+    )
     return Scenario.from_dict(values)
 
 
 def one(spacing: float, population: int) -> dict:
     """Plan once in this process; return what happened."""
     from grkoa_planner import PAPER_MODE, plan
+
     t0 = time.perf_counter()
     try:
-        plan(narrow_hill(), population=population, iterations=1, seed=0,
-             cost_options={'check_spacing': spacing}, **PAPER_MODE)
+        plan(
+            narrow_hill(),
+            population=population,
+            iterations=1,
+            seed=0,
+            cost_options={'check_spacing': spacing},
+            **PAPER_MODE,
+        )
         out = {'planned': True}
     except MemoryError as exc:
         out = {'planned': False, 'error': f'MemoryError: {exc}'}
     except ValueError as exc:
-        out = {'planned': False, 'error': str(exc), 'field': getattr(exc, 'field', ''),
-               'code': getattr(exc, 'code', '')}
+        out = {
+            'planned': False,
+            'error': str(exc),
+            'field': getattr(exc, 'field', ''),
+            'code': getattr(exc, 'code', ''),
+        }
     out['seconds'] = time.perf_counter() - t0
     out['peak_rss_mb'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return out
@@ -72,20 +90,35 @@ def main(argv=None) -> int:
     if args.one is not None:
         print(json.dumps(one(args.one, args.population)))
         return 0
-    print(f'population {args.population}, one hill of spread 0.05, 1 iteration; '
-          f'load average {os.getloadavg()[0]:.1f}')
+    print(
+        f'population {args.population}, one hill of spread 0.05, 1 iteration; '
+        f'load average {os.getloadavg()[0]:.1f}'
+    )
     for spacing in args.spacing:
-        proc = subprocess.run([sys.executable, '-m', 'benchmarks.check_points', '--one',
-                               repr(spacing), '--population', str(args.population)],
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                '-m',
+                'benchmarks.check_points',
+                '--one',
+                repr(spacing),
+                '--population',
+                str(args.population),
+            ],
+            capture_output=True,
+            text=True,
+        )
         try:
             r = json.loads(proc.stdout.strip().splitlines()[-1])
         except (IndexError, ValueError):
             print(f'spacing {spacing:g}: the run failed: {proc.stderr[-500:]}')
             continue
         what = 'planned' if r['planned'] else f'refused or failed: {r["error"][:160]}'
-        print(f'spacing {spacing:g}: {what}; {r["seconds"]:.1f} s, peak RSS '
-              f'{r["peak_rss_mb"]:.0f} MB', flush=True)
+        print(
+            f'spacing {spacing:g}: {what}; {r["seconds"]:.1f} s, peak RSS '
+            f'{r["peak_rss_mb"]:.0f} MB',
+            flush=True,
+        )
     return 0
 
 

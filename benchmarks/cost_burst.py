@@ -73,9 +73,12 @@ def main(argv=None) -> int:
     log = os.path.join(tempfile.mkdtemp(prefix='grkoa_cost_burst_'), 'node.log')
 
     def qos(depth):
-        return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE,
-                          history=HistoryPolicy.KEEP_LAST)
+        return QoSProfile(
+            depth=depth,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+            history=HistoryPolicy.KEEP_LAST,
+        )
 
     def make(name):
         context = rclpy.Context()
@@ -93,6 +96,7 @@ def main(argv=None) -> int:
         def cb(_msg):
             with lock:
                 current[key] = current.get(key, 0) + 1
+
         return cb
 
     statuses = []
@@ -100,23 +104,35 @@ def main(argv=None) -> int:
         prompt_ctx, prompt, prompt_ex = make('grkoa_cost_prompt')
         late_ctx, late, late_ex = make('grkoa_cost_late')
         try:
-            subs = [prompt.create_subscription(Float64, cost_topic, counter(('prompt', d)),
-                                               qos(d)) for d in args.depths]
-            subs += [late.create_subscription(Float64, cost_topic, counter(('late', d)),
-                                              qos(d)) for d in args.depths]
+            subs = [
+                prompt.create_subscription(Float64, cost_topic, counter(('prompt', d)), qos(d))
+                for d in args.depths
+            ]
+            subs += [
+                late.create_subscription(Float64, cost_topic, counter(('late', d)), qos(d))
+                for d in args.depths
+            ]
             prompt.create_subscription(
-                DiagnosticStatus, status_topic,
-                lambda m: statuses.append(parse_status(m)), contract.STATUS_QOS)
-            goal_pub = prompt.create_publisher(PoseStamped, private_topic(contract.GOAL_TOPIC),
-                                               contract.POSE_QOS)
+                DiagnosticStatus,
+                status_topic,
+                lambda m: statuses.append(parse_status(m)),
+                contract.STATUS_QOS,
+            )
+            goal_pub = prompt.create_publisher(
+                PoseStamped, private_topic(contract.GOAL_TOPIC), contract.POSE_QOS
+            )
             stop = threading.Event()
-            spinner = threading.Thread(target=lambda: [prompt_ex.spin_once(timeout_sec=0.01)
-                                                       for _ in iter(stop.is_set, True)],
-                                       daemon=True)
+            spinner = threading.Thread(
+                target=lambda: [
+                    prompt_ex.spin_once(timeout_sec=0.01) for _ in iter(stop.is_set, True)
+                ],
+                daemon=True,
+            )
             spinner.start()
             deadline = time.monotonic() + 30
-            while not (goal_pub.get_subscription_count() and
-                       all(s.get_publisher_count() for s in subs)):
+            while not (
+                goal_pub.get_subscription_count() and all(s.get_publisher_count() for s in subs)
+            ):
                 planner.check_alive()
                 late_ex.spin_once(timeout_sec=0.05)
                 if time.monotonic() > deadline:
@@ -129,18 +145,18 @@ def main(argv=None) -> int:
                 done = len(statuses)
                 goal = PoseStamped()
                 goal.header.frame_id = scenario.frame_id
-                goal.pose.position.x, goal.pose.position.y, goal.pose.position.z = \
-                    map(float, scenario.goal)
+                goal.pose.position.x, goal.pose.position.y, goal.pose.position.z = map(
+                    float, scenario.goal
+                )
                 goal_pub.publish(goal)
                 deadline = time.monotonic() + 60
-                while not any(s['state'] in ('succeeded', 'failed')
-                              for s in statuses[done:]):
+                while not any(s['state'] in ('succeeded', 'failed') for s in statuses[done:]):
                     if time.monotonic() > deadline:
                         print('cost_burst: no outcome within 60 s', file=sys.stderr)
                         return 1
                     time.sleep(0.01)
-                time.sleep(0.5)                      # the prompt ones: anything in flight
-                end = time.monotonic() + 0.5         # the late ones: only now
+                time.sleep(0.5)  # the prompt ones: anything in flight
+                end = time.monotonic() + 0.5  # the late ones: only now
                 while time.monotonic() < end:
                     late_ex.spin_once(timeout_sec=0.01)
                 with lock:
@@ -154,14 +170,17 @@ def main(argv=None) -> int:
                 node.destroy_node()
                 ctx.try_shutdown()
     total = max(counts[('prompt', max(args.depths))])
-    print(f'~/cost messages received per plan, of {total} sent ({args.plans} plans, '
-          f'{os.path.basename(config)}, ROS_DOMAIN_ID {domain}; min / median):')
+    print(
+        f'~/cost messages received per plan, of {total} sent ({args.plans} plans, '
+        f'{os.path.basename(config)}, ROS_DOMAIN_ID {domain}; min / median):'
+    )
     print('| depth | prompt subscriber | late subscriber |')
     print('|---:|---:|---:|')
     for d in args.depths:
         a, b = counts[('prompt', d)], counts[('late', d)]
-        print(f'| {d} | {min(a)} / {statistics.median(a):g} | '
-              f'{min(b)} / {statistics.median(b):g} |')
+        print(
+            f'| {d} | {min(a)} / {statistics.median(a):g} | {min(b)} / {statistics.median(b):g} |'
+        )
     return 0
 
 

@@ -36,10 +36,12 @@ from grkoa_planner import PAPER_MODE, plan, Scenario
 from grkoa_planner.resources import config_path
 
 PAPER = PAPER_MODE
-SEQUENTIAL = [('grkoa', {'update_order': 'sequential'}),
-              ('grkoa', {'update_order': 'sequential', 'partner_mode': 'mean'}),
-              ('koa', {'update_order': 'sequential'}),
-              ('koa', {'update_order': 'sequential', 'reference_mu_bug': True})]
+SEQUENTIAL = [
+    ('grkoa', {'update_order': 'sequential'}),
+    ('grkoa', {'update_order': 'sequential', 'partner_mode': 'mean'}),
+    ('koa', {'update_order': 'sequential'}),
+    ('koa', {'update_order': 'sequential', 'reference_mu_bug': True}),
+]
 
 
 def _digest(result) -> str:
@@ -55,14 +57,24 @@ def fingerprints():
         for algo in ('grkoa', 'koa', 'pso', 'woa'):
             for seed in (0, 1, 2):
                 out[f'paper {forest} {algo} {seed}'] = _digest(
-                    plan(sc, algorithm=algo, seed=seed, **PAPER))
+                    plan(sc, algorithm=algo, seed=seed, **PAPER)
+                )
         for algo, hyper in SEQUENTIAL:
             for seed in (0, 1):
                 name = f'{forest} {algo} {sorted(hyper.items())} {seed}'
                 for label, extra in (('sequential', {}), ('sequential, polled', never)):
-                    out[f'{label} {name}'] = _digest(plan(
-                        sc, algorithm=algo, seed=seed, hyper=hyper, population=20,
-                        iterations=15, **PAPER, **extra))
+                    out[f'{label} {name}'] = _digest(
+                        plan(
+                            sc,
+                            algorithm=algo,
+                            seed=seed,
+                            hyper=hyper,
+                            population=20,
+                            iterations=15,
+                            **PAPER,
+                            **extra,
+                        )
+                    )
         for seed in (0, 1):
             out[f'pipeline {forest} {seed}'] = _digest(plan(sc, seed=seed))
             out[f'pipeline, polled {forest} {seed}'] = _digest(plan(sc, seed=seed, **never))

@@ -38,8 +38,9 @@ import numpy as np
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
 
 
-def site_heights(width: float, height: float, cell: float, seed: int = 0,
-                 relief: float = 150.0) -> np.ndarray:
+def site_heights(
+    width: float, height: float, cell: float, seed: int = 0, relief: float = 150.0
+) -> np.ndarray:
     """
     Heights (rows = y, columns = x) of a width x height site at ``cell`` metres.
 
@@ -54,13 +55,13 @@ def site_heights(width: float, height: float, cell: float, seed: int = 0,
     X, Y = np.meshgrid(x, y)
     scale = max(width, height)
     Z = (20.0 + 0.3 * relief * (X / scale + 0.5 * Y / scale)).astype(np.float32)
-    for sign, count in ((1.0, 3), (-1.0, 2)):        # ridges, then valleys
+    for sign, count in ((1.0, 3), (-1.0, 2)):  # ridges, then valleys
         for _ in range(count):
             px, py = rng.uniform(0, width), rng.uniform(0, height)
             theta = rng.uniform(0, np.pi)
-            d = (X - px) * np.sin(theta) - (Y - py) * np.cos(theta)   # distance to the line
+            d = (X - px) * np.sin(theta) - (Y - py) * np.cos(theta)  # distance to the line
             w = rng.uniform(0.04, 0.1) * scale
-            Z += np.float32(sign * rng.uniform(0.4, 1.0) * relief) * np.exp(-(d / w) ** 2)
+            Z += np.float32(sign * rng.uniform(0.4, 1.0) * relief) * np.exp(-((d / w) ** 2))
     for _ in range(12):
         k = 2 * np.pi / rng.uniform(40.0, 400.0)
         theta = rng.uniform(0, 2 * np.pi)
@@ -71,19 +72,34 @@ def site_heights(width: float, height: float, cell: float, seed: int = 0,
     return Z.astype(np.float32)
 
 
-def write_geotiff(path: str, Z: np.ndarray, cell: float, easting: float, northing: float,
-                  epsg: int = 32633, nodata=None) -> None:
+def write_geotiff(
+    path: str,
+    Z: np.ndarray,
+    cell: float,
+    easting: float,
+    northing: float,
+    epsg: int = 32633,
+    nodata=None,
+) -> None:
     """Write Z (rows = y, south first) as a north-up GeoTIFF; (easting, northing) its corner."""
     import rasterio
     from rasterio.transform import from_origin
+
     top = northing + Z.shape[0] * cell
-    profile = {'driver': 'GTiff', 'height': Z.shape[0], 'width': Z.shape[1], 'count': 1,
-               'dtype': str(Z.dtype), 'crs': f'EPSG:{epsg}', 'compress': 'deflate',
-               'transform': from_origin(easting, top, cell, cell)}
+    profile = {
+        'driver': 'GTiff',
+        'height': Z.shape[0],
+        'width': Z.shape[1],
+        'count': 1,
+        'dtype': str(Z.dtype),
+        'crs': f'EPSG:{epsg}',
+        'compress': 'deflate',
+        'transform': from_origin(easting, top, cell, cell),
+    }
     if nodata is not None:
         profile['nodata'] = nodata
     with rasterio.open(path, 'w', **profile) as ds:
-        ds.write(Z[::-1], 1)              # GeoTIFF rows run north to south
+        ds.write(Z[::-1], 1)  # GeoTIFF rows run north to south
 
 
 def main() -> None:

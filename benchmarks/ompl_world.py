@@ -46,8 +46,8 @@ from ompl import base as ob, geometric as og, util as ou
 PLANNERS = {'Informed RRT*': og.InformedRRTstar, 'BIT*': og.BITstar, 'RRT*': og.RRTstar}
 if hasattr(og, 'AORRTC'):
     PLANNERS['AORRTC'] = og.AORRTC
-CHECK_SPACING = 0.05             # check_path's default spacing
-BAND_STEP = 0.5                  # longest piece of the band's trapezoid rule
+CHECK_SPACING = 0.05  # check_path's default spacing
+BAND_STEP = 0.5  # longest piece of the band's trapezoid rule
 
 
 def band_rate(scenario: Scenario, threat_weight: float, xy: np.ndarray) -> np.ndarray:
@@ -55,14 +55,16 @@ def band_rate(scenario: Scenario, threat_weight: float, xy: np.ndarray) -> np.nd
     s = scenario
     if not s.n_effective_threats:
         return np.zeros(xy.shape[:-1])
-    d = np.hypot(xy[..., 0, None] - s.effective_threats_x,
-                 xy[..., 1, None] - s.effective_threats_y)
+    d = np.hypot(
+        xy[..., 0, None] - s.effective_threats_x, xy[..., 1, None] - s.effective_threats_y
+    )
     reach = s.effective_threats_radius + s.uav_diameter
     return threat_weight * np.clip(reach + s.safety_margin - d, 0.0, s.safety_margin).sum(-1)
 
 
-def band_integral(scenario: Scenario, threat_weight: float, P: np.ndarray,
-                  step: float = BAND_STEP) -> float:
+def band_integral(
+    scenario: Scenario, threat_weight: float, P: np.ndarray, step: float = BAND_STEP
+) -> float:
     """Trapezoid rule of the band along polyline P (M, 3), pieces at most ``step`` long."""
     P = np.asarray(P, dtype=float)
     total = 0.0
@@ -77,8 +79,10 @@ def band_integral(scenario: Scenario, threat_weight: float, P: np.ndarray,
 def path_objective(scenario: Scenario, threat_weight: float, P: np.ndarray) -> float:
     """Length + band integral of a polyline (M, 3): the one rule every planner is scored by."""
     P = np.asarray(P, dtype=float)
-    return float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()
-                 + band_integral(scenario, threat_weight, P))
+    return float(
+        np.linalg.norm(np.diff(P, axis=0), axis=1).sum()
+        + band_integral(scenario, threat_weight, P)
+    )
 
 
 class ForestValidity:
@@ -86,17 +90,26 @@ class ForestValidity:
 
     def __init__(self, scenario: Scenario, tolerance: float = 0.05):
         s = self.scenario = scenario
-        self._hills = [tuple(map(float, h)) for h in zip(
-            s.hills_x, s.hills_y, s.hills_height, s.hills_spread_x ** -2.0,
-            s.hills_spread_y ** -2.0)]
-        self._reach = s.effective_threats_radius + s.uav_diameter            # (Kt,)
-        self._threats = [(float(x), float(y), float(r * r)) for x, y, r in
-                         zip(s.effective_threats_x, s.effective_threats_y, self._reach)]
+        self._hills = [
+            tuple(map(float, h))
+            for h in zip(
+                s.hills_x,
+                s.hills_y,
+                s.hills_height,
+                s.hills_spread_x**-2.0,
+                s.hills_spread_y**-2.0,
+            )
+        ]
+        self._reach = s.effective_threats_radius + s.uav_diameter  # (Kt,)
+        self._threats = [
+            (float(x), float(y), float(r * r))
+            for x, y, r in zip(s.effective_threats_x, s.effective_threats_y, self._reach)
+        ]
         self._axes = np.stack([s.effective_threats_x, s.effective_threats_y], axis=-1)
         kappa = max(s.curvature_bound, 1e-12)
         # Points h apart carry the margin kappa (h^2 + 0.05^2) / 8 = tolerance: it covers
         # the terrain between them and check_path's own margin.
-        self.spacing = math.sqrt(max(8.0 * tolerance / kappa - CHECK_SPACING ** 2, 1e-6))
+        self.spacing = math.sqrt(max(8.0 * tolerance / kappa - CHECK_SPACING**2, 1e-6))
         self.margin = tolerance
 
     def state_valid(self, state) -> bool:
@@ -105,8 +118,10 @@ class ForestValidity:
         s = self.scenario
         if not all(lo <= v <= hi for v, lo, hi in zip((x, y, z), s.bounds_min, s.bounds_max)):
             return False
-        ground = sum(h * math.exp(-(x - hx) ** 2 * ax - (y - hy) ** 2 * ay)
-                     for hx, hy, h, ax, ay in self._hills)
+        ground = sum(
+            h * math.exp(-((x - hx) ** 2) * ax - (y - hy) ** 2 * ay)
+            for hx, hy, h, ax, ay in self._hills
+        )
         if z < ground + s.clearance:
             return False
         return all((x - tx) ** 2 + (y - ty) ** 2 > r2 for tx, ty, r2 in self._threats)
@@ -114,11 +129,11 @@ class ForestValidity:
     def motion_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Segment a-b, each (3,); both end states are in the box, so the segment is."""
         if self._threats:
-            d = segment_axis_distance(a[None, :2], b[None, :2], self._axes)   # (Kt, 1)
+            d = segment_axis_distance(a[None, :2], b[None, :2], self._axes)  # (Kt, 1)
             if np.any(d[:, 0] <= self._reach):
                 return False
         n = max(1, math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / self.spacing))
-        P = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)                # (n + 1, 3)
+        P = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)  # (n + 1, 3)
         height = P[:, 2] - self.scenario.terrain_height(P[:, 0], P[:, 1])
         return bool(height.min() >= self.scenario.clearance + self.margin)
 
@@ -129,8 +144,9 @@ class _MotionValidator(ob.MotionValidator):
         self._validity = validity
 
     def checkMotion(self, s1, s2):  # noqa: N802 - OMPL's name
-        return self._validity.motion_valid(np.array([s1[0], s1[1], s1[2]]),
-                                           np.array([s2[0], s2[1], s2[2]]))
+        return self._validity.motion_valid(
+            np.array([s1[0], s1[1], s1[2]]), np.array([s2[0], s2[1], s2[2]])
+        )
 
 
 class ThreatBand(ob.OptimizationObjective):
@@ -164,7 +180,8 @@ class OmplForest:
         # Used by PathGeometric.interpolate (the motion check does not use it): states
         # about `spacing` apart along the solution, so the polyline has its geometry.
         space.setLongestValidSegmentFraction(
-            min(1.0, self.validity.spacing / space.getMaximumExtent()))
+            min(1.0, self.validity.spacing / space.getMaximumExtent())
+        )
         self.si = ob.SpaceInformation(space)
         self.si.setStateValidityChecker(self.validity.state_valid)
         self._mv = _MotionValidator(self.si, self.validity)

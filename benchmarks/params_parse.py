@@ -48,13 +48,19 @@ def _params(n: int, shape: str) -> dict:
             params['padding'] = [round(float(v), 1) for v in rng.uniform(0, 100, n)]
         return params
     if n:
-        for name, (lo, hi) in {'terrain.hills.x': (0, 100), 'terrain.hills.y': (0, 100),
-                               'terrain.hills.height': (1, 150),
-                               'terrain.hills.spread_x': (2, 10),
-                               'terrain.hills.spread_y': (2, 10)}.items():
+        for name, (lo, hi) in {
+            'terrain.hills.x': (0, 100),
+            'terrain.hills.y': (0, 100),
+            'terrain.hills.height': (1, 150),
+            'terrain.hills.spread_x': (2, 10),
+            'terrain.hills.spread_y': (2, 10),
+        }.items():
             params[name] = [float(v) for v in rng.uniform(lo, hi, n)]
-        for name, (lo, hi) in {'threats.x': (0, 100), 'threats.y': (0, 100),
-                               'threats.radius': (0.5, 1.0)}.items():
+        for name, (lo, hi) in {
+            'threats.x': (0, 100),
+            'threats.y': (0, 100),
+            'threats.radius': (0.5, 1.0),
+        }.items():
             params[name] = [float(v) for v in rng.uniform(lo, hi, n)]
     return params
 
@@ -63,15 +69,19 @@ def measure(n: int, shape: str, timeout: float) -> tuple:
     """Return (file bytes, seconds to the first log line or None, exit code or None)."""
     fh = tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False)
     with fh:
-        yaml.safe_dump({'/**': {'ros__parameters': _params(n, shape)}}, fh,
-                       default_flow_style=None, width=1 << 30)
+        yaml.safe_dump(
+            {'/**': {'ros__parameters': _params(n, shape)}},
+            fh,
+            default_flow_style=None,
+            width=1 << 30,
+        )
     size = os.path.getsize(fh.name)
     try:
         t0 = time.monotonic()
         with NodeProcess(['-r', '__ns:=/params_parse', '--params-file', fh.name]) as proc:
             seen = wait_until(lambda: '[' in proc.log() or not proc.alive(), timeout, 0.01)
             seconds = time.monotonic() - t0 if seen else None
-            code = proc.wait(2.0)          # a refusal exits at once; a started node runs on
+            code = proc.wait(2.0)  # a refusal exits at once; a started node runs on
         return size, seconds, code
     finally:
         os.unlink(fh.name)
@@ -79,9 +89,12 @@ def measure(n: int, shape: str, timeout: float) -> tuple:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    parser.add_argument('--sizes', default='0,20000,40000,80000',
-                        type=lambda t: [int(v) for v in t.split(',')],
-                        help='N: doubles in the array, or hills and threats in the world')
+    parser.add_argument(
+        '--sizes',
+        default='0,20000,40000,80000',
+        type=lambda t: [int(v) for v in t.split(',')],
+        help='N: doubles in the array, or hills and threats in the world',
+    )
     parser.add_argument('--shape', default='array', choices=('array', 'world'))
     parser.add_argument('--timeout', type=float, default=120.0)
     args = parser.parse_args(argv)

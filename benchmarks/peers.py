@@ -70,8 +70,11 @@ from benchmarks.plan_speed import cpu_model  # noqa: E402 - the machine line, sh
 from grkoa_planner import PAPER_MODE, plan, Scenario  # noqa: E402
 from grkoa_planner.path.cost import check_path, PathCost  # noqa: E402
 from grkoa_planner.path.trajectory import polyline_length  # noqa: E402
-from grkoa_planner.planning.planner import build_problem, Problem as PlanProblem, \
-    solve  # noqa: E402
+from grkoa_planner.planning.planner import (  # noqa: E402
+    build_problem,
+    Problem as PlanProblem,
+    solve,
+)
 from grkoa_planner.resources import config_path  # noqa: E402
 from grkoa_planner.settings import PlannerSettings  # noqa: E402
 import numpy as np  # noqa: E402
@@ -82,10 +85,10 @@ except ImportError as exc:  # pragma: no cover - depends on the bench extra
     sys.exit(f'peers.py needs the bench extra ({exc}); see the install lines at the top')
 
 POPULATION, ITERATIONS = 30, 50
-EVALUATIONS = POPULATION * (ITERATIONS + 1)     # N (K + 1), docs/ALGORITHMS.md §0
+EVALUATIONS = POPULATION * (ITERATIONS + 1)  # N (K + 1), docs/ALGORITHMS.md §0
 OMPL_PLANNERS = {k: PLANNERS[k] for k in ('RRT*', 'BIT*', 'Informed RRT*')}
 LIKE_FOR_LIKE = [k for k in ('Informed RRT*', 'BIT*', 'AORRTC') if k in PLANNERS]
-OMPL_SCALES = (1, 10)                           # time limit = scale x GRKOA's median
+OMPL_SCALES = (1, 10)  # time limit = scale x GRKOA's median
 
 
 def _peer_libraries():
@@ -127,38 +130,53 @@ class CountedObjective:
         return fx
 
 
-def our_problem(scenario: Scenario, algorithm: str = 'grkoa',
-                iterations: int = ITERATIONS) -> PlanProblem:
+def our_problem(
+    scenario: Scenario, algorithm: str = 'grkoa', iterations: int = ITERATIONS
+) -> PlanProblem:
     """plan()'s own problem (its first step) on the scenario's start and goal."""
-    return build_problem(scenario, settings=PlannerSettings(
-        algorithm=algorithm, population=POPULATION, iterations=iterations, **PAPER_MODE))
+    return build_problem(
+        scenario,
+        settings=PlannerSettings(
+            algorithm=algorithm, population=POPULATION, iterations=iterations, **PAPER_MODE
+        ),
+    )
 
 
-def run_ours(f: CountedObjective, algorithm: str, seed: int,
-             iterations: int = ITERATIONS) -> np.ndarray:
+def run_ours(
+    f: CountedObjective, algorithm: str, seed: int, iterations: int = ITERATIONS
+) -> np.ndarray:
     """Run plan()'s second step, ``solve``, with the shared, counted objective swapped in."""
     problem = our_problem(f.cost.scenario, algorithm, iterations)
-    problem = dataclasses.replace(problem, objective=f, cost=f.cost,
-                                  settings=problem.settings.replace(seed=seed))
+    problem = dataclasses.replace(
+        problem, objective=f, cost=f.cost, settings=problem.settings.replace(seed=seed)
+    )
     return solve(problem).waypoints.reshape(-1)
 
 
 def mealpy_runner(model: type, problem) -> Callable:
     """Build a run of a mealpy optimiser: sequential, one solution per obj_func call."""
+
     def run(f: CountedObjective, seed: int) -> np.ndarray:
         optimizer = model(epoch=ITERATIONS, pop_size=POPULATION)
         return optimizer.solve(problem, mode='single', seed=seed).solution
+
     return run
 
 
 def run_pyswarms(f: CountedObjective, seed: int) -> np.ndarray:
     """Run pyswarms' gbest PSO set up as ours: c1 = c2 = 2, w 0.9 -> 0.4, |V| <= 0.2 range."""
-    np.random.seed(seed)            # pyswarms draws from numpy's global generator
+    np.random.seed(seed)  # pyswarms draws from numpy's global generator
     GlobalBestPSO = _peer_libraries()[4]
     vmax = 0.2 * (f.cost.ub - f.cost.lb)
-    swarm = GlobalBestPSO(POPULATION, f.cost.dimension, options={'c1': 2.0, 'c2': 2.0, 'w': 0.9},
-                          bounds=(f.cost.lb, f.cost.ub), bh_strategy='nearest',
-                          velocity_clamp=(-vmax, vmax), oh_strategy={'w': 'lin_variation'})
+    swarm = GlobalBestPSO(
+        POPULATION,
+        f.cost.dimension,
+        options={'c1': 2.0, 'c2': 2.0, 'w': 0.9},
+        bounds=(f.cost.lb, f.cost.ub),
+        bh_strategy='nearest',
+        velocity_clamp=(-vmax, vmax),
+        oh_strategy={'w': 'lin_variation'},
+    )
     # It evaluates the swarm at the top of each of its `iters` loops and never evaluates
     # the last move: 51 loops are 1530 evaluations, the others' 30 + 50 x 30.
     _, x = swarm.optimize(f, iters=ITERATIONS + 1, verbose=False)
@@ -169,11 +187,11 @@ def run_pyswarms(f: CountedObjective, seed: int) -> np.ndarray:
 class Stats:
     """Runs of one method on one forest."""
 
-    seconds: List[float] = field(default_factory=list)    # wall time per run
+    seconds: List[float] = field(default_factory=list)  # wall time per run
     lengths: List[float] = field(default_factory=list)
-    feasible: List[bool] = field(default_factory=list)    # check_path's verdict
+    feasible: List[bool] = field(default_factory=list)  # check_path's verdict
     objectives: List[float] = field(default_factory=list)  # path_objective of each path
-    inside: List[float] = field(default_factory=list)     # of seconds, inside the objective
+    inside: List[float] = field(default_factory=list)  # of seconds, inside the objective
 
     @property
     def median_ms(self) -> float:
@@ -208,8 +226,13 @@ class Stats:
         return f'{g.min():.2f} | {g.mean():.2f}' if g.size else '— | —'
 
 
-def time_methods(scenario: Scenario, f: CountedObjective, methods: dict, runs: int,
-                 evaluations: int = EVALUATIONS) -> dict:
+def time_methods(
+    scenario: Scenario,
+    f: CountedObjective,
+    methods: dict,
+    runs: int,
+    evaluations: int = EVALUATIONS,
+) -> dict:
     """
     Time each ``run(f, seed)`` of ``methods`` over seeds 0..runs-1; check every path.
 
@@ -228,8 +251,7 @@ def time_methods(scenario: Scenario, f: CountedObjective, methods: dict, runs: i
             stats.seconds.append(time.perf_counter() - t0)
             stats.inside.append(f.seconds)
             if f.rows != evaluations:
-                raise RuntimeError(f'{" ".join(key)} used {f.rows} evaluations, '
-                                   f'not {evaluations}')
+                raise RuntimeError(f'{" ".join(key)} used {f.rows} evaluations, not {evaluations}')
             path = f.cost.path(x)
             stats.lengths.append(float(polyline_length(path)))
             stats.objectives.append(path_objective(scenario, f.cost.threat_weight, path))
@@ -243,10 +265,10 @@ def metaheuristics(scenario: Scenario, runs: int) -> dict:
     f = CountedObjective(our_problem(scenario).cost)
     # One mealpy Problem per forest, as for repeated runs. Its first solve probes obj_func
     # once (Problem.n_objs), inside the untimed warm-up; every timed solve then costs 1530.
-    problem = Problem(bounds=FloatVar(lb=f.cost.lb, ub=f.cost.ub), minmax='min',
-                      obj_func=f.one, log_to=None)
-    methods = {('ours', a): (lambda f, s, a=a: run_ours(f, a, s)) for a in
-               ('grkoa', 'pso', 'woa')}
+    problem = Problem(
+        bounds=FloatVar(lb=f.cost.lb, ub=f.cost.ub), minmax='min', obj_func=f.one, log_to=None
+    )
+    methods = {('ours', a): (lambda f, s, a=a: run_ours(f, a, s)) for a in ('grkoa', 'pso', 'woa')}
     methods[('mealpy', 'OriginalPSO')] = mealpy_runner(MealpyPSO.OriginalPSO, problem)
     methods[('mealpy', 'OriginalWOA')] = mealpy_runner(MealpyWOA.OriginalWOA, problem)
     methods[('pyswarms', 'GlobalBestPSO')] = run_pyswarms
@@ -268,7 +290,7 @@ def sampling_planners(scenario: Scenario, grkoa_seconds: float, runs: int) -> di
     forest = OmplForest(scenario, _threat_weight(scenario))
     out = {(name, scale): Stats() for name in OMPL_PLANNERS for scale in OMPL_SCALES}
     for cls in OMPL_PLANNERS.values():
-        forest.solve(cls, 0.01)                                      # warm-up
+        forest.solve(cls, 0.01)  # warm-up
     for _ in range(runs):
         for (name, scale), stats in out.items():
             run = forest.solve(OMPL_PLANNERS[name], scale * grkoa_seconds)
@@ -285,8 +307,9 @@ def _record(stats: Stats, scenario: Scenario, forest: OmplForest, seconds: float
     ok = P is not None and np.allclose(P[[0, -1]], [forest.start_xyz, forest.goal_xyz])
     stats.seconds.append(seconds)
     stats.lengths.append(float(polyline_length(P)) if P is not None else math.nan)
-    stats.objectives.append(path_objective(scenario, forest.threat_weight, P)
-                            if P is not None else math.nan)
+    stats.objectives.append(
+        path_objective(scenario, forest.threat_weight, P) if P is not None else math.nan
+    )
     stats.feasible.append(bool(ok and check_path(scenario, P).feasible))
 
 
@@ -303,17 +326,21 @@ def ratio_rows(forest: str, meta: dict, grkoa: dict, ompl: dict, limit_ms: float
     def mean(st: Stats) -> float:
         return float(st.good.mean()) if st.good.size else math.nan
 
-    for ours, theirs, speed in ((('ours', 'pso'), ('mealpy', 'OriginalPSO'), 20.0),
-                                (('ours', 'woa'), ('mealpy', 'OriginalWOA'), 20.0),
-                                (('ours', 'pso'), ('pyswarms', 'GlobalBestPSO'), 1.0)):
+    for ours, theirs, speed in (
+        (('ours', 'pso'), ('mealpy', 'OriginalPSO'), 20.0),
+        (('ours', 'woa'), ('mealpy', 'OriginalWOA'), 20.0),
+        (('ours', 'pso'), ('pyswarms', 'GlobalBestPSO'), 1.0),
+    ):
         a, b = meta[ours], meta[theirs]
         up, lr = b.median_ms / a.median_ms, mean(a) / mean(b)
         quality = lr <= 1.0 and a.rate >= b.rate
         target = f'>= {speed:g}x faster' + (', no worse' if speed > 1 else '')
         met = up >= speed and (quality or speed == 1.0)
-        rows.append(f'| {forest} | our {ours[1].upper()} vs {" ".join(theirs)} | {up:.1f}x | '
-                    f'{lr:.4f} | {a.rate:.0%} vs {b.rate:.0%} | {target} | '
-                    f'{"yes" if met else "**no**"} |')
+        rows.append(
+            f'| {forest} | our {ours[1].upper()} vs {" ".join(theirs)} | {up:.1f}x | '
+            f'{lr:.4f} | {a.rate:.0%} vs {b.rate:.0%} | {target} | '
+            f'{"yes" if met else "**no**"} |'
+        )
     for (name, scale), st in ompl.items():
         g = grkoa[scale]
         if st.good.size:
@@ -322,10 +349,12 @@ def ratio_rows(forest: str, meta: dict, grkoa: dict, ompl: dict, limit_ms: float
             cell, met = f'{lr:.4f} (objective)', lr <= 1.0 and g.rate >= st.rate
         else:
             cell, met = 'OMPL: no accepted path', g.rate > 0
-        rows.append(f'| {forest} | GRKOA {scale * ITERATIONS} it. vs OMPL {name} @ {scale} x '
-                    f'{limit_ms:.1f} ms | {st.median_ms / g.median_ms:.2f}x (time used) | '
-                    f'{cell} | {g.rate:.0%} vs {st.rate:.0%} | no longer, equal time | '
-                    f'{"yes" if met else "**no**"} |')
+        rows.append(
+            f'| {forest} | GRKOA {scale * ITERATIONS} it. vs OMPL {name} @ {scale} x '
+            f'{limit_ms:.1f} ms | {st.median_ms / g.median_ms:.2f}x (time used) | '
+            f'{cell} | {g.rate:.0%} vs {st.rate:.0%} | no longer, equal time | '
+            f'{"yes" if met else "**no**"} |'
+        )
     return rows
 
 
@@ -335,23 +364,32 @@ def main(argv=None):
     ap.add_argument('--ompl-runs', type=int, default=10, help='runs per planner and limit')
     ap.add_argument('--core', type=int, default=0, help='CPU to pin to; -1 to not pin')
     ap.add_argument('--ompl-seed', type=int, default=1, help="OMPL's global RNG seed")
-    ap.add_argument('--pipeline', action='store_true',
-                    help="only the planning pipeline (plan()'s default) beside OMPL on the "
-                         "same objective at the pipeline's median wall time")
-    ap.add_argument('--per-family', type=int, default=2,
-                    help='--pipeline: generated worlds per family besides the named ones')
+    ap.add_argument(
+        '--pipeline',
+        action='store_true',
+        help="only the planning pipeline (plan()'s default) beside OMPL on the "
+        "same objective at the pipeline's median wall time",
+    )
+    ap.add_argument(
+        '--per-family',
+        type=int,
+        default=2,
+        help='--pipeline: generated worlds per family besides the named ones',
+    )
     ap.add_argument('--worlds', default='', help='--pipeline: only these (comma-separated)')
     args = ap.parse_args(argv)
     if args.runs < 1 or args.ompl_runs < 1:
         ap.error('--runs and --ompl-runs must be >= 1')
-    quiet(args.ompl_seed)              # before any OMPL object draws its own seed
+    quiet(args.ompl_seed)  # before any OMPL object draws its own seed
     if args.core >= 0 and hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {args.core})
-    print(f'machine: {platform.machine()}, {os.cpu_count()} cores, '
-          f'{cpu_model()}; Python {platform.python_version()}, numpy {np.__version__}; '
-          f'pinned to core {args.core}; {args.runs} runs per optimiser, {args.ompl_runs} per '
-          f'OMPL planner and limit; pop {POPULATION} x {ITERATIONS} iterations '
-          f'= {EVALUATIONS} evaluations; load average {os.getloadavg()[0]:.2f} at start')
+    print(
+        f'machine: {platform.machine()}, {os.cpu_count()} cores, '
+        f'{cpu_model()}; Python {platform.python_version()}, numpy {np.__version__}; '
+        f'pinned to core {args.core}; {args.runs} runs per optimiser, {args.ompl_runs} per '
+        f'OMPL planner and limit; pop {POPULATION} x {ITERATIONS} iterations '
+        f'= {EVALUATIONS} evaluations; load average {os.getloadavg()[0]:.2f} at start'
+    )
     if args.pipeline:
         return pipeline_main(args)
     meta_lines, ompl_lines, ratio_lines = [], [], []
@@ -363,35 +401,51 @@ def main(argv=None):
         for (lib, algo), st in meta.items():
             obj = 1e3 * float(np.median(st.inside))
             rest = 1e3 * float(np.median(np.subtract(st.seconds, st.inside)))
-            meta_lines.append(f'| {short} | {lib} | {algo} | {EVALUATIONS} | '
-                              f'{st.median_ms:.1f} | {obj:.1f} | {rest:.1f} | '
-                              f'{st.length_cell()} | {st.rate:.0%} |')
+            meta_lines.append(
+                f'| {short} | {lib} | {algo} | {EVALUATIONS} | '
+                f'{st.median_ms:.1f} | {obj:.1f} | {rest:.1f} | '
+                f'{st.length_cell()} | {st.rate:.0%} |'
+            )
         g = meta[('ours', 'grkoa')]
-        grkoa = {1: g, **{k: grkoa_scaled(scenario, k, args.ompl_runs) for k in OMPL_SCALES
-                          if k != 1}}
+        grkoa = {
+            1: g,
+            **{k: grkoa_scaled(scenario, k, args.ompl_runs) for k in OMPL_SCALES if k != 1},
+        }
         ompl = sampling_planners(scenario, float(np.median(g.seconds)), args.ompl_runs)
         for k, st in grkoa.items():
-            ompl_lines.append(f'| {short} | GRKOA (ours), {k * ITERATIONS} iterations | — | '
-                              f'{st.median_ms:.1f} | {st.rate:.0%} | {st.outcomes} | '
-                              f'{st.objective_cell()} | {st.length_cell()} |')
+            ompl_lines.append(
+                f'| {short} | GRKOA (ours), {k * ITERATIONS} iterations | — | '
+                f'{st.median_ms:.1f} | {st.rate:.0%} | {st.outcomes} | '
+                f'{st.objective_cell()} | {st.length_cell()} |'
+            )
         for (name, scale), st in ompl.items():
-            ompl_lines.append(f'| {short} | OMPL {name} | {scale * g.median_ms:.1f} | '
-                              f'{st.median_ms:.1f} | {st.rate:.0%} | {st.outcomes} | '
-                              f'{st.objective_cell()} | {st.length_cell()} |')
+            ompl_lines.append(
+                f'| {short} | OMPL {name} | {scale * g.median_ms:.1f} | '
+                f'{st.median_ms:.1f} | {st.rate:.0%} | {st.outcomes} | '
+                f'{st.objective_cell()} | {st.length_cell()} |'
+            )
         ratio_lines += ratio_rows(short, meta, grkoa, ompl, g.median_ms)
         print(f'({short} forest done)', file=sys.stderr, flush=True)
-    _table('Metaheuristics: same PathCost, same budget (lengths over feasible runs)',
-           '| forest | library | algorithm | evaluations/run | median ms | objective ms | '
-           'rest ms | best length | mean length | feasible |', meta_lines)
-    _table('Sampling-based planners on length + threat band (success = exact solution '
-           'accepted by check_path; objective and lengths over successes)',
-           '| forest | planner | time limit ms | median wall ms | success | '
-           'no path / rejected | best objective | mean objective | best length | '
-           'mean length |', ompl_lines)
-    _table('Ratios, ours / theirs (speed-up = their median time / ours; metaheuristics: '
-           'mean length ratio; OMPL: mean objective ratio)',
-           '| forest | comparison | speed-up | mean ratio | feasible / success | '
-           'target | met |', ratio_lines)
+    _table(
+        'Metaheuristics: same PathCost, same budget (lengths over feasible runs)',
+        '| forest | library | algorithm | evaluations/run | median ms | objective ms | '
+        'rest ms | best length | mean length | feasible |',
+        meta_lines,
+    )
+    _table(
+        'Sampling-based planners on length + threat band (success = exact solution '
+        'accepted by check_path; objective and lengths over successes)',
+        '| forest | planner | time limit ms | median wall ms | success | '
+        'no path / rejected | best objective | mean objective | best length | '
+        'mean length |',
+        ompl_lines,
+    )
+    _table(
+        'Ratios, ours / theirs (speed-up = their median time / ours; metaheuristics: '
+        'mean length ratio; OMPL: mean objective ratio)',
+        '| forest | comparison | speed-up | mean ratio | feasible / success | target | met |',
+        ratio_lines,
+    )
     print(f'\nload average {os.getloadavg()[0]:.2f} at the end')
     return 0
 
@@ -410,9 +464,9 @@ def pipeline_main(args) -> int:
     lines, ratios = [], {name: [] for name in LIKE_FOR_LIKE}
     for spec in specs:
         scenario = worlds.scenario(spec)
-        scenario.curvature_bound                        # the world's set-up, untimed
+        scenario.curvature_bound  # the world's set-up, untimed
         w = _threat_weight(scenario)
-        plan(scenario, seed=10_000)                     # warm-up
+        plan(scenario, seed=10_000)  # warm-up
         st = Stats()
         for seed in range(args.runs):
             r = plan(scenario, seed=seed)
@@ -422,8 +476,10 @@ def pipeline_main(args) -> int:
             st.feasible.append(bool(r.feasible and check_path(scenario, r.path).feasible))
         limit = float(np.median(st.seconds))
         mine = st.good_objectives
-        lines.append(f'| {spec["name"]} | pipeline (ours) | — | {st.median_ms:.1f} | '
-                     f'{st.rate:.0%} | {st.objective_cell()} | {st.length_cell()} | 1.000 |')
+        lines.append(
+            f'| {spec["name"]} | pipeline (ours) | — | {st.median_ms:.1f} | '
+            f'{st.rate:.0%} | {st.objective_cell()} | {st.length_cell()} | 1.000 |'
+        )
         forest = OmplForest(scenario, w)
         for name in LIKE_FOR_LIKE:
             o = Stats()
@@ -433,24 +489,31 @@ def pipeline_main(args) -> int:
             ratio = float(mine.mean() / theirs.mean()) if theirs.size and mine.size else None
             # A forest where OMPL finds no accepted path counts as one the pipeline wins,
             # if the pipeline has a feasible path there.
-            ratios[name].append(ratio if ratio is not None else
-                                (0.0 if mine.size else math.inf))
-            lines.append(f'| {spec["name"]} | OMPL {name} | {1e3 * limit:.1f} | '
-                         f'{o.median_ms:.1f} | {o.rate:.0%} | {o.objective_cell()} | '
-                         f'{o.length_cell()} | {"—" if ratio is None else f"{ratio:.3f}"} |')
-        print('\n'.join(lines[-1 - len(LIKE_FOR_LIKE):]), file=sys.stderr, flush=True)
-    _table("The pipeline beside OMPL on length + threat band, at the pipeline's median wall "
-           'time (objective and lengths over runs accepted by check_path; ratio = the '
-           "pipeline's mean objective / theirs)",
-           '| forest | planner | time limit ms | median wall ms | feasible | best objective | '
-           'mean objective | best length | mean length | objective ratio |', lines)
+            ratios[name].append(ratio if ratio is not None else (0.0 if mine.size else math.inf))
+            lines.append(
+                f'| {spec["name"]} | OMPL {name} | {1e3 * limit:.1f} | '
+                f'{o.median_ms:.1f} | {o.rate:.0%} | {o.objective_cell()} | '
+                f'{o.length_cell()} | {"—" if ratio is None else f"{ratio:.3f}"} |'
+            )
+        last = -1 - len(LIKE_FOR_LIKE)
+        print('\n'.join(lines[last:]), file=sys.stderr, flush=True)
+    _table(
+        "The pipeline beside OMPL on length + threat band, at the pipeline's median wall "
+        'time (objective and lengths over runs accepted by check_path; ratio = the '
+        "pipeline's mean objective / theirs)",
+        '| forest | planner | time limit ms | median wall ms | feasible | best objective | '
+        'mean objective | best length | mean length | objective ratio |',
+        lines,
+    )
     print('\nRatio distribution over the forests (pipeline / OMPL; <= 1: no costlier):\n')
     print('| planner | forests | ratio <= 1 | median | p95 | max |')
     print('|---|---|---|---|---|---|')
     for name, r in ratios.items():
         a = np.array(r, dtype=float)
-        print(f'| OMPL {name} | {a.size} | {int(np.sum(a <= 1.0))} ({np.mean(a <= 1.0):.0%}) | '
-              f'{np.median(a):.3f} | {np.percentile(a, 95):.3f} | {np.max(a):.3f} |')
+        print(
+            f'| OMPL {name} | {a.size} | {int(np.sum(a <= 1.0))} ({np.mean(a <= 1.0):.0%}) | '
+            f'{np.median(a):.3f} | {np.percentile(a, 95):.3f} | {np.max(a):.3f} |'
+        )
     print(f'\nload average {os.getloadavg()[0]:.2f} at the end')
     return 0
 
@@ -461,7 +524,7 @@ def ompl_runs(task: dict) -> list:
     scenario = worlds.scenario(task['world'])
     forest = OmplForest(scenario, _threat_weight(scenario))
     cls = PLANNERS[task['planner']]
-    forest.solve(cls, 0.01)                             # warm-up
+    forest.solve(cls, 0.01)  # warm-up
     return [forest.solve(cls, task['limit']) for _ in range(task['runs'])]
 
 
@@ -476,13 +539,17 @@ def _isolated(spec: dict, name: str, limit: float, runs: int, seed: int) -> list
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
     import multiprocessing
+
     task = {'world': spec, 'planner': name, 'limit': limit, 'runs': runs, 'seed': seed}
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as pool:
         try:
             return pool.submit(ompl_runs, task).result()
         except BrokenProcessPool:
-            print(f'OMPL {name} crashed on {spec["name"]}: counted as {runs} runs without '
-                  'a path', file=sys.stderr, flush=True)
+            print(
+                f'OMPL {name} crashed on {spec["name"]}: counted as {runs} runs without a path',
+                file=sys.stderr,
+                flush=True,
+            )
             return [(limit, None)] * runs
 
 
@@ -490,8 +557,12 @@ def _check_equivalence(scenario: Scenario):
     """Our rows call the optimiser as plan() does: the same seed must give the same path."""
     f = CountedObjective(our_problem(scenario).cost)
     x = run_ours(f, 'grkoa', 7)
-    ref = plan(scenario, settings=PlannerSettings(population=POPULATION, iterations=ITERATIONS,
-                                                  seed=7, **PAPER_MODE))
+    ref = plan(
+        scenario,
+        settings=PlannerSettings(
+            population=POPULATION, iterations=ITERATIONS, seed=7, **PAPER_MODE
+        ),
+    )
     if not np.array_equal(f.cost.path(x), ref.path) or f.rows != ref.evaluations:
         raise RuntimeError('the benchmark does not reproduce plan(): fix it before timing')
 

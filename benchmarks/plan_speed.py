@@ -39,7 +39,6 @@ from grkoa_planner.planning.planner import build_problem, resolve_settings, solv
 from grkoa_planner.resources import config_path  # noqa: E402
 import numpy as np  # noqa: E402
 
-
 # The paper's algorithm alone: no corridor seeding, no refinement (quality.py times those).
 PAPER = PAPER_MODE
 
@@ -61,8 +60,9 @@ class ObjectiveTimer:
 
 def timed_plan(scenario, algorithm: str, seed: int):
     """plan() in its two steps, with the objective timed: (PlanResult, seconds inside it)."""
-    problem = build_problem(scenario, settings=resolve_settings(scenario, algorithm=algorithm,
-                                                                seed=seed, **PAPER))
+    problem = build_problem(
+        scenario, settings=resolve_settings(scenario, algorithm=algorithm, seed=seed, **PAPER)
+    )
     timer = ObjectiveTimer(problem.objective)
     result = solve(dataclasses.replace(problem, objective=timer))
     return result, timer.seconds
@@ -76,17 +76,21 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.core >= 0 and hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {args.core})
-    print(f'machine: {platform.machine()}, {os.cpu_count()} cores, '
-          f'{cpu_model()}; Python {platform.python_version()}, numpy {np.__version__}; '
-          f'pinned to core {args.core}; {args.runs} runs each, pop 30 x 50 iterations')
+    print(
+        f'machine: {platform.machine()}, {os.cpu_count()} cores, '
+        f'{cpu_model()}; Python {platform.python_version()}, numpy {np.__version__}; '
+        f'pinned to core {args.core}; {args.runs} runs each, pop 30 x 50 iterations'
+    )
     print()
-    print('| forest | algorithm | median ms | p95 ms | objective ms (median) | objective share '
-          '| optimiser overhead ms |')
+    print(
+        '| forest | algorithm | median ms | p95 ms | objective ms (median) | objective share '
+        '| optimiser overhead ms |'
+    )
     print('|---|---|---|---|---|---|---|')
     for forest in ('simple_forest', 'complex_forest'):
         scenario = Scenario.from_yaml(config_path(f'{forest}.yaml'))
         for algo in args.algorithms.split(','):
-            timed_plan(scenario, algo, 10_000)                   # warm-up
+            timed_plan(scenario, algo, 10_000)  # warm-up
             total, inside = [], []
             for seed in range(args.runs):
                 r, seconds = timed_plan(scenario, algo, seed)
@@ -94,8 +98,10 @@ def main(argv=None):
                 inside.append(seconds)
             total, inside = np.array(total) * 1e3, np.array(inside) * 1e3
             med, p95, obj = np.median(total), np.percentile(total, 95), np.median(inside)
-            print(f'| {forest.split("_")[0]} | {algo} | {med:.1f} | {p95:.1f} | {obj:.1f} | '
-                  f'{np.median(inside / total):.0%} | {np.median(total - inside):.1f} |')
+            print(
+                f'| {forest.split("_")[0]} | {algo} | {med:.1f} | {p95:.1f} | {obj:.1f} | '
+                f'{np.median(inside / total):.0%} | {np.median(total - inside):.1f} |'
+            )
             sys.stdout.flush()
     return 0
 

@@ -102,13 +102,20 @@ def quality_task(task: dict) -> dict:
     finally:
         pipeline.CORRIDOR_OPTIONS.clear()
         pipeline.CORRIDOR_OPTIONS.update(saved)
-    return {'world': spec['name'], 'family': spec.get('family', 'named'),
-            'planner': task['planner'], 'seed': int(task['seed']), 'cost': float(r.cost),
-            'length': float(r.length), 'feasible': bool(r.feasible),
-            'check_path': bool(check_path(sc, r.path).feasible),
-            'independent_checker': bool(World(worlds.parameters(spec)).check(r.path).ok),
-            'seconds': float(r.seconds), 'cpu_ms': 1e3 * cpu,
-            'evaluations': int(r.evaluations + r.refine_evaluations)}
+    return {
+        'world': spec['name'],
+        'family': spec.get('family', 'named'),
+        'planner': task['planner'],
+        'seed': int(task['seed']),
+        'cost': float(r.cost),
+        'length': float(r.length),
+        'feasible': bool(r.feasible),
+        'check_path': bool(check_path(sc, r.path).feasible),
+        'independent_checker': bool(World(worlds.parameters(spec)).check(r.path).ok),
+        'seconds': float(r.seconds),
+        'cpu_ms': 1e3 * cpu,
+        'evaluations': int(r.evaluations + r.refine_evaluations),
+    }
 
 
 def load_references() -> Dict[str, dict]:
@@ -133,8 +140,11 @@ def summarise(rows: List[dict], refs: Dict[str, dict], label: str) -> List[str]:
         if ref is None:
             no_ref.append(name)
             continue
-        g = [100.0 * (r['cost'] - ref) / ref for r in rs
-             if r['check_path'] and r['independent_checker']]
+        g = [
+            100.0 * (r['cost'] - ref) / ref
+            for r in rs
+            if r['check_path'] and r['independent_checker']
+        ]
         run_gaps += g
         if g:
             gaps[name] = float(np.mean(g))
@@ -146,18 +156,20 @@ def summarise(rows: List[dict], refs: Dict[str, dict], label: str) -> List[str]:
     v = np.array(list(gaps.values())) if gaps else np.array([np.nan])
     rg = np.array(run_gaps) if run_gaps else np.array([np.nan])
     worst = sorted(gaps.items(), key=lambda t: -t[1])[:5]
-    lines = [f'**{label}**: {len(by_world)} worlds, {n} plans',
-             f'- feasible: {ok_cp}/{n} by check_path, {ok_ind}/{n} by the independent checker',
-             f'- per-world mean gap over {len(gaps)} worlds with a reference: mean '
-             f'{np.mean(v):+.2f} %, median {np.median(v):+.2f} %, p95 '
-             f'{np.percentile(v, 95):+.2f} %, max {np.max(v):+.2f} %; below the reference '
-             f'(negative) in {int(np.sum(v < -0.01))} worlds',
-             f'- per plan: p95 {np.percentile(rg, 95):+.2f} %, max {np.max(rg):+.2f} %',
-             '- worst five worlds: ' + ', '.join(f'{w} {g:+.2f} %' for w, g in worst),
-             f'- CPU time of plan(): median {np.median(cpu):.0f} ms, p95 '
-             f'{np.percentile(cpu, 95):.0f} ms, max {np.max(cpu):.0f} ms',
-             '- by family (mean of per-world gaps): ' + ', '.join(
-                 f'{f} {np.mean(g):+.2f} % ({len(g)})' for f, g in sorted(family.items()))]
+    lines = [
+        f'**{label}**: {len(by_world)} worlds, {n} plans',
+        f'- feasible: {ok_cp}/{n} by check_path, {ok_ind}/{n} by the independent checker',
+        f'- per-world mean gap over {len(gaps)} worlds with a reference: mean '
+        f'{np.mean(v):+.2f} %, median {np.median(v):+.2f} %, p95 '
+        f'{np.percentile(v, 95):+.2f} %, max {np.max(v):+.2f} %; below the reference '
+        f'(negative) in {int(np.sum(v < -0.01))} worlds',
+        f'- per plan: p95 {np.percentile(rg, 95):+.2f} %, max {np.max(rg):+.2f} %',
+        '- worst five worlds: ' + ', '.join(f'{w} {g:+.2f} %' for w, g in worst),
+        f'- CPU time of plan(): median {np.median(cpu):.0f} ms, p95 '
+        f'{np.percentile(cpu, 95):.0f} ms, max {np.max(cpu):.0f} ms',
+        '- by family (mean of per-world gaps): '
+        + ', '.join(f'{f} {np.mean(g):+.2f} % ({len(g)})' for f, g in sorted(family.items())),
+    ]
     if no_ref:
         lines.append(f'- no independent reference (not counted): {", ".join(no_ref)}')
     return lines
@@ -165,28 +177,37 @@ def summarise(rows: List[dict], refs: Dict[str, dict], label: str) -> List[str]:
 
 def named_table(rows: List[dict], refs: Dict[str, dict], labels) -> List[str]:
     """Markdown table of the named forests: one row per forest and planner."""
-    out = ['| forest | reference | found by | planner | feasible (check_path / independent) '
-           '| mean gap % | max gap % | median CPU ms |', '|---|---|---|---|---|---|---|---|']
+    out = [
+        '| forest | reference | found by | planner | feasible (check_path / independent) '
+        '| mean gap % | max gap % | median CPU ms |',
+        '|---|---|---|---|---|---|---|---|',
+    ]
     for spec in worlds.named():
         ref = refs.get(spec['name'], {})
         for label in labels:
             rs = [r for r in rows if r['planner'] == label and r['world'] == spec['name']]
             if not rs:
                 continue
-            g = [100.0 * (r['cost'] - ref['cost']) / ref['cost'] for r in rs
-                 if ref.get('cost') and r['check_path'] and r['independent_checker']]
+            g = [
+                100.0 * (r['cost'] - ref['cost']) / ref['cost']
+                for r in rs
+                if ref.get('cost') and r['check_path'] and r['independent_checker']
+            ]
             gap = f'{np.mean(g):+.2f} | {np.max(g):+.2f}' if g else '— | —'
             by = ref.get('found_by', '—').split(',')[0]
-            out.append(f'| {spec["name"]} | {ref.get("cost") or float("nan"):.3f} | {by} | '
-                       f'{label} | {sum(r["check_path"] for r in rs)}/{len(rs)} / '
-                       f'{sum(r["independent_checker"] for r in rs)}/{len(rs)} | {gap} | '
-                       f'{np.median([r["cpu_ms"] for r in rs]):.0f} |')
+            out.append(
+                f'| {spec["name"]} | {ref.get("cost") or float("nan"):.3f} | {by} | '
+                f'{label} | {sum(r["check_path"] for r in rs)}/{len(rs)} / '
+                f'{sum(r["independent_checker"] for r in rs)}/{len(rs)} | {gap} | '
+                f'{np.median([r["cpu_ms"] for r in rs]):.0f} |'
+            )
     return out
 
 
 def run_tasks(tasks: List[dict], jobs: int, log=None, scheduler=None) -> List[dict]:
     """Run quality_task over the tasks on the project's batch runner (local pool or Dask)."""
     from grkoa_planner.apps.experiment.batch import iter_batch
+
     out = []
     for _, r in iter_batch(quality_task, with_ids(tasks), jobs=jobs, scheduler=scheduler):
         out.append(r)
@@ -207,33 +228,58 @@ def _key(task: dict) -> tuple:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument('--seeds', type=int, default=3)
-    ap.add_argument('--population-seeds', type=int, default=None,
-                    help='seeds on the generated worlds (default: --seeds)')
+    ap.add_argument(
+        '--population-seeds',
+        type=int,
+        default=None,
+        help='seeds on the generated worlds (default: --seeds)',
+    )
     ap.add_argument('--population', action='store_true', help='the generated worlds too')
     ap.add_argument('--per-family', type=int, default=15)
     ap.add_argument('--worlds', default='', help='comma-separated names (default: all)')
     ap.add_argument('--families', default='', help='generated worlds of these families only')
-    ap.add_argument('--planners', default=','.join(DEFAULT_PLANNERS),
-                    help=f'comma-separated, of {list(PLANNERS)}')
+    ap.add_argument(
+        '--planners',
+        default=','.join(DEFAULT_PLANNERS),
+        help=f'comma-separated, of {list(PLANNERS)}',
+    )
     ap.add_argument('--jobs', type=int, default=1)
-    ap.add_argument('--scheduler', default=None, metavar='ADDRESS|local',
-                    help='run the tasks on a Dask cluster (local: a LocalCluster of '
-                         '--jobs workers); default: this machine')
+    ap.add_argument(
+        '--scheduler',
+        default=None,
+        metavar='ADDRESS|local',
+        help='run the tasks on a Dask cluster (local: a LocalCluster of '
+        '--jobs workers); default: this machine',
+    )
     ap.add_argument('--core', type=int, default=-1, help='CPU to pin to (default: none)')
-    ap.add_argument('--make-references', action='store_true',
-                    help="make the named forests' references (benchmarks.references --named)")
-    ap.add_argument('--more-waypoints', type=int, default=0, metavar='M',
-                    help='add a planner: the pipeline, then M waypoints '
-                         '(plan(more_waypoints=M)); its gap is to the 5-waypoint reference')
+    ap.add_argument(
+        '--make-references',
+        action='store_true',
+        help="make the named forests' references (benchmarks.references --named)",
+    )
+    ap.add_argument(
+        '--more-waypoints',
+        type=int,
+        default=0,
+        metavar='M',
+        help='add a planner: the pipeline, then M waypoints '
+        '(plan(more_waypoints=M)); its gap is to the 5-waypoint reference',
+    )
     ap.add_argument('--out', help="also write every plan's figures as JSON here")
-    ap.add_argument('--runs-log', help='append each plan here (JSON lines); plans already '
-                                       'in it are not made again')
-    ap.add_argument('--rows', help='plan nothing: summarise the plans of an --out file '
-                                   'against the current references')
+    ap.add_argument(
+        '--runs-log',
+        help='append each plan here (JSON lines); plans already in it are not made again',
+    )
+    ap.add_argument(
+        '--rows',
+        help='plan nothing: summarise the plans of an --out file against the current references',
+    )
     args = ap.parse_args(argv)
     if args.make_references:
-        return references.main(['--named', '--jobs', str(args.jobs)]
-                               + (['--scheduler', args.scheduler] if args.scheduler else []))
+        return references.main(
+            ['--named', '--jobs', str(args.jobs)]
+            + (['--scheduler', args.scheduler] if args.scheduler else [])
+        )
     if args.core >= 0 and hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {args.core})
     labels = [p for p in args.planners.split(',') if p]
@@ -244,8 +290,9 @@ def main(argv=None) -> int:
     if args.worlds:
         specs = [s for s in specs if s['name'] in args.worlds.split(',')]
     if args.families:
-        specs = [s for s in specs if s.get('family', 'named') in
-                 args.families.split(',') + ['named']]
+        specs = [
+            s for s in specs if s.get('family', 'named') in args.families.split(',') + ['named']
+        ]
     refs = load_references()
     kwargs = {p: PLANNERS[p] for p in labels}
     if args.more_waypoints:
@@ -254,18 +301,28 @@ def main(argv=None) -> int:
         labels.append(label)
 
     def seeds(spec):
-        n = args.seeds if 'file' in spec or args.population_seeds is None \
+        n = (
+            args.seeds
+            if 'file' in spec or args.population_seeds is None
             else args.population_seeds
+        )
         return range(n)
 
-    tasks = [{'world': s, 'planner': p, 'kwargs': kwargs[p], 'seed': k} for s in specs
-             for p in labels for k in seeds(s)]
-    print(f'machine: {platform.machine()}, {os.cpu_count()} cores (shared); Python '
-          f'{platform.python_version()}, numpy {np.__version__}; {len(specs)} worlds x '
-          f'{args.seeds} seeds (generated worlds: {args.population_seeds or args.seeds}) x '
-          f'{len(labels)} planners, population 30 x 50 iterations, '
-          f'{WAYPOINTS} waypoints, {SAMPLES} samples; {args.jobs} job(s); load average '
-          f'{os.getloadavg()[0]:.2f}', flush=True)
+    tasks = [
+        {'world': s, 'planner': p, 'kwargs': kwargs[p], 'seed': k}
+        for s in specs
+        for p in labels
+        for k in seeds(s)
+    ]
+    print(
+        f'machine: {platform.machine()}, {os.cpu_count()} cores (shared); Python '
+        f'{platform.python_version()}, numpy {np.__version__}; {len(specs)} worlds x '
+        f'{args.seeds} seeds (generated worlds: {args.population_seeds or args.seeds}) x '
+        f'{len(labels)} planners, population 30 x 50 iterations, '
+        f'{WAYPOINTS} waypoints, {SAMPLES} samples; {args.jobs} job(s); load average '
+        f'{os.getloadavg()[0]:.2f}',
+        flush=True,
+    )
     t0 = time.perf_counter()
     if args.rows:
         with open(args.rows, encoding='utf-8') as fh:
@@ -284,13 +341,19 @@ def main(argv=None) -> int:
             if args.runs_log:
                 with open(args.runs_log, 'a', encoding='utf-8') as fh:
                     fh.write(json.dumps(r) + '\n')
+
         rows = [done[_key(t)] for t in tasks if _key(t) in done]
-        rows += run_tasks([t for t in tasks if _key(t) not in done], args.jobs, log,
-                          scheduler=args.scheduler)
-        print(f'({len(rows)} plans, {len(done)} of them from --runs-log, in '
-              f'{time.perf_counter() - t0:.0f} s wall)\n')
-    print('gap: 100 (objective - reference) / reference, objective = PathCost (length + '
-          'threat band + penalties), over plans feasible by both checkers\n')
+        rows += run_tasks(
+            [t for t in tasks if _key(t) not in done], args.jobs, log, scheduler=args.scheduler
+        )
+        print(
+            f'({len(rows)} plans, {len(done)} of them from --runs-log, in '
+            f'{time.perf_counter() - t0:.0f} s wall)\n'
+        )
+    print(
+        'gap: 100 (objective - reference) / reference, objective = PathCost (length + '
+        'threat band + penalties), over plans feasible by both checkers\n'
+    )
     for label in labels:
         print('\n'.join(summarise(rows, refs, label)) + '\n')
     print('\n'.join(named_table(rows, refs, labels)))

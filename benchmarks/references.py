@@ -71,16 +71,29 @@ PAPER_BUDGET = 30 * 51
 HERE = os.path.join(worlds.ROOT, 'benchmarks', 'forests')
 NAMED_FILE = os.path.join(HERE, 'references.json')
 POPULATION_FILE = os.path.join(HERE, 'population_references.json')
-DE_OPTIONS = {'strategy': 'best1bin', 'mutation': (0.5, 1.0), 'recombination': 0.9,
-              'init': 'sobol', 'popsize': 17, 'tol': 1e-3, 'polish': True}
+DE_OPTIONS = {
+    'strategy': 'best1bin',
+    'mutation': (0.5, 1.0),
+    'recombination': 0.9,
+    'init': 'sobol',
+    'popsize': 17,
+    'tol': 1e-3,
+    'polish': True,
+}
 
 
 # ---- the objective and its independent evaluation -----------------------------------------
 def make_cost(spec: dict):
     """Return the world's Scenario and its PathCost at the planner's parametrisation."""
     sc = worlds.scenario(spec)
-    return sc, PathCost(sc, sc.start, sc.goal, WAYPOINTS, SAMPLES,
-                        threat_weight=float(sc.extra.get('cost.threat_weight', 1.0)))
+    return sc, PathCost(
+        sc,
+        sc.start,
+        sc.goal,
+        WAYPOINTS,
+        SAMPLES,
+        threat_weight=float(sc.extra.get('cost.threat_weight', 1.0)),
+    )
 
 
 def spline_path(start, goal, x, samples: int = SAMPLES) -> np.ndarray:
@@ -90,7 +103,7 @@ def spline_path(start, goal, x, samples: int = SAMPLES) -> np.ndarray:
     inner = np.linspace(0.0, 1.0, len(ctrl) - k + 1)[1:-1]
     knots = np.concatenate([np.zeros(k + 1), inner, np.ones(k + 1)])
     P = BSpline(knots, ctrl, k)(np.linspace(0.0, 1.0, samples))
-    P[-1] = goal                       # the closed right end, exact
+    P[-1] = goal  # the closed right end, exact
     return P
 
 
@@ -106,8 +119,14 @@ def independent(spec: dict, x) -> dict:
     start, goal = np.array(params['start'], float), np.array(params['goal'], float)
     P = spline_path(start, goal, x)
     length = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
-    T = np.array([params.get('threats.x', ()), params.get('threats.y', ()),
-                  params.get('threats.radius', ())], dtype=float)
+    T = np.array(
+        [
+            params.get('threats.x', ()),
+            params.get('threats.y', ()),
+            params.get('threats.radius', ()),
+        ],
+        dtype=float,
+    )
     band = 0.0
     if T.size:
         D, S = float(params['uav.diameter']), float(params['uav.safety_margin'])
@@ -119,8 +138,13 @@ def independent(spec: dict, x) -> dict:
             band += float(np.linalg.norm(b - a) * (r[0] / 2 + r[1:-1].sum() + r[-1] / 2) / n)
     band *= float(params.get('cost.threat_weight', 1.0))
     verdict = World(params).check(P)
-    return {'cost': length + band, 'length': length, 'band': band, 'feasible': verdict.ok,
-            'problems': verdict.problems[:3]}
+    return {
+        'cost': length + band,
+        'length': length,
+        'band': band,
+        'feasible': verdict.ok,
+        'problems': verdict.problems[:3],
+    }
 
 
 class Counted:
@@ -132,7 +156,7 @@ class Counted:
         self.best_f, self.best_x = math.inf, None
 
     def __call__(self, XT: np.ndarray) -> np.ndarray:
-        X = np.atleast_2d(np.asarray(XT).T)        # scipy passes (D, S) when vectorised
+        X = np.atleast_2d(np.asarray(XT).T)  # scipy passes (D, S) when vectorised
         t = self.cost.terms(X)
         self.rows += X.shape[0]
         ok = np.flatnonzero(t.violations == 0)
@@ -148,13 +172,18 @@ def confirm(spec: dict, sc, cost: PathCost, x) -> dict:
     t = cost.terms(np.asarray(x)[None])
     path = cost.path(x)
     ind = independent(spec, x)
-    return {'cost': float(t.cost[0]), 'length': float(t.length[0]),
-            'threat': float(t.threat[0]), 'violations': int(t.violations[0]),
-            'check_path': bool(check_path(sc, path).feasible),
-            'independent_checker': bool(ind['feasible']),
-            'independent_cost': ind['cost'],
-            'feasible': bool(t.violations[0] == 0 and check_path(sc, path).feasible
-                             and ind['feasible'])}
+    return {
+        'cost': float(t.cost[0]),
+        'length': float(t.length[0]),
+        'threat': float(t.threat[0]),
+        'violations': int(t.violations[0]),
+        'check_path': bool(check_path(sc, path).feasible),
+        'independent_checker': bool(ind['feasible']),
+        'independent_cost': ind['cost'],
+        'feasible': bool(
+            t.violations[0] == 0 and check_path(sc, path).feasible and ind['feasible']
+        ),
+    }
 
 
 def _de(counted: Counted, lb, ub, budget: int, seed: int, init=None) -> int:
@@ -166,9 +195,15 @@ def _de(counted: Counted, lb, ub, budget: int, seed: int, init=None) -> int:
         options = dict(DE_OPTIONS)
         if init is not None and runs == 0:
             options['init'] = init
-        differential_evolution(counted, list(zip(lb, ub)), maxiter=max(1, -(-left // S) - 1),
-                               seed=int(rng.integers(2 ** 31)), vectorized=True,
-                               updating='deferred', **options)
+        differential_evolution(
+            counted,
+            list(zip(lb, ub)),
+            maxiter=max(1, -(-left // S) - 1),
+            seed=int(rng.integers(2**31)),
+            vectorized=True,
+            updating='deferred',
+            **options,
+        )
         runs += 1
     return runs
 
@@ -180,9 +215,16 @@ def de_task(task: dict) -> dict:
     t0 = time.process_time()
     counted = Counted(cost)
     runs = _de(counted, cost.lb, cost.ub, int(task['budget']), int(task['seed']))
-    return _result(task, spec, sc, cost, counted,
-                   f'scipy DE best1bin popsize {DE_OPTIONS["popsize"]} sobol, seed '
-                   f'{task["seed"]}, {runs} run(s)', t0)
+    return _result(
+        task,
+        spec,
+        sc,
+        cost,
+        counted,
+        f'scipy DE best1bin popsize {DE_OPTIONS["popsize"]} sobol, seed '
+        f'{task["seed"]}, {runs} run(s)',
+        t0,
+    )
 
 
 def fit(cost: PathCost, polyline: np.ndarray) -> np.ndarray:
@@ -204,6 +246,7 @@ def fit(cost: PathCost, polyline: np.ndarray) -> np.ndarray:
 def ompl_task(task: dict) -> dict:
     """``{'world', 'seed', 'seconds', 'budget'}``: Informed RRT*, fitted, DE around the fit."""
     from benchmarks import ompl_world
+
     spec = task['world']
     sc, cost = make_cost(spec)
     ompl_world.quiet(task['seed'])
@@ -221,15 +264,28 @@ def ompl_task(task: dict) -> dict:
     init[0] = x0
     init = np.clip(init, cost.lb, cost.ub)
     runs = _de(counted, cost.lb, cost.ub, int(task['budget']), int(task['seed']), init=init)
-    return _result(task, spec, sc, cost, counted,
-                   f'OMPL Informed RRT* {task["seconds"]:g} s (length + band), fitted, then '
-                   f'scipy DE around the fit, seed {task["seed"]}, {runs} run(s)', t0)
+    return _result(
+        task,
+        spec,
+        sc,
+        cost,
+        counted,
+        f'OMPL Informed RRT* {task["seconds"]:g} s (length + band), fitted, then '
+        f'scipy DE around the fit, seed {task["seed"]}, {runs} run(s)',
+        t0,
+    )
 
 
 def _result(task, spec, sc, cost, counted: Counted, method: str, t0: float) -> dict:
-    out = {'world': spec['name'], 'kind': task['kind'], 'seed': task['seed'],
-           'method': method, 'evaluations': counted.rows,
-           'cpu_seconds': round(time.process_time() - t0, 2), 'cost': None}
+    out = {
+        'world': spec['name'],
+        'kind': task['kind'],
+        'seed': task['seed'],
+        'method': method,
+        'evaluations': counted.rows,
+        'cpu_seconds': round(time.process_time() - t0, 2),
+        'cost': None,
+    }
     if counted.best_x is not None:
         out.update(confirm(spec, sc, cost, counted.best_x))
         out['waypoints'] = np.round(counted.best_x, 12).tolist()
@@ -241,13 +297,12 @@ TASKS: Dict[str, Callable[[dict], dict]] = {'de': de_task, 'ompl': ompl_task}
 
 def run_task(task: dict) -> dict:
     """Dispatch one task by its ``kind``: the one function a batch runner needs."""
-    task = {k: v for k, v in task.items() if k != 'id'}     # the batch runner's label
+    task = {k: v for k, v in task.items() if k != 'id'}  # the batch runner's label
     return {**TASKS[task['kind']](task), 'task': task}
 
 
 def _key(task: dict) -> tuple:
-    return (task['kind'], task['world']['name'], task['seed'], task['budget'],
-            task.get('seconds'))
+    return (task['kind'], task['world']['name'], task['seed'], task['budget'], task.get('seconds'))
 
 
 def _read_log(path) -> dict:
@@ -265,6 +320,7 @@ def _read_log(path) -> dict:
 def run_tasks(tasks: List[dict], jobs: int = 1, log=None, scheduler=None) -> List[dict]:
     """Map run_task over tasks on the project's batch runner (here, a local pool or Dask)."""
     from grkoa_planner.apps.experiment.batch import iter_batch
+
     ided = [dict(t, id=f'task-{i}') for i, t in enumerate(tasks)]
     out = []
     for _, r in iter_batch(run_task, ided, jobs=jobs, scheduler=scheduler):
@@ -276,21 +332,37 @@ def run_tasks(tasks: List[dict], jobs: int = 1, log=None, scheduler=None) -> Lis
 
 def _line(r: dict) -> str:
     cost = 'none' if r['cost'] is None else f'{r["cost"]:.3f} feasible {r["feasible"]}'
-    return (f'  {r["world"]:>16} {r["kind"]:>4} seed {r["seed"]}: {cost}, '
-            f'{r["evaluations"]} evaluations, {r["cpu_seconds"]:.0f} s CPU')
+    return (
+        f'  {r["world"]:>16} {r["kind"]:>4} seed {r["seed"]}: {cost}, '
+        f'{r["evaluations"]} evaluations, {r["cpu_seconds"]:.0f} s CPU'
+    )
 
 
-def tasks_for(specs: List[dict], budget: float, de_seeds: int, ompl_seconds: float,
-              ompl_budget: float) -> List[dict]:
+def tasks_for(
+    specs: List[dict], budget: float, de_seeds: int, ompl_seconds: float, ompl_budget: float
+) -> List[dict]:
     """Return the tasks of a set of worlds: ``de_seeds`` DE tasks and one OMPL task each."""
     out = []
     for spec in specs:
         for k in range(de_seeds):
-            out.append({'kind': 'de', 'world': spec, 'seed': k,
-                        'budget': int(budget * PAPER_BUDGET / de_seeds)})
+            out.append(
+                {
+                    'kind': 'de',
+                    'world': spec,
+                    'seed': k,
+                    'budget': int(budget * PAPER_BUDGET / de_seeds),
+                }
+            )
         if ompl_seconds > 0:
-            out.append({'kind': 'ompl', 'world': spec, 'seed': 100, 'seconds': ompl_seconds,
-                        'budget': int(ompl_budget * PAPER_BUDGET)})
+            out.append(
+                {
+                    'kind': 'ompl',
+                    'world': spec,
+                    'seed': 100,
+                    'seconds': ompl_seconds,
+                    'budget': int(ompl_budget * PAPER_BUDGET),
+                }
+            )
     return out
 
 
@@ -298,24 +370,53 @@ def merge(specs: List[dict], results: List[dict]) -> Dict[str, dict]:
     """Per world: the best confirmed run, with every run and the DE seeds' spread."""
     out = {}
     for spec in specs:
-        runs = sorted((r for r in results if r['world'] == spec['name']),
-                      key=lambda r: (r['kind'], r['seed']))
+        runs = sorted(
+            (r for r in results if r['world'] == spec['name']),
+            key=lambda r: (r['kind'], r['seed']),
+        )
         good = [r for r in runs if r['cost'] is not None and r['feasible']]
-        entry = {'runs': [{k: r.get(k) for k in ('kind', 'seed', 'method', 'cost', 'feasible',
-                                                 'evaluations', 'cpu_seconds')} for r in runs],
-                 'evaluations': int(sum(r['evaluations'] for r in runs))}
+        entry = {
+            'runs': [
+                {
+                    k: r.get(k)
+                    for k in (
+                        'kind',
+                        'seed',
+                        'method',
+                        'cost',
+                        'feasible',
+                        'evaluations',
+                        'cpu_seconds',
+                    )
+                }
+                for r in runs
+            ],
+            'evaluations': int(sum(r['evaluations'] for r in runs)),
+        }
         entry['budget_ratio'] = round(entry['evaluations'] / PAPER_BUDGET, 1)
         de = [r['cost'] for r in good if r['kind'] == 'de']
         if de:
             entry['de_spread_percent'] = round(100.0 * (max(de) - min(de)) / min(de), 3)
         if good:
             best = min(good, key=lambda r: r['cost'])
-            entry.update({k: best[k] for k in ('cost', 'length', 'threat', 'waypoints',
-                                               'independent_cost', 'check_path',
-                                               'independent_checker')})
+            entry.update(
+                {
+                    k: best[k]
+                    for k in (
+                        'cost',
+                        'length',
+                        'threat',
+                        'waypoints',
+                        'independent_cost',
+                        'check_path',
+                        'independent_checker',
+                    )
+                }
+            )
             entry['found_by'] = best['method']
             entry['independent_differs_percent'] = round(
-                100.0 * (best['cost'] - best['independent_cost']) / best['cost'], 4)
+                100.0 * (best['cost'] - best['independent_cost']) / best['cost'], 4
+            )
         else:
             entry['cost'] = None
             entry['found_by'] = 'no feasible point found'
@@ -328,47 +429,70 @@ def main(argv=None) -> int:
     group = ap.add_mutually_exclusive_group(required=True)
     group.add_argument('--named', action='store_true', help='the hand-made forests')
     group.add_argument('--population', action='store_true', help='the generated worlds')
-    ap.add_argument('--budget', type=float, default=None,
-                    help='DE evaluations per world, x 1530 (default: 1000 named, 100 '
-                         'population)')
+    ap.add_argument(
+        '--budget',
+        type=float,
+        default=None,
+        help='DE evaluations per world, x 1530 (default: 1000 named, 100 population)',
+    )
     ap.add_argument('--de-seeds', type=int, default=None, help='default 4 named, 2 population')
-    ap.add_argument('--ompl-seconds', type=float, default=None,
-                    help='Informed RRT* time limit (default 10 named, 2 population; 0: none)')
-    ap.add_argument('--ompl-budget', type=float, default=20.0,
-                    help='DE evaluations around the OMPL fit, x 1530')
+    ap.add_argument(
+        '--ompl-seconds',
+        type=float,
+        default=None,
+        help='Informed RRT* time limit (default 10 named, 2 population; 0: none)',
+    )
+    ap.add_argument(
+        '--ompl-budget',
+        type=float,
+        default=20.0,
+        help='DE evaluations around the OMPL fit, x 1530',
+    )
     ap.add_argument('--per-family', type=int, default=15)
     ap.add_argument('--worlds', default='', help='comma-separated names (default: all)')
     ap.add_argument('--jobs', type=int, default=1)
-    ap.add_argument('--scheduler', default=None, metavar='ADDRESS|local',
-                    help='run the tasks on a Dask cluster (local: a LocalCluster of '
-                         '--jobs workers); default: this machine')
+    ap.add_argument(
+        '--scheduler',
+        default=None,
+        metavar='ADDRESS|local',
+        help='run the tasks on a Dask cluster (local: a LocalCluster of '
+        '--jobs workers); default: this machine',
+    )
     ap.add_argument('--out', default=None, help='default: benchmarks/forests/...json')
-    ap.add_argument('--runs-log', default=None,
-                    help='append each finished run here (JSON lines); runs already in it '
-                         'are not run again, so an interrupted search resumes')
-    ap.add_argument('--merge-only', action='store_true',
-                    help='run nothing: write the file from every run of --runs-log on these '
-                         'worlds, whatever its budget (each run records its own)')
+    ap.add_argument(
+        '--runs-log',
+        default=None,
+        help='append each finished run here (JSON lines); runs already in it '
+        'are not run again, so an interrupted search resumes',
+    )
+    ap.add_argument(
+        '--merge-only',
+        action='store_true',
+        help='run nothing: write the file from every run of --runs-log on these '
+        'worlds, whatever its budget (each run records its own)',
+    )
     args = ap.parse_args(argv)
     named = args.named
     budget = args.budget if args.budget is not None else (1000.0 if named else 100.0)
     de_seeds = args.de_seeds or (4 if named else 2)
-    ompl_seconds = args.ompl_seconds if args.ompl_seconds is not None else (
-        10.0 if named else 2.0)
+    ompl_seconds = args.ompl_seconds if args.ompl_seconds is not None else (10.0 if named else 2.0)
     specs = worlds.named() if named else worlds.population(args.per_family)
     if args.worlds:
         wanted = args.worlds.split(',')
         specs = [s for s in specs if s['name'] in wanted]
     out_file = args.out or (NAMED_FILE if named else POPULATION_FILE)
     tasks = tasks_for(specs, budget, de_seeds, ompl_seconds, args.ompl_budget)
-    print(f'{len(specs)} worlds, {len(tasks)} tasks; DE {budget:g} x {PAPER_BUDGET} '
-          f'evaluations per world over {de_seeds} seeds; OMPL {ompl_seconds:g} s + DE '
-          f'{args.ompl_budget:g} x {PAPER_BUDGET}; {args.jobs} job(s)', flush=True)
+    print(
+        f'{len(specs)} worlds, {len(tasks)} tasks; DE {budget:g} x {PAPER_BUDGET} '
+        f'evaluations per world over {de_seeds} seeds; OMPL {ompl_seconds:g} s + DE '
+        f'{args.ompl_budget:g} x {PAPER_BUDGET}; {args.jobs} job(s)',
+        flush=True,
+    )
     t0 = time.perf_counter()
     done = _read_log(args.runs_log)
     results = [done[_key(t)] for t in tasks if _key(t) in done]
     todo = [t for t in tasks if _key(t) not in done]
-    if args.merge_only:         # every logged run of these worlds, whatever its budget
+    if args.merge_only:  # every logged run of these worlds, whatever its budget
         names = {s['name'] for s in specs}
         results, todo = [r for r in done.values() if r['world'] in names], []
 
@@ -377,29 +501,37 @@ def main(argv=None) -> int:
         if args.runs_log:
             with open(args.runs_log, 'a', encoding='utf-8') as fh:
                 fh.write(json.dumps({'key': list(_key(r['task'])), **r}) + '\n')
+
     results += run_tasks(todo, args.jobs, log=log, scheduler=args.scheduler)
     merged = merge(specs, results)
     previous = {}
     if os.path.exists(out_file) and args.worlds:
         with open(out_file, encoding='utf-8') as fh:
             previous = json.load(fh).get('worlds', {})
-    doc = {'command': 'bash run.sh python -m benchmarks.references ' + ' '.join(
-               sys.argv[1:] if argv is None else argv),
-           'generated': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()),
-           'machine': f'{platform.machine()}, {os.cpu_count()} cores, shared',
-           'parametrisation': f'{WAYPOINTS} waypoints, {SAMPLES} samples',
-           'budget': {'de_evaluations_per_world': int(budget * PAPER_BUDGET),
-                      'de_seeds': de_seeds, 'paper_budget': PAPER_BUDGET,
-                      'ompl': f'Informed RRT* {ompl_seconds:g} s, then DE '
-                              f'{int(args.ompl_budget * PAPER_BUDGET)} evaluations'},
-           'de_options': dict(DE_OPTIONS),
-           'wall_seconds': round(time.perf_counter() - t0, 1),
-           'worlds': {**previous, **merged}}
+    doc = {
+        'command': 'bash run.sh python -m benchmarks.references '
+        + ' '.join(sys.argv[1:] if argv is None else argv),
+        'generated': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()),
+        'machine': f'{platform.machine()}, {os.cpu_count()} cores, shared',
+        'parametrisation': f'{WAYPOINTS} waypoints, {SAMPLES} samples',
+        'budget': {
+            'de_evaluations_per_world': int(budget * PAPER_BUDGET),
+            'de_seeds': de_seeds,
+            'paper_budget': PAPER_BUDGET,
+            'ompl': f'Informed RRT* {ompl_seconds:g} s, then DE '
+            f'{int(args.ompl_budget * PAPER_BUDGET)} evaluations',
+        },
+        'de_options': dict(DE_OPTIONS),
+        'wall_seconds': round(time.perf_counter() - t0, 1),
+        'worlds': {**previous, **merged},
+    }
     with open(out_file, 'w', encoding='utf-8') as fh:
         json.dump(doc, fh, indent=1)
     missing = [n for n, e in merged.items() if e['cost'] is None]
-    print(f'wrote {out_file}; {len(merged) - len(missing)} of {len(merged)} worlds have a '
-          f'reference' + (f'; none for {missing}' if missing else ''))
+    print(
+        f'wrote {out_file}; {len(merged) - len(missing)} of {len(merged)} worlds have a '
+        f'reference' + (f'; none for {missing}' if missing else '')
+    )
     return 0
 
 

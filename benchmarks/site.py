@@ -68,23 +68,31 @@ CLEARANCE, CEILING = 10.0, 120.0
 def write_site(folder: str, side: float, cell: float, seed: int = 3) -> str:
     """Write the raster and its parameters file; return the file's path."""
     from benchmarks.make_site import site_heights
+
     Z = site_heights(side, side, cell, seed=seed)
     np.save(os.path.join(folder, 'site.npy'), Z)
 
     def ground(x, y):
         j = min(int(x / cell), Z.shape[1] - 1)
         i = min(int(y / cell), Z.shape[0] - 1)
-        return float(Z[max(i - 2, 0):i + 3, max(j - 2, 0):j + 3].max())
+        i0, j0, i1, j1 = max(i - 2, 0), max(j - 2, 0), i + 3, j + 3
+        return float(Z[i0:i1, j0:j1].max())
+
     a, b = 0.05 * side, 0.95 * side
     lines = [
-        '/**:', '  ros__parameters:', '    terrain.source: grid',
-        '    terrain.grid.file: site.npy', f'    terrain.grid.resolution: [{cell}, {cell}]',
+        '/**:',
+        '  ros__parameters:',
+        '    terrain.source: grid',
+        '    terrain.grid.file: site.npy',
+        f'    terrain.grid.resolution: [{cell}, {cell}]',
         f'    terrain.grid.origin: [{cell / 2}, {cell / 2}]',
         f'    threats.x: [{0.35 * side}, {0.55 * side}, {0.7 * side}]',
         f'    threats.y: [{0.4 * side}, {0.5 * side}, {0.75 * side}]',
         f'    threats.radius: [{0.05 * side}, {0.04 * side}, {0.05 * side}]',
-        '    uav.diameter: 1.0', f'    uav.safety_margin: {0.02 * side}',
-        f'    uav.clearance: {CLEARANCE}', f'    uav.max_height_agl: {CEILING}',
+        '    uav.diameter: 1.0',
+        f'    uav.safety_margin: {0.02 * side}',
+        f'    uav.clearance: {CLEARANCE}',
+        f'    uav.max_height_agl: {CEILING}',
         f'    start: [{a}, {a}, {ground(a, a) + 40.0}]',
         f'    goal: [{b}, {b}, {ground(b, b) + 40.0}]',
     ]
@@ -97,11 +105,13 @@ def write_site(folder: str, side: float, cell: float, seed: int = 3) -> str:
 def polyline_cost(sc, P: np.ndarray, threat_weight: float = 1.0) -> float:
     """L + w_T T of a polyline (M, 3): T is the threat band at each segment's exact distance."""
     from grkoa_planner.path.cost import segment_axis_distance
+
     seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
     if not sc.n_effective_threats:
         return float(seg.sum())
-    d = segment_axis_distance(P[:-1, :2], P[1:, :2], np.stack(
-        [sc.effective_threats_x, sc.effective_threats_y], axis=-1))        # (Kt, M-1)
+    d = segment_axis_distance(
+        P[:-1, :2], P[1:, :2], np.stack([sc.effective_threats_x, sc.effective_threats_y], axis=-1)
+    )  # (Kt, M-1)
     reach = (sc.effective_threats_radius + sc.uav_diameter)[:, None]
     band = np.clip(reach + sc.safety_margin - d, 0.0, sc.safety_margin)
     return float(seg.sum() + threat_weight * (band * seg).sum())
@@ -109,8 +119,9 @@ def polyline_cost(sc, P: np.ndarray, threat_weight: float = 1.0) -> float:
 
 def ompl_runs(sc, limit: float, seeds: int) -> dict:
     """Informed RRT* at ``limit`` s per run: median cost, length, feasible count."""
-    from ompl import base as ob, geometric as og, util as ou
     from grkoa_planner.path.cost import check_path, segment_axis_distance
+    from ompl import base as ob, geometric as og, util as ou
+
     ou.setLogLevel(ou.LOG_ERROR)
     t = sc.terrain
     axes = np.stack([sc.threats_x, sc.threats_y], axis=-1)
@@ -118,14 +129,16 @@ def ompl_runs(sc, limit: float, seeds: int) -> dict:
 
     def point_ok(x, y, z):
         g = float(t.height(x, y))
-        return (sc.clearance <= z - g <= (sc.max_height_agl or np.inf)
-                and bool(np.all(np.hypot(x - axes[:, 0], y - axes[:, 1]) > reach)))
+        return sc.clearance <= z - g <= (sc.max_height_agl or np.inf) and bool(
+            np.all(np.hypot(x - axes[:, 0], y - axes[:, 1]) > reach)
+        )
 
     class Motion(ob.MotionValidator):
         def checkMotion(self, s1, s2):  # noqa: N802 - OMPL's name
             a, b = np.array([[s1[0], s1[1], s1[2]]]), np.array([[s2[0], s2[1], s2[2]]])
-            if len(axes) and np.any(segment_axis_distance(a[:, :2], b[:, :2], axes)[:, 0]
-                                    <= reach):
+            if len(axes) and np.any(
+                segment_axis_distance(a[:, :2], b[:, :2], axes)[:, 0] <= reach
+            ):
                 return False
             e = t.segment_extremes(a, b, sc.clearance, sc.max_height_agl)
             return not (e.floor_bad[0] or e.ceiling_bad[0])
@@ -136,8 +149,10 @@ def ompl_runs(sc, limit: float, seeds: int) -> dict:
 
         def stateCost(self, s):  # noqa: N802 - OMPL's name
             d = np.hypot(s[0] - sc.threats_x, s[1] - sc.threats_y)
-            return ob.Cost(float(np.clip(reach + sc.safety_margin - d, 0.0,
-                                         sc.safety_margin).sum()))
+            return ob.Cost(
+                float(np.clip(reach + sc.safety_margin - d, 0.0, sc.safety_margin).sum())
+            )
+
     space = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
     for j in range(3):
@@ -158,7 +173,7 @@ def ompl_runs(sc, limit: float, seeds: int) -> dict:
         objective = ob.MultiOptimizationObjective(si)
         objective.addObjective(ob.PathLengthOptimizationObjective(si), 1.0)
         band = Band(si)
-        objective.addObjective(band, 1.0)                      # w_T = 1 (cost.threat_weight)
+        objective.addObjective(band, 1.0)  # w_T = 1 (cost.threat_weight)
         pdef = ob.ProblemDefinition(si)
         pdef.setStartAndGoalStates(start, goal)
         pdef.setOptimizationObjective(objective)
@@ -175,8 +190,13 @@ def ompl_runs(sc, limit: float, seeds: int) -> dict:
         ok += feasible
         costs.append(polyline_cost(sc, P) if feasible else np.inf)
         lengths.append(float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()))
-    return {'cost': float(np.median(costs)), 'length': float(np.median(lengths)), 'ok': ok,
-            'n': seeds, 'limit': limit}
+    return {
+        'cost': float(np.median(costs)),
+        'length': float(np.median(lengths)),
+        'ok': ok,
+        'n': seeds,
+        'limit': limit,
+    }
 
 
 def marker_bytes(sc) -> dict:
@@ -184,7 +204,7 @@ def marker_bytes(sc) -> dict:
     try:
         from grkoa_msgs_py.markers import NS_TERRAIN, world_markers
         from rclpy.serialization import serialize_message
-    except ImportError:                     # no ROS in this venv: not measured
+    except ImportError:  # no ROS in this venv: not measured
         return {}
     msg = world_markers(sc)
     (mesh,) = [m for m in msg.markers if m.ns == NS_TERRAIN]
@@ -194,16 +214,22 @@ def marker_bytes(sc) -> dict:
 def measure(path: str, plans: int, cell: float, ompl: bool = False) -> dict:
     """Run in a fresh process: time the set-up and the plans; judge every path."""
     import resource
+
     from grkoa_planner import plan, Scenario
     from grkoa_planner.path.cost import check_path
     from stress.feasibility import World
+
     t0, c0 = time.perf_counter(), time.process_time()
     sc = Scenario.from_yaml(path)
-    t = sc.terrain.prepare()        # what the node's set-up thread does: the tables
+    t = sc.terrain.prepare()  # what the node's set-up thread does: the tables
     setup, setup_cpu = time.perf_counter() - t0, time.process_time() - c0
     judge = World.from_file(path)
-    out = {'cells': int(t.Z.size), 'setup': setup, 'setup_cpu': setup_cpu,
-           'markers': marker_bytes(sc)}
+    out = {
+        'cells': int(t.Z.size),
+        'setup': setup,
+        'setup_cpu': setup_cpu,
+        'markers': marker_bytes(sc),
+    }
     for mode, kw in (('pipeline', {}), ('paper', dict(PAPER_MODE))):
         times, cpu, ok_check, ok_judge, agree, lengths, costs = [], [], 0, 0, 0, [], []
         for seed in range(plans):
@@ -217,9 +243,16 @@ def measure(path: str, plans: int, cell: float, ompl: bool = False) -> dict:
             ok_check += verdicts[0]
             ok_judge += verdicts[1]
             agree += verdicts[0] == verdicts[1]
-        out[mode] = {'median': float(np.median(times)), 'check': ok_check, 'judge': ok_judge,
-                     'agree': agree, 'length': float(np.median(lengths)), 'n': plans,
-                     'cost': float(np.median(costs)), 'cpu': float(np.median(cpu))}
+        out[mode] = {
+            'median': float(np.median(times)),
+            'check': ok_check,
+            'judge': ok_judge,
+            'agree': agree,
+            'length': float(np.median(lengths)),
+            'n': plans,
+            'cost': float(np.median(costs)),
+            'cpu': float(np.median(cpu)),
+        }
     out['rss_mb'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     if ompl:
         out['ompl'] = ompl_runs(sc, out['pipeline']['median'], plans)
@@ -240,38 +273,57 @@ def cpu_name() -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n')[1])
-    p.add_argument('--sites', default='1000:1,5000:5',
-                   help='comma-separated side:cell pairs in metres')
+    p.add_argument(
+        '--sites', default='1000:1,5000:5', help='comma-separated side:cell pairs in metres'
+    )
     p.add_argument('--plans', type=int, default=5)
     p.add_argument('--core', type=int, default=0)
-    p.add_argument('--ompl', action='store_true',
-                   help="also OMPL's Informed RRT* at the pipeline's median wall time")
-    p.add_argument('--child', nargs=4, metavar=('PATH', 'PLANS', 'CELL', 'OMPL'),
-                   help=argparse.SUPPRESS)
+    p.add_argument(
+        '--ompl',
+        action='store_true',
+        help="also OMPL's Informed RRT* at the pipeline's median wall time",
+    )
+    p.add_argument(
+        '--child', nargs=4, metavar=('PATH', 'PLANS', 'CELL', 'OMPL'), help=argparse.SUPPRESS
+    )
     a = p.parse_args(argv)
     if a.child:
-        print(json.dumps(measure(a.child[0], int(a.child[1]), float(a.child[2]),
-                                 a.child[3] == '1')), flush=True)
-        os._exit(0)             # skip interpreter teardown (nanobind's leak report)
-    print(f'# benchmarks.site on {platform.node()}: {platform.platform()}, {cpu_name()}, '
-          f'{os.cpu_count()} cores (one pinned), Python {platform.python_version()}, '
-          f'numpy {np.__version__}\n')
-    print('| site | cells | load + prepare s (CPU s) | mode | plan s (median) '
-          '| plan CPU s (median) | feasible check_path | feasible judge | verdicts agree '
-          '| length m | peak RSS MB | load average |')
+        print(
+            json.dumps(measure(a.child[0], int(a.child[1]), float(a.child[2]), a.child[3] == '1')),
+            flush=True,
+        )
+        os._exit(0)  # skip interpreter teardown (nanobind's leak report)
+    print(
+        f'# benchmarks.site on {platform.node()}: {platform.platform()}, {cpu_name()}, '
+        f'{os.cpu_count()} cores (one pinned), Python {platform.python_version()}, '
+        f'numpy {np.__version__}\n'
+    )
+    print(
+        '| site | cells | load + prepare s (CPU s) | mode | plan s (median) '
+        '| plan CPU s (median) | feasible check_path | feasible judge | verdicts agree '
+        '| length m | peak RSS MB | load average |'
+    )
     print('|---|---|---|---|---|---|---|---|---|---|---|---|')
     rows = []
     for item in a.sites.split(','):
         side, cell = (float(v) for v in item.split(':'))
         with tempfile.TemporaryDirectory() as folder:
             path = write_site(folder, side, cell)
-            cmd = [sys.executable, '-m', 'benchmarks.site', '--child', path, str(a.plans),
-                   str(cell), '1' if a.ompl else '0']
+            cmd = [
+                sys.executable,
+                '-m',
+                'benchmarks.site',
+                '--child',
+                path,
+                str(a.plans),
+                str(cell),
+                '1' if a.ompl else '0',
+            ]
             if hasattr(os, 'sched_setaffinity'):
                 cmd = ['taskset', '-c', str(a.core)] + cmd
             before = os.getloadavg()[0]
             res = subprocess.run(cmd, capture_output=True, text=True, check=False)
-            load = f'{before:.1f} -> {os.getloadavg()[0]:.1f}'     # 1-minute, start -> end
+            load = f'{before:.1f} -> {os.getloadavg()[0]:.1f}'  # 1-minute, start -> end
             if res.returncode:
                 print(f'| {side:g} m at {cell:g} m | failed: {res.stderr.strip()[-300:]} |')
                 continue
@@ -279,27 +331,37 @@ def main(argv=None) -> int:
             rows.append((side, cell, r))
         for mode in ('pipeline', 'paper'):
             m = r[mode]
-            print(f'| {side / 1000:g} km at {cell:g} m | {r["cells"]} | {r["setup"]:.2f} '
-                  f'({r["setup_cpu"]:.2f}) | {mode} | {m["median"]:.2f} | {m["cpu"]:.2f} '
-                  f'| {m["check"]}/{m["n"]} | {m["judge"]}/{m["n"]} '
-                  f'| {m["agree"]}/{m["n"]} | {m["length"]:.0f} | {r["rss_mb"]:.0f} | {load} |')
+            print(
+                f'| {side / 1000:g} km at {cell:g} m | {r["cells"]} | {r["setup"]:.2f} '
+                f'({r["setup_cpu"]:.2f}) | {mode} | {m["median"]:.2f} | {m["cpu"]:.2f} '
+                f'| {m["check"]}/{m["n"]} | {m["judge"]}/{m["n"]} '
+                f'| {m["agree"]}/{m["n"]} | {m["length"]:.0f} | {r["rss_mb"]:.0f} | {load} |'
+            )
     if any(r['markers'] for _, _, r in rows):
         print('\n| site | ~/markers world array | terrain mesh triangles |')
         print('|---|---|---|')
         for side, cell, r in rows:
             if r['markers']:
-                print(f'| {side / 1000:g} km at {cell:g} m | {r["markers"]["bytes"] / 1e6:.2f} MB '
-                      f'| {r["markers"]["triangles"]} |')
+                print(
+                    f'| {side / 1000:g} km at {cell:g} m | {r["markers"]["bytes"] / 1e6:.2f} MB '
+                    f'| {r["markers"]["triangles"]} |'
+                )
     if a.ompl:
-        print('\n| site | planner | wall s per run | feasible (check_path) | cost L + w_T T '
-              '(median) | length m (median) |')
+        print(
+            '\n| site | planner | wall s per run | feasible (check_path) | cost L + w_T T '
+            '(median) | length m (median) |'
+        )
         print('|---|---|---|---|---|---|')
         for side, cell, r in rows:
             m, o = r['pipeline'], r['ompl']
-            print(f'| {side / 1000:g} km at {cell:g} m | grkoa pipeline | {m["median"]:.2f} | '
-                  f'{m["check"]}/{m["n"]} | {m["cost"]:.0f} | {m["length"]:.0f} |')
-            print(f'| {side / 1000:g} km at {cell:g} m | Informed RRT* | {o["limit"]:.2f} | '
-                  f'{o["ok"]}/{o["n"]} | {o["cost"]:.0f} | {o["length"]:.0f} |')
+            print(
+                f'| {side / 1000:g} km at {cell:g} m | grkoa pipeline | {m["median"]:.2f} | '
+                f'{m["check"]}/{m["n"]} | {m["cost"]:.0f} | {m["length"]:.0f} |'
+            )
+            print(
+                f'| {side / 1000:g} km at {cell:g} m | Informed RRT* | {o["limit"]:.2f} | '
+                f'{o["ok"]}/{o["n"]} | {o["cost"]:.0f} | {o["length"]:.0f} |'
+            )
     return 0
 
 

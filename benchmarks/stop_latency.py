@@ -69,8 +69,8 @@ class Size:
     """One corner: a size left None is the largest the budget accepts with the others."""
 
     algorithm: str
-    mode: str = ''                 # GRKOA's partner mode
-    order: str = 'snapshot'        # KOA/GRKOA's update order
+    mode: str = ''  # GRKOA's partner mode
+    order: str = 'snapshot'  # KOA/GRKOA's update order
     population: Optional[int] = 1000
     waypoints: int = 33
     samples: Optional[int] = None
@@ -78,9 +78,13 @@ class Size:
 
     def values(self):
         """Return the node parameters of this size."""
-        values = {'planner.algorithm': self.algorithm, 'planner.population': self.population,
-                  'planner.waypoints': self.waypoints, 'planner.samples': self.samples,
-                  'planner.more_waypoints': self.more_waypoints}
+        values = {
+            'planner.algorithm': self.algorithm,
+            'planner.population': self.population,
+            'planner.waypoints': self.waypoints,
+            'planner.samples': self.samples,
+            'planner.more_waypoints': self.more_waypoints,
+        }
         base = self.algorithm if self.algorithm in ('grkoa', 'koa') else None
         if self.mode:
             values['planner.grkoa.partner_mode'] = self.mode
@@ -96,25 +100,34 @@ class Size:
         return h or None
 
     def label(self):
-        return (f'{self.algorithm} | {self.mode or "-"} | {self.order if self.hyper() else "-"}'
-                f' | {self.population} | {self.waypoints} | {self.samples}'
-                f' | {self.more_waypoints}')
+        return (
+            f'{self.algorithm} | {self.mode or "-"} | {self.order if self.hyper() else "-"}'
+            f' | {self.population} | {self.waypoints} | {self.samples}'
+            f' | {self.more_waypoints}'
+        )
 
 
 # N <= 1000 and N^2 x 3n <= 1e8 give n <= 33 at N = 1000; the memory budget then bounds the
 # samples. samples x (n + 2) <= 1e6 gives n <= 96 at 10,000 samples; the memory budget
 # then bounds the population.
-OPTIMISER_SIZES = [Size('grkoa', 'single'), Size('grkoa', 'mean'), Size('koa'), Size('pso'),
-                   Size('woa'), Size('grkoa', 'single', population=None, waypoints=96,
-                                     samples=MAX_SAMPLES),
-                   Size('grkoa', 'single', 'sequential'), Size('grkoa', 'mean', 'sequential'),
-                   Size('koa', '', 'sequential')]
+OPTIMISER_SIZES = [
+    Size('grkoa', 'single'),
+    Size('grkoa', 'mean'),
+    Size('koa'),
+    Size('pso'),
+    Size('woa'),
+    Size('grkoa', 'single', population=None, waypoints=96, samples=MAX_SAMPLES),
+    Size('grkoa', 'single', 'sequential'),
+    Size('grkoa', 'mean', 'sequential'),
+    Size('koa', '', 'sequential'),
+]
 # The refinement at its largest: the largest population mix, the most waypoints, and the
 # most refined waypoints (planner.more_waypoints) on the most samples.
-PIPELINE_SIZES = [Size('grkoa', 'single'),
-                  Size('grkoa', 'single', population=None, waypoints=96, samples=MAX_SAMPLES),
-                  Size('grkoa', 'single', population=30, waypoints=5, samples=None,
-                       more_waypoints=100)]
+PIPELINE_SIZES = [
+    Size('grkoa', 'single'),
+    Size('grkoa', 'single', population=None, waypoints=96, samples=MAX_SAMPLES),
+    Size('grkoa', 'single', population=30, waypoints=5, samples=None, more_waypoints=100),
+]
 NODE_SIZES = [Size('grkoa', 'mean'), Size('grkoa', 'mean', 'sequential')]
 
 
@@ -122,6 +135,7 @@ def accepted(size: Size) -> bool:
     """Whether the node accepts this size (its budget, then the planner's own checks)."""
     from grkoa_planner.ros import requests
     from grkoa_planner.ros.parameters import default_values, settings_from_parameters
+
     values = dict(default_values())
     values.update(size.values())
     try:
@@ -151,8 +165,9 @@ def corner(size: Size) -> Size:
     return replace(size, **{name: lo})
 
 
-def stopped_after(size: Size, delay: float, iterations: int = 10 ** 7,
-                  from_first_sweep: bool = True):
+def stopped_after(
+    size: Size, delay: float, iterations: int = 10**7, from_first_sweep: bool = True
+):
     """
     Run a plan and set its stop ``delay`` s in; return (stop -> return in s, or None).
 
@@ -169,13 +184,23 @@ def stopped_after(size: Size, delay: float, iterations: int = 10 ** 7,
         if not stop.wait(delay):
             stamp.append(time.perf_counter())
             stop.set()
+
     t = threading.Thread(target=later)
     t.start()
     try:
-        plan(FOREST, algorithm=size.algorithm, population=size.population,
-             iterations=iterations, waypoints=size.waypoints, samples=size.samples,
-             more_waypoints=size.more_waypoints, should_stop=stop.is_set,
-             on_iteration=lambda k, best: begin.set(), hyper=size.hyper(), seed=0)
+        plan(
+            FOREST,
+            algorithm=size.algorithm,
+            population=size.population,
+            iterations=iterations,
+            waypoints=size.waypoints,
+            samples=size.samples,
+            more_waypoints=size.more_waypoints,
+            should_stop=stop.is_set,
+            on_iteration=lambda k, best: begin.set(),
+            hyper=size.hyper(),
+            seed=0,
+        )
     finally:
         done = time.perf_counter()
         begin.set()
@@ -186,14 +211,22 @@ def stopped_after(size: Size, delay: float, iterations: int = 10 ** 7,
 
 def pipeline_run(size: Size, fractions, iterations: int):
     """Return the plan's wall time unstopped, its peak of arrays (MB), the stop latencies."""
-    tracemalloc.start()     # numpy reports its arrays to tracemalloc
+    tracemalloc.start()  # numpy reports its arrays to tracemalloc
     try:
         t0 = time.perf_counter()
-        plan(FOREST, algorithm=size.algorithm, population=size.population,
-             iterations=iterations, waypoints=size.waypoints, samples=size.samples,
-             more_waypoints=size.more_waypoints, hyper=size.hyper(), seed=0)
+        plan(
+            FOREST,
+            algorithm=size.algorithm,
+            population=size.population,
+            iterations=iterations,
+            waypoints=size.waypoints,
+            samples=size.samples,
+            more_waypoints=size.more_waypoints,
+            hyper=size.hyper(),
+            seed=0,
+        )
         total = time.perf_counter() - t0
-        peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
+        peak = tracemalloc.get_traced_memory()[1] / 2**20
     finally:
         tracemalloc.stop()
     latencies = []
@@ -207,6 +240,7 @@ def pipeline_run(size: Size, fractions, iterations: int):
 def over_dds(runs, size):
     from grkoa_planner.ros.client import PlannerClient
     from grkoa_planner.ros.launching import NodeProcess
+
     pre, sig, stopped = [], [], []
     args = [a for k, v in size.values().items() for a in ('-p', f'{k}:={v}')]
     args += ['-p', 'planner.iterations:=10000000']
@@ -229,8 +263,7 @@ def over_dds(runs, size):
                 proc.wait(60.0)
                 sig.append(time.monotonic() - t0)
                 # The worker's last line, 'request N abandoned', carries its ROS time stamp.
-                stamps = re.findall(r'\[(\d+\.\d+)\] \[[^]]*\]: request \d+ abandoned',
-                                    proc.log())
+                stamps = re.findall(r'\[(\d+\.\d+)\] \[[^]]*\]: request \d+ abandoned', proc.log())
                 if stamps:
                     stopped.append(float(stamps[-1]) - wall)
             finally:
@@ -241,25 +274,33 @@ def over_dds(runs, size):
 def forest_world():
     """Parameters that put the complex forest back (a small set-up): all its arrays."""
     from rclpy.parameter import Parameter
-    return [Parameter(name, Parameter.Type.DOUBLE_ARRAY, value)
-            for name, value in FOREST.to_parameters().items() if isinstance(value, list)]
+
+    return [
+        Parameter(name, Parameter.Type.DOUBLE_ARRAY, value)
+        for name, value in FOREST.to_parameters().items()
+        if isinstance(value, list)
+    ]
 
 
 def big_world(height):
     """Parameters of a terrain at the set-up budget's corner (curvature work 2e6)."""
     from rclpy.parameter import Parameter
+
     arr = Parameter.Type.DOUBLE_ARRAY
-    return [Parameter('bounds.min', arr, [0.0, 0.0, 0.0]),
-            Parameter('bounds.max', arr, [499.0, 499.0, 250.0]),
-            Parameter('terrain.hills.x', arr, [100.0, 400.0]),
-            Parameter('terrain.hills.y', arr, [400.0, 100.0]),
-            Parameter('terrain.hills.height', arr, [float(height), 40.0]),
-            Parameter('terrain.hills.spread_x', arr, [30.0, 30.0]),
-            Parameter('terrain.hills.spread_y', arr, [30.0, 30.0]),
-            Parameter('threats.x', arr, []), Parameter('threats.y', arr, []),
-            Parameter('threats.radius', arr, []),
-            Parameter('start', arr, [250.0, 20.0, 150.0]),
-            Parameter('goal', arr, [250.0, 479.0, 150.0])]
+    return [
+        Parameter('bounds.min', arr, [0.0, 0.0, 0.0]),
+        Parameter('bounds.max', arr, [499.0, 499.0, 250.0]),
+        Parameter('terrain.hills.x', arr, [100.0, 400.0]),
+        Parameter('terrain.hills.y', arr, [400.0, 100.0]),
+        Parameter('terrain.hills.height', arr, [float(height), 40.0]),
+        Parameter('terrain.hills.spread_x', arr, [30.0, 30.0]),
+        Parameter('terrain.hills.spread_y', arr, [30.0, 30.0]),
+        Parameter('threats.x', arr, []),
+        Parameter('threats.y', arr, []),
+        Parameter('threats.radius', arr, []),
+        Parameter('start', arr, [250.0, 20.0, 150.0]),
+        Parameter('goal', arr, [250.0, 479.0, 150.0]),
+    ]
 
 
 def set_up_while_serving(runs):
@@ -273,6 +314,7 @@ def set_up_while_serving(runs):
     from grkoa_planner.ros.client import PlannerClient
     from grkoa_planner.ros.launching import NodeProcess
     from rcl_interfaces.srv import SetParametersAtomically
+
     out = []
     with NodeProcess([]) as proc:
         c = PlannerClient(int(os.environ['ROS_DOMAIN_ID']))
@@ -285,11 +327,12 @@ def set_up_while_serving(runs):
                 c.publish_goal((94.0, 89.0, 150.0))
                 assert c.wait_status(lambda s: s['state'] == 'succeeded', since, 60.0)
                 request = SetParametersAtomically.Request(
-                    parameters=[p.to_parameter_msg() for p in big_world(50.0 + k)])
+                    parameters=[p.to_parameter_msg() for p in big_world(50.0 + k)]
+                )
                 t0 = time.perf_counter()
                 future = c.set_atomic_client.call_async(request)
                 waits = []
-                while not future.done():      # every query sent before the answer came
+                while not future.done():  # every query sent before the answer came
                     t = time.perf_counter()
                     c.get_parameters('planner.seed')
                     waits.append(time.perf_counter() - t)
@@ -308,25 +351,43 @@ def _fmt(values):
     return f'median {np.median(v):.0f} ms, max {v.max():.0f} ms (n={v.size})'
 
 
-HEADER = ('| algorithm | partner mode | update order | population | waypoints | samples '
-          '| more waypoints |')
+HEADER = (
+    '| algorithm | partner mode | update order | population | waypoints | samples '
+    '| more waypoints |'
+)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--runs', type=int, default=5)
     parser.add_argument('--delay', type=float, default=1.0)
-    parser.add_argument('--fractions', type=float, nargs='+', default=[0.1, 0.3, 0.5, 0.7, 0.9],
-                        help='pipeline: stop at these fractions of the unstopped plan time')
-    parser.add_argument('--iterations', type=int, default=2,
-                        help='pipeline: optimiser iterations before the refinement')
-    parser.add_argument('--only', nargs='+', choices=('optimiser', 'pipeline', 'ros'),
-                        default=('optimiser', 'pipeline', 'ros'))
+    parser.add_argument(
+        '--fractions',
+        type=float,
+        nargs='+',
+        default=[0.1, 0.3, 0.5, 0.7, 0.9],
+        help='pipeline: stop at these fractions of the unstopped plan time',
+    )
+    parser.add_argument(
+        '--iterations',
+        type=int,
+        default=2,
+        help='pipeline: optimiser iterations before the refinement',
+    )
+    parser.add_argument(
+        '--only',
+        nargs='+',
+        choices=('optimiser', 'pipeline', 'ros'),
+        default=('optimiser', 'pipeline', 'ros'),
+    )
     parser.add_argument('--no-ros', action='store_true')
     args = parser.parse_args(argv)
     parts = set(args.only) - ({'ros'} if args.no_ros else set())
-    print(f'machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start; '
-          f'OPENBLAS_NUM_THREADS={os.environ["OPENBLAS_NUM_THREADS"]}', flush=True)
+    print(
+        f'machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start; '
+        f'OPENBLAS_NUM_THREADS={os.environ["OPENBLAS_NUM_THREADS"]}',
+        flush=True,
+    )
     if 'optimiser' in parts:
         print(f'\n{HEADER} stop -> plan() returns |')
         print('|' + ' --- |' * 8)
@@ -334,29 +395,35 @@ def main(argv=None) -> int:
             values = [stopped_after(size, args.delay) for _ in range(args.runs)]
             print(f'| {size.label()} | {_fmt(values)} |', flush=True)
     if 'pipeline' in parts:
-        print(f'\npipeline (refine, corridor seeding), {args.iterations} iterations, stopped '
-              f'at {", ".join(f"{f:g}" for f in args.fractions)} of its time:\n')
+        print(
+            f'\npipeline (refine, corridor seeding), {args.iterations} iterations, stopped '
+            f'at {", ".join(f"{f:g}" for f in args.fractions)} of its time:\n'
+        )
         print(f'{HEADER} plan unstopped | peak of arrays | stop -> plan() returns |')
         print('|' + ' --- |' * 10)
         for size in map(corner, PIPELINE_SIZES):
             total, peak, lat = pipeline_run(size, args.fractions, args.iterations)
-            print(f'| {size.label()} | {total:.1f} s | {peak:.0f} MB | {_fmt(lat)} |',
-                  flush=True)
+            print(f'| {size.label()} | {total:.1f} s | {peak:.0f} MB | {_fmt(lat)} |', flush=True)
     if 'ros' in parts:
         from grkoa_planner.ros.launching import pick_domain_id
+
         os.environ.setdefault('ROS_DOMAIN_ID', str(pick_domain_id([])))
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         for size in map(corner, NODE_SIZES):
             pre, sig, stopped = over_dds(args.runs, size)
-            at = (f'{size.algorithm} ({size.mode}, {size.order}) N={size.population} '
-                  f'n={size.waypoints} M={size.samples}')
+            at = (
+                f'{size.algorithm} ({size.mode}, {size.order}) N={size.population} '
+                f'n={size.waypoints} M={size.samples}'
+            )
             print(f'\nnode at {at}: new goal -> preempted status: {_fmt(pre)}')
             print(f'node at {at}: SIGINT mid-plan -> plan stopped: {_fmt(stopped)}')
             print(f'node at {at}: SIGINT mid-plan -> process exit: {_fmt(sig)}', flush=True)
         runs = set_up_while_serving(args.runs)
         waits = [w for _, w in runs for w in w]
-        print(f'node: a new terrain at the set-up budget -> change answered: '
-              f'{_fmt([a for a, _ in runs])}')
+        print(
+            f'node: a new terrain at the set-up budget -> change answered: '
+            f'{_fmt([a for a, _ in runs])}'
+        )
         print(f'node: ~/get_parameters sent during that set-up, answered after: {_fmt(waits)}')
     return 0
 

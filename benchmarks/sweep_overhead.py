@@ -39,21 +39,33 @@ import sys
 import time
 
 from grkoa_planner.apps.experiment.batch import connect, run_batch
-from grkoa_planner.apps.experiment.run import _scenario, DEFAULT_ALGORITHMS, DEFAULT_CONFIGS, \
-                                              run_trial, trial_tasks
+from grkoa_planner.apps.experiment.run import (
+    _scenario,
+    DEFAULT_ALGORITHMS,
+    DEFAULT_CONFIGS,
+    run_trial,
+    trial_tasks,
+)
 from grkoa_planner.resources import config_path
 
 
 def _tasks(trials: int):
-    forests = {os.path.splitext(name)[0]: _scenario(os.path.abspath(config_path(name)))
-               for name in DEFAULT_CONFIGS}
+    forests = {
+        os.path.splitext(name)[0]: _scenario(os.path.abspath(config_path(name)))
+        for name in DEFAULT_CONFIGS
+    }
     return trial_tasks(forests, DEFAULT_ALGORITHMS, trials, None, None)
 
 
 def _cpu() -> float:
     """CPU seconds of this process and of its children that have ended (and theirs)."""
-    return sum(r.ru_utime + r.ru_stime for r in (resource.getrusage(resource.RUSAGE_SELF),
-                                                 resource.getrusage(resource.RUSAGE_CHILDREN)))
+    return sum(
+        r.ru_utime + r.ru_stime
+        for r in (
+            resource.getrusage(resource.RUSAGE_SELF),
+            resource.getrusage(resource.RUSAGE_CHILDREN),
+        )
+    )
 
 
 def _run(tasks, **where):
@@ -85,10 +97,15 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     tasks = _tasks(args.trials)
     local = f'--scheduler local ({args.workers} workers)'
-    ways = {f'--jobs {args.workers}': {'jobs': args.workers},
-            local: {'scheduler': 'local', 'jobs': args.workers}}
-    print(f'{len(tasks)} trials; {platform.machine()}, {os.cpu_count()} cores, '
-          f'load {os.getloadavg()[0]:.2f}; Python {sys.version.split()[0]}', flush=True)
+    ways = {
+        f'--jobs {args.workers}': {'jobs': args.workers},
+        local: {'scheduler': 'local', 'jobs': args.workers},
+    }
+    print(
+        f'{len(tasks)} trials; {platform.machine()}, {os.cpu_count()} cores, '
+        f'load {os.getloadavg()[0]:.2f}; Python {sys.version.split()[0]}',
+        flush=True,
+    )
     best, idle, cpus, records = {}, {}, {}, {}
     for rnd in range(args.rounds):
         for name, where in ways.items():
@@ -96,9 +113,12 @@ def main(argv=None) -> int:
             work = sum(r['seconds'] for r in got)
             # Worker time outside the plans, per task: start-up, hand-over, waiting.
             outside = (args.workers * wall - work) / len(tasks)
-            print(f'round {rnd + 1}: {name}: {wall:.2f} s wall, {work:.2f} s inside the '
-                  f'plans, {1e3 * outside:.1f} ms per task outside them, {cpu:.2f} CPU s, '
-                  f'load {os.getloadavg()[0]:.2f}', flush=True)
+            print(
+                f'round {rnd + 1}: {name}: {wall:.2f} s wall, {work:.2f} s inside the '
+                f'plans, {1e3 * outside:.1f} ms per task outside them, {cpu:.2f} CPU s, '
+                f'load {os.getloadavg()[0]:.2f}',
+                flush=True,
+            )
             if wall < best.get(name, float('inf')):
                 best[name], idle[name] = wall, outside
             cpus.setdefault(name, []).append(cpu)
@@ -108,21 +128,27 @@ def main(argv=None) -> int:
     (pool, dask), (pool_idle, dask_idle) = (best[n] for n in ways), (idle[n] for n in ways)
     same = all(r == records[next(iter(ways))] for r in records.values())
     print(f'\nbest of {args.rounds} rounds each:\n')
-    print('| way | wall time (s) | ratio to the pool | cluster start (s) | '
-          '(Dask - pool) / tasks (ms) | the same less the start (ms) | '
-          'worker time outside the plans, per task (ms) |')
+    print(
+        '| way | wall time (s) | ratio to the pool | cluster start (s) | '
+        '(Dask - pool) / tasks (ms) | the same less the start (ms) | '
+        'worker time outside the plans, per task (ms) |'
+    )
     print('|---|---:|---:|---:|---:|---:|---:|')
     print(f'| {next(iter(ways))} | {pool:.2f} | 1.00 | – | – | – | {1e3 * pool_idle:.1f} |')
-    print(f'| {local} | {dask:.2f} | {dask / pool:.2f} | {startup:.2f} | '
-          f'{1e3 * (dask - pool) / len(tasks):.2f} | '
-          f'{1e3 * (dask - pool - startup) / len(tasks):.2f} | {1e3 * dask_idle:.1f} |')
+    print(
+        f'| {local} | {dask:.2f} | {dask / pool:.2f} | {startup:.2f} | '
+        f'{1e3 * (dask - pool) / len(tasks):.2f} | '
+        f'{1e3 * (dask - pool - startup) / len(tasks):.2f} | {1e3 * dask_idle:.1f} |'
+    )
     cpu_pool, cpu_dask = (min(cpus[n]) for n in ways)
-    print(f'\nCPU time (all processes, least of {args.rounds} rounds): {cpu_pool:.2f} s on the '
-          f'pool, {cpu_dask:.2f} s on Dask, {1e3 * (cpu_dask - cpu_pool) / len(tasks):.2f} '
-          f"ms more per task on Dask; the cluster's start and stop alone take "
-          f'{startup_cpu:.2f} CPU s, so '
-          f'{1e3 * (cpu_dask - cpu_pool - startup_cpu) / len(tasks):.2f} ms per task without '
-          'them')
+    print(
+        f'\nCPU time (all processes, least of {args.rounds} rounds): {cpu_pool:.2f} s on the '
+        f'pool, {cpu_dask:.2f} s on Dask, {1e3 * (cpu_dask - cpu_pool) / len(tasks):.2f} '
+        f"ms more per task on Dask; the cluster's start and stop alone take "
+        f'{startup_cpu:.2f} CPU s, so '
+        f'{1e3 * (cpu_dask - cpu_pool - startup_cpu) / len(tasks):.2f} ms per task without '
+        'them'
+    )
     print(f'\nsame records both ways (all but seconds): {"yes" if same else "NO"}')
     return 0 if same else 1
 

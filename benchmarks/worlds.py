@@ -64,15 +64,16 @@ def _height(hills: np.ndarray, x, y) -> np.ndarray:
     x = np.asarray(x, dtype=float)[..., None]
     y = np.asarray(y, dtype=float)[..., None]
     H = np.asarray(hills, dtype=float).reshape(-1, 5)
-    return (H[:, 2] * np.exp(-((x - H[:, 0]) / H[:, 3]) ** 2
-                             - ((y - H[:, 1]) / H[:, 4]) ** 2)).sum(axis=-1)
+    return (
+        H[:, 2] * np.exp(-(((x - H[:, 0]) / H[:, 3]) ** 2) - ((y - H[:, 1]) / H[:, 4]) ** 2)
+    ).sum(axis=-1)
 
 
 def _diagonal(rng, size: float, inset: float = 0.1):
     """Start and goal (x, y) near opposite corners (or sides) of a square of ``size``."""
     a = rng.uniform(inset, 2 * inset, 2) * size
     b = size - rng.uniform(inset, 2 * inset, 2) * size
-    if rng.random() < 0.3:                       # sides instead of corners, now and then
+    if rng.random() < 0.3:  # sides instead of corners, now and then
         a[1], b[1] = rng.uniform(0.3, 0.7, 2) * size
     return a, b
 
@@ -98,18 +99,31 @@ def _world(hills, threats, box, start_xy, goal_xy, agl) -> dict:
                 u = (xy - (tx, ty)) / d if d > 0 else np.array([1.0, 0.0])
                 xy = np.array([tx, ty]) + u * (r + UAV['uav.diameter'] + 1.5)
         ground = float(_height(H, xy[0], xy[1]))
-        points.append([float(xy[0]), float(xy[1]),
-                       min(ground + UAV['uav.clearance'] + z, top - 1.0)])
-    params = {'frame_id': 'map', 'bounds.min': [0.0, 0.0, 0.0],
-              'bounds.max': [float(box[0]), float(box[1]), round(top, 2)],
-              'terrain.hills.x': H[:, 0].tolist(), 'terrain.hills.y': H[:, 1].tolist(),
-              'terrain.hills.height': H[:, 2].tolist(),
-              'terrain.hills.spread_x': H[:, 3].tolist(),
-              'terrain.hills.spread_y': H[:, 4].tolist(),
-              **UAV, 'start': points[0], 'goal': points[1], **PLANNER}
+        points.append(
+            [float(xy[0]), float(xy[1]), min(ground + UAV['uav.clearance'] + z, top - 1.0)]
+        )
+    params = {
+        'frame_id': 'map',
+        'bounds.min': [0.0, 0.0, 0.0],
+        'bounds.max': [float(box[0]), float(box[1]), round(top, 2)],
+        'terrain.hills.x': H[:, 0].tolist(),
+        'terrain.hills.y': H[:, 1].tolist(),
+        'terrain.hills.height': H[:, 2].tolist(),
+        'terrain.hills.spread_x': H[:, 3].tolist(),
+        'terrain.hills.spread_y': H[:, 4].tolist(),
+        **UAV,
+        'start': points[0],
+        'goal': points[1],
+        **PLANNER,
+    }
     if len(T):
-        params.update({'threats.x': T[:, 0].tolist(), 'threats.y': T[:, 1].tolist(),
-                       'threats.radius': T[:, 2].tolist()})
+        params.update(
+            {
+                'threats.x': T[:, 0].tolist(),
+                'threats.y': T[:, 1].tolist(),
+                'threats.radius': T[:, 2].tolist(),
+            }
+        )
     return params
 
 
@@ -127,11 +141,11 @@ def ridge(rng) -> dict:
     a, b = _diagonal(rng, L)
     u, v, m = _across(a, b)
     m = m + u * rng.uniform(-0.1, 0.1) * L
-    v = v + u * rng.uniform(-0.3, 0.3)           # not quite perpendicular
+    v = v + u * rng.uniform(-0.3, 0.3)  # not quite perpendicular
     v /= np.linalg.norm(v)
     top = rng.uniform(110.0, 220.0)
     spread = rng.uniform(5.0, 9.0)
-    where = rng.uniform(-0.4, 0.4) * L           # the pass, along the ridge from the line
+    where = rng.uniform(-0.4, 0.4) * L  # the pass, along the ridge from the line
     low, width = rng.uniform(0.15, 0.75) * top, rng.uniform(1.5, 3.0) * spread
     # Hills 0.9 spread apart along the ridge add up to sqrt(pi) spread / pitch times their
     # height: scaled so that the ridge's crest follows the profile, pass included.
@@ -140,12 +154,14 @@ def ridge(rng) -> dict:
     hills = []
     for s in np.arange(-1.0 * L, 1.0 * L, pitch):
         c = m + v * s
-        h = top - (top - low) * math.exp(-((s - where) / width) ** 2)
+        h = top - (top - low) * math.exp(-(((s - where) / width) ** 2))
         hills.append((c[0], c[1], h * scale, spread, spread))
-    hills += [(x, y, h, s, s) for x, y, h, s in
-              rng.uniform([0, 0, 10, 8], [L, L, 50, 16], (int(rng.integers(0, 5)), 4))]
+    hills += [
+        (x, y, h, s, s)
+        for x, y, h, s in rng.uniform([0, 0, 10, 8], [L, L, 50, 16], (int(rng.integers(0, 5)), 4))
+    ]
     threats = []
-    if rng.random() < 0.5:                       # a threat near the pass, now and then
+    if rng.random() < 0.5:  # a threat near the pass, now and then
         c = m + v * (where + rng.uniform(-1.5, 1.5) * width) + u * rng.uniform(-15, 15)
         threats.append((c[0], c[1], rng.uniform(2.0, 5.0)))
     return _world(hills, threats, (L, L, 250.0), a, b, rng.uniform(3.0, 30.0, 2))
@@ -156,10 +172,16 @@ def valley(rng) -> dict:
     L = rng.uniform(90.0, 140.0)
     a, b = _diagonal(rng, L)
     u, v, _ = _across(a, b)
-    bends = [a] + [a + (b - a) * t + v * rng.uniform(-0.3, 0.3) * L
-                   for t in np.sort(rng.uniform(0.2, 0.8, int(rng.integers(1, 4))))] + [b]
+    bends = (
+        [a]
+        + [
+            a + (b - a) * t + v * rng.uniform(-0.3, 0.3) * L
+            for t in np.sort(rng.uniform(0.2, 0.8, int(rng.integers(1, 4))))
+        ]
+        + [b]
+    )
     bends = np.clip(np.array(bends), 5.0, L - 5.0)
-    half = rng.uniform(6.0, 14.0)                # channel half-width
+    half = rng.uniform(6.0, 14.0)  # channel half-width
     step, spread = rng.uniform(8.0, 12.0), rng.uniform(5.0, 8.0)
     hills = []
     for x in np.arange(step / 2, L, step):
@@ -178,7 +200,7 @@ def threat_wall(rng) -> dict:
     m = m + u * rng.uniform(-0.15, 0.15) * L
     r = rng.uniform(3.0, 7.0)
     gaps = np.sort(rng.uniform(-0.4, 0.4, int(rng.integers(1, 4))) * L)
-    widths = rng.uniform(0.5, 12.0, gaps.size)   # free width between two cylinders' reach
+    widths = rng.uniform(0.5, 12.0, gaps.size)  # free width between two cylinders' reach
     threats, s, pending = [], -1.5 * L, list(zip(gaps, widths))
     while s < 1.5 * L:
         c = m + v * s
@@ -188,9 +210,13 @@ def threat_wall(rng) -> dict:
             # The next cylinder leaves ``width`` between the two reaches R + D.
             s += 2 * (r + UAV['uav.diameter']) + pending.pop(0)[1]
         else:
-            s += 2 * r * 0.95                    # overlapping: no way between
-    hills = [(x, y, h, sx, sy) for x, y, h, sx, sy in
-             rng.uniform([0, 0, 10, 8, 8], [L, L, 70, 18, 18], (int(rng.integers(2, 7)), 5))]
+            s += 2 * r * 0.95  # overlapping: no way between
+    hills = [
+        (x, y, h, sx, sy)
+        for x, y, h, sx, sy in rng.uniform(
+            [0, 0, 10, 8, 8], [L, L, 70, 18, 18], (int(rng.integers(2, 7)), 5)
+        )
+    ]
     return _world(hills, threats, (L, L, 250.0), a, b, rng.uniform(10.0, 50.0, 2))
 
 
@@ -200,10 +226,10 @@ def hill_cluster(rng) -> dict:
     a, b = _diagonal(rng, L)
     u, v, m = _across(a, b)
     angle = rng.uniform(0.4, 1.1) * rng.choice([-1.0, 1.0])
-    w = u * math.cos(angle) + v * math.sin(angle)       # along the rows
-    n = np.array([-w[1], w[0]])                         # across them
+    w = u * math.cos(angle) + v * math.sin(angle)  # along the rows
+    n = np.array([-w[1], w[0]])  # across them
     spread, gap = rng.uniform(5.0, 9.0), rng.uniform(2.0, 8.0)
-    pitch = 2 * 1.6 * spread + gap                      # row to row
+    pitch = 2 * 1.6 * spread + gap  # row to row
     # Each row is broken by a hole; the holes shift from row to row, so that they line up
     # into a gap that runs diagonally through the rows.
     hole, shift = rng.uniform(-0.3, 0.3) * L, rng.uniform(-1.0, 1.0) * pitch
@@ -231,12 +257,20 @@ def low_start(rng) -> dict:
         spread = rng.uniform(5.0, 10.0)
         c = p + sign * u * (spread * rng.uniform(1.3, 2.2)) + v * rng.uniform(-3, 3)
         hills.append((c[0], c[1], rng.uniform(100.0, 200.0), spread, spread))
-    hills += [(x, y, h, s1, s2) for x, y, h, s1, s2 in
-              rng.uniform([0.2 * L, 0.2 * L, 40, 6, 6], [0.8 * L, 0.8 * L, 150, 14, 14],
-                          (int(rng.integers(1, 6)), 5))]
-    threats = [(x, y, r) for x, y, r in
-               rng.uniform([0.25 * L, 0.25 * L, 2.0], [0.75 * L, 0.75 * L, 6.0],
-                           (int(rng.integers(0, 4)), 3))]
+    hills += [
+        (x, y, h, s1, s2)
+        for x, y, h, s1, s2 in rng.uniform(
+            [0.2 * L, 0.2 * L, 40, 6, 6],
+            [0.8 * L, 0.8 * L, 150, 14, 14],
+            (int(rng.integers(1, 6)), 5),
+        )
+    ]
+    threats = [
+        (x, y, r)
+        for x, y, r in rng.uniform(
+            [0.25 * L, 0.25 * L, 2.0], [0.75 * L, 0.75 * L, 6.0], (int(rng.integers(0, 4)), 3)
+        )
+    ]
     return _world(hills, threats, (L, L, 250.0), a, b, rng.uniform(1.0, 6.0, 2))
 
 
@@ -252,8 +286,10 @@ def threat_field(rng) -> dict:
         r = rng.uniform(2.0, 6.0)
         if all(math.hypot(x - p, y - q) > r + s + rng.uniform(2.0, 8.0) for p, q, s in threats):
             threats.append((x, y, r))
-    hills = [(x, y, h, s, s) for x, y, h, s in
-             rng.uniform([0, 0, 10, 8], [L, L, 80, 18], (int(rng.integers(3, 9)), 4))]
+    hills = [
+        (x, y, h, s, s)
+        for x, y, h, s in rng.uniform([0, 0, 10, 8], [L, L, 80, 18], (int(rng.integers(3, 9)), 4))
+    ]
     return _world(hills, threats, (L, L, 250.0), a, b, rng.uniform(5.0, 60.0, 2))
 
 
@@ -262,8 +298,13 @@ def mixed_scale(rng) -> dict:
     L = float(np.exp(rng.uniform(math.log(150.0), math.log(2000.0))))
     a, b = _diagonal(rng, L)
     k = int(rng.integers(10, 50))
-    hills = rng.uniform([0, 0, 0.05, 0.03, 0.03], [1, 1, 0.35, 0.12, 0.12], (k, 5)) \
-        * [L, L, L, L, L]
+    hills = rng.uniform([0, 0, 0.05, 0.03, 0.03], [1, 1, 0.35, 0.12, 0.12], (k, 5)) * [
+        L,
+        L,
+        L,
+        L,
+        L,
+    ]
     hills[:, 2] = np.minimum(hills[:, 2], rng.uniform(150.0, 600.0))
     threats = []
     for _ in range(int(rng.integers(0, 12))):
@@ -273,8 +314,12 @@ def mixed_scale(rng) -> dict:
 
 
 FAMILIES: Dict[str, Callable] = {
-    'ridge': ridge, 'valley': valley, 'threat_wall': threat_wall,
-    'hill_cluster': hill_cluster, 'low_start': low_start, 'threat_field': threat_field,
+    'ridge': ridge,
+    'valley': valley,
+    'threat_wall': threat_wall,
+    'hill_cluster': hill_cluster,
+    'low_start': low_start,
+    'threat_field': threat_field,
     'mixed_scale': mixed_scale,
 }
 
@@ -296,8 +341,10 @@ def generate(family: str, index: int, seed: int = 0) -> dict:
 
 def named_forests() -> Dict[str, str]:
     """Name -> parameters file of the hand-made forests (the bundled two first)."""
-    out = {'simple': os.path.join(ROOT, 'config', 'simple_forest.yaml'),
-           'complex': os.path.join(ROOT, 'config', 'complex_forest.yaml')}
+    out = {
+        'simple': os.path.join(ROOT, 'config', 'simple_forest.yaml'),
+        'complex': os.path.join(ROOT, 'config', 'complex_forest.yaml'),
+    }
     for path in sorted(glob.glob(os.path.join(FORESTS, '*.yaml'))):
         out[os.path.splitext(os.path.basename(path))[0]] = path
     return out
@@ -305,8 +352,11 @@ def named_forests() -> Dict[str, str]:
 
 def population(per_family: int = 15, seed: int = 0) -> List[dict]:
     """World specs ``{'name', 'family', 'index', 'seed'}``: ``per_family`` of each family."""
-    return [{'name': f'{fam}-{i:02d}', 'family': fam, 'index': i, 'seed': int(seed)}
-            for fam in FAMILIES for i in range(int(per_family))]
+    return [
+        {'name': f'{fam}-{i:02d}', 'family': fam, 'index': i, 'seed': int(seed)}
+        for fam in FAMILIES
+        for i in range(int(per_family))
+    ]
 
 
 def named() -> List[dict]:
@@ -344,13 +394,17 @@ def main(argv=None) -> int:
         direct = float(np.linalg.norm(sc.goal - sc.start))
         by_family.setdefault(spec.get('family', 'named'), []).append((size, direct))
         if args.list:
-            print(f'{spec["name"]:>18}: box {size:7.1f} x {sc.bounds_max[2]:6.1f}, '
-                  f'{sc.n_hills:3d} hills, {sc.n_threats:2d} threats, start-goal {direct:7.1f}')
+            print(
+                f'{spec["name"]:>18}: box {size:7.1f} x {sc.bounds_max[2]:6.1f}, '
+                f'{sc.n_hills:3d} hills, {sc.n_threats:2d} threats, start-goal {direct:7.1f}'
+            )
     print(f'{len(specs)} worlds, every one valid (Scenario.from_dict, check_point):')
     for fam, rows in by_family.items():
         s = np.array(rows)
-        print(f'  {fam:>12}: {len(rows):3d} worlds, box {s[:, 0].min():.0f}-'
-              f'{s[:, 0].max():.0f}, start-goal {s[:, 1].min():.0f}-{s[:, 1].max():.0f}')
+        print(
+            f'  {fam:>12}: {len(rows):3d} worlds, box {s[:, 0].min():.0f}-'
+            f'{s[:, 0].max():.0f}, start-goal {s[:, 1].min():.0f}-{s[:, 1].max():.0f}'
+        )
     return 0
 
 

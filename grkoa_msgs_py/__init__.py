@@ -24,8 +24,22 @@ The message boundary of grkoa_planner: the only package that converts numpy <-> 
 It imports ROS message types, never the optimiser.
 """
 
-from .convert import (diagnostics_array, initial_pose_to_pose_stamped,  # noqa: F401
-                      msg_to_path, parse_status, path_to_msg, pose_to_array, status_msg)
+from .convert import (
+    diagnostics_array,
+    initial_pose_to_pose_stamped,  # noqa: F401
+    msg_to_path,
+    parse_status,
+    path_to_msg,
+    pose_to_array,
+    status_msg,
+)
 
-__all__ = ['diagnostics_array', 'initial_pose_to_pose_stamped', 'msg_to_path', 'parse_status',
-           'path_to_msg', 'pose_to_array', 'status_msg']
+__all__ = [
+    'diagnostics_array',
+    'initial_pose_to_pose_stamped',
+    'msg_to_path',
+    'parse_status',
+    'path_to_msg',
+    'pose_to_array',
+    'status_msg',
+]

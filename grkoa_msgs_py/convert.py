@@ -47,8 +47,8 @@ SUCCEEDED = 'succeeded'
 FAILED = 'failed'
 PREEMPTED = 'preempted'
 REJECTED = 'rejected'
-WITHDRAWN = 'withdrawn'      # the latched path is no longer feasible: an empty path replaced it
-BLOCKED = 'blocked'          # the world changed under the start (or the default goal)
+WITHDRAWN = 'withdrawn'  # the latched path is no longer feasible: an empty path replaced it
+BLOCKED = 'blocked'  # the world changed under the start (or the default goal)
 STATE_LEVELS = {
     PLANNING: DiagnosticStatus.OK,
     SUCCEEDED: DiagnosticStatus.OK,
@@ -59,8 +59,19 @@ STATE_LEVELS = {
     BLOCKED: DiagnosticStatus.WARN,
 }
 # Keys whose values stay strings when parsed back, whatever they look like.
-_TEXT_KEYS = frozenset({'state', 'reason', 'source', 'algorithm', 'field', 'frame_id',
-                        'code', 'request_stamp', 'terrain'})
+_TEXT_KEYS = frozenset(
+    {
+        'state',
+        'reason',
+        'source',
+        'algorithm',
+        'field',
+        'frame_id',
+        'code',
+        'request_stamp',
+        'terrain',
+    }
+)
 
 
 def pose_to_array(msg: Union[PoseStamped, PoseWithCovarianceStamped]) -> np.ndarray:
@@ -86,7 +97,7 @@ def initial_pose_to_pose_stamped(msg: PoseWithCovarianceStamped) -> PoseStamped:
 
 
 QuaternionLike = Union[Quaternion, np.ndarray, tuple, list]
-IDENTITY_TOLERANCE = 1e-9   # |angle| / 2 below which a rotation counts as the identity
+IDENTITY_TOLERANCE = 1e-9  # |angle| / 2 below which a rotation counts as the identity
 
 
 def quaternion_to_array(q: QuaternionLike) -> np.ndarray:
@@ -134,8 +145,8 @@ def direction_quaternions(path: np.ndarray) -> np.ndarray:
     q[:, 3] = 1.0
     if M < 2:
         return q
-    d = np.diff(P, axis=0)                                    # (M-1, 3) segment vectors
-    seg = np.vstack([d, d[-1:]])                              # (M, 3): the last keeps d[-1]
+    d = np.diff(P, axis=0)  # (M-1, 3) segment vectors
+    seg = np.vstack([d, d[-1:]])  # (M, 3): the last keeps d[-1]
     moving = np.linalg.norm(seg, axis=1) > 0.0
     if not moving.any():
         return q
@@ -150,9 +161,13 @@ def direction_quaternions(path: np.ndarray) -> np.ndarray:
     return Rotation.from_euler('ZY', np.stack([yaw, pitch], axis=1)).as_quat()
 
 
-def path_to_msg(path: np.ndarray, frame_id: str, stamp,
-                goal_orientation: Optional[QuaternionLike] = None,
-                times: Optional[np.ndarray] = None) -> Path:
+def path_to_msg(
+    path: np.ndarray,
+    frame_id: str,
+    stamp,
+    goal_orientation: Optional[QuaternionLike] = None,
+    times: Optional[np.ndarray] = None,
+) -> Path:
     """
     (M, 3) points -> nav_msgs/Path; header (frame_id, stamp) on the path and every pose.
 
@@ -192,8 +207,9 @@ def msg_to_path(msg: Path) -> np.ndarray:
     """nav_msgs/Path -> (M, 3) positions ((0, 3) for an empty path)."""
     if not msg.poses:
         return np.zeros((0, 3))
-    return np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
-                     for p in msg.poses], dtype=float)
+    return np.array(
+        [[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses], dtype=float
+    )
 
 
 def _format(value: Any) -> str:
@@ -208,8 +224,9 @@ def _format(value: Any) -> str:
     return str(value)
 
 
-def status_msg(state: str, reason: str = '', name: str = 'grkoa_planner',
-               **values: Any) -> DiagnosticStatus:
+def status_msg(
+    state: str, reason: str = '', name: str = 'grkoa_planner', **values: Any
+) -> DiagnosticStatus:
     """
     Build the DiagnosticStatus of ``state``: KeyValues 'state', 'reason', then ``values``.
 
@@ -220,12 +237,12 @@ def status_msg(state: str, reason: str = '', name: str = 'grkoa_planner',
         raise ValueError(f'state={state!r} is not one of {", ".join(STATE_LEVELS)}')
     kv = [KeyValue(key='state', value=state), KeyValue(key='reason', value=str(reason))]
     kv += [KeyValue(key=str(k), value=_format(v)) for k, v in values.items()]
-    return DiagnosticStatus(level=STATE_LEVELS[state], name=name,
-                            message=str(reason) or state, values=kv)
+    return DiagnosticStatus(
+        level=STATE_LEVELS[state], name=name, message=str(reason) or state, values=kv
+    )
 
 
-def diagnostics_array(status: DiagnosticStatus, node_full_name: str,
-                      stamp) -> DiagnosticArray:
+def diagnostics_array(status: DiagnosticStatus, node_full_name: str, stamp) -> DiagnosticArray:
     """
     Wrap a ``~/status`` message for ``/diagnostics``: one status, named ``node_full_name``.
 
@@ -234,11 +251,13 @@ def diagnostics_array(status: DiagnosticStatus, node_full_name: str,
     each planner of a fleet apart; it is also the hardware_id when the status has none.
     Level, message and values are copied; ``status`` itself is not changed.
     """
-    named = DiagnosticStatus(level=status.level, name=str(node_full_name),
-                             message=status.message,
-                             hardware_id=status.hardware_id or str(node_full_name),
-                             values=[KeyValue(key=kv.key, value=kv.value)
-                                     for kv in status.values])
+    named = DiagnosticStatus(
+        level=status.level,
+        name=str(node_full_name),
+        message=status.message,
+        hardware_id=status.hardware_id or str(node_full_name),
+        values=[KeyValue(key=kv.key, value=kv.value) for kv in status.values],
+    )
     return DiagnosticArray(header=Header(stamp=stamp), status=[named])
 
 
@@ -268,9 +287,12 @@ def parse_status(msg: DiagnosticStatus) -> Dict[str, Any]:
     Adds 'level' (int) and 'name'. Numbers come back as int or float, 'true'/'false' as
     bool, 'x y z' as a float array; 'state', 'reason' and other text keys stay strings.
     """
-    out: Dict[str, Any] = {'level': int.from_bytes(msg.level, 'little')
-                           if isinstance(msg.level, bytes) else int(msg.level),
-                           'name': msg.name}
+    out: Dict[str, Any] = {
+        'level': int.from_bytes(msg.level, 'little')
+        if isinstance(msg.level, bytes)
+        else int(msg.level),
+        'name': msg.name,
+    }
     for kv in msg.values:
         out[kv.key] = _parse(kv.key, kv.value)
     return out

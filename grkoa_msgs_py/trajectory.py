@@ -61,24 +61,33 @@ def yaw_of(q) -> float:
     return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
-def trajectory_to_msg(timed, frame_id: str, stamp: Time,
-                      joint: str = TRAJECTORY_JOINT) -> MultiDOFJointTrajectory:
+def trajectory_to_msg(
+    timed, frame_id: str, stamp: Time, joint: str = TRAJECTORY_JOINT
+) -> MultiDOFJointTrajectory:
     """Build the MultiDOFJointTrajectory of a TimedPath (None: the empty one)."""
-    msg = MultiDOFJointTrajectory(header=Header(frame_id=frame_id, stamp=stamp),
-                                  joint_names=[joint])
+    msg = MultiDOFJointTrajectory(
+        header=Header(frame_id=frame_id, stamp=stamp), joint_names=[joint]
+    )
     if timed is None:
         return msg
     half = 0.5 * np.asarray(timed.yaw, dtype=float)
-    rows = zip(timed.position.tolist(), timed.velocity.tolist(),
-               timed.acceleration.tolist(), np.sin(half).tolist(), np.cos(half).tolist(),
-               timed.yaw_rate.tolist(), timed.yaw_acceleration.tolist(), timed.t.tolist())
+    rows = zip(
+        timed.position.tolist(),
+        timed.velocity.tolist(),
+        timed.acceleration.tolist(),
+        np.sin(half).tolist(),
+        np.cos(half).tolist(),
+        timed.yaw_rate.tolist(),
+        timed.yaw_acceleration.tolist(),
+        timed.t.tolist(),
+    )
     # Fields set in place: about a third faster than nested constructors, for 100s of points.
     for p, v, a, qz, qw, rate, yaw_acc, t in rows:
         point = MultiDOFJointTrajectoryPoint()
         transform = Transform()
         tr = transform.translation
         tr.x, tr.y, tr.z = p
-        transform.rotation.z, transform.rotation.w = qz, qw       # the heading: yaw only
+        transform.rotation.z, transform.rotation.w = qz, qw  # the heading: yaw only
         velocity, acceleration = Twist(), Twist()
         lin = velocity.linear
         lin.x, lin.y, lin.z = v
@@ -96,8 +105,10 @@ def trajectory_to_msg(timed, frame_id: str, stamp: Time,
 
 def msg_to_trajectory(msg: MultiDOFJointTrajectory) -> Dict[str, np.ndarray]:
     """Return the arrays of a MultiDOFJointTrajectory: t, position, velocity, ..., yaw."""
+
     def vec(v):
         return [v.x, v.y, v.z]
+
     pts = msg.points
     return {
         't': np.array([p.time_from_start.sec + p.time_from_start.nanosec / _NS for p in pts]),

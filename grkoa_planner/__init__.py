@@ -34,13 +34,25 @@ process must be able to take hold of its stop signals before numpy and scipy are
 import importlib
 
 # Each public name and the module that defines it.
-_EXPORTS = {'build_problem': 'planning.planner', 'plan': 'planning.planner',
-            'PlanResult': 'planning.planner', 'solve': 'planning.planner',
-            'Scenario': 'world.scenario', 'PlannerSettings': 'settings',
-            'PAPER_MODE': 'settings'}
+_EXPORTS = {
+    'build_problem': 'planning.planner',
+    'plan': 'planning.planner',
+    'PlanResult': 'planning.planner',
+    'solve': 'planning.planner',
+    'Scenario': 'world.scenario',
+    'PlannerSettings': 'settings',
+    'PAPER_MODE': 'settings',
+}
 
-__all__ = ['build_problem', 'PAPER_MODE', 'Scenario', 'plan', 'PlannerSettings', 'PlanResult',
-           'solve']
+__all__ = [
+    'build_problem',
+    'PAPER_MODE',
+    'Scenario',
+    'plan',
+    'PlannerSettings',
+    'PlanResult',
+    'solve',
+]
 __version__ = '0.1.0'
 
 

@@ -25,8 +25,8 @@ sentence; tests and the stress suite compare codes, not substrings.
 from typing import Optional
 
 # Requests (poses).
-BAD_FRAME = 'BAD_FRAME'                          # header.frame_id is not the planning frame
-NOT_FINITE = 'NOT_FINITE'                        # a NaN or infinite number
+BAD_FRAME = 'BAD_FRAME'  # header.frame_id is not the planning frame
+NOT_FINITE = 'NOT_FINITE'  # a NaN or infinite number
 START_OUTSIDE_BOUNDS = 'START_OUTSIDE_BOUNDS'
 GOAL_OUTSIDE_BOUNDS = 'GOAL_OUTSIDE_BOUNDS'
 START_BELOW_TERRAIN = 'START_BELOW_TERRAIN'
@@ -34,31 +34,34 @@ GOAL_BELOW_TERRAIN = 'GOAL_BELOW_TERRAIN'
 START_IN_THREAT = 'START_IN_THREAT'
 GOAL_IN_THREAT = 'GOAL_IN_THREAT'
 GOAL_EQUALS_START = 'GOAL_EQUALS_START'
-SHUTTING_DOWN = 'SHUTTING_DOWN'                  # the node is stopping
-BUSY = 'BUSY'                                    # too many requests waiting
-BAD_ORIENTATION = 'BAD_ORIENTATION'              # a zero-norm quaternion
-START_STALE = 'START_STALE'                      # the live start (~/odom) is too old
-NOT_ACTIVE = 'NOT_ACTIVE'                        # the lifecycle state is not active
+SHUTTING_DOWN = 'SHUTTING_DOWN'  # the node is stopping
+BUSY = 'BUSY'  # too many requests waiting
+BAD_ORIENTATION = 'BAD_ORIENTATION'  # a zero-norm quaternion
+START_STALE = 'START_STALE'  # the live start (~/odom) is too old
+NOT_ACTIVE = 'NOT_ACTIVE'  # the lifecycle state is not active
 # Outcomes.
 NO_FEASIBLE_PATH = 'NO_FEASIBLE_PATH'
-WORLD_CHANGED = 'WORLD_CHANGED'                  # a path no longer feasible in the new world
+WORLD_CHANGED = 'WORLD_CHANGED'  # a path no longer feasible in the new world
 # Outcomes of a goal of the ~/plan_path action (its result's error_code; not on ~/status).
-PREEMPTED = 'PREEMPTED'                          # a newer goal stopped it
-CANCELED = 'CANCELED'                            # its sender cancelled it
+PREEMPTED = 'PREEMPTED'  # a newer goal stopped it
+CANCELED = 'CANCELED'  # its sender cancelled it
 # Configuration.
-INVALID_PARAMETER = 'INVALID_PARAMETER'          # a value of the wrong type or out of range
-UNKNOWN_PARAMETER = 'UNKNOWN_PARAMETER'          # a key that matches no declared parameter
+INVALID_PARAMETER = 'INVALID_PARAMETER'  # a value of the wrong type or out of range
+UNKNOWN_PARAMETER = 'UNKNOWN_PARAMETER'  # a key that matches no declared parameter
 INCONSISTENT_PARAMETERS = 'INCONSISTENT_PARAMETERS'  # e.g. hill arrays of unequal length
 MISSING_PARAMETER = 'MISSING_PARAMETER'
-RESOURCE_LIMIT = 'RESOURCE_LIMIT'                # a size that cannot be planned in the budget
-BAD_CONFIG_FILE = 'BAD_CONFIG_FILE'              # unreadable, not YAML, not a mapping
+RESOURCE_LIMIT = 'RESOURCE_LIMIT'  # a size that cannot be planned in the budget
+BAD_CONFIG_FILE = 'BAD_CONFIG_FILE'  # unreadable, not YAML, not a mapping
 INTERNAL_ERROR = 'INTERNAL_ERROR'
 
 # Point codes by point name: what a bad start or goal is refused with.
 _POINT_CODES = {
-    ('start', 'bounds'): START_OUTSIDE_BOUNDS, ('goal', 'bounds'): GOAL_OUTSIDE_BOUNDS,
-    ('start', 'terrain'): START_BELOW_TERRAIN, ('goal', 'terrain'): GOAL_BELOW_TERRAIN,
-    ('start', 'threat'): START_IN_THREAT, ('goal', 'threat'): GOAL_IN_THREAT,
+    ('start', 'bounds'): START_OUTSIDE_BOUNDS,
+    ('goal', 'bounds'): GOAL_OUTSIDE_BOUNDS,
+    ('start', 'terrain'): START_BELOW_TERRAIN,
+    ('goal', 'terrain'): GOAL_BELOW_TERRAIN,
+    ('start', 'threat'): START_IN_THREAT,
+    ('goal', 'threat'): GOAL_IN_THREAT,
 }
 # Every code of a start or goal refused for where it lies.
 PLACEMENT_CODES = frozenset(_POINT_CODES.values())

@@ -27,10 +27,11 @@ def share_dirs():
     dirs = []
     try:  # a ROS install (colcon or apt): the ament index knows the share directory
         from ament_index_python.packages import get_package_share_directory
+
         dirs.append(get_package_share_directory(PACKAGE))
     except Exception:  # noqa: BLE001 - not on a ROS install, or package not indexed
         pass
-    dirs.append(os.path.join(sys.prefix, 'share', PACKAGE))            # pip / venv
+    dirs.append(os.path.join(sys.prefix, 'share', PACKAGE))  # pip / venv
     dirs.append(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # source tree
     return dirs
 
@@ -44,8 +45,10 @@ def config_path(name='complex_forest.yaml'):
         if os.path.exists(p):
             return p
     from .errors import BAD_CONFIG_FILE, PlanInputError
-    raise PlanInputError(f'config file {name!r} not found in {share_dirs()}', 'config',
-                         BAD_CONFIG_FILE)
+
+    raise PlanInputError(
+        f'config file {name!r} not found in {share_dirs()}', 'config', BAD_CONFIG_FILE
+    )
 
 
 def check_output_file(path: str, flag: str) -> None:

@@ -50,37 +50,65 @@ def _rviz(context, share):
     """Start RViz with planner.rviz, its topics moved into the namespace when one is given."""
     namespace = LaunchConfiguration('namespace').perform(context)
     config = write_namespaced_config(os.path.join(share, 'config', 'planner.rviz'), namespace)
-    return [Node(package='rviz2', executable='rviz2', name='rviz2', namespace=namespace,
-                 arguments=['-d', config],
-                 parameters=[{'use_sim_time': LaunchConfiguration('use_sim_time')}],
-                 output='screen')]
+    return [
+        Node(
+            package='rviz2',
+            executable='rviz2',
+            name='rviz2',
+            namespace=namespace,
+            arguments=['-d', config],
+            parameters=[{'use_sim_time': LaunchConfiguration('use_sim_time')}],
+            output='screen',
+        )
+    ]
 
 
 def generate_launch_description():
     share = get_package_share_directory('grkoa_planner')
-    return LaunchDescription([
-        DeclareLaunchArgument(
-            'namespace', default_value='', description='namespace of the planner (and RViz)'),
-        DeclareLaunchArgument(
-            'params_file', default_value=os.path.join(share, 'config', 'complex_forest.yaml'),
-            description='ROS parameters file of the scenario and planner'),
-        DeclareLaunchArgument(
-            'use_sim_time', default_value='false', description='use the /clock topic'),
-        DeclareLaunchArgument(
-            'rviz', default_value='false', description='also start RViz with planner.rviz'),
-        DeclareLaunchArgument(
-            'autostart', default_value='true',
-            description='configure and activate the node at once (false: a lifecycle '
-                        'manager drives it)'),
-        Node(package='grkoa_planner', executable='planner', name='grkoa_planner',
-             namespace=LaunchConfiguration('namespace'),
-             # require_scenario: refuse to start unless the file gives a terrain (a file
-             # keyed to another node name would otherwise fly the built-in forest).
-             parameters=[LaunchConfiguration('params_file'),
-                         {'use_sim_time': LaunchConfiguration('use_sim_time'),
-                          'autostart': LaunchConfiguration('autostart'),
-                          'require_scenario': True}],
-             output='screen', emulate_tty=True),
-        OpaqueFunction(function=_rviz, kwargs={'share': share},
-                       condition=IfCondition(LaunchConfiguration('rviz'))),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'namespace', default_value='', description='namespace of the planner (and RViz)'
+            ),
+            DeclareLaunchArgument(
+                'params_file',
+                default_value=os.path.join(share, 'config', 'complex_forest.yaml'),
+                description='ROS parameters file of the scenario and planner',
+            ),
+            DeclareLaunchArgument(
+                'use_sim_time', default_value='false', description='use the /clock topic'
+            ),
+            DeclareLaunchArgument(
+                'rviz', default_value='false', description='also start RViz with planner.rviz'
+            ),
+            DeclareLaunchArgument(
+                'autostart',
+                default_value='true',
+                description='configure and activate the node at once (false: a lifecycle '
+                'manager drives it)',
+            ),
+            Node(
+                package='grkoa_planner',
+                executable='planner',
+                name='grkoa_planner',
+                namespace=LaunchConfiguration('namespace'),
+                # require_scenario: refuse to start unless the file gives a terrain (a file
+                # keyed to another node name would otherwise fly the built-in forest).
+                parameters=[
+                    LaunchConfiguration('params_file'),
+                    {
+                        'use_sim_time': LaunchConfiguration('use_sim_time'),
+                        'autostart': LaunchConfiguration('autostart'),
+                        'require_scenario': True,
+                    },
+                ],
+                output='screen',
+                emulate_tty=True,
+            ),
+            OpaqueFunction(
+                function=_rviz,
+                kwargs={'share': share},
+                condition=IfCondition(LaunchConfiguration('rviz')),
+            ),
+        ]
+    )

@@ -33,8 +33,15 @@ from grkoa_planner.ros.client import pose
 import numpy as np
 from rclpy.parameter import Parameter
 from stress.common import CONFIG, ends_at, path_problems, Session, warm_up
-from stress.figures import (add_budget_figure, environment_figure, percentiles,
-                            Report, script_main, stop_and_count, tally)
+from stress.figures import (
+    add_budget_figure,
+    environment_figure,
+    percentiles,
+    Report,
+    script_main,
+    stop_and_count,
+    tally,
+)
 
 NAN, INF = float('nan'), float('inf')
 ARRAY = Parameter.Type.DOUBLE_ARRAY
@@ -47,28 +54,78 @@ def pose_cases(world):
         'goal x = NaN': ('goal', (NAN, 50.0, 150.0), 'map', 'goal_pose', 'not finite'),
         'goal z = +inf': ('goal', (50.0, 50.0, INF), 'map', 'goal_pose', 'not finite'),
         'goal y = -inf': ('goal', (50.0, -INF, 150.0), 'map', 'goal_pose', 'not finite'),
-        'goal in a wrong frame': ('goal', (50.0, 50.0, 150.0), 'odom', 'goal_pose',
-                                  "frame_id is 'odom'"),
-        'goal with an empty frame': ('goal', (50.0, 50.0, 150.0), '', 'goal_pose',
-                                     'frame_id is empty'),
-        'goal outside the bounds (x)': ('goal', (150.0, 50.0, 150.0), 'map', 'goal_pose',
-                                        'outside the bounds'),
-        'goal above the ceiling': ('goal', (50.0, 50.0, 300.0), 'map', 'goal_pose',
-                                   'outside the bounds'),
-        'goal under the terrain': ('goal', (52.0, 52.0, 30.0), 'map', 'goal_pose',
-                                   'below the terrain'),
-        'goal inside a threat': ('goal', (45.0, 30.0, 150.0), 'map', 'goal_pose',
-                                 'inside threat 0'),
+        'goal in a wrong frame': (
+            'goal',
+            (50.0, 50.0, 150.0),
+            'odom',
+            'goal_pose',
+            "frame_id is 'odom'",
+        ),
+        'goal with an empty frame': (
+            'goal',
+            (50.0, 50.0, 150.0),
+            '',
+            'goal_pose',
+            'frame_id is empty',
+        ),
+        'goal outside the bounds (x)': (
+            'goal',
+            (150.0, 50.0, 150.0),
+            'map',
+            'goal_pose',
+            'outside the bounds',
+        ),
+        'goal above the ceiling': (
+            'goal',
+            (50.0, 50.0, 300.0),
+            'map',
+            'goal_pose',
+            'outside the bounds',
+        ),
+        'goal under the terrain': (
+            'goal',
+            (52.0, 52.0, 30.0),
+            'map',
+            'goal_pose',
+            'below the terrain',
+        ),
+        'goal inside a threat': (
+            'goal',
+            (45.0, 30.0, 150.0),
+            'map',
+            'goal_pose',
+            'inside threat 0',
+        ),
         'goal equal to the start': ('goal', tuple(s), 'map', 'goal_pose', 'equals the start'),
         'start_pose = NaN': ('start', (NAN, 10.0, 50.0), 'map', 'start_pose', 'not finite'),
-        'start_pose under the terrain': ('start', (52.0, 52.0, 30.0), 'map', 'start_pose',
-                                         'below the terrain'),
-        'start_pose in a wrong frame': ('start', (12.0, 12.0, 50.0), 'base_link',
-                                        'start_pose', "frame_id is 'base_link'"),
-        'get_plan goal outside the bounds': ('get_plan', (50.0, 150.0, 150.0), 'map',
-                                             'get_plan', 'outside the bounds'),
-        'get_plan goal inside a threat': ('get_plan', (58.0, 62.0, 150.0), 'map', 'get_plan',
-                                          'inside threat 1'),
+        'start_pose under the terrain': (
+            'start',
+            (52.0, 52.0, 30.0),
+            'map',
+            'start_pose',
+            'below the terrain',
+        ),
+        'start_pose in a wrong frame': (
+            'start',
+            (12.0, 12.0, 50.0),
+            'base_link',
+            'start_pose',
+            "frame_id is 'base_link'",
+        ),
+        'get_plan goal outside the bounds': (
+            'get_plan',
+            (50.0, 150.0, 150.0),
+            'map',
+            'get_plan',
+            'outside the bounds',
+        ),
+        'get_plan goal inside a threat': (
+            'get_plan',
+            (58.0, 62.0, 150.0),
+            'map',
+            'get_plan',
+            'inside threat 1',
+        ),
     }
 
 
@@ -80,42 +137,58 @@ def parameter_cases(world):
         v = [float(x) for x in p[name]]
         v[index] = value
         return Parameter(name, ARRAY, v)
+
     return {
-        'hill arrays of unequal length': ([Parameter('terrain.hills.x', ARRAY, [1.0])],
-                                          'must have equal lengths'),
+        'hill arrays of unequal length': (
+            [Parameter('terrain.hills.x', ARRAY, [1.0])],
+            'must have equal lengths',
+        ),
         'zero hill spread': ([changed('terrain.hills.spread_x', 0, 0.0)], 'must be > 0'),
         'negative hill spread': ([changed('terrain.hills.spread_y', 3, -3.0)], 'must be > 0'),
         'negative hill height': ([changed('terrain.hills.height', 1, -10.0)], 'must be >= 0'),
         'NaN in a hill array': ([changed('terrain.hills.height', 2, NAN)], 'non-finite'),
-        'bounds in the wrong order': ([Parameter('bounds.min', ARRAY, [0.0, 0.0, 300.0])],
-                                      'must be below'),
-        'bounds with two numbers': ([Parameter('bounds.max', ARRAY, [100.0, 100.0])],
-                                    'must have 3 numbers'),
-        'threat arrays of unequal length': ([Parameter('threats.x', ARRAY,
-                                                       [float(v) for v in p['threats.x']]
-                                                       + [90.0])],
-                                            'must have equal lengths'),
+        'bounds in the wrong order': (
+            [Parameter('bounds.min', ARRAY, [0.0, 0.0, 300.0])],
+            'must be below',
+        ),
+        'bounds with two numbers': (
+            [Parameter('bounds.max', ARRAY, [100.0, 100.0])],
+            'must have 3 numbers',
+        ),
+        'threat arrays of unequal length': (
+            [Parameter('threats.x', ARRAY, [float(v) for v in p['threats.x']] + [90.0])],
+            'must have equal lengths',
+        ),
         'negative threat radius': ([changed('threats.radius', 0, -1.0)], 'must be > 0'),
-        'unknown algorithm': ([Parameter('planner.algorithm', value='astar')],
-                              "planner.algorithm='astar'"),
-        'population 1 (< 2)': ([Parameter('planner.population', value=1)],
-                               'planner.population'),
-        'population -5 (< 2)': ([Parameter('planner.population', value=-5)],
-                                'planner.population'),
-        'wrong type: string for a double': ([Parameter('uav.clearance', value='high')],
-                                            'Wrong parameter type'),
-        'wrong type: double for an integer': ([Parameter('planner.iterations', value=3.5)],
-                                              'Wrong parameter type'),
-        'wrong type: integers for a double array': ([Parameter('terrain.hills.x', value=[
-            int(v) for v in p['terrain.hills.x']])], 'Wrong parameter type'),
+        'unknown algorithm': (
+            [Parameter('planner.algorithm', value='astar')],
+            "planner.algorithm='astar'",
+        ),
+        'population 1 (< 2)': ([Parameter('planner.population', value=1)], 'planner.population'),
+        'population -5 (< 2)': ([Parameter('planner.population', value=-5)], 'planner.population'),
+        'wrong type: string for a double': (
+            [Parameter('uav.clearance', value='high')],
+            'Wrong parameter type',
+        ),
+        'wrong type: double for an integer': (
+            [Parameter('planner.iterations', value=3.5)],
+            'Wrong parameter type',
+        ),
+        'wrong type: integers for a double array': (
+            [Parameter('terrain.hills.x', value=[int(v) for v in p['terrain.hills.x']])],
+            'Wrong parameter type',
+        ),
         'NaN clearance': ([Parameter('uav.clearance', value=NAN)], 'uav.clearance'),
         'zero UAV diameter': ([Parameter('uav.diameter', value=0.0)], 'uav.diameter'),
-        'default start under the terrain': ([Parameter('start', ARRAY, [52.0, 52.0, 30.0])],
-                                            'start z='),
+        'default start under the terrain': (
+            [Parameter('start', ARRAY, [52.0, 52.0, 30.0])],
+            'start z=',
+        ),
         'empty frame_id': ([Parameter('frame_id', value='')], 'frame_id'),
-        'lift height below the clearance': ([Parameter('planner.goal_height_above_ground',
-                                                       value=1.0)],
-                                            'planner.goal_height_above_ground'),
+        'lift height below the clearance': (
+            [Parameter('planner.goal_height_above_ground', value=1.0)],
+            'planner.goal_height_above_ground',
+        ),
     }
 
 
@@ -131,13 +204,13 @@ def _send_pose(observer, start, case):
     else:
         answer = observer.get_plan(pose(start), pose(xyz, frame))
         answer_ok = not answer.poses and answer.header.frame_id == 'map'
-    status = observer.wait_status(lambda s: s['state'] == 'rejected'
-                                  and s.get('source') == source, since, 5.0)
-    time.sleep(0.05)                      # a plan it wrongly started would show by now
+    status = observer.wait_status(
+        lambda s: s['state'] == 'rejected' and s.get('source') == source, since, 5.0
+    )
+    time.sleep(0.05)  # a plan it wrongly started would show by now
     planned = any(s['state'] == 'planning' for s in observer.statuses_since(since))
     published = bool(observer.paths_since(since))
-    return (status is not None, status['reason'] if status else '', planned, published,
-            answer_ok)
+    return (status is not None, status['reason'] if status else '', planned, published, answer_ok)
 
 
 def _send_parameters(observer, params):
@@ -150,8 +223,9 @@ def _send_parameters(observer, params):
     reason = '; '.join(r.reason for r in results)
     after = observer.get_parameters(*names)
     unchanged = all(_same(a, b) for a, b in zip(before, after))
-    on_status = observer.wait_status(lambda s: s['state'] == 'rejected'
-                                     and s.get('source') == 'parameters', since, 0.5)
+    on_status = observer.wait_status(
+        lambda s: s['state'] == 'rejected' and s.get('source') == 'parameters', since, 0.5
+    )
     return refused, reason, unchanged, on_status is not None
 
 
@@ -171,11 +245,19 @@ def _good_goal(world, rng):
             return goal
 
 
-def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config: str = CONFIG,
-        overrides=None, only=None) -> Report:
+def run(
+    rounds: int = 3,
+    seed: int = 0,
+    domain=None,
+    namespace: str = '',
+    config: str = CONFIG,
+    overrides=None,
+    only=None,
+) -> Report:
     overrides = dict(overrides or {})
-    report = Report('bad_input', f'bad poses and parameters, {rounds} rounds, each followed '
-                    'by a good goal')
+    report = Report(
+        'bad_input', f'bad poses and parameters, {rounds} rounds, each followed by a good goal'
+    )
     with Session(domain, namespace, config) as session:
         environment_figure(report, session)
         add_budget_figure(report, overrides, session.world)
@@ -188,11 +270,15 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
         planner = session.start_planner(overrides)
         observer = session.observer()
         ready = warm_up(session, planner, observer)
-        report.figure('node at start (after one warm-up plan)',
-                      f"RSS {ready['rss_mb']:.1f} MB, {ready['threads']} threads")
+        report.figure(
+            'node at start (after one warm-up plan)',
+            f'RSS {ready["rss_mb"]:.1f} MB, {ready["threads"]} threads',
+        )
         since_all = observer.mark()
-        rows = {name: {'sent': 0, 'refused': 0, 'named': 0, 'kept': 0, 'next good': 0,
-                       'reason': ''} for name, _ in cases}
+        rows = {
+            name: {'sent': 0, 'refused': 0, 'named': 0, 'kept': 0, 'next good': 0, 'reason': ''}
+            for name, _ in cases
+        }
         bad_paths, latencies, failures, good_failed = [], [], [], 0
         for r in range(rounds):
             for j in rng.permutation(len(cases)):
@@ -202,7 +288,8 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
                 if kind == 'pose':
                     case = poses[name]
                     refused, reason, planned, published, answer_ok = _send_pose(
-                        observer, world.start, case)
+                        observer, world.start, case
+                    )
                     kept = not planned and not published and answer_ok
                     expected = case[4]
                 else:
@@ -219,8 +306,13 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
                 t0 = time.time()
                 observer.publish_goal(goal)
                 status = observer.wait_status(
-                    lambda s, g=goal: s['state'] in ('succeeded', 'failed')
-                    and np.allclose(s.get('goal', np.full(3, np.nan)), g), since, 15.0)
+                    lambda s, g=goal: (
+                        s['state'] in ('succeeded', 'failed')
+                        and np.allclose(s.get('goal', np.full(3, np.nan)), g)
+                    ),
+                    since,
+                    15.0,
+                )
                 if status is None:
                     failures.append(f'{name}: the next good goal got no answer')
                     continue
@@ -246,31 +338,43 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
 
     counts = tally(statuses)
     n_pose = sum(1 for _, k in cases if k == 'pose')
-    report.figure('classes', f'{len(cases)} ({n_pose} of poses, {len(cases) - n_pose} of '
-                  'parameter values)')
+    report.figure(
+        'classes', f'{len(cases)} ({n_pose} of poses, {len(cases) - n_pose} of parameter values)'
+    )
     report.figure('bad inputs sent', sum(r['sent'] for r in rows.values()))
-    report.figure('per class: refused / reason names the field / nothing changed / next '
-                  'good goal answered', {
-                      name: f"{r['refused']}/{r['sent']} {r['named']}/{r['sent']} "
-                            f"{r['kept']}/{r['sent']} {r['next good']}/{r['sent']}  "
-                            f"<- {r['reason'][:110]}" for name, r in rows.items()})
+    report.figure(
+        'per class: refused / reason names the field / nothing changed / next good goal answered',
+        {
+            name: f'{r["refused"]}/{r["sent"]} {r["named"]}/{r["sent"]} '
+            f'{r["kept"]}/{r["sent"]} {r["next good"]}/{r["sent"]}  '
+            f'<- {r["reason"][:110]}'
+            for name, r in rows.items()
+        },
+    )
     goals = tally(statuses, source='goal_pose')
-    report.figure('goals received (~/status | node log)',
-                  f"{goals['received']} | {logged['goal_accepted'] + logged['goal_refused']}")
-    report.figure('paths published (succeeded on ~/status)',
-                  counts['states'].get('succeeded', 0))
-    report.figure('good goals whose best path was infeasible (failed, nothing published)',
-                  good_failed)
+    report.figure(
+        'goals received (~/status | node log)',
+        f'{goals["received"]} | {logged["goal_accepted"] + logged["goal_refused"]}',
+    )
+    report.figure('paths published (succeeded on ~/status)', counts['states'].get('succeeded', 0))
+    report.figure(
+        'good goals whose best path was infeasible (failed, nothing published)', good_failed
+    )
     report.figure('pre-empted plans', counts['states'].get('preempted', 0))
     report.figure('refusals by code (~/status)', counts['refusal_codes'])
-    report.check('every refusal carries a code', '(none)' not in counts['refusal_codes'],
-                 f"{counts['refusal_codes']}")
+    report.check(
+        'every refusal carries a code',
+        '(none)' not in counts['refusal_codes'],
+        f'{counts["refusal_codes"]}',
+    )
     report.figure('refusals by reason (~/status)', counts['refusals'])
     param_rows = [rows[name] for name, k in cases if k == 'parameters']
     on_status = sum(v for k, v in counts['refusals'].items() if k.startswith('parameters:'))
-    report.figure('parameter refusals that reached ~/status',
-                  f"{on_status} of {sum(r['sent'] for r in param_rows)} (rclpy refuses wrong "
-                  'types and out-of-range values before the node sees them)')
+    report.figure(
+        'parameter refusals that reached ~/status',
+        f'{on_status} of {sum(r["sent"] for r in param_rows)} (rclpy refuses wrong '
+        'types and out-of-range values before the node sees them)',
+    )
     report.figure('infeasible or malformed paths published', len(bad_paths))
     report.figure('latency, good goal -> its path', percentiles(latencies))
     report.resources(ready, end, peak)
@@ -278,14 +382,21 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
     report.figure('exit codes', f'node {code} (SIGINT at the end, {planner.exit_seconds:.2f} s)')
     if only is None:
         report.check('at least 15 classes of bad input', len(cases) >= 15, str(len(cases)))
-    report.check('every bad input refused with a reason naming it, nothing changed',
-                 not [f for f in failures if 'next good' not in f],
-                 '; '.join(failures[:3]))
-    report.check('the next good goal answered after every bad input',
-                 all(r['next good'] == r['sent'] for r in rows.values()),
-                 '; '.join(f for f in failures if 'next good' in f)[:300])
-    report.check('infeasible paths published = 0', not bad_paths,
-                 '; '.join(bad_paths[0]) if bad_paths else '')
+    report.check(
+        'every bad input refused with a reason naming it, nothing changed',
+        not [f for f in failures if 'next good' not in f],
+        '; '.join(failures[:3]),
+    )
+    report.check(
+        'the next good goal answered after every bad input',
+        all(r['next good'] == r['sent'] for r in rows.values()),
+        '; '.join(f for f in failures if 'next good' in f)[:300],
+    )
+    report.check(
+        'infeasible paths published = 0',
+        not bad_paths,
+        '; '.join(bad_paths[0]) if bad_paths else '',
+    )
     report.node_health(alive, logged, code)
     return report
 

@@ -35,8 +35,14 @@ import time
 import numpy as np
 from rclpy.parameter import Parameter
 from stress.common import CONFIG, path_problems, Session, warm_up
-from stress.figures import (environment_figure, percentiles, Report, script_main,
-                            stop_and_count, tally)
+from stress.figures import (
+    environment_figure,
+    percentiles,
+    Report,
+    script_main,
+    stop_and_count,
+    tally,
+)
 
 KINDS = ('goal publisher', 'get_plan caller', 'flooder', 'path subscriber')
 ENDLESS = 10_000_000
@@ -52,29 +58,45 @@ def _points_problems(world, points, start, goal):
 
 
 def _client_a(session, kind, goal, goals_file):
-    args = {'goal publisher': ['hold', '--goal', *map(str, goal)],
-            'get_plan caller': ['hold', '--goal', *map(str, goal), '--get-plan'],
-            'flooder': ['flood', '--goals-file', goals_file, '--rate', '200', '--pause', '0'],
-            'path subscriber': ['hold']}[kind]
+    args = {
+        'goal publisher': ['hold', '--goal', *map(str, goal)],
+        'get_plan caller': ['hold', '--goal', *map(str, goal), '--get-plan'],
+        'flooder': ['flood', '--goals-file', goals_file, '--rate', '200', '--pause', '0'],
+        'path subscriber': ['hold'],
+    }[kind]
     return session.client(*args)
 
 
-def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config: str = CONFIG,
-        kinds=KINDS) -> Report:
-    report = Report('client_faults', f'kill -9 of a client mid-plan, then a new client; '
-                    f'{rounds} rounds of each of {len(kinds)} kinds')
+def run(
+    rounds: int = 3,
+    seed: int = 0,
+    domain=None,
+    namespace: str = '',
+    config: str = CONFIG,
+    kinds=KINDS,
+) -> Report:
+    report = Report(
+        'client_faults',
+        f'kill -9 of a client mid-plan, then a new client; '
+        f'{rounds} rounds of each of {len(kinds)} kinds',
+    )
     with Session(domain, namespace, config) as session:
         environment_figure(report, session)
         world = session.world
         budget = int(world.params['planner.iterations'])
-        report.figure('planning budget', f'planner.iterations={ENDLESS} for the plan that '
-                      f"is interrupted, {budget} (the file's) for the new client's")
+        report.figure(
+            'planning budget',
+            f'planner.iterations={ENDLESS} for the plan that '
+            f"is interrupted, {budget} (the file's) for the new client's",
+        )
         rng = np.random.default_rng(seed)
         planner = session.start_planner()
         observer = session.observer()
         ready = warm_up(session, planner, observer)
-        report.figure('node at start (after one warm-up plan)',
-                      f"RSS {ready['rss_mb']:.1f} MB, {ready['threads']} threads")
+        report.figure(
+            'node at start (after one warm-up plan)',
+            f'RSS {ready["rss_mb"]:.1f} MB, {ready["threads"]} threads',
+        )
         with tempfile.NamedTemporaryFile('w', suffix='.json', delete=False) as fh:
             json.dump([[world.random_point(rng).tolist() for _ in range(4000)]], fh)
         since_all = observer.mark()
@@ -94,10 +116,18 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
                         continue
                     if kind == 'path subscriber':
                         observer.publish_goal(goal)
-                    if kind != 'flooder' and observer.wait_status(
-                            lambda s, g=goal: s['state'] == 'planning'
-                            and np.allclose(s.get('goal', np.full(3, np.nan)), g),
-                            since, 10.0) is None:
+                    if (
+                        kind != 'flooder'
+                        and observer.wait_status(
+                            lambda s, g=goal: (
+                                s['state'] == 'planning'
+                                and np.allclose(s.get('goal', np.full(3, np.nan)), g)
+                            ),
+                            since,
+                            10.0,
+                        )
+                        is None
+                    ):
                         failures.append(f"{kind}: A's plan never started")
                     time.sleep(rng.uniform(0.1, 1.0))
                     a.kill9()
@@ -108,7 +138,7 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
                         break
                     observer.set_parameters(Parameter('planner.iterations', value=budget))
                     start, goal_b = world.start, world.random_point(rng)
-                    mode = ('goal_pose', 'get_plan')[(r + i) % 2]   # both, for each kind
+                    mode = ('goal_pose', 'get_plan')[(r + i) % 2]  # both, for each kind
                     if mode == 'goal_pose':
                         b = session.client('goal', *map(str, goal_b))
                     else:
@@ -118,8 +148,7 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
                     sent = b.event('sent', 0.1)
                     got = b.event('path', 0.1) or b.event('answer', 0.1)
                     if code != 0 or got is None or sent is None:
-                        failures.append(f'{kind}: client B exit {code}, '
-                                        f'{b.stderr[-300:]!r}')
+                        failures.append(f'{kind}: client B exit {code}, {b.stderr[-300:]!r}')
                         continue
                     latencies.append(got['t'] - sent['t'])
                     by_mode[mode].append(got['t'] - sent['t'])
@@ -145,13 +174,19 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
     counts = tally(statuses)
     goals = tally(statuses, source='goal_pose')
     report.figure('rounds', f'{rounds} x {len(kinds)} kinds: {", ".join(kinds)}')
-    report.figure('goals received (~/status | node log)',
-                  f"{goals['received']} | {logged['goal_accepted'] + logged['goal_refused']}")
+    report.figure(
+        'goals received (~/status | node log)',
+        f'{goals["received"]} | {logged["goal_accepted"] + logged["goal_refused"]}',
+    )
     report.figure('~/get_plan requests (node log)', logged['get_plan_accepted'])
-    report.figure('paths published (succeeded on ~/status | log)',
-                  f"{counts['states'].get('succeeded', 0)} | {logged['succeeded']}")
-    report.figure('pre-empted plans (~/status | log)',
-                  f"{counts['states'].get('preempted', 0)} | {logged['preempted']}")
+    report.figure(
+        'paths published (succeeded on ~/status | log)',
+        f'{counts["states"].get("succeeded", 0)} | {logged["succeeded"]}',
+    )
+    report.figure(
+        'pre-empted plans (~/status | log)',
+        f'{counts["states"].get("preempted", 0)} | {logged["preempted"]}',
+    )
     report.figure('refusals by reason', counts['refusals'])
     report.figure('infeasible or malformed paths published', len(bad))
     report.figure("latency, new client's goal -> its path", percentiles(latencies))
@@ -160,15 +195,23 @@ def run(rounds: int = 3, seed: int = 0, domain=None, namespace: str = '', config
     report.figure('node threads after each round', ' '.join(map(str, threads_after)))
     report.resources(ready, end, peak)
     report.attach('node log', logged['log'])
-    report.figure('exit codes', f'node {code} (SIGINT at the end, {planner.exit_seconds:.2f} '
-                  f's); killed clients {sorted(set(a_codes))}; new clients '
-                  f'{sorted(set(b_codes))}')
-    report.check('every new client got a feasible path',
-                 b_codes.count(0) == rounds * len(kinds) and not failures,
-                 '; '.join(failures[:3]))
+    report.figure(
+        'exit codes',
+        f'node {code} (SIGINT at the end, {planner.exit_seconds:.2f} '
+        f's); killed clients {sorted(set(a_codes))}; new clients '
+        f'{sorted(set(b_codes))}',
+    )
+    report.check(
+        'every new client got a feasible path',
+        b_codes.count(0) == rounds * len(kinds) and not failures,
+        '; '.join(failures[:3]),
+    )
     report.check('infeasible paths published = 0', not bad, '; '.join(bad[0]) if bad else '')
-    report.check('killed clients died of SIGKILL', all(c == -9 for c in a_codes)
-                 and len(a_codes) == rounds * len(kinds), str(sorted(set(a_codes))))
+    report.check(
+        'killed clients died of SIGKILL',
+        all(c == -9 for c in a_codes) and len(a_codes) == rounds * len(kinds),
+        str(sorted(set(a_codes))),
+    )
     report.node_health(alive, logged, code, ended_once=True)
     return report
 

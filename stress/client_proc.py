@@ -65,8 +65,13 @@ def flood(client: PlannerClient, goals_file: str, rate: float, pause: float) -> 
             client.publish_goal(goal)
             sent += 1
             first = first if first is not None else time.time()
-        emit('burst', burst=b, goals=len(goals), last_goal=list(goals[-1]),
-             seconds=time.perf_counter() - t0)
+        emit(
+            'burst',
+            burst=b,
+            goals=len(goals),
+            last_goal=list(goals[-1]),
+            seconds=time.perf_counter() - t0,
+        )
         time.sleep(pause)
     emit('done', sent=sent, max_lateness=late)
     return 0
@@ -97,8 +102,9 @@ def hold(client: PlannerClient, goal, ask: bool) -> int:
     """Stay on the graph (subscribed to the path, maybe waiting on a service) until killed."""
     if goal is not None:
         if ask:
-            client.get_plan_client.call_async(GetPlan.Request(goal=pose(goal),
-                                                              start=PoseStamped()))
+            client.get_plan_client.call_async(
+                GetPlan.Request(goal=pose(goal), start=PoseStamped())
+            )
         else:
             client.publish_goal(goal)
         emit('sent', goal=list(goal), get_plan=ask)
@@ -123,8 +129,9 @@ def main(argv=None) -> int:
     h.add_argument('--goal', type=float, nargs=3)
     h.add_argument('--get-plan', action='store_true')
     args = parser.parse_args(argv)
-    client = PlannerClient(namespace=args.namespace,
-                           name=f'grkoa_stress_{args.command}_{os.getpid()}')
+    client = PlannerClient(
+        namespace=args.namespace, name=f'grkoa_stress_{args.command}_{os.getpid()}'
+    )
     try:
         ready = client.wait_for_planner(args.timeout)
         emit('ready', ok=ready, pid=os.getpid())

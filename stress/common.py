@@ -40,8 +40,13 @@ from typing import Dict, List, Optional, Sequence
 
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.ros.client import ends_at as path_ends_at, PlannerClient
-from grkoa_planner.ros.launching import (die_with_parent, NodeProcess, STOP_TIMEOUT,
-                                         use_private_domain, wait_until)
+from grkoa_planner.ros.launching import (
+    die_with_parent,
+    NodeProcess,
+    STOP_TIMEOUT,
+    use_private_domain,
+    wait_until,
+)
 import numpy as np
 from stress.feasibility import World
 import yaml
@@ -49,7 +54,7 @@ import yaml
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(REPO, 'config', 'complex_forest.yaml')
 CLIENT_MODULE = 'stress.client_proc'
-_LIVE: List[subprocess.Popen] = []      # every process started, for the watchdog
+_LIVE: List[subprocess.Popen] = []  # every process started, for the watchdog
 
 
 # ---- the node -----------------------------------------------------------------------------
@@ -63,7 +68,7 @@ def proc_status(pid: int) -> Optional[Dict[str, float]]:
     rss = re.search(r'^VmRSS:\s+(\d+) kB', text, re.M)
     threads = re.search(r'^Threads:\s+(\d+)', text, re.M)
     if not rss or not threads:
-        return None                      # a zombie has no VmRSS
+        return None  # a zombie has no VmRSS
     return {'rss_mb': int(rss.group(1)) / 1024.0, 'threads': int(threads.group(1))}
 
 
@@ -96,14 +101,17 @@ class Planner(NodeProcess):
         self._log_mark = len(self.log())
 
     def log_since_mark(self) -> str:
-        return self.log()[self._log_mark:]
+        mark = self._log_mark
+        return self.log()[mark:]
 
     def peak(self) -> Dict[str, float]:
         """Min and max of RSS and threads over the samples taken so far."""
         rows = list(self.samples) or [{'rss_mb': float('nan'), 'threads': -1}]
-        return {'rss_max': max(r['rss_mb'] for r in rows),
-                'threads_min': min(r['threads'] for r in rows),
-                'threads_max': max(r['threads'] for r in rows)}
+        return {
+            'rss_max': max(r['rss_mb'] for r in rows),
+            'threads_min': min(r['threads'] for r in rows),
+            'threads_max': max(r['threads'] for r in rows),
+        }
 
     def wait_ready(self, timeout: float = 30.0) -> bool:
         return self.wait_log('ready:', timeout)
@@ -134,9 +142,16 @@ class ClientProcess:
     def __init__(self, args: Sequence[str], namespace: str = ''):
         cmd = [sys.executable, '-m', CLIENT_MODULE]
         cmd += (['--namespace', namespace] if namespace else []) + list(args)
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     stdin=subprocess.DEVNULL, text=True, cwd=REPO,
-                                     env=dict(os.environ), preexec_fn=die_with_parent)
+        self.proc = subprocess.Popen(
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            stdin=subprocess.DEVNULL,
+            text=True,
+            cwd=REPO,
+            env=dict(os.environ),
+            preexec_fn=die_with_parent,
+        )
         _LIVE.append(self.proc)
         self.events: List[dict] = []
         self.stderr = ''
@@ -163,6 +178,7 @@ class ClientProcess:
             with self._lock:
                 found[:] = [e for e in self.events if e.get('event') == name]
             return bool(found) or self.proc.poll() is not None and not self._reader.is_alive()
+
         wait_until(check, timeout)
         return found[0] if found else None
 
@@ -198,8 +214,7 @@ class Session:
     free one and sets it, with LOCALHOST discovery, for this process and its children.
     """
 
-    def __init__(self, domain: Optional[int] = None, namespace: str = '',
-                 config: str = CONFIG):
+    def __init__(self, domain: Optional[int] = None, namespace: str = '', config: str = CONFIG):
         self.domain = use_private_domain(domain)
         self.namespace = namespace.strip('/')
         self.config = config
@@ -219,15 +234,15 @@ class Session:
         """Write the scenario file under the wildcard node key, with overrides; return its path."""
         params = dict(self.world.params)
         params.update(overrides or {})
-        fh = tempfile.NamedTemporaryFile('w', prefix='grkoa_stress_', suffix='.yaml',
-                                         delete=False)
+        fh = tempfile.NamedTemporaryFile('w', prefix='grkoa_stress_', suffix='.yaml', delete=False)
         with fh:
             yaml.safe_dump({'/**': {'ros__parameters': params}}, fh)
         self._files.append(fh.name)
         return fh.name
 
-    def start_planner(self, overrides: Optional[dict] = None, namespace: Optional[str] = None
-                      ) -> Planner:
+    def start_planner(
+        self, overrides: Optional[dict] = None, namespace: Optional[str] = None
+    ) -> Planner:
         ns = self.namespace if namespace is None else namespace.strip('/')
         args = ['--params-file', self.params_file(overrides)]
         if ns:
@@ -240,8 +255,9 @@ class Session:
         self.planners.append(planner)
         return planner
 
-    def observer(self, namespace: Optional[str] = None, name: str = 'grkoa_stress_observer'
-                 ) -> PlannerClient:
+    def observer(
+        self, namespace: Optional[str] = None, name: str = 'grkoa_stress_observer'
+    ) -> PlannerClient:
         ns = self.namespace if namespace is None else namespace
         client = PlannerClient(self.domain, namespace=ns, name=name)
         self.observers.append(client)
@@ -268,8 +284,9 @@ class Session:
         self._files.clear()
 
 
-def warm_up(session: Session, planner: Planner, observer: PlannerClient,
-            timeout: float = 30.0) -> Dict[str, float]:
+def warm_up(
+    session: Session, planner: Planner, observer: PlannerClient, timeout: float = 30.0
+) -> Dict[str, float]:
     """
     Wait for discovery and one plan to the default goal; return the node's probe then.
 
@@ -317,8 +334,17 @@ def path_problems(world: World, msg, start=None, goal=None) -> List[str]:
         problems.append(f'first pose {P[0].tolist()} is not the start {list(start)}')
     if goal is not None and len(P) and not np.allclose(P[-1], goal, atol=1e-9):
         problems.append(f'last pose {P[-1].tolist()} is not the goal {list(goal)}')
-    q = np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z,
-                   p.pose.orientation.w] for p in msg.poses]).reshape(-1, 4)
+    q = np.array(
+        [
+            [
+                p.pose.orientation.x,
+                p.pose.orientation.y,
+                p.pose.orientation.z,
+                p.pose.orientation.w,
+            ]
+            for p in msg.poses
+        ]
+    ).reshape(-1, 4)
     if len(q) and not np.allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6):
         problems.append('an orientation is not a unit quaternion')
     return problems

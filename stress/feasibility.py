@@ -58,6 +58,7 @@ def _parameters(data: Mapping[str, Any]) -> dict:
                 walk(name, value)
             else:
                 flat[name] = value
+
     walk('', data)
     return flat
 
@@ -68,9 +69,9 @@ class Verdict:
 
     ok: bool
     problems: List[str]
-    min_clearance: float        # smallest z - terrain over the samples
-    min_threat_gap: float       # smallest distance to a threat axis minus (radius + D)
-    samples: int                # points checked
+    min_clearance: float  # smallest z - terrain over the samples
+    min_threat_gap: float  # smallest distance to a threat axis minus (radius + D)
+    samples: int  # points checked
 
 
 class World:
@@ -88,14 +89,25 @@ class World:
             top = self.grid.Z.max() + (self.ceiling if self.ceiling > 0 else 120.0)
             default_lo, default_hi = (x0, y0, self.grid.Z.min()), (x1, y1, top)
         else:
-            self.hills = [tuple(float(v) for v in h) for h in zip(
-                p['terrain.hills.x'], p['terrain.hills.y'], p['terrain.hills.height'],
-                p['terrain.hills.spread_x'], p['terrain.hills.spread_y'])]
+            self.hills = [
+                tuple(float(v) for v in h)
+                for h in zip(
+                    p['terrain.hills.x'],
+                    p['terrain.hills.y'],
+                    p['terrain.hills.height'],
+                    p['terrain.hills.spread_x'],
+                    p['terrain.hills.spread_y'],
+                )
+            ]
             default_lo, default_hi = (0.0, 0.0, 0.0), (100.0, 100.0, 250.0)
         self.lo = np.array(p.get('bounds.min', default_lo), dtype=float)
         self.hi = np.array(p.get('bounds.max', default_hi), dtype=float)
-        self.threats = [tuple(float(v) for v in t) for t in zip(
-            p.get('threats.x', ()), p.get('threats.y', ()), p.get('threats.radius', ()))]
+        self.threats = [
+            tuple(float(v) for v in t)
+            for t in zip(
+                p.get('threats.x', ()), p.get('threats.y', ()), p.get('threats.radius', ())
+            )
+        ]
         if p.get('threats.from_hills', False) is True:
             # The paper's threat model: a cylinder over every hill, of radius scale times
             # the hill's larger spread.
@@ -110,8 +122,9 @@ class World:
     @classmethod
     def from_file(cls, path) -> 'World':
         with open(path, 'r', encoding='utf-8') as fh:
-            return cls(_parameters(yaml.safe_load(fh)),
-                       os.path.dirname(os.path.abspath(str(path))))
+            return cls(
+                _parameters(yaml.safe_load(fh)), os.path.dirname(os.path.abspath(str(path)))
+            )
 
     # ---- geometry ------------------------------------------------------------------------
     def terrain(self, x, y) -> np.ndarray:
@@ -122,7 +135,7 @@ class World:
             return self.grid.height(x, y)
         z = np.zeros(np.broadcast(x, y).shape)
         for x0, y0, h, sx, sy in self.hills:
-            z += h * np.exp(-((x - x0) / sx) ** 2 - ((y - y0) / sy) ** 2)
+            z += h * np.exp(-(((x - x0) / sx) ** 2) - ((y - y0) / sy) ** 2)
         return z
 
     def point_problem(self, p: Sequence[float], margin: float = 0.0) -> Optional[str]:
@@ -141,8 +154,9 @@ class World:
                 return f'inside threat {k}'
         return None
 
-    def random_point(self, rng: np.random.Generator, margin: float = 2.0,
-                     max_height: float = 120.0) -> np.ndarray:
+    def random_point(
+        self, rng: np.random.Generator, margin: float = 2.0, max_height: float = 120.0
+    ) -> np.ndarray:
         """Draw a valid start or goal: uniform in x, y; up to max_height above the clearance."""
         for _ in range(10000):
             x, y = rng.uniform(self.lo[:2] + margin, self.hi[:2] - margin)
@@ -168,8 +182,7 @@ class World:
         """Judge a polyline (M, 3): bounds, terrain clearance, threat cylinders."""
         P = np.asarray(path, dtype=float)
         if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
-            return Verdict(False, [f'shape {P.shape} is not (M >= 2, 3)'], -math.inf,
-                           -math.inf, 0)
+            return Verdict(False, [f'shape {P.shape} is not (M >= 2, 3)'], -math.inf, -math.inf, 0)
         if not np.all(np.isfinite(P)):
             return Verdict(False, ['non-finite coordinates'], -math.inf, -math.inf, 0)
         pieces = []
@@ -178,22 +191,28 @@ class World:
             t = np.arange(n)[:, None] / n
             pieces.append(a + t * (b - a))
         pieces.append(P[-1:])
-        Q = np.concatenate(pieces)                                  # (q, 3)
+        Q = np.concatenate(pieces)  # (q, 3)
         problems = []
         outside = np.any((Q < self.lo - TOLERANCE) | (Q > self.hi + TOLERANCE), axis=1)
         if outside.any():
-            problems.append(f'{int(outside.sum())} samples outside the bounds, first at '
-                            f'{_xyz(Q[np.argmax(outside)])}')
+            problems.append(
+                f'{int(outside.sum())} samples outside the bounds, first at '
+                f'{_xyz(Q[np.argmax(outside)])}'
+            )
         height = Q[:, 2] - self.terrain(Q[:, 0], Q[:, 1])
         low = height < self.clearance - TOLERANCE
         if low.any():
-            problems.append(f'{int(low.sum())} samples lower than {self.clearance:g} above '
-                            f'the terrain, first at {_xyz(Q[np.argmax(low)])} '
-                            f'({height[np.argmax(low)]:.3f} above)')
+            problems.append(
+                f'{int(low.sum())} samples lower than {self.clearance:g} above '
+                f'the terrain, first at {_xyz(Q[np.argmax(low)])} '
+                f'({height[np.argmax(low)]:.3f} above)'
+            )
         high = (height > self.ceiling + TOLERANCE) if self.ceiling > 0 else np.zeros(0, bool)
         if high.any():
-            problems.append(f'{int(high.sum())} samples higher than {self.ceiling:g} above '
-                            f'the terrain, first at {_xyz(Q[np.argmax(high)])}')
+            problems.append(
+                f'{int(high.sum())} samples higher than {self.ceiling:g} above '
+                f'the terrain, first at {_xyz(Q[np.argmax(high)])}'
+            )
         gap = math.inf
         for k, (tx, ty, r) in enumerate(self.threats):
             d = _axis_distance(P[:, :2], np.array([tx, ty]))
@@ -201,8 +220,10 @@ class World:
             gap = min(gap, float(d.min()) - reach)
             if np.any(d <= reach + TOLERANCE):
                 i = int(np.argmax(d <= reach + TOLERANCE))
-                problems.append(f'segment {i} passes {d[i]:.3f} from threat {k} axis '
-                                f'(radius {r:g} + D {self.diameter:g})')
+                problems.append(
+                    f'segment {i} passes {d[i]:.3f} from threat {k} axis '
+                    f'(radius {r:g} + D {self.diameter:g})'
+                )
         return Verdict(not problems, problems, float(height.min()), gap, len(Q))
 
 
@@ -218,6 +239,7 @@ class _Raster:
             self.x0, self.y0 = (float(v) for v in p.get('terrain.grid.origin', (0.0, 0.0)))
         else:
             import rasterio
+
             with rasterio.open(path) as ds:
                 if ds.crs is None or not ds.crs.is_projected:
                     raise NotImplementedError(f'{name}: the judge reads metric CRSs only')
@@ -232,16 +254,30 @@ class _Raster:
             if p.get('terrain.grid.nodata', 'refuse') != 'fill':
                 raise ValueError(f'{name} has nodata cells')
             from scipy.ndimage import distance_transform_edt
-            Z = Z[tuple(distance_transform_edt(np.isnan(Z), return_distances=False,
-                                               return_indices=True))]
+
+            Z = Z[
+                tuple(
+                    distance_transform_edt(
+                        np.isnan(Z), return_distances=False, return_indices=True
+                    )
+                )
+            ]
         canopy = p.get('terrain.grid.canopy_file', '')
         if canopy:
-            Z = Z + _Raster({**p, 'terrain.grid.file': canopy, 'terrain.grid.canopy_file': ''},
-                            base_dir).Z
+            Z = (
+                Z
+                + _Raster(
+                    {**p, 'terrain.grid.file': canopy, 'terrain.grid.canopy_file': ''}, base_dir
+                ).Z
+            )
         self.Z = Z + float(p.get('terrain.grid.offset', 0.0))
         ny, nx = self.Z.shape
-        self.extent = (self.x0 - self.dx / 2, self.x0 + (nx - 0.5) * self.dx,
-                       self.y0 - self.dy / 2, self.y0 + (ny - 0.5) * self.dy)
+        self.extent = (
+            self.x0 - self.dx / 2,
+            self.x0 + (nx - 0.5) * self.dx,
+            self.y0 - self.dy / 2,
+            self.y0 + (ny - 0.5) * self.dy,
+        )
 
     def height(self, x, y) -> np.ndarray:
         ny, nx = self.Z.shape
@@ -251,8 +287,12 @@ class _Raster:
         i = np.minimum(np.floor(fy).astype(int), ny - 2)
         u, v = fx - j, fy - i
         Z = self.Z
-        return ((1 - u) * (1 - v) * Z[i, j] + u * (1 - v) * Z[i, j + 1]
-                + (1 - u) * v * Z[i + 1, j] + u * v * Z[i + 1, j + 1])
+        return (
+            (1 - u) * (1 - v) * Z[i, j]
+            + u * (1 - v) * Z[i, j + 1]
+            + (1 - u) * v * Z[i + 1, j]
+            + u * v * Z[i + 1, j + 1]
+        )
 
 
 def _axis_distance(xy: np.ndarray, c: np.ndarray) -> np.ndarray:

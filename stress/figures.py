@@ -44,7 +44,7 @@ def normalise_reason(reason: str, width: int = 88) -> str:
     """Replace the numbers of a refusal reason by '#', so that alike reasons group."""
     text = re.sub(r'-?\d+(\.\d+)?(e[-+]?\d+)?', '#', reason)
     text = re.sub(r'\[[#, .]*\]', '[#]', text)
-    return text if len(text) <= width else text[:width - 3] + '...'
+    return text if len(text) <= width else text[: width - 3] + '...'
 
 
 def tally(statuses: Iterable[dict], source: Optional[str] = None) -> dict:
@@ -65,7 +65,7 @@ def tally(statuses: Iterable[dict], source: Optional[str] = None) -> dict:
     for s in statuses:
         if source is not None and s.get('source') != source:
             continue
-        if s.get('frame_id') == PROBE_FRAME:     # a client's readiness probe, not input
+        if s.get('frame_id') == PROBE_FRAME:  # a client's readiness probe, not input
             continue
         state = s.get('state', '?')
         states[state] = states.get(state, 0) + 1
@@ -83,17 +83,24 @@ def tally(statuses: Iterable[dict], source: Optional[str] = None) -> dict:
             if state != 'planning':
                 terminal.setdefault(rid, []).append(state)
             if state == 'preempted':
-                kind = ('before it started' if 'before it started' in s.get('reason', '')
-                        else 'while planning')
+                kind = (
+                    'before it started'
+                    if 'before it started' in s.get('reason', '')
+                    else 'while planning'
+                )
                 preempt_kinds[kind] = preempt_kinds.get(kind, 0) + 1
     reasons = dict(sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0])))
     codes = dict(sorted(codes.items(), key=lambda kv: (-kv[1], kv[0])))
-    return {'states': states, 'refusals': reasons, 'refusal_codes': codes,
-            'requests': len(requests),
-            'received': len(requests) + states.get('rejected', 0),
-            'without_terminal': sorted(r for r in requests if r not in terminal),
-            'multiple_terminal': sorted(r for r, v in terminal.items() if len(v) > 1),
-            'preempted': preempt_kinds}
+    return {
+        'states': states,
+        'refusals': reasons,
+        'refusal_codes': codes,
+        'requests': len(requests),
+        'received': len(requests) + states.get('rejected', 0),
+        'without_terminal': sorted(r for r in requests if r not in terminal),
+        'multiple_terminal': sorted(r for r, v in terminal.items() if len(v) > 1),
+        'preempted': preempt_kinds,
+    }
 
 
 def log_counts(log: str) -> dict:
@@ -111,8 +118,13 @@ def log_counts(log: str) -> dict:
         'get_plan_accepted': len(re.findall(r'\]: request \d+ \(get_plan\):', log)),
         'unfinished': sorted(accepted - set(ended)),
         'finished_twice': sorted(i for i, n in ended.items() if n > 1),
-        'goal_refused': len([line for line in re.findall(r'\]: goal_pose refused: .*', log)
-                             if PROBE_FRAME not in line]),
+        'goal_refused': len(
+            [
+                line
+                for line in re.findall(r'\]: goal_pose refused: .*', log)
+                if PROBE_FRAME not in line
+            ]
+        ),
         'succeeded': len(re.findall(r'\]: request \d+ succeeded', log)),
         'preempted': len(re.findall(r'\]: request \d+ preempted', log)),
         'failed': len(re.findall(r'\]: request \d+ failed', log)),
@@ -130,7 +142,7 @@ def stop_and_count(planner):
     Tracebacks and error lines are counted over the whole log, shutdown included.
     """
     code = planner.stop()
-    counts = log_counts(planner.log_since_mark())    # the shutdown's own lines included
+    counts = log_counts(planner.log_since_mark())  # the shutdown's own lines included
     log = planner.log()
     whole = log_counts(log)
     counts['tracebacks'], counts['errors'] = whole['tracebacks'], whole['errors']
@@ -142,8 +154,10 @@ def percentiles(values: Sequence[float]) -> str:
     if not len(values):
         return 'n/a'
     v = np.asarray(values, dtype=float) * 1e3
-    return (f'median {np.median(v):.0f} ms, p95 {np.percentile(v, 95):.0f} ms, '
-            f'max {v.max():.0f} ms (n={len(v)})')
+    return (
+        f'median {np.median(v):.0f} ms, p95 {np.percentile(v, 95):.0f} ms, '
+        f'max {v.max():.0f} ms (n={len(v)})'
+    )
 
 
 # ---- figures -------------------------------------------------------------------------------
@@ -153,9 +167,9 @@ class Report:
     def __init__(self, name: str, title: str):
         self.name = name
         self.title = title
-        self.figures: List[tuple] = []          # (label, value)
-        self.criteria: List[tuple] = []         # (name, passed, detail)
-        self.evidence: List[str] = []           # shown when a criterion fails
+        self.figures: List[tuple] = []  # (label, value)
+        self.criteria: List[tuple] = []  # (name, passed, detail)
+        self.evidence: List[str] = []  # shown when a criterion fails
         self.started = time.time()
 
     def figure(self, label: str, value) -> None:
@@ -178,33 +192,48 @@ class Report:
         ``ended_once``, also that every accepted request ended exactly once.
         """
         if ended_once:
-            self.check('every accepted request ended exactly once (node log)',
-                       not logged['unfinished'] and not logged['finished_twice'],
-                       f"unfinished {logged['unfinished'][:5]}, "
-                       f"twice {logged['finished_twice'][:5]}")
+            self.check(
+                'every accepted request ended exactly once (node log)',
+                not logged['unfinished'] and not logged['finished_twice'],
+                f'unfinished {logged["unfinished"][:5]}, twice {logged["finished_twice"][:5]}',
+            )
         self.check('node alive throughout', alive)
-        self.check('no traceback or error in the node log',
-                   logged['tracebacks'] == 0 and logged['errors'] == 0,
-                   f"{logged['tracebacks']} tracebacks, {logged['errors']} errors")
+        self.check(
+            'no traceback or error in the node log',
+            logged['tracebacks'] == 0 and logged['errors'] == 0,
+            f'{logged["tracebacks"]} tracebacks, {logged["errors"]} errors',
+        )
         self.check('node exit code 0', code == 0, f'{code}')
 
-    def resources(self, start: Optional[dict], end: Optional[dict], peak: dict,
-                  label: str = 'node') -> None:
+    def resources(
+        self, start: Optional[dict], end: Optional[dict], peak: dict, label: str = 'node'
+    ) -> None:
         """Figures and criteria for RSS and threads: constant threads, RSS growth < 20 MB."""
         if start is None or end is None:
             self.check(f'{label} RSS and threads measured', False, 'the process was gone')
             return
         growth = end['rss_mb'] - start['rss_mb']
-        self.figure(f'{label} RSS start -> end', f"{start['rss_mb']:.1f} -> "
-                    f"{end['rss_mb']:.1f} MB ({growth:+.1f} MB; peak {peak['rss_max']:.1f})")
-        self.figure(f'{label} threads start -> end', f"{start['threads']} -> "
-                    f"{end['threads']} (sampled min {peak['threads_min']}, "
-                    f"max {peak['threads_max']})")
-        self.check('threads constant', start['threads'] == end['threads']
-                   and peak['threads_max'] <= start['threads'],
-                   f"{start['threads']} -> {end['threads']}, max {peak['threads_max']}")
-        self.check(f'RSS growth < {RSS_GROWTH_LIMIT_MB:g} MB', growth < RSS_GROWTH_LIMIT_MB,
-                   f'{growth:+.1f} MB')
+        self.figure(
+            f'{label} RSS start -> end',
+            f'{start["rss_mb"]:.1f} -> '
+            f'{end["rss_mb"]:.1f} MB ({growth:+.1f} MB; peak {peak["rss_max"]:.1f})',
+        )
+        self.figure(
+            f'{label} threads start -> end',
+            f'{start["threads"]} -> '
+            f'{end["threads"]} (sampled min {peak["threads_min"]}, '
+            f'max {peak["threads_max"]})',
+        )
+        self.check(
+            'threads constant',
+            start['threads'] == end['threads'] and peak['threads_max'] <= start['threads'],
+            f'{start["threads"]} -> {end["threads"]}, max {peak["threads_max"]}',
+        )
+        self.check(
+            f'RSS growth < {RSS_GROWTH_LIMIT_MB:g} MB',
+            growth < RSS_GROWTH_LIMIT_MB,
+            f'{growth:+.1f} MB',
+        )
 
     @property
     def ok(self) -> bool:
@@ -216,25 +245,34 @@ class Report:
         for label, value in self.figures:
             if isinstance(value, dict):
                 lines.append(f'{label}:' + ('' if value else ' none'))
-                lines += [f'    {v:6d}  {k}' if isinstance(v, int) else f'    {k}: {v}'
-                          for k, v in value.items()]
+                lines += [
+                    f'    {v:6d}  {k}' if isinstance(v, int) else f'    {k}: {v}'
+                    for k, v in value.items()
+                ]
             else:
                 lines.append(f'{label:<{width}}  {value}')
         lines.append('criteria:')
         for name, passed, detail in self.criteria:
-            lines.append(f"  {'PASS' if passed else 'FAIL'}  {name}"
-                         + (f'  [{detail}]' if detail else ''))
+            lines.append(
+                f'  {"PASS" if passed else "FAIL"}  {name}' + (f'  [{detail}]' if detail else '')
+            )
         if not self.ok:
             lines += self.evidence
-        lines.append(f"RESULT {self.name}: {'PASS' if self.ok else 'FAIL'} "
-                     f'({time.time() - self.started:.1f} s)')
+        lines.append(
+            f'RESULT {self.name}: {"PASS" if self.ok else "FAIL"} '
+            f'({time.time() - self.started:.1f} s)'
+        )
         return '\n'.join(lines)
 
     def to_dict(self) -> dict:
-        return {'name': self.name, 'title': self.title, 'ok': self.ok,
-                'seconds': round(time.time() - self.started, 1),
-                'figures': [[k, v] for k, v in self.figures],
-                'criteria': [[n, p, d] for n, p, d in self.criteria]}
+        return {
+            'name': self.name,
+            'title': self.title,
+            'ok': self.ok,
+            'seconds': round(time.time() - self.started, 1),
+            'figures': [[k, v] for k, v in self.figures],
+            'criteria': [[n, p, d] for n, p, d in self.criteria],
+        }
 
 
 # ---- running a scenario as a command --------------------------------------------------------
@@ -245,8 +283,12 @@ def script_main(run: Callable[..., Report], parser, argv=None) -> int:
     0 when every criterion passes, 1 on a FAIL, 2 when the run itself broke, 3 when the
     watchdog's time limit (``--time-limit``) expired. Every started process is killed.
     """
-    parser.add_argument('--time-limit', type=float, default=300.0,
-                        help='kill everything and exit 3 after this many seconds')
+    parser.add_argument(
+        '--time-limit',
+        type=float,
+        default=300.0,
+        help='kill everything and exit 3 after this many seconds',
+    )
     parser.add_argument('--json', default='', help='also write the figures to this file')
     args = vars(parser.parse_args(argv))
     limit, out = args.pop('time_limit'), args.pop('json')
@@ -256,6 +298,7 @@ def script_main(run: Callable[..., Report], parser, argv=None) -> int:
         sys.stdout.flush()
         kill_all()
         os._exit(3)
+
     watchdog = threading.Timer(limit, expire)
     watchdog.daemon = True
     watchdog.start()
@@ -281,15 +324,22 @@ def script_main(run: Callable[..., Report], parser, argv=None) -> int:
 
 def add_budget_figure(report: Report, overrides: dict, world: World) -> None:
     p = world.params
-    used = {k: overrides.get(k, p.get(k)) for k in ('planner.algorithm', 'planner.population',
-                                                    'planner.iterations', 'planner.seed')}
+    used = {
+        k: overrides.get(k, p.get(k))
+        for k in ('planner.algorithm', 'planner.population', 'planner.iterations', 'planner.seed')
+    }
     changed = ', '.join(f'{k}={v}' for k, v in overrides.items()) or 'none'
-    report.figure('planning budget', ', '.join(f'{k}={v}' for k, v in used.items())
-                  + f' (overridden: {changed})')
+    report.figure(
+        'planning budget',
+        ', '.join(f'{k}={v}' for k, v in used.items()) + f' (overridden: {changed})',
+    )
 
 
 def environment_figure(report: Report, session: Session) -> None:
-    report.figure('domain', f'ROS_DOMAIN_ID={session.domain}, ROS_AUTOMATIC_DISCOVERY_RANGE='
-                  f"{os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}"
-                  + (f', namespace /{session.namespace}' if session.namespace else ''))
+    report.figure(
+        'domain',
+        f'ROS_DOMAIN_ID={session.domain}, ROS_AUTOMATIC_DISCOVERY_RANGE='
+        f'{os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")}'
+        + (f', namespace /{session.namespace}' if session.namespace else ''),
+    )
     report.figure('scenario', os.path.relpath(session.config, REPO))

@@ -32,10 +32,16 @@ from stress.common import CONFIG, Session
 from stress.figures import environment_figure, Report, script_main
 
 
-def run(rate: float = 20.0, seconds: float = 10.0, size: int = 1_000_000, domain=None,
-        config: str = CONFIG) -> Report:
-    report = Report('frame_flood', f'goals with a {size}-character frame_id at {rate:g} Hz '
-                    f'for {seconds:g} s')
+def run(
+    rate: float = 20.0,
+    seconds: float = 10.0,
+    size: int = 1_000_000,
+    domain=None,
+    config: str = CONFIG,
+) -> Report:
+    report = Report(
+        'frame_flood', f'goals with a {size}-character frame_id at {rate:g} Hz for {seconds:g} s'
+    )
     with Session(domain, '', config) as session:
         environment_figure(report, session)
         planner = session.start_planner()
@@ -65,21 +71,31 @@ def run(rate: float = 20.0, seconds: float = 10.0, size: int = 1_000_000, domain
     report.figure('goals sent', sent)
     report.figure('refusals received on ~/status', len(statuses))
     report.figure('node log growth', f'{grown / elapsed / 1e6:.3f} MB/s ({grown} bytes)')
-    report.figure('longest reason | frame_id on ~/status',
-                  f"{max((len(s['reason']) for s in statuses), default=0)} | "
-                  f"{max((len(str(s.get('frame_id', ''))) for s in statuses), default=0)} "
-                  'characters')
+    report.figure(
+        'longest reason | frame_id on ~/status',
+        f'{max((len(s["reason"]) for s in statuses), default=0)} | '
+        f'{max((len(str(s.get("frame_id", ""))) for s in statuses), default=0)} '
+        'characters',
+    )
     if before and end and after:
-        report.figure('node RSS before -> end of flood -> 5 s later',
-                      f"{before['rss_mb']:.0f} -> {end['rss_mb']:.0f} -> "
-                      f"{after['rss_mb']:.0f} MB")
-        report.check('RSS growth < 20 MB (5 s after)', after['rss_mb'] - before['rss_mb'] < 20,
-                     f"{after['rss_mb'] - before['rss_mb']:+.0f} MB")
+        report.figure(
+            'node RSS before -> end of flood -> 5 s later',
+            f'{before["rss_mb"]:.0f} -> {end["rss_mb"]:.0f} -> {after["rss_mb"]:.0f} MB',
+        )
+        report.check(
+            'RSS growth < 20 MB (5 s after)',
+            after['rss_mb'] - before['rss_mb'] < 20,
+            f'{after["rss_mb"] - before["rss_mb"]:+.0f} MB',
+        )
     report.check('node alive, exit 0', alive and code == 0, f'exit {code}')
     report.check('log growth < 0.1 MB/s', grown / elapsed < 1e5, f'{grown / elapsed:.0f} B/s')
-    report.check('every echoed string cut (reason < 2001, frame_id < 200 characters)',
-                 all(len(s['reason']) <= 2000 + 40 and len(str(s.get('frame_id', ''))) < 200
-                     for s in statuses))
+    report.check(
+        'every echoed string cut (reason < 2001, frame_id < 200 characters)',
+        all(
+            len(s['reason']) <= 2000 + 40 and len(str(s.get('frame_id', ''))) < 200
+            for s in statuses
+        ),
+    )
     return report
 
 

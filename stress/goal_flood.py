@@ -31,10 +31,16 @@ import tempfile
 import time
 
 import numpy as np
-
 from stress.common import CONFIG, ends_at, path_problems, Session, warm_up
-from stress.figures import (add_budget_figure, environment_figure, percentiles,
-                            Report, script_main, stop_and_count, tally)
+from stress.figures import (
+    add_budget_figure,
+    environment_figure,
+    percentiles,
+    Report,
+    script_main,
+    stop_and_count,
+    tally,
+)
 
 
 def _goals(world, rng, goals: int, bursts: int):
@@ -43,12 +49,23 @@ def _goals(world, rng, goals: int, bursts: int):
     return [[world.random_point(rng).tolist() for _ in range(n)] for n in sizes if n]
 
 
-def run(goals: int = 2000, rate: float = 200.0, bursts: int = 10, pause: float = 1.0,
-        seed: int = 0, domain=None, namespace: str = '', config: str = CONFIG,
-        overrides=None) -> Report:
+def run(
+    goals: int = 2000,
+    rate: float = 200.0,
+    bursts: int = 10,
+    pause: float = 1.0,
+    seed: int = 0,
+    domain=None,
+    namespace: str = '',
+    config: str = CONFIG,
+    overrides=None,
+) -> Report:
     overrides = dict(overrides or {})
-    report = Report('goal_flood', f'{goals} goals at {rate:g} Hz in {bursts} bursts, '
-                    f'{pause:g} s apart, from another process')
+    report = Report(
+        'goal_flood',
+        f'{goals} goals at {rate:g} Hz in {bursts} bursts, '
+        f'{pause:g} s apart, from another process',
+    )
     with Session(domain, namespace, config) as session:
         environment_figure(report, session)
         add_budget_figure(report, overrides, session.world)
@@ -58,14 +75,17 @@ def run(goals: int = 2000, rate: float = 200.0, bursts: int = 10, pause: float =
         planner = session.start_planner(overrides)
         observer = session.observer()
         ready = warm_up(session, planner, observer)
-        report.figure('node at start (after one warm-up plan)',
-                      f"RSS {ready['rss_mb']:.1f} MB, {ready['threads']} threads")
+        report.figure(
+            'node at start (after one warm-up plan)',
+            f'RSS {ready["rss_mb"]:.1f} MB, {ready["threads"]} threads',
+        )
         since = observer.mark()
         with tempfile.NamedTemporaryFile('w', suffix='.json', delete=False) as fh:
             json.dump(plan, fh)
         try:
-            flooder = session.client('flood', '--goals-file', fh.name, '--rate', str(rate),
-                                     '--pause', str(pause))
+            flooder = session.client(
+                'flood', '--goals-file', fh.name, '--rate', str(rate), '--pause', str(pause)
+            )
             budget = goals / rate + len(plan) * pause + 60.0
             done = flooder.event('done', budget)
             flooder_code = flooder.wait(10.0)
@@ -80,7 +100,7 @@ def run(goals: int = 2000, rate: float = 200.0, bursts: int = 10, pause: float =
                 answered += 1
                 t = next(t for t, m in observer.paths_since(since) if m is msg)
                 latencies.append(t - b['t'])
-        time.sleep(1.0)                      # let the last statuses arrive
+        time.sleep(1.0)  # let the last statuses arrive
         end = planner.probe()
         peak = planner.peak()
         alive = planner.alive()
@@ -90,8 +110,17 @@ def run(goals: int = 2000, rate: float = 200.0, bursts: int = 10, pause: float =
         bad = []
         for _, msg in paths:
             problems = path_problems(world, msg, start=world.start)
-            last = np.array([msg.poses[-1].pose.position.x, msg.poses[-1].pose.position.y,
-                             msg.poses[-1].pose.position.z]) if msg.poses else None
+            last = (
+                np.array(
+                    [
+                        msg.poses[-1].pose.position.x,
+                        msg.poses[-1].pose.position.y,
+                        msg.poses[-1].pose.position.z,
+                    ]
+                )
+                if msg.poses
+                else None
+            )
             if last is None or not np.any(np.all(np.abs(sent_goals - last) < 1e-9, axis=1)):
                 problems.append('the path ends at no goal that was sent')
             if problems:
@@ -100,47 +129,72 @@ def run(goals: int = 2000, rate: float = 200.0, bursts: int = 10, pause: float =
 
     sent = done.get('sent', 0) if done else sum(b['goals'] for b in burst_events)
     rates = [b['goals'] / b['seconds'] for b in burst_events if b['seconds'] > 0]
-    report.figure('goals sent', f'{sent} (burst rates {min(rates, default=0):.0f}..'
-                  f'{max(rates, default=0):.0f} Hz, max lateness '
-                  f"{(done or {}).get('max_lateness', float('nan')) * 1e3:.1f} ms)")
-    report.figure('goals received (~/status | node log)',
-                  f"{counts['received']} | {logged['goal_accepted'] + logged['goal_refused']}")
+    report.figure(
+        'goals sent',
+        f'{sent} (burst rates {min(rates, default=0):.0f}..'
+        f'{max(rates, default=0):.0f} Hz, max lateness '
+        f'{(done or {}).get("max_lateness", float("nan")) * 1e3:.1f} ms)',
+    )
+    report.figure(
+        'goals received (~/status | node log)',
+        f'{counts["received"]} | {logged["goal_accepted"] + logged["goal_refused"]}',
+    )
     report.figure('goals dropped before the node took them (node log)', logged['dropped'])
-    report.figure('paths published (succeeded on ~/status | log)',
-                  f"{counts['states'].get('succeeded', 0)} | {logged['succeeded']}")
+    report.figure(
+        'paths published (succeeded on ~/status | log)',
+        f'{counts["states"].get("succeeded", 0)} | {logged["succeeded"]}',
+    )
     report.figure('paths received by the observer', len(paths))
-    report.figure('pre-empted plans (~/status | log)',
-                  f"{counts['states'].get('preempted', 0)} | {logged['preempted']} "
-                  f"({', '.join(f'{v} {k}' for k, v in counts['preempted'].items())})")
+    report.figure(
+        'pre-empted plans (~/status | log)',
+        f'{counts["states"].get("preempted", 0)} | {logged["preempted"]} '
+        f'({", ".join(f"{v} {k}" for k, v in counts["preempted"].items())})',
+    )
     report.figure('failed plans (no feasible path)', counts['states'].get('failed', 0))
     report.figure('refusals by reason', counts['refusals'])
     report.figure('infeasible or malformed paths published', len(bad))
     report.figure('latency, last goal of a burst -> its path', percentiles(latencies))
     report.resources(ready, end, peak)
     report.attach('node log', logged['log'])
-    report.figure('exit codes', f'node {code} (SIGINT at the end, {planner.exit_seconds:.2f} s),'
-                  f' flooder {flooder_code}')
+    report.figure(
+        'exit codes',
+        f'node {code} (SIGINT at the end, {planner.exit_seconds:.2f} s), flooder {flooder_code}',
+    )
     report.check('infeasible paths published = 0', not bad, '; '.join(bad[0]) if bad else '')
-    report.check("every burst's last goal answered with its path",
-                 answered == len(plan) == len(burst_events), f'{answered}/{len(plan)}')
-    report.check('every accepted request ended exactly once (node log)',
-                 not logged['unfinished'] and not logged['finished_twice'],
-                 f"unfinished {logged['unfinished'][:5]}, twice {logged['finished_twice'][:5]}")
+    report.check(
+        "every burst's last goal answered with its path",
+        answered == len(plan) == len(burst_events),
+        f'{answered}/{len(plan)}',
+    )
+    report.check(
+        'every accepted request ended exactly once (node log)',
+        not logged['unfinished'] and not logged['finished_twice'],
+        f'unfinished {logged["unfinished"][:5]}, twice {logged["finished_twice"][:5]}',
+    )
     # The node counts a gap between two goals of a publisher (ros/dropped.py): goals pushed
     # out of its queue before the first one it took have no number before them to compare.
     accounted = logged['goal_accepted'] + logged['goal_refused'] + logged['dropped']
     report.figure('goals in the node log or its count of dropped goals', f'{accounted} of {sent}')
-    report.check('every goal sent is in the node log or its count of dropped goals (but '
-                 'for at most a queue of 10 before the first it took)',
-                 sent - 10 <= accounted <= sent, f'{accounted} of {sent}')
-    report.check('no goal refused (all were valid)', logged['goal_refused'] == 0,
-                 str(counts['refusals']))
+    report.check(
+        'every goal sent is in the node log or its count of dropped goals (but '
+        'for at most a queue of 10 before the first it took)',
+        sent - 10 <= accounted <= sent,
+        f'{accounted} of {sent}',
+    )
+    report.check(
+        'no goal refused (all were valid)', logged['goal_refused'] == 0, str(counts['refusals'])
+    )
     report.check('node alive under the flood', alive)
-    report.check('no traceback or error in the node log',
-                 logged['tracebacks'] == 0 and logged['errors'] == 0,
-                 f"{logged['tracebacks']} tracebacks, {logged['errors']} errors")
-    report.check('exit codes 0 (node, flooder)', code == 0 and flooder_code == 0,
-                 f'node {code}, flooder {flooder_code}')
+    report.check(
+        'no traceback or error in the node log',
+        logged['tracebacks'] == 0 and logged['errors'] == 0,
+        f'{logged["tracebacks"]} tracebacks, {logged["errors"]} errors',
+    )
+    report.check(
+        'exit codes 0 (node, flooder)',
+        code == 0 and flooder_code == 0,
+        f'node {code}, flooder {flooder_code}',
+    )
     return report
 
 

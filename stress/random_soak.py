@@ -34,8 +34,15 @@ from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.ros.client import pose
 import numpy as np
 from stress.common import CONFIG, ends_at, path_problems, Session, warm_up
-from stress.figures import (add_budget_figure, environment_figure, percentiles,
-                            Report, script_main, stop_and_count, tally)
+from stress.figures import (
+    add_budget_figure,
+    environment_figure,
+    percentiles,
+    Report,
+    script_main,
+    stop_and_count,
+    tally,
+)
 
 TERMINAL = ('succeeded', 'failed', 'preempted')
 PAIR_TIMEOUT = 30.0
@@ -47,19 +54,33 @@ def _close(a, b) -> bool:
 
 def _outcome(observer, since, start, goal, timeout: float):
     """Wait for the terminal (or rejected) ~/status of start -> goal; None on timeout."""
+
     def mine(s):
         if s['state'] == 'rejected':
             return _close(s.get('position'), goal) or _close(s.get('position'), start)
-        return s['state'] in TERMINAL and _close(s.get('goal'), goal) and \
-            _close(s.get('start'), start)
+        return (
+            s['state'] in TERMINAL
+            and _close(s.get('goal'), goal)
+            and _close(s.get('start'), start)
+        )
+
     return observer.wait_status(mine, since, timeout)
 
 
-def run(pairs: int = 500, seed: int = 0, domain=None, namespace: str = '',
-        config: str = CONFIG, overrides=None) -> Report:
+def run(
+    pairs: int = 500,
+    seed: int = 0,
+    domain=None,
+    namespace: str = '',
+    config: str = CONFIG,
+    overrides=None,
+) -> Report:
     overrides = dict(overrides or {})
-    report = Report('random_soak', f'{pairs} random valid start/goal pairs, one after '
-                    'another, every path checked independently')
+    report = Report(
+        'random_soak',
+        f'{pairs} random valid start/goal pairs, one after '
+        'another, every path checked independently',
+    )
     with Session(domain, namespace, config) as session:
         environment_figure(report, session)
         add_budget_figure(report, overrides, session.world)
@@ -68,11 +89,12 @@ def run(pairs: int = 500, seed: int = 0, domain=None, namespace: str = '',
         planner = session.start_planner(overrides)
         observer = session.observer()
         ready = warm_up(session, planner, observer)
-        report.figure('node at start (after one warm-up plan)',
-                      f"RSS {ready['rss_mb']:.1f} MB, {ready['threads']} threads")
+        report.figure(
+            'node at start (after one warm-up plan)',
+            f'RSS {ready["rss_mb"]:.1f} MB, {ready["threads"]} threads',
+        )
         since_all = observer.mark()
-        outcomes = {'succeeded': 0, 'failed': 0, 'preempted': 0, 'rejected': 0,
-                    'no answer': 0}
+        outcomes = {'succeeded': 0, 'failed': 0, 'preempted': 0, 'rejected': 0, 'no answer': 0}
         bad, latencies, clearances, gaps, mismatch = [], [], [], [], 0
         for i in range(pairs):
             start, goal = world.random_pair(rng)
@@ -108,12 +130,13 @@ def run(pairs: int = 500, seed: int = 0, domain=None, namespace: str = '',
                         bad.append([f'pair {i}: succeeded but no path on planned_path'])
                         continue
                     t = next(t for t, m in observer.paths_since(since) if m is msg)
-                else:           # a query: judged by its answer, never on planned_path
+                else:  # a query: judged by its answer, never on planned_path
                     msg, t = answer, answered
                 latencies.append(t - t0)
                 problems = path_problems(world, msg, start=start, goal=goal)
-                if via == 'get_plan' and any(ends_at(m, goal)
-                                             for _, m in observer.paths_since(since)):
+                if via == 'get_plan' and any(
+                    ends_at(m, goal) for _, m in observer.paths_since(since)
+                ):
                     problems.append('a ~/get_plan answer was published on planned_path')
                 if problems:
                     bad.append([f'pair {i} {start.tolist()} -> {goal.tolist()}'] + problems)
@@ -139,29 +162,40 @@ def run(pairs: int = 500, seed: int = 0, domain=None, namespace: str = '',
         code, logged = stop_and_count(planner)
 
     counts = tally(statuses)
-    report.figure('pairs', f'{pairs} ({(pairs + 1) // 2} via start_pose + goal_pose, '
-                  f'{pairs // 2} via ~/get_plan)')
-    report.figure('requests received, goal_pose + ~/get_plan (~/status | node log)',
-                  f"{counts['received']} | {logged['accepted'] + logged['goal_refused']}")
+    report.figure(
+        'pairs',
+        f'{pairs} ({(pairs + 1) // 2} via start_pose + goal_pose, {pairs // 2} via ~/get_plan)',
+    )
+    report.figure(
+        'requests received, goal_pose + ~/get_plan (~/status | node log)',
+        f'{counts["received"]} | {logged["accepted"] + logged["goal_refused"]}',
+    )
     report.figure('outcomes', outcomes)
-    report.figure('paths published (succeeded on ~/status | log)',
-                  f"{counts['states'].get('succeeded', 0)} | {logged['succeeded']}")
+    report.figure(
+        'paths published (succeeded on ~/status | log)',
+        f'{counts["states"].get("succeeded", 0)} | {logged["succeeded"]}',
+    )
     report.figure('paths received on planned_path', len(paths))
     report.figure('pre-empted plans', counts['states'].get('preempted', 0))
     report.figure('refusals by reason', counts['refusals'])
     report.figure('infeasible or malformed paths published', len(bad) + len(stray))
     if clearances:
-        report.figure('closest approach over all paths',
-                      f'{min(clearances):.3f} above the terrain (clearance '
-                      f'{world.clearance:g}), {min(gaps):.3f} beyond a threat reach')
+        report.figure(
+            'closest approach over all paths',
+            f'{min(clearances):.3f} above the terrain (clearance '
+            f'{world.clearance:g}), {min(gaps):.3f} beyond a threat reach',
+        )
     report.figure('latency, goal -> its path', percentiles(latencies))
     report.resources(ready, end, peak)
     report.attach('node log', logged['log'])
     report.figure('exit codes', f'node {code} (SIGINT at the end, {planner.exit_seconds:.2f} s)')
     detail = '; '.join((bad or stray)[0]) if bad or stray else ''
     report.check('infeasible paths published = 0', not bad and not stray, detail)
-    report.check('every pair answered', outcomes['no answer'] == 0,
-                 f"{outcomes['no answer']} without an answer")
+    report.check(
+        'every pair answered',
+        outcomes['no answer'] == 0,
+        f'{outcomes["no answer"]} without an answer',
+    )
     report.check('no valid pair refused', outcomes['rejected'] == 0, str(counts['refusals']))
     report.check('no pair pre-empted (one at a time)', outcomes['preempted'] == 0)
     report.check("a 'failed' status carries feasible=false", mismatch == 0)

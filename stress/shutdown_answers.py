@@ -63,17 +63,28 @@ def _introduce(plan_clients, set_clients, timeout: float) -> bool:
             elif f is None or time.monotonic() - f.sent > 2.0:
                 if f is not None:
                     c.remove_pending_request(f)
-                f = c.call_async(GetPlan.Request(goal=pose((0.0, 0.0, 0.0), 'introduce'))
-                                 if c.srv_type is GetPlan else SetParameters.Request())
+                f = c.call_async(
+                    GetPlan.Request(goal=pose((0.0, 0.0, 0.0), 'introduce'))
+                    if c.srv_type is GetPlan
+                    else SetParameters.Request()
+                )
                 f.sent = time.monotonic()
                 pending[c] = f
         time.sleep(0.05)
     return not pending
 
 
-def _one_run(session, k: int, callers: int, sets: int, delay: float, wait: float,
-             sig: int = 2, depth: int = 0) -> dict:
-    ns = f"{session.namespace or 'answers'}_{k}"
+def _one_run(
+    session,
+    k: int,
+    callers: int,
+    sets: int,
+    delay: float,
+    wait: float,
+    sig: int = 2,
+    depth: int = 0,
+) -> dict:
+    ns = f'{session.namespace or "answers"}_{k}'
     planner = session.start_planner({'planner.iterations': ENDLESS}, namespace=ns)
     observer = session.observer(namespace=ns, name=f'grkoa_stress_answers_{k}')
     row = {'error': ''}
@@ -83,13 +94,17 @@ def _one_run(session, k: int, callers: int, sets: int, delay: float, wait: float
             return row
         node = observer.node
         qos = QoSProfile(depth=depth) if depth else qos_profile_services_default
-        plan_clients = [node.create_client(GetPlan, observer.name('~/get_plan'),
-                                           qos_profile=qos) for _ in range(callers)]
-        set_clients = [node.create_client(SetParameters, observer.name('~/set_parameters'))
-                       for _ in range(sets)]
-        if not wait_until(lambda: all(c.service_is_ready()
-                                      for c in plan_clients + set_clients), 30.0) \
-                or not _introduce(plan_clients, set_clients, 60.0):
+        plan_clients = [
+            node.create_client(GetPlan, observer.name('~/get_plan'), qos_profile=qos)
+            for _ in range(callers)
+        ]
+        set_clients = [
+            node.create_client(SetParameters, observer.name('~/set_parameters'))
+            for _ in range(sets)
+        ]
+        if not wait_until(
+            lambda: all(c.service_is_ready() for c in plan_clients + set_clients), 30.0
+        ) or not _introduce(plan_clients, set_clients, 60.0):
             row['error'] = 'the service clients did not match'
             return row
         since = observer.mark()
@@ -97,11 +112,22 @@ def _one_run(session, k: int, callers: int, sets: int, delay: float, wait: float
         if observer.wait_status(lambda s: s['state'] == 'planning', since, 10.0) is None:
             row['error'] = 'no plan started'
             return row
-        futures = [c.call_async(GetPlan.Request(start=PoseStamped(), goal=pose(
-            session.world.params['goal']))) for c in plan_clients]
-        set_futures = [c.call_async(SetParameters.Request(parameters=[Parameter(
-            'planner.iterations', value=ENDLESS - 1 - j).to_parameter_msg()]))
-            for j, c in enumerate(set_clients)]
+        futures = [
+            c.call_async(
+                GetPlan.Request(start=PoseStamped(), goal=pose(session.world.params['goal']))
+            )
+            for c in plan_clients
+        ]
+        set_futures = [
+            c.call_async(
+                SetParameters.Request(
+                    parameters=[
+                        Parameter('planner.iterations', value=ENDLESS - 1 - j).to_parameter_msg()
+                    ]
+                )
+            )
+            for j, c in enumerate(set_clients)
+        ]
         time.sleep(delay)
         row['answered_before'] = sum(f.done() for f in futures + set_futures)
         t0 = time.monotonic()
@@ -110,14 +136,15 @@ def _one_run(session, k: int, callers: int, sets: int, delay: float, wait: float
             row['code'] = planner.wait_exit(30.0)
             row['exit_seconds'] = time.monotonic() - t0
         wait_until(lambda: all(f.done() for f in futures + set_futures), wait)
-        if not sig:                        # the control: the same burst, no signal
+        if not sig:  # the control: the same burst, no signal
             planner.signal(2)
             row['code'] = planner.wait_exit(30.0)
             row['exit_seconds'] = time.monotonic() - t0
         row['get_plan'] = sum(f.done() for f in futures)
         row['sets'] = sum(f.done() for f in set_futures)
-        row['sets_refused'] = sum(f.done() and not f.result().results[0].successful
-                                  for f in set_futures)
+        row['sets_refused'] = sum(
+            f.done() and not f.result().results[0].successful for f in set_futures
+        )
     finally:
         observer.close()
         session.observers.remove(observer)
@@ -131,11 +158,22 @@ def _one_run(session, k: int, callers: int, sets: int, delay: float, wait: float
     return row
 
 
-def run(runs: int = 5, callers: int = 136, sets: int = 8, delay: float = 0.0,
-        wait: float = 10.0, sig: int = 2, depth: int = 0, domain=None, namespace: str = '',
-        config: str = CONFIG) -> Report:
-    report = Report('shutdown_answers', f'{callers} get_plan callers and {sets} set requests '
-                    f'pending at SIGINT, {runs} runs')
+def run(
+    runs: int = 5,
+    callers: int = 136,
+    sets: int = 8,
+    delay: float = 0.0,
+    wait: float = 10.0,
+    sig: int = 2,
+    depth: int = 0,
+    domain=None,
+    namespace: str = '',
+    config: str = CONFIG,
+) -> Report:
+    report = Report(
+        'shutdown_answers',
+        f'{callers} get_plan callers and {sets} set requests pending at SIGINT, {runs} runs',
+    )
     rows = []
     with Session(domain, namespace, config) as session:
         environment_figure(report, session)
@@ -146,22 +184,35 @@ def run(runs: int = 5, callers: int = 136, sets: int = 8, delay: float = 0.0,
     plan_answered = sum(r['get_plan'] for r in done)
     set_answered = sum(r['sets'] for r in done)
     report.figure('get_plan answered', f'{plan_answered} of {callers * len(done)}')
-    report.figure('set requests answered', f'{set_answered} of {sets * len(done)} '
-                  f"({sum(r['sets_refused'] for r in done)} refused)")
+    report.figure(
+        'set requests answered',
+        f'{set_answered} of {sets * len(done)} ({sum(r["sets_refused"] for r in done)} refused)',
+    )
     report.figure('answered before the signal', sum(r['answered_before'] for r in done))
     secs = [r['exit_seconds'] for r in done if r.get('code') is not None]
-    report.figure('signal -> exit', f'median {np.median(secs):.2f} s, max {max(secs):.2f} s'
-                  if secs else 'n/a')
+    report.figure(
+        'signal -> exit',
+        f'median {np.median(secs):.2f} s, max {max(secs):.2f} s' if secs else 'n/a',
+    )
     report.figure('exit codes', sorted({str(r.get('code')) for r in done}))
     for k, r in enumerate(rows):
         if 'log' in r:
             report.attach(f'node log of run {k}', r['log'])
-    report.check('every run reached a plan', len(done) == len(rows),
-                 '; '.join(r['error'] for r in rows if r['error']))
-    report.check('every get_plan call answered', plan_answered == callers * len(done),
-                 f'{callers * len(done) - plan_answered} never answered')
-    report.check('every set request answered', set_answered == sets * len(done),
-                 f'{sets * len(done) - set_answered} never answered')
+    report.check(
+        'every run reached a plan',
+        len(done) == len(rows),
+        '; '.join(r['error'] for r in rows if r['error']),
+    )
+    report.check(
+        'every get_plan call answered',
+        plan_answered == callers * len(done),
+        f'{callers * len(done) - plan_answered} never answered',
+    )
+    report.check(
+        'every set request answered',
+        set_answered == sets * len(done),
+        f'{sets * len(done) - set_answered} never answered',
+    )
     report.check('exit code 0 every time', all(r.get('code') == 0 for r in done))
     report.check('no traceback', all(r['tracebacks'] == 0 for r in done))
     return report
@@ -172,16 +223,28 @@ def main(argv=None) -> int:
     parser.add_argument('--runs', type=int, default=5)
     parser.add_argument('--callers', type=int, default=136)
     parser.add_argument('--sets', type=int, default=8)
-    parser.add_argument('--delay', type=float, default=0.0,
-                        help='seconds between the burst and SIGINT')
-    parser.add_argument('--wait', type=float, default=10.0,
-                        help='seconds to wait for answers after the exit')
-    parser.add_argument('--signal', dest='sig', type=int, default=2,
-                        help='the signal; 0: none (the control: answers of a live node)')
-    parser.add_argument('--depth', type=int, default=0,
-                        help="the get_plan clients' history depth; 0: rclpy's default (10)")
-    parser.add_argument('--domain', type=int, default=None,
-                        help='ROS_DOMAIN_ID (default: a free one)')
+    parser.add_argument(
+        '--delay', type=float, default=0.0, help='seconds between the burst and SIGINT'
+    )
+    parser.add_argument(
+        '--wait', type=float, default=10.0, help='seconds to wait for answers after the exit'
+    )
+    parser.add_argument(
+        '--signal',
+        dest='sig',
+        type=int,
+        default=2,
+        help='the signal; 0: none (the control: answers of a live node)',
+    )
+    parser.add_argument(
+        '--depth',
+        type=int,
+        default=0,
+        help="the get_plan clients' history depth; 0: rclpy's default (10)",
+    )
+    parser.add_argument(
+        '--domain', type=int, default=None, help='ROS_DOMAIN_ID (default: a free one)'
+    )
     return script_main(run, parser, argv)
 
 

@@ -74,28 +74,36 @@ def _one(sig: int, moment) -> dict:
     return row
 
 
-def run(moments=(0.05, 0.1, 0.2, 0.4, 0.8, 1.5, 'ready'), repeats: int = 1,
-        domain=None) -> Report:
-    report = Report('startup_signals', 'SIGINT, SIGTERM, SIGHUP at set moments of the '
-                    'start-up')
+def run(moments=(0.05, 0.1, 0.2, 0.4, 0.8, 1.5, 'ready'), repeats: int = 1, domain=None) -> Report:
+    report = Report('startup_signals', 'SIGINT, SIGTERM, SIGHUP at set moments of the start-up')
     use_private_domain(domain)
     rows = [_one(int(sig), m) for _ in range(repeats) for m in moments for sig in SIGNALS]
     table = {}
     for r in rows:
-        key = f"{r['signal']} at {r['moment']}" + ('' if r['moment'] != 'ready' else
-                                                   f" (+{r['again']} more)")
-        table[key] = (f"exit {r['code']}{', traceback' if r['traceback'] else ''}"
-                      f"{'' if r['held'] else ', before the node held its signals'}")
+        key = f'{r["signal"]} at {r["moment"]}' + (
+            '' if r['moment'] != 'ready' else f' (+{r["again"]} more)'
+        )
+        table[key] = (
+            f'exit {r["code"]}{", traceback" if r["traceback"] else ""}'
+            f'{"" if r["held"] else ", before the node held its signals"}'
+        )
     report.figure('outcomes', table)
     guarded = [r for r in rows if r['held']]
     early = [r for r in rows if not r['held']]
     report.figure('signals sent after the node held them', len(guarded))
-    report.figure('signals sent before (interpreter start-up)',
-                  f"{len(early)}: {sum(r['code'] == 0 for r in early)} exit 0")
-    report.check('exit 0 and no traceback for every signal the node held',
-                 all(r['code'] == 0 and not r['traceback'] for r in guarded),
-                 '; '.join(f"{r['signal']} at {r['moment']}: {r['code']}" for r in guarded
-                           if r['code'] != 0 or r['traceback']))
+    report.figure(
+        'signals sent before (interpreter start-up)',
+        f'{len(early)}: {sum(r["code"] == 0 for r in early)} exit 0',
+    )
+    report.check(
+        'exit 0 and no traceback for every signal the node held',
+        all(r['code'] == 0 and not r['traceback'] for r in guarded),
+        '; '.join(
+            f'{r["signal"]} at {r["moment"]}: {r["code"]}'
+            for r in guarded
+            if r['code'] != 0 or r['traceback']
+        ),
+    )
     late = [r['moment'] for r in early if r['moment'] != 'ready']
     report.figure('latest moment without the handlers', f'{max(late):g} s' if late else 'none')
     return report
@@ -103,10 +111,12 @@ def run(moments=(0.05, 0.1, 0.2, 0.4, 0.8, 1.5, 'ready'), repeats: int = 1,
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    parser.add_argument('--moments', default=(0.05, 0.1, 0.2, 0.4, 0.8, 1.5, 'ready'),
-                        type=lambda t: tuple(v if v == 'ready' else float(v)
-                                             for v in t.split(',')),
-                        help="seconds after the start, or 'ready'")
+    parser.add_argument(
+        '--moments',
+        default=(0.05, 0.1, 0.2, 0.4, 0.8, 1.5, 'ready'),
+        type=lambda t: tuple(v if v == 'ready' else float(v) for v in t.split(',')),
+        help="seconds after the start, or 'ready'",
+    )
     parser.add_argument('--repeats', type=int, default=1)
     parser.add_argument('--domain', type=int, default=None)
     return script_main(run, parser, argv)

@@ -56,14 +56,20 @@ from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner import PAPER_MODE
 import numpy as np
 from rclpy.parameter import Parameter
-
 from stress.common import CONFIG, path_problems, Session, warm_up
 from stress.feasibility import World
-from stress.figures import (add_budget_figure, environment_figure, percentiles,
-                            Report, script_main, stop_and_count, tally)
+from stress.figures import (
+    add_budget_figure,
+    environment_figure,
+    percentiles,
+    Report,
+    script_main,
+    stop_and_count,
+    tally,
+)
 
 ARR = Parameter.Type.DOUBLE_ARRAY
-MIN_JUDGED = 10     # fewer published paths than this judge nothing worth a verdict
+MIN_JUDGED = 10  # fewer published paths than this judge nothing worth a verdict
 
 
 def _threats(world: World, rng: np.random.Generator, extra_max: int = 3):
@@ -81,23 +87,27 @@ def _threats(world: World, rng: np.random.Generator, extra_max: int = 3):
     return base + extra
 
 
-HARMLESS_RADIUS = 1.0       # the far threat of --harmless, and its 1 cm wobble
+HARMLESS_RADIUS = 1.0  # the far threat of --harmless, and its 1 cm wobble
 HARMLESS_WOBBLE = 0.01
-HARMLESS_CLEAR = 25.0       # no goal within this distance of it
+HARMLESS_CLEAR = 25.0  # no goal within this distance of it
 
 
 def _far_corner(world: World):
     """Return the box corner farthest from the start, 3 units in (the --harmless threat)."""
-    corners = [(x, y) for x in (world.lo[0] + 3.0, world.hi[0] - 3.0)
-               for y in (world.lo[1] + 3.0, world.hi[1] - 3.0)]
+    corners = [
+        (x, y)
+        for x in (world.lo[0] + 3.0, world.hi[0] - 3.0)
+        for y in (world.lo[1] + 3.0, world.hi[1] - 3.0)
+    ]
     return max(corners, key=lambda c: np.hypot(c[0] - world.start[0], c[1] - world.start[1]))
 
 
 def _harmless(world: World, k: int):
     """Return the bundled threats and the far one, its radius wobbling by 1 cm with ``k``."""
     x, y = _far_corner(world)
-    return list(world.threats) + [(float(x), float(y),
-                                   HARMLESS_RADIUS + HARMLESS_WOBBLE * (k % 2))]
+    return list(world.threats) + [
+        (float(x), float(y), HARMLESS_RADIUS + HARMLESS_WOBBLE * (k % 2))
+    ]
 
 
 def _world_with(world: World, threats) -> World:
@@ -111,13 +121,12 @@ def _world_with(world: World, threats) -> World:
 class Changer:
     """Set random threats through the parameter service at a fixed rate, in a thread."""
 
-    def __init__(self, observer, world: World, rate: float, seed: int,
-                 harmless: bool = False):
+    def __init__(self, observer, world: World, rate: float, seed: int, harmless: bool = False):
         self.observer, self.world, self.rate = observer, world, rate
         self.harmless = harmless
         self.rng = np.random.default_rng(seed)
-        self.worlds = [world]            # world number -> World (0: as started)
-        self.times = [time.time()]       # when each was accepted (service answer)
+        self.worlds = [world]  # world number -> World (0: as started)
+        self.times = [time.time()]  # when each was accepted (service answer)
         self.refused = 0
         self.latencies = []
         self._stop = threading.Event()
@@ -136,11 +145,12 @@ class Changer:
         k = 0
         while not self._stop.is_set():
             k += 1
-            threats = (_harmless(self.world, k) if self.harmless
-                       else _threats(self.world, self.rng))
-            params = [Parameter('threats.x', ARR, [t[0] for t in threats]),
-                      Parameter('threats.y', ARR, [t[1] for t in threats]),
-                      Parameter('threats.radius', ARR, [t[2] for t in threats])]
+            threats = _harmless(self.world, k) if self.harmless else _threats(self.world, self.rng)
+            params = [
+                Parameter('threats.x', ARR, [t[0] for t in threats]),
+                Parameter('threats.y', ARR, [t[1] for t in threats]),
+                Parameter('threats.radius', ARR, [t[2] for t in threats]),
+            ]
             t0 = time.monotonic()
             try:
                 result = self.observer.set_parameters(*params, atomic=True)
@@ -159,8 +169,11 @@ class Changer:
 
 def _judge(changer: Changer, observer, since, world: World):
     """Check every non-empty path against the world it was published in."""
-    statuses = [s for s in observer.statuses_since(since)
-                if s['state'] == 'succeeded' and s['source'] == 'goal_pose']
+    statuses = [
+        s
+        for s in observer.statuses_since(since)
+        if s['state'] == 'succeeded' and s['source'] == 'goal_pose'
+    ]
     used = set()
     bad, unmatched, withdrawals, judged = [], 0, 0, 0
     for received, msg in observer.paths_since(since):
@@ -180,7 +193,8 @@ def _judge(changer: Changer, observer, since, world: World):
             unmatched += 1
             # No number: judge against every world current in the second before receipt.
             k = max(0, int(np.searchsorted(changer.times, received - 1.0)) - 1)
-            candidates = changer.worlds[k:int(np.searchsorted(changer.times, received)) + 1]
+            last = int(np.searchsorted(changer.times, received)) + 1
+            candidates = changer.worlds[k:last]
         else:
             used.add(match)
             candidates = [changer.worlds[statuses[match]['world']]]
@@ -193,29 +207,45 @@ def _judge(changer: Changer, observer, since, world: World):
 
 def _waits(statuses):
     """(wall time from 'planning' to the outcome / plan time, plan time) per goal plan."""
-    started = {s['request_id']: s['received'] for s in statuses
-               if s['state'] == 'planning' and s['source'] == 'goal_pose'}
+    started = {
+        s['request_id']: s['received']
+        for s in statuses
+        if s['state'] == 'planning' and s['source'] == 'goal_pose'
+    }
     out = []
     for s in statuses:
-        if (s['source'] == 'goal_pose' and s['state'] == 'succeeded'
-                and s['request_id'] in started and s.get('seconds', 0) > 0):
-            out.append(((s['received'] - started[s['request_id']]) / s['seconds'],
-                        s['seconds']))
+        if (
+            s['source'] == 'goal_pose'
+            and s['state'] == 'succeeded'
+            and s['request_id'] in started
+            and s.get('seconds', 0) > 0
+        ):
+            out.append(((s['received'] - started[s['request_id']]) / s['seconds'], s['seconds']))
     return out
 
 
-def run(seconds: float = 60.0, goal_rate: Optional[float] = None, change_rate: float = 10.0,
-        seed: int = 0, domain=None, namespace: str = '', config: str = CONFIG,
-        overrides=None, pipeline: bool = False, harmless: bool = False) -> Report:
+def run(
+    seconds: float = 60.0,
+    goal_rate: Optional[float] = None,
+    change_rate: float = 10.0,
+    seed: int = 0,
+    domain=None,
+    namespace: str = '',
+    config: str = CONFIG,
+    overrides=None,
+    pipeline: bool = False,
+    harmless: bool = False,
+) -> Report:
     goal_rate = (1.5 if harmless else 50.0) if goal_rate is None else goal_rate
     base = {} if harmless else {'planner.iterations': 10}
     if not pipeline and not harmless:
         base.update({f'planner.{k}': v for k, v in PAPER_MODE.items()})
     overrides = dict(base, **(overrides or {}))
-    what = ('one far threat wobbling by 1 cm' if harmless else 'threats changed')
-    report = Report('world_changes' + ('_harmless' if harmless else ''),
-                    f'{what} at {change_rate:g} Hz while goals arrive at {goal_rate:g} Hz, '
-                    f'for {seconds:g} s')
+    what = 'one far threat wobbling by 1 cm' if harmless else 'threats changed'
+    report = Report(
+        'world_changes' + ('_harmless' if harmless else ''),
+        f'{what} at {change_rate:g} Hz while goals arrive at {goal_rate:g} Hz, for {seconds:g} s',
+    )
     with Session(domain, namespace, config) as session:
         environment_figure(report, session)
         add_budget_figure(report, overrides, session.world)
@@ -236,14 +266,18 @@ def run(seconds: float = 60.0, goal_rate: Optional[float] = None, change_rate: f
             result = observer.set_parameters(
                 Parameter('threats.x', ARR, [t[0] for t in threats]),
                 Parameter('threats.y', ARR, [t[1] for t in threats]),
-                Parameter('threats.radius', ARR, [t[2] for t in threats]), atomic=True)
-            if result.successful:           # the node numbers these worlds too
+                Parameter('threats.radius', ARR, [t[2] for t in threats]),
+                atomic=True,
+            )
+            if result.successful:  # the node numbers these worlds too
                 warm_worlds.append(_world_with(world, threats))
         time.sleep(0.5)
         planner.mark()
         ready = planner.probe()
-        report.figure('node at start (after a warm-up plan and world change)',
-                      f"RSS {ready['rss_mb']:.1f} MB, {ready['threads']} threads")
+        report.figure(
+            'node at start (after a warm-up plan and world change)',
+            f'RSS {ready["rss_mb"]:.1f} MB, {ready["threads"]} threads',
+        )
         since = observer.mark()
         changer = Changer(observer, world, change_rate, seed + 1, harmless)
         changer.worlds += warm_worlds
@@ -252,14 +286,15 @@ def run(seconds: float = 60.0, goal_rate: Optional[float] = None, change_rate: f
             json.dump([goals], fh)
         try:
             changer.start()
-            flooder = session.client('flood', '--goals-file', fh.name, '--rate',
-                                     str(goal_rate), '--pause', '0')
+            flooder = session.client(
+                'flood', '--goals-file', fh.name, '--rate', str(goal_rate), '--pause', '0'
+            )
             done = flooder.event('done', seconds + 60.0)
             flooder_code = flooder.wait(10.0)
             changer.stop()
         finally:
             os.unlink(fh.name)
-        time.sleep(2.0)                       # let the last statuses and paths arrive
+        time.sleep(2.0)  # let the last statuses and paths arrive
         end = planner.probe()
         peak = planner.peak()
         alive = planner.alive()
@@ -267,76 +302,100 @@ def run(seconds: float = 60.0, goal_rate: Optional[float] = None, change_rate: f
         # The latched path a late subscriber gets must be feasible in the final world.
         late = session.observer(name='grkoa_stress_late')
         last = late.wait_path(lambda m: True, late.mark(), 10.0)
-        last_ok = last is not None and (not last.poses
-                                        or not path_problems(changer.worlds[-1], last))
+        last_ok = last is not None and (
+            not last.poses or not path_problems(changer.worlds[-1], last)
+        )
         counts = tally(observer.statuses_since(since), source='goal_pose')
         statuses = observer.statuses_since(since)
-        dropped = sum(1 for s in statuses if s['state'] == 'failed'
-                      and s.get('code') == 'WORLD_CHANGED')
+        dropped = sum(
+            1 for s in statuses if s['state'] == 'failed' and s.get('code') == 'WORLD_CHANGED'
+        )
         waits = _waits(statuses)
         code, logged = stop_and_count(planner)
 
     report.figure('goals sent', (done or {}).get('sent', 0))
-    report.figure('world changes accepted | refused', f'{len(changer.worlds) - 1} | '
-                  f'{changer.refused}')
+    report.figure(
+        'world changes accepted | refused', f'{len(changer.worlds) - 1} | {changer.refused}'
+    )
     report.figure('parameter change latency', percentiles(changer.latencies))
-    report.figure('paths published (succeeded on ~/status)',
-                  counts['states'].get('succeeded', 0))
-    report.figure('non-empty paths judged | matched to their world by number',
-                  f'{judged} | {judged - unmatched}')
+    report.figure('paths published (succeeded on ~/status)', counts['states'].get('succeeded', 0))
+    report.figure(
+        'non-empty paths judged | matched to their world by number',
+        f'{judged} | {judged - unmatched}',
+    )
     report.figure('plans dropped: world changed while planning (WORLD_CHANGED)', dropped)
     report.figure('latched paths withdrawn (empty Path)', withdrawals)
     report.figure('refusals by reason', counts['refusals'])
     report.figure('goal outcomes', counts['states'])
     if waits:
-        report.figure('goal plans: wall time from planning to outcome, in own plan times',
-                      percentiles([w for w, _ in waits]))
+        report.figure(
+            'goal plans: wall time from planning to outcome, in own plan times',
+            percentiles([w for w, _ in waits]),
+        )
         report.figure('goal plans: plan time (s)', percentiles([s for _, s in waits]))
     report.figure('paths infeasible in the world current at publication', len(bad))
     report.resources(ready, end, peak)
     report.attach('node log', logged['log'])
-    report.figure('exit codes', f'node {code} (SIGINT at the end, {planner.exit_seconds:.2f} s),'
-                  f' flooder {flooder_code}')
-    report.check('paths infeasible in their world = 0', not bad,
-                 '; '.join(bad[0]) if bad else '')
+    report.figure(
+        'exit codes',
+        f'node {code} (SIGINT at the end, {planner.exit_seconds:.2f} s), flooder {flooder_code}',
+    )
+    report.check('paths infeasible in their world = 0', not bad, '; '.join(bad[0]) if bad else '')
     report.check('the latched path is feasible in the final world', last_ok)
-    report.check('at least 10 paths judged and some changes accepted',
-                 judged >= MIN_JUDGED and len(changer.worlds) > 1,
-                 f'{judged} judged, {len(changer.worlds) - 1} changes')
-    report.check('every parameter change answered within 1 s',
-                 max(changer.latencies, default=0.0) < 1.0,
-                 f'max {max(changer.latencies, default=0.0):.3f} s')
+    report.check(
+        'at least 10 paths judged and some changes accepted',
+        judged >= MIN_JUDGED and len(changer.worlds) > 1,
+        f'{judged} judged, {len(changer.worlds) - 1} changes',
+    )
+    report.check(
+        'every parameter change answered within 1 s',
+        max(changer.latencies, default=0.0) < 1.0,
+        f'max {max(changer.latencies, default=0.0):.3f} s',
+    )
     if harmless:
         sent = (done or {}).get('sent', 0)
         got = counts['states'].get('succeeded', 0)
-        newer = counts['states'].get('preempted', 0)      # by the next goal, not a change
+        newer = counts['states'].get('preempted', 0)  # by the next goal, not a change
         replans = sum(1 for s in statuses if s['source'] == 'replan')
-        report.check('every goal got its path unless the next goal came first; no change '
-                     'restarted or dropped a plan',
-                     sent > 0 and got + newer == sent and dropped == 0 and replans == 0
-                     and got >= sent / 2,
-                     f'{got} of {sent} succeeded, {newer} pre-empted by the next goal, '
-                     f'{dropped} dropped, {replans} re-plans')
+        report.check(
+            'every goal got its path unless the next goal came first; no change '
+            'restarted or dropped a plan',
+            sent > 0 and got + newer == sent and dropped == 0 and replans == 0 and got >= sent / 2,
+            f'{got} of {sent} succeeded, {newer} pre-empted by the next goal, '
+            f'{dropped} dropped, {replans} re-plans',
+        )
     report.check('node alive throughout', alive)
-    report.check('no traceback or error in the node log',
-                 logged['tracebacks'] == 0 and logged['errors'] == 0,
-                 f"{logged['tracebacks']} tracebacks, {logged['errors']} errors")
-    report.check('exit codes 0 (node, flooder)', code == 0 and flooder_code == 0,
-                 f'node {code}, flooder {flooder_code}')
+    report.check(
+        'no traceback or error in the node log',
+        logged['tracebacks'] == 0 and logged['errors'] == 0,
+        f'{logged["tracebacks"]} tracebacks, {logged["errors"]} errors',
+    )
+    report.check(
+        'exit codes 0 (node, flooder)',
+        code == 0 and flooder_code == 0,
+        f'node {code}, flooder {flooder_code}',
+    )
     return report
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--seconds', type=float, default=60.0)
-    parser.add_argument('--goal-rate', type=float, default=None,
-                        help='goals per second (50; 1.5 with --harmless)')
+    parser.add_argument(
+        '--goal-rate', type=float, default=None, help='goals per second (50; 1.5 with --harmless)'
+    )
     parser.add_argument('--change-rate', type=float, default=10.0)
     parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--pipeline', action='store_true',
-                        help="plan with the default pipeline instead of the paper's mode")
-    parser.add_argument('--harmless', action='store_true',
-                        help='a far threat wobbles by 1 cm; goals at 1.5 Hz; pipeline')
+    parser.add_argument(
+        '--pipeline',
+        action='store_true',
+        help="plan with the default pipeline instead of the paper's mode",
+    )
+    parser.add_argument(
+        '--harmless',
+        action='store_true',
+        help='a far threat wobbles by 1 cm; goals at 1.5 Hz; pipeline',
+    )
     return script_main(run, parser, argv)
 
 

@@ -77,7 +77,7 @@ def ros_domain():
     those equal to k modulo n, so no two workers can choose the same one. Imported lazily:
     the ROS-free tests run without rclpy.
     """
-    from grkoa_planner.ros.launching import DOMAIN_IDS, domain_environment, pick_domain_id
+    from grkoa_planner.ros.launching import domain_environment, DOMAIN_IDS, pick_domain_id
 
     index, count = _worker()
     others = [d for d in DOMAIN_IDS if d % count != index]

@@ -42,10 +42,10 @@ from visualization_msgs.msg import MarkerArray
 import yaml
 
 _INSTALL = "pip install -e '.[test]' (bash run.sh setup does)"
-mcap_reader = pytest.importorskip('mcap.reader',
-                                  reason=f'mcap is a test dependency: {_INSTALL}')
+mcap_reader = pytest.importorskip('mcap.reader', reason=f'mcap is a test dependency: {_INSTALL}')
 mcap_ros2_decoder = pytest.importorskip(
-    'mcap_ros2.decoder', reason=f'mcap-ros2-support is a test dependency: {_INSTALL}')
+    'mcap_ros2.decoder', reason=f'mcap-ros2-support is a test dependency: {_INSTALL}'
+)
 
 MARKERS = '/grkoa_planner/markers'
 PATH = '/planned_path'
@@ -66,10 +66,14 @@ def read_bag(bag_dir):
     for name in files:
         with open(name, 'rb') as fh:
             reader = mcap_reader.make_reader(
-                fh, decoder_factories=[mcap_ros2_decoder.DecoderFactory()])
+                fh, decoder_factories=[mcap_ros2_decoder.DecoderFactory()]
+            )
             for schema, channel, message, decoded in reader.iter_decoded_messages():
-                channels[channel.topic] = (schema.name, channel.message_encoding,
-                                           dict(channel.metadata))
+                channels[channel.topic] = (
+                    schema.name,
+                    channel.message_encoding,
+                    dict(channel.metadata),
+                )
                 messages.setdefault(channel.topic, []).append((message.log_time, decoded))
     return channels, messages
 
@@ -87,26 +91,30 @@ def bag(tmp_path_factory, scenario):
     topics = {
         MARKERS: ('visualization_msgs/msg/MarkerArray', MarkerArray, contract.MARKERS_QOS),
         PATH: ('nav_msgs/msg/Path', Path, contract.PATH_QOS),
-        STATUS: ('diagnostic_msgs/msg/DiagnosticStatus', DiagnosticStatus,
-                 contract.STATUS_QOS),
+        STATUS: ('diagnostic_msgs/msg/DiagnosticStatus', DiagnosticStatus, contract.STATUS_QOS),
         COST: ('std_msgs/msg/Float64', Float64, contract.COST_QOS),
     }
     received = {
-        MARKERS: [(1_000, scenario_markers(scenario, stamp=stamp)),
-                  (5_000, scenario_markers(scenario, waypoints=line[5:15:5], path=line,
-                                           stamp=stamp))],
+        MARKERS: [
+            (1_000, scenario_markers(scenario, stamp=stamp)),
+            (5_000, scenario_markers(scenario, waypoints=line[5:15:5], path=line, stamp=stamp)),
+        ],
         PATH: [(4_000, path_to_msg(line, scenario.frame_id, stamp))],
-        STATUS: [(2_000, status_msg('planning', '', request_id=1)),
-                 (4_500, status_msg('succeeded', '', request_id=1, length=123.5))],
+        STATUS: [
+            (2_000, status_msg('planning', '', request_id=1)),
+            (4_500, status_msg('succeeded', '', request_id=1, length=123.5)),
+        ],
         COST: [(3_000 + i, Float64(data=100.0 - i)) for i in range(3)],
     }
     # What the graph reported, as the demo passes it: the declared profiles serve here.
     offered = {topic: (qos, 'RIHS01_0') for topic, (_, _, qos) in topics.items()}
     path = tmp_path_factory.mktemp('bag') / 'bag'
-    records = {topic: [(t, serialize_message(m)) for t, m in msgs]
-               for topic, msgs in received.items()}
-    counts = write_bag(str(path), {t: (cls, qos) for t, (_, cls, qos) in topics.items()},
-                       records, offered)
+    records = {
+        topic: [(t, serialize_message(m)) for t, m in msgs] for topic, msgs in received.items()
+    }
+    counts = write_bag(
+        str(path), {t: (cls, qos) for t, (_, cls, qos) in topics.items()}, records, offered
+    )
     assert counts == {topic: len(msgs) for topic, msgs in received.items()}
     return path, received
 
@@ -127,27 +135,36 @@ def test_mcap_lists_every_topic_with_its_ros2_schema_and_qos(bag):
     # which is what a player needs to offer them to late subscribers again.
     for topic in (MARKERS, PATH):
         (qos,) = yaml.safe_load(channels[topic][2]['offered_qos_profiles'])
-        assert (qos['durability'], qos['reliability'], qos['history'], qos['depth']) == \
-            ('transient_local', 'reliable', 'keep_last', 1)
+        assert (qos['durability'], qos['reliability'], qos['history'], qos['depth']) == (
+            'transient_local',
+            'reliable',
+            'keep_last',
+            1,
+        )
 
 
 def test_the_world_markers_decode_to_what_was_built(bag):
     path, received = bag
     _, messages = read_bag(path)
     for (_, decoded), (_, built) in zip(messages[MARKERS], received[MARKERS]):
-        assert [(m.ns, m.id, m.type, m.action) for m in decoded.markers] == \
-            [(m.ns, m.id, m.type, m.action) for m in built.markers]
+        assert [(m.ns, m.id, m.type, m.action) for m in decoded.markers] == [
+            (m.ns, m.id, m.type, m.action) for m in built.markers
+        ]
         assert {m.header.frame_id for m in decoded.markers} == {'map'}
         terrain = next(m for m in decoded.markers if m.ns == NS_TERRAIN)
         built_terrain = next(m for m in built.markers if m.ns == NS_TERRAIN)
         np.testing.assert_array_equal(xyz(terrain.points), xyz(built_terrain.points))
         np.testing.assert_array_equal(
             [[c.r, c.g, c.b, c.a] for c in terrain.colors],
-            np.array([[c.r, c.g, c.b, c.a] for c in built_terrain.colors], dtype=np.float32))
+            np.array([[c.r, c.g, c.b, c.a] for c in built_terrain.colors], dtype=np.float32),
+        )
         for d, b in zip(decoded.markers, built.markers):
             assert (d.scale.x, d.scale.y, d.scale.z) == (b.scale.x, b.scale.y, b.scale.z)
-            assert (d.pose.position.x, d.pose.position.y, d.pose.position.z) == \
-                (b.pose.position.x, b.pose.position.y, b.pose.position.z)
+            assert (d.pose.position.x, d.pose.position.y, d.pose.position.z) == (
+                b.pose.position.x,
+                b.pose.position.y,
+                b.pose.position.z,
+            )
             assert d.text == b.text
     last = messages[MARKERS][-1][1]
     assert {m.ns for m in last.markers} >= {'waypoints', 'path'}
@@ -156,11 +173,14 @@ def test_the_world_markers_decode_to_what_was_built(bag):
 def test_path_status_and_cost_decode(bag):
     path, received = bag
     _, messages = read_bag(path)
-    (_, decoded), = messages[PATH]
-    np.testing.assert_array_equal([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
-                                   for p in decoded.poses],
-                                  [[p.pose.position.x, p.pose.position.y, p.pose.position.z]
-                                   for p in received[PATH][0][1].poses])
+    ((_, decoded),) = messages[PATH]
+    np.testing.assert_array_equal(
+        [[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in decoded.poses],
+        [
+            [p.pose.position.x, p.pose.position.y, p.pose.position.z]
+            for p in received[PATH][0][1].poses
+        ],
+    )
     assert decoded.header.frame_id == 'map' and decoded.header.stamp.sec == 5
     states = [{kv.key: kv.value for kv in m.values}['state'] for _, m in messages[STATUS]]
     assert states == ['planning', 'succeeded']

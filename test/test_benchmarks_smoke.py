@@ -53,7 +53,7 @@ EVERY_MODULE = {
     'benchmarks.worlds': 'test_worlds_module_runs',
     'stress.bad_input': STRESS_FAST,
     'stress.client_faults': STRESS_FAST,
-    'stress.client_proc': 'stress/common.py',    # Session.client, for goal_flood and others
+    'stress.client_proc': 'stress/common.py',  # Session.client, for goal_flood and others
     'stress.common': STRESS_FAST,
     'stress.feasibility': STRESS_FAST,
     'stress.figures': STRESS_FAST,
@@ -68,8 +68,13 @@ EVERY_MODULE = {
 # Modules that need the bench extra (OMPL) to import.
 NEEDS_OMPL = {'benchmarks.ompl_world', 'benchmarks.peers'}
 # Modules without a command line: libraries, and the two generators of committed files.
-NO_COMMAND_LINE = {'stress.common', 'stress.feasibility', 'stress.figures',
-                   'benchmarks.make_forests', 'benchmarks.make_site'}
+NO_COMMAND_LINE = {
+    'stress.common',
+    'stress.feasibility',
+    'stress.figures',
+    'benchmarks.make_forests',
+    'benchmarks.make_site',
+}
 
 
 def _modules():
@@ -85,7 +90,7 @@ def test_every_program_has_a_smoke_run():
     assert _modules() == set(EVERY_MODULE), sorted(_modules() ^ set(EVERY_MODULE))
     here = open(__file__, encoding='utf-8').read()
     for module, test in EVERY_MODULE.items():
-        if test.endswith('.py'):                # run by that file
+        if test.endswith('.py'):  # run by that file
             with open(os.path.join(ROOT, test), encoding='utf-8') as fh:
                 assert module.split('.')[1] in fh.read(), (module, test)
         else:
@@ -108,9 +113,16 @@ def test_every_program_runs_as_a_module_without_path_edits():
         '        assert e.code in (0, None), (m, e.code)\n'
         '        print("HELP-OK", m)\n'
         '    else:\n'
-        '        print("NO-EXIT", m)\n')
-    run = subprocess.run([sys.executable, '-c', script], cwd=ROOT, capture_output=True,
-                         text=True, timeout=300, env=dict(os.environ, PYTHONPATH=''))
+        '        print("NO-EXIT", m)\n'
+    )
+    run = subprocess.run(
+        [sys.executable, '-c', script],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=dict(os.environ, PYTHONPATH=''),
+    )
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
     ok = {line.split()[1] for line in run.stdout.splitlines() if line.startswith('HELP-OK')}
     assert ok == set(mains), sorted(set(mains) - ok)
@@ -136,18 +148,18 @@ def test_worlds_module_runs(capsys):
 
 
 def test_independent_spline_and_objective_agree_with_the_planner_without_threats():
-    spec = worlds.named()[0]                                # the simple forest: no threats
+    spec = worlds.named()[0]  # the simple forest: no threats
     sc, cost = references.make_cost(spec)
     x = np.random.default_rng(0).uniform(cost.lb, cost.ub, cost.lb.size)
-    assert np.allclose(references.spline_path(sc.start, sc.goal, x), cost.path(x),
-                       atol=1e-9)
+    assert np.allclose(references.spline_path(sc.start, sc.goal, x), cost.path(x), atol=1e-9)
     ind = references.independent(spec, x)
     assert ind['length'] == pytest.approx(float(cost.terms(x[None]).length[0]), rel=1e-12)
     assert ind['band'] == 0.0
     # Fitted to the straight line, the spline is the straight line.
     line = references.fit(cost, np.array([sc.start, sc.goal]))
     assert references.independent(spec, line)['length'] == pytest.approx(
-        float(np.linalg.norm(sc.goal - sc.start)), rel=1e-6)
+        float(np.linalg.norm(sc.goal - sc.start)), rel=1e-6
+    )
 
 
 def test_independent_band_is_at_most_the_planners_bound():
@@ -163,9 +175,24 @@ def test_independent_band_is_at_most_the_planners_bound():
 
 def test_references_module_writes_a_file(tmp_path):
     out = tmp_path / 'refs.json'
-    assert references.main(['--named', '--worlds', 'simple', '--budget', '1',
-                            '--de-seeds', '2', '--ompl-seconds', '0',
-                            '--out', str(out)]) == 0
+    assert (
+        references.main(
+            [
+                '--named',
+                '--worlds',
+                'simple',
+                '--budget',
+                '1',
+                '--de-seeds',
+                '2',
+                '--ompl-seconds',
+                '0',
+                '--out',
+                str(out),
+            ]
+        )
+        == 0
+    )
     doc = json.loads(out.read_text())
     entry = doc['worlds']['simple']
     assert entry['cost'] is not None and entry['check_path'] and entry['independent_checker']
@@ -174,8 +201,20 @@ def test_references_module_writes_a_file(tmp_path):
 
 
 def test_quality_module_runs(capsys):
-    assert quality.main(['--worlds', 'simple,ridge-00', '--population', '--seeds', '1',
-                         '--planners', 'paper GRKOA']) == 0
+    assert (
+        quality.main(
+            [
+                '--worlds',
+                'simple,ridge-00',
+                '--population',
+                '--seeds',
+                '1',
+                '--planners',
+                'paper GRKOA',
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert 'paper GRKOA' in out and '2/2 by check_path' in out
 
@@ -183,22 +222,29 @@ def test_quality_module_runs(capsys):
 def test_ompl_reference_and_like_for_like_peers(capsys):
     pytest.importorskip('ompl')
     spec = worlds.named()[0]
-    r = references.ompl_task({'kind': 'ompl', 'world': spec, 'seed': 1, 'seconds': 1.0,
-                              'budget': 600})
+    r = references.ompl_task(
+        {'kind': 'ompl', 'world': spec, 'seed': 1, 'seconds': 1.0, 'budget': 600}
+    )
     # A time-limited search may find nothing on a busy machine; what it finds is confirmed.
     if r['cost'] is None:
         assert r['method'] == 'OMPL Informed RRT*: no path' and r['evaluations'] == 0
     else:
         assert r['feasible'] and r['evaluations'] >= 600 and 'fitted' in r['method']
     from benchmarks import peers
-    assert peers.main(['--pipeline', '--worlds', 'simple', '--runs', '1', '--ompl-runs', '1',
-                       '--core', '-1']) == 0
+
+    assert (
+        peers.main(
+            ['--pipeline', '--worlds', 'simple', '--runs', '1', '--ompl-runs', '1', '--core', '-1']
+        )
+        == 0
+    )
     assert 'Ratio distribution' in capsys.readouterr().out
 
 
 # ---- the other benchmarks, each on a tiny budget ---------------------------------------------
 def test_check_points_runs(capfd):
     from benchmarks import check_points
+
     assert check_points.main(['--population', '4', '--spacing', '0.05']) == 0
     out = capfd.readouterr().out
     assert 'spacing 0.05: planned' in out, out
@@ -206,16 +252,18 @@ def test_check_points_runs(capfd):
 
 def test_fingerprints_write_and_compare(tmp_path, monkeypatch, capsys):
     from benchmarks import fingerprints
+
     real = fingerprints.plan
 
-    def tiny(scenario, **kwargs):       # every plan of the list, at a toy size
+    def tiny(scenario, **kwargs):  # every plan of the list, at a toy size
         kwargs.update(population=6, iterations=2)
         return real(scenario, **kwargs)
+
     monkeypatch.setattr(fingerprints, 'plan', tiny)
     out = tmp_path / 'fp.json'
     assert fingerprints.main(['--json', str(out)]) == 0
     assert len(json.loads(out.read_text())) == 64
-    assert fingerprints.main(['--compare', str(out)]) == 0          # repeatable, bit for bit
+    assert fingerprints.main(['--compare', str(out)]) == 0  # repeatable, bit for bit
     assert '64 plans, 0 moved' in capsys.readouterr().out
     doc = json.loads(out.read_text())
     doc[sorted(doc)[0]] = '0' * 64
@@ -226,6 +274,7 @@ def test_fingerprints_write_and_compare(tmp_path, monkeypatch, capsys):
 
 def test_make_forests_writes_the_committed_forests(tmp_path, monkeypatch):
     from benchmarks import make_forests
+
     monkeypatch.setattr(make_forests, 'HERE', str(tmp_path))
     make_forests.main()
     written = sorted(p.name for p in tmp_path.glob('*.yaml'))
@@ -236,37 +285,48 @@ def test_make_forests_writes_the_committed_forests(tmp_path, monkeypatch):
 
 
 def test_make_site_writes_the_committed_site(tmp_path, monkeypatch):
-    import rasterio
     from benchmarks import make_site
+    import rasterio
+
     monkeypatch.setattr(make_site, 'CONFIG', str(tmp_path))
     make_site.main()
-    assert np.array_equal(np.load(tmp_path / 'site_grid.npy'),
-                          np.load(os.path.join(ROOT, 'config', 'site_grid.npy')))
-    with rasterio.open(tmp_path / 'site_grid.tif') as new, \
-            rasterio.open(os.path.join(ROOT, 'config', 'site_grid.tif')) as old:
+    assert np.array_equal(
+        np.load(tmp_path / 'site_grid.npy'), np.load(os.path.join(ROOT, 'config', 'site_grid.npy'))
+    )
+    with (
+        rasterio.open(tmp_path / 'site_grid.tif') as new,
+        rasterio.open(os.path.join(ROOT, 'config', 'site_grid.tif')) as old,
+    ):
         assert new.crs == old.crs and new.transform == old.transform
         assert np.array_equal(new.read(1), old.read(1))
 
 
 def test_plan_speed_runs(capsys):
     from benchmarks import plan_speed
+
     assert plan_speed.main(['--runs', '1', '--core', '-1', '--algorithms', 'pso']) == 0
     rows = [line for line in capsys.readouterr().out.splitlines() if '| pso |' in line]
-    assert len(rows) == 2, rows                       # both forests
+    assert len(rows) == 2, rows  # both forests
 
 
 def test_site_runs(capfd):
     from benchmarks import site
+
     assert site.main(['--sites', '300:10', '--plans', '1', '--core', '0']) == 0
     out = capfd.readouterr().out
-    rows = [line for line in out.splitlines() if line.startswith('| 0.3 km at 10 m |')
-            and ('| pipeline |' in line or '| paper |' in line)]
+    rows = [
+        line
+        for line in out.splitlines()
+        if line.startswith('| 0.3 km at 10 m |')
+        and ('| pipeline |' in line or '| paper |' in line)
+    ]
     assert len(rows) == 2 and all('| 1/1 | 1/1 | 1/1 |' in r for r in rows), out
 
 
 def test_sweep_overhead_runs(capsys):
     pytest.importorskip('distributed')
     from benchmarks import sweep_overhead
+
     assert sweep_overhead.main(['--trials', '1', '--workers', '1', '--rounds', '1']) == 0
     assert 'same records both ways (all but seconds): yes' in capsys.readouterr().out
 
@@ -274,6 +334,7 @@ def test_sweep_overhead_runs(capsys):
 @pytest.mark.ros
 def test_params_parse_runs(ros_domain, capsys):
     from benchmarks import params_parse
+
     assert params_parse.main(['--sizes', '0', '--timeout', '60']) == 0
     (row,) = [line.split() for line in capsys.readouterr().out.splitlines()[1:]]
     assert row[0] == '0' and not row[2].startswith('>'), row
@@ -282,6 +343,7 @@ def test_params_parse_runs(ros_domain, capsys):
 @pytest.mark.ros
 def test_cost_burst_runs(ros_domain, capsys):
     from benchmarks import cost_burst
+
     assert cost_burst.main(['--plans', '1', '--depths', '1', '100']) == 0
     assert capsys.readouterr().out.strip()
 
@@ -289,13 +351,18 @@ def test_cost_burst_runs(ros_domain, capsys):
 @pytest.mark.ros
 def test_stop_latency_runs(ros_domain, monkeypatch, capsys):
     from benchmarks import stop_latency
+
     small = stop_latency.Size('grkoa', 'single', population=8, waypoints=4, samples=40)
     for name in ('OPTIMISER_SIZES', 'PIPELINE_SIZES', 'NODE_SIZES'):
         monkeypatch.setattr(stop_latency, name, [small])
     # The set-up test's world: the forest itself (not a terrain at the set-up budget).
     monkeypatch.setattr(stop_latency, 'big_world', lambda height: stop_latency.forest_world())
-    assert stop_latency.main(['--runs', '1', '--delay', '0.05', '--fractions', '0.5',
-                              '--iterations', '1']) == 0
+    assert (
+        stop_latency.main(
+            ['--runs', '1', '--delay', '0.05', '--fractions', '0.5', '--iterations', '1']
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert 'stop -> plan() returns' in out and 'SIGINT mid-plan -> process exit' in out, out
     assert 'change answered' in out
@@ -311,17 +378,23 @@ def _passes(report):
 @pytest.mark.ros
 def test_frame_flood_runs(ros_domain):
     from stress import frame_flood
+
     _passes(frame_flood.run(rate=5.0, seconds=1.0, size=5000, domain=ros_domain))
 
 
 @pytest.mark.ros
 def test_shutdown_answers_runs(ros_domain):
     from stress import shutdown_answers
-    _passes(shutdown_answers.run(runs=1, callers=4, sets=1, domain=ros_domain,
-                                 namespace='smoke_shutdown'))
+
+    _passes(
+        shutdown_answers.run(
+            runs=1, callers=4, sets=1, domain=ros_domain, namespace='smoke_shutdown'
+        )
+    )
 
 
 @pytest.mark.ros
 def test_startup_signals_runs(ros_domain):
     from stress import startup_signals
+
     _passes(startup_signals.run(moments=('ready',), domain=ros_domain))

@@ -24,14 +24,33 @@ import numpy as np
 
 
 def run(*args):
-    return subprocess.run([sys.executable, '-m', 'grkoa_planner.apps.cli', *args],
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, '-m', 'grkoa_planner.apps.cli', *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_plan_json_parses_and_matches_the_contract(tmp_path):
-    out = tmp_path / 'new folder' / 'path.png'     # a folder that does not exist yet
-    p = run('--config', config_path('complex_forest.yaml'), '--start', '10', '10', '50',
-            '--goal', '94', '89', '150', '--seed', '1', '--json', '--plot', str(out))
+    out = tmp_path / 'new folder' / 'path.png'  # a folder that does not exist yet
+    p = run(
+        '--config',
+        config_path('complex_forest.yaml'),
+        '--start',
+        '10',
+        '10',
+        '50',
+        '--goal',
+        '94',
+        '89',
+        '150',
+        '--seed',
+        '1',
+        '--json',
+        '--plot',
+        str(out),
+    )
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)
     for key in ('length', 'cost', 'feasible', 'seconds', 'evaluations', 'waypoints', 'path'):

@@ -18,8 +18,14 @@ import math
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
-from grkoa_msgs_py.convert import (direction_quaternions, msg_to_path, parse_status,
-                                   path_to_msg, pose_to_array, status_msg)
+from grkoa_msgs_py.convert import (
+    direction_quaternions,
+    msg_to_path,
+    parse_status,
+    path_to_msg,
+    pose_to_array,
+    status_msg,
+)
 from grkoa_planner.ros.client import pose
 import numpy as np
 import pytest
@@ -34,7 +40,7 @@ def x_axis(q):
 
 def test_pose_to_array_reads_the_position():
     np.testing.assert_array_equal(pose_to_array(pose((1.5, -2.0, 3.25))), [1.5, -2.0, 3.25])
-    assert np.isnan(pose_to_array(pose((math.nan, 0.0, 0.0)))[0])   # kept, for the caller
+    assert np.isnan(pose_to_array(pose((math.nan, 0.0, 0.0)))[0])  # kept, for the caller
 
 
 def test_path_to_msg_puts_the_header_on_the_path_and_every_pose():
@@ -57,14 +63,15 @@ def test_empty_path_keeps_its_header():
     assert msg_to_path(msg).shape == (0, 3)
 
 
-@pytest.mark.parametrize('d', [(1, 0, 0), (0, 1, 0), (-1, 0, 0), (1, 1, 1), (0.3, -2, -1),
-                               (0, 0, 1), (0, 0, -1)])
+@pytest.mark.parametrize(
+    'd', [(1, 0, 0), (0, 1, 0), (-1, 0, 0), (1, 1, 1), (0.3, -2, -1), (0, 0, 1), (0, 0, -1)]
+)
 def test_orientation_points_along_the_segment(d):
     d = np.asarray(d, dtype=float)
     P = np.stack([np.zeros(3), d, 2 * d])
     Q = direction_quaternions(P)
     np.testing.assert_allclose(np.linalg.norm(Q, axis=1), 1.0)
-    for q in Q:                                # the last pose keeps the previous direction
+    for q in Q:  # the last pose keeps the previous direction
         np.testing.assert_allclose(x_axis(q), d / np.linalg.norm(d), atol=1e-12)
 
 
@@ -84,21 +91,31 @@ def test_repeated_points_take_the_nearest_real_direction():
 
 
 def test_a_path_without_extent_faces_x():
-    np.testing.assert_array_equal(direction_quaternions(np.ones((3, 3))),
-                                  np.tile([0.0, 0, 0, 1], (3, 1)))
+    np.testing.assert_array_equal(
+        direction_quaternions(np.ones((3, 3))), np.tile([0.0, 0, 0, 1], (3, 1))
+    )
     np.testing.assert_array_equal(direction_quaternions(np.ones((1, 3))), [[0.0, 0, 0, 1]])
 
 
 def test_status_round_trip_keeps_types():
-    msg = status_msg('succeeded', '', iteration=50, best_cost=172.72890834904203,
-                     length=float('nan'), feasible=True, seconds=0.05,
-                     goal=np.array([94.0, 89.0, 150.0]), algorithm='grkoa', source='goal_pose')
+    msg = status_msg(
+        'succeeded',
+        '',
+        iteration=50,
+        best_cost=172.72890834904203,
+        length=float('nan'),
+        feasible=True,
+        seconds=0.05,
+        goal=np.array([94.0, 89.0, 150.0]),
+        algorithm='grkoa',
+        source='goal_pose',
+    )
     assert isinstance(msg, DiagnosticStatus)
     assert msg.level == DiagnosticStatus.OK and msg.message == 'succeeded'
     s = parse_status(msg)
     assert s['state'] == 'succeeded' and s['reason'] == '' and s['level'] == 0
     assert s['iteration'] == 50 and isinstance(s['iteration'], int)
-    assert s['best_cost'] == 172.72890834904203                 # exact: repr round trip
+    assert s['best_cost'] == 172.72890834904203  # exact: repr round trip
     assert math.isnan(s['length'])
     assert s['feasible'] is True and s['seconds'] == 0.05
     np.testing.assert_array_equal(s['goal'], [94.0, 89.0, 150.0])
@@ -112,7 +129,7 @@ def test_status_levels_and_reasons():
     assert failed.message == 'best path is infeasible: 3 points below terrain'
     assert parse_status(failed)['reason'] == failed.message
     assert status_msg('rejected', 'x').level == DiagnosticStatus.WARN
-    assert parse_status(status_msg('rejected', '12'))['reason'] == '12'   # text stays text
+    assert parse_status(status_msg('rejected', '12'))['reason'] == '12'  # text stays text
 
 
 def test_unknown_state_is_refused():

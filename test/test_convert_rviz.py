@@ -20,9 +20,16 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped, Quaternion
 from grkoa_msgs_py import contract
-from grkoa_msgs_py.convert import (diagnostics_array, direction_quaternions,
-                                   goal_orientation_or_none, initial_pose_to_pose_stamped,
-                                   parse_status, path_to_msg, pose_to_array, status_msg)
+from grkoa_msgs_py.convert import (
+    diagnostics_array,
+    direction_quaternions,
+    goal_orientation_or_none,
+    initial_pose_to_pose_stamped,
+    parse_status,
+    path_to_msg,
+    pose_to_array,
+    status_msg,
+)
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
@@ -42,8 +49,17 @@ def initial_pose(xyz, frame_id='map'):
 
 
 def orientations(msg):
-    return np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z,
-                      p.pose.orientation.w] for p in msg.poses])
+    return np.array(
+        [
+            [
+                p.pose.orientation.x,
+                p.pose.orientation.y,
+                p.pose.orientation.z,
+                p.pose.orientation.w,
+            ]
+            for p in msg.poses
+        ]
+    )
 
 
 def test_initial_pose_gives_the_position_and_keeps_the_frame():
@@ -59,21 +75,28 @@ def test_initial_pose_gives_the_position_and_keeps_the_frame():
 def test_without_a_goal_orientation_the_path_is_what_it_was():
     base = path_to_msg(PATH, 'map', STAMP)
     np.testing.assert_array_equal(orientations(base), direction_quaternions(PATH))
-    for identity in (None, Quaternion(), (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, -2.0),
-                     (0.0, 0.0, 0.0, 0.0), (math.nan, 0.0, 0.0, 1.0)):
+    for identity in (
+        None,
+        Quaternion(),
+        (0.0, 0.0, 0.0, 1.0),
+        (0.0, 0.0, 0.0, -2.0),
+        (0.0, 0.0, 0.0, 0.0),
+        (math.nan, 0.0, 0.0, 1.0),
+    ):
         msg = path_to_msg(PATH, 'map', STAMP, goal_orientation=identity)
         assert serialize_message(msg) == serialize_message(base), identity
 
 
 def test_a_goal_orientation_is_kept_on_the_last_pose_only():
     yaw = math.radians(120)
-    q = Quaternion(z=2 * math.sin(yaw / 2), w=2 * math.cos(yaw / 2))    # not normalised
+    q = Quaternion(z=2 * math.sin(yaw / 2), w=2 * math.cos(yaw / 2))  # not normalised
     msg = path_to_msg(PATH, 'map', STAMP, goal_orientation=q)
     got = orientations(msg)
     np.testing.assert_array_equal(got[:-1], direction_quaternions(PATH)[:-1])
     np.testing.assert_allclose(got[-1], [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
-    np.testing.assert_allclose(goal_orientation_or_none([0, 0, 1, 1]),
-                               [0, 0, math.sqrt(0.5), math.sqrt(0.5)])
+    np.testing.assert_allclose(
+        goal_orientation_or_none([0, 0, 1, 1]), [0, 0, math.sqrt(0.5), math.sqrt(0.5)]
+    )
     empty = path_to_msg(np.zeros((0, 3)), 'map', STAMP, goal_orientation=q)
     assert empty.poses == [] and empty.header.frame_id == 'map'
     with pytest.raises(ValueError):
@@ -81,23 +104,28 @@ def test_a_goal_orientation_is_kept_on_the_last_pose_only():
 
 
 def test_diagnostics_array_names_the_status_after_the_node():
-    status = status_msg('rejected', 'goal z=-1 is below the terrain', name='grkoa_planner',
-                        source='goal_pose', code='below_terrain')
+    status = status_msg(
+        'rejected',
+        'goal z=-1 is below the terrain',
+        name='grkoa_planner',
+        source='goal_pose',
+        code='below_terrain',
+    )
     array = diagnostics_array(status, '/uav1/grkoa_planner', STAMP)
     assert isinstance(array, DiagnosticArray) and array.header.stamp == STAMP
     (named,) = array.status
     assert named.name == '/uav1/grkoa_planner' and named.hardware_id == '/uav1/grkoa_planner'
     assert named.level == DiagnosticStatus.WARN and named.message == status.message
     assert parse_status(named) == dict(parse_status(status), name='/uav1/grkoa_planner')
-    assert status.name == 'grkoa_planner'          # the input is not changed
+    assert status.name == 'grkoa_planner'  # the input is not changed
     back = deserialize_message(serialize_message(array), DiagnosticArray)
     assert back.status[0].name == '/uav1/grkoa_planner'
 
 
 def test_contract_names_and_qos_of_the_new_endpoints():
     assert contract.MARKERS_TOPIC.startswith('~/')
-    assert contract.INITIAL_POSE_TOPIC == 'initialpose'        # /initialpose at the root
-    assert contract.DIAGNOSTICS_TOPIC == '/diagnostics'        # absolute, for aggregators
+    assert contract.INITIAL_POSE_TOPIC == 'initialpose'  # /initialpose at the root
+    assert contract.DIAGNOSTICS_TOPIC == '/diagnostics'  # absolute, for aggregators
     for latched in (contract.MARKERS_QOS, contract.STATUS_LATCHED_QOS):
         assert latched.durability == DurabilityPolicy.TRANSIENT_LOCAL and latched.depth == 1
         assert latched.reliability == ReliabilityPolicy.RELIABLE

@@ -19,8 +19,12 @@ import math
 from builtin_interfaces.msg import Time
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import path_to_msg, stamp_after
-from grkoa_msgs_py.trajectory import msg_to_trajectory, odometry_to_pose_stamped, \
-    trajectory_to_msg, yaw_of
+from grkoa_msgs_py.trajectory import (
+    msg_to_trajectory,
+    odometry_to_pose_stamped,
+    trajectory_to_msg,
+    yaw_of,
+)
 from grkoa_planner.path.timing import time_spline
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -51,7 +55,7 @@ def test_the_trajectory_carries_every_sample_and_survives_cdr(timed):
     assert p.velocities[0].angular.z == timed.yaw_rate[10]
     assert p.accelerations[0].angular.z == timed.yaw_acceleration[10]
     q = p.transforms[0].rotation
-    assert q.x == q.y == 0.0 and math.isclose(q.z ** 2 + q.w ** 2, 1.0)
+    assert q.x == q.y == 0.0 and math.isclose(q.z**2 + q.w**2, 1.0)
 
 
 def test_the_empty_trajectory_withdraws_with_its_header():
@@ -64,9 +68,9 @@ def test_path_poses_carry_the_stamp_plus_their_time(timed):
     msg = path_to_msg(timed.position, 'map', stamp, times=timed.t)
     assert msg.header.stamp == stamp
     for pose, t in zip(msg.poses, timed.t):
-        ns = (pose.header.stamp.sec - 10) * 10 ** 9 + pose.header.stamp.nanosec - 999_999_000
+        ns = (pose.header.stamp.sec - 10) * 10**9 + pose.header.stamp.nanosec - 999_999_000
         assert ns == round(t * 1e9)
-        assert pose.header.frame_id == 'map' and pose.header.stamp.nanosec < 10 ** 9
+        assert pose.header.frame_id == 'map' and pose.header.stamp.nanosec < 10**9
     with pytest.raises(ValueError, match='times has 3 entries'):
         path_to_msg(timed.position, 'map', stamp, times=[0.0, 1.0, 2.0])
 

@@ -62,14 +62,24 @@ import yaml
 pytestmark = pytest.mark.ros
 
 PATH, COST, STATUS, GOAL, MARKERS, PLAN_MARKERS = (
-    expand_topic_name(name, contract.NODE_NAME, '/') for name in (
-        contract.PATH_TOPIC, contract.COST_TOPIC, contract.STATUS_TOPIC, contract.GOAL_TOPIC,
-        contract.MARKERS_TOPIC, contract.PLAN_MARKERS_TOPIC))
-TYPES = {PATH: ('nav_msgs/msg/Path', Path), COST: ('std_msgs/msg/Float64', Float64),
-         STATUS: ('diagnostic_msgs/msg/DiagnosticStatus', DiagnosticStatus),
-         GOAL: ('geometry_msgs/msg/PoseStamped', PoseStamped),
-         MARKERS: ('visualization_msgs/msg/MarkerArray', MarkerArray),
-         PLAN_MARKERS: ('visualization_msgs/msg/MarkerArray', MarkerArray)}
+    expand_topic_name(name, contract.NODE_NAME, '/')
+    for name in (
+        contract.PATH_TOPIC,
+        contract.COST_TOPIC,
+        contract.STATUS_TOPIC,
+        contract.GOAL_TOPIC,
+        contract.MARKERS_TOPIC,
+        contract.PLAN_MARKERS_TOPIC,
+    )
+)
+TYPES = {
+    PATH: ('nav_msgs/msg/Path', Path),
+    COST: ('std_msgs/msg/Float64', Float64),
+    STATUS: ('diagnostic_msgs/msg/DiagnosticStatus', DiagnosticStatus),
+    GOAL: ('geometry_msgs/msg/PoseStamped', PoseStamped),
+    MARKERS: ('visualization_msgs/msg/MarkerArray', MarkerArray),
+    PLAN_MARKERS: ('visualization_msgs/msg/MarkerArray', MarkerArray),
+}
 DEMO_TIMEOUT = 120
 # Exactly one message each on these topics (on ~/plan_markers the node sends the newest state
 # at most every MARKERS_MIN_PERIOD s: the goal's markers and the plan's may come as one).
@@ -89,17 +99,24 @@ def _planner_nodes_in(domain):
                 zombie = fh.read().rsplit(b')', 1)[1].split()[0] == b'Z'
         except OSError:
             continue
-        if (b'grkoa_planner.node' in cmdline and not zombie
-                and f'ROS_DOMAIN_ID={domain}'.encode() in environ):
+        if (
+            b'grkoa_planner.node' in cmdline
+            and not zombie
+            and f'ROS_DOMAIN_ID={domain}'.encode() in environ
+        ):
             pids.append(int(os.path.basename(proc)))
     return pids
 
 
 def run_demo(out, *args):
     t0 = time.monotonic()
-    proc = subprocess.run([sys.executable, '-m', 'grkoa_planner.apps.demo', '--out', str(out),
-                           *args], capture_output=True, text=True, timeout=DEMO_TIMEOUT,
-                          stdin=subprocess.DEVNULL)
+    proc = subprocess.run(
+        [sys.executable, '-m', 'grkoa_planner.apps.demo', '--out', str(out), *args],
+        capture_output=True,
+        text=True,
+        timeout=DEMO_TIMEOUT,
+        stdin=subprocess.DEVNULL,
+    )
     return proc, time.monotonic() - t0
 
 
@@ -136,8 +153,10 @@ def _bag_messages(bag, topic):
 
 
 def _received_messages(received, topic):
-    return [deserialize_message(base64.b64decode(m['cdr']), TYPES[topic][1])
-            for m in received['topics'][topic]['messages']]
+    return [
+        deserialize_message(base64.b64decode(m['cdr']), TYPES[topic][1])
+        for m in received['topics'][topic]['messages']
+    ]
 
 
 # ---- the run ------------------------------------------------------------------------------
@@ -145,16 +164,32 @@ def test_demo_exits_0_writes_its_files_and_ends_the_node(demo, ros_domain):
     out, proc = demo
     assert proc.returncode == 0, proc.stderr
     assert 'Traceback' not in proc.stderr
-    for name in ('summary.txt', 'planned_path.png', 'received.json', 'node.log',
-                 'bag/metadata.yaml'):
+    for name in (
+        'summary.txt',
+        'planned_path.png',
+        'received.json',
+        'node.log',
+        'bag/metadata.yaml',
+    ):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     assert len(list((out / 'bag').glob('*.mcap'))) == 1
     with open(out / 'planned_path.png', 'rb') as fh:
         assert fh.read(8) == b'\x89PNG\r\n\x1a\n'
     summary = (out / 'summary.txt').read_text()
     assert summary.strip() in proc.stdout
-    for word in ('length', 'feasible    true', 'iterations  50', 'best cost', 'plan time',
-                 str(out / 'bag'), PATH, COST, STATUS, GOAL, f'ROS_DOMAIN_ID {ros_domain}'):
+    for word in (
+        'length',
+        'feasible    true',
+        'iterations  50',
+        'best cost',
+        'plan time',
+        str(out / 'bag'),
+        PATH,
+        COST,
+        STATUS,
+        GOAL,
+        f'ROS_DOMAIN_ID {ros_domain}',
+    ):
         assert word in summary, word
     assert _planner_nodes_in(ros_domain) == []
 
@@ -175,7 +210,7 @@ def test_a_rerun_replaces_the_old_outputs_and_is_repeatable(demo, bag, tmp_path)
         counts = {c.topic: c.msgcount for c in reader.connections}
         assert {t: counts[t] for t in COUNTS} == COUNTS and counts[PLAN_MARKERS] >= 1
         (conn,) = [c for c in reader.connections if c.topic == PATH]
-        (_, _, data), = list(reader.messages(connections=[conn]))
+        ((_, _, data),) = list(reader.messages(connections=[conn]))
     again, first = deserialize_message(bytes(data), Path), _bag_messages(bag, PATH)[0]
     assert [p.pose for p in again.poses] == [p.pose for p in first.poses]
 
@@ -205,16 +240,21 @@ def test_the_bag_is_rosbag2_v9_mcap_with_the_five_topics(demo, bag, received):
         assert conns[topic].digest.startswith('RIHS01_')
     counts = {topic: len(v) for topic, v in raw.items()}
     assert {t: counts[t] for t in COUNTS} == COUNTS and 1 <= counts[PLAN_MARKERS] <= 2
-    assert {t['topic_metadata']['name']: t['message_count']
-            for t in meta['topics_with_message_count']} == counts
+    assert {
+        t['topic_metadata']['name']: t['message_count'] for t in meta['topics_with_message_count']
+    } == counts
 
 
 def test_the_bag_records_each_publishers_offered_qos(bag):
     conns, _ = bag
-    expected = {PATH: (QosDurability.TRANSIENT_LOCAL, 1), COST: (QosDurability.VOLATILE, 100),
-                STATUS: (QosDurability.TRANSIENT_LOCAL, 1), GOAL: (QosDurability.VOLATILE, 10),
-                MARKERS: (QosDurability.TRANSIENT_LOCAL, 1),
-                PLAN_MARKERS: (QosDurability.TRANSIENT_LOCAL, 1)}
+    expected = {
+        PATH: (QosDurability.TRANSIENT_LOCAL, 1),
+        COST: (QosDurability.VOLATILE, 100),
+        STATUS: (QosDurability.TRANSIENT_LOCAL, 1),
+        GOAL: (QosDurability.VOLATILE, 10),
+        MARKERS: (QosDurability.TRANSIENT_LOCAL, 1),
+        PLAN_MARKERS: (QosDurability.TRANSIENT_LOCAL, 1),
+    }
     for topic, (durability, depth) in expected.items():
         (qos,) = conns[topic].ext.offered_qos_profiles
         assert qos.reliability == QosReliability.RELIABLE, topic
@@ -229,20 +269,21 @@ def test_rosbags_deserialises_every_message(bag):
         for _, data in records:
             msg = typestore.deserialize_cdr(data, conns[topic].msgtype)
             assert type(msg).__msgtype__ == TYPES[topic][0]
-    (_, data), = raw[PATH]
+    ((_, data),) = raw[PATH]
     ros_path = typestore.deserialize_cdr(data, 'nav_msgs/msg/Path')
     rclpy_path = deserialize_message(data, Path)
-    assert [(p.pose.position.x, p.pose.position.y, p.pose.position.z)
-            for p in ros_path.poses] == [(p.pose.position.x, p.pose.position.y,
-                                          p.pose.position.z) for p in rclpy_path.poses]
+    assert [(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in ros_path.poses] == [
+        (p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in rclpy_path.poses
+    ]
 
 
 # ---- the bag against what the client received ---------------------------------------------
 def test_the_bag_holds_the_bytes_received_with_their_stamps(bag, received):
     _, raw = bag
     for topic in TYPES:
-        arrived = [(m['t_ns'], base64.b64decode(m['cdr']))
-                   for m in received['topics'][topic]['messages']]
+        arrived = [
+            (m['t_ns'], base64.b64decode(m['cdr'])) for m in received['topics'][topic]['messages']
+        ]
         assert raw[topic] == arrived and arrived, topic
         assert _bag_messages(bag, topic) == _received_messages(received, topic), topic
 
@@ -253,7 +294,8 @@ def test_a_rosbags_round_trip_gives_the_messages_rclpy_reads(bag):
     for topic, records in raw.items():
         for k, (_, data) in enumerate(records):
             again = typestore.serialize_cdr(
-                typestore.deserialize_cdr(data, conns[topic].msgtype), conns[topic].msgtype)
+                typestore.deserialize_cdr(data, conns[topic].msgtype), conns[topic].msgtype
+            )
             a, b = (deserialize_message(bytes(d), TYPES[topic][1]) for d in (again, data))
             assert a == b, f'{topic} message {k}: {a} != {b}'
 
@@ -277,8 +319,12 @@ def oracle(received):
     values.update(Scenario.from_yaml(received['config']).to_parameters())
     values['planner.seed'] = received['seed']
     settings = settings_from_parameters(values)
-    return plan(settings.scenario, start=settings.scenario.start,
-                goal=np.array(received['goal']), **settings.plan_arguments())
+    return plan(
+        settings.scenario,
+        start=settings.scenario.start,
+        goal=np.array(received['goal']),
+        **settings.plan_arguments(),
+    )
 
 
 def test_the_path_is_the_plan_for_that_seed(bag, oracle, received):
@@ -288,8 +334,9 @@ def test_the_path_is_the_plan_for_that_seed(bag, oracle, received):
     assert path.header.stamp.sec > 0
     # Its poses are stamped with the times of the plan's timed trajectory.
     scenario = Scenario.from_yaml(received['config'])
-    timed = timed_plan(scenario, scenario.start, oracle.waypoints, np.array(received['goal']),
-                       oracle.path)
+    timed = timed_plan(
+        scenario, scenario.start, oracle.waypoints, np.array(received['goal']), oracle.path
+    )
     assert path == path_to_msg(oracle.path, 'map', path.header.stamp, times=timed.t)
 
 
@@ -313,7 +360,7 @@ def test_the_statuses_are_planning_then_succeeded(bag, oracle, received):
 # ---- the world in the bag ------------------------------------------------------------------
 def test_the_bag_shows_the_world_and_the_plan(bag, oracle):
     """A viewer (Foxglove) gets terrain, threats and path from the bag alone."""
-    (world,) = _bag_messages(bag, MARKERS)           # sent once: the world did not change
+    (world,) = _bag_messages(bag, MARKERS)  # sent once: the world did not change
     # The goal's markers, then the plan's (one array when they came within 0.25 s).
     *before, after = _bag_messages(bag, PLAN_MARKERS)
     assert {m.ns for m in world.markers} >= {'terrain', 'bounds', 'threats'}
@@ -334,6 +381,7 @@ def test_the_bag_shows_the_world_and_the_plan(bag, oracle):
 def test_an_mcap_reader_no_one_here_wrote_reads_the_demo_bag(demo, bag):
     """The mcap packages (not rosbags, which wrote it) decode every message of the bag."""
     from test_bag_mcap import read_bag
+
     out, _ = demo
     channels, messages = read_bag(out / 'bag')
     assert set(channels) == set(TYPES)

@@ -34,8 +34,7 @@ import math
 from grkoa_planner.errors import PLACEMENT_CODES, PlanInputError
 from grkoa_planner.planning.planner import plan
 from grkoa_planner.ros.parameter_handler import check_change
-from grkoa_planner.ros.parameters import declarations, default_values, \
-                                         settings_from_parameters
+from grkoa_planner.ros.parameters import declarations, default_values, settings_from_parameters
 from grkoa_planner.settings import PAPER_MODE
 from grkoa_planner.world.scenario import PARAMETERS_BY_NAME, WORLD_NAMES
 from hypothesis import given, HealthCheck, settings, strategies as st
@@ -48,8 +47,9 @@ BASE = dict(DEFAULTS)
 CURRENT = settings_from_parameters(BASE)
 NAMES = sorted(BASE)
 GROUPS = {'terrain.hills', 'threats'}
-RANGES = {name: (d.floating_point_range or d.integer_range or [None])[0]
-          for name, _, d in declarations()}
+RANGES = {
+    name: (d.floating_point_range or d.integer_range or [None])[0] for name, _, d in declarations()
+}
 
 
 def rclpy_passes(name, value):
@@ -58,8 +58,11 @@ def rclpy_passes(name, value):
     if r is None or isinstance(value, (list, str, bool)):
         return True
     lo, hi = min(r.from_value, r.to_value), max(r.from_value, r.to_value)
-    close = (lambda a, b: math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-6)) \
-        if isinstance(value, float) else (lambda a, b: a == b)
+    close = (
+        (lambda a, b: math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-6))
+        if isinstance(value, float)
+        else (lambda a, b: a == b)
+    )
     return bool((lo < value or close(lo, value)) and (value < hi or close(value, hi)))
 
 
@@ -68,8 +71,11 @@ FLOATS = st.one_of(
     st.sampled_from([0.0, -0.0, 1e-300, 1e300, -1e300, 1e-154, 5e-324, 1.0, 2.0]),
     st.floats(-200.0, 1200.0),
 )
-INTS = st.one_of(st.integers(-2 ** 63, 2 ** 63 - 1), st.integers(-5, 2000),
-                 st.sampled_from([0, 1, 2, 3, 20000, 10 ** 6, 2 ** 31]))
+INTS = st.one_of(
+    st.integers(-(2**63), 2**63 - 1),
+    st.integers(-5, 2000),
+    st.sampled_from([0, 1, 2, 3, 20000, 10**6, 2**31]),
+)
 ARRAYS = st.one_of(
     st.lists(FLOATS, max_size=14),
     st.builds(lambda v, n: [v] * n, FLOATS, st.sampled_from([0, 1, 3, 4, 5, 12, 13, 1001])),
@@ -87,13 +93,18 @@ def value_of(name):
     if isinstance(default, float):
         return FLOATS
     if isinstance(default, str):
-        return st.one_of(st.sampled_from(['grkoa', 'koa', 'pso', 'woa', 'map', 'odom', '',
-                                          'mean', 'nearest', 'fitness']), st.text(max_size=8))
+        return st.one_of(
+            st.sampled_from(
+                ['grkoa', 'koa', 'pso', 'woa', 'map', 'odom', '', 'mean', 'nearest', 'fitness']
+            ),
+            st.text(max_size=8),
+        )
     return ARRAYS
 
 
 CHANGES = st.lists(st.sampled_from(NAMES), min_size=1, max_size=4, unique=True).flatmap(
-    lambda names: st.fixed_dictionaries({n: value_of(n) for n in names}))
+    lambda names: st.fixed_dictionaries({n: value_of(n) for n in names})
+)
 
 
 def named(reason, names):
@@ -105,13 +116,18 @@ def named(reason, names):
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(900)      # some 60 s of CPU, much longer on a loaded machine
-@settings(max_examples=10_000, deadline=None, derandomize=True, database=None,
-          suppress_health_check=list(HealthCheck))
+@pytest.mark.timeout(900)  # some 60 s of CPU, much longer on a loaded machine
+@settings(
+    max_examples=10_000,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=list(HealthCheck),
+)
 @given(CHANGES)
 def test_validation_never_raises_and_names_the_field(change):
     if not all(rclpy_passes(n, v) for n, v in change.items()):
-        return                      # refused by rclpy before the node sees it
+        return  # refused by rclpy before the node sees it
     values = dict(BASE, **change)
     result, refusal = check_change(values, set(change), CURRENT)
     if refusal is not None:
@@ -133,26 +149,29 @@ def world_change(rng: np.random.Generator) -> dict:
         default = BASE[name]
         if name == 'frame_id':
             change[name] = str(rng.choice(['map', 'odom', 'world']))
-        elif kind == 'text':              # the raster's settings: kept (a hill world here)
+        elif kind == 'text':  # the raster's settings: kept (a hill world here)
             change[name] = default
         elif kind == 'pair':
             change[name] = [float(v + rng.uniform(0.5, 5.0)) for v in default]
         elif kind == 'flag':
             change[name] = bool(rng.integers(2))
-        elif name == 'uav.max_height_agl':        # no ceiling, or one above the forest
+        elif name == 'uav.max_height_agl':  # no ceiling, or one above the forest
             change[name] = float(rng.choice([0.0, rng.uniform(160.0, 300.0)]))
         elif kind == 'number':
-            change[name] = float(default * rng.uniform(0.3, 2.0) if default
-                                 else rng.uniform(-5.0, 5.0))
-        elif kind == 'point':             # the box: grow or shrink a little
-            change[name] = [float(v + rng.uniform(-5.0, 5.0) * (v > 0 or name == 'bounds.min'))
-                            for v in default]
-        else:                             # a hill or threat array: move some entries
+            change[name] = float(
+                default * rng.uniform(0.3, 2.0) if default else rng.uniform(-5.0, 5.0)
+            )
+        elif kind == 'point':  # the box: grow or shrink a little
+            change[name] = [
+                float(v + rng.uniform(-5.0, 5.0) * (v > 0 or name == 'bounds.min'))
+                for v in default
+            ]
+        else:  # a hill or threat array: move some entries
             a = np.array(default, dtype=float)
             i = rng.integers(a.size, size=max(1, a.size // 3))
             a[i] = a[i] * rng.uniform(0.7, 1.3, size=i.size)
             change[name] = a.tolist()
-    if rng.random() < 0.3:                # the paper's threat model, at some radius
+    if rng.random() < 0.3:  # the paper's threat model, at some radius
         change['threats.from_hills'] = True
         change['threats.hill_radius_scale'] = float(rng.uniform(0.3, 1.2))
     return change
@@ -174,11 +193,12 @@ def test_accepted_world_changes_plan_only_independently_feasible_paths():
             continue
         counts['accepted'] += 1
         args = result.plan_arguments()
-        fast = args['settings'].replace(population=12, iterations=8,
-                                        seed=int(rng.integers(1 << 30)), **PAPER_MODE)
+        fast = args['settings'].replace(
+            population=12, iterations=8, seed=int(rng.integers(1 << 30)), **PAPER_MODE
+        )
         try:
             r = plan(result.scenario, settings=fast)
-        except PlanInputError as exc:     # the world put the start or goal out of bounds
+        except PlanInputError as exc:  # the world put the start or goal out of bounds
             assert exc.code in PLACEMENT_CODES, (change, exc)
             counts['blocked'] += 1
             continue
@@ -200,6 +220,7 @@ pytest.importorskip('rclpy')
 def fuzz_node(ros_domain):
     from grkoa_planner.ros.client import PlannerClient
     from grkoa_planner.ros.launching import NodeProcess
+
     with NodeProcess(['-r', '__ns:=/fuzz', '-p', 'planner.seed:=3']) as proc:
         c = PlannerClient(ros_domain, namespace='fuzz')
         try:
@@ -220,21 +241,32 @@ def _same(a, b):
 
 @pytest.mark.ros
 @pytest.mark.timeout(600)
-@settings(max_examples=150, deadline=None, derandomize=True, database=None,
-          suppress_health_check=list(HealthCheck))
+@settings(
+    max_examples=150,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=list(HealthCheck),
+)
 @given(change=CHANGES)
 def test_dds_every_change_is_answered_and_a_refusal_changes_nothing(fuzz_node, change):
     from rclpy.parameter import Parameter
+
     proc, c = fuzz_node
     names = list(change)
     before = c.get_parameters(*names)
-    params = [Parameter(n, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in v])
-              if isinstance(v, list) else Parameter(n, value=v) for n, v in change.items()]
-    result = c.set_parameters(*params, atomic=True)      # TimeoutError if never answered
+    params = [
+        Parameter(n, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in v])
+        if isinstance(v, list)
+        else Parameter(n, value=v)
+        for n, v in change.items()
+    ]
+    result = c.set_parameters(*params, atomic=True)  # TimeoutError if never answered
     assert proc.proc.poll() is None, proc.log()
-    if result.successful:           # put the node back as it was
-        back = c.set_parameters(*[Parameter(n, p.type_, v) for n, p, v in
-                                  zip(names, params, before)], atomic=True)
+    if result.successful:  # put the node back as it was
+        back = c.set_parameters(
+            *[Parameter(n, p.type_, v) for n, p, v in zip(names, params, before)], atomic=True
+        )
         assert back.successful, back.reason
     else:
         after = c.get_parameters(*names)

@@ -20,8 +20,12 @@ from grkoa_planner.ros.health import ERROR, Health, OK, WARN
 def test_ready_is_ok_and_events_do_not_stick():
     h = Health(scenario_given=True)
     assert h.report() == (OK, 'ready')
-    for source, state in (('goal_pose', 'rejected'), ('goal_pose', 'preempted'),
-                          ('get_plan', 'failed'), ('world', 'withdrawn')):
+    for source, state in (
+        ('goal_pose', 'rejected'),
+        ('goal_pose', 'preempted'),
+        ('get_plan', 'failed'),
+        ('world', 'withdrawn'),
+    ):
         h.finished(source, state, 'whatever')
         assert h.report() == (OK, 'ready'), (source, state)
 
@@ -31,7 +35,7 @@ def test_a_failed_goal_is_an_error_until_a_goal_succeeds():
     h.finished('goal_pose', 'failed', 'no feasible path')
     assert h.report() == (ERROR, 'the last goal failed: no feasible path')
     h.finished('goal_pose', 'preempted', '')
-    h.finished('get_plan', 'succeeded', '')            # a query is not a goal
+    h.finished('get_plan', 'succeeded', '')  # a query is not a goal
     assert h.report()[0] == ERROR
     h.finished('replan', 'succeeded', '')
     assert h.report() == (OK, 'ready')
@@ -47,16 +51,16 @@ def test_a_stale_live_start_and_a_missing_scenario_warn():
     level, message = h.report()
     assert level == WARN and 'from ~/odom is 3.0 s old' in message
     h.finished('goal_pose', 'failed', 'x')
-    assert h.report()[0] == ERROR                        # the most severe first
+    assert h.report()[0] == ERROR  # the most severe first
 
 
 def test_a_node_that_is_not_active_warns_and_a_new_world_starts_afresh():
     why = ['the node is inactive: activate it to plan (~/change_state)']
     h = Health(scenario_given=False, not_active=lambda: why[0])
-    assert h.report() == (WARN, why[0])                  # before the missing scenario
+    assert h.report() == (WARN, why[0])  # before the missing scenario
     h.finished('goal_pose', 'failed', 'no feasible path')
     assert h.report()[0] == ERROR
-    h.configured(scenario_given=True)                    # a configure: a new world
+    h.configured(scenario_given=True)  # a configure: a new world
     assert h.report() == (WARN, why[0])
-    why[0] = None                                        # active
+    why[0] = None  # active
     assert h.report() == (OK, 'ready')

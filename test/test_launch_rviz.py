@@ -32,8 +32,10 @@ import yaml
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RVIZ = os.path.join(REPO, 'config', 'planner.rviz')
 LAUNCH = os.path.join(REPO, 'launch', 'planner.launch.py')
-DURABILITY = {DurabilityPolicy.TRANSIENT_LOCAL: 'Transient Local',
-              DurabilityPolicy.VOLATILE: 'Volatile'}
+DURABILITY = {
+    DurabilityPolicy.TRANSIENT_LOCAL: 'Transient Local',
+    DurabilityPolicy.VOLATILE: 'Volatile',
+}
 
 
 def resolve(name, namespace=''):
@@ -67,10 +69,11 @@ def rviz():
 def test_rviz_shows_the_path_and_the_markers_with_the_latched_qos(rviz, namespace):
     config = rviz_config.namespace_topics(rviz, namespace)
     displays, _ = entries(config)
-    for cls, name, qos in (('Path', contract.PATH_TOPIC, contract.PATH_QOS),
-                           ('MarkerArray', contract.MARKERS_TOPIC, contract.MARKERS_QOS),
-                           ('MarkerArray:Plan', contract.PLAN_MARKERS_TOPIC,
-                            contract.PLAN_MARKERS_QOS)):
+    for cls, name, qos in (
+        ('Path', contract.PATH_TOPIC, contract.PATH_QOS),
+        ('MarkerArray', contract.MARKERS_TOPIC, contract.MARKERS_QOS),
+        ('MarkerArray:Plan', contract.PLAN_MARKERS_TOPIC, contract.PLAN_MARKERS_QOS),
+    ):
         topic = displays[cls]['Topic']
         assert displays[cls]['Enabled'] is True
         assert topic['Value'] == resolve(name, namespace)
@@ -82,9 +85,10 @@ def test_rviz_shows_the_path_and_the_markers_with_the_latched_qos(rviz, namespac
 @pytest.mark.parametrize('namespace', ['', 'uav1'])
 def test_rviz_has_the_goal_and_pose_estimate_tools_on_the_contract_topics(rviz, namespace):
     _, tools = entries(rviz_config.namespace_topics(rviz, namespace))
-    for cls, name, qos in (('SetGoal', contract.GOAL_TOPIC, contract.POSE_QOS),
-                           ('SetInitialPose', contract.INITIAL_POSE_TOPIC,
-                            contract.INITIAL_POSE_QOS)):
+    for cls, name, qos in (
+        ('SetGoal', contract.GOAL_TOPIC, contract.POSE_QOS),
+        ('SetInitialPose', contract.INITIAL_POSE_TOPIC, contract.INITIAL_POSE_QOS),
+    ):
         topic = tools[cls]['Topic']
         assert topic['Value'] == resolve(name, namespace)
         # A volatile publisher: the node's volatile subscription matches it.
@@ -113,13 +117,24 @@ def test_the_namespaced_copy_keeps_everything_but_the_topics(rviz, tmp_path):
 
 
 def test_global_topics_stay_global_and_plain_string_topics_move():
-    config = {'Displays': [{'Topic': '/scan'}, {'Topic': {'Value': '/tf'}},
-                           {'Topic': {'Value': 'relative'}}, {'Topic': '/diagnostics'}]}
+    config = {
+        'Displays': [
+            {'Topic': '/scan'},
+            {'Topic': {'Value': '/tf'}},
+            {'Topic': {'Value': 'relative'}},
+            {'Topic': '/diagnostics'},
+        ]
+    }
     out = rviz_config.namespace_topics(config, 'a/b')
-    assert out == {'Displays': [{'Topic': '/a/b/scan'}, {'Topic': {'Value': '/tf'}},
-                                {'Topic': {'Value': 'relative'}},
-                                {'Topic': '/diagnostics'}]}
-    assert config['Displays'][0] == {'Topic': '/scan'}      # the input is not changed
+    assert out == {
+        'Displays': [
+            {'Topic': '/a/b/scan'},
+            {'Topic': {'Value': '/tf'}},
+            {'Topic': {'Value': 'relative'}},
+            {'Topic': '/diagnostics'},
+        ]
+    }
+    assert config['Displays'][0] == {'Topic': '/scan'}  # the input is not changed
 
 
 @pytest.mark.parametrize('bad', ['1uav', 'uav-1', 'a//b', 'uav 1'])
@@ -129,8 +144,11 @@ def test_an_invalid_namespace_is_refused(bad):
 
 
 def _calls(tree, name):
-    return [n for n in ast.walk(tree) if isinstance(n, ast.Call)
-            and getattr(n.func, 'id', getattr(n.func, 'attr', None)) == name]
+    return [
+        n
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Call) and getattr(n.func, 'id', getattr(n.func, 'attr', None)) == name
+    ]
 
 
 def _launch_configuration(node):
@@ -143,8 +161,10 @@ def test_launch_declares_its_arguments_and_passes_them_to_the_node():
         tree = ast.parse(fh.read(), LAUNCH)
     declared = {c.args[0].value for c in _calls(tree, 'DeclareLaunchArgument')}
     assert declared == {'namespace', 'params_file', 'use_sim_time', 'rviz', 'autostart'}
-    nodes = {next(k.value.value for k in c.keywords if k.arg == 'executable'): c
-             for c in _calls(tree, 'Node')}
+    nodes = {
+        next(k.value.value for k in c.keywords if k.arg == 'executable'): c
+        for c in _calls(tree, 'Node')
+    }
     assert set(nodes) == {'planner', 'rviz2'}
     planner = {k.arg: k.value for k in nodes['planner'].keywords}
     assert planner['name'].value == contract.NODE_NAME

@@ -25,8 +25,14 @@ import socket
 import sys
 
 from grkoa_planner.ros import launching
-from grkoa_planner.ros.launching import (domain_environment, LaunchError, NodeProcess,
-                                         pick_domain_id, select_domain, use_private_domain)
+from grkoa_planner.ros.launching import (
+    domain_environment,
+    LaunchError,
+    NodeProcess,
+    pick_domain_id,
+    select_domain,
+    use_private_domain,
+)
 import pytest
 
 PY = [sys.executable, '-c']
@@ -43,7 +49,7 @@ def test_pick_domain_id_skips_excluded_ids_and_ids_whose_ports_are_bound():
     assert first in launching.DOMAIN_IDS
     assert pick_domain_id([first]) != first
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(('0.0.0.0', 7400 + 250 * first))     # as a participant in that domain does
+        s.bind(('0.0.0.0', 7400 + 250 * first))  # as a participant in that domain does
         assert pick_domain_id() != first
 
 
@@ -73,15 +79,18 @@ def test_use_private_domain_sets_localhost_discovery(monkeypatch):
 
 # ---- the process ----------------------------------------------------------------------------
 def test_log_lines_are_waited_for_and_read_incrementally():
-    with NodeProcess(command=_program(
+    with NodeProcess(
+        command=_program(
             'import time\nprint("one", flush=True)\ntime.sleep(0.3)\nprint("ready: two")\n'
-            'time.sleep(30)')) as proc:
+            'time.sleep(30)'
+        )
+    ) as proc:
         assert proc.wait_log('ready:', 10.0)
         assert proc.new_lines() == ['one', 'ready: two']
         assert proc.new_lines() == []
         assert proc.wait_line('never', 0.1) is None
         log = proc.log_path
-    assert not os.path.exists(log)        # a temporary log goes with the process
+    assert not os.path.exists(log)  # a temporary log goes with the process
 
 
 def test_wait_log_gives_up_when_the_process_ends_without_the_text():
@@ -95,12 +104,16 @@ def test_wait_log_gives_up_when_the_process_ends_without_the_text():
 def test_signal_goes_to_the_whole_process_group(tmp_path):
     # The program starts a child of its own; Ctrl-C in a terminal would reach both.
     marker = tmp_path / 'child_got_sigterm'
-    child = ('import signal, sys, time\n'
-             f'signal.signal(signal.SIGTERM, lambda *a: (open({str(marker)!r}, "w").close(), '
-             'sys.exit(0)))\nprint("child up", flush=True)\ntime.sleep(30)')
-    parent = ('import subprocess, sys, time\n'
-              f'c = subprocess.Popen([sys.executable, "-c", {child!r}])\n'
-              'time.sleep(30)')
+    child = (
+        'import signal, sys, time\n'
+        f'signal.signal(signal.SIGTERM, lambda *a: (open({str(marker)!r}, "w").close(), '
+        'sys.exit(0)))\nprint("child up", flush=True)\ntime.sleep(30)'
+    )
+    parent = (
+        'import subprocess, sys, time\n'
+        f'c = subprocess.Popen([sys.executable, "-c", {child!r}])\n'
+        'time.sleep(30)'
+    )
     with NodeProcess(command=_program(parent)) as proc:
         assert proc.wait_log('child up', 20.0), proc.log()
         proc.signal(signal.SIGTERM)
@@ -110,19 +123,26 @@ def test_signal_goes_to_the_whole_process_group(tmp_path):
 
 def test_stop_interrupts_and_reports_the_exit_code(tmp_path):
     log = tmp_path / 'node.log'
-    proc = NodeProcess(log_path=str(log), command=_program(
-        'import sys, time\ntry:\n    print("up", flush=True)\n    time.sleep(30)\n'
-        'except KeyboardInterrupt:\n    sys.exit(0)'))       # "up": SIGINT is handled
+    proc = NodeProcess(
+        log_path=str(log),
+        command=_program(
+            'import sys, time\ntry:\n    print("up", flush=True)\n    time.sleep(30)\n'
+            'except KeyboardInterrupt:\n    sys.exit(0)'
+        ),
+    )  # "up": SIGINT is handled
     assert proc.wait_log('up', 20.0)
     assert proc.stop() == 0 and not proc.killed
     assert proc.close() == 0
-    assert log.read_text() == 'up\n'       # a log the caller named is kept
+    assert log.read_text() == 'up\n'  # a log the caller named is kept
 
 
 def test_stop_kills_a_process_that_ignores_sigint():
-    with NodeProcess(command=_program(
+    with NodeProcess(
+        command=_program(
             'import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n'
-            'print("up", flush=True)\ntime.sleep(30)')) as proc:
+            'print("up", flush=True)\ntime.sleep(30)'
+        )
+    ) as proc:
         assert proc.wait_log('up', 20.0)
         assert proc.stop(timeout=0.5) == -signal.SIGKILL
         assert proc.killed and not proc.alive()

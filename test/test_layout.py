@@ -69,26 +69,41 @@ def core_modules():
 
 def test_every_core_module_imports_without_ros():
     modules = core_modules()
-    assert {'grkoa_planner.planning.planner', 'grkoa_planner.settings', 'grkoa_planner.path.cost',
-            'grkoa_planner.apps.experiment.run',
-            'grkoa_planner.planning.optimizers.grkoa'} <= set(modules)
-    proc = subprocess.run([sys.executable, '-c', BLOCKER, *modules], cwd=ROOT,
-                          capture_output=True, text=True, timeout=120)
+    assert {
+        'grkoa_planner.planning.planner',
+        'grkoa_planner.settings',
+        'grkoa_planner.path.cost',
+        'grkoa_planner.apps.experiment.run',
+        'grkoa_planner.planning.optimizers.grkoa',
+    } <= set(modules)
+    proc = subprocess.run(
+        [sys.executable, '-c', BLOCKER, *modules],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.strip() == f'imported {len(modules)}'
 
 
 def test_the_blocker_does_block_ros():
     # The check above could not fail if the blocker let rclpy through.
-    proc = subprocess.run([sys.executable, '-c', BLOCKER, 'grkoa_planner.ros.node'], cwd=ROOT,
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, '-c', BLOCKER, 'grkoa_planner.ros.node'],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode != 0 and 'is a ROS module' in proc.stderr
 
 
 def _tracked_files():
     try:
-        out = subprocess.run(['git', 'ls-files'], cwd=ROOT, capture_output=True, text=True,
-                             timeout=60)
+        out = subprocess.run(
+            ['git', 'ls-files'], cwd=ROOT, capture_output=True, text=True, timeout=60
+        )
     except OSError:
         return None
     return out.stdout.split() if out.returncode == 0 else None
@@ -122,13 +137,14 @@ LAYERS = ('world', 'path', 'planning', 'apps')
 def _imported_layers(path, layer_parts):
     """Yield (line, layer) for each grkoa_planner layer that the file at path imports."""
     import ast
+
     with open(path, encoding='utf-8') as fh:
         tree = ast.parse(fh.read(), path)
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 package = layer_parts[:-1]  # the file's package, relative to grkoa_planner
-                base = package[:len(package) - node.level + 1]
+                base = package[: len(package) - node.level + 1]
                 target = base + (node.module.split('.') if node.module else [])
                 if not node.module:
                     target = target + [alias.name for alias in node.names][:1]

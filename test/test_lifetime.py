@@ -24,8 +24,21 @@ import pytest
 
 
 def test_params_files_are_those_inside_ros_args():
-    argv = ['planner', '--params-file', 'not_ros.yaml', '--ros-args', '-p', 'a:=1',
-            '--params-file', 'one.yaml', '--', 'x', '--ros-args', '--params-file', 'two.yaml']
+    argv = [
+        'planner',
+        '--params-file',
+        'not_ros.yaml',
+        '--ros-args',
+        '-p',
+        'a:=1',
+        '--params-file',
+        'one.yaml',
+        '--',
+        'x',
+        '--ros-args',
+        '--params-file',
+        'two.yaml',
+    ]
     assert lifetime.params_files(argv) == ['one.yaml', 'two.yaml']
 
 
@@ -33,23 +46,27 @@ def test_a_file_over_the_byte_limit_is_named_with_its_size_and_the_limit(tmp_pat
     path = tmp_path / 'big.yaml'
     path.write_text('/**:\n  ros__parameters:\n    note: "' + 'x' * 2000 + '"\n')
     size = os.path.getsize(path)
-    text = lifetime.check_params_files(['n', '--ros-args', '--params-file', str(path)],
-                                       limit=1000)
+    text = lifetime.check_params_files(['n', '--ros-args', '--params-file', str(path)], limit=1000)
     assert str(path) in text and f'{size} bytes' in text and 'limit of 1000 bytes' in text
-    assert lifetime.check_params_files(['n', '--ros-args', '--params-file', str(path)],
-                                       limit=size) == ''
+    assert (
+        lifetime.check_params_files(['n', '--ros-args', '--params-file', str(path)], limit=size)
+        == ''
+    )
 
 
 def test_a_file_with_too_many_list_items_is_refused_though_small(tmp_path):
     path = tmp_path / 'long.yaml'
-    path.write_text('/**:\n  ros__parameters:\n    a: [' + ', '.join(['1'] * 300) + ']\n'
-                    '    b:\n' + '    - 1\n' * 300)
+    path.write_text(
+        '/**:\n  ros__parameters:\n    a: [' + ', '.join(['1'] * 300) + ']\n'
+        '    b:\n' + '    - 1\n' * 300
+    )
     assert lifetime.count_items(path.read_text()) == 600
-    text = lifetime.check_params_files(['n', '--ros-args', '--params-file', str(path)],
-                                       items=599)
+    text = lifetime.check_params_files(['n', '--ros-args', '--params-file', str(path)], items=599)
     assert '600 list items' in text and 'limit of 599' in text and str(path) in text
-    assert lifetime.check_params_files(['n', '--ros-args', '--params-file', str(path)],
-                                       items=600) == ''
+    assert (
+        lifetime.check_params_files(['n', '--ros-args', '--params-file', str(path)], items=600)
+        == ''
+    )
 
 
 def test_a_missing_file_is_left_to_rcl():
@@ -59,45 +76,62 @@ def test_a_missing_file_is_left_to_rcl():
 def test_the_largest_world_of_the_budget_passes_the_limits():
     from grkoa_planner.limits import NODE_HILLS, NODE_THREATS
     import yaml
+
     n = NODE_HILLS
-    params = {name: [123.45678901234567] * n for name in (
-        'terrain.hills.x', 'terrain.hills.y', 'terrain.hills.height',
-        'terrain.hills.spread_x', 'terrain.hills.spread_y')}
-    params.update({name: [12.345678901234567] * NODE_THREATS
-                   for name in ('threats.x', 'threats.y', 'threats.radius')})
-    for flow in (True, False):       # as written by hand, and as ros2 param dump writes it
+    params = {
+        name: [123.45678901234567] * n
+        for name in (
+            'terrain.hills.x',
+            'terrain.hills.y',
+            'terrain.hills.height',
+            'terrain.hills.spread_x',
+            'terrain.hills.spread_y',
+        )
+    }
+    params.update(
+        {
+            name: [12.345678901234567] * NODE_THREATS
+            for name in ('threats.x', 'threats.y', 'threats.radius')
+        }
+    )
+    for flow in (True, False):  # as written by hand, and as ros2 param dump writes it
         text = yaml.safe_dump({'/**': {'ros__parameters': params}}, default_flow_style=flow)
         assert len(text) <= lifetime.PARAMS_FILE_LIMIT
         assert lifetime.count_items(text) <= lifetime.PARAMS_ITEMS_LIMIT
 
 
-@pytest.mark.parametrize('argv, expected', [
-    (['python', '-m', 'grkoa_planner.node', '--ros-args'], True),
-    (['python', '-m', 'grkoa_planner.ros.node'], True),
-    (['python', '-mgrkoa_planner.node'], True),
-    (['python', '-m', 'pytest', 'grkoa_planner.node'], False),
-    (['python', 'script.py', '-m', 'grkoa_planner.node'], False),
-    (['python', '-X', 'importtime', '-u', '-m', 'grkoa_planner.node'], True),
-    (['python', '-c', 'pass'], False),
-])
+@pytest.mark.parametrize(
+    'argv, expected',
+    [
+        (['python', '-m', 'grkoa_planner.node', '--ros-args'], True),
+        (['python', '-m', 'grkoa_planner.ros.node'], True),
+        (['python', '-mgrkoa_planner.node'], True),
+        (['python', '-m', 'pytest', 'grkoa_planner.node'], False),
+        (['python', 'script.py', '-m', 'grkoa_planner.node'], False),
+        (['python', '-X', 'importtime', '-u', '-m', 'grkoa_planner.node'], True),
+        (['python', '-c', 'pass'], False),
+    ],
+)
 def test_started_as_node_reads_the_interpreter_command_line(argv, expected):
     assert lifetime.started_as_node(argv) is expected
 
 
 def test_importing_the_ros_package_elsewhere_leaves_the_signals_alone():
-    code = ('import signal, grkoa_planner.ros; '
-            'print(signal.getsignal(signal.SIGTERM) is signal.SIG_DFL, '
-            'grkoa_planner.ros.lifetime.held() is None)')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         timeout=60)
+    code = (
+        'import signal, grkoa_planner.ros; '
+        'print(signal.getsignal(signal.SIGTERM) is signal.SIG_DFL, '
+        'grkoa_planner.ros.lifetime.held() is None)'
+    )
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
     assert out.stdout.split() == ['True', 'True'], out.stderr
 
 
 def test_the_package_imports_nothing_heavy_before_the_signals_are_held():
-    code = ('import sys, grkoa_planner, grkoa_planner.ros; '
-            "print(sorted(m for m in ('numpy', 'scipy', 'rclpy', 'yaml') if m in sys.modules))")
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         timeout=60)
+    code = (
+        'import sys, grkoa_planner, grkoa_planner.ros; '
+        "print(sorted(m for m in ('numpy', 'scipy', 'rclpy', 'yaml') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == '[]', out.stderr
 
 
@@ -156,11 +190,11 @@ def test_dropped_goals_are_the_gaps_of_each_publisher():
 def test_dropped_goals_are_reported_at_most_once_a_period_unless_forced():
     d = DroppedGoals(period=1.0)
     d.received(1, 1)
-    assert d.report(0.0) == ''                      # nothing dropped yet
+    assert d.report(0.0) == ''  # nothing dropped yet
     d.received(5, 1)
     first = d.report(10.0)
     assert first.startswith('3 goals dropped unplanned') and '(3 since the start)' in first
     d.received(8, 1)
-    assert d.report(10.5) == ''                     # within the period
+    assert d.report(10.5) == ''  # within the period
     assert d.report(10.6, force=True).startswith('2 goals dropped unplanned')
-    assert d.report(20.0, force=True) == ''         # all said
+    assert d.report(20.0, force=True) == ''  # all said

@@ -36,13 +36,21 @@ def test_the_library_and_the_node_read_the_table():
     from grkoa_planner.planning import stoppable
     from grkoa_planner.ros import lifetime, requests, status
     from grkoa_planner.world import hills, raster, scenario
-    for module, names in ((settings, ('MEMORY_BUDGET', 'CHECK_WORK', 'CHECK_POINTS')),
-                          (cost, ('CHECK_POINTS',)), (stoppable, ('CHECK_WORK',)),
-                          (scenario, ('MAX_COORDINATE', 'MIN_SPREAD', 'MAX_HILLS',
-                                      'MAX_THREATS', 'MAX_CONFIG_BYTES')),
-                          (raster, ('MAX_CELLS',)), (hills, ('CURVATURE_WORK',)),
-                          (lifetime, ('PARAMS_FILE_LIMIT', 'PARAMS_ITEMS_LIMIT')),
-                          (requests, ('ECHO_LIMIT',)), (status, ('TEXT_LIMIT',))):
+
+    for module, names in (
+        (settings, ('MEMORY_BUDGET', 'CHECK_WORK', 'CHECK_POINTS')),
+        (cost, ('CHECK_POINTS',)),
+        (stoppable, ('CHECK_WORK',)),
+        (
+            scenario,
+            ('MAX_COORDINATE', 'MIN_SPREAD', 'MAX_HILLS', 'MAX_THREATS', 'MAX_CONFIG_BYTES'),
+        ),
+        (raster, ('MAX_CELLS',)),
+        (hills, ('CURVATURE_WORK',)),
+        (lifetime, ('PARAMS_FILE_LIMIT', 'PARAMS_ITEMS_LIMIT')),
+        (requests, ('ECHO_LIMIT',)),
+        (status, ('TEXT_LIMIT',)),
+    ):
         for name in names:
             assert getattr(module, name) is getattr(limits, name), (module.__name__, name)
 
@@ -51,9 +59,13 @@ def test_the_node_is_stricter_than_the_library():
     assert limits.NODE_HILLS <= limits.MAX_HILLS
     assert limits.NODE_THREATS <= limits.MAX_THREATS
     from grkoa_planner.settings import specs
+
     his = {s.name: s.hi for s in specs()}
-    assert set(limits.PARAMETER_CAPS) == {'planner.population', 'planner.waypoints',
-                                          'planner.samples'}
+    assert set(limits.PARAMETER_CAPS) == {
+        'planner.population',
+        'planner.waypoints',
+        'planner.samples',
+    }
     for name, cap in limits.PARAMETER_CAPS.items():
         assert his[name] is None or cap <= his[name], name
 
@@ -71,9 +83,12 @@ def test_show_and_the_markdown_table():
 
 def test_it_imports_nothing_heavy():
     # The node's process reads the params-file limits before numpy is imported.
-    probe = ('import sys; import grkoa_planner.limits; '
-             "print(sorted(m for m in ('numpy', 'scipy', 'rclpy', 'yaml') if m in sys.modules))")
-    out = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
-                         timeout=120)
+    probe = (
+        'import sys; import grkoa_planner.limits; '
+        "print(sorted(m for m in ('numpy', 'scipy', 'rclpy', 'yaml') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, '-c', probe], capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == '[]'

@@ -24,12 +24,12 @@ def test_an_odometry_start_goes_stale_after_the_timeout():
     live = LiveStart()
     p = np.array([1.0, 2.0, 3.0])
     live.started(p, 'odom', now=100.0)
-    live.check('goal_pose', p, now=100.9, timeout=1.0)          # fresh enough
+    live.check('goal_pose', p, now=100.9, timeout=1.0)  # fresh enough
     with pytest.raises(PlanInputError) as err:
         live.check('goal_pose', p, now=101.5, timeout=1.0)
     assert err.value.code == START_STALE and err.value.field == 'planner.start_timeout'
     assert '1.50 s old' in str(err.value) and 'planner.start_timeout=1 s' in str(err.value)
-    live.check('goal_pose', p, now=1e6, timeout=0.0)            # 0: never stale
+    live.check('goal_pose', p, now=1e6, timeout=0.0)  # 0: never stale
 
 
 def test_a_start_set_another_way_is_not_live():
@@ -37,7 +37,7 @@ def test_a_start_set_another_way_is_not_live():
     odom, pose = np.array([1.0, 2.0, 3.0]), np.array([1.0, 2.0, 3.0])
     live.started(odom, 'odom', now=0.0)
     live.started(pose, 'start_pose', now=0.0)
-    assert live.age(pose, now=50.0) is None                     # the start is the pose's
+    assert live.age(pose, now=50.0) is None  # the start is the pose's
     live.check('goal_pose', pose, now=50.0, timeout=1.0)
     assert live.age(odom, now=50.0) == 50.0
 
@@ -56,6 +56,6 @@ def test_odometry_refusals_are_throttled_per_code():
     live = LiveStart()
     assert live.should_report('odom', 'BAD_FRAME', 0.0)
     assert not live.should_report('odom', 'BAD_FRAME', 1.0)
-    assert live.should_report('odom', 'NOT_FINITE', 1.5)        # a new reason: at once
+    assert live.should_report('odom', 'NOT_FINITE', 1.5)  # a new reason: at once
     assert live.should_report('odom', 'NOT_FINITE', 1.5 + REPORT_PERIOD)
     assert all(live.should_report('start_pose', 'BAD_FRAME', 0.0) for _ in range(3))

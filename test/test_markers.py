@@ -49,11 +49,10 @@ def test_the_array_starts_with_deleteall_and_every_marker_is_in_the_scenario_fra
     assert array.markers[0].action == Marker.DELETEALL
     assert all(m.action == Marker.ADD for m in array.markers[1:])
     assert {m.header.frame_id for m in array.markers} == {'world'}
-    assert all(m.header.stamp == Time() for m in array.markers)   # "latest transform"
+    assert all(m.header.stamp == Time() for m in array.markers)  # "latest transform"
     assert {m.ns for m in array.markers[1:]} <= set(mk.NAMESPACES)
     stamp = Time(sec=7, nanosec=8)
-    assert {m.header.stamp.sec for m in mk.scenario_markers(scenario, stamp=stamp).markers} \
-        == {7}
+    assert {m.header.stamp.sec for m in mk.scenario_markers(scenario, stamp=stamp).markers} == {7}
 
 
 def test_threats_have_a_cylinder_two_bands_and_a_label_each(forest):
@@ -63,17 +62,19 @@ def test_threats_have_a_cylinder_two_bands_and_a_label_each(forest):
     assert forest.n_threats > 0
     for k in range(forest.n_threats):
         x, y, r = forest.threats_x[k], forest.threats_y[k], forest.threats_radius[k]
-        for ns, radius in ((mk.NS_THREATS, r), (mk.NS_COLLISION, r + d),
-                           (mk.NS_SAFETY, r + d + s)):
+        for ns, radius in (
+            (mk.NS_THREATS, r),
+            (mk.NS_COLLISION, r + d),
+            (mk.NS_SAFETY, r + d + s),
+        ):
             m = array[(ns, k)]
             assert m.type == Marker.CYLINDER
             assert (m.scale.x, m.scale.y) == pytest.approx((2 * radius, 2 * radius))
-            assert m.scale.z == pytest.approx(hi[2] - lo[2])      # the box's height
+            assert m.scale.z == pytest.approx(hi[2] - lo[2])  # the box's height
             p = m.pose.position
             assert (p.x, p.y, p.z) == pytest.approx((x, y, (lo[2] + hi[2]) / 2))
         # The bands are see-through and fainter outwards; the cylinder is the most solid.
-        alphas = [array[(ns, k)].color.a for ns in (mk.NS_THREATS, mk.NS_COLLISION,
-                                                    mk.NS_SAFETY)]
+        alphas = [array[(ns, k)].color.a for ns in (mk.NS_THREATS, mk.NS_COLLISION, mk.NS_SAFETY)]
         assert alphas == sorted(alphas, reverse=True) and alphas[1] < 1.0
         assert array[(mk.NS_LABELS, k)].text == f'threat {k}'
     assert (mk.NS_THREATS, forest.n_threats) not in array
@@ -88,8 +89,9 @@ def test_a_scenario_without_threats_has_no_threat_markers_and_deleteall_clears_o
 
 
 def test_threats_are_read_through_threat_arrays(forest, monkeypatch):
-    monkeypatch.setattr(mk, 'threat_arrays', lambda s: (np.array([50.0]), np.array([40.0]),
-                                                        np.array([3.0])))
+    monkeypatch.setattr(
+        mk, 'threat_arrays', lambda s: (np.array([50.0]), np.array([40.0]), np.array([3.0]))
+    )
     array = by_key(mk.scenario_markers(forest))
     threats = [key for key in array if key[0] == mk.NS_THREATS]
     assert threats == [(mk.NS_THREATS, 0)]
@@ -99,7 +101,7 @@ def test_threats_are_read_through_threat_arrays(forest, monkeypatch):
 def test_terrain_is_a_bounded_triangle_mesh_at_the_terrain_height(forest):
     m = by_key(mk.scenario_markers(forest))[(mk.NS_TERRAIN, 0)]
     assert m.type == Marker.TRIANGLE_LIST
-    assert (m.scale.x, m.scale.y, m.scale.z) == (1.0, 1.0, 1.0)   # points are not scaled
+    assert (m.scale.x, m.scale.y, m.scale.z) == (1.0, 1.0, 1.0)  # points are not scaled
     g = mk.TERRAIN_GRID
     assert len(m.points) == 3 * 2 * (g - 1) ** 2 == len(m.colors)
     P = xyz(m.points)
@@ -134,8 +136,9 @@ def test_terrain_grid_is_bounded(forest):
     flat = forest.replace(hills_height=np.zeros(forest.n_hills))
     vertices, triangles = mk.terrain_mesh(flat, grid=3)
     assert vertices.shape == (9, 3) and triangles.shape == (8, 3)
-    np.testing.assert_array_equal(mk.terrain_colors(vertices[:, 2]),
-                                  np.tile(mk.TERRAIN_RAMP[0], (9, 1)))
+    np.testing.assert_array_equal(
+        mk.terrain_colors(vertices[:, 2]), np.tile(mk.TERRAIN_RAMP[0], (9, 1))
+    )
 
 
 def test_bounds_are_the_twelve_edges_of_the_box(forest):
@@ -144,17 +147,18 @@ def test_bounds_are_the_twelve_edges_of_the_box(forest):
     P = xyz(m.points).reshape(12, 2, 3)
     lo, hi = forest.bounds_min, forest.bounds_max
     for a, b in P:
-        assert np.count_nonzero(a != b) == 1          # parallel to an axis
+        assert np.count_nonzero(a != b) == 1  # parallel to an axis
         for p in (a, b):
-            assert np.all((p == lo) | (p == hi))      # corners only
+            assert np.all((p == lo) | (p == hi))  # corners only
     assert len({tuple(sorted(map(tuple, e))) for e in P}) == 12
 
 
 def test_start_goal_waypoints_and_path(forest):
     waypoints = np.array([[30.0, 30.0, 80.0], [60.0, 60.0, 120.0]])
     path = np.linspace(forest.start, forest.goal, 10)
-    array = by_key(mk.scenario_markers(forest, start=(20.0, 20.0, 60.0), waypoints=waypoints,
-                                       path=path))
+    array = by_key(
+        mk.scenario_markers(forest, start=(20.0, 20.0, 60.0), waypoints=waypoints, path=path)
+    )
     s, g = array[(mk.NS_START, 0)], array[(mk.NS_GOAL, 0)]
     assert s.type == g.type == Marker.SPHERE
     assert (s.pose.position.x, s.pose.position.y, s.pose.position.z) == (20.0, 20.0, 60.0)
@@ -190,8 +194,9 @@ def test_every_marker_has_a_unit_orientation_and_a_visible_size(forest):
 def test_the_array_survives_cdr_and_ids_are_stable(forest):
     array = mk.scenario_markers(forest, waypoints=np.ones((3, 3)))
     back = deserialize_message(serialize_message(array), MarkerArray)
-    assert [(m.ns, m.id, m.type, m.action) for m in back.markers] == \
-        [(m.ns, m.id, m.type, m.action) for m in array.markers]
+    assert [(m.ns, m.id, m.type, m.action) for m in back.markers] == [
+        (m.ns, m.id, m.type, m.action) for m in array.markers
+    ]
     np.testing.assert_array_equal(xyz(back.markers[1].points), xyz(array.markers[1].points))
     again = mk.scenario_markers(forest, waypoints=np.ones((3, 3)))
     assert [(m.ns, m.id) for m in again.markers] == [(m.ns, m.id) for m in array.markers]
@@ -204,13 +209,24 @@ def test_the_world_and_the_plan_parts_make_up_the_whole_array(forest):
     world = mk.world_markers(forest)
     plan = mk.plan_markers(forest, waypoints=P[10:40:10], path=P)
     for part in (world, plan):
-        assert part.markers[0].action == Marker.DELETEALL      # each replaces its own topic's
-    assert [(m.ns, m.id, m.type) for m in world.markers + plan.markers[1:]] == \
-        [(m.ns, m.id, m.type) for m in whole.markers]
-    assert {m.ns for m in world.markers[1:]} == {mk.NS_TERRAIN, mk.NS_BOUNDS, mk.NS_THREATS,
-                                                 mk.NS_COLLISION, mk.NS_SAFETY, mk.NS_LABELS}
-    assert {m.ns for m in plan.markers[1:]} == {mk.NS_START, mk.NS_GOAL, mk.NS_WAYPOINTS,
-                                                mk.NS_PATH}
+        assert part.markers[0].action == Marker.DELETEALL  # each replaces its own topic's
+    assert [(m.ns, m.id, m.type) for m in world.markers + plan.markers[1:]] == [
+        (m.ns, m.id, m.type) for m in whole.markers
+    ]
+    assert {m.ns for m in world.markers[1:]} == {
+        mk.NS_TERRAIN,
+        mk.NS_BOUNDS,
+        mk.NS_THREATS,
+        mk.NS_COLLISION,
+        mk.NS_SAFETY,
+        mk.NS_LABELS,
+    }
+    assert {m.ns for m in plan.markers[1:]} == {
+        mk.NS_START,
+        mk.NS_GOAL,
+        mk.NS_WAYPOINTS,
+        mk.NS_PATH,
+    }
 
 
 def test_the_plan_part_is_small(forest):

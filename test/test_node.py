@@ -50,9 +50,9 @@ import yaml
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 
 SEED = 7
-START = (10.0, 10.0, 50.0)           # the complex forest's default start
-GOAL = (94.0, 89.0, 150.0)           # ... and default goal
-SLOW = 10_000_000                    # iterations: a plan that only ends when pre-empted
+START = (10.0, 10.0, 50.0)  # the complex forest's default start
+GOAL = (94.0, 89.0, 150.0)  # ... and default goal
+SLOW = 10_000_000  # iterations: a plan that only ends when pre-empted
 FOREST = Scenario.from_yaml(config_path('complex_forest.yaml'))
 
 
@@ -89,10 +89,12 @@ def stamp_seconds(header) -> float:
 
 def ends_at(xyz, z=True):
     """Predicate: a Path whose last pose is at xyz (x, y only when z is False)."""
+
     def check(msg):
         P = msg_to_path(msg)
         k = 3 if z else 2
         return len(P) > 0 and np.allclose(P[-1, :k], np.asarray(xyz, dtype=float)[:k])
+
     return check
 
 
@@ -102,6 +104,7 @@ def status_for(state, goal=None, source=None, z=True):
             return False
         k = 3 if z else 2
         return goal is None or np.allclose(s.get('goal', np.full(3, np.nan))[:k], goal[:k])
+
     return check
 
 
@@ -120,7 +123,7 @@ def plan_goal(client, goal, z=True, timeout=15.0):
 
 def set_ok(client, *parameters, atomic=False):
     results = client.set_parameters(*parameters, atomic=atomic)
-    for r in (results if isinstance(results, list) else [results]):
+    for r in results if isinstance(results, list) else [results]:
         assert r.successful, r.reason
 
 
@@ -132,8 +135,9 @@ def parameters(client, *params, atomic=False):
     try:
         yield
     finally:
-        set_ok(client, *(Parameter(p.name, p.type_, v) for p, v in zip(params, old)),
-               atomic=atomic)
+        set_ok(
+            client, *(Parameter(p.name, p.type_, v) for p, v in zip(params, old)), atomic=atomic
+        )
 
 
 def body_x_axis(q):
@@ -152,31 +156,41 @@ def test_goal_yields_feasible_path_with_frame_stamp_start_and_goal(client):
     t = stamp_seconds(msg.header)
     assert sent - 0.5 <= t <= received + 0.5
     P = msg_to_path(msg)
-    assert P.shape == (100, 3)                                 # planner.samples
+    assert P.shape == (100, 3)  # planner.samples
     np.testing.assert_allclose(P[0], START)
     np.testing.assert_allclose(P[-1], GOAL)
     # Every pose in the path's frame, stamped with its time along the trajectory.
     assert msg.poses[0].header.stamp == msg.header.stamp
     ns = [Time.from_msg(p.header.stamp).nanoseconds for p in msg.poses]
     assert all(p.header.frame_id == 'map' for p in msg.poses) and np.all(np.diff(ns) > 0)
-    assert check_path(FOREST, P).feasible                      # judged here, independently
+    assert check_path(FOREST, P).feasible  # judged here, independently
     assert status['feasible'] is True and status['iteration'] == 50
     assert status['length'] == pytest.approx(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
     assert status['seconds'] > 0 and math.isfinite(status['best_cost'])
     # The same request was announced as planning first.
-    states = [s['state'] for s in client.statuses_since(since)
-              if s['request_id'] == status['request_id']]
+    states = [
+        s['state'] for s in client.statuses_since(since) if s['request_id'] == status['request_id']
+    ]
     assert states == ['planning', 'succeeded']
 
 
 def test_poses_face_along_the_direction_of_travel(client):
     _, msg = plan_goal(client, GOAL)
     P = msg_to_path(msg)
-    Q = np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z,
-                   p.pose.orientation.w] for p in msg.poses])
+    Q = np.array(
+        [
+            [
+                p.pose.orientation.x,
+                p.pose.orientation.y,
+                p.pose.orientation.z,
+                p.pose.orientation.w,
+            ]
+            for p in msg.poses
+        ]
+    )
     np.testing.assert_allclose(np.linalg.norm(Q, axis=1), 1.0, atol=1e-12)
     seg = np.diff(P, axis=0)
-    seg = np.vstack([seg, seg[-1:]])                          # the last keeps the direction
+    seg = np.vstack([seg, seg[-1:]])  # the last keeps the direction
     seg /= np.linalg.norm(seg, axis=1, keepdims=True)
     axes = np.array([body_x_axis(q) for q in Q])
     np.testing.assert_allclose(axes, seg, atol=1e-9)
@@ -186,8 +200,9 @@ def test_late_subscriber_receives_the_last_path(client):
     _, msg = plan_goal(client, GOAL)
     late = rclpy.create_node('grkoa_late_joiner', context=client.context)
     got = []
-    late.create_subscription(type(msg), client.name(contract.PATH_TOPIC), got.append,
-                             contract.PATH_QOS)
+    late.create_subscription(
+        type(msg), client.name(contract.PATH_TOPIC), got.append, contract.PATH_QOS
+    )
     client.executor.add_node(late)
     try:
         assert wait_until(lambda: got, 10.0), 'the latched path did not reach a late joiner'
@@ -202,7 +217,7 @@ def test_late_subscriber_receives_the_last_path(client):
 def test_cost_has_one_message_per_iteration_and_never_increases(client):
     with parameters(client, Parameter('planner.iterations', value=30)):
         with client.cost_messages() as costs:
-            plan_goal(client, GOAL)                # proves the node's writer reaches us
+            plan_goal(client, GOAL)  # proves the node's writer reaches us
             assert wait_until(lambda: costs, 5.0)
             _settle(costs)
             costs.clear()
@@ -211,7 +226,7 @@ def test_cost_has_one_message_per_iteration_and_never_increases(client):
             n = status['iteration'] + 2
             assert n == 32
             assert wait_until(lambda: len(costs) >= n, 5.0), costs
-            time.sleep(0.3)                                     # nothing more may follow
+            time.sleep(0.3)  # nothing more may follow
             assert len(costs) == n
             assert np.all(np.diff(costs) <= 0), costs
             assert costs[-1] == status['best_cost']
@@ -225,6 +240,7 @@ def _settle(values, quiet=0.3, timeout=5.0):
         if len(values) != last[0]:
             last[:] = [len(values), time.monotonic()]
         return time.monotonic() - last[1] > quiet
+
     assert wait_until(still, timeout)
 
 
@@ -235,12 +251,10 @@ def test_get_plan_returns_the_topic_path_for_the_same_seed(client):
     latency = time.monotonic() - t0
     assert answer.header.frame_id == 'map'
     np.testing.assert_array_equal(msg_to_path(answer), msg_to_path(topic))
-    assert [p.pose.orientation for p in answer.poses] == \
-        [p.pose.orientation for p in topic.poses]
+    assert [p.pose.orientation for p in answer.poses] == [p.pose.orientation for p in topic.poses]
     assert latency < 5.0
     # An empty frame_id stands for the node's current start / default goal.
-    np.testing.assert_array_equal(msg_to_path(client.get_plan(None, None)),
-                                  msg_to_path(topic))
+    np.testing.assert_array_equal(msg_to_path(client.get_plan(None, None)), msg_to_path(topic))
 
 
 def test_get_plan_is_a_query_it_neither_preempts_nor_publishes(client):
@@ -249,8 +263,12 @@ def test_get_plan_is_a_query_it_neither_preempts_nor_publishes(client):
     since = client.mark()
     with parameters(client, Parameter('planner.iterations', value=600)):
         future = client.get_plan_client.call_async(GetPlan.Request(goal=pose(GOAL)))
-        started = client.wait_status(lambda s: status_for('planning', GOAL, 'get_plan')(s)
-                                     and s['iterations_budget'] == 600, since)
+        started = client.wait_status(
+            lambda s: (
+                status_for('planning', GOAL, 'get_plan')(s) and s['iterations_budget'] == 600
+            ),
+            since,
+        )
         assert started
     # The executor still serves parameters (above) and goals while the service waits.
     status, goal_path = plan_goal(client, (92.0, 89.0, 150.0))
@@ -258,11 +276,15 @@ def test_get_plan_is_a_query_it_neither_preempts_nor_publishes(client):
     assert wait_until(future.done, 60.0)
     answer = future.result().plan
     assert len(answer.poses) == 100 and answer.header.frame_id == 'map'
-    done = client.wait_status(lambda s: s['request_id'] == started['request_id']
-                              and s['state'] == 'succeeded', since)
+    done = client.wait_status(
+        lambda s: s['request_id'] == started['request_id'] and s['state'] == 'succeeded', since
+    )
     assert done and done['iteration'] == 600
-    assert not [s for s in client.statuses_since(since)
-                if s['state'] == 'preempted' and s['source'] == 'get_plan']
+    assert not [
+        s
+        for s in client.statuses_since(since)
+        if s['state'] == 'preempted' and s['source'] == 'get_plan'
+    ]
     time.sleep(0.3)
     paths = client.paths_since(since)
     assert len(paths) == 1 and ends_at((92.0, 89.0, 150.0))(paths[0][1])
@@ -281,8 +303,7 @@ def test_new_goal_preempts_and_only_the_latest_path_is_published(client):
             # corridor search that comes before them.
             assert wait_until(lambda: len(costs) >= 3, 30.0), costs
         client.publish_goal(b)
-        assert client.wait_status(status_for('preempted', a), since), \
-            client.statuses_since(since)
+        assert client.wait_status(status_for('preempted', a), since), client.statuses_since(since)
         assert client.wait_status(status_for('planning', b), since)
     finally:
         set_ok(client, Parameter('planner.iterations', value=50))  # from the next plan on
@@ -305,9 +326,12 @@ def test_goals_in_quick_succession_leave_only_the_last(client):
         client.publish_goal(g)
     assert client.wait_status(status_for('succeeded', goals[-1]), since)
     time.sleep(0.5)
-    for g in goals[:-1]:          # each earlier goal ended as preempted or succeeded
-        assert client.wait_status(lambda s, g=g: status_for('preempted', g)(s)
-                                  or status_for('succeeded', g)(s), since, 2.0)
+    for g in goals[:-1]:  # each earlier goal ended as preempted or succeeded
+        assert client.wait_status(
+            lambda s, g=g: status_for('preempted', g)(s) or status_for('succeeded', g)(s),
+            since,
+            2.0,
+        )
     assert ends_at(goals[-1])(client.paths_since(since)[-1][1])
 
 
@@ -320,8 +344,11 @@ BAD_GOALS = {
     'empty frame': (GOAL, '', 'frame_id is empty'),
     'outside bounds': ((150.0, 50.0, 150.0), 'map', 'x=150 is outside the bounds'),
     'under the terrain': ((52.0, 52.0, 30.0), 'map', 'z=30 is below the terrain'),
-    'in the clearance band': ((94.0, 89.0, FOREST.terrain_height(94.0, 89.0) + 1.0), 'map',
-                              'plus clearance 2'),
+    'in the clearance band': (
+        (94.0, 89.0, FOREST.terrain_height(94.0, 89.0) + 1.0),
+        'map',
+        'plus clearance 2',
+    ),
     'inside a threat': ((45.0, 31.0, 150.0), 'map', 'inside threat 0'),
     'equal to the start': (START, 'map', 'equals the start'),
 }
@@ -343,11 +370,14 @@ def test_bad_goal_is_refused_and_the_next_goal_answered(client, planner, case):
     np.testing.assert_allclose(msg_to_path(msg)[0], START)
 
 
-@pytest.mark.parametrize('xyz, expected', [
-    ((52.0, 52.0, 30.0), 'start_pose z=30 is below the terrain'),
-    ((10.0, NAN, 50.0), 'start_pose position.y=nan'),
-    ((45.0, 30.0, 150.0), 'start_pose (45, 30) is inside threat 0'),
-])
+@pytest.mark.parametrize(
+    'xyz, expected',
+    [
+        ((52.0, 52.0, 30.0), 'start_pose z=30 is below the terrain'),
+        ((10.0, NAN, 50.0), 'start_pose position.y=nan'),
+        ((45.0, 30.0, 150.0), 'start_pose (45, 30) is inside threat 0'),
+    ],
+)
 def test_bad_start_is_refused_and_the_previous_start_kept(client, xyz, expected):
     since = client.mark()
     client.publish_start(xyz)
@@ -371,7 +401,7 @@ def test_start_pose_sets_the_start_of_later_plans(client):
 @pytest.mark.parametrize('z', [0.0, -5.0])
 def test_ground_level_goal_is_lifted_above_the_terrain(client, planner, z):
     goal = (94.0, 89.0, z)
-    lifted = FOREST.terrain_height(94.0, 89.0) + 10.0          # goal_height_above_ground
+    lifted = FOREST.terrain_height(94.0, 89.0) + 10.0  # goal_height_above_ground
     status, msg = plan_goal(client, goal, z=False)
     assert msg_to_path(msg)[-1, 2] == pytest.approx(lifted)
     assert status['goal'][2] == pytest.approx(lifted)
@@ -390,12 +420,13 @@ def test_refused_get_plan_answers_an_empty_path_with_a_header(client):
 def test_infeasible_best_path_is_not_published(client, planner):
     # Two samples make the path the straight start-goal line, which cuts through the
     # hills whatever the optimiser finds: the best path is infeasible.
-    with parameters(client, Parameter('planner.samples', value=2),
-                    Parameter('planner.iterations', value=0)):
+    with parameters(
+        client, Parameter('planner.samples', value=2), Parameter('planner.iterations', value=0)
+    ):
         since = client.mark()
         client.publish_goal(GOAL)
         status = client.wait_status(status_for('failed', GOAL), since)
-        answer = client.get_plan(None, None)          # ~/get_plan answers an empty path
+        answer = client.get_plan(None, None)  # ~/get_plan answers an empty path
         assert len(answer.poses) == 0 and answer.header.frame_id == 'map'
         assert client.wait_status(status_for('failed', GOAL, 'get_plan'), since)
     assert status is not None, client.statuses_since(since)
@@ -408,8 +439,11 @@ def test_infeasible_best_path_is_not_published(client, planner):
 
 # ---- parameters -------------------------------------------------------------------------
 def test_valid_parameter_update_applies_from_the_next_plan(client):
-    with parameters(client, Parameter('planner.iterations', value=20),
-                    Parameter('planner.population', value=12)):
+    with parameters(
+        client,
+        Parameter('planner.iterations', value=20),
+        Parameter('planner.population', value=12),
+    ):
         assert client.get_parameters('planner.iterations', 'planner.population') == [20, 12]
         status, _ = plan_goal(client, GOAL)
         assert status['iteration'] == 20 and status['evaluations'] == 12 * 21
@@ -420,24 +454,39 @@ def test_valid_parameter_update_applies_from_the_next_plan(client):
 INVALID_UPDATES = {
     'out of range': ([Parameter('planner.population', value=1)], 'planner.population'),
     'wrong type': ([Parameter('uav.clearance', value='high')], 'Wrong parameter type'),
-    'hill arrays of unequal length': ([Parameter('terrain.hills.x', value=[1.0, 2.0])],
-                                      'terrain.hills arrays must have equal lengths'),
-    'negative spread': ([Parameter('terrain.hills.spread_x', value=[-1.0] + [9.0] * 11)],
-                        'terrain.hills.spread_x[0]=-1.0 must be > 0'),
-    'needle hill': ([Parameter('terrain.hills.spread_x', value=[1e-300] + [9.0] * 11)],
-                    'terrain.hills.spread_x[0]=1e-300 is narrower than a physical hill; '
-                    'the limit is 0.01'),
-    'population beyond the node budget': ([Parameter('planner.population', value=20000)],
-                                          'Max: 1000'),
+    'hill arrays of unequal length': (
+        [Parameter('terrain.hills.x', value=[1.0, 2.0])],
+        'terrain.hills arrays must have equal lengths',
+    ),
+    'negative spread': (
+        [Parameter('terrain.hills.spread_x', value=[-1.0] + [9.0] * 11)],
+        'terrain.hills.spread_x[0]=-1.0 must be > 0',
+    ),
+    'needle hill': (
+        [Parameter('terrain.hills.spread_x', value=[1e-300] + [9.0] * 11)],
+        'terrain.hills.spread_x[0]=1e-300 is narrower than a physical hill; the limit is 0.01',
+    ),
+    'population beyond the node budget': (
+        [Parameter('planner.population', value=20000)],
+        'Max: 1000',
+    ),
     'unknown algorithm': ([Parameter('planner.algorithm', value='foo')], 'planner.algorithm'),
-    'bad hyper-parameter': ([Parameter('planner.grkoa.partner_mode', value='nope')],
-                            'planner.grkoa.partner_mode'),
-    'lift below clearance': ([Parameter('planner.goal_height_above_ground', value=1.0)],
-                             'planner.goal_height_above_ground=1 must be >= uav.clearance'),
-    'a default start under the terrain': ([Parameter('start', value=[10.0, 10.0, 1.0])],
-                                          'start z=1 is below the terrain'),
-    'a default goal in a threat': ([Parameter('goal', value=[45.0, 30.0, 150.0])],
-                                   'goal (45, 30) is inside threat 0'),
+    'bad hyper-parameter': (
+        [Parameter('planner.grkoa.partner_mode', value='nope')],
+        'planner.grkoa.partner_mode',
+    ),
+    'lift below clearance': (
+        [Parameter('planner.goal_height_above_ground', value=1.0)],
+        'planner.goal_height_above_ground=1 must be >= uav.clearance',
+    ),
+    'a default start under the terrain': (
+        [Parameter('start', value=[10.0, 10.0, 1.0])],
+        'start z=1 is below the terrain',
+    ),
+    'a default goal in a threat': (
+        [Parameter('goal', value=[45.0, 30.0, 150.0])],
+        'goal (45, 30) is inside threat 0',
+    ),
     'bounds reversed': ([Parameter('bounds.min', value=[0.0, 0.0, 300.0])], 'bounds.min z'),
 }
 
@@ -460,28 +509,38 @@ def test_invalid_parameter_update_is_rejected_and_the_scenario_kept(client, case
 
 
 def _same(a, b):
-    return all(np.array_equal(np.asarray(x), np.asarray(y)) if not isinstance(x, str)
-               else x == y for x, y in zip(a, b))
+    return all(
+        np.array_equal(np.asarray(x), np.asarray(y)) if not isinstance(x, str) else x == y
+        for x, y in zip(a, b)
+    )
 
 
 def test_atomic_scenario_change_applies_and_threats_can_be_removed(client):
     arr = Parameter.Type.DOUBLE_ARRAY
-    xs, ys, rs = (list(FOREST.threats_x), list(FOREST.threats_y),
-                  list(FOREST.threats_radius))
+    xs, ys, rs = (list(FOREST.threats_x), list(FOREST.threats_y), list(FOREST.threats_radius))
     # A fifth threat at (90, 60): a goal inside it is now refused.
-    with parameters(client, Parameter('threats.x', arr, xs + [90.0]),
-                    Parameter('threats.y', arr, ys + [60.0]),
-                    Parameter('threats.radius', arr, rs + [4.0]), atomic=True):
+    with parameters(
+        client,
+        Parameter('threats.x', arr, xs + [90.0]),
+        Parameter('threats.y', arr, ys + [60.0]),
+        Parameter('threats.radius', arr, rs + [4.0]),
+        atomic=True,
+    ):
         since = client.mark()
         client.publish_goal((90.0, 61.0, 150.0))
         status = client.wait_status(status_for('rejected', source='goal_pose'), since)
         assert status and 'inside threat 4' in status['reason']
     # No threats at all (explicitly typed empty arrays): the old threat 0 is open sky.
-    with parameters(client, Parameter('threats.x', arr, []), Parameter('threats.y', arr, []),
-                    Parameter('threats.radius', arr, []), atomic=True):
+    with parameters(
+        client,
+        Parameter('threats.x', arr, []),
+        Parameter('threats.y', arr, []),
+        Parameter('threats.radius', arr, []),
+        atomic=True,
+    ):
         plan_goal(client, (45.0, 30.0, 150.0))
     since = client.mark()
-    client.publish_goal((45.0, 30.0, 150.0))                 # restored: refused again
+    client.publish_goal((45.0, 30.0, 150.0))  # restored: refused again
     assert client.wait_status(status_for('rejected', source='goal_pose'), since)
 
 
@@ -501,17 +560,28 @@ def test_every_parameter_is_described(client, planner):
         assert lister.wait_for_service(10.0) and describer.wait_for_service(10.0)
         names = client.call(lister, ListParameters.Request()).result.names
         ours = [n for n in names if n != 'use_sim_time' and not n.startswith('qos_')]
-        for required in ('terrain.hills.x', 'threats.radius', 'uav.clearance', 'bounds.min',
-                         'start', 'goal', 'frame_id', 'planner.algorithm', 'planner.seed',
-                         'planner.goal_height_above_ground', 'planner.grkoa.mu0',
-                         'planner.pso.c1', 'planner.woa.b', 'planner.koa.Tc',
-                         'cost.penalty'):
+        for required in (
+            'terrain.hills.x',
+            'threats.radius',
+            'uav.clearance',
+            'bounds.min',
+            'start',
+            'goal',
+            'frame_id',
+            'planner.algorithm',
+            'planner.seed',
+            'planner.goal_height_above_ground',
+            'planner.grkoa.mu0',
+            'planner.pso.c1',
+            'planner.woa.b',
+            'planner.koa.Tc',
+            'cost.penalty',
+        ):
             assert required in ours
         described = client.call(describer, DescribeParameters.Request(names=ours))
         for d in described.descriptors:
             assert d.description, d.name
-            scalar = d.type in (ParameterType.PARAMETER_INTEGER,
-                                ParameterType.PARAMETER_DOUBLE)
+            scalar = d.type in (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE)
             assert not scalar or d.integer_range or d.floating_point_range, d.name
     finally:
         node.destroy_client(lister)
@@ -524,20 +594,27 @@ def test_describe_shows_the_true_limits_of_the_settings(client, planner):
     describer = node.create_client(DescribeParameters, client.name('~/describe_parameters'))
     try:
         assert describer.wait_for_service(10.0)
-        names = ['planner.grkoa.levy_beta', 'planner.grkoa.partner_mode',
-                 'planner.population', 'planner.koa.update_order', 'cost.penalty']
-        got = {d.name: d for d in client.call(
-            describer, DescribeParameters.Request(names=names)).descriptors}
+        names = [
+            'planner.grkoa.levy_beta',
+            'planner.grkoa.partner_mode',
+            'planner.population',
+            'planner.koa.update_order',
+            'cost.penalty',
+        ]
+        got = {
+            d.name: d
+            for d in client.call(describer, DescribeParameters.Request(names=names)).descriptors
+        }
         beta = got['planner.grkoa.levy_beta']
         r = beta.floating_point_range[0]
         assert (r.from_value, r.to_value) == (0.0, 2.0)
         assert beta.additional_constraints == 'in (0, 2)'
-        assert got['planner.grkoa.partner_mode'].additional_constraints == \
-            'one of single, mean'
-        assert got['planner.koa.update_order'].additional_constraints == \
-            'one of snapshot, sequential'
+        assert got['planner.grkoa.partner_mode'].additional_constraints == 'one of single, mean'
+        assert (
+            got['planner.koa.update_order'].additional_constraints == 'one of snapshot, sequential'
+        )
         pop = got['planner.population'].integer_range[0]
-        assert (pop.from_value, pop.to_value) == (2, 1000)     # the node's budget
+        assert (pop.from_value, pop.to_value) == (2, 1000)  # the node's budget
         assert got['cost.penalty'].additional_constraints == '> 0'
         assert got['cost.penalty'].floating_point_range[0].from_value == 0.0
     finally:
@@ -547,12 +624,13 @@ def test_describe_shows_the_true_limits_of_the_settings(client, planner):
 # ---- in-process: a goal during shutdown ---------------------------------------------------
 def test_goal_during_shutdown_is_refused_without_error(ros_domain, capfd):
     from grkoa_planner.ros.node import PlannerNode
+
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=ros_domain)
     try:
         node = PlannerNode(context=context, namespace='shutdown_test')
         node.shutdown()
-        node._inputs.on_goal(pose(GOAL))                    # the subscription's callback
+        node._inputs.on_goal(pose(GOAL))  # the subscription's callback
         assert not node._plans.worker.is_alive()
         node.destroy_node()
     finally:
@@ -576,7 +654,7 @@ def test_signal_during_a_plan_exits_0_within_2_s(ros_domain, sig):
             since = c.mark()
             c.publish_goal(GOAL)
             assert c.wait_status(status_for('planning', GOAL), since), proc.log()
-            time.sleep(0.3)                                      # well into the plan
+            time.sleep(0.3)  # well into the plan
             t0 = time.monotonic()
             proc.signal(sig)
             code = proc.wait(5.0)
@@ -592,22 +670,31 @@ def test_signal_during_a_plan_exits_0_within_2_s(ros_domain, sig):
         assert 'abandoned: shutting down' in log
 
 
-def _start_and_exit(ros_domain, ns, *args, timeout=120.0):   # a hang guard, not a bound
+def _start_and_exit(ros_domain, ns, *args, timeout=120.0):  # a hang guard, not a bound
     cmd = [sys.executable, '-m', 'grkoa_planner.node', '--ros-args', *_ros_args(ns, *args)]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
-                          env=dict(os.environ), stdin=subprocess.DEVNULL)
+    return subprocess.run(
+        cmd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=dict(os.environ),
+        stdin=subprocess.DEVNULL,
+    )
 
 
 STARTUP_ERRORS = {
-    'hill arrays of unequal length': (['-p', 'terrain.hills.x:=[1.0]'],
-                                      'terrain.hills.x has 1'),
+    'hill arrays of unequal length': (['-p', 'terrain.hills.x:=[1.0]'], 'terrain.hills.x has 1'),
     'population out of range': (['-p', 'planner.population:=1'], 'planner.population'),
     'integer for a double': (['-p', 'uav.diameter:=1'], "parameter 'uav.diameter'"),
     'unknown algorithm': (['-p', 'planner.algorithm:=foo'], "planner.algorithm='foo'"),
-    'threat arrays of unequal length': (['-p', 'threats.x:=[1.0]'],
-                                        'threats arrays must have equal lengths'),
-    'lift below clearance': (['-p', 'planner.goal_height_above_ground:=0.5'],
-                             'planner.goal_height_above_ground=0.5'),
+    'threat arrays of unequal length': (
+        ['-p', 'threats.x:=[1.0]'],
+        'threats arrays must have equal lengths',
+    ),
+    'lift below clearance': (
+        ['-p', 'planner.goal_height_above_ground:=0.5'],
+        'planner.goal_height_above_ground=0.5',
+    ),
 }
 
 
@@ -632,12 +719,14 @@ def _params_file(source, **changes):
     return fh.name
 
 
-@pytest.mark.parametrize('source, expected', [
-    ('simple_forest.yaml', 'ready: 5 hills, 0 threats'),     # threats left out: none
-    ('complex_forest.yaml', 'ready: 12 hills, 4 threats'),
-])
-def test_params_file_sets_the_scenario_and_absent_threats_mean_none(ros_domain, source,
-                                                                    expected):
+@pytest.mark.parametrize(
+    'source, expected',
+    [
+        ('simple_forest.yaml', 'ready: 5 hills, 0 threats'),  # threats left out: none
+        ('complex_forest.yaml', 'ready: 12 hills, 4 threats'),
+    ],
+)
+def test_params_file_sets_the_scenario_and_absent_threats_mean_none(ros_domain, source, expected):
     path = _params_file(source)
     try:
         with NodeProcess(_ros_args('files', '--params-file', path)) as proc:
@@ -662,4 +751,4 @@ def test_worker_thread_keeps_the_executor_responsive(client):
         for _ in range(5):
             client.get_parameters('planner.iterations')
         assert (time.monotonic() - t0) / 5 < 0.5
-    plan_goal(client, GOAL)                                      # pre-empts the slow plan
+    plan_goal(client, GOAL)  # pre-empts the slow plan

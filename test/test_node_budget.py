@@ -34,15 +34,28 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 GOAL_A, GOAL_B = (94.0, 89.0, 150.0), (92.0, 88.0, 150.0)
 # 1000 planets x 99 dimensions: each planet's step builds GRKOA's 1000 x 1000 pair
 # distances, so one sequential sweep takes about 20 s on one core (longer under load).
-SEQUENTIAL = ['-p', 'planner.population:=1000', '-p', 'planner.waypoints:=33',
-              '-p', 'planner.samples:=300', '-p', 'planner.iterations:=10000000',
-              '-p', 'planner.grkoa.update_order:=sequential', '-p', 'planner.refine:=false',
-              '-p', 'planner.seeding:=random', '-p', 'planner.seed:=3']
+SEQUENTIAL = [
+    '-p',
+    'planner.population:=1000',
+    '-p',
+    'planner.waypoints:=33',
+    '-p',
+    'planner.samples:=300',
+    '-p',
+    'planner.iterations:=10000000',
+    '-p',
+    'planner.grkoa.update_order:=sequential',
+    '-p',
+    'planner.refine:=false',
+    '-p',
+    'planner.seeding:=random',
+    '-p',
+    'planner.seed:=3',
+]
 
 
 def _state(state, goal):
-    return lambda s: s['state'] == state and np.allclose(s.get('goal', np.full(3, np.nan)),
-                                                         goal)
+    return lambda s: s['state'] == state and np.allclose(s.get('goal', np.full(3, np.nan)), goal)
 
 
 def test_a_sequential_sweep_is_preempted_and_signalled_inside_the_sweep(ros_domain):
@@ -58,7 +71,7 @@ def test_a_sequential_sweep_is_preempted_and_signalled_inside_the_sweep(ros_doma
             c.publish_goal(GOAL_B)
             pre = c.wait_status(_state('preempted', GOAL_A), since, 15.0)
             assert pre is not None, c.statuses_since(since)
-            assert pre['iteration'] == 0        # stopped inside its first sweep
+            assert pre['iteration'] == 0  # stopped inside its first sweep
             assert c.wait_status(_state('planning', GOAL_B), since, 15.0)
             proc.signal(signal.SIGINT)
             code = proc.wait(15.0)

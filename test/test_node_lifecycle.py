@@ -52,8 +52,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
 FOREST = Scenario.from_yaml(config_path('complex_forest.yaml'))
 GOAL = tuple(float(v) for v in FOREST.goal)
-FAST = ['-p', 'planner.seed:=3', '-p', 'planner.population:=20',
-        '-p', 'planner.iterations:=20']
+FAST = ['-p', 'planner.seed:=3', '-p', 'planner.population:=20', '-p', 'planner.iterations:=20']
 MANAGED = ['-p', 'autostart:=false']
 PRIMARY = ('unconfigured', 'inactive', 'active', 'finalized')
 # (transition label, the events it gives: (start, goal) state labels)
@@ -94,14 +93,19 @@ def _drive(client: PlannerClient, label: str, then: str) -> None:
     assert wait_until(lambda: len(client.transitions_since(seen)) >= len(expected), 10.0)
     assert client.transitions_since(seen) == expected
     if label == 'configure':
-        assert client.wait_for_planner(60.0)        # its topics and services are up
+        assert client.wait_for_planner(60.0)  # its topics and services are up
 
 
 def _no_interfaces(client: PlannerClient) -> None:
     """Check that the node has no goal subscription, no ~/get_plan and no ~/status."""
-    assert wait_until(lambda: (client.goal_pub.get_subscription_count() == 0
-                               and client.status_sub.get_publisher_count() == 0
-                               and not client.get_plan_client.service_is_ready()), 10.0)
+    assert wait_until(
+        lambda: (
+            client.goal_pub.get_subscription_count() == 0
+            and client.status_sub.get_publisher_count() == 0
+            and not client.get_plan_client.service_is_ready()
+        ),
+        10.0,
+    )
 
 
 def _refused(client: PlannerClient, state: str) -> None:
@@ -126,10 +130,12 @@ def test_the_node_waits_unconfigured_and_refuses_goals_with_the_reason(managed):
     proc, client = managed
     assert client.lifecycle_state() == 'unconfigured'
     assert set(PRIMARY) <= set(client.available_states())
-    assert sorted(client.available_transitions()) == [('configure', 'configuring'),
-                                                      ('shutdown', 'shuttingdown')]
+    assert sorted(client.available_transitions()) == [
+        ('configure', 'configuring'),
+        ('shutdown', 'shuttingdown'),
+    ]
     _no_interfaces(client)
-    assert client.get_parameters('planner.population') == [20]     # parameters answer
+    assert client.get_parameters('planner.population') == [20]  # parameters answer
     assert 'unconfigured' in proc.log() and 'ready:' not in proc.log()
 
 
@@ -148,10 +154,13 @@ def test_configure_loads_the_world_and_an_inactive_node_refuses_goals(managed):
     proc, client = managed
     _drive(client, 'configure', 'inactive')
     assert sorted(label for label, _ in client.available_transitions()) == [
-        'activate', 'cleanup', 'shutdown']
+        'activate',
+        'cleanup',
+        'shutdown',
+    ]
     # The world is loaded and checked: the parameters answer, and a bad start is refused.
     since = client.mark()
-    client.publish_start((GOAL[0], GOAL[1], -50.0))          # below the box
+    client.publish_start((GOAL[0], GOAL[1], -50.0))  # below the box
     refused = client.wait_outcome(since, source=contract.START_TOPIC, timeout=20.0)
     assert refused is not None and refused['code'] == errors.START_OUTSIDE_BOUNDS, refused
     _refused(client, 'inactive')
@@ -172,8 +181,11 @@ def test_an_active_node_plans_a_goal_and_answers_get_plan(managed):
 
 def test_deactivate_stops_the_plan_in_progress_and_refuses_goals(managed):
     proc, client = managed
-    result = client.set_parameters(Parameter('planner.population', value=400),
-                                   Parameter('planner.iterations', value=5000), atomic=True)
+    result = client.set_parameters(
+        Parameter('planner.population', value=400),
+        Parameter('planner.iterations', value=5000),
+        atomic=True,
+    )
     assert result.successful, result.reason
     since = client.mark()
     client.publish_goal((GOAL[0] - 5.0, GOAL[1] - 5.0, GOAL[2]))
@@ -182,8 +194,11 @@ def test_deactivate_stops_the_plan_in_progress_and_refuses_goals(managed):
     stopped = client.wait_outcome(since, timeout=20.0)
     assert stopped is not None and stopped['state'] == PREEMPTED, client.statuses_since(since)
     assert stopped['code'] == errors.NOT_ACTIVE and 'deactivated' in stopped['reason']
-    result = client.set_parameters(Parameter('planner.population', value=20),
-                                   Parameter('planner.iterations', value=20), atomic=True)
+    result = client.set_parameters(
+        Parameter('planner.population', value=20),
+        Parameter('planner.iterations', value=20),
+        atomic=True,
+    )
     assert result.successful, result.reason
     _refused(client, 'inactive')
 
@@ -208,8 +223,10 @@ def test_shutdown_from_active_finalizes_and_the_process_stays_until_a_signal(man
     assert client.change_state('shutdown')
     assert client.lifecycle_state() == 'finalized'
     assert wait_until(lambda: len(client.transitions_since(seen)) >= 2, 10.0)
-    assert client.transitions_since(seen) == [('active', 'shuttingdown'),
-                                              ('shuttingdown', 'finalized')]
+    assert client.transitions_since(seen) == [
+        ('active', 'shuttingdown'),
+        ('shuttingdown', 'finalized'),
+    ]
     assert client.available_transitions() == []
     _no_interfaces(client)
     assert not client.change_state('configure') and proc.alive()
@@ -218,10 +235,13 @@ def test_shutdown_from_active_finalizes_and_the_process_stays_until_a_signal(man
     assert 'Traceback' not in proc.log()
 
 
-@pytest.mark.parametrize('before, path', [
-    ('unconfigured', []),
-    ('inactive', ['configure']),
-])
+@pytest.mark.parametrize(
+    'before, path',
+    [
+        ('unconfigured', []),
+        ('inactive', ['configure']),
+    ],
+)
 def test_shutdown_from_every_other_primary_state(ros_domain, before, path):
     """Nav2's lifecycle manager shuts nodes down from unconfigured; a user may from inactive."""
     ns = f'shutdown_{before}'
@@ -232,13 +252,17 @@ def test_shutdown_from_every_other_primary_state(ros_domain, before, path):
                 _drive(client, label, 'inactive')
             assert client.lifecycle_state() == before
             seen = len(client.transitions)
-            assert client.change_state(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN
-                                       if before == 'unconfigured'
-                                       else Transition.TRANSITION_INACTIVE_SHUTDOWN)
+            assert client.change_state(
+                Transition.TRANSITION_UNCONFIGURED_SHUTDOWN
+                if before == 'unconfigured'
+                else Transition.TRANSITION_INACTIVE_SHUTDOWN
+            )
             assert client.lifecycle_state() == 'finalized'
             assert wait_until(lambda: len(client.transitions_since(seen)) >= 2, 10.0)
-            assert client.transitions_since(seen) == [(before, 'shuttingdown'),
-                                                      ('shuttingdown', 'finalized')]
+            assert client.transitions_since(seen) == [
+                (before, 'shuttingdown'),
+                ('shuttingdown', 'finalized'),
+            ]
             _no_interfaces(client)
         finally:
             client.close()
@@ -247,25 +271,35 @@ def test_shutdown_from_every_other_primary_state(ros_domain, before, path):
 
 def test_configure_on_a_bad_world_fails_and_leaves_the_node_unconfigured(ros_domain, tmp_path):
     missing = tmp_path / 'no_such_site.tif'
-    with NodeProcess(['-r', '__ns:=/bad_world', *MANAGED, *FAST,
-                      '-p', 'terrain.source:=grid',
-                      '-p', f'terrain.grid.file:={missing}']) as proc:
+    with NodeProcess(
+        [
+            '-r',
+            '__ns:=/bad_world',
+            *MANAGED,
+            *FAST,
+            '-p',
+            'terrain.source:=grid',
+            '-p',
+            f'terrain.grid.file:={missing}',
+        ]
+    ) as proc:
         client = _client(ros_domain, 'bad_world', proc, planner=False)
         try:
             seen = len(client.transitions)
             assert not client.change_state('configure')
             assert client.lifecycle_state() == 'unconfigured' and proc.alive()
             assert wait_until(lambda: len(client.transitions_since(seen)) >= 2, 10.0)
-            assert client.transitions_since(seen) == [('unconfigured', 'configuring'),
-                                                      ('configuring', 'unconfigured')]
+            assert client.transitions_since(seen) == [
+                ('unconfigured', 'configuring'),
+                ('configuring', 'unconfigured'),
+            ]
             # The reason, on the log with its code, naming the file.
             assert proc.wait_log('configure failed', 10.0), proc.log()
             line = [x for x in proc.log().splitlines() if 'configure failed' in x][0]
             assert 'no_such_site.tif' in line and '[' in line, line
             _no_interfaces(client)
             # Unconfigured, the parameters are taken as they come and checked at configure.
-            result = client.set_parameters(Parameter('terrain.source', value='hills'),
-                                           atomic=True)
+            result = client.set_parameters(Parameter('terrain.source', value='hills'), atomic=True)
             assert result.successful, result.reason
             _drive(client, 'configure', 'inactive')
             _drive(client, 'activate', 'active')
@@ -280,14 +314,18 @@ def test_autostart_is_the_default_and_needs_no_driving(ros_domain):
         try:
             assert client.lifecycle_state() == 'active'
             assert sorted(label for label, _ in client.available_transitions()) == [
-                'deactivate', 'shutdown']
+                'deactivate',
+                'shutdown',
+            ]
             assert client.plan_to(GOAL, timeout=60.0) is not None
             (autostart,) = client.get_parameters('autostart')
             assert autostart is True
-            describe = client.node.create_client(DescribeParameters,
-                                                 client.name('~/describe_parameters'))
-            (descriptor,) = client.call(describe, DescribeParameters.Request(
-                names=['autostart'])).descriptors
+            describe = client.node.create_client(
+                DescribeParameters, client.name('~/describe_parameters')
+            )
+            (descriptor,) = client.call(
+                describe, DescribeParameters.Request(names=['autostart'])
+            ).descriptors
             assert descriptor.read_only and 'unconfigured' in descriptor.description
             # Still a managed node: it can be driven down and up again.
             _drive(client, 'deactivate', 'inactive')
@@ -299,7 +337,8 @@ def test_autostart_is_the_default_and_needs_no_driving(ros_domain):
 
 def test_autostart_on_a_bad_world_exits_1_with_the_reason(ros_domain, tmp_path):
     missing = tmp_path / 'no_such_site.tif'
-    with NodeProcess(['-p', 'terrain.source:=grid',
-                      '-p', f'terrain.grid.file:={missing}']) as proc:
+    with NodeProcess(
+        ['-p', 'terrain.source:=grid', '-p', f'terrain.grid.file:={missing}']
+    ) as proc:
         assert proc.wait(60.0) == 1, proc.log()
         assert 'no_such_site.tif' in proc.log() and 'Traceback' not in proc.log()

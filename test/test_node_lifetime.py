@@ -77,23 +77,35 @@ def _no_traceback(log: str) -> bool:
 
 
 # ---- signals at any moment ------------------------------------------------------------------
-@pytest.mark.parametrize('sig, moment', [
-    (signal.SIGINT, 0.15), (signal.SIGINT, 0.4), (signal.SIGTERM, 0.3),
-    (signal.SIGTERM, 0.6), (signal.SIGHUP, 0.3)])
-def test_a_stop_signal_during_the_start_up_exits_0_without_a_traceback(
-        ros_domain, sig, moment):
+@pytest.mark.parametrize(
+    'sig, moment',
+    [
+        (signal.SIGINT, 0.15),
+        (signal.SIGINT, 0.4),
+        (signal.SIGTERM, 0.3),
+        (signal.SIGTERM, 0.6),
+        (signal.SIGHUP, 0.3),
+    ],
+)
+def test_a_stop_signal_during_the_start_up_exits_0_without_a_traceback(ros_domain, sig, moment):
     # The moment counts from the interpreter's own SIGINT handler (Python is up and runs
     # its site hooks); the node's first line takes hold of the stop signals a few tens of
     # ms later, and its imports, rclpy.init and set-up take a second or more after that.
     # The signal waits for that hold (at most 1 s more), so that a slow machine does not
     # send it while the interpreter is still starting, which no Python code can guard.
     with NodeProcess(['-r', '__ns:=/early']) as proc:
-        assert wait_until(lambda: signal.SIGINT in (_caught(proc.pid) or {signal.SIGINT}),
-                          30.0, period=0.002)
+        assert wait_until(
+            lambda: signal.SIGINT in (_caught(proc.pid) or {signal.SIGINT}), 30.0, period=0.002
+        )
         t0 = time.monotonic()
         wait_until(lambda: time.monotonic() - t0 >= moment, moment + 1.0, period=0.002)
-        wait_until(lambda: (_caught(proc.pid) or set(lifetime.STOP_SIGNALS))
-                   >= set(lifetime.STOP_SIGNALS), 1.0, period=0.002)
+        wait_until(
+            lambda: (
+                (_caught(proc.pid) or set(lifetime.STOP_SIGNALS)) >= set(lifetime.STOP_SIGNALS)
+            ),
+            1.0,
+            period=0.002,
+        )
         proc.signal(sig)
         code = proc.wait(60.0)
         log = proc.log()
@@ -162,24 +174,43 @@ def test_get_plan_and_set_requests_pending_at_sigint_are_all_answered(ros_domain
         # Each caller a client of its own (as separate programs would be), with the
         # service's depth: rclpy's default of 10 loses answers to a crowd of callers even
         # while the node lives, since every client sees every answer of the service.
-        plans = [c.node.create_client(GetPlan, c.name(contract.GET_PLAN_SERVICE),
-                                      qos_profile=contract.GET_PLAN_QOS)
-                 for _ in range(n_plans)]
-        sets = [c.node.create_client(SetParameters, c.name('~/set_parameters'))
-                for _ in range(n_sets)]
+        plans = [
+            c.node.create_client(
+                GetPlan, c.name(contract.GET_PLAN_SERVICE), qos_profile=contract.GET_PLAN_QOS
+            )
+            for _ in range(n_plans)
+        ]
+        sets = [
+            c.node.create_client(SetParameters, c.name('~/set_parameters')) for _ in range(n_sets)
+        ]
         assert wait_until(lambda: all(x.service_is_ready() for x in plans + sets), 30.0)
-        assert _introduce(plans + sets, lambda x: (
-            GetPlan.Request(goal=pose((0.0, 0.0, 0.0), 'introduce'))
-            if x.srv_type is GetPlan else SetParameters.Request()))
+        assert _introduce(
+            plans + sets,
+            lambda x: (
+                GetPlan.Request(goal=pose((0.0, 0.0, 0.0), 'introduce'))
+                if x.srv_type is GetPlan
+                else SetParameters.Request()
+            ),
+        )
         since = c.mark()
         c.publish_goal(GOAL)
         assert c.wait_status(lambda s: s['state'] == 'planning', since, 30.0)
-        futures = [x.call_async(GetPlan.Request(start=PoseStamped(), goal=pose(GOAL)))
-                   for x in plans]
-        set_futures = [x.call_async(SetParameters.Request(parameters=[Parameter(
-            'planner.iterations', value=int(ENDLESS) - 1 - k).to_parameter_msg()]))
-            for k, x in enumerate(sets)]
-        proc.signal(signal.SIGINT)                # at once: requests are in every state
+        futures = [
+            x.call_async(GetPlan.Request(start=PoseStamped(), goal=pose(GOAL))) for x in plans
+        ]
+        set_futures = [
+            x.call_async(
+                SetParameters.Request(
+                    parameters=[
+                        Parameter(
+                            'planner.iterations', value=int(ENDLESS) - 1 - k
+                        ).to_parameter_msg()
+                    ]
+                )
+            )
+            for k, x in enumerate(sets)
+        ]
+        proc.signal(signal.SIGINT)  # at once: requests are in every state
         code = proc.wait(30.0)
         wait_until(lambda: all(f.done() for f in futures + set_futures), 30.0)
         log = proc.log()
@@ -232,12 +263,20 @@ def test_a_huge_frame_id_is_cut_in_the_log_and_on_status(ros_domain):
         size0 = os.path.getsize(proc.log_path)
         since = c.mark()
         for _ in range(5):
-            c.publish_goal(GOAL, frame_id='f' * 10 ** 6)
-        assert wait_until(lambda: sum(s['state'] == 'rejected' and s['code'] == 'BAD_FRAME'
-                                      for s in c.statuses_since(since)) >= 1, 30.0)
+            c.publish_goal(GOAL, frame_id='f' * 10**6)
+        assert wait_until(
+            lambda: (
+                sum(
+                    s['state'] == 'rejected' and s['code'] == 'BAD_FRAME'
+                    for s in c.statuses_since(since)
+                )
+                >= 1
+            ),
+            30.0,
+        )
         refused = [s for s in c.statuses_since(since) if s['state'] == 'rejected']
         assert proc.wait_log('goal_pose refused', 10.0)
-        time.sleep(0.5)                               # the other refusals, if they came
+        time.sleep(0.5)  # the other refusals, if they came
         grown = os.path.getsize(proc.log_path) - size0
     for s in refused:
         reason = s['reason']
@@ -251,7 +290,7 @@ def test_every_goal_of_a_flood_is_logged_or_counted_as_dropped(ros_domain):
     n = 3000
     with own_node(ros_domain, 'flood') as (proc, c):
         since = c.mark()
-        for _ in range(n):                            # as fast as rclpy publishes
+        for _ in range(n):  # as fast as rclpy publishes
             c.publish_goal(GOAL)
         counts = {}
 
@@ -260,14 +299,19 @@ def test_every_goal_of_a_flood_is_logged_or_counted_as_dropped(ros_domain):
             log = proc.log()
             taken = re.findall(r'\]: request (\d+) \(goal_pose\):', log)
             counts['taken'] = len(taken)
-            counts['dropped'] = sum(int(k) for k in re.findall(
-                r'\]: (\d+) goals dropped unplanned', log))
+            counts['dropped'] = sum(
+                int(k) for k in re.findall(r'\]: (\d+) goals dropped unplanned', log)
+            )
             counts['last'] = int(taken[-1]) if taken else -1
-            return (counts['taken'] + counts['dropped'] >= n - contract.POSE_QOS.depth
-                    and f"request {counts['last']} succeeded" in log)
+            return (
+                counts['taken'] + counts['dropped'] >= n - contract.POSE_QOS.depth
+                and f'request {counts["last"]} succeeded' in log
+            )
+
         assert wait_until(settled, 120.0, period=0.2), (counts, proc.log_tail())
-        last = c.wait_status(lambda s: s['request_id'] == counts['last']
-                             and s['state'] == 'succeeded', since, 30.0)
+        last = c.wait_status(
+            lambda s: s['request_id'] == counts['last'] and s['state'] == 'succeeded', since, 30.0
+        )
     # The first goals pushed out before the node took one have no number to compare with.
     assert counts['taken'] + counts['dropped'] <= n, counts
     assert last is not None and last['goals_dropped'] == counts['dropped'], (last, counts)

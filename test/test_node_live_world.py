@@ -88,17 +88,20 @@ CHANGES = [
 SITE_WORLD = Scenario.from_yaml(config_path('site_grid.yaml'))
 # (A request that names terrain.source is a new world: what it leaves out takes its start-up
 # value, as `ros2 param load` of a site's file would.)
-WITH = {'terrain.source': [
-    Parameter('terrain.grid.file', value=SITE_TIF),
-    Parameter('bounds.min', ARR, [float(v) for v in SITE_WORLD.bounds_min]),
-    Parameter('bounds.max', ARR, [float(v) for v in SITE_WORLD.bounds_max]),
-    Parameter('start', ARR, [float(v) for v in SITE_WORLD.start]),
-    Parameter('goal', ARR, [float(v) for v in SITE_WORLD.goal]),
-    Parameter('threats.x', ARR, [float(v) for v in SITE_WORLD.threats_x]),
-    Parameter('threats.y', ARR, [float(v) for v in SITE_WORLD.threats_y]),
-    Parameter('threats.radius', ARR, [float(v) for v in SITE_WORLD.threats_radius]),
-    Parameter('uav.clearance', value=float(SITE_WORLD.clearance)),
-    Parameter('uav.max_height_agl', value=float(SITE_WORLD.max_height_agl))]}
+WITH = {
+    'terrain.source': [
+        Parameter('terrain.grid.file', value=SITE_TIF),
+        Parameter('bounds.min', ARR, [float(v) for v in SITE_WORLD.bounds_min]),
+        Parameter('bounds.max', ARR, [float(v) for v in SITE_WORLD.bounds_max]),
+        Parameter('start', ARR, [float(v) for v in SITE_WORLD.start]),
+        Parameter('goal', ARR, [float(v) for v in SITE_WORLD.goal]),
+        Parameter('threats.x', ARR, [float(v) for v in SITE_WORLD.threats_x]),
+        Parameter('threats.y', ARR, [float(v) for v in SITE_WORLD.threats_y]),
+        Parameter('threats.radius', ARR, [float(v) for v in SITE_WORLD.threats_radius]),
+        Parameter('uav.clearance', value=float(SITE_WORLD.clearance)),
+        Parameter('uav.max_height_agl', value=float(SITE_WORLD.max_height_agl)),
+    ]
+}
 
 
 def _field(scenario, name):
@@ -114,12 +117,14 @@ def test_the_changes_cover_every_world_parameter():
 def in_process_node(ros_domain, namespace, overrides, monkeypatch):
     """Run a PlannerNode in this process; record the scenario each ``plan`` call gets."""
     from grkoa_planner.ros import plans as plans_module
+
     seen = []
     original = plans_module.plan
 
     def recording(scenario, **kwargs):
         seen.append(scenario)
         return original(scenario, **kwargs)
+
     monkeypatch.setattr(plans_module, 'plan', recording)
     with node_in_process(ros_domain, namespace, overrides):
         client = PlannerClient(ros_domain, namespace=namespace)
@@ -130,20 +135,20 @@ def in_process_node(ros_domain, namespace, overrides, monkeypatch):
             client.close()
 
 
-def test_every_world_parameter_changed_at_run_time_reaches_the_next_plan(ros_domain,
-                                                                         monkeypatch):
-    overrides = [Parameter('planner.seed', value=SEED),
-                 Parameter('planner.iterations', value=5)]
+def test_every_world_parameter_changed_at_run_time_reaches_the_next_plan(ros_domain, monkeypatch):
+    overrides = [Parameter('planner.seed', value=SEED), Parameter('planner.iterations', value=5)]
     with in_process_node(ros_domain, 'every_world', overrides, monkeypatch) as (c, seen):
         for name, value in CHANGES:
             before = len(seen)
             kind = ARR if isinstance(value, list) else None
-            result = c.set_parameters(Parameter(name, kind, value) if kind else
-                                      Parameter(name, value=value), *WITH.get(name, ()),
-                                      atomic=True)
+            result = c.set_parameters(
+                Parameter(name, kind, value) if kind else Parameter(name, value=value),
+                *WITH.get(name, ()),
+                atomic=True,
+            )
             assert result.successful, (name, result.reason)
             since = c.mark()
-            path = c.get_plan(None, None, timeout=120.0)   # its own start and default goal
+            path = c.get_plan(None, None, timeout=120.0)  # its own start and default goal
             assert wait_until(lambda: len(seen) > before, 60.0), name
             planned = _field(seen[-1], name)
             if isinstance(value, (str, bool)):
@@ -151,8 +156,11 @@ def test_every_world_parameter_changed_at_run_time_reaches_the_next_plan(ros_dom
             else:
                 np.testing.assert_array_equal(planned, value, err_msg=name)
             assert path.header.frame_id == _field(seen[-1], 'frame_id'), name
-            status = c.wait_status(lambda s: s['source'] == 'get_plan'
-                                   and s['state'] in ('succeeded', 'failed'), since, 30.0)
+            status = c.wait_status(
+                lambda s: s['source'] == 'get_plan' and s['state'] in ('succeeded', 'failed'),
+                since,
+                30.0,
+            )
             assert status is not None, name
             if status['state'] == 'succeeded':
                 assert check_path(seen[-1], msg_to_path(path)).feasible, name
@@ -160,8 +168,9 @@ def test_every_world_parameter_changed_at_run_time_reaches_the_next_plan(ros_dom
 
 def test_hill_threats_switched_on_at_run_time_keep_the_next_path_out(ros_domain):
     world = World.from_file(SIMPLE)
-    with NodeProcess(['-r', '__ns:=/from_hills', '--params-file', SIMPLE,
-                      '-p', f'planner.seed:={SEED}']) as proc:
+    with NodeProcess(
+        ['-r', '__ns:=/from_hills', '--params-file', SIMPLE, '-p', f'planner.seed:={SEED}']
+    ) as proc:
         c = PlannerClient(ros_domain, namespace='from_hills')
         try:
             assert c.wait_for_planner(), proc.log()
@@ -170,7 +179,7 @@ def test_hill_threats_switched_on_at_run_time_keep_the_next_path_out(ros_domain)
             assert c.wait_status(lambda s: s['state'] == 'succeeded', since, 60.0)
             before = msg_to_path(c.wait_path(lambda m: len(m.poses) > 0, since, 10.0))
             hills = World({**world.params, 'threats.from_hills': True})
-            assert not hills.check(before).ok      # the paper's threats cross it
+            assert not hills.check(before).ok  # the paper's threats cross it
             since = c.mark()
             (result,) = c.set_parameters(Parameter('threats.from_hills', value=True))
             assert result.successful, result.reason
@@ -178,8 +187,11 @@ def test_hill_threats_switched_on_at_run_time_keep_the_next_path_out(ros_domain)
             assert c.wait_path(lambda m: len(m.poses) == 0, since, 10.0) is not None
             since = c.mark()
             c.publish_goal(world.params['goal'])
-            status = c.wait_status(lambda s: s['source'] == 'goal_pose'
-                                   and s['state'] in ('succeeded', 'failed'), since, 60.0)
+            status = c.wait_status(
+                lambda s: s['source'] == 'goal_pose' and s['state'] in ('succeeded', 'failed'),
+                since,
+                60.0,
+            )
             assert status is not None, c.statuses_since(since)
             for _, msg in c.paths_since(since):
                 if msg.poses:
@@ -190,8 +202,9 @@ def test_hill_threats_switched_on_at_run_time_keep_the_next_path_out(ros_domain)
 
 
 def test_a_harmless_world_change_does_not_restart_a_running_plan(ros_domain):
-    with NodeProcess(['-r', '__ns:=/harmless', '-p', f'planner.seed:={SEED}',
-                      '-p', 'planner.iterations:=2000']) as proc:
+    with NodeProcess(
+        ['-r', '__ns:=/harmless', '-p', f'planner.seed:={SEED}', '-p', 'planner.iterations:=2000']
+    ) as proc:
         c = PlannerClient(ros_domain, namespace='harmless')
         try:
             assert c.wait_for_planner(), proc.log()
@@ -203,11 +216,15 @@ def test_a_harmless_world_change_does_not_restart_a_running_plan(ros_domain):
                 result = c.set_parameters(
                     Parameter('threats.x', ARR, list(FOREST.threats_x) + [95.0]),
                     Parameter('threats.y', ARR, list(FOREST.threats_y) + [5.0]),
-                    Parameter('threats.radius', ARR, list(FOREST.threats_radius)
-                              + [1.0 + 0.01 * k]), atomic=True)
+                    Parameter(
+                        'threats.radius', ARR, list(FOREST.threats_radius) + [1.0 + 0.01 * k]
+                    ),
+                    atomic=True,
+                )
                 assert result.successful, result.reason
-            done = c.wait_status(lambda s: s['source'] == 'goal_pose'
-                                 and s['state'] != 'planning', since, 120.0)
+            done = c.wait_status(
+                lambda s: s['source'] == 'goal_pose' and s['state'] != 'planning', since, 120.0
+            )
             assert done is not None and done['state'] == 'succeeded', c.statuses_since(since)
             assert done['iteration'] >= 2000 and done['world'] == 5
             states = [(s['source'], s['state']) for s in c.statuses_since(since)]
@@ -219,8 +236,9 @@ def test_a_harmless_world_change_does_not_restart_a_running_plan(ros_domain):
 
 
 def test_a_blocking_world_change_is_judged_when_the_plan_ends_and_replanned(ros_domain):
-    with NodeProcess(['-r', '__ns:=/blocking', '-p', f'planner.seed:={SEED}',
-                      '-p', 'planner.iterations:=1500']) as proc:
+    with NodeProcess(
+        ['-r', '__ns:=/blocking', '-p', f'planner.seed:={SEED}', '-p', 'planner.iterations:=1500']
+    ) as proc:
         c = PlannerClient(ros_domain, namespace='blocking')
         try:
             assert c.wait_for_planner(), proc.log()
@@ -232,27 +250,37 @@ def test_a_blocking_world_change_is_judged_when_the_plan_ends_and_replanned(ros_
             # While it runs, a threat is put across that path.
             since = c.mark()
             c.publish_goal(GOAL)
-            assert c.wait_status(lambda s: s['state'] == 'planning'
-                                 and s['source'] == 'goal_pose', since, 10.0)
+            assert c.wait_status(
+                lambda s: s['state'] == 'planning' and s['source'] == 'goal_pose', since, 10.0
+            )
             x, y = first[len(first) // 2, :2]
-            world = FOREST.replace(threats_x=list(FOREST.threats_x) + [x],
-                                   threats_y=list(FOREST.threats_y) + [y],
-                                   threats_radius=list(FOREST.threats_radius) + [4.0])
+            world = FOREST.replace(
+                threats_x=list(FOREST.threats_x) + [x],
+                threats_y=list(FOREST.threats_y) + [y],
+                threats_radius=list(FOREST.threats_radius) + [4.0],
+            )
             result = c.set_parameters(
                 Parameter('threats.x', ARR, list(world.threats_x)),
                 Parameter('threats.y', ARR, list(world.threats_y)),
-                Parameter('threats.radius', ARR, list(world.threats_radius)), atomic=True)
+                Parameter('threats.radius', ARR, list(world.threats_radius)),
+                atomic=True,
+            )
             assert result.successful, result.reason
-            ended = c.wait_status(lambda s: s['source'] == 'goal_pose'
-                                  and s['state'] != 'planning', since, 120.0)
+            ended = c.wait_status(
+                lambda s: s['source'] == 'goal_pose' and s['state'] != 'planning', since, 120.0
+            )
             assert ended is not None, c.statuses_since(since)
             # It ran to its end (not pre-empted), and was judged in the new world.
             assert ended['state'] == 'failed' and ended['code'] == 'WORLD_CHANGED', ended
             assert ended['iteration'] >= 1500 and 're-planning' in ended['reason']
-            replanned = c.wait_status(lambda s: s['source'] == 'replan'
-                                      and s['state'] in ('succeeded', 'failed'), since, 120.0)
-            assert replanned is not None and replanned['state'] == 'succeeded', \
-                c.statuses_since(since)
+            replanned = c.wait_status(
+                lambda s: s['source'] == 'replan' and s['state'] in ('succeeded', 'failed'),
+                since,
+                120.0,
+            )
+            assert replanned is not None and replanned['state'] == 'succeeded', c.statuses_since(
+                since
+            )
             for _, msg in c.paths_since(since):
                 if msg.poses:
                     assert check_path(world, msg_to_path(msg)).feasible

@@ -64,11 +64,14 @@ def test_refine_false_gives_the_papers_path_and_the_default_the_pipelines(ros_do
         assert done['state'] == 'succeeded', done
         assert c.wait_path(lambda m: len(m.poses) > 0, since)
         pipeline = c.paths_since(since)[-1][1]
-        ours = plan(FOREST, seed=SEED)                 # the library's default: the pipeline
+        ours = plan(FOREST, seed=SEED)  # the library's default: the pipeline
         assert pipeline == _timed_msg(ours, pipeline.header.stamp)
         assert done['length'] == ours.length
-        result = c.set_parameters(Parameter('planner.refine', value=False),
-                                  Parameter('planner.seeding', value='random'), atomic=True)
+        result = c.set_parameters(
+            Parameter('planner.refine', value=False),
+            Parameter('planner.seeding', value='random'),
+            atomic=True,
+        )
         assert result.successful, result.reason
         done, since = _goal_path(c, FOREST.goal)
         assert done['state'] == 'succeeded', done
@@ -82,11 +85,16 @@ def test_refine_false_gives_the_papers_path_and_the_default_the_pipelines(ros_do
 
 def test_a_boxed_in_start_gives_a_clear_status_and_no_path(ros_domain, tmp_path):
     ring = np.linspace(0, 2 * np.pi, 10, endpoint=False)
-    params = dict(FOREST.to_parameters(), **{
-        'threats.x': [float(v) for v in 20.0 + 6.0 * np.cos(ring)],
-        'threats.y': [float(v) for v in 20.0 + 6.0 * np.sin(ring)],
-        'threats.radius': [2.5] * 10, 'start': [20.0, 20.0, 120.0],
-        'planner.iterations': 10})
+    params = dict(
+        FOREST.to_parameters(),
+        **{
+            'threats.x': [float(v) for v in 20.0 + 6.0 * np.cos(ring)],
+            'threats.y': [float(v) for v in 20.0 + 6.0 * np.sin(ring)],
+            'threats.radius': [2.5] * 10,
+            'start': [20.0, 20.0, 120.0],
+            'planner.iterations': 10,
+        },
+    )
     fd, path = tempfile.mkstemp(suffix='.yaml', dir=tmp_path)
     with os.fdopen(fd, 'w') as fh:
         yaml.safe_dump({'/**': {'ros__parameters': params}}, fh)

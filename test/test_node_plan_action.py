@@ -44,7 +44,7 @@ from rclpy.parameter import Parameter
 
 try:
     from grkoa_interfaces.action import PlanPath
-except ImportError as exc:           # reported by the fixture, as a failure
+except ImportError as exc:  # reported by the fixture, as a failure
     PlanPath, MISSING = None, exc
 else:
     MISSING = None
@@ -54,8 +54,8 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 FOREST = Scenario.from_yaml(config_path('complex_forest.yaml'))
 GOAL = tuple(float(v) for v in FOREST.goal)
 OTHER_GOAL = (90.0, 80.0, 150.0)
-IN_THREAT_0 = (45.0, 30.0, 150.0)     # threats.x[0], threats.y[0]: inside its cylinder
-SLOW = 10_000_000                     # iterations: a plan that only ends when stopped
+IN_THREAT_0 = (45.0, 30.0, 150.0)  # threats.x[0], threats.y[0]: inside its cylinder
+SLOW = 10_000_000  # iterations: a plan that only ends when stopped
 ITERATIONS = 20
 _NAMESPACES = itertools.count()
 
@@ -65,10 +65,14 @@ class Action:
 
     def __init__(self, client: PlannerClient):
         self.planner = client
-        self.client = ActionClient(client.node, PlanPath, client.name(contract.PLAN_PATH_ACTION),
-                                   feedback_sub_qos_profile=contract.PLAN_PATH_FEEDBACK_QOS)
+        self.client = ActionClient(
+            client.node,
+            PlanPath,
+            client.name(contract.PLAN_PATH_ACTION),
+            feedback_sub_qos_profile=contract.PLAN_PATH_FEEDBACK_QOS,
+        )
         self._lock = threading.Lock()
-        self.feedback = {}            # goal id (bytes) -> [(time.monotonic(), Feedback)]
+        self.feedback = {}  # goal id (bytes) -> [(time.monotonic(), Feedback)]
 
     def send(self, goal_xyz=None, start_xyz=None, timeout: float = 20.0, **options):
         """Send a goal; return its ServerGoalHandle once accepted (or refused)."""
@@ -77,7 +81,7 @@ class Action:
             goal.goal = pose(goal_xyz)
         if start_xyz is not None:
             goal.start = pose(start_xyz)
-        with self.planner.paused():     # ros2/rclpy#1123: see PlannerClient.paused
+        with self.planner.paused():  # ros2/rclpy#1123: see PlannerClient.paused
             future = self.client.send_goal_async(goal, feedback_callback=self._on_feedback)
         assert wait_until(future.done, budget(timeout)), 'the goal request was not answered'
         return future.result()
@@ -85,7 +89,8 @@ class Action:
     def _on_feedback(self, msg) -> None:
         with self._lock:
             self.feedback.setdefault(bytes(msg.goal_id.uuid), []).append(
-                (time.monotonic(), msg.feedback))
+                (time.monotonic(), msg.feedback)
+            )
 
     def feedback_of(self, handle) -> list:
         with self._lock:
@@ -112,11 +117,15 @@ class Action:
 @pytest.fixture
 def node(ros_domain):
     if PlanPath is None:
-        pytest.fail(f'grkoa_interfaces is not built ({MISSING}): bash run.sh builds it into '
-                    'the venv (tools/build_interfaces.py)')
+        pytest.fail(
+            f'grkoa_interfaces is not built ({MISSING}): bash run.sh builds it into '
+            'the venv (tools/build_interfaces.py)'
+        )
     ns = f'action{next(_NAMESPACES)}'
-    with NodeProcess(['-r', f'__ns:=/{ns}', '-p', 'planner.seed:=3']) as proc, \
-            PlannerClient(ros_domain, namespace=ns) as client:
+    with (
+        NodeProcess(['-r', f'__ns:=/{ns}', '-p', 'planner.seed:=3']) as proc,
+        PlannerClient(ros_domain, namespace=ns) as client,
+    ):
         assert client.wait_for_planner(), proc.log()
         action = Action(client)
         try:
@@ -140,8 +149,9 @@ def test_a_goal_gives_feedback_per_iteration_and_a_feasible_result(node):
     assert response.status == GoalStatus.STATUS_SUCCEEDED, (result.error_code, result.message)
     assert result.error_code == ''
     points = msg_to_path(result.path)
-    assert len(points) > 2 and np.allclose(points[-1], GOAL) \
-        and np.allclose(points[0], FOREST.start)
+    assert (
+        len(points) > 2 and np.allclose(points[-1], GOAL) and np.allclose(points[0], FOREST.start)
+    )
     assert check_path(FOREST, points).feasible
     assert len(result.trajectory.points) == len(points)
     assert result.trajectory.joint_names == [contract.TRAJECTORY_JOINT]
@@ -166,23 +176,24 @@ def test_a_cancel_is_acknowledged_and_the_goal_ends_canceled(node):
     since = client.mark()
     handle = action.send(GOAL, iterations=SLOW)
     assert handle.accepted
-    assert _wait_feedback(action, handle), proc.log()     # it plans
+    assert _wait_feedback(action, handle), proc.log()  # it plans
     t0 = time.monotonic()
     cancel = action.cancel(handle)
     acknowledged = time.monotonic() - t0
-    assert [bytes(g.goal_id.uuid) for g in cancel.goals_canceling] == \
-        [bytes(handle.goal_id.uuid)]
+    assert [bytes(g.goal_id.uuid) for g in cancel.goals_canceling] == [bytes(handle.goal_id.uuid)]
     response = action.result(handle, timeout=10.0)
     ended = time.monotonic() - t0
     assert response.status == GoalStatus.STATUS_CANCELED
     assert response.result.error_code == 'CANCELED'
     assert response.result.path.poses == []
     line = proc.wait_line('after its cancel request', 5.0) or '(no line)'
-    print(f'cancel latency (client, under load {os.getloadavg()[0]:.1f}): acknowledged after '
-          f'{1e3 * acknowledged:.0f} ms, result after {1e3 * ended:.0f} ms; node: {line}')
+    print(
+        f'cancel latency (client, under load {os.getloadavg()[0]:.1f}): acknowledged after '
+        f'{1e3 * acknowledged:.0f} ms, result after {1e3 * ended:.0f} ms; node: {line}'
+    )
     status = client.wait_outcome(since, source='plan_path', timeout=10.0)
     assert status['state'] == 'preempted' and status['code'] == 'CANCELED', status
-    assert not [m for _, m in client.paths_since(since) if m.poses]    # nothing published
+    assert not [m for _, m in client.paths_since(since) if m.poses]  # nothing published
 
 
 def test_a_canceled_goal_is_not_planned_again_when_the_world_changes(node):
@@ -197,8 +208,9 @@ def test_a_canceled_goal_is_not_planned_again_when_the_world_changes(node):
     (result,) = client.set_parameters(Parameter('threats.radius', value=[6.0, 5.0, 5.0, 5.5]))
     assert result.successful, result.reason
     assert wait_until(lambda: 'parameters set (threats.radius)' in proc.log(), 10.0)
-    assert client.wait_status(lambda s: s['source'] == 'replan', since, 3.0) is None, \
+    assert client.wait_status(lambda s: s['source'] == 'replan', since, 3.0) is None, (
         client.statuses_since(since)
+    )
 
 
 def test_a_newer_goal_preempts_the_running_one(node):
@@ -216,7 +228,7 @@ def test_a_newer_goal_preempts_the_running_one(node):
     assert done.status == GoalStatus.STATUS_SUCCEEDED, done.result.message
     assert np.allclose(msg_to_path(done.result.path)[-1], OTHER_GOAL)
     path = client.wait_path(lambda m: len(m.poses) > 0, since, 10.0)
-    assert np.allclose(msg_to_path(path)[-1], OTHER_GOAL)   # only the second was published
+    assert np.allclose(msg_to_path(path)[-1], OTHER_GOAL)  # only the second was published
 
 
 def test_a_goal_pose_preempts_an_action_goal(node):
@@ -233,7 +245,7 @@ def test_a_goal_from_an_invalid_start_is_refused_with_its_code(node):
     proc, client, action = node
     since = client.mark()
     handle = action.send(GOAL, start_xyz=IN_THREAT_0)
-    assert handle.accepted           # accepted, to carry the reason: it ends aborted
+    assert handle.accepted  # accepted, to carry the reason: it ends aborted
     response = action.result(handle, timeout=10.0)
     assert response.status == GoalStatus.STATUS_ABORTED
     assert response.result.error_code == 'START_IN_THREAT'
@@ -258,16 +270,21 @@ def test_without_the_interface_the_node_runs_and_says_so_once(ros_domain, tmp_pa
     shadow = tmp_path / 'grkoa_interfaces'
     shadow.mkdir()
     (shadow / '__init__.py').write_text("raise ImportError('hidden by the test')\n")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        p for p in (str(tmp_path), os.environ.get('PYTHONPATH', '')) if p))
+    env = dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join(
+            p for p in (str(tmp_path), os.environ.get('PYTHONPATH', '')) if p
+        ),
+    )
     ns = f'action{next(_NAMESPACES)}'
-    with NodeProcess(['-r', f'__ns:=/{ns}'], env=env) as proc, \
-            PlannerClient(ros_domain, namespace=ns) as client:
+    with (
+        NodeProcess(['-r', f'__ns:=/{ns}'], env=env) as proc,
+        PlannerClient(ros_domain, namespace=ns) as client,
+    ):
         assert client.wait_for_planner(), proc.log()
         assert client.plan_to(GOAL) is not None, proc.log()
         lines = [line for line in proc.log().splitlines() if 'plan_path' in line]
-        assert len(lines) == 1 and '[INFO]' in lines[0] and 'hidden by the test' in lines[0], \
-            lines
+        assert len(lines) == 1 and '[INFO]' in lines[0] and 'hidden by the test' in lines[0], lines
 
 
 def test_a_managed_node_serves_goals_only_while_active(ros_domain):
@@ -276,9 +293,12 @@ def test_a_managed_node_serves_goals_only_while_active(ros_domain):
     if PlanPath is None:
         pytest.fail(f'grkoa_interfaces is not built ({MISSING})')
     ns = f'action{next(_NAMESPACES)}'
-    with NodeProcess(['-r', f'__ns:=/{ns}', '-p', 'autostart:=false',
-                      '-p', 'planner.seed:=3']) as proc, \
-            PlannerClient(ros_domain, namespace=ns, lifecycle=True) as client:
+    with (
+        NodeProcess(
+            ['-r', f'__ns:=/{ns}', '-p', 'autostart:=false', '-p', 'planner.seed:=3']
+        ) as proc,
+        PlannerClient(ros_domain, namespace=ns, lifecycle=True) as client,
+    ):
         assert client.wait_for_lifecycle(60.0), proc.log()
         assert client.change_state('configure') and client.wait_for_planner(60.0), proc.log()
         action = Action(client)

@@ -67,8 +67,9 @@ def own_node(ros_domain, ns, *args):
             yield proc, c
         finally:
             c.close()
-        assert getattr(proc, 'stopped_by_test', False) or proc.proc.poll() is None, \
+        assert getattr(proc, 'stopped_by_test', False) or proc.proc.poll() is None, (
             'the node died; its log:\n' + proc.log()
+        )
 
 
 def with_state(state, source=None):
@@ -76,9 +77,11 @@ def with_state(state, source=None):
 
 
 def threats_plus(x, y, r):
-    return [Parameter('threats.x', ARR, list(FOREST.threats_x) + [x]),
-            Parameter('threats.y', ARR, list(FOREST.threats_y) + [y]),
-            Parameter('threats.radius', ARR, list(FOREST.threats_radius) + [r])]
+    return [
+        Parameter('threats.x', ARR, list(FOREST.threats_x) + [x]),
+        Parameter('threats.y', ARR, list(FOREST.threats_y) + [y]),
+        Parameter('threats.radius', ARR, list(FOREST.threats_radius) + [r]),
+    ]
 
 
 def crossing_threat(P):
@@ -91,8 +94,14 @@ def crossing_threat(P):
 def test_a_plan_whose_world_changed_is_dropped_and_the_latched_path_withdrawn(ros_domain):
     # Without re-planning (planner.replan_on_change never): the rule alone, that nothing
     # the current world blocks stays on planned_path. test_node_world.py re-plans.
-    with own_node(ros_domain, 'world', '-p', 'planner.iterations:=400',
-                  '-p', 'planner.replan_on_change:=never') as (proc, c):
+    with own_node(
+        ros_domain,
+        'world',
+        '-p',
+        'planner.iterations:=400',
+        '-p',
+        'planner.replan_on_change:=never',
+    ) as (proc, c):
         since = c.mark()
         c.publish_goal(GOAL)
         first = c.wait_status(with_state('succeeded'), since, 60.0)
@@ -118,8 +127,9 @@ def test_a_plan_whose_world_changed_is_dropped_and_the_latched_path_withdrawn(ro
         assert paths[0].header.frame_id == 'map'
         # A late subscriber gets the empty path, not the stale one.
         late = []
-        sub = c.node.create_subscription(Path, c.name(contract.PATH_TOPIC), late.append,
-                                         contract.PATH_QOS)
+        sub = c.node.create_subscription(
+            Path, c.name(contract.PATH_TOPIC), late.append, contract.PATH_QOS
+        )
         try:
             assert wait_until(lambda: late, 10.0)
             assert len(late[-1].poses) == 0
@@ -164,8 +174,9 @@ def test_a_threat_over_the_live_start_is_applied_and_goals_are_refused(ros_domai
         c.publish_goal(GOAL)
         refused = c.wait_status(with_state('rejected', 'goal_pose'), since)
         assert refused and refused['code'] == errors.START_IN_THREAT
-        assert 'inside threat 4' in refused['reason'] and 'until the start moves' in \
-            refused['reason']
+        assert (
+            'inside threat 4' in refused['reason'] and 'until the start moves' in refused['reason']
+        )
         assert not c.paths_since(since)
         # The start moves out (a stream's later starts log at DEBUG: set it by parameter):
         # goals plan again, in the new world.
@@ -197,32 +208,39 @@ def test_every_get_plan_is_answered_busy_beyond_the_queue(ros_domain):
     n = 3 * contract.GET_PLAN_QUEUE
     with own_node(ros_domain, 'busy', '-p', 'planner.iterations:=100') as (proc, c):
         since = c.mark()
-        futures = [c.get_plan_client.call_async(GetPlan.Request(goal=pose(GOAL)))
-                   for _ in range(n)]
+        futures = [
+            c.get_plan_client.call_async(GetPlan.Request(goal=pose(GOAL))) for _ in range(n)
+        ]
         # Every call is answered: planned, BUSY at once, or (on a slow machine, where a
         # query plans longer than GET_PLAN_PATIENCE while others wait) stopped and answered
         # empty. How many of each depends on the machine's speed; the sum does not.
-        assert wait_until(lambda: all(f.done() for f in futures), 300.0), \
+        assert wait_until(lambda: all(f.done() for f in futures), 300.0), (
             f'{sum(f.done() for f in futures)} of {n} answered'
+        )
         planned = [f for f in futures if len(f.result().plan.poses)]
         # Why each answer was given is counted in the node's log, which keeps every line: a
         # burst of ~32 BUSY statuses can overrun a subscriber's queue (STATUS_QOS keeps 10).
 
         def lines(pattern):
             return re.findall(pattern, proc.log())
+
         busy = lines(r'get_plan refused: busy: ')
         accepted = lines(r'request \d+ \(get_plan\): ')
         assert len(busy) + len(accepted) == n, (len(busy), len(accepted), n)
         assert contract.GET_PLAN_QUEUE <= len(accepted) < n, (len(accepted), n)
         # The outcome lines follow the answers closely: wait for all of them.
-        assert wait_until(lambda: len(lines(r'request \d+ (?:succeeded|preempted)'))
-                          >= len(accepted), 30.0), proc.log()
+        assert wait_until(
+            lambda: len(lines(r'request \d+ (?:succeeded|preempted)')) >= len(accepted), 30.0
+        ), proc.log()
         succeeded = lines(r'request \d+ succeeded')
         stopped = lines(r'request \d+ preempted: [^\n]*')
         assert len(planned) == len(succeeded) >= 1, (len(planned), len(succeeded))
         assert all('while other get_plan requests waited' in line for line in stopped), stopped
-        assert len(planned) + len(stopped) == len(accepted), \
-            (len(planned), len(stopped), len(accepted))
+        assert len(planned) + len(stopped) == len(accepted), (
+            len(planned),
+            len(stopped),
+            len(accepted),
+        )
         # What did arrive on ~/status agrees with the log.
         statuses = [s for s in c.statuses_since(since) if s['source'] == 'get_plan']
         assert all(s['code'] == errors.BUSY for s in statuses if s['state'] == 'rejected')
@@ -245,10 +263,12 @@ def _forest_params(**changes):
 
 
 def test_require_scenario_refuses_to_start_without_one(ros_domain):
-    wrong_key = _write(_forest_params(), key='uav1_planner')      # keyed to another node
+    wrong_key = _write(_forest_params(), key='uav1_planner')  # keyed to another node
     try:
-        for args in (['-p', 'require_scenario:=true'],
-                     ['-p', 'require_scenario:=true', '--params-file', wrong_key]):
+        for args in (
+            ['-p', 'require_scenario:=true'],
+            ['-p', 'require_scenario:=true', '--params-file', wrong_key],
+        ):
             with NodeProcess(['-r', '__ns:=/req', *args]) as proc:
                 code = proc.wait(30.0)
                 log = proc.log()
@@ -269,8 +289,9 @@ def test_a_misspelt_key_stops_the_node_unless_strict_parameters_is_false(ros_dom
         assert 'uav.clearence (did you mean uav.clearance?)' in log, log
         assert errors.UNKNOWN_PARAMETER in log and 'Traceback' not in log, log
         assert 'ready:' not in log
-        with NodeProcess(['-r', '__ns:=/keys', '--params-file', misspelt,
-                          '-p', 'strict_parameters:=false']) as proc:
+        with NodeProcess(
+            ['-r', '__ns:=/keys', '--params-file', misspelt, '-p', 'strict_parameters:=false']
+        ) as proc:
             assert proc.wait_log('ready:', 30.0), proc.log()
             assert 'uav.clearence (did you mean uav.clearance?)' in proc.log()
             assert 'NO SCENARIO GIVEN' not in proc.log()
@@ -280,8 +301,9 @@ def test_a_misspelt_key_stops_the_node_unless_strict_parameters_is_false(ros_dom
 
 def test_a_start_under_the_terrain_at_start_up_is_reported_and_goals_refused(ros_domain):
     with own_node(ros_domain, 'badstart', '-p', 'start:=[52.0, 52.0, 30.0]') as (proc, c):
-        assert proc.wait_log('at start-up: the current start (52, 52, 30) is not valid'), \
+        assert proc.wait_log('at start-up: the current start (52, 52, 30) is not valid'), (
             proc.log()
+        )
         since = c.mark()
         c.publish_goal(GOAL)
         refused = c.wait_status(with_state('rejected', 'goal_pose'), since)
@@ -291,27 +313,31 @@ def test_a_start_under_the_terrain_at_start_up_is_reported_and_goals_refused(ros
 def test_built_in_fallback_warns(ros_domain):
     with NodeProcess(['-r', '__ns:=/fallback']) as proc:
         assert proc.wait_log('NO SCENARIO GIVEN', 30.0), proc.log()
-        assert '[WARN]' in [line for line in proc.log().splitlines()
-                            if 'ready:' in line][0]
+        assert '[WARN]' in [line for line in proc.log().splitlines() if 'ready:' in line][0]
 
 
 # ---- hostile parameters ---------------------------------------------------------------------
 HOSTILE = {
     'population 20000': ([Parameter('planner.population', value=20000)], None),
     'samples 1e6': ([Parameter('planner.samples', value=1_000_000)], None),
-    'a 200 km box': ([Parameter('bounds.max', ARR, [2e5, 2e5, 250.0])],
-                     errors.RESOURCE_LIMIT),
-    'a 1e300 box': ([Parameter('bounds.max', ARR, [1e300, 100.0, 250.0])],
-                    errors.RESOURCE_LIMIT),
-    'spread 1e-300': ([Parameter('terrain.hills.spread_x', ARR, [1e-300] * 12)],
-                      errors.RESOURCE_LIMIT),
-    '10000 hills': ([Parameter(f'terrain.hills.{k}', ARR, [50.0] * 10000)
-                     for k in ('x', 'y', 'height', 'spread_x', 'spread_y')],
-                    errors.RESOURCE_LIMIT),
+    'a 200 km box': ([Parameter('bounds.max', ARR, [2e5, 2e5, 250.0])], errors.RESOURCE_LIMIT),
+    'a 1e300 box': ([Parameter('bounds.max', ARR, [1e300, 100.0, 250.0])], errors.RESOURCE_LIMIT),
+    'spread 1e-300': (
+        [Parameter('terrain.hills.spread_x', ARR, [1e-300] * 12)],
+        errors.RESOURCE_LIMIT,
+    ),
+    '10000 hills': (
+        [
+            Parameter(f'terrain.hills.{k}', ARR, [50.0] * 10000)
+            for k in ('x', 'y', 'height', 'spread_x', 'spread_y')
+        ],
+        errors.RESOURCE_LIMIT,
+    ),
     'a start of 2 numbers': ([Parameter('start', ARR, [10.0, 10.0])], None),
-    'waypoints then samples': ([Parameter('planner.waypoints', value=100),
-                                Parameter('planner.samples', value=10000)],
-                               errors.RESOURCE_LIMIT),
+    'waypoints then samples': (
+        [Parameter('planner.waypoints', value=100), Parameter('planner.samples', value=10000)],
+        errors.RESOURCE_LIMIT,
+    ),
 }
 
 
@@ -324,15 +350,14 @@ def test_hostile_parameters_are_refused_within_1_s_with_a_code(ros_domain):
             result = c.set_parameters(*params, atomic=True)
             elapsed = time.monotonic() - t0
             assert not result.successful, case
-            assert 'array(' not in result.reason, result.reason     # no Python reprs
+            assert 'array(' not in result.reason, result.reason  # no Python reprs
             assert elapsed < budget(1.0), f'{case}: {elapsed:.2f} s'
             refused = c.wait_status(with_state('rejected', 'parameters'), since)
             assert refused, case
             assert refused['code'] == (code or errors.INVALID_PARAMETER), (case, refused)
             assert proc.proc.poll() is None, proc.log()
         after = c.get_parameters('bounds.max', 'planner.population', 'planner.samples')
-        assert [list(np.atleast_1d(v)) for v in after] == \
-            [list(np.atleast_1d(v)) for v in before]
+        assert [list(np.atleast_1d(v)) for v in after] == [list(np.atleast_1d(v)) for v in before]
         since = c.mark()
         c.publish_goal(GOAL)
         assert c.wait_status(with_state('succeeded'), since, 30.0)
@@ -341,8 +366,10 @@ def test_hostile_parameters_are_refused_within_1_s_with_a_code(ros_domain):
 def test_declared_ranges_are_the_budget(ros_domain):
     from grkoa_planner.limits import PARAMETER_CAPS
     from grkoa_planner.ros.parameters import declarations
-    ranges = {name: d.integer_range[0].to_value for name, _, d in declarations()
-              if d.integer_range}
+
+    ranges = {
+        name: d.integer_range[0].to_value for name, _, d in declarations() if d.integer_range
+    }
     for name in ('planner.population', 'planner.waypoints', 'planner.samples'):
         assert ranges[name] == PARAMETER_CAPS[name]
 
@@ -368,6 +395,7 @@ def test_a_new_world_is_set_up_off_the_executor_which_keeps_serving(ros_domain, 
     # parameter query and take a goal, and it must never compute a bound itself.
     from functools import cached_property
     import threading
+
     original = Scenario.__dict__['curvature_bound'].func
     computed, hold, release = [], threading.Event(), threading.Event()
 
@@ -377,12 +405,12 @@ def test_a_new_world_is_set_up_off_the_executor_which_keeps_serving(ros_domain, 
         if hold.is_set() and name == 'grkoa_planner_setup':
             release.wait(30.0)
         return original(scenario)
+
     bound = cached_property(held)
     bound.__set_name__(Scenario, 'curvature_bound')
     monkeypatch.setattr(Scenario, 'curvature_bound', bound)
 
-    overrides = [Parameter('planner.seed', value=SEED),
-                 Parameter('planner.iterations', value=30)]
+    overrides = [Parameter('planner.seed', value=SEED), Parameter('planner.iterations', value=30)]
     with node_in_process(ros_domain, 'setup_off_executor', overrides):
         _set_up_off_the_executor(ros_domain, computed, hold, release)
 
@@ -398,8 +426,11 @@ def _set_up_off_the_executor(ros_domain, computed, hold, release):
         hold.set()
         heights = list(FOREST.hills_height)
         heights[0] += 1.0
-        future = c.set_client.call_async(SetParameters.Request(parameters=[
-            Parameter('terrain.hills.height', ARR, heights).to_parameter_msg()]))
+        future = c.set_client.call_async(
+            SetParameters.Request(
+                parameters=[Parameter('terrain.hills.height', ARR, heights).to_parameter_msg()]
+            )
+        )
         assert wait_until(lambda: 'grkoa_planner_setup' in computed, 10.0), computed
         # The executor is free: a query is answered with the old world, a goal is taken.
         assert c.get_parameters('terrain.hills.height')[0][0] == FOREST.hills_height[0]

@@ -48,8 +48,11 @@ class Trajectories:
         self.messages = []
         self._lock = threading.Lock()
         self._sub = client.node.create_subscription(
-            MultiDOFJointTrajectory, client.name(contract.TRAJECTORY_TOPIC), self._on,
-            contract.TRAJECTORY_QOS)
+            MultiDOFJointTrajectory,
+            client.name(contract.TRAJECTORY_TOPIC),
+            self._on,
+            contract.TRAJECTORY_QOS,
+        )
 
     def _on(self, msg):
         with self._lock:
@@ -62,6 +65,7 @@ class Trajectories:
             with self._lock:
                 found[:] = [m for m in self.messages[since:] if predicate(m)]
             return bool(found)
+
         return found[0] if wait_until(check, timeout) else None
 
     def count(self) -> int:
@@ -71,8 +75,18 @@ class Trajectories:
 
 @pytest.fixture(scope='module')
 def node(ros_domain):
-    args = ['-r', '__ns:=/timed', '-p', 'planner.seed:=3', '-p', 'planner.population:=20',
-            '-p', 'planner.iterations:=20', '-p', 'planner.replan_on_change:=never']
+    args = [
+        '-r',
+        '__ns:=/timed',
+        '-p',
+        'planner.seed:=3',
+        '-p',
+        'planner.population:=20',
+        '-p',
+        'planner.iterations:=20',
+        '-p',
+        'planner.replan_on_change:=never',
+    ]
     with NodeProcess(args) as proc:
         client = PlannerClient(ros_domain, namespace='timed')
         try:
@@ -103,14 +117,14 @@ def _assert_timed(traj, V, A):
     assert np.all(speed <= V * (1 + TOL)) and speed.max() > 0.9 * V
     assert np.all(acc <= A * (1 + TOL))
     assert np.all(np.diff(arrays['t']) > 0) and arrays['t'][0] == 0.0
-    assert np.array_equal(arrays['velocity'][[0, -1]], np.zeros((2, 3)))   # at rest
+    assert np.array_equal(arrays['velocity'][[0, -1]], np.zeros((2, 3)))  # at rest
     return arrays
 
 
 def test_a_goal_gives_a_latched_trajectory_matching_the_stamped_path(node):
     proc, client = node
     path = _planned(client)
-    trajectories = Trajectories(client)        # subscribed after: the latched one arrives
+    trajectories = Trajectories(client)  # subscribed after: the latched one arrives
     traj = trajectories.wait(lambda m: len(m.points) > 0)
     assert traj is not None, proc.log()
     assert traj.header.frame_id == 'map' and traj.joint_names == [contract.TRAJECTORY_JOINT]
@@ -131,8 +145,11 @@ def test_new_limits_retime_the_latched_path(node):
     slow = trajectories.wait(lambda m: len(m.points) > 0)
     assert slow is not None
     since, n = client.mark(), trajectories.count()
-    results = client.set_parameters(Parameter('uav.max_speed', value=10.0),
-                                    Parameter('uav.max_acceleration', value=8.0), atomic=True)
+    results = client.set_parameters(
+        Parameter('uav.max_speed', value=10.0),
+        Parameter('uav.max_acceleration', value=8.0),
+        atomic=True,
+    )
     assert results.successful, results.reason
     try:
         fast = trajectories.wait(lambda m: len(m.points) > 0, since=n)
@@ -140,16 +157,17 @@ def test_new_limits_retime_the_latched_path(node):
         retimed = client.wait_path(lambda m: len(m.poses) > 0, since, 10.0)
         assert retimed is not None
         a, b = msg_to_trajectory(slow), _assert_timed(fast, 10.0, 8.0)
-        np.testing.assert_array_equal(b['position'], a['position'])       # same points
+        np.testing.assert_array_equal(b['position'], a['position'])  # same points
         np.testing.assert_allclose(b['t'], a['t'] / 2.0, rtol=1e-6, atol=2e-9)
         np.testing.assert_array_equal(msg_to_path(retimed), msg_to_path(path))
         end = _seconds(retimed.poses[-1].header.stamp, retimed.header.stamp)
         assert end == pytest.approx(b['t'][-1], abs=2e-9)
     finally:
-        results = client.set_parameters(Parameter('uav.max_speed', value=FOREST.max_speed),
-                                        Parameter('uav.max_acceleration',
-                                                  value=FOREST.max_acceleration),
-                                        atomic=True)
+        results = client.set_parameters(
+            Parameter('uav.max_speed', value=FOREST.max_speed),
+            Parameter('uav.max_acceleration', value=FOREST.max_acceleration),
+            atomic=True,
+        )
         assert results.successful
 
 
@@ -169,19 +187,34 @@ def test_a_withdrawn_path_withdraws_the_trajectory(node):
     assert trajectories.wait(lambda m: len(m.points) > 0) is not None
     n = trajectories.count()
     x, y = P[len(P) // 2, :2]
-    threats = [list(FOREST.threats_x) + [float(x)], list(FOREST.threats_y) + [float(y)],
-               list(FOREST.threats_radius) + [4.0]]
-    result = client.set_parameters(*(Parameter(name, value=v) for name, v in zip(
-        ('threats.x', 'threats.y', 'threats.radius'), threats)), atomic=True)
+    threats = [
+        list(FOREST.threats_x) + [float(x)],
+        list(FOREST.threats_y) + [float(y)],
+        list(FOREST.threats_radius) + [4.0],
+    ]
+    result = client.set_parameters(
+        *(
+            Parameter(name, value=v)
+            for name, v in zip(('threats.x', 'threats.y', 'threats.radius'), threats)
+        ),
+        atomic=True,
+    )
     assert result.successful, result.reason
     try:
         empty = trajectories.wait(lambda m: len(m.points) == 0, since=n)
         assert empty is not None, proc.log()
         assert empty.header.frame_id == 'map'
     finally:
-        result = client.set_parameters(*(Parameter(name, value=list(v)) for name, v in zip(
-            ('threats.x', 'threats.y', 'threats.radius'),
-            (FOREST.threats_x, FOREST.threats_y, FOREST.threats_radius))), atomic=True)
+        result = client.set_parameters(
+            *(
+                Parameter(name, value=list(v))
+                for name, v in zip(
+                    ('threats.x', 'threats.y', 'threats.radius'),
+                    (FOREST.threats_x, FOREST.threats_y, FOREST.threats_radius),
+                )
+            ),
+            atomic=True,
+        )
         assert result.successful
 
 
@@ -198,6 +231,7 @@ def test_get_plan_answers_carry_the_times_too(node):
 # ---- the start from odometry ------------------------------------------------------------------
 def _odometry(xyz, frame='map'):
     from nav_msgs.msg import Odometry
+
     msg = Odometry()
     msg.header.frame_id = frame
     msg.child_frame_id = 'base_link'
@@ -209,12 +243,24 @@ def _odometry(xyz, frame='map'):
 
 def test_odometry_is_the_live_start_and_a_stale_one_is_refused(ros_domain):
     from nav_msgs.msg import Odometry
-    args = ['-r', '__ns:=/odom_test', '-p', 'planner.seed:=3', '-p', 'planner.population:=10',
-            '-p', 'planner.iterations:=5', '-p', 'planner.start_timeout:=0.5']
+
+    args = [
+        '-r',
+        '__ns:=/odom_test',
+        '-p',
+        'planner.seed:=3',
+        '-p',
+        'planner.population:=10',
+        '-p',
+        'planner.iterations:=5',
+        '-p',
+        'planner.start_timeout:=0.5',
+    ]
     with NodeProcess(args) as proc, PlannerClient(ros_domain, namespace='odom_test') as client:
         assert client.wait_for_planner(), proc.log()
-        pub = client.node.create_publisher(Odometry, client.name(contract.ODOM_TOPIC),
-                                           contract.ODOM_QOS)
+        pub = client.node.create_publisher(
+            Odometry, client.name(contract.ODOM_TOPIC), contract.ODOM_QOS
+        )
         assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
         here = (20.0, 12.0, 60.0)
         # A 20 Hz stream: the goal plans from the latest odometry.
@@ -234,8 +280,7 @@ def test_odometry_is_the_live_start_and_a_stale_one_is_refused(ros_domain):
         client.publish_goal(GOAL)
         refused = client.wait_status(lambda s: s['source'] == 'goal_pose', since, 10.0)
         assert refused is not None and refused['state'] == 'rejected', refused
-        assert refused['code'] == 'START_STALE' and 'has the odometry stopped' in \
-            refused['reason']
+        assert refused['code'] == 'START_STALE' and 'has the odometry stopped' in refused['reason']
         # A bad odometry (wrong frame) is refused like a start_pose, and reported once.
         since = client.mark()
         for _ in range(5):

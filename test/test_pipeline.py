@@ -37,8 +37,9 @@ def test_paper_switches_are_the_optimiser_alone(algorithm):
     """refine=False, seeding='random' is the optimiser alone, bit for bit."""
     r = plan(COMPLEX, algorithm=algorithm, seed=5, **PAPER)
     cost = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, 5, 100)
-    res = make_optimizer(algorithm).minimize(cost, cost.lb, cost.ub, 30, 50,
-                                             np.random.default_rng(5))
+    res = make_optimizer(algorithm).minimize(
+        cost, cost.lb, cost.ub, 30, 50, np.random.default_rng(5)
+    )
     assert np.array_equal(r.path, cost.path(res.x))
     assert np.array_equal(r.history, res.history)
     assert r.evaluations == res.evaluations and r.cost == res.fun
@@ -51,7 +52,8 @@ def test_init_rows_replace_only_their_rows():
 
     def f(X):
         seen.append(X.copy())
-        return (X ** 2).sum(axis=1)
+        return (X**2).sum(axis=1)
+
     lb, ub = -np.ones(4), np.ones(4)
     init = np.full((3, 4), 0.25)
     make_optimizer('pso').minimize(f, lb, ub, 8, 0, np.random.default_rng(1))
@@ -72,8 +74,10 @@ def test_pipeline_is_the_default_and_repeatable():
     assert a.cost <= paper.cost
 
 
-@pytest.mark.parametrize('kwargs, field', [({'refine': 1}, 'planner.refine'),
-                                           ({'seeding': 'lattice'}, 'planner.seeding')])
+@pytest.mark.parametrize(
+    'kwargs, field',
+    [({'refine': 1}, 'planner.refine'), ({'seeding': 'lattice'}, 'planner.seeding')],
+)
 def test_bad_switches_are_refused(kwargs, field):
     with pytest.raises(PlanInputError) as err:
         plan(COMPLEX, **kwargs)
@@ -98,8 +102,12 @@ def test_pipeline_beats_paper_grkoa_on_the_narrow_gap():
 
 def _fd_check(obj, w, step=1e-6):
     f, g = obj.value_and_grad(w)
-    fd = np.array([(obj.value_and_grad(w + e)[0] - obj.value_and_grad(w - e)[0]) / (2 * step)
-                   for e in np.eye(w.size) * step])
+    fd = np.array(
+        [
+            (obj.value_and_grad(w + e)[0] - obj.value_and_grad(w - e)[0]) / (2 * step)
+            for e in np.eye(w.size) * step
+        ]
+    )
     return np.abs(g - fd).max() / max(np.abs(fd).max(), 1.0)
 
 
@@ -119,7 +127,7 @@ def test_analytic_gradient_matches_finite_differences():
         low[:, 2] = ground + dz
         P = cost.path(low.ravel())
         g = COMPLEX.terrain_height(P[:, 0], P[:, 1]) + COMPLEX.clearance + obj.terrain_margin
-        assert np.any(g > P[:, 2])                  # the terrain penalty is active
+        assert np.any(g > P[:, 2])  # the terrain penalty is active
         assert _fd_check(obj, low.ravel()) < 1e-5
     # A waypoint moved into threat 0's band (R + D < d < R + D + S) and inside it.
     for d in (8.5, 10.0, 6.5):
@@ -132,20 +140,33 @@ def _ridge_between_samples():
     """Build a straight path whose samples clear a thin ridge that its segments cut."""
     start, goal = np.array([10.0, 50.0, 50.0]), np.array([90.0, 50.0, 50.0])
     line = (start + (goal - start) * (np.arange(1, 6) / 6)[:, None]).ravel()
-    base = Scenario(hills_x=[0.0], hills_y=[0.0], hills_height=[0.0], hills_spread_x=[1.0],
-                    hills_spread_y=[1.0], start=start, goal=goal)
+    base = Scenario(
+        hills_x=[0.0],
+        hills_y=[0.0],
+        hills_height=[0.0],
+        hills_spread_x=[1.0],
+        hills_spread_y=[1.0],
+        start=start,
+        goal=goal,
+    )
     P = PathCost(base, start, goal, 5, 100).path(line)
-    x_mid = (P[50, 0] + P[51, 0]) / 2                     # between two samples
-    sc = base.replace(hills_x=[x_mid], hills_y=[50.0], hills_height=[80.0],
-                      hills_spread_x=[0.25], hills_spread_y=[30.0])
+    x_mid = (P[50, 0] + P[51, 0]) / 2  # between two samples
+    sc = base.replace(
+        hills_x=[x_mid],
+        hills_y=[50.0],
+        hills_height=[80.0],
+        hills_spread_x=[0.25],
+        hills_spread_y=[30.0],
+    )
     return sc, line
 
 
 @pytest.mark.parametrize('n, samples, dense', [(5, 100, 3), (5, 40, 2), (33, 3000, 3)])
 def test_check_point_maps_equal_the_whole_product(n, samples, dense):
     """The refinement's check points, built in blocks, are the dense map A applied."""
-    from grkoa_planner.planning.refine import _check_point_maps
     from grkoa_planner.path.trajectory import basis_matrix
+    from grkoa_planner.planning.refine import _check_point_maps
+
     B = basis_matrix(n, samples)
     Bi, off = B[:, 1:-1], np.outer(B[:, 0], COMPLEX.start) + np.outer(B[:, -1], COMPLEX.goal)
     f = np.arange(1, dense) / dense
@@ -164,14 +185,13 @@ def test_refined_path_that_cuts_a_hill_between_samples_is_rejected(monkeypatch):
     cost = PathCost(sc, sc.start, sc.goal, 5, 100)
     P = cost.path(line)
     assert np.all(P[:, 2] >= sc.terrain_height(P[:, 0], P[:, 1]) + sc.clearance)
-    assert not check_path(sc, P).feasible               # ... but a segment cuts the ridge
+    assert not check_path(sc, P).feasible  # ... but a segment cuts the ridge
     over = line.reshape(5, 3).copy()
-    over[:, 2] = 120.0                                  # the unrefined path: over the ridge
+    over[:, 2] = 120.0  # the unrefined path: over the ridge
     over = over.ravel()
     assert check_path(sc, cost.path(over)).feasible
     # A refinement that proposes the straight (shorter, cutting) path is not accepted.
-    monkeypatch.setattr(pipeline, 'refine',
-                        lambda cost, x0, **kw: (line.copy(), 0.0, 1, False, 1))
+    monkeypatch.setattr(pipeline, 'refine', lambda cost, x0, **kw: (line.copy(), 0.0, 1, False, 1))
     x, f, improved, n, stopped = pipeline.refine_candidates(cost, over, [over])
     assert not improved and not stopped
     assert np.array_equal(x, over) and f == pytest.approx(cost(over[None])[0])
@@ -180,8 +200,12 @@ def test_refined_path_that_cuts_a_hill_between_samples_is_rejected(monkeypatch):
 def test_should_stop_ends_the_refinement_at_once():
     """A stop asked once the optimiser is done: the refinement evaluates nothing."""
     done = []
-    r = plan(COMPLEX, seed=1, on_iteration=lambda k, best: done.append(k),
-             should_stop=lambda: bool(done) and done[-1] >= 50)
+    r = plan(
+        COMPLEX,
+        seed=1,
+        on_iteration=lambda k, best: done.append(k),
+        should_stop=lambda: bool(done) and done[-1] >= 50,
+    )
     assert r.stopped and r.refine_evaluations == 0 and not r.refined
     assert done == list(range(51))
     # Unstopped, on_iteration hears once more: after the refinement.
@@ -192,9 +216,12 @@ def test_should_stop_ends_the_refinement_at_once():
 
 def test_boxed_in_start_falls_back_to_random_seeding():
     ring = np.linspace(0, 2 * np.pi, 10, endpoint=False)
-    sc = COMPLEX.replace(threats_x=20.0 + 6.0 * np.cos(ring),
-                         threats_y=20.0 + 6.0 * np.sin(ring),
-                         threats_radius=np.full(10, 2.5), start=(20.0, 20.0, 120.0))
+    sc = COMPLEX.replace(
+        threats_x=20.0 + 6.0 * np.cos(ring),
+        threats_y=20.0 + 6.0 * np.sin(ring),
+        threats_radius=np.full(10, 2.5),
+        start=(20.0, 20.0, 120.0),
+    )
     cost = PathCost(sc, sc.start, sc.goal, 5, 100)
     assert find_corridors(cost) == []
     r = plan(sc, seed=0, iterations=5)
@@ -210,14 +237,14 @@ def test_corridors_are_distinct_and_turn_into_waypoints():
         for j in range(i):
             assert np.abs(W[i] - W[j]).max() > 5.0
     for c in cs:
-        assert np.allclose(c.points[0], COMPLEX.start) and np.allclose(c.points[-1],
-                                                                       COMPLEX.goal)
+        assert np.allclose(c.points[0], COMPLEX.start) and np.allclose(c.points[-1], COMPLEX.goal)
 
 
 def test_cli_switches_give_the_paper_or_the_pipeline(capsys):
     import json
 
     from grkoa_planner.apps.cli import plan_main
+
     assert plan_main(['--seed', '3', '--no-refine', '--seeding', 'random', '--json']) == 0
     paper = json.loads(capsys.readouterr().out)
     assert paper['seeding'] == 'random' and not paper['refined']
@@ -252,52 +279,73 @@ def test_the_pipeline_sees_the_hill_threats():
     assert sc.n_threats == 0 and sc.n_effective_threats == sc.n_hills
     cost = PathCost(sc, sc.start, sc.goal, 5, 100)
     for c in find_corridors(cost):
-        d = np.hypot(c.points[:, None, 0] - sc.effective_threats_x,
-                     c.points[:, None, 1] - sc.effective_threats_y)
+        d = np.hypot(
+            c.points[:, None, 0] - sc.effective_threats_x,
+            c.points[:, None, 1] - sc.effective_threats_y,
+        )
         assert np.all(d > sc.effective_threats_radius + sc.uav_diameter)
     r = plan(sc, seed=0)
     paper = plan(sc, seed=0, **PAPER)
     assert r.feasible and r.seeding == 'corridors' and r.length < paper.length
 
 
-@pytest.mark.parametrize('forest', ['benchmarks/forests/ridge_pass.yaml',
-                                    'config/complex_forest.yaml'])
+@pytest.mark.parametrize(
+    'forest', ['benchmarks/forests/ridge_pass.yaml', 'config/complex_forest.yaml']
+)
 def test_terrain_following_layers_find_shorter_corridors_above_the_ground(forest):
     """Layers as heights above ground resolve the pass and the low ways the z slices miss."""
     sc = Scenario.from_yaml(os.path.join(ROOT, forest))
     cost = PathCost(sc, sc.start, sc.goal, 5, 100)
-    flat = find_corridors(cost, shortcut=False)       # the lattices' own paths
+    flat = find_corridors(cost, shortcut=False)  # the lattices' own paths
     follow = find_corridors(cost, follow_terrain=True, shortcut=False)
     assert follow and follow[0].length < 0.99 * flat[0].length
     for c in follow:
         P = c.points
         assert np.all(P[:, 2] >= sc.terrain_height(P[:, 0], P[:, 1]) + sc.clearance)
-        d = np.hypot(P[:, None, 0] - sc.effective_threats_x,
-                     P[:, None, 1] - sc.effective_threats_y)
+        d = np.hypot(
+            P[:, None, 0] - sc.effective_threats_x, P[:, None, 1] - sc.effective_threats_y
+        )
         assert np.all(d > sc.effective_threats_radius + sc.uav_diameter)
 
 
 def _flat_world(**threats):
     """Return a 100 x 100 x 60 box over flat ground, start and goal low on either side."""
-    return Scenario.from_dict({
-        'bounds.min': [0.0, 0.0, 0.0], 'bounds.max': [100.0, 100.0, 60.0],
-        'terrain.hills.x': [50.0], 'terrain.hills.y': [50.0], 'terrain.hills.height': [0.0],
-        'terrain.hills.spread_x': [10.0], 'terrain.hills.spread_y': [10.0],
-        'uav.diameter': 1.0, 'uav.safety_margin': 5.0, 'uav.clearance': 2.0,
-        'start': [10.0, 50.0, 10.0], 'goal': [90.0, 50.0, 10.0], **threats})
+    return Scenario.from_dict(
+        {
+            'bounds.min': [0.0, 0.0, 0.0],
+            'bounds.max': [100.0, 100.0, 60.0],
+            'terrain.hills.x': [50.0],
+            'terrain.hills.y': [50.0],
+            'terrain.hills.height': [0.0],
+            'terrain.hills.spread_x': [10.0],
+            'terrain.hills.spread_y': [10.0],
+            'uav.diameter': 1.0,
+            'uav.safety_margin': 5.0,
+            'uav.clearance': 2.0,
+            'start': [10.0, 50.0, 10.0],
+            'goal': [90.0, 50.0, 10.0],
+            **threats,
+        }
+    )
 
 
 def _classes(scenario, corridors):
     """Tell for each pair of corridors whether one deforms into the other."""
     from grkoa_planner.planning.corridors import _FreeSpace
+
     free = _FreeSpace(scenario, 1.0)
-    return {(i, j): free.deformable(a.points, b.points, 2.0)
-            for i, a in enumerate(corridors) for j, b in enumerate(corridors) if i < j}
+    return {
+        (i, j): free.deformable(a.points, b.points, 2.0)
+        for i, a in enumerate(corridors)
+        for j, b in enumerate(corridors)
+        if i < j
+    }
 
 
 def test_paths_either_side_of_a_threat_do_not_deform_into_each_other():
     """The deformation test (equal fractions, straight segments): sides of a cylinder."""
     from grkoa_planner.planning.corridors import _FreeSpace
+
     sc = _flat_world(**{'threats.x': [50.0], 'threats.y': [50.0], 'threats.radius': [8.0]})
     free = _FreeSpace(sc, 1.0)
     left = np.array([[10.0, 50.0, 10.0], [50.0, 65.0, 10.0], [90.0, 50.0, 10.0]])
@@ -307,10 +355,13 @@ def test_paths_either_side_of_a_threat_do_not_deform_into_each_other():
     assert not free.deformable(left, right, 1.0)
     # Over a ridge and around its end are two; two ways up the same slope are one.
     ys = np.arange(20.0, 81.0, 5.0)
-    ridge = _flat_world().replace(hills_x=np.full(ys.size, 50.0), hills_y=ys,
-                                  hills_height=np.full(ys.size, 20.0),
-                                  hills_spread_x=np.full(ys.size, 6.0),
-                                  hills_spread_y=np.full(ys.size, 6.0))
+    ridge = _flat_world().replace(
+        hills_x=np.full(ys.size, 50.0),
+        hills_y=ys,
+        hills_height=np.full(ys.size, 20.0),
+        hills_spread_x=np.full(ys.size, 6.0),
+        hills_spread_y=np.full(ys.size, 6.0),
+    )
     free = _FreeSpace(ridge, 5.0)
     over = np.array([[10.0, 50.0, 10.0], [50.0, 50.0, 55.0], [90.0, 50.0, 10.0]])
     over2 = np.array([[10.0, 50.0, 10.0], [50.0, 47.0, 57.0], [90.0, 50.0, 10.0]])
@@ -322,8 +373,9 @@ def test_paths_either_side_of_a_threat_do_not_deform_into_each_other():
 def test_corridors_take_every_gap_of_a_threat_wall():
     """A wall of threats with two gaps: a corridor through each, and one per class."""
     ys = [y for y in np.arange(4.0, 100.0, 8.0) if not 28 < y < 40 and not 60 < y < 72]
-    sc = _flat_world(**{'threats.x': [50.0] * len(ys), 'threats.y': ys,
-                        'threats.radius': [4.0] * len(ys)})
+    sc = _flat_world(
+        **{'threats.x': [50.0] * len(ys), 'threats.y': ys, 'threats.radius': [4.0] * len(ys)}
+    )
     cost = PathCost(sc, sc.start, sc.goal, 5, 100)
     cs = find_corridors(cost)
     crossing = []
@@ -336,9 +388,10 @@ def test_corridors_take_every_gap_of_a_threat_wall():
     distinct = [c for c in cs if not c.fill]
     assert len(distinct) >= 2
     assert not any(_classes(sc, distinct).values())
-    for c in cs:                               # pulled taut, still clear of every threat
-        check = check_path(sc, np.vstack([np.linspace(a, b, 20) for a, b in
-                                          zip(c.points[:-1], c.points[1:])]))
+    for c in cs:  # pulled taut, still clear of every threat
+        check = check_path(
+            sc, np.vstack([np.linspace(a, b, 20) for a, b in zip(c.points[:-1], c.points[1:])])
+        )
         assert not check.threat_hits
 
 
@@ -346,13 +399,15 @@ def test_taut_corridors_keep_their_class_and_are_shorter():
     sc = Scenario.from_yaml(os.path.join(ROOT, 'benchmarks', 'forests', 'narrow_gap.yaml'))
     cost = PathCost(sc, sc.start, sc.goal, 5, 100)
     from grkoa_planner.planning.corridors import _FreeSpace
+
     free = _FreeSpace(sc, (sc.bounds_max[2] - sc.bounds_min[2]) / 13.0)
     raw = find_corridors(cost, shortcut=False)
     taut = find_corridors(cost)
     assert len(taut) >= 2
-    for t in taut:      # each taut corridor is one of the lattice's, pulled straight
-        assert any(free.deformable(t.points, r.points, 3.6) and t.length <= r.length + 1e-9
-                   for r in raw)
+    for t in taut:  # each taut corridor is one of the lattice's, pulled straight
+        assert any(
+            free.deformable(t.points, r.points, 3.6) and t.length <= r.length + 1e-9 for r in raw
+        )
     # The way through the gap and the way around the wall both survive the pulling.
     assert min(t.length for t in taut) < 120.0 < max(t.length for t in taut)
 
@@ -360,11 +415,13 @@ def test_taut_corridors_keep_their_class_and_are_shorter():
 def test_waypoints_placed_at_the_bends_follow_a_sharp_turn_closer():
     """An L-shaped corridor: the fit tied to its bend passes nearer the corner."""
     from grkoa_planner.planning.corridors import bend_anchors, Corridor, greville
+
     sc = _flat_world()
     cost = PathCost(sc, (10.0, 10.0, 10.0), (90.0, 90.0, 10.0), 5, 100)
     corner = np.array([80.0, 15.0, 10.0])
-    P = np.array([[10.0, 10.0, 10.0], [45.0, 12.5, 10.0], corner, [85.0, 50.0, 10.0],
-                  [90.0, 90.0, 10.0]])
+    P = np.array(
+        [[10.0, 10.0, 10.0], [45.0, 12.5, 10.0], corner, [85.0, 50.0, 10.0], [90.0, 90.0, 10.0]]
+    )
     c = Corridor(points=P, length=float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()))
     u, s = bend_anchors(P, 5, 3.7)
     assert u[0] == 0.0 and u[-1] == 1.0 and np.all(np.diff(u) > 0) and np.all(np.diff(s) > 0)

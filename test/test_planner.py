@@ -38,7 +38,7 @@ def test_grkoa_plans_a_feasible_path_on_both_forests_for_ten_seeds(scenario):
         np.testing.assert_allclose(r.path[0], scenario.start)
         np.testing.assert_allclose(r.path[-1], scenario.goal)
         assert r.length == pytest.approx(np.linalg.norm(np.diff(r.path, axis=0), axis=1).sum())
-        assert r.length >= 152.63   # never shorter than the straight line
+        assert r.length >= 152.63  # never shorter than the straight line
         assert r.evaluations == 30 * 51
         assert r.history.shape == (51,) and np.all(np.diff(r.history) <= 0)
         assert r.cost == pytest.approx(r.history[-1])
@@ -47,7 +47,7 @@ def test_grkoa_plans_a_feasible_path_on_both_forests_for_ten_seeds(scenario):
 
 def test_simple_forest_paths_end_near_the_straight_line():
     lengths = [plan(SIMPLE, seed=s).length for s in range(5)]
-    assert max(lengths) < 175.0   # measured: 154-157 with grkoa at 30 x 50
+    assert max(lengths) < 175.0  # measured: 154-157 with grkoa at 30 x 50
 
 
 @pytest.mark.slow
@@ -59,16 +59,22 @@ def test_same_seed_same_path_bit_for_bit_and_seed_minus_one_is_fresh():
     # Another seed is another run of the optimiser; the pipeline's refinement may still
     # reach the same path from the same corridor (it does for 3 and 4), the paper's may not.
     assert not np.array_equal(a.history, c.history)
-    assert not np.array_equal(plan(COMPLEX, seed=3, **PAPER).path,
-                              plan(COMPLEX, seed=4, **PAPER).path)
+    assert not np.array_equal(
+        plan(COMPLEX, seed=3, **PAPER).path, plan(COMPLEX, seed=4, **PAPER).path
+    )
     d, e = plan(COMPLEX, seed=-1, iterations=2), plan(COMPLEX, seed=-1, iterations=2)
     assert d.seed != e.seed and d.seed >= 0
 
 
 def test_on_iteration_sees_every_iteration_and_should_stop_ends_early():
     seen = []
-    r = plan(COMPLEX, seed=0, iterations=10, on_iteration=lambda k, best: seen.append((k, best)),
-             **PAPER)
+    r = plan(
+        COMPLEX,
+        seed=0,
+        iterations=10,
+        on_iteration=lambda k, best: seen.append((k, best)),
+        **PAPER,
+    )
     assert [k for k, _ in seen] == list(range(11))
     assert [b for _, b in seen] == r.history.tolist()
     calls = []
@@ -76,6 +82,7 @@ def test_on_iteration_sees_every_iteration_and_should_stop_ends_early():
     def stop():
         calls.append(1)
         return len(calls) >= 4
+
     s = plan(COMPLEX, seed=0, iterations=50, should_stop=stop, **PAPER)
     assert s.stopped and s.history.size == 4 and s.evaluations == 30 * 4
 
@@ -88,9 +95,17 @@ def test_should_stop_ends_a_sequential_sweep_between_planets(refine):
     def stop():
         calls.append(1)
         return len(calls) > 12
+
     seq = {'update_order': 'sequential'}
-    r = plan(COMPLEX, seed=0, iterations=50, should_stop=stop, hyper=seq, refine=refine,
-             seeding='random')
+    r = plan(
+        COMPLEX,
+        seed=0,
+        iterations=50,
+        should_stop=stop,
+        hyper=seq,
+        refine=refine,
+        seeding='random',
+    )
     # Polls: after the initial population, then one before each of the 30 planets.
     assert r.stopped and r.history.size == 1 and r.evaluations == 30 + 11
     assert not r.refined
@@ -100,20 +115,23 @@ def test_should_stop_ends_a_sequential_sweep_between_planets(refine):
     assert np.array_equal(never.history, plain.history)
 
 
-@pytest.mark.parametrize('kwargs, field', [
-    ({'goal': (94.0, 89.0, float('nan'))}, 'goal'),
-    ({'goal': (94.0, 89.0, 300.0)}, 'goal z=300 is outside the bounds'),
-    ({'start': (52.0, 52.0, 10.0)}, 'start z=10 is below the terrain'),
-    ({'goal': (45.0, 30.0, 200.0)}, 'goal (45, 30) is inside threat 0'),
-    ({'goal': (10.0, 10.0, 50.0)}, 'equals start'),
-    ({'algorithm': 'nope'}, 'nope'),
-    ({'population': 1}, 'population=1'),
-    ({'population': 2.5}, 'population=2.5'),
-    ({'iterations': -1}, 'iterations=-1'),
-    ({'seed': -7}, 'seed=-7'),
-    ({'waypoints': -1}, 'waypoints=-1'),
-    ({'samples': 1}, 'samples=1'),
-])
+@pytest.mark.parametrize(
+    'kwargs, field',
+    [
+        ({'goal': (94.0, 89.0, float('nan'))}, 'goal'),
+        ({'goal': (94.0, 89.0, 300.0)}, 'goal z=300 is outside the bounds'),
+        ({'start': (52.0, 52.0, 10.0)}, 'start z=10 is below the terrain'),
+        ({'goal': (45.0, 30.0, 200.0)}, 'goal (45, 30) is inside threat 0'),
+        ({'goal': (10.0, 10.0, 50.0)}, 'equals start'),
+        ({'algorithm': 'nope'}, 'nope'),
+        ({'population': 1}, 'population=1'),
+        ({'population': 2.5}, 'population=2.5'),
+        ({'iterations': -1}, 'iterations=-1'),
+        ({'seed': -7}, 'seed=-7'),
+        ({'waypoints': -1}, 'waypoints=-1'),
+        ({'samples': 1}, 'samples=1'),
+    ],
+)
 def test_invalid_input_raises_naming_the_field(kwargs, field):
     with pytest.raises(ValueError) as err:
         plan(COMPLEX, **kwargs)
@@ -134,6 +152,7 @@ def test_infeasible_result_says_why():
 
 def test_waypoints_0_are_chosen_from_the_route_and_5_in_the_paper_mode():
     from grkoa_planner.planning.corridors import AUTO_MAX, AUTO_MIN
+
     r = plan(COMPLEX, seed=0, iterations=5, waypoints=0)
     assert AUTO_MIN <= len(r.waypoints) <= AUTO_MAX and r.feasible
     paper = plan(COMPLEX, seed=0, iterations=5, waypoints=0, **PAPER)

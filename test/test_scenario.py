@@ -29,8 +29,15 @@ COMPLEX = config_path('complex_forest.yaml')
 
 
 def one_hill(**kw):
-    base = {'hills_x': [50.0], 'hills_y': [40.0], 'hills_height': [80.0], 'hills_spread_x': [10.0],
-            'hills_spread_y': [5.0], 'start': (5.0, 5.0, 10.0), 'goal': (95.0, 95.0, 10.0)}
+    base = {
+        'hills_x': [50.0],
+        'hills_y': [40.0],
+        'hills_height': [80.0],
+        'hills_spread_x': [10.0],
+        'hills_spread_y': [5.0],
+        'start': (5.0, 5.0, 10.0),
+        'goal': (95.0, 95.0, 10.0),
+    }
     base.update(kw)
     return Scenario(**base)
 
@@ -50,12 +57,15 @@ def test_terrain_matches_formula_at_hand_computed_points():
 
 def test_terrain_sums_hills_of_the_complex_forest():
     s = Scenario.from_yaml(COMPLEX)
-    x, y = 52.0, 52.0   # the centre of hill 4 (h = 125)
-    expected = sum(h * math.exp(-((x - x0) / sx) ** 2 - ((y - y0) / sy) ** 2)
-                   for x0, y0, h, sx, sy in zip(s.hills_x, s.hills_y, s.hills_height,
-                                                s.hills_spread_x, s.hills_spread_y))
+    x, y = 52.0, 52.0  # the centre of hill 4 (h = 125)
+    expected = sum(
+        h * math.exp(-(((x - x0) / sx) ** 2) - ((y - y0) / sy) ** 2)
+        for x0, y0, h, sx, sy in zip(
+            s.hills_x, s.hills_y, s.hills_height, s.hills_spread_x, s.hills_spread_y
+        )
+    )
     assert s.terrain_height(x, y) == pytest.approx(expected)
-    assert expected > 125.0   # neighbours add to the peak
+    assert expected > 125.0  # neighbours add to the peak
 
 
 def test_curvature_bound_holds_numerically():
@@ -67,9 +77,9 @@ def test_curvature_bound_holds_numerically():
     ang = rng.uniform(0, 2 * np.pi, 2000)
     u = np.stack([np.cos(ang), np.sin(ang)], axis=1)
     f = [s.terrain_height(*(p + k * h * u).T) for k in (-1, 0, 1)]
-    second = (f[0] - 2 * f[1] + f[2]) / h ** 2
+    second = (f[0] - 2 * f[1] + f[2]) / h**2
     assert np.abs(second).max() <= kappa
-    assert np.abs(second).max() > 0.05 * kappa   # the bound is not absurdly loose
+    assert np.abs(second).max() > 0.05 * kappa  # the bound is not absurdly loose
 
 
 def test_both_forests_load_with_the_paper_settings():
@@ -107,33 +117,47 @@ def test_absent_threat_list_means_no_threats():
     assert s.n_threats == 0
 
 
-@pytest.mark.parametrize('changes, field', [
-    ({'hills_y': [1.0, 2.0]}, 'terrain.hills'),
-    ({'hills_spread_x': [0.0]}, 'terrain.hills.spread_x[0]=0.0'),
-    ({'hills_spread_y': [-3.0]}, 'terrain.hills.spread_y[0]=-3.0'),
-    ({'hills_height': [float('nan')]}, 'terrain.hills.height'),
-    ({'threats_x': [1.0], 'threats_y': [1.0], 'threats_radius': [-1.0]}, 'threats.radius[0]'),
-    ({'threats_x': [1.0, 2.0], 'threats_y': [1.0], 'threats_radius': [1.0]}, 'threats'),
-    ({'bounds_min': [0.0, 0.0, 300.0]}, 'bounds.min z=300.0'),
-    ({'bounds_max': [100.0, 100.0]}, 'bounds.max'),
-    ({'uav_diameter': 0.0}, 'uav.diameter=0.0'),
-    ({'safety_margin': float('inf')}, 'uav.safety_margin'),
-    ({'start': (5.0, 5.0, float('nan'))}, 'start'),
-    ({'goal': (50.0, 40.0)}, 'goal'),
-    ({'frame_id': ''}, 'frame_id'),
-])
+@pytest.mark.parametrize(
+    'changes, field',
+    [
+        ({'hills_y': [1.0, 2.0]}, 'terrain.hills'),
+        ({'hills_spread_x': [0.0]}, 'terrain.hills.spread_x[0]=0.0'),
+        ({'hills_spread_y': [-3.0]}, 'terrain.hills.spread_y[0]=-3.0'),
+        ({'hills_height': [float('nan')]}, 'terrain.hills.height'),
+        ({'threats_x': [1.0], 'threats_y': [1.0], 'threats_radius': [-1.0]}, 'threats.radius[0]'),
+        ({'threats_x': [1.0, 2.0], 'threats_y': [1.0], 'threats_radius': [1.0]}, 'threats'),
+        ({'bounds_min': [0.0, 0.0, 300.0]}, 'bounds.min z=300.0'),
+        ({'bounds_max': [100.0, 100.0]}, 'bounds.max'),
+        ({'uav_diameter': 0.0}, 'uav.diameter=0.0'),
+        ({'safety_margin': float('inf')}, 'uav.safety_margin'),
+        ({'start': (5.0, 5.0, float('nan'))}, 'start'),
+        ({'goal': (50.0, 40.0)}, 'goal'),
+        ({'frame_id': ''}, 'frame_id'),
+    ],
+)
 def test_bad_scenarios_raise_naming_the_field(changes, field):
     with pytest.raises(ValueError) as err:
         one_hill(**changes)
     assert field in str(err.value)
 
 
-@pytest.mark.parametrize('changes, name, message', [
-    ({'goal': (50.0, 40.0, 60.0)}, 'goal', 'goal z=60 is below the terrain (80.00)'),
-    ({'goal': (150.0, 40.0, 60.0)}, 'goal', 'goal x=150 is outside the bounds'),
-    ({'start': (20.0, 20.0, 50.0), 'threats_x': [21.0], 'threats_y': [20.0],
-      'threats_radius': [2.0]}, 'start', 'start (20, 20) is inside threat 0'),
-])
+@pytest.mark.parametrize(
+    'changes, name, message',
+    [
+        ({'goal': (50.0, 40.0, 60.0)}, 'goal', 'goal z=60 is below the terrain (80.00)'),
+        ({'goal': (150.0, 40.0, 60.0)}, 'goal', 'goal x=150 is outside the bounds'),
+        (
+            {
+                'start': (20.0, 20.0, 50.0),
+                'threats_x': [21.0],
+                'threats_y': [20.0],
+                'threats_radius': [2.0],
+            },
+            'start',
+            'start (20, 20) is inside threat 0',
+        ),
+    ],
+)
 def test_a_default_start_or_goal_is_checked_where_it_is_planned(changes, name, message):
     # The world is a fact: a scenario whose default start or goal lies in a threat or under
     # the ground is still a scenario. Planning from or to that point is refused.
@@ -176,6 +200,7 @@ def test_check_point_accepts_good_and_returns_array():
 # ---- the paper's threat model: hills as threats -------------------------------------------
 def test_start_or_goal_inside_a_hill_threat_is_refused_naming_the_hill():
     from grkoa_planner import errors
+
     # one_hill: hill 0 at (50, 40), spreads 10 and 5, so its threat radius is 10 (scale 1).
     s = one_hill(start=(5.0, 5.0, 90.0), goal=(95.0, 95.0, 90.0))
     assert s.check_point('start', (56.0, 40.0, 90.0)).tolist() == [56.0, 40.0, 90.0]
@@ -195,10 +220,17 @@ def test_start_or_goal_inside_a_hill_threat_is_refused_naming_the_hill():
     assert exc.value.code == errors.GOAL_IN_THREAT
 
 
-@pytest.mark.parametrize('key, value', [
-    ('threats.from_hills', 'yes'), ('threats.from_hills', 1),
-    ('threats.hill_radius_scale', 0.0), ('threats.hill_radius_scale', -1.0),
-    ('threats.hill_radius_scale', float('nan')), ('threats.hill_radius_scale', True)])
+@pytest.mark.parametrize(
+    'key, value',
+    [
+        ('threats.from_hills', 'yes'),
+        ('threats.from_hills', 1),
+        ('threats.hill_radius_scale', 0.0),
+        ('threats.hill_radius_scale', -1.0),
+        ('threats.hill_radius_scale', float('nan')),
+        ('threats.hill_radius_scale', True),
+    ],
+)
 def test_bad_hill_threat_options_are_refused_naming_them(key, value):
     params = {**Scenario.from_yaml(SIMPLE).to_parameters(), key: value}
     with pytest.raises(ValueError, match=key.replace('.', r'\.')):
@@ -210,4 +242,5 @@ def test_hill_threat_options_load_from_the_file_and_default_off():
     s = Scenario.from_yaml(config_path('simple_forest_paper_threats.yaml'))
     assert s.threats_from_hills and s.hill_radius_scale == 1.0
     np.testing.assert_array_equal(
-        s.effective_threats_radius, np.maximum(s.hills_spread_x, s.hills_spread_y))
+        s.effective_threats_radius, np.maximum(s.hills_spread_x, s.hills_spread_y)
+    )

@@ -25,8 +25,7 @@ from grkoa_planner import errors, plan, Scenario
 from grkoa_planner.path.cost import check_path
 from grkoa_planner.planning.planner import build_problem, solve
 from grkoa_planner.resources import config_path
-from grkoa_planner.settings import (check_resources, GRKOAHyper, KOAHyper, PlannerSettings,
-                                    specs)
+from grkoa_planner.settings import check_resources, GRKOAHyper, KOAHyper, PlannerSettings, specs
 import numpy as np
 import pytest
 import yaml
@@ -52,8 +51,10 @@ def forest_file(tmp_path, name='forest.yaml', **changes):
 
 def cli(*args, module='grkoa_planner.apps.cli'):
     if module == 'experiment':
-        code = 'import sys; from grkoa_planner.apps.cli import experiment_main; ' \
-               'sys.exit(experiment_main(sys.argv[1:]))'
+        code = (
+            'import sys; from grkoa_planner.apps.cli import experiment_main; '
+            'sys.exit(experiment_main(sys.argv[1:]))'
+        )
         cmd = [sys.executable, '-c', code, *args]
     else:
         cmd = [sys.executable, '-m', module, *args]
@@ -71,10 +72,19 @@ def one_line_error(p):
 def test_every_setting_is_declared_with_words_and_limits():
     names = [s.name for s in specs()]
     assert len(names) == len(set(names))
-    for required in ('planner.algorithm', 'planner.population', 'planner.seed',
-                     'planner.refine', 'planner.seeding', 'planner.koa.update_order',
-                     'planner.grkoa.update_order', 'planner.grkoa.levy_scale',
-                     'cost.check_spacing', 'cost.threat_weight', 'cost.penalty'):
+    for required in (
+        'planner.algorithm',
+        'planner.population',
+        'planner.seed',
+        'planner.refine',
+        'planner.seeding',
+        'planner.koa.update_order',
+        'planner.grkoa.update_order',
+        'planner.grkoa.levy_scale',
+        'cost.check_spacing',
+        'cost.threat_weight',
+        'cost.penalty',
+    ):
         assert required in names
     for s in specs():
         assert s.description and s.constraints, s.name
@@ -82,18 +92,24 @@ def test_every_setting_is_declared_with_words_and_limits():
     beta = next(s for s in specs() if s.name == 'planner.grkoa.levy_beta')
     assert (beta.lo, beta.hi, beta.lo_open, beta.hi_open) == (0.0, 2.0, True, True)
     defaults = PlannerSettings()
-    assert (defaults.refine, defaults.seeding, defaults.koa.update_order) == \
-        (True, 'corridors', 'snapshot')
+    assert (defaults.refine, defaults.seeding, defaults.koa.update_order) == (
+        True,
+        'corridors',
+        'snapshot',
+    )
 
 
-@pytest.mark.parametrize('build, field', [
-    (lambda: GRKOAHyper(levy_beta=2.0), 'planner.grkoa.levy_beta'),
-    (lambda: GRKOAHyper(w_min=0.95), 'planner.grkoa.w_min'),
-    (lambda: KOAHyper(update_order='random'), 'planner.koa.update_order'),
-    (lambda: PlannerSettings(population=True), 'planner.population'),
-    (lambda: PlannerSettings(seeding='grid'), 'planner.seeding'),
-    (lambda: PlannerSettings().cost.replace(penalty=float('nan')), 'cost.penalty'),
-])
+@pytest.mark.parametrize(
+    'build, field',
+    [
+        (lambda: GRKOAHyper(levy_beta=2.0), 'planner.grkoa.levy_beta'),
+        (lambda: GRKOAHyper(w_min=0.95), 'planner.grkoa.w_min'),
+        (lambda: KOAHyper(update_order='random'), 'planner.koa.update_order'),
+        (lambda: PlannerSettings(population=True), 'planner.population'),
+        (lambda: PlannerSettings(seeding='grid'), 'planner.seeding'),
+        (lambda: PlannerSettings().cost.replace(penalty=float('nan')), 'cost.penalty'),
+    ],
+)
 def test_validation_names_the_field(build, field):
     with pytest.raises(errors.PlanInputError) as err:
         build()
@@ -101,8 +117,9 @@ def test_validation_names_the_field(build, field):
 
 
 def test_round_trip_and_unknown_keys():
-    s = PlannerSettings.from_parameters({'planner.grkoa.levy_scale': 0.05,
-                                         'cost.penalty': 10.0, 'uav.clearance': 1.0})
+    s = PlannerSettings.from_parameters(
+        {'planner.grkoa.levy_scale': 0.05, 'cost.penalty': 10.0, 'uav.clearance': 1.0}
+    )
     assert s.grkoa.levy_scale == 0.05 and s.cost.penalty == 10.0
     assert PlannerSettings.from_parameters(s.to_parameters()) == s
     with pytest.raises(errors.PlanInputError) as err:
@@ -124,21 +141,27 @@ def test_plan_takes_the_files_settings(tmp_path):
     # reach the same path whatever the optimiser's settings.
     paper = {'refine': False, 'seeding': 'random'}
     base = plan(Scenario.from_yaml(FOREST), seed=3, **paper)
-    for key, value in (('planner.grkoa.levy_scale', 0.05), ('cost.penalty', 10.0),
-                       ('planner.population', 12)):
-        changed = plan(Scenario.from_yaml(forest_file(tmp_path, **{key: value})), seed=3,
-                       **paper)
+    for key, value in (
+        ('planner.grkoa.levy_scale', 0.05),
+        ('cost.penalty', 10.0),
+        ('planner.population', 12),
+    ):
+        changed = plan(Scenario.from_yaml(forest_file(tmp_path, **{key: value})), seed=3, **paper)
         assert not np.array_equal(changed.path, base.path), key
     seeded = plan(Scenario.from_yaml(forest_file(tmp_path, **{'planner.seed': 3})), **paper)
     assert seeded.seed == 3 and np.array_equal(seeded.path, base.path)
-    assert np.array_equal(plan(Scenario.from_yaml(forest_file(tmp_path, **{'planner.seed': 3}))
-                               ).path, plan(Scenario.from_yaml(FOREST), seed=3).path)
+    assert np.array_equal(
+        plan(Scenario.from_yaml(forest_file(tmp_path, **{'planner.seed': 3}))).path,
+        plan(Scenario.from_yaml(FOREST), seed=3).path,
+    )
 
 
 def test_explicit_arguments_override_the_file(tmp_path):
-    sc = Scenario.from_yaml(forest_file(tmp_path, **{'planner.population': 12,
-                                                     'planner.seed': 5,
-                                                     'cost.penalty': 10.0}))
+    sc = Scenario.from_yaml(
+        forest_file(
+            tmp_path, **{'planner.population': 12, 'planner.seed': 5, 'cost.penalty': 10.0}
+        )
+    )
     r = plan(sc, population=8, iterations=2, seed=1, cost_options={'penalty': 1e3})
     ref = plan(Scenario.from_yaml(FOREST), population=8, iterations=2, seed=1)
     assert r.evaluations == 8 * 3 and np.array_equal(r.path, ref.path)
@@ -155,16 +178,20 @@ def test_build_problem_and_solve_are_plan():
     def counted(X):
         calls.append(len(X))
         return problem.cost(X)
+
     r = solve(dataclasses.replace(problem, objective=counted))
     ref = plan(sc, algorithm='pso', seed=4, iterations=5)
     assert np.array_equal(r.path, ref.path) and sum(calls) == ref.evaluations
 
 
 # ---- resource limits and physical limits ------------------------------------------------
-@pytest.mark.parametrize('settings, field', [
-    (PlannerSettings(population=20000), 'planner.population'),
-    (PlannerSettings(waypoints=1000, samples=1_000_000), 'planner.samples'),
-])
+@pytest.mark.parametrize(
+    'settings, field',
+    [
+        (PlannerSettings(population=20000), 'planner.population'),
+        (PlannerSettings(waypoints=1000, samples=1_000_000), 'planner.samples'),
+    ],
+)
 def test_sizes_beyond_the_budget_are_refused_with_the_limit(settings, field):
     with pytest.raises(errors.PlanInputError) as err:
         check_resources(settings)
@@ -178,8 +205,13 @@ def test_sizes_beyond_the_budget_are_refused_with_the_limit(settings, field):
 def narrow_hill_forest():
     """Return the simple forest's box with one narrow hill (spread 0.05, accepted)."""
     sc = Scenario.from_yaml(FOREST)
-    return sc.replace(hills_x=[50.0], hills_y=[50.0], hills_height=[60.0],
-                      hills_spread_x=[0.05], hills_spread_y=[0.05])
+    return sc.replace(
+        hills_x=[50.0],
+        hills_y=[50.0],
+        hills_height=[60.0],
+        hills_spread_x=[0.05],
+        hills_spread_y=[0.05],
+    )
 
 
 def test_terrain_check_points_beyond_the_budget_are_refused_naming_the_spacing():
@@ -187,8 +219,9 @@ def test_terrain_check_points_beyond_the_budget_are_refused_naming_the_spacing()
     # into millimetre pieces (GBs of check points before the budget counted them).
     sc = narrow_hill_forest()
     settings = PlannerSettings(population=300).replace(
-        cost=PlannerSettings().cost.replace(check_spacing=0.001))
-    check_resources(settings)                       # the sizes alone fit
+        cost=PlannerSettings().cost.replace(check_spacing=0.001)
+    )
+    check_resources(settings)  # the sizes alone fit
     with pytest.raises(errors.PlanInputError) as err:
         check_resources(settings, scenario=sc)
     assert (err.value.field, err.value.code) == ('cost.check_spacing', errors.RESOURCE_LIMIT)
@@ -197,8 +230,7 @@ def test_terrain_check_points_beyond_the_budget_are_refused_naming_the_spacing()
         plan(sc, population=300, cost_options={'check_spacing': 0.001})
     assert err.value.field == 'cost.check_spacing'
     # A coarser spacing, and the forests' own settings, are accepted.
-    check_resources(settings.replace(cost=settings.cost.replace(check_spacing=0.01)),
-                    scenario=sc)
+    check_resources(settings.replace(cost=settings.cost.replace(check_spacing=0.01)), scenario=sc)
     for name in ('simple_forest.yaml', 'complex_forest.yaml'):
         check_resources(PlannerSettings(), scenario=Scenario.from_yaml(config_path(name)))
     # The refinement's second try with more waypoints has longer paths to check.
@@ -212,21 +244,23 @@ def test_terrain_check_points_beyond_the_budget_are_refused_naming_the_spacing()
 def test_memory_of_the_check_points_is_counted_per_group():
     from grkoa_planner.limits import CHECK_POINTS
     from grkoa_planner.settings import plan_memory, row_check_points
+
     sc = Scenario.from_yaml(config_path('complex_forest.yaml'))
     s = PlannerSettings()
     # 6 legs of at most the box diagonal (287.2), at spacing 1, plus the 100 samples.
     assert row_check_points(s, sc) == 1724 + 100
     small, big = plan_memory(s, sc), plan_memory(s.replace(population=100_000), sc)
     assert small['check_points'] == 128 * 30 * 1824
-    assert big['check_points'] == 128 * CHECK_POINTS    # one group of rows at a time
+    assert big['check_points'] == 128 * CHECK_POINTS  # one group of rows at a time
     assert 'check_points' not in plan_memory(s)
 
 
 def test_the_refinement_and_its_more_waypoints_are_counted():
     from grkoa_planner.settings import plan_memory
+
     s = PlannerSettings(samples=10000, waypoints=5)
     more = s.replace(more_waypoints=90)
-    assert plan_memory(more)['spline'] == 8 * 10000 * 92        # the finer spline's basis
+    assert plan_memory(more)['spline'] == 8 * 10000 * 92  # the finer spline's basis
     assert plan_memory(more)['refine'] == 8 * 3 * 10000 * 90 * 2
     assert plan_memory(more.replace(refine=False))['refine'] == 0
     assert plan_memory(more.replace(refine=False))['spline'] == 8 * 10000 * 7
@@ -240,19 +274,25 @@ def test_pso_may_have_a_population_grkoa_may_not():
 
 def test_curvature_bound_is_bounded_and_still_an_upper_bound(monkeypatch):
     from grkoa_planner.world import hills as hills_module
+
     sc = Scenario.from_yaml(config_path('complex_forest.yaml'))
     fine = sc.curvature_bound
-    monkeypatch.setattr(hills_module, 'CURVATURE_WORK', 5000)      # force a coarse lattice
-    monkeypatch.setattr(hills_module, 'CURVATURE_CHUNK', 999)      # and many chunks
+    monkeypatch.setattr(hills_module, 'CURVATURE_WORK', 5000)  # force a coarse lattice
+    monkeypatch.setattr(hills_module, 'CURVATURE_CHUNK', 999)  # and many chunks
     coarse = sc.replace(uav_diameter=1.0).curvature_bound
     assert coarse >= fine and np.isfinite(coarse)
     # A 1.5 km box with 10 000 hills: the lattice coarsens instead of needing gigabytes.
     rng = np.random.default_rng(0)
-    big = Scenario(hills_x=rng.uniform(0, 1500, 10000), hills_y=rng.uniform(0, 1500, 10000),
-                   hills_height=rng.uniform(0, 50, 10000),
-                   hills_spread_x=np.full(10000, 20.0), hills_spread_y=np.full(10000, 20.0),
-                   bounds_max=(1500.0, 1500.0, 250.0), start=(1.0, 1.0, 240.0),
-                   goal=(1400.0, 1400.0, 240.0))
+    big = Scenario(
+        hills_x=rng.uniform(0, 1500, 10000),
+        hills_y=rng.uniform(0, 1500, 10000),
+        hills_height=rng.uniform(0, 50, 10000),
+        hills_spread_x=np.full(10000, 20.0),
+        hills_spread_y=np.full(10000, 20.0),
+        bounds_max=(1500.0, 1500.0, 250.0),
+        start=(1.0, 1.0, 240.0),
+        goal=(1400.0, 1400.0, 240.0),
+    )
     monkeypatch.undo()
     assert np.isfinite(big.curvature_bound)
 
@@ -291,8 +331,10 @@ def test_unknown_keys_are_refused_with_a_suggestion(tmp_path):
     text = str(err.value)
     assert 'uav.clearence (did you mean uav.clearance?)' in text
     assert 'planner.grkoa.levy_scael (did you mean planner.grkoa.levy_scale?)' in text
-    for p in (cli('--config', f), cli('--config', f, '--out', str(tmp_path / 'o'),
-                                      module='experiment')):
+    for p in (
+        cli('--config', f),
+        cli('--config', f, '--out', str(tmp_path / 'o'), module='experiment'),
+    ):
         assert 'uav.clearence' in one_line_error(p)
 
 
@@ -318,17 +360,28 @@ def test_aliases_oversize_and_binary_files_are_refused(tmp_path):
 def test_grkoa_plan_takes_the_files_settings(tmp_path):
     def run(f, *extra):
         # The paper's planner: the refinement would take both paths to the same optimum.
-        p = cli('--config', f, '--iterations', '5', '--json', '--no-refine', '--seeding',
-                'random', *extra)
+        p = cli(
+            '--config',
+            f,
+            '--iterations',
+            '5',
+            '--json',
+            '--no-refine',
+            '--seeding',
+            'random',
+            *extra,
+        )
         assert p.returncode == 0, p.stderr
         return json.loads(p.stdout)
+
     seeded = run(forest_file(tmp_path, **{'planner.seed': 4}))
     assert seeded['seed'] == 4
     assert run(forest_file(tmp_path, **{'planner.seed': 4}), '--seed', '2')['seed'] == 2
     penalty = run(forest_file(tmp_path, 'p.yaml', **{'planner.seed': 4, 'cost.penalty': 5.0}))
     assert penalty['path'] != seeded['path']
-    levy_file = forest_file(tmp_path, 'l.yaml', **{'planner.seed': 4,
-                                                   'planner.grkoa.levy_scale': 0.1})
+    levy_file = forest_file(
+        tmp_path, 'l.yaml', **{'planner.seed': 4, 'planner.grkoa.levy_scale': 0.1}
+    )
     levy = run(levy_file)
     assert levy['path'] != seeded['path']
     assert 'overrides' in cli('--help').stdout
@@ -351,11 +404,25 @@ def test_grkoa_plan_checks_the_plot_path_before_planning(tmp_path):
 @pytest.mark.slow
 def test_grkoa_experiment_takes_the_files_settings(tmp_path):
     def trials(f, out):
-        p = cli('--config', f, '--trials', '2', '--algorithms', 'grkoa', '--jobs', '1',
-                '--iterations', '3', '--out', str(tmp_path / out), module='experiment')
+        p = cli(
+            '--config',
+            f,
+            '--trials',
+            '2',
+            '--algorithms',
+            'grkoa',
+            '--jobs',
+            '1',
+            '--iterations',
+            '3',
+            '--out',
+            str(tmp_path / out),
+            module='experiment',
+        )
         assert p.returncode == 0, p.stderr
         with open(tmp_path / out / 'forest' / 'trials.csv', newline='') as fh:
             return [(r['length'], r['cost']) for r in csv.DictReader(fh)]
+
     plain = trials(forest_file(tmp_path), 'a')
     assert trials(forest_file(tmp_path), 'b') == plain
     assert trials(forest_file(tmp_path, **{'planner.grkoa.levy_scale': 0.1}), 'c') != plain
@@ -370,13 +437,27 @@ def test_grkoa_experiment_checks_out_and_caps_jobs(tmp_path):
     afile.write_text('x')
     err = one_line_error(cli('--out', str(afile), '--trials', '100', module='experiment'))
     assert '--out' in err and 'afile' in err
-    p = cli('--config', FOREST, '--trials', '1', '--algorithms', 'pso', '--iterations', '1',
-            '--jobs', '1000', '--out', str(tmp_path / 'o'), module='experiment')
+    p = cli(
+        '--config',
+        FOREST,
+        '--trials',
+        '1',
+        '--algorithms',
+        'pso',
+        '--iterations',
+        '1',
+        '--jobs',
+        '1000',
+        '--out',
+        str(tmp_path / 'o'),
+        module='experiment',
+    )
     assert p.returncode == 0, p.stderr
     assert '--jobs 1000 capped at' in p.stderr
     too_big = forest_file(tmp_path, **{'planner.population': 20000})
-    err = one_line_error(cli('--config', too_big, '--out', str(tmp_path / 'o2'),
-                             module='experiment'))
+    err = one_line_error(
+        cli('--config', too_big, '--out', str(tmp_path / 'o2'), module='experiment')
+    )
     assert 'planner.population' in err and 'limit' in err
 
 
@@ -386,15 +467,17 @@ def test_plan_and_scenario_errors_carry_codes():
         (lambda: plan(sc, goal=sc.start), 'goal', errors.GOAL_EQUALS_START),
         (lambda: plan(sc, start=(10.0, 10.0, 999.0)), 'start', errors.START_OUTSIDE_BOUNDS),
         (lambda: plan(sc, goal=(94.0, 89.0, float('nan'))), 'goal', errors.NOT_FINITE),
-        (lambda: plan(sc, algorithm='annealing'), 'planner.algorithm',
-         errors.INVALID_PARAMETER),
+        (lambda: plan(sc, algorithm='annealing'), 'planner.algorithm', errors.INVALID_PARAMETER),
         (lambda: plan('forest'), 'scenario', errors.INVALID_PARAMETER),
         (lambda: plan(sc, refine=1), 'planner.refine', errors.INVALID_PARAMETER),
         (lambda: plan(sc, seeding='lattice'), 'planner.seeding', errors.INVALID_PARAMETER),
         (lambda: sc.replace(clearence=3.0), 'clearence', errors.UNKNOWN_PARAMETER),
         (lambda: sc.replace(hills_x=[1.0]), 'terrain.hills.x', errors.INCONSISTENT_PARAMETERS),
-        (lambda: Scenario.from_dict({'bounds.min': [0.0, 0.0, 0.0]}), 'terrain.hills.x',
-         errors.MISSING_PARAMETER),
+        (
+            lambda: Scenario.from_dict({'bounds.min': [0.0, 0.0, 0.0]}),
+            'terrain.hills.x',
+            errors.MISSING_PARAMETER,
+        ),
     ]
     for build, field, code in cases:
         with pytest.raises(errors.PlanInputError) as err:

@@ -47,8 +47,13 @@ def _passes(report):
 def test_checker_terrain_matches_the_gaussian_hills_formula():
     x0, y0, h, sx, sy = WORLD.hills[3]
     assert WORLD.terrain(x0, y0) == pytest.approx(
-        h + sum(hh * np.exp(-((x0 - a) / b) ** 2 - ((y0 - c) / d) ** 2)
-                for i, (a, c, hh, b, d) in enumerate(WORLD.hills) if i != 3))
+        h
+        + sum(
+            hh * np.exp(-(((x0 - a) / b) ** 2) - ((y0 - c) / d) ** 2)
+            for i, (a, c, hh, b, d) in enumerate(WORLD.hills)
+            if i != 3
+        )
+    )
     assert WORLD.terrain(-1e4, -1e4) == 0.0
 
 
@@ -69,7 +74,7 @@ def test_checker_refuses_a_segment_that_dips_between_its_end_points():
 
 def test_checker_refuses_a_segment_through_a_threat_and_outside_the_bounds():
     tx, ty, r = WORLD.threats[0]
-    through = np.array([[tx - 3 * r, ty, 240.0], [tx + 3 * r, ty, 240.0]])   # above hills
+    through = np.array([[tx - 3 * r, ty, 240.0], [tx + 3 * r, ty, 240.0]])  # above hills
     verdict = WORLD.check(through)
     assert not verdict.ok and any('threat 0' in p for p in verdict.problems)
     # Just outside the reach R + D: flyable.
@@ -95,7 +100,7 @@ def test_random_points_are_valid_starts_and_goals():
     scenario = Scenario.from_yaml(CONFIG)
     rng = np.random.default_rng(5)
     for _ in range(50):
-        scenario.check_point('goal', WORLD.random_point(rng))   # raises when invalid
+        scenario.check_point('goal', WORLD.random_point(rng))  # raises when invalid
 
 
 # ---- the common helpers ---------------------------------------------------------------------
@@ -103,13 +108,25 @@ def test_tally_counts_requests_refusals_and_preemptions():
     statuses = [
         {'state': 'planning', 'source': 'goal_pose', 'request_id': 1},
         {'state': 'preempted', 'source': 'goal_pose', 'request_id': 1, 'reason': 'x'},
-        {'state': 'preempted', 'source': 'goal_pose', 'request_id': 2,
-         'reason': 'superseded by request 3 before it started'},
+        {
+            'state': 'preempted',
+            'source': 'goal_pose',
+            'request_id': 2,
+            'reason': 'superseded by request 3 before it started',
+        },
         {'state': 'succeeded', 'source': 'goal_pose', 'request_id': 3, 'reason': ''},
-        {'state': 'rejected', 'source': 'goal_pose', 'request_id': -1,
-         'reason': 'goal_pose x=150 is outside the bounds [0, 100]'},
-        {'state': 'rejected', 'source': 'goal_pose', 'request_id': -1,
-         'reason': 'goal_pose x=-3.5 is outside the bounds [0, 100]'},
+        {
+            'state': 'rejected',
+            'source': 'goal_pose',
+            'request_id': -1,
+            'reason': 'goal_pose x=150 is outside the bounds [0, 100]',
+        },
+        {
+            'state': 'rejected',
+            'source': 'goal_pose',
+            'request_id': -1,
+            'reason': 'goal_pose x=-3.5 is outside the bounds [0, 100]',
+        },
         {'state': 'planning', 'source': 'get_plan', 'request_id': 4},
     ]
     t = tally(statuses, source='goal_pose')
@@ -123,9 +140,10 @@ def test_tally_counts_requests_refusals_and_preemptions():
 
 def test_proc_status_reads_rss_and_threads():
     import os
+
     s = proc_status(os.getpid())
     assert s['threads'] >= 1 and 1.0 < s['rss_mb'] < 1e5
-    assert proc_status(2 ** 22 + 12345) is None
+    assert proc_status(2**22 + 12345) is None
 
 
 # ---- the scenarios, small -------------------------------------------------------------------
@@ -134,8 +152,16 @@ def test_proc_status_reads_rss_and_threads():
 def test_short_goal_flood(ros_domain):
     # 3 s between bursts: a plan (the pipeline, plan()'s default) takes a few tenths of a
     # second, up to 2 s on a loaded machine, and the burst's last one must end before the next.
-    _passes(goal_flood.run(goals=100, rate=200.0, bursts=2, pause=budget(3.0), domain=ros_domain,
-                           namespace='stress_flood'))
+    _passes(
+        goal_flood.run(
+            goals=100,
+            rate=200.0,
+            bursts=2,
+            pause=budget(3.0),
+            domain=ros_domain,
+            namespace='stress_flood',
+        )
+    )
 
 
 @pytest.mark.ros
@@ -147,10 +173,19 @@ def test_short_random_soak(ros_domain):
 @pytest.mark.ros
 @pytest.mark.timeout(90)
 def test_a_handful_of_bad_inputs(ros_domain):
-    only = ['goal x = NaN', 'goal in a wrong frame', 'goal inside a threat',
-            'goal equal to the start', 'get_plan goal outside the bounds',
-            'hill arrays of unequal length', 'zero hill spread', 'bounds in the wrong order',
-            'unknown algorithm', 'population 1 (< 2)', 'wrong type: string for a double']
+    only = [
+        'goal x = NaN',
+        'goal in a wrong frame',
+        'goal inside a threat',
+        'goal equal to the start',
+        'get_plan goal outside the bounds',
+        'hill arrays of unequal length',
+        'zero hill spread',
+        'bounds in the wrong order',
+        'unknown algorithm',
+        'population 1 (< 2)',
+        'wrong type: string for a double',
+    ]
     report = bad_input.run(rounds=1, domain=ros_domain, namespace='stress_bad', only=only)
     _passes(report)
 
@@ -158,24 +193,35 @@ def test_a_handful_of_bad_inputs(ros_domain):
 @pytest.mark.ros
 @pytest.mark.timeout(90)
 def test_a_client_killed_while_waiting_for_get_plan(ros_domain):
-    _passes(client_faults.run(rounds=1, domain=ros_domain, namespace='stress_faults',
-                              kinds=('get_plan caller',)))
+    _passes(
+        client_faults.run(
+            rounds=1, domain=ros_domain, namespace='stress_faults', kinds=('get_plan caller',)
+        )
+    )
 
 
 @pytest.mark.ros
 @pytest.mark.timeout(90)
 def test_sigterm_in_the_middle_of_a_plan(ros_domain):
-    _passes(signals.run(runs=1, bound=budget(2.0), domain=ros_domain,
-                        namespace='stress_signals', signals=(signal.SIGTERM,),
-                        modes=('endless plan',)))
+    _passes(
+        signals.run(
+            runs=1,
+            bound=budget(2.0),
+            domain=ros_domain,
+            namespace='stress_signals',
+            signals=(signal.SIGTERM,),
+            modes=('endless plan',),
+        )
+    )
 
 
 @pytest.mark.ros
 @pytest.mark.timeout(120)
 def test_short_world_changes(ros_domain):
     # Goals at 10 Hz: a plan (30-60 ms here) finishes before the next, so paths get judged.
-    _passes(world_changes.run(seconds=6.0, goal_rate=10.0, domain=ros_domain,
-                              namespace='stress_world'))
+    _passes(
+        world_changes.run(seconds=6.0, goal_rate=10.0, domain=ros_domain, namespace='stress_world')
+    )
 
 
 def test_world_changes_judge_flags_a_path_infeasible_in_its_world():
@@ -189,8 +235,10 @@ def test_world_changes_judge_flags_a_path_infeasible_in_its_world():
 
         def statuses_since(self, since):
             return self._statuses
-    from grkoa_msgs_py.convert import path_to_msg
+
     from builtin_interfaces.msg import Time
+    from grkoa_msgs_py.convert import path_to_msg
+
     P = np.linspace((10.0, 60.0, 150.0), (90.0, 60.0, 150.0), 50)
     open_sky = world_changes._world_with(WORLD, [])
     blocked = world_changes._world_with(WORLD, [(50.0, 60.0, 5.0)])

@@ -41,8 +41,9 @@ def _check_limits(tp, V, A):
 @pytest.fixture(scope='module')
 def forest_plan():
     scenario = Scenario.from_yaml(config_path('complex_forest.yaml'))
-    result = plan(scenario, start=scenario.start, goal=scenario.goal, seed=1,
-                  population=20, iterations=20)
+    result = plan(
+        scenario, start=scenario.start, goal=scenario.goal, seed=1, population=20, iterations=20
+    )
     assert result.feasible
     return scenario, result
 
@@ -50,10 +51,11 @@ def forest_plan():
 def test_limits_hold_at_every_sample_and_it_ends_at_the_goal_at_rest(forest_plan):
     scenario, result = forest_plan
     V, A = scenario.max_speed, scenario.max_acceleration
-    tp = time_waypoints(scenario.start, result.waypoints, scenario.goal, V, A,
-                        samples=len(result.path))
+    tp = time_waypoints(
+        scenario.start, result.waypoints, scenario.goal, V, A, samples=len(result.path)
+    )
     _check_limits(tp, V, A)
-    np.testing.assert_allclose(tp.position, result.path, atol=1e-9)   # the path's points
+    np.testing.assert_allclose(tp.position, result.path, atol=1e-9)  # the path's points
     assert np.array_equal(tp.position[-1], scenario.goal)
     assert np.array_equal(tp.velocity[0], np.zeros(3))
     assert np.array_equal(tp.velocity[-1], np.zeros(3))
@@ -67,8 +69,7 @@ def test_limits_hold_at_every_sample_and_it_ends_at_the_goal_at_rest(forest_plan
 
 def test_velocity_and_acceleration_are_the_derivatives_of_the_samples(forest_plan):
     scenario, result = forest_plan
-    tp = time_waypoints(scenario.start, result.waypoints, scenario.goal, 5.0, 2.0,
-                        samples=400)
+    tp = time_waypoints(scenario.start, result.waypoints, scenario.goal, 5.0, 2.0, samples=400)
     dt = tp.t[2:] - tp.t[:-2]
     fd_v = (tp.position[2:] - tp.position[:-2]) / dt[:, None]
     # Away from the ends (where the samples' time steps are most uneven): within 1 %.
@@ -122,7 +123,7 @@ def test_heading_follows_the_travel_and_ends_at_the_goal_yaw():
     yaw = np.unwrap(tp.yaw)
     fd = (yaw[2:] - yaw[:-2]) / (tp.t[2:] - tp.t[:-2])
     np.testing.assert_allclose(fd, tp.yaw_rate[1:-1], atol=0.02)
-    assert tp.yaw_rate[0] == 0.0 and tp.yaw_rate[-1] == 0.0      # at rest
+    assert tp.yaw_rate[0] == 0.0 and tp.yaw_rate[-1] == 0.0  # at rest
     turned = time_spline(ctrl, 3.0, 1.0, samples=100, goal_yaw=3 * math.pi / 2)
     assert turned.yaw[-1] == pytest.approx(-math.pi / 2)
     np.testing.assert_array_equal(turned.yaw[:-1], tp.yaw[:-1])
@@ -140,14 +141,18 @@ def test_the_samples_are_the_trajectory_module_samples():
     waypoints = np.array([[10.0, 30, 10], [40, 10, 50]])
     tp = time_waypoints(start, waypoints, goal, 4.0, 1.5, samples=37)
     B = basis_matrix(2, 37)
-    np.testing.assert_allclose(tp.position, B @ np.vstack([start, waypoints, goal]),
-                               atol=1e-9)
+    np.testing.assert_allclose(tp.position, B @ np.vstack([start, waypoints, goal]), atol=1e-9)
 
 
-@pytest.mark.parametrize('speed, acc, field', [(0.0, 1.0, 'uav.max_speed'),
-                                               (-1.0, 1.0, 'uav.max_speed'),
-                                               (1.0, float('nan'), 'uav.max_acceleration'),
-                                               (1.0, 0.0, 'uav.max_acceleration')])
+@pytest.mark.parametrize(
+    'speed, acc, field',
+    [
+        (0.0, 1.0, 'uav.max_speed'),
+        (-1.0, 1.0, 'uav.max_speed'),
+        (1.0, float('nan'), 'uav.max_acceleration'),
+        (1.0, 0.0, 'uav.max_acceleration'),
+    ],
+)
 def test_bad_limits_are_refused_naming_the_parameter(speed, acc, field):
     ctrl = np.array([[0.0, 0, 0], [1, 0, 0]])
     with pytest.raises(PlanInputError) as err:
@@ -171,18 +176,26 @@ def test_the_scenario_carries_the_limits_with_their_ranges():
     assert err.value.field == 'uav.max_acceleration'
 
 
-@pytest.mark.parametrize('options', [PAPER_MODE,
-                                     {'more_waypoints': 8}])
+@pytest.mark.parametrize('options', [PAPER_MODE, {'more_waypoints': 8}])
 def test_the_waypoints_of_every_mode_time_the_published_path(options):
     # The paper's mode and the pipeline with more waypoints: result.waypoints are the
     # control points of result.path, so the timed samples are the path's points.
     from grkoa_planner.settings import PlannerSettings
+
     scenario = Scenario.from_yaml(config_path('complex_forest.yaml'))
     kwargs = dict(options)
     if 'more_waypoints' in kwargs:
         kwargs = {'settings': PlannerSettings(more_waypoints=kwargs['more_waypoints'])}
-    result = plan(scenario, start=scenario.start, goal=scenario.goal, seed=2, population=20,
-                  iterations=10, **kwargs)
-    tp = time_waypoints(scenario.start, result.waypoints, scenario.goal, 5.0, 2.0,
-                        samples=len(result.path))
+    result = plan(
+        scenario,
+        start=scenario.start,
+        goal=scenario.goal,
+        seed=2,
+        population=20,
+        iterations=10,
+        **kwargs,
+    )
+    tp = time_waypoints(
+        scenario.start, result.waypoints, scenario.goal, 5.0, 2.0, samples=len(result.path)
+    )
     np.testing.assert_allclose(tp.position, result.path, atol=1e-9)

@@ -63,9 +63,10 @@ def test_straight_control_polygon_gives_straight_path_of_that_length():
     assert polyline_length(tr.sample(X))[0] == pytest.approx(13.0)
 
 
-@pytest.mark.parametrize('n, m, field', [(0, 10, 'planner.waypoints'),
-                                         (2.5, 10, 'planner.waypoints'),
-                                         (3, 1, 'planner.samples')])
+@pytest.mark.parametrize(
+    'n, m, field',
+    [(0, 10, 'planner.waypoints'), (2.5, 10, 'planner.waypoints'), (3, 1, 'planner.samples')],
+)
 def test_bad_sizes_raise_naming_the_parameter(n, m, field):
     with pytest.raises(ValueError, match=field):
         basis_matrix(n, m)
@@ -73,8 +74,9 @@ def test_bad_sizes_raise_naming_the_parameter(n, m, field):
 
 def test_basis_is_built_once_per_size_and_read_only():
     from grkoa_planner.path.trajectory import basis_matrix
+
     a = basis_matrix(7, 123)
-    assert basis_matrix(7, 123) is a                     # kept, not built again
+    assert basis_matrix(7, 123) is a  # kept, not built again
     assert not a.flags.writeable
     with pytest.raises(ValueError):
         a[0, 0] = 2.0

@@ -65,7 +65,7 @@ def test_a_new_job_preempts_the_running_one():
     r.worker.submit('b')
     wait(lambda: r.started == ['a', 'b'])
     assert r.stopped == ['a']
-    assert r.worker.stop(2.0) == ['b']                   # stopped mid-run, left unfinished
+    assert r.worker.stop(2.0) == ['b']  # stopped mid-run, left unfinished
     assert r.stopped == ['a', 'b'] and not r.worker.is_alive()
 
 
@@ -73,7 +73,7 @@ def test_jobs_replaced_before_they_start_are_reported_and_the_latest_wins():
     r = Recorder()
     r.worker.submit('a')
     wait(lambda: r.started == ['a'])
-    for job in 'bcd':          # the worker is busy stopping 'a' or starting the next
+    for job in 'bcd':  # the worker is busy stopping 'a' or starting the next
         r.worker.submit(job)
     wait(lambda: r.started[-1:] == ['d'])
     # Every job either started or was reported as replaced by a newer one.
@@ -128,25 +128,29 @@ def test_a_failing_job_does_not_kill_the_thread():
 def test_signal_watch_calls_back_on_its_own_thread_and_restores_the_wakeup_fd():
     import os
     import signal
+
     from grkoa_planner.ros.signal_watch import SignalWatch
+
     seen, handled = [], []
     previous = signal.signal(signal.SIGUSR1, lambda *_: handled.append(1))
     before = signal.set_wakeup_fd(-1)
     signal.set_wakeup_fd(before)
-    watch = SignalWatch([signal.SIGUSR1],
-                        lambda s: seen.append((s, threading.current_thread().name)),
-                        name='watch_test')
+    watch = SignalWatch(
+        [signal.SIGUSR1],
+        lambda s: seen.append((s, threading.current_thread().name)),
+        name='watch_test',
+    )
     try:
         os.kill(os.getpid(), signal.SIGUSR1)
         deadline = time.monotonic() + 5.0
         while not seen and time.monotonic() < deadline:
             time.sleep(0.005)
         assert seen == [(signal.SIGUSR1, 'watch_test')]
-        assert handled == [1]                       # the Python handler still ran
+        assert handled == [1]  # the Python handler still ran
     finally:
         watch.close()
         signal.signal(signal.SIGUSR1, previous)
-    assert signal.set_wakeup_fd(before) == before   # close() put the old fd back
+    assert signal.set_wakeup_fd(before) == before  # close() put the old fd back
     assert not watch._thread.is_alive()
 
 
@@ -155,14 +159,15 @@ def test_interrupt_stops_the_job_and_leaves_the_pending_one_for_request_stop():
 
     def run(job):
         started.append(job)
-        gate.wait(5.0)                     # 'a' runs until the test opens the gate
+        gate.wait(5.0)  # 'a' runs until the test opens the gate
         stops.append(worker.should_stop())
+
     worker = LatestRequestWorker(run, lambda old, new: None)
     worker.submit('a')
     deadline = time.monotonic() + 5.0
     while not started and time.monotonic() < deadline:
         time.sleep(0.001)
-    worker.submit('b')                     # pending behind 'a'
+    worker.submit('b')  # pending behind 'a'
     worker.interrupt()
     assert worker.should_stop() and worker.stopping
     gate.set()
@@ -178,19 +183,20 @@ def test_cancel_stops_the_job_hands_back_the_waiting_one_and_keeps_serving():
     def run(job):
         started.append(job)
         if job == 'a':
-            gate.wait(5.0)                 # 'a' runs until the test opens the gate
+            gate.wait(5.0)  # 'a' runs until the test opens the gate
             stops.append(worker.should_stop())
+
     worker = LatestRequestWorker(run, lambda old, new: None)
     worker.submit('a')
     wait(lambda: started == ['a'])
-    worker.submit('b')                     # pending behind 'a'
+    worker.submit('b')  # pending behind 'a'
     assert worker.cancel() == ['b'] and worker.should_stop() and not worker.stopping
-    assert not worker.idle()               # 'a' is still running
+    assert not worker.idle()  # 'a' is still running
     gate.set()
     wait(lambda: stops == [True])
     wait(worker.idle)
-    assert worker.cancel() == []           # nothing runs, nothing waits
-    assert worker.submit('c')              # still serving, and 'c' is not told to stop
+    assert worker.cancel() == []  # nothing runs, nothing waits
+    assert worker.submit('c')  # still serving, and 'c' is not told to stop
     wait(lambda: started == ['a', 'c'])
     assert not worker.should_stop()
     worker.stop(2.0)
@@ -204,6 +210,7 @@ def test_a_query_queue_cancel_stops_the_current_hands_back_the_queue_and_keeps_s
         if job == 'a':
             gate.wait(5.0)
         stops.append((job, worker.should_stop()))
+
     worker = QueueWorker(run, 4)
     worker.submit('a')
     wait(lambda: started == ['a'])
@@ -213,6 +220,6 @@ def test_a_query_queue_cancel_stops_the_current_hands_back_the_queue_and_keeps_s
     gate.set()
     wait(lambda: stops == [('a', True)])
     worker.submit('d')
-    wait(lambda: stops == [('a', True), ('d', False)])   # the next job is not cancelled
+    wait(lambda: stops == [('a', True), ('d', False)])  # the next job is not cancelled
     assert started == ['a', 'd']
     worker.stop(2.0)

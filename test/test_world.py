@@ -60,18 +60,19 @@ def special_segments(g, rng, S):
     A = np.stack([rng.uniform(x0, x1, S), rng.uniform(y0, y1, S), rng.uniform(0, 12, S)], 1)
     B = np.stack([rng.uniform(x0, x1, S), rng.uniform(y0, y1, S), rng.uniform(0, 12, S)], 1)
     k = S // 6
-    B[:k, :2] = A[:k, :2]                                            # vertical
-    col = g.x0 + g.dx * rng.integers(0, g.nx, k)                       # along x = centre
-    A[k:2 * k, 0] = B[k:2 * k, 0] = col
-    row = g.y0 + g.dy * rng.integers(0, g.ny, k)                       # along y = centre
-    A[2 * k:3 * k, 1] = B[2 * k:3 * k, 1] = row
+    B[:k, :2] = A[:k, :2]  # vertical
+    col = g.x0 + g.dx * rng.integers(0, g.nx, k)  # along x = centre
+    b1, b2, b3, b4 = (slice(m * k, (m + 1) * k) for m in range(1, 5))
+    A[b1, 0] = B[b1, 0] = col
+    row = g.y0 + g.dy * rng.integers(0, g.ny, k)  # along y = centre
+    A[b2, 1] = B[b2, 1] = row
     # Diagonals from corner to corner of the centre lattice: they graze every corner.
     i, j = rng.integers(0, 3, k), rng.integers(0, 3, k)
-    A[3 * k:4 * k, 0], A[3 * k:4 * k, 1] = g.x0 + g.dx * j, g.y0 + g.dy * i
-    B[3 * k:4 * k, 0], B[3 * k:4 * k, 1] = g.x0 + g.dx * (j + 3), g.y0 + g.dy * (i + 3)
+    A[b3, 0], A[b3, 1] = g.x0 + g.dx * j, g.y0 + g.dy * i
+    B[b3, 0], B[b3, 1] = g.x0 + g.dx * (j + 3), g.y0 + g.dy * (i + 3)
     # Segments that start exactly on a corner and leave in a random direction.
-    A[4 * k:5 * k, 0] = g.x0 + g.dx * rng.integers(0, g.nx, k)
-    A[4 * k:5 * k, 1] = g.y0 + g.dy * rng.integers(0, g.ny, k)
+    A[b4, 0] = g.x0 + g.dx * rng.integers(0, g.nx, k)
+    A[b4, 1] = g.y0 + g.dy * rng.integers(0, g.ny, k)
     return A, B
 
 
@@ -103,8 +104,9 @@ def test_grid_catches_a_dip_between_two_clear_ends():
     assert ext.floor_bad[0] and ext.min_clearance[0] == pytest.approx(-40.0)
     np.testing.assert_allclose(ext.floor_points, [[20.0, 20.0, 60.0]])
     # Grazing the peak's corner diagonally: exact there too.
-    ext = g.segment_extremes(np.array([[10.0, 10.0, 60.0]]), np.array([[30.0, 30.0, 60.0]]),
-                             floor=2.0)
+    ext = g.segment_extremes(
+        np.array([[10.0, 10.0, 60.0]]), np.array([[30.0, 30.0, 60.0]]), floor=2.0
+    )
     assert ext.min_clearance[0] == pytest.approx(-40.0)
 
 
@@ -116,19 +118,26 @@ def test_grid_lattice_heights_bound_the_tiles():
     sx, sy = (hx[1] - hx[0]) / 2, (hy[1] - hy[0]) / 2
     for a in range(hx.size):
         for b in range(hy.size):
-            X, Y = np.meshgrid(np.linspace(hx[a] - sx, hx[a] + sx, 15),
-                               np.linspace(hy[b] - sy, hy[b] + sy, 15))
+            X, Y = np.meshgrid(
+                np.linspace(hx[a] - sx, hx[a] + sx, 15), np.linspace(hy[b] - sy, hy[b] + sy, 15)
+            )
             z = g.height(X, Y)
             assert z.max() <= high[a, b] + 1e-12 and z.min() >= low[a, b] - 1e-12
 
 
 # ---- hills: the bisection proves every point, the end segments included ----------------
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2 ** 32 - 1), spread=st.floats(0.01, 0.5),
-       height=st.floats(0.5, 30.0), offset=st.floats(-0.3, 0.3),
-       length=st.floats(0.001, 0.05), lift=st.floats(-0.2, 0.5))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    spread=st.floats(0.01, 0.5),
+    height=st.floats(0.5, 30.0),
+    offset=st.floats(-0.3, 0.3),
+    length=st.floats(0.001, 0.05),
+    lift=st.floats(-0.2, 0.5),
+)
 def test_hills_check_path_matches_dense_sampling_on_short_end_segments(
-        seed, spread, height, offset, length, lift):
+    seed, spread, height, offset, length, lift
+):
     """
     A short first segment (below the old verdict spacing) from a start at clearance exactly.
 
@@ -140,20 +149,25 @@ def test_hills_check_path_matches_dense_sampling_on_short_end_segments(
     u = np.array([np.cos(theta), np.sin(theta)])
     start_xy = np.array([50.0, 50.0])
     mid = start_xy + u * length / 2 + offset * np.array([-u[1], u[0]])  # beside the segment
-    sc = Scenario(hills_x=[mid[0], 20.0], hills_y=[mid[1], 80.0],
-                  hills_height=[height, 40.0], hills_spread_x=[spread, 10.0],
-                  hills_spread_y=[spread * rng.uniform(1.0, 2.0), 12.0],
-                  start=(50.0, 50.0, 200.0), goal=(90.0, 90.0, 200.0))
+    sc = Scenario(
+        hills_x=[mid[0], 20.0],
+        hills_y=[mid[1], 80.0],
+        hills_height=[height, 40.0],
+        hills_spread_x=[spread, 10.0],
+        hills_spread_y=[spread * rng.uniform(1.0, 2.0), 12.0],
+        start=(50.0, 50.0, 200.0),
+        goal=(90.0, 90.0, 200.0),
+    )
     ground = float(sc.terrain_height(*start_xy))
-    start = np.array([*start_xy, ground + sc.clearance])            # at clearance exactly
+    start = np.array([*start_xy, ground + sc.clearance])  # at clearance exactly
     end_xy = start_xy + u * length
     second = np.array([*end_xy, float(sc.terrain_height(*end_xy)) + sc.clearance + lift])
     path = np.array([start, second, second + [1.0, 1.0, 5.0]])
     check = check_path(sc, path)
     agl = dense_agl(sc.terrain, path[:-1], path[1:], n=4001)
-    if agl.min() < sc.clearance - TOLERANCE:        # dense sampling finds a dip: so must it
+    if agl.min() < sc.clearance - TOLERANCE:  # dense sampling finds a dip: so must it
         assert not check.feasible
-    if not check.feasible:                          # and it never cries wolf: a real dip
+    if not check.feasible:  # and it never cries wolf: a real dip
         w = check.terrain_points
         assert np.min(w[:, 2] - sc.terrain_height(w[:, 0], w[:, 1])) < sc.clearance
 
@@ -164,9 +178,15 @@ def test_a_short_first_segment_over_a_needle_is_caught():
 
     Both ends carried no margin (start and goal) and it was too short to split: it passed.
     """
-    sc = Scenario(hills_x=[50.02], hills_y=[50.0], hills_height=[5.0],
-                  hills_spread_x=[0.02], hills_spread_y=[0.02],
-                  start=(50.0, 50.0, 200.0), goal=(90.0, 90.0, 200.0))
+    sc = Scenario(
+        hills_x=[50.02],
+        hills_y=[50.0],
+        hills_height=[5.0],
+        hills_spread_x=[0.02],
+        hills_spread_y=[0.02],
+        start=(50.0, 50.0, 200.0),
+        goal=(90.0, 90.0, 200.0),
+    )
     start = np.array([50.0, 50.0, float(sc.terrain_height(50.0, 50.0)) + sc.clearance])
     end = np.array([50.04, 50.0, float(sc.terrain_height(50.04, 50.0)) + sc.clearance + 0.02])
     path = np.array([start, end])
@@ -177,8 +197,15 @@ def test_a_short_first_segment_over_a_needle_is_caught():
 def test_hills_bisection_agrees_with_dense_sampling_on_random_segments():
     rng = np.random.default_rng(2)
     K = 6
-    ht = HillTerrain(rng.uniform(0, 10, K), rng.uniform(0, 10, K), rng.uniform(1, 20, K),
-                     rng.uniform(0.05, 2, K), rng.uniform(0.05, 2, K), (0, 0, 0), (10, 10, 50))
+    ht = HillTerrain(
+        rng.uniform(0, 10, K),
+        rng.uniform(0, 10, K),
+        rng.uniform(1, 20, K),
+        rng.uniform(0.05, 2, K),
+        rng.uniform(0.05, 2, K),
+        (0, 0, 0),
+        (10, 10, 50),
+    )
     S = 1500
     A = np.stack([rng.uniform(0, 10, S), rng.uniform(0, 10, S), np.zeros(S)], 1)
     B = A + np.concatenate([rng.normal(0, 0.3, (S, 2)), np.zeros((S, 1))], 1)
@@ -188,7 +215,8 @@ def test_hills_bisection_agrees_with_dense_sampling_on_random_segments():
     agl = dense_agl(ht, A, B, n=4001).min(axis=1)
     assert np.array_equal(ext.floor_bad, agl < 2.0 - TOLERANCE) or (
         np.all(ext.floor_bad[agl < 2.0 - TOLERANCE])
-        and np.all(agl[ext.floor_bad & (agl >= 2.0 - TOLERANCE)] < 2.0 + 1e-6))
+        and np.all(agl[ext.floor_bad & (agl >= 2.0 - TOLERANCE)] < 2.0 + 1e-6)
+    )
 
 
 def test_a_narrow_hill_far_away_costs_nothing_near_the_path():
@@ -196,15 +224,18 @@ def test_a_narrow_hill_far_away_costs_nothing_near_the_path():
     r = plan(COMPLEX, seed=0)
     assert r.feasible
     pole = COMPLEX.replace(
-        hills_x=[*COMPLEX.hills_x, 98.0], hills_y=[*COMPLEX.hills_y, 2.0],
+        hills_x=[*COMPLEX.hills_x, 98.0],
+        hills_y=[*COMPLEX.hills_y, 2.0],
         hills_height=[*COMPLEX.hills_height, 20.0],
         hills_spread_x=[*COMPLEX.hills_spread_x, 0.2],
-        hills_spread_y=[*COMPLEX.hills_spread_y, 0.2])
+        hills_spread_y=[*COMPLEX.hills_spread_y, 0.2],
+    )
     assert pole.curvature_bound > 50 * COMPLEX.curvature_bound
     x = r.waypoints.ravel()
     for sc in (COMPLEX, pole):
-        cost = PathCost(sc, COMPLEX.start, COMPLEX.goal, n_waypoints=r.waypoints.shape[0],
-                        local_margin=True)
+        cost = PathCost(
+            sc, COMPLEX.start, COMPLEX.goal, n_waypoints=r.waypoints.shape[0], local_margin=True
+        )
         assert cost.terms(x[None]).violations[0] == 0
         assert check_path(sc, cost.path(x)).feasible
     # The paper mode keeps the whole box's bound: there the pole is felt everywhere.
@@ -224,28 +255,49 @@ def test_the_ceiling_holds_on_every_point_of_a_segment():
     assert check.max_agl == pytest.approx(150.0)
     assert 'above the ceiling' in _reason(check)
     # Hills: a dip between two hills.
-    sc = Scenario(hills_x=[30.0, 70.0], hills_y=[50.0, 50.0], hills_height=[80.0, 80.0],
-                  hills_spread_x=[8.0, 8.0], hills_spread_y=[30.0, 30.0],
-                  max_height_agl=60.0, start=(30.0, 50.0, 130.0), goal=(70.0, 50.0, 130.0))
+    sc = Scenario(
+        hills_x=[30.0, 70.0],
+        hills_y=[50.0, 50.0],
+        hills_height=[80.0, 80.0],
+        hills_spread_x=[8.0, 8.0],
+        hills_spread_y=[30.0, 30.0],
+        max_height_agl=60.0,
+        start=(30.0, 50.0, 130.0),
+        goal=(70.0, 50.0, 130.0),
+    )
     bad = check_path(sc, np.array([sc.start, sc.goal]))
     assert not bad.feasible and len(bad.ceiling_points)
     low = np.array([sc.start, (50.0, 50.0, 40.0), sc.goal])
     assert check_path(sc, low).feasible == (
         dense_agl(sc.terrain, low[:-1], low[1:]).max() <= 60.0
-        and dense_agl(sc.terrain, low[:-1], low[1:]).min() >= sc.clearance)
+        and dense_agl(sc.terrain, low[:-1], low[1:]).min() >= sc.clearance
+    )
 
 
 def test_a_point_above_the_ceiling_is_refused_naming_it():
     # The world accepts its default start wherever it is (the world is a fact); a start
     # above the ceiling is refused where it is planned from.
-    sc = Scenario(hills_x=[50.0], hills_y=[50.0], hills_height=[10.0], hills_spread_x=[5.0],
-                  hills_spread_y=[5.0], max_height_agl=50.0, start=(10.0, 10.0, 80.0))
+    sc = Scenario(
+        hills_x=[50.0],
+        hills_y=[50.0],
+        hills_height=[10.0],
+        hills_spread_x=[5.0],
+        hills_spread_y=[5.0],
+        max_height_agl=50.0,
+        start=(10.0, 10.0, 80.0),
+    )
     with pytest.raises(ValueError) as err:
         sc.check_point('start', sc.start)
     assert err.value.field == 'start' and 'uav.max_height_agl' in str(err.value)
     with pytest.raises(ValueError) as err:
-        Scenario(hills_x=[50.0], hills_y=[50.0], hills_height=[10.0], hills_spread_x=[5.0],
-                 hills_spread_y=[5.0], max_height_agl=1.0)
+        Scenario(
+            hills_x=[50.0],
+            hills_y=[50.0],
+            hills_height=[10.0],
+            hills_spread_x=[5.0],
+            hills_spread_y=[5.0],
+            max_height_agl=1.0,
+        )
     assert err.value.field == 'uav.max_height_agl'
 
 
@@ -260,24 +312,41 @@ def test_plans_stay_under_the_ceiling(refine):
 
 
 def _grid_scenario(Z, **kw):
-    import tempfile
     import os
+    import tempfile
+
     d = tempfile.mkdtemp()
     f = os.path.join(d, 'z.npy')
     np.save(f, Z)
     ny, nx = Z.shape
     top = float(Z.max()) + 200.0
-    return Scenario(terrain_source='grid', grid_file=f, grid_resolution=(10.0, 10.0),
-                    grid_origin=(5.0, 5.0), bounds_max=(10.0 * nx, 10.0 * ny, top),
-                    bounds_min=(0.0, 0.0, 0.0), start=(5.0, 5.0, float(Z[0, 0]) + 20.0),
-                    goal=(10.0 * nx - 5.0, 10.0 * ny - 5.0, float(Z[-1, -1]) + 20.0), **kw)
+    return Scenario(
+        terrain_source='grid',
+        grid_file=f,
+        grid_resolution=(10.0, 10.0),
+        grid_origin=(5.0, 5.0),
+        bounds_max=(10.0 * nx, 10.0 * ny, top),
+        bounds_min=(0.0, 0.0, 0.0),
+        start=(5.0, 5.0, float(Z[0, 0]) + 20.0),
+        goal=(10.0 * nx - 5.0, 10.0 * ny - 5.0, float(Z[-1, -1]) + 20.0),
+        **kw,
+    )
 
 
 def _reason(check):
     from grkoa_planner.planning.planner import PlanResult
-    r = PlanResult(path=np.zeros((2, 3)), waypoints=np.zeros((1, 3)), length=0.0, cost=0.0,
-                   feasible=False, history=np.zeros(1), evaluations=0, seconds=0.0,
-                   check=check)
+
+    r = PlanResult(
+        path=np.zeros((2, 3)),
+        waypoints=np.zeros((1, 3)),
+        length=0.0,
+        cost=0.0,
+        feasible=False,
+        history=np.zeros(1),
+        evaluations=0,
+        seconds=0.0,
+        check=check,
+    )
     return r.reason
 
 
@@ -299,19 +368,24 @@ def test_grid_block_bounds_never_prove_a_violated_segment():
 def test_grid_block_bounds_hold_the_ground_of_every_box():
     """The pyramid's look-up (any level, one gather) bounds the centres under each box."""
     rng = np.random.default_rng(4)
-    Z = rng.normal(0, 5, (37, 53))                    # odd sizes: padded levels
+    Z = rng.normal(0, 5, (37, 53))  # odd sizes: padded levels
     g = GridTerrain(Z, (0.5, 0.5), (1.0, 1.0))
     lo = rng.uniform(-3, 56, (3000, 2))
     hi = lo + rng.exponential([4.0, 4.0], (3000, 2)) * rng.integers(0, 12, (3000, 1))
     low, high = g._box_ground(lo, hi)
     for k in range(lo.shape[0]):
-        c0, c1 = (np.clip(np.floor(v - 0.5), 0, n - 2).astype(int)
-                  for v, n in ((lo[k, 0], 53), (hi[k, 0], 53)))
-        r0, r1 = (np.clip(np.floor(v - 0.5), 0, n - 2).astype(int)
-                  for v, n in ((lo[k, 1], 37), (hi[k, 1], 37)))
-        under = Z[r0:r1 + 2, c0:c1 + 2]                # the corners of the patches touched
+        c0, c1 = (
+            np.clip(np.floor(v - 0.5), 0, n - 2).astype(int)
+            for v, n in ((lo[k, 0], 53), (hi[k, 0], 53))
+        )
+        r0, r1 = (
+            np.clip(np.floor(v - 0.5), 0, n - 2).astype(int)
+            for v, n in ((lo[k, 1], 37), (hi[k, 1], 37))
+        )
+        r2, c2 = r1 + 2, c1 + 2
+        under = Z[r0:r2, c0:c2]  # the corners of the patches touched
         assert low[k] <= under.min() and high[k] >= under.max()
-    assert np.mean(high - low) < np.ptp(Z)            # and not the whole raster's range
+    assert np.mean(high - low) < np.ptp(Z)  # and not the whole raster's range
 
 
 def test_grid_extremes_alone_are_the_same_values():

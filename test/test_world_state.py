@@ -34,9 +34,11 @@ def path():
 
 
 def with_threat(x, y, r):
-    return FOREST.replace(threats_x=list(FOREST.threats_x) + [x],
-                          threats_y=list(FOREST.threats_y) + [y],
-                          threats_radius=list(FOREST.threats_radius) + [r])
+    return FOREST.replace(
+        threats_x=list(FOREST.threats_x) + [x],
+        threats_y=list(FOREST.threats_y) + [y],
+        threats_radius=list(FOREST.threats_radius) + [r],
+    )
 
 
 def blocking(path):
@@ -44,7 +46,7 @@ def blocking(path):
     return with_threat(x, y, 4.0)
 
 
-FAR = with_threat(5.0, 95.0, 2.0)      # far from every path of the forest
+FAR = with_threat(5.0, 95.0, 2.0)  # far from every path of the forest
 
 
 def changed(s, world, mode):
@@ -66,18 +68,18 @@ def test_the_states_follow_the_goal_and_the_world(path):
     assert s.state == ws.READY and s.path is None and s.last_request == 0
     s.goal_requested(1, GOAL)
     assert s.state == ws.PLANNING
-    s.finished(1)                                  # no path found
+    s.finished(1)  # no path found
     assert s.state == ws.READY
     s.goal_requested(2, GOAL)
     s.path_published(2, path, 'map')
     s.finished(2)
     assert s.state == ws.LATCHED and s.path is not None and s.frame == 'map'
-    assert not s.path.flags.writeable              # stored once, read-only
+    assert not s.path.flags.writeable  # stored once, read-only
     changed(s, blocking(path), ws.NEVER)
     assert s.state == ws.WITHDRAWN and s.path is None
     s.goal_requested(3, GOAL, replan=True)
     assert s.state == ws.REPLANNING and s.last_request == 3
-    s.finished(3)                                  # the re-plan found nothing
+    s.finished(3)  # the re-plan found nothing
     assert s.state == ws.WITHDRAWN
     s.goal_requested(4, GOAL, replan=True)
     s.path_published(4, path, 'map')
@@ -85,14 +87,17 @@ def test_the_states_follow_the_goal_and_the_world(path):
     assert s.state == ws.LATCHED
 
 
-@pytest.mark.parametrize('mode, world, withdraw, replan', [
-    (ws.IF_BLOCKED, 'blocking', True, True),
-    (ws.ALWAYS, 'blocking', True, True),
-    (ws.NEVER, 'blocking', True, False),
-    (ws.IF_BLOCKED, 'far', False, False),
-    (ws.ALWAYS, 'far', False, True),
-    (ws.NEVER, 'far', False, False),
-])
+@pytest.mark.parametrize(
+    'mode, world, withdraw, replan',
+    [
+        (ws.IF_BLOCKED, 'blocking', True, True),
+        (ws.ALWAYS, 'blocking', True, True),
+        (ws.NEVER, 'blocking', True, False),
+        (ws.IF_BLOCKED, 'far', False, False),
+        (ws.ALWAYS, 'far', False, True),
+        (ws.NEVER, 'far', False, False),
+    ],
+)
 def test_a_world_change_with_no_plan_running(path, mode, world, withdraw, replan):
     s = served(path)
     d = changed(s, blocking(path) if world == 'blocking' else FAR, mode)
@@ -107,21 +112,24 @@ def test_a_world_change_with_no_plan_running(path, mode, world, withdraw, replan
 @pytest.mark.parametrize('mode', (ws.IF_BLOCKED, ws.ALWAYS, ws.NEVER))
 def test_a_running_plan_is_never_restarted_by_a_world_change(path, mode):
     s = served(path)
-    s.goal_requested(2, GOAL)                      # a new plan runs
+    s.goal_requested(2, GOAL)  # a new plan runs
     for world in (FAR, blocking(path), FOREST):
         d = changed(s, world, mode)
         assert not d.replan, (mode, world)
 
 
-@pytest.mark.parametrize('mode, published, world_reason, replan', [
-    (ws.IF_BLOCKED, True, '', False),              # still feasible: published, done
-    (ws.ALWAYS, True, '', True),                   # always: once more, in the new world
-    (ws.NEVER, True, '', False),
-    (ws.IF_BLOCKED, False, 'path crosses threat 4', True),   # blocked: re-planned
-    (ws.ALWAYS, False, 'path crosses threat 4', True),
-    (ws.NEVER, False, 'path crosses threat 4', False),
-    (ws.IF_BLOCKED, False, '', True),              # failed in its own world: the new may do
-])
+@pytest.mark.parametrize(
+    'mode, published, world_reason, replan',
+    [
+        (ws.IF_BLOCKED, True, '', False),  # still feasible: published, done
+        (ws.ALWAYS, True, '', True),  # always: once more, in the new world
+        (ws.NEVER, True, '', False),
+        (ws.IF_BLOCKED, False, 'path crosses threat 4', True),  # blocked: re-planned
+        (ws.ALWAYS, False, 'path crosses threat 4', True),
+        (ws.NEVER, False, 'path crosses threat 4', False),
+        (ws.IF_BLOCKED, False, '', True),  # failed in its own world: the new may do
+    ],
+)
 def test_a_plan_that_ends_in_a_changed_world(mode, published, world_reason, replan):
     s = ws.WorldState()
     s.goal_requested(1, GOAL)
@@ -165,10 +173,12 @@ def test_the_reason_names_the_threat_crossed(path):
 
 
 def test_the_world_is_every_scenario_parameter_but_start_and_goal():
-    from grkoa_planner.world import scenario
     import dataclasses
+
+    from grkoa_planner.world import scenario
+
     fields = {f.name for f in dataclasses.fields(Scenario)} - {'extra'}
-    assert {p.field for p in scenario.PARAMETERS} == fields     # nothing left undeclared
+    assert {p.field for p in scenario.PARAMETERS} == fields  # nothing left undeclared
     assert WORLD_NAMES == {p.name for p in scenario.PARAMETERS if p.world}
     assert not WORLD_NAMES & {'start', 'goal', 'uav.max_speed', 'uav.max_acceleration'}
     assert {'threats.from_hills', 'threats.hill_radius_scale', 'frame_id'} <= WORLD_NAMES
@@ -178,8 +188,8 @@ def test_a_canceled_last_goal_is_not_replanned_but_the_latched_path_still_checke
     unserved = ws.WorldState()
     unserved.goal_requested(1, GOAL)
     unserved.finished(1)
-    assert changed(unserved, FAR, ws.IF_BLOCKED).replan      # a goal with no path: re-planned
-    s = served(path)                  # an earlier goal's path is latched
+    assert changed(unserved, FAR, ws.IF_BLOCKED).replan  # a goal with no path: re-planned
+    s = served(path)  # an earlier goal's path is latched
     s.goal_requested(2, GOAL)
     s.canceled(2)
     s.finished(2)
@@ -187,7 +197,7 @@ def test_a_canceled_last_goal_is_not_replanned_but_the_latched_path_still_checke
         assert not changed(s, FAR, mode).replan
     decision = changed(s, blocking(path), ws.IF_BLOCKED)
     assert decision.withdraw and not decision.replan
-    s.canceled(1)                     # an older request: not the last goal, no effect
+    s.canceled(1)  # an older request: not the last goal, no effect
     s.goal_requested(3, GOAL)
     s.canceled(2)
     s.finished(3)

@@ -69,8 +69,7 @@ EXPORTS = os.path.join('share', '*', 'cmake', 'export_*__rosidl_generator_pyExpo
 _INCLUDES = re.compile(r'(INTERFACE_INCLUDE_DIRECTORIES\s+")([^"]*)(")')
 _PYTHON_INCLUDE = re.compile(r'/include/python3\.\d+$')
 _NUMPY_INCLUDE = re.compile(r'/numpy/(_core|core)/include$')
-SKIP_HINT = ('or set GRKOA_INTERFACES=skip for bash run.sh to go on without the PlanPath '
-             'action')
+SKIP_HINT = 'or set GRKOA_INTERFACES=skip for bash run.sh to go on without the PlanPath action'
 
 
 class Missing(Exception):
@@ -87,7 +86,8 @@ def requirements(setup_py: str = os.path.join(ROOT, 'setup.py')) -> list:
         tree = ast.parse(fh.read(), setup_py)
     for node in tree.body:
         if isinstance(node, ast.Assign) and any(
-                isinstance(t, ast.Name) and t.id == 'INTERFACES' for t in node.targets):
+            isinstance(t, ast.Name) and t.id == 'INTERFACES' for t in node.targets
+        ):
             return list(ast.literal_eval(node.value))
     raise RuntimeError(f'{setup_py} has no INTERFACES list')
 
@@ -98,6 +98,7 @@ def python_include() -> str:
 
 def numpy_include() -> str:
     import numpy
+
     return numpy.get_include()
 
 
@@ -108,8 +109,10 @@ def check_tools() -> dict:
     if cmake is None:
         missing.append('cmake (apt-get install cmake)')
     found = {'cmake': cmake}
-    for lang, env, names in (('C', 'CC', ('cc', 'gcc', 'clang')),
-                             ('C++', 'CXX', ('c++', 'g++', 'clang++'))):
+    for lang, env, names in (
+        ('C', 'CC', ('cc', 'gcc', 'clang')),
+        ('C++', 'CXX', ('c++', 'g++', 'clang++')),
+    ):
         given = os.environ.get(env)
         candidates = (given,) if given else names
         path = next((shutil.which(c) for c in candidates if shutil.which(c)), None)
@@ -121,9 +124,12 @@ def check_tools() -> dict:
     if not os.path.exists(header):
         missing.append(f'the Python headers ({header}; apt-get install python3-dev)')
     if missing:
-        raise Missing('building grkoa_interfaces (the PlanPath action) needs '
-                      + ', '.join(missing) + '; install them and run bash run.sh again, '
-                      + SKIP_HINT)
+        raise Missing(
+            'building grkoa_interfaces (the PlanPath action) needs '
+            + ', '.join(missing)
+            + '; install them and run bash run.sh again, '
+            + SKIP_HINT
+        )
     return found
 
 
@@ -148,8 +154,10 @@ def fix_include_paths(prefix: str, py_include: str, np_include: str) -> list:
     for path in sorted(glob.glob(os.path.join(prefix, EXPORTS))):
         with open(path, encoding='utf-8') as fh:
             text = fh.read()
-        fixed = _INCLUDES.sub(lambda m: m.group(1) + ';'.join(
-            repair(e) for e in m.group(2).split(';')) + m.group(3), text)
+        fixed = _INCLUDES.sub(
+            lambda m: m.group(1) + ';'.join(repair(e) for e in m.group(2).split(';')) + m.group(3),
+            text,
+        )
         if fixed != text:
             with open(path, 'w', encoding='utf-8') as fh:
                 fh.write(fixed)
@@ -161,30 +169,38 @@ def _environment(prefix: str) -> dict:
     env = dict(os.environ)
     # ament finds typesupports and generators through the ament index of its prefixes.
     env['AMENT_PREFIX_PATH'] = os.pathsep.join(
-        p for p in (prefix, env.get('AMENT_PREFIX_PATH', '')) if p)
+        p for p in (prefix, env.get('AMENT_PREFIX_PATH', '')) if p
+    )
     env['CMAKE_PREFIX_PATH'] = os.pathsep.join(
-        p for p in (prefix, env.get('CMAKE_PREFIX_PATH', '')) if p)
+        p for p in (prefix, env.get('CMAKE_PREFIX_PATH', '')) if p
+    )
     env['PATH'] = os.pathsep.join((os.path.join(prefix, 'bin'), env.get('PATH', '')))
     env['LD_LIBRARY_PATH'] = os.pathsep.join(
-        p for p in (os.path.join(prefix, 'lib'), env.get('LD_LIBRARY_PATH', '')) if p)
+        p for p in (os.path.join(prefix, 'lib'), env.get('LD_LIBRARY_PATH', '')) if p
+    )
     return env
 
 
 def _run(step: str, command: list, log, env: dict) -> None:
     log.write(f'\n$ {" ".join(command)}\n')
     log.flush()
-    done = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, env=env,
-                          stdin=subprocess.DEVNULL)
+    done = subprocess.run(
+        command, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=subprocess.DEVNULL
+    )
     if done.returncode != 0:
         raise subprocess.CalledProcessError(done.returncode, step)
 
 
 def imports(python: str) -> str:
     """Return '' if grkoa_interfaces.action imports in a fresh ``python``, else the error."""
-    with tempfile.TemporaryDirectory() as away:       # not the repo: its folder would shadow
+    with tempfile.TemporaryDirectory() as away:  # not the repo: its folder would shadow
         done = subprocess.run(
             [python, '-c', 'from grkoa_interfaces.action import PlanPath; PlanPath.Goal()'],
-            cwd=away, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+            cwd=away,
+            capture_output=True,
+            text=True,
+            stdin=subprocess.DEVNULL,
+        )
     return '' if done.returncode == 0 else (done.stderr.strip() or 'it did not import')
 
 
@@ -194,22 +210,37 @@ def build(prefix: str, jobs: int, keep: bool = False) -> float:
     tools = check_tools()
     reqs = requirements()
     say(f"installing the rosidl wheels (setup.py extra 'interfaces', {len(reqs)} packages)")
-    subprocess.run([sys.executable, '-m', 'pip', 'install', '-q',
-                    '--disable-pip-version-check', *reqs], check=True,
-                   stdin=subprocess.DEVNULL)
+    subprocess.run(
+        [sys.executable, '-m', 'pip', 'install', '-q', '--disable-pip-version-check', *reqs],
+        check=True,
+        stdin=subprocess.DEVNULL,
+    )
     changed = fix_include_paths(prefix, python_include(), numpy_include())
-    say(f'include paths fixed in {len(changed)} export_*__rosidl_generator_pyExport.cmake '
-        'files of the wheels' + ('' if changed else ' (none needed it)'))
+    say(
+        f'include paths fixed in {len(changed)} export_*__rosidl_generator_pyExport.cmake '
+        'files of the wheels' + ('' if changed else ' (none needed it)')
+    )
     work = tempfile.mkdtemp(prefix='grkoa_interfaces_build_')
     log_path = os.path.join(work, 'build.log')
     env = _environment(prefix)
     steps = [
-        ('configure', [tools['cmake'], '-S', SOURCE, '-B', os.path.join(work, 'build'),
-                       f'-DCMAKE_INSTALL_PREFIX={prefix}', f'-DCMAKE_PREFIX_PATH={prefix}',
-                       f'-DPython3_EXECUTABLE={sys.executable}',
-                       f'-DCMAKE_C_COMPILER={tools["CC"]}',
-                       f'-DCMAKE_CXX_COMPILER={tools["CXX"]}',
-                       '-DBUILD_TESTING=OFF', '-DCMAKE_BUILD_TYPE=Release']),
+        (
+            'configure',
+            [
+                tools['cmake'],
+                '-S',
+                SOURCE,
+                '-B',
+                os.path.join(work, 'build'),
+                f'-DCMAKE_INSTALL_PREFIX={prefix}',
+                f'-DCMAKE_PREFIX_PATH={prefix}',
+                f'-DPython3_EXECUTABLE={sys.executable}',
+                f'-DCMAKE_C_COMPILER={tools["CC"]}',
+                f'-DCMAKE_CXX_COMPILER={tools["CXX"]}',
+                '-DBUILD_TESTING=OFF',
+                '-DCMAKE_BUILD_TYPE=Release',
+            ],
+        ),
         ('build', [tools['cmake'], '--build', os.path.join(work, 'build'), '-j', str(jobs)]),
         ('install', [tools['cmake'], '--install', os.path.join(work, 'build')]),
     ]
@@ -223,12 +254,14 @@ def build(prefix: str, jobs: int, keep: bool = False) -> float:
                 with open(log_path, encoding='utf-8', errors='replace') as fh:
                     tail = fh.read().splitlines()[-40:]
                 print('\n'.join(tail), file=sys.stderr)
-                raise RuntimeError(f'cmake {step} of grkoa_interfaces failed; the full log '
-                                   f'is {log_path}') from None
+                raise RuntimeError(
+                    f'cmake {step} of grkoa_interfaces failed; the full log is {log_path}'
+                ) from None
     error = imports(sys.executable)
     if error:
-        raise RuntimeError(f'grkoa_interfaces was built but does not import: {error}; the '
-                           f'build log is {log_path}')
+        raise RuntimeError(
+            f'grkoa_interfaces was built but does not import: {error}; the build log is {log_path}'
+        )
     if keep:
         say(f'the build folder is {work}')
     else:
@@ -240,16 +273,23 @@ def build(prefix: str, jobs: int, keep: bool = False) -> float:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
-                        help='parallel compile jobs (default: the number of cores)')
-    parser.add_argument('--keep', action='store_true',
-                        help='keep the build folder (its path is printed)')
+    parser.add_argument(
+        '--jobs',
+        type=int,
+        default=os.cpu_count() or 1,
+        help='parallel compile jobs (default: the number of cores)',
+    )
+    parser.add_argument(
+        '--keep', action='store_true', help='keep the build folder (its path is printed)'
+    )
     args = parser.parse_args(argv)
     prefix = sys.prefix
     if prefix == sys.base_prefix:
-        say(f'{sys.executable} is not a virtual environment: run it with the python of the '
+        say(
+            f'{sys.executable} is not a virtual environment: run it with the python of the '
             'venv (.venv/bin/python tools/build_interfaces.py); on a ROS install use colcon '
-            'build')
+            'build'
+        )
         return 1
     try:
         seconds = build(prefix, max(1, args.jobs), args.keep)

@@ -26,8 +26,10 @@ import numpy as np
 
 def _pyplot():
     import matplotlib
+
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+
     return plt
 
 
@@ -54,13 +56,23 @@ def plot_paths(scenario, paths, out, title=''):
         hill = k >= scenario.n_threats
         color = 'tab:purple' if hill else 'tab:red'
         first = k == (scenario.n_threats if hill else 0)
-        ax2.fill(cx + r * np.cos(theta), cy + r * np.sin(theta), color=color,
-                 alpha=0.3 if hill else 0.45,
-                 label=('hill threat' if hill else 'threat') if first else None)
+        ax2.fill(
+            cx + r * np.cos(theta),
+            cy + r * np.sin(theta),
+            color=color,
+            alpha=0.3 if hill else 0.45,
+            label=('hill threat' if hill else 'threat') if first else None,
+        )
         zc = np.linspace(lo[2], hi[2], 2)
         T, Z = np.meshgrid(theta, zc)
-        ax3.plot_surface(cx + r * np.cos(T), cy + r * np.sin(T), Z, color=color,
-                         alpha=0.15 if hill else 0.25, linewidth=0)
+        ax3.plot_surface(
+            cx + r * np.cos(T),
+            cy + r * np.sin(T),
+            Z,
+            color=color,
+            alpha=0.15 if hill else 0.25,
+            linewidth=0,
+        )
     colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
     for i, (label, P) in enumerate(paths.items()):
         P = np.asarray(P)
@@ -75,11 +87,24 @@ def plot_paths(scenario, paths, out, title=''):
         else:
             ax.scatter(*s, color='k', s=25)
             ax.scatter(*g, color='k', marker='*', s=80)
-    ax2.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), xlabel='x', ylabel='y',
-            title='plan view', aspect='equal')
+    ax2.set(
+        xlim=(lo[0], hi[0]),
+        ylim=(lo[1], hi[1]),
+        xlabel='x',
+        ylabel='y',
+        title='plan view',
+        aspect='equal',
+    )
     ax2.legend(loc='lower right', fontsize=8)
-    ax3.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]), xlabel='x',
-            ylabel='y', zlabel='z', title='3-D view')
+    ax3.set(
+        xlim=(lo[0], hi[0]),
+        ylim=(lo[1], hi[1]),
+        zlim=(lo[2], hi[2]),
+        xlabel='x',
+        ylabel='y',
+        zlabel='z',
+        title='3-D view',
+    )
     ax3.view_init(elev=28, azim=-128)
     if title:
         fig.suptitle(title)

@@ -31,8 +31,9 @@ import tempfile
 from typing import Any
 
 # Topics that are shared by the whole system, whatever the namespace of the planner.
-GLOBAL_TOPICS = frozenset({'/tf', '/tf_static', '/clock', '/diagnostics', '/rosout',
-                           '/parameter_events'})
+GLOBAL_TOPICS = frozenset(
+    {'/tf', '/tf_static', '/clock', '/diagnostics', '/rosout', '/parameter_events'}
+)
 _NAMESPACE = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$')
 
 
@@ -42,8 +43,10 @@ def normalise_namespace(namespace: str) -> str:
     if not ns:
         return ''
     if not _NAMESPACE.match(ns):
-        raise ValueError(f'namespace={namespace!r} is not a valid ROS namespace (letters, '
-                         'digits and _, in /-separated parts that do not start with a digit)')
+        raise ValueError(
+            f'namespace={namespace!r} is not a valid ROS namespace (letters, '
+            'digits and _, in /-separated parts that do not start with a digit)'
+        )
     return '/' + ns
 
 

@@ -53,12 +53,23 @@ from .trajectory import Trajectory
 from ..errors import PlanInputError
 from ..limits import CHECK_POINTS
 from ..settings import CostSettings
-from ..world.geometry import _segment_distance, segment_axis_distance, segment_steps, \
-                             terrain_deficits
+from ..world.geometry import (
+    _segment_distance,
+    segment_axis_distance,
+    segment_steps,
+    terrain_deficits,
+)
 from ..world.scenario import Scenario
 
-__all__ = ['check_path', 'CostTerms', 'PathCheck', 'PathCost', 'segment_axis_distance',
-           'segment_steps', 'terrain_deficits']
+__all__ = [
+    'check_path',
+    'CostTerms',
+    'PathCheck',
+    'PathCost',
+    'segment_axis_distance',
+    'segment_steps',
+    'terrain_deficits',
+]
 
 # The paper mode's objective adds the margin that check_path's points, this far apart, once
 # needed (world/hills.py): kept so that the paper's results stay bit for bit.
@@ -74,31 +85,43 @@ class CostTerms:
 
     length: np.ndarray
     threat: np.ndarray
-    violations: np.ndarray   # number of violated checks
-    penalty: np.ndarray      # P * sum(1 + depth) over violations
+    violations: np.ndarray  # number of violated checks
+    penalty: np.ndarray  # P * sum(1 + depth) over violations
     cost: np.ndarray
 
 
 class PathCost:
     """The UAV objective for one scenario, start and goal; callable on a population."""
 
-    def __init__(self, scenario: Scenario, start, goal, n_waypoints: int = 5,
-                 samples: int = 100, check_spacing: float = CostSettings.check_spacing,
-                 threat_weight: float = CostSettings.threat_weight,
-                 penalty: float = CostSettings.penalty, local_margin: bool = False):
+    def __init__(
+        self,
+        scenario: Scenario,
+        start,
+        goal,
+        n_waypoints: int = 5,
+        samples: int = 100,
+        check_spacing: float = CostSettings.check_spacing,
+        threat_weight: float = CostSettings.threat_weight,
+        penalty: float = CostSettings.penalty,
+        local_margin: bool = False,
+    ):
         # Validated by the one declaration of the cost options (settings.CostSettings).
-        options = CostSettings(check_spacing=check_spacing, threat_weight=threat_weight,
-                               penalty=penalty)
-        check_spacing, threat_weight, penalty = (options.check_spacing,
-                                                 options.threat_weight, options.penalty)
+        options = CostSettings(
+            check_spacing=check_spacing, threat_weight=threat_weight, penalty=penalty
+        )
+        check_spacing, threat_weight, penalty = (
+            options.check_spacing,
+            options.threat_weight,
+            options.penalty,
+        )
         self.scenario = scenario
         self.start = scenario.check_point('start', start)
         self.goal = scenario.check_point('goal', goal)
         self.trajectory = Trajectory(self.start, self.goal, n_waypoints, samples)
         self.threat_weight = float(threat_weight)
         self.penalty_weight = float(penalty)
-        self.lb = np.tile(scenario.bounds_min, int(n_waypoints))   # (3n,)
-        self.ub = np.tile(scenario.bounds_max, int(n_waypoints))   # (3n,)
+        self.lb = np.tile(scenario.bounds_min, int(n_waypoints))  # (3n,)
+        self.ub = np.tile(scenario.bounds_max, int(n_waypoints))  # (3n,)
         self.check_spacing = float(check_spacing)
         s = scenario
         # The terrain check: the terrain's own (Terrain.cost_deficits). For hills it needs
@@ -109,13 +132,12 @@ class PathCost:
         self._heights = s.terrain.height_function()  # own buffers: a PathCost is not
         #                                               thread-safe
         # Threats: the explicit cylinders, then the hills' if threats.from_hills (Kt in all).
-        self._reach = s.effective_threats_radius + s.uav_diameter                # (Kt,)
-        self._band = self._reach + s.safety_margin                               # (Kt,)
+        self._reach = s.effective_threats_radius + s.uav_diameter  # (Kt,)
+        self._band = self._reach + s.safety_margin  # (Kt,)
         # Threat prefilter: axes as (2, Kt, 1, 1), and the squared band with a guard so
         # that rounding in the bounding-box distance can never drop a segment in the band.
-        self._threat_c = np.stack([s.effective_threats_x,
-                                   s.effective_threats_y])[:, :, None, None]
-        self._band2_guard = ((self._band + 1e-6) ** 2)[:, None, None]          # (Kt, 1, 1)
+        self._threat_c = np.stack([s.effective_threats_x, s.effective_threats_y])[:, :, None, None]
+        self._band2_guard = ((self._band + 1e-6) ** 2)[:, None, None]  # (Kt, 1, 1)
         self._band_col, self._reach_col = self._band[:, None], self._reach[:, None]  # (Kt, 1)
         self._triple_offsets = np.arange(3)
         self._group_cache = None
@@ -144,16 +166,16 @@ class PathCost:
     def terms(self, X: np.ndarray) -> CostTerms:
         """All terms of the objective for a population X (N, 3n)."""
         X = np.asarray(X, dtype=float)
-        Q = self.trajectory.sample_xyz(X)                   # (3, N, M)
+        Q = self.trajectory.sample_xyz(X)  # (3, N, M)
         x, y, z = Q
         N = x.shape[0]
-        dQ, h2, seg_len = segment_steps(Q)                  # (3, N, M-1), (N, M-1) x 2
-        length = seg_len.sum(axis=1)                        # (N,)
+        dQ, h2, seg_len = segment_steps(Q)  # (3, N, M-1), (N, M-1) x 2
+        length = seg_len.sum(axis=1)  # (N,)
 
         # Terrain: the samples, plus the checks along the segments the terrain asks for
         # (Terrain.cost_deficits), in groups of rows that bound the check points' memory.
         f, inner_viol, inner_pen = self._terrain_terms(Q, dQ, h2, seg_len, length)
-        viol = f > 0                                        # (N, M)
+        viol = f > 0  # (N, M)
         n_viol = viol.sum(axis=1) + inner_viol
         pen = ((f + 1.0) * viol).sum(axis=1) + inner_pen
 
@@ -161,22 +183,25 @@ class PathCost:
         # convex, so only rows whose waypoints leave the box can put samples outside it.
         if (X < self.lb).any() or (X > self.ub).any():
             leave = np.flatnonzero(np.any((X < self.lb) | (X > self.ub), axis=1))
-            Pr = np.stack([x[leave], y[leave], z[leave]], axis=-1)   # (r, M, 3)
-            out = (np.maximum(self.scenario.bounds_min - Pr, 0.0)
-                   + np.maximum(Pr - self.scenario.bounds_max, 0.0)).sum(axis=2)  # (r, M)
+            Pr = np.stack([x[leave], y[leave], z[leave]], axis=-1)  # (r, M, 3)
+            out = (
+                np.maximum(self.scenario.bounds_min - Pr, 0.0)
+                + np.maximum(Pr - self.scenario.bounds_max, 0.0)
+            ).sum(axis=2)  # (r, M)
             n_viol[leave] += (out > 0).sum(axis=1)
             pen[leave] += ((out + 1.0) * (out > 0)).sum(axis=1)
 
         threat = np.zeros(N)
         if self._reach.size:
             threat, hits, depth = self._threats(Q, dQ, seg_len)
-            n_viol = n_viol + hits.astype(n_viol.dtype)   # whole numbers, summed as floats
+            n_viol = n_viol + hits.astype(n_viol.dtype)  # whole numbers, summed as floats
             pen = pen + depth
 
         penalty = self.penalty_weight * pen
         cost = length + self.threat_weight * threat + penalty
-        return CostTerms(length=length, threat=threat, violations=n_viol,
-                         penalty=penalty, cost=cost)
+        return CostTerms(
+            length=length, threat=threat, violations=n_viol, penalty=penalty, cost=cost
+        )
 
     def _terrain_terms(self, Q, dQ, h2, seg_len, length):
         """
@@ -192,7 +217,7 @@ class PathCost:
         N, M = Q.shape[1:]
         sc = self.scenario
         kappa = self._kappa if sc.terrain_source == 'hills' else None
-        bound = length * (1.0 / self.check_spacing) + M                 # (N,)
+        bound = length * (1.0 / self.check_spacing) + M  # (N,)
         groups = _row_groups(bound, CHECK_POINTS)
         f = None if len(groups) == 1 else np.empty((N, M))
         inner_viol = np.zeros(N, dtype=np.intp)
@@ -201,17 +226,27 @@ class PathCost:
             if f is None:
                 part = (Q, dQ, h2, seg_len)
             else:
-                part = (np.ascontiguousarray(Q[:, a:b]), np.ascontiguousarray(dQ[:, a:b]),
-                        h2[a:b], seg_len[a:b])
+                part = (
+                    np.ascontiguousarray(Q[:, a:b]),
+                    np.ascontiguousarray(dQ[:, a:b]),
+                    h2[a:b],
+                    seg_len[a:b],
+                )
             fg, rows, fi = sc.terrain.cost_deficits(
-                self._heights, *part, sc.clearance, self.check_spacing, sc.max_height_agl,
-                paper=not self.local_margin, kappa=kappa)
+                self._heights,
+                *part,
+                sc.clearance,
+                self.check_spacing,
+                sc.max_height_agl,
+                paper=not self.local_margin,
+                kappa=kappa,
+            )
             if f is None:
                 f = fg
             else:
                 f[a:b] = fg
             if fi.size:
-                bad = fi > 0                                            # (T,)
+                bad = fi > 0  # (T,)
                 cand = rows[bad]
                 inner_viol[a:b] += np.bincount(cand, minlength=b - a)
                 inner_pen[a:b] += np.bincount(cand, weights=fi[bad] + 1.0, minlength=b - a)
@@ -234,38 +269,42 @@ class PathCost:
         # reduceat over (start, end + 1) pairs, every other result (see _groups).
         lo = np.minimum.reduceat(Q[:2], windows, axis=2)[:, :, ::2]
         hi = np.maximum.reduceat(Q[:2], windows, axis=2)[:, :, ::2]
-        C = self._threat_c                                     # (2, Kt, 1, 1)
-        gap = np.maximum(lo[:, None] - C, C - hi[:, None])     # (2, Kt, N, G)
+        C = self._threat_c  # (2, Kt, 1, 1)
+        gap = np.maximum(lo[:, None] - C, C - hi[:, None])  # (2, Kt, N, G)
         np.maximum(gap, 0.0, out=gap)
         gap *= gap
-        near = gap[0] + gap[1] < self._band2_guard             # (Kt, N, G)
-        c = np.flatnonzero(near)                               # (c,) near (threat, row, group)
+        near = gap[0] + gap[1] < self._band2_guard  # (Kt, N, G)
+        c = np.flatnonzero(near)  # (c,) near (threat, row, group)
         zeros = np.zeros(N)
         if not c.size:
             return zeros, zeros, zeros
         kn, g = np.divmod(c, near.shape[2])
         k, n = np.divmod(kn, N)
-        iseg = offsets[g] + (n * (M - 1))[:, None]             # (c, S) flat into (N, M-1)
-        isam = iseg + n[:, None]                               # flat into (N, M): its start
-        d = _segment_distance(np.take(Q[:2].reshape(2, -1), isam, axis=1),
-                              np.take(dQ[:2].reshape(2, -1), iseg, axis=1),
-                              self._threat_c[:, k, 0])         # (c, S)
+        iseg = offsets[g] + (n * (M - 1))[:, None]  # (c, S) flat into (N, M-1)
+        isam = iseg + n[:, None]  # flat into (N, M): its start
+        d = _segment_distance(
+            np.take(Q[:2].reshape(2, -1), isam, axis=1),
+            np.take(dQ[:2].reshape(2, -1), iseg, axis=1),
+            self._threat_c[:, k, 0],
+        )  # (c, S)
         if far is not None:
-            d += far[g]                     # the padding of a short last group: never near
-        out = np.empty((3,) + d.shape)                         # band, hits, depth
+            d += far[g]  # the padding of a short last group: never near
+        out = np.empty((3,) + d.shape)  # band, hits, depth
         band, hit, depth = out
         np.subtract(self._band_col[k], d, out=band)
         np.maximum(band, 0.0, out=band)
         np.minimum(band, self.scenario.safety_margin, out=band)
         band *= seg_len.take(iseg)
-        np.subtract(self._reach_col[k], d, out=depth)          # >= 0 is a collision
+        np.subtract(self._reach_col[k], d, out=depth)  # >= 0 is a collision
         np.greater_equal(depth, 0.0, out=hit)
         depth += 1.0
         depth *= hit
-        sums = out.reshape(-1, out.shape[2]) @ ones            # (3 c,) row sums
-        sums = np.bincount((n + self._triple_offsets[:, None] * N).ravel(),
-                           weights=sums.ravel(), minlength=3 * N)
-        return sums[:N], sums[N:2 * N], sums[2 * N:]
+        sums = out.reshape(-1, out.shape[2]) @ ones  # (3 c,) row sums
+        sums = np.bincount(
+            (n + self._triple_offsets[:, None] * N).ravel(), weights=sums.ravel(), minlength=3 * N
+        )
+        N2 = 2 * N
+        return sums[:N], sums[N:N2], sums[N2:]
 
     def _groups(self, M):
         """
@@ -278,11 +317,11 @@ class PathCost:
         """
         if self._group_cache is None or self._group_cache[0] != M:
             S = THREAT_GROUP
-            starts = np.arange(0, M - 1, S)                    # (G,) first segment of each
-            ends = np.minimum(starts + S, M - 1)               # (G,) its last sample
+            starts = np.arange(0, M - 1, S)  # (G,) first segment of each
+            ends = np.minimum(starts + S, M - 1)  # (G,) its last sample
             # The last group ends at sample M - 1: its slice runs to the end, no pair.
             windows = np.stack([starts, ends + 1], axis=1).ravel()[:-1]
-            offsets = starts[:, None] + np.arange(S)           # (G, S) its segments
+            offsets = starts[:, None] + np.arange(S)  # (G, S) its segments
             # The last group may be short: its padding repeats the last segment, pushed
             # far from every threat (1e300 added to its distance; finite, so 0 * it is 0).
             far = np.where(offsets < M - 1, 0.0, 1e300) if (M - 1) % S else None
@@ -314,16 +353,16 @@ class PathCheck:
     """The verdict on one published polyline, with where it fails."""
 
     feasible: bool
-    terrain_points: np.ndarray      # (q, 3) checked points too close to / under the ground
+    terrain_points: np.ndarray  # (q, 3) checked points too close to / under the ground
     # (segment index, threat index): explicit threats first, then hill threats
     # (Scenario.effective_threats_*); threat_names[k] names threat k ('hill threat 2').
     threat_hits: Tuple[Tuple[int, int], ...]
     out_of_bounds: Tuple[int, ...]  # indices of samples outside the box
-    min_clearance: float            # smallest height above terrain along the path
-    min_threat_distance: float      # smallest horizontal distance to a threat axis (inf)
+    min_clearance: float  # smallest height above terrain along the path
+    min_threat_distance: float  # smallest horizontal distance to a threat axis (inf)
     threat_names: Tuple[str, ...] = ()
     ceiling_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (r, 3)
-    max_agl: float = -np.inf                        # greatest height above ground
+    max_agl: float = -np.inf  # greatest height above ground
 
     def describe(self) -> str:
         """
@@ -338,15 +377,24 @@ class PathCheck:
             threats = sorted({k for _, k in self.threat_hits})
             first = threats[0]
             n = sum(1 for _, k in self.threat_hits if k == first)
-            parts.append(f'path crosses {self._threat(first)} in {n} segments'
-                         + (f' (and {", ".join(self._threat(k) for k in threats[1:])})'
-                            if len(threats) > 1 else ''))
-        for points, where in ((self.terrain_points, 'below terrain + clearance'),
-                              (self.ceiling_points, 'above the ceiling')):
+            parts.append(
+                f'path crosses {self._threat(first)} in {n} segments'
+                + (
+                    f' (and {", ".join(self._threat(k) for k in threats[1:])})'
+                    if len(threats) > 1
+                    else ''
+                )
+            )
+        for points, where in (
+            (self.terrain_points, 'below terrain + clearance'),
+            (self.ceiling_points, 'above the ceiling'),
+        ):
             if len(points):
                 p = points[0]
-                parts.append(f'{len(points)} points {where} (first at x={p[0]:.1f} '
-                             f'y={p[1]:.1f} z={p[2]:.1f})')
+                parts.append(
+                    f'{len(points)} points {where} (first at x={p[0]:.1f} '
+                    f'y={p[1]:.1f} z={p[2]:.1f})'
+                )
         if self.out_of_bounds:
             parts.append(f'{len(self.out_of_bounds)} samples outside the bounds')
         return '; '.join(parts) or 'the path is not finite'
@@ -355,8 +403,9 @@ class PathCheck:
         return self.threat_names[k] if k < len(self.threat_names) else f'threat {k}'
 
 
-def check_path(scenario: Scenario, path: np.ndarray,
-               spacing: float = None, report: bool = True) -> PathCheck:
+def check_path(
+    scenario: Scenario, path: np.ndarray, spacing: float = None, report: bool = True
+) -> PathCheck:
     """
     Check a polyline (M, 3) against terrain, threats and bounds, segments included.
 
@@ -373,17 +422,23 @@ def check_path(scenario: Scenario, path: np.ndarray,
         raise PlanInputError(f'path shape {P.shape} must be (M >= 2, 3)', 'path')
     if not np.all(np.isfinite(P)):
         return PathCheck(False, P[~np.isfinite(P).all(axis=1)], (), (), -np.inf, 0.0)
-    ext = scenario.terrain.segment_extremes(P[:-1], P[1:], scenario.clearance,
-                                            scenario.max_height_agl, report=report)
+    ext = scenario.terrain.segment_extremes(
+        P[:-1], P[1:], scenario.clearance, scenario.max_height_agl, report=report
+    )
     terrain_points, ceiling_points = ext.floor_points, ext.ceiling_points
     # A spline on the box faces may leave it by a rounding error; that is not a violation.
-    out = np.flatnonzero(np.any((P < scenario.bounds_min - BOUNDS_TOLERANCE)
-                                | (P > scenario.bounds_max + BOUNDS_TOLERANCE), axis=1))
+    out = np.flatnonzero(
+        np.any(
+            (P < scenario.bounds_min - BOUNDS_TOLERANCE)
+            | (P > scenario.bounds_max + BOUNDS_TOLERANCE),
+            axis=1,
+        )
+    )
     hits = ()
     dmin = np.inf
-    if scenario.n_effective_threats:    # explicit threats, then hill threats
+    if scenario.n_effective_threats:  # explicit threats, then hill threats
         xy = np.stack([scenario.effective_threats_x, scenario.effective_threats_y], axis=-1)
-        d = segment_axis_distance(P[:-1, :2], P[1:, :2], xy)        # (Kt, M-1)
+        d = segment_axis_distance(P[:-1, :2], P[1:, :2], xy)  # (Kt, M-1)
         reach = scenario.effective_threats_radius + scenario.uav_diameter
         hits = tuple((int(i), int(k)) for k, i in zip(*np.nonzero(d <= reach[:, None])))
         dmin = float(d.min())
@@ -392,10 +447,16 @@ def check_path(scenario: Scenario, path: np.ndarray,
     if broken.any():
         terrain_points = np.vstack([terrain_points, P[:-1][broken]])
     feasible = not (len(terrain_points) or len(ceiling_points) or hits or out.size)
-    return PathCheck(feasible=bool(feasible), terrain_points=terrain_points,
-                     threat_hits=hits, out_of_bounds=tuple(int(i) for i in out),
-                     min_clearance=float(np.min(ext.min_clearance)),
-                     min_threat_distance=dmin,
-                     threat_names=tuple(scenario.describe_threat(k)
-                                        for k in range(scenario.n_effective_threats)),
-                     ceiling_points=ceiling_points, max_agl=float(np.max(ext.max_agl)))
+    return PathCheck(
+        feasible=bool(feasible),
+        terrain_points=terrain_points,
+        threat_hits=hits,
+        out_of_bounds=tuple(int(i) for i in out),
+        min_clearance=float(np.min(ext.min_clearance)),
+        min_threat_distance=dmin,
+        threat_names=tuple(
+            scenario.describe_threat(k) for k in range(scenario.n_effective_threats)
+        ),
+        ceiling_points=ceiling_points,
+        max_agl=float(np.max(ext.max_agl)),
+    )

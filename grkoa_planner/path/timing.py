@@ -80,14 +80,14 @@ _VERTICAL = 1e-9
 class TimedPath:
     """A path with its times: every array has one row per sample, start to goal."""
 
-    t: np.ndarray              # (M,) seconds from the start, t[0] = 0
-    position: np.ndarray       # (M, 3)
-    velocity: np.ndarray       # (M, 3), zero at both ends
-    acceleration: np.ndarray   # (M, 3)
-    yaw: np.ndarray            # (M,) heading, radians in (-pi, pi]
-    yaw_rate: np.ndarray       # (M,) rad/s
+    t: np.ndarray  # (M,) seconds from the start, t[0] = 0
+    position: np.ndarray  # (M, 3)
+    velocity: np.ndarray  # (M, 3), zero at both ends
+    acceleration: np.ndarray  # (M, 3)
+    yaw: np.ndarray  # (M,) heading, radians in (-pi, pi]
+    yaw_rate: np.ndarray  # (M,) rad/s
     yaw_acceleration: np.ndarray  # (M,) rad/s^2
-    max_speed: float           # the limits it was timed for
+    max_speed: float  # the limits it was timed for
     max_acceleration: float
 
     @property
@@ -101,24 +101,40 @@ class TimedPath:
         return np.linalg.norm(self.velocity, axis=1)
 
 
-def time_waypoints(start, waypoints, goal, max_speed: float, max_acceleration: float,
-                   samples: int = 100, goal_yaw: Optional[float] = None,
-                   resolution: int = DEFAULT_RESOLUTION) -> TimedPath:
+def time_waypoints(
+    start,
+    waypoints,
+    goal,
+    max_speed: float,
+    max_acceleration: float,
+    samples: int = 100,
+    goal_yaw: Optional[float] = None,
+    resolution: int = DEFAULT_RESOLUTION,
+) -> TimedPath:
     """
     Time the path of a plan: the spline through ``start``, ``waypoints`` (n, 3), ``goal``.
 
     ``samples`` is the path's sample count (``len(result.path)``): the samples returned
     are at the same spline parameters, so their positions are the path's points.
     """
-    ctrl = np.vstack([np.reshape(np.asarray(start, dtype=float), (1, 3)),
-                      np.reshape(np.asarray(waypoints, dtype=float), (-1, 3)),
-                      np.reshape(np.asarray(goal, dtype=float), (1, 3))])
+    ctrl = np.vstack(
+        [
+            np.reshape(np.asarray(start, dtype=float), (1, 3)),
+            np.reshape(np.asarray(waypoints, dtype=float), (-1, 3)),
+            np.reshape(np.asarray(goal, dtype=float), (1, 3)),
+        ]
+    )
     return time_spline(ctrl, max_speed, max_acceleration, samples, goal_yaw, resolution)
 
 
-def time_spline(control_points, max_speed: float, max_acceleration: float,
-                samples: int = 100, goal_yaw: Optional[float] = None,
-                resolution: int = DEFAULT_RESOLUTION) -> TimedPath:
+def time_spline(
+    control_points,
+    max_speed: float,
+    max_acceleration: float,
+    samples: int = 100,
+    goal_yaw: Optional[float] = None,
+    resolution: int = DEFAULT_RESOLUTION,
+) -> TimedPath:
     """
     Time the clamped B-spline of ``control_points`` (n_ctrl, 3); see the module docstring.
 
@@ -138,31 +154,39 @@ def time_spline(control_points, max_speed: float, max_acceleration: float,
     spline = path_spline(ctrl)
     d1, d2 = spline.derivative(1), spline.derivative(2)
     d3 = spline.derivative(3) if spline.k >= 3 else None
-    sub = max(1, -(-int(resolution) // (samples - 1)))        # grid intervals per sample
-    u = np.linspace(0.0, 1.0, (samples - 1) * sub + 1)        # (N + 1,)
-    q1, q2 = d1(u), d2(u)                                     # (N + 1, 3)
-    x, w = _profile(u, q1, q2, V * _MARGIN, A * _MARGIN)      # (N + 1,), (N,)
+    sub = max(1, -(-int(resolution) // (samples - 1)))  # grid intervals per sample
+    u = np.linspace(0.0, 1.0, (samples - 1) * sub + 1)  # (N + 1,)
+    q1, q2 = d1(u), d2(u)  # (N + 1, 3)
+    x, w = _profile(u, q1, q2, V * _MARGIN, A * _MARGIN)  # (N + 1,), (N,)
     dt = 2.0 * np.diff(u) / (np.sqrt(x[:-1]) + np.sqrt(x[1:]))
     t = np.concatenate([[0.0], np.cumsum(dt)])
     # At each grid point, the mean w of the intervals around it (one-sided at the ends).
     wp = np.empty_like(x)
     wp[0], wp[-1] = w[0], w[-1]
     wp[1:-1] = 0.5 * (w[:-1] + w[1:])
-    keep = slice(None, None, sub)                             # the path's samples
+    keep = slice(None, None, sub)  # the path's samples
     u, x, wp, q1, q2, t = u[keep], x[keep], wp[keep], q1[keep], q2[keep], t[keep]
     q3 = d3(u) if d3 is not None else np.zeros_like(q1)
     position = spline(u)
-    position[0], position[-1] = ctrl[0], ctrl[-1]             # the clamped ends, exactly
+    position[0], position[-1] = ctrl[0], ctrl[-1]  # the clamped ends, exactly
     rate = np.sqrt(x)
     velocity = q1 * rate[:, None]
-    velocity[0] = velocity[-1] = 0.0                          # at rest (x = 0 exactly)
+    velocity[0] = velocity[-1] = 0.0  # at rest (x = 0 exactly)
     acceleration = q1 * wp[:, None] + q2 * x[:, None]
     yaw, yaw_rate, yaw_acc = _heading(q1, q2, q3, x, wp)
     if goal_yaw is not None:
         yaw[-1] = math.remainder(check_number('goal_yaw', goal_yaw), 2.0 * math.pi)
-    return TimedPath(t=t, position=position, velocity=velocity, acceleration=acceleration,
-                     yaw=yaw, yaw_rate=yaw_rate, yaw_acceleration=yaw_acc, max_speed=V,
-                     max_acceleration=A)
+    return TimedPath(
+        t=t,
+        position=position,
+        velocity=velocity,
+        acceleration=acceleration,
+        yaw=yaw,
+        yaw_rate=yaw_rate,
+        yaw_acceleration=yaw_acc,
+        max_speed=V,
+        max_acceleration=A,
+    )
 
 
 def _profile(u: np.ndarray, q1: np.ndarray, q2: np.ndarray, V: float, A: float):
@@ -171,22 +195,24 @@ def _profile(u: np.ndarray, q1: np.ndarray, q2: np.ndarray, V: float, A: float):
 
     ``q1``, ``q2``: (N + 1, 3) q' and q'' at the grid ``u`` (N + 1,).
     """
-    du = np.diff(u)                                            # (N,)
+    du = np.diff(u)  # (N,)
     h = 1.0 / (2.0 * du)[:, None]
     # Interval j: acceleration at its start = a1 x_j + b1 x_{j+1}, at its end a2 x_j + b2
     # x_{j+1}; each constraint |a x + b y| <= A is a quadratic inequality in x or in y.
     a1, b1 = q2[:-1] - q1[:-1] * h, q1[:-1] * h
     a2, b2 = -q1[1:] * h, q2[1:] + q1[1:] * h
-    cons = [(np.einsum('ij,ij->i', a, a), np.einsum('ij,ij->i', a, b),
-             np.einsum('ij,ij->i', b, b)) for a, b in ((a1, b1), (a2, b2))]
-    cons = [tuple(c.tolist() for c in k) for k in cons]       # scalars for the passes
+    cons = [
+        (np.einsum('ij,ij->i', a, a), np.einsum('ij,ij->i', a, b), np.einsum('ij,ij->i', b, b))
+        for a, b in ((a1, b1), (a2, b2))
+    ]
+    cons = [tuple(c.tolist() for c in k) for k in cons]  # scalars for the passes
     speed2 = np.einsum('ij,ij->i', q1, q1)
     with np.errstate(divide='ignore'):
         cap = np.where(speed2 > 0.0, V * V / speed2, np.inf)  # |q'| sqrt(x) <= V
     cap = np.minimum(cap, _curvature_cap(q1, q2, A)).tolist()
     N = len(du)
     A2 = A * A
-    K = [0.0] * (N + 1)                                        # controllable bounds
+    K = [0.0] * (N + 1)  # controllable bounds
     for j in range(N - 1, -1, -1):
         K[j] = _largest_start(j, cons, A2, K[j + 1], cap[j])
     x = [0.0] * (N + 1)
@@ -231,7 +257,7 @@ def _next_interval(j: int, cons, A2: float, x: float, upper: float):
     """Interval of x_{j+1} in [0, upper] that interval j allows after x_j = x."""
     lo, hi = 0.0, upper
     for aa, ab, bb in cons:
-        r_lo, r_hi = _roots(aa[j], ab[j], bb[j], A2, x)      # |a x + b y| <= A in y
+        r_lo, r_hi = _roots(aa[j], ab[j], bb[j], A2, x)  # |a x + b y| <= A in y
         lo, hi = max(lo, r_lo), min(hi, r_hi)
     return lo, hi
 
@@ -255,10 +281,10 @@ def _largest_start(j: int, cons, A2: float, upper: float, cap: float) -> float:
     # feasible in every case, if not always the largest; bisection otherwise.
     lo, hi = 0.0, cap
     for aa, ab, bb in cons:
-        r_lo, r_hi = _roots(bb[j], ab[j], aa[j], A2, upper)   # |a x + b upper| <= A in x
+        r_lo, r_hi = _roots(bb[j], ab[j], aa[j], A2, upper)  # |a x + b upper| <= A in x
         lo, hi = max(lo, r_lo), min(hi, r_hi)
     if 0.0 < hi <= cap and lo <= hi:
-        return hi * (1.0 - 1e-12)     # just inside the constraints' boundary
+        return hi * (1.0 - 1e-12)  # just inside the constraints' boundary
     lo = 0.0
     hi = cap if math.isfinite(cap) else 1.0
     for _ in range(_BISECTIONS * 16):
@@ -290,9 +316,9 @@ def _heading(q1, q2, q3, x, w):
     idx[idx < 0] = int(np.argmax(moving))
     yaw = yaw[idx]
     safe = np.where(moving, h2, 1.0)
-    cross = hx * q2[:, 1] - hy * q2[:, 0]                     # x'y'' - y'x''
-    dpsi = np.where(moving, cross / safe, 0.0)                # d yaw / du
-    dcross = hx * q3[:, 1] - hy * q3[:, 0]                    # its numerator's derivative
+    cross = hx * q2[:, 1] - hy * q2[:, 0]  # x'y'' - y'x''
+    dpsi = np.where(moving, cross / safe, 0.0)  # d yaw / du
+    dcross = hx * q3[:, 1] - hy * q3[:, 0]  # its numerator's derivative
     dh2 = 2.0 * (hx * q2[:, 0] + hy * q2[:, 1])
     ddpsi = np.where(moving, (dcross * safe - cross * dh2) / (safe * safe), 0.0)
     return yaw, dpsi * np.sqrt(x), ddpsi * x + dpsi * w

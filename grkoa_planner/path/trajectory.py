@@ -50,7 +50,7 @@ def basis_matrix(n_waypoints: int, samples: int, degree: int = 3) -> np.ndarray:
     return _basis(int(n_waypoints), int(samples), int(degree))
 
 
-@functools.lru_cache(maxsize=4)      # at most 4 x 8 MB at the node's budget (1e6 entries)
+@functools.lru_cache(maxsize=4)  # at most 4 x 8 MB at the node's budget (1e6 entries)
 def _basis(n_waypoints: int, samples: int, degree: int) -> np.ndarray:
     n_ctrl = int(n_waypoints) + 2
     k = min(int(degree), n_ctrl - 1)
@@ -86,11 +86,12 @@ class Trajectory:
         self.start = np.asarray(start, dtype=float).reshape(3)
         self.goal = np.asarray(goal, dtype=float).reshape(3)
         self.n = int(n_waypoints)
-        self.B = basis_matrix(n_waypoints, samples)           # (M, n + 2)
+        self.B = basis_matrix(n_waypoints, samples)  # (M, n + 2)
         # Start and goal are constants: fold their contribution into one offset.
         self._B_inner = np.ascontiguousarray(self.B[:, 1:-1])  # (M, n)
-        self._offset = (np.outer(self.B[:, 0], self.start)
-                        + np.outer(self.B[:, -1], self.goal))  # (M, 3)
+        self._offset = np.outer(self.B[:, 0], self.start) + np.outer(
+            self.B[:, -1], self.goal
+        )  # (M, 3)
         self._B_inner_T = np.ascontiguousarray(self._B_inner.T)  # (n, M)
         self._offset_T = np.ascontiguousarray(self._offset.T)[:, None, :]  # (3, 1, M)
 
@@ -102,13 +103,15 @@ class Trajectory:
         """(N, 3n) -> (N, n + 2, 3) control polygons."""
         W = np.asarray(X, dtype=float).reshape(-1, self.n, 3)
         N = W.shape[0]
-        return np.concatenate([np.broadcast_to(self.start, (N, 1, 3)), W,
-                               np.broadcast_to(self.goal, (N, 1, 3))], axis=1)
+        return np.concatenate(
+            [np.broadcast_to(self.start, (N, 1, 3)), W, np.broadcast_to(self.goal, (N, 1, 3))],
+            axis=1,
+        )
 
     def sample(self, X: np.ndarray) -> np.ndarray:
         """(N, 3n) decision vectors -> (N, M, 3) sampled paths, one matrix product."""
         W = np.asarray(X, dtype=float).reshape(-1, self.n, 3)  # (N, n, 3)
-        return np.matmul(self._B_inner, W) + self._offset     # (N, M, 3)
+        return np.matmul(self._B_inner, W) + self._offset  # (N, M, 3)
 
     def sample_xyz(self, X: np.ndarray) -> np.ndarray:
         """
@@ -118,7 +121,7 @@ class Trajectory:
         on the long sample axis instead of on a trailing axis of length 3.
         """
         W = np.asarray(X, dtype=float).reshape(-1, self.n, 3).transpose(2, 0, 1)  # (3,N,n)
-        Q = np.matmul(W, self._B_inner_T)                    # (3, N, M)
+        Q = np.matmul(W, self._B_inner_T)  # (3, N, M)
         Q += self._offset_T
         return Q
 

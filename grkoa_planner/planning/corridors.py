@@ -61,9 +61,9 @@ from ..world.geometry import _segment_distance
 class Corridor:
     """One corridor: its lattice polyline (start to goal) and its length."""
 
-    points: np.ndarray     # (p, 3) start, lattice nodes, goal
+    points: np.ndarray  # (p, 3) start, lattice nodes, goal
     length: float
-    fill: bool = False     # not a class of its own: one more of a class already picked
+    fill: bool = False  # not a class of its own: one more of a class already picked
 
 
 def _offsets():
@@ -97,15 +97,23 @@ class Lattice(NamedTuple):
     """The corridor graph: CSR weights, node coordinates (start, goal last), its shape."""
 
     graph: object
-    coords: np.ndarray      # (nodes + 2, 3)
+    coords: np.ndarray  # (nodes + 2, 3)
     shape: Tuple[int, int, int]
-    cell: float             # the larger horizontal step
+    cell: float  # the larger horizontal step
 
 
-def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int = 14,
-                   margin: float = 1.0, threat_margin: float = 0.3, stretch: float = 1.6,
-                   follow_terrain=False, examine: int = EXAMINE,
-                   shortcut: bool = True) -> List[Corridor]:
+def find_corridors(
+    cost: PathCost,
+    count: int = 4,
+    cells: int = 28,
+    layers: int = 14,
+    margin: float = 1.0,
+    threat_margin: float = 0.3,
+    stretch: float = 1.6,
+    follow_terrain=False,
+    examine: int = EXAMINE,
+    shortcut: bool = True,
+) -> List[Corridor]:
     """
     Up to ``count`` topologically distinct corridors from cost.start to cost.goal; [] if none.
 
@@ -123,9 +131,13 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
     free = _FreeSpace(cost.scenario, (hi[2] - lo[2]) / max(int(layers) - 1, 1))
     step = min(lat.cell for lat in lattices) / 2.0 * STEP
     # Candidates of every lattice, shortest first (heapq.merge of the lazy streams).
-    streams = [((group, length, i, path, lat)
-                for group, length, path in _candidates(lat, stretch, examine))
-               for i, lat in enumerate(lattices)]
+    streams = [
+        (
+            (group, length, i, path, lat)
+            for group, length, path in _candidates(lat, stretch, examine)
+        )
+        for i, lat in enumerate(lattices)
+    ]
     picked: List[Corridor] = []
     spare: List[Corridor] = []
     for _, length, _, path, lat in heapq.merge(*streams, key=lambda t: t[:3]):
@@ -149,11 +161,11 @@ def find_corridors(cost: PathCost, count: int = 4, cells: int = 28, layers: int 
     taut: List[Corridor] = []
     for c in picked:
         P = room.shortcut(c.points, step)
-        if not free.deformable(P, c.points, step):      # pulled into another class: again,
-            P = room.shortcut(c.points, step, window=SHORTCUT_WINDOW)    # a little at a time
+        if not free.deformable(P, c.points, step):  # pulled into another class: again,
+            P = room.shortcut(c.points, step, window=SHORTCUT_WINDOW)  # a little at a time
             if not free.deformable(P, c.points, step):
                 P = c.points
-        if not any(_apart(P, t.points, step) < step for t in taut):   # pulled into one
+        if not any(_apart(P, t.points, step) < step for t in taut):  # pulled into one
             taut.append(Corridor(points=P, length=_length(P), fill=c.fill))
     return taut
 
@@ -182,7 +194,7 @@ def _candidates(lat: Lattice, stretch: float, examine: int):
         return
     yield 0, float(best), _chain(pred[0], S, G)
     within = np.flatnonzero(total[:n_nodes] <= stretch * best)
-    nxt = pred[1][within]                    # each node's next node towards the goal
+    nxt = pred[1][within]  # each node's next node towards the goal
     ok = nxt >= 0
     plateau = np.zeros(within.size, dtype=bool)
     plateau[ok] = pred[0][nxt[ok]] == within[ok]
@@ -202,7 +214,7 @@ def _candidates(lat: Lattice, stretch: float, examine: int):
             a = _chain(pred[0], S, v)
             b = _chain(pred[1], G, v)
             _cover(covered, a + b, n_nodes)
-            if not set(a[:-1]) & set(b[:-1]):   # not out to v and back the same way
+            if not set(a[:-1]) & set(b[:-1]):  # not out to v and back the same way
                 yield group, float(total[v]), a + b[::-1][1:]
 
 
@@ -227,16 +239,19 @@ class _FreeSpace:
     lattice.
     """
 
-    def __init__(self, scenario, depth: float, threat_margin: float = 0.0,
-                 ceiling_margin: float = 0.0):
+    def __init__(
+        self, scenario, depth: float, threat_margin: float = 0.0, ceiling_margin: float = 0.0
+    ):
         self.s = scenario
         self.depth = float(depth)
-        self.ceiling = (scenario.max_height_agl - ceiling_margin
-                        if scenario.max_height_agl > 0 else None)
-        self.C = np.stack([scenario.effective_threats_x,
-                           scenario.effective_threats_y])[:, :, None]             # (2, K, 1)
+        self.ceiling = (
+            scenario.max_height_agl - ceiling_margin if scenario.max_height_agl > 0 else None
+        )
+        self.C = np.stack([scenario.effective_threats_x, scenario.effective_threats_y])[
+            :, :, None
+        ]  # (2, K, 1)
         self.reach = scenario.effective_threats_radius + scenario.uav_diameter + threat_margin
-        self.cache = {}             # resampled polylines: one is compared with several
+        self.cache = {}  # resampled polylines: one is compared with several
         self.heights = scenario.terrain.height_function()
 
     def deformable(self, P: np.ndarray, Q: np.ndarray, step: float) -> bool:
@@ -247,8 +262,9 @@ class _FreeSpace:
         all free.
         """
         k = _pairs(P, Q, step)
-        return bool(self.free(_resample(P, k, self.cache), _resample(Q, k, self.cache),
-                              step).all())
+        return bool(
+            self.free(_resample(P, k, self.cache), _resample(Q, k, self.cache), step).all()
+        )
 
     def free(self, A: np.ndarray, B: np.ndarray, step: float) -> np.ndarray:
         """Tell which segments A_i B_i (k, 3) are free, each sampled every ``step``: (k,)."""
@@ -258,10 +274,10 @@ class _FreeSpace:
             d = _segment_distance(A[:, :2].T[:, None], D[:, :2].T[:, None], self.C)  # (K, k)
             ok &= np.all(d > self.reach[:, None], axis=0)
         m = np.maximum(np.ceil(np.sqrt((D * D).sum(axis=1)) / step).astype(np.intp), 1)
-        owner = np.repeat(np.arange(len(A)), m + 1)                     # m pieces: m + 1
+        owner = np.repeat(np.arange(len(A)), m + 1)  # m pieces: m + 1
         frac = np.arange(owner.size) - np.repeat(np.cumsum(m + 1) - (m + 1), m + 1)
         frac = frac / np.repeat(m, m + 1)
-        X = (A[owner] + D[owner] * frac[:, None]).T                      # (3, T)
+        X = (A[owner] + D[owner] * frac[:, None]).T  # (3, T)
         z = self.heights(np.ascontiguousarray(X[:2]))
         bad = X[2] < z + (self.s.clearance - self.depth)
         if self.ceiling is not None:
@@ -282,8 +298,11 @@ class _FreeSpace:
         i, last = 0, len(P) - 1
         while i < last:
             js = np.arange(min(last, i + window) if window else last, i + 1, -1)  # far first
-            ok = self.free(np.broadcast_to(P[i], (js.size, 3)), P[js], step) \
-                if js.size else np.zeros(0, dtype=bool)
+            ok = (
+                self.free(np.broadcast_to(P[i], (js.size, 3)), P[js], step)
+                if js.size
+                else np.zeros(0, dtype=bool)
+            )
             i = int(js[np.argmax(ok)]) if ok.any() else i + 1
             keep.append(i)
         return P[keep]
@@ -302,12 +321,18 @@ def _resample(P: np.ndarray, k: int, cache=None) -> np.ndarray:
     u = np.linspace(0.0, s[-1], k)
     out = np.stack([np.interp(u, s, P[:, j]) for j in range(3)], axis=1)
     if cache is not None:
-        cache[key] = (P, out)       # P held too, so that its id is not reused meanwhile
+        cache[key] = (P, out)  # P held too, so that its id is not reused meanwhile
     return out
 
 
-def _lattice(cost: PathCost, cells: int, layers: int, margin: float, threat_margin: float,
-             follow_terrain: bool) -> Lattice:
+def _lattice(
+    cost: PathCost,
+    cells: int,
+    layers: int,
+    margin: float,
+    threat_margin: float,
+    follow_terrain: bool,
+) -> Lattice:
     """Build the corridor graph of one lattice (absolute or terrain-following layers)."""
     s = cost.scenario
     lo, hi = s.bounds_min, s.bounds_max
@@ -321,12 +346,11 @@ def _lattice(cost: PathCost, cells: int, layers: int, margin: float, threat_marg
     hy = np.linspace(lo[1], hi[1], 2 * ny - 1)
     HX, HY = np.meshgrid(hx, hy, indexing='ij')
     # The ground the lattice must clear (world/: for a grid the highest on each tile).
-    high, low = s.terrain.lattice_heights(hx, hy)                    # (2nx-1, 2ny-1) x 2
+    high, low = s.terrain.lattice_heights(hx, hy)  # (2nx-1, 2ny-1) x 2
     ground = high + s.clearance + margin
-    band = np.zeros(HX.shape)                                        # threat-band cost
+    band = np.zeros(HX.shape)  # threat-band cost
     if s.n_effective_threats:
-        dd = np.hypot(HX[..., None] - s.effective_threats_x,
-                      HY[..., None] - s.effective_threats_y)
+        dd = np.hypot(HX[..., None] - s.effective_threats_x, HY[..., None] - s.effective_threats_y)
         reach = s.effective_threats_radius + s.uav_diameter
         blocked2 = np.any(dd <= reach + threat_margin, axis=-1)
         band = np.clip(reach + s.safety_margin - dd, 0.0, s.safety_margin).sum(axis=-1)
@@ -335,18 +359,18 @@ def _lattice(cost: PathCost, cells: int, layers: int, margin: float, threat_marg
         blocked2 = np.zeros(HX.shape, dtype=bool)
     # free at half-grid (i2, j2, zk): z above ground and outside threats
     if follow_terrain:
-        g = ground[::2, ::2]                                         # (nx, ny)
+        g = ground[::2, ::2]  # (nx, ny)
         frac = (np.arange(nz) / (nz - 1)) ** 2
-        Z = g[..., None] + (hi[2] - g)[..., None] * frac             # (nx, ny, nz)
+        Z = g[..., None] + (hi[2] - g)[..., None] * frac  # (nx, ny, nz)
         free = (Z <= hi[2]) & ~blocked2[::2, ::2][..., None]
-        if s.max_height_agl > 0:                 # and stay under the ceiling
+        if s.max_height_agl > 0:  # and stay under the ceiling
             free &= Z <= (low[::2, ::2] + s.max_height_agl - margin)[..., None]
     else:
-        zfree = zs[None, None, :] >= ground[..., None]               # (2nx-1, 2ny-1, nz)
-        if s.max_height_agl > 0:                 # and stay under the ceiling
+        zfree = zs[None, None, :] >= ground[..., None]  # (2nx-1, 2ny-1, nz)
+        if s.max_height_agl > 0:  # and stay under the ceiling
             zfree &= zs[None, None, :] <= (low + s.max_height_agl - margin)[..., None]
         zfree &= ~blocked2[..., None]
-        free = zfree[::2, ::2]                                       # (nx, ny, nz)
+        free = zfree[::2, ::2]  # (nx, ny, nz)
     idx = np.arange(nx * ny * nz).reshape(nx, ny, nz)
     step = np.array([xs[1] - xs[0], ys[1] - ys[0], zs[1] - zs[0]])
     rows, cols, wts = [], [], []
@@ -369,7 +393,7 @@ def _lattice(cost: PathCost, cells: int, layers: int, margin: float, threat_marg
             h = np.hypot(step[0] * dx, step[1] * dy)
             length = np.sqrt(h * h + (Zb - Za) ** 2)[ok]
         else:
-            mid = zfree[mx, my]                                      # (.., .., nz)
+            mid = zfree[mx, my]  # (.., .., nz)
             ok &= mid[:, :, sz] & mid[:, :, tz]
             length = float(np.linalg.norm(step * (dx, dy, dz)))
         a = idx[sx, sy, sz][ok]
@@ -387,8 +411,10 @@ def _lattice(cost: PathCost, cells: int, layers: int, margin: float, threat_marg
     S, G = n_nodes, n_nodes + 1
     if follow_terrain:
         XX, YY = np.meshgrid(xs, ys, indexing='ij')
-        coords = np.stack([np.broadcast_to(XX[..., None], Z.shape),
-                           np.broadcast_to(YY[..., None], Z.shape), Z], axis=-1).reshape(-1, 3)
+        coords = np.stack(
+            [np.broadcast_to(XX[..., None], Z.shape), np.broadcast_to(YY[..., None], Z.shape), Z],
+            axis=-1,
+        ).reshape(-1, 3)
         # A node's vertical reach: the spacing of its layer (it grows upwards).
         dZ = np.diff(Z, axis=-1)
         reach_z = np.concatenate([dZ, dZ[..., -1:]], axis=-1).ravel()
@@ -410,10 +436,16 @@ def _lattice(cost: PathCost, cells: int, layers: int, margin: float, threat_marg
     r = np.concatenate(rows)
     c = np.concatenate(cols)
     w = np.concatenate(wts)
-    graph = coo_matrix((np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                       shape=(n_nodes + 2, n_nodes + 2)).tocsr()     # both directions
-    return Lattice(graph=graph, coords=np.vstack([coords, start, goal]), shape=(nx, ny, nz),
-                   cell=float(max(step[0], step[1])))
+    graph = coo_matrix(
+        (np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+        shape=(n_nodes + 2, n_nodes + 2),
+    ).tocsr()  # both directions
+    return Lattice(
+        graph=graph,
+        coords=np.vstack([coords, start, goal]),
+        shape=(nx, ny, nz),
+        cell=float(max(step[0], step[1])),
+    )
 
 
 def _near(coords, p, step, k, reach_z):
@@ -451,7 +483,7 @@ def corridor_waypoints(cost: PathCost, corridor: Corridor, bends: bool = True) -
         su = np.interp(u, knots_u, knots_s)
     else:
         su = u * s[-1]
-    Qc = np.stack([np.interp(su, s, P[:, j]) for j in range(3)], axis=1)   # (M, 3)
+    Qc = np.stack([np.interp(su, s, P[:, j]) for j in range(3)], axis=1)  # (M, 3)
     Bi = traj.B[:, 1:-1]
     off = np.outer(traj.B[:, 0], cost.start) + np.outer(traj.B[:, -1], cost.goal)
     W, *_ = np.linalg.lstsq(Bi, Qc - off, rcond=None)
@@ -463,7 +495,8 @@ def greville(n_waypoints: int) -> np.ndarray:
     n_ctrl = int(n_waypoints) + 2
     k = min(3, n_ctrl - 1)
     t = clamped_knots(n_ctrl, k)
-    return np.array([t[j + 1:j + k + 1].mean() for j in range(n_ctrl)])
+    k1 = k + 1
+    return np.array([t[j:][1:k1].mean() for j in range(n_ctrl)])
 
 
 def bend_anchors(P: np.ndarray, n: int, tol: float):
@@ -480,14 +513,14 @@ def bend_anchors(P: np.ndarray, n: int, tol: float):
     L = float(s[-1])
     xi = greville(n)
     idx, turn = corridor_bends(P, tol)
-    if len(idx) > n:                                   # keep the n sharpest, in order
+    if len(idx) > n:  # keep the n sharpest, in order
         idx = np.sort(idx[np.argsort(-turn, kind='stable')[:n]])
     tied_u, tied_s = [0.0], [0.0]
-    j = 0                                              # last waypoint index used
+    j = 0  # last waypoint index used
     m = len(idx)
     for i, v in enumerate(idx):
         share = s[v] / L if L > 0 else 0.0
-        lo, hi = j + 1, n - (m - 1 - i)                # leave room for the bends after it
+        lo, hi = j + 1, n - (m - 1 - i)  # leave room for the bends after it
         cand = np.arange(lo, hi + 1)
         j = int(cand[np.argmin(np.abs(xi[cand] - share))])
         tied_u.append(float(xi[j]))
@@ -557,7 +590,8 @@ def _simplify(P: np.ndarray, tol: float) -> np.ndarray:
             continue
         d = P[b] - P[a]
         n = float(np.linalg.norm(d))
-        rel = P[a + 1:b] - P[a]
+        a1 = a + 1
+        rel = P[a1:b] - P[a]
         if n > 0:
             dist = np.linalg.norm(rel - np.outer(rel @ d / (n * n), d), axis=1)
         else:

@@ -83,7 +83,7 @@ class PipelineOutcome:
     refine_evaluations: int
     refine_stopped: bool
     notes: str
-    cost: Optional[PathCost] = None   # the PathCost of x (more waypoints: not the plan's)
+    cost: Optional[PathCost] = None  # the PathCost of x (more waypoints: not the plan's)
 
 
 class Archive:
@@ -107,7 +107,7 @@ class Archive:
         W = x.reshape(-1, 3)
         for j, y in enumerate(self.X):
             d = W - y.reshape(-1, 3)
-            if (d * d).sum(axis=1).max() <= self.sep2:     # same corridor as y
+            if (d * d).sum(axis=1).max() <= self.sep2:  # same corridor as y
                 if f < self.f[j]:
                     del self.X[j], self.f[j]
                     break
@@ -115,7 +115,8 @@ class Archive:
         k = int(np.searchsorted(self.f, f, side='right'))
         self.X.insert(k, np.array(x, dtype=float))
         self.f.insert(k, f)
-        del self.X[self.size:], self.f[self.size:]
+        size = self.size
+        del self.X[size:], self.f[size:]
 
 
 def corridor_seeds(cost: PathCost, population: int, seed: int):
@@ -123,8 +124,8 @@ def corridor_seeds(cost: PathCost, population: int, seed: int):
     corridors = find_corridors(cost, **CORRIDOR_OPTIONS)
     if not corridors:
         return None, 0
-    rng = np.random.default_rng([int(seed), 0x5EED])   # its own stream: the optimiser's
-    span = cost.ub - cost.lb                            # draws stay those of the seed
+    rng = np.random.default_rng([int(seed), 0x5EED])  # its own stream: the optimiser's
+    span = cost.ub - cost.lb  # draws stay those of the seed
     n_seed = max(1, int(population * SEED_SHARE))
     base = [_seed_waypoints(cost, c) for c in corridors]
     rows = []
@@ -149,16 +150,27 @@ def _seed_waypoints(cost: PathCost, corridor):
 def verdict(cost: PathCost, x):
     """Return (cost, feasible) of x: the objective and check_path must both find it clear."""
     t = cost.terms(np.asarray(x)[None])
-    ok = bool(t.violations[0] == 0) and check_path(cost.scenario, cost.path(x),
-                                                   report=False).feasible
+    ok = (
+        bool(t.violations[0] == 0)
+        and check_path(cost.scenario, cost.path(x), report=False).feasible
+    )
     return float(t.cost[0]), ok
 
 
-def run(cost: PathCost, optimizer, population: int, iterations: int, seed: int,
-        callback, refine_paths: bool, seeding: str,
-        should_stop: Optional[Callable[[], bool]] = None, more_waypoints: int = 0,
-        cost_factory: Optional[Callable[[int], PathCost]] = None,
-        objective: Optional[Callable[[np.ndarray], np.ndarray]] = None):
+def run(
+    cost: PathCost,
+    optimizer,
+    population: int,
+    iterations: int,
+    seed: int,
+    callback,
+    refine_paths: bool,
+    seeding: str,
+    should_stop: Optional[Callable[[], bool]] = None,
+    more_waypoints: int = 0,
+    cost_factory: Optional[Callable[[int], PathCost]] = None,
+    objective: Optional[Callable[[np.ndarray], np.ndarray]] = None,
+):
     """
     Run the pipeline; return (the optimiser's OptimizeResult, PipelineOutcome).
 
@@ -174,15 +186,25 @@ def run(cost: PathCost, optimizer, population: int, iterations: int, seed: int,
         init, n_corr = corridor_seeds(cost, population, seed)
         bases = [] if init is None else list(init[:n_corr])
         if init is None:
-            notes = ('no free corridor found from start to goal (start or goal boxed in): '
-                     'random seeding')
+            notes = (
+                'no free corridor found from start to goal (start or goal boxed in): '
+                'random seeding'
+            )
         else:
             seeding_used = 'corridors'
     sep = SEPARATION * float(np.linalg.norm(cost.goal - cost.start))
     archive = Archive(cost if objective is None else objective, REFINE_CANDIDATES, sep)
-    res = optimizer.minimize(archive, cost.lb, cost.ub, population, iterations,
-                             np.random.default_rng(seed), callback=callback, init=init,
-                             should_stop=should_stop)
+    res = optimizer.minimize(
+        archive,
+        cost.lb,
+        cost.ub,
+        population,
+        iterations,
+        np.random.default_rng(seed),
+        callback=callback,
+        init=init,
+        should_stop=should_stop,
+    )
     best_x, best_f = res.x.copy(), float(res.fun)
     refined, n_eval, stopped = False, 0, False
     if refine_paths and not res.stopped:
@@ -190,22 +212,34 @@ def run(cost: PathCost, optimizer, population: int, iterations: int, seed: int,
         for x0 in archive.X + bases:
             starts._offer(x0, 0.0)
         best_x, best_f, refined, n_eval, stopped = refine_candidates(
-            cost, best_x, starts.X, should_stop)
+            cost, best_x, starts.X, should_stop
+        )
     used = cost
-    if (refine_paths and not res.stopped and not stopped and cost_factory is not None
-            and more_waypoints > cost.trajectory.n):
+    if (
+        refine_paths
+        and not res.stopped
+        and not stopped
+        and cost_factory is not None
+        and more_waypoints > cost.trajectory.n
+    ):
         fine = cost_factory(int(more_waypoints))
-        x1, n1, stopped = _refine_one(fine, fit_waypoints(fine, cost.path(best_x)),
-                                      should_stop)
+        x1, n1, stopped = _refine_one(fine, fit_waypoints(fine, cost.path(best_x)), should_stop)
         n_eval += n1
         if x1 is not None:
             f1, ok1 = verdict(fine, x1)
             if ok1 and f1 < best_f:
                 best_x, best_f, used, refined = x1, f1, fine, True
-    return res, PipelineOutcome(x=best_x, fun=best_f, seeding_used=seeding_used,
-                                corridors=n_corr, refined=refined,
-                                refine_evaluations=n_eval, refine_stopped=stopped,
-                                notes=notes, cost=used)
+    return res, PipelineOutcome(
+        x=best_x,
+        fun=best_f,
+        seeding_used=seeding_used,
+        corridors=n_corr,
+        refined=refined,
+        refine_evaluations=n_eval,
+        refine_stopped=stopped,
+        notes=notes,
+        cost=used,
+    )
 
 
 def fit_waypoints(cost: PathCost, path: np.ndarray) -> np.ndarray:
@@ -227,8 +261,14 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
     improved, n_eval = False, 0
     screened = []
     for x0 in starts:
-        x, f, _, stopped, n = refine(cost, x0, max_iter=SCREEN_ITERATIONS,
-                                     should_stop=should_stop, **PENALTY, **SCREEN_OPTIONS)
+        x, f, _, stopped, n = refine(
+            cost,
+            x0,
+            max_iter=SCREEN_ITERATIONS,
+            should_stop=should_stop,
+            **PENALTY,
+            **SCREEN_OPTIONS,
+        )
         n_eval += n
         if stopped:
             return best_x, best_f, improved, n_eval, True
@@ -259,8 +299,9 @@ def _refine_one(cost, x0, should_stop):
     n = 0
     x = x0
     for options in ({}, {'strict': True}, {'strict': True, 'mu': 1e3, 'threat_margin': 0.5}):
-        x, _, _, stopped, k = refine(cost, x, max_iter=FINAL_ITERATIONS,
-                                     should_stop=should_stop, **{**PENALTY, **options})
+        x, _, _, stopped, k = refine(
+            cost, x, max_iter=FINAL_ITERATIONS, should_stop=should_stop, **{**PENALTY, **options}
+        )
         n += k
         if stopped:
             return None, n, True

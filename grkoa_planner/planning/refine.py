@@ -48,7 +48,6 @@ from .stoppable import Stopped
 from ..path.cost import PathCost
 from ..path.trajectory import basis_matrix
 
-
 # L-BFGS-B stops when an iteration lowers J_s by less than this fraction of it.
 FTOL = 1e-7
 
@@ -56,44 +55,59 @@ FTOL = 1e-7
 class SmoothObjective:
     """J_s and its gradient for one ``PathCost`` (scenario, start, goal, n, M)."""
 
-    def __init__(self, cost: PathCost, dense: int = 3, terrain_margin: Optional[float] = None,
-                 threat_margin: float = 0.2, mu: float = 10.0, step_hint: float = None,
-                 band_eps: float = 0.5, power: int = 2, strict: bool = False,
-                 samples: Optional[int] = None, kappa: Optional[float] = None):
+    def __init__(
+        self,
+        cost: PathCost,
+        dense: int = 3,
+        terrain_margin: Optional[float] = None,
+        threat_margin: float = 0.2,
+        mu: float = 10.0,
+        step_hint: float = None,
+        band_eps: float = 0.5,
+        power: int = 2,
+        strict: bool = False,
+        samples: Optional[int] = None,
+        kappa: Optional[float] = None,
+    ):
         s = cost.scenario
         self.cost = cost
         self.mu = float(mu)
         self.n = cost.trajectory.n
         # ``samples`` other than the cost's: a coarser curve, for a cheap first look.
         B = cost.trajectory.B if samples is None else basis_matrix(self.n, samples)
-        Bi = B[:, 1:-1]                                       # (M, n)
+        Bi = B[:, 1:-1]  # (M, n)
         off = np.outer(B[:, 0], cost.start) + np.outer(B[:, -1], cost.goal)  # (M, 3)
         M = Bi.shape[0]
         self.Bi, self.off = Bi, off
         # Terrain check points: the samples and dense - 1 points inside each segment, all
         # linear in the samples: P = A Q, so P = (A Bi) W + A off.
-        self.Bt, self.offt = _check_point_maps(Bi, off, dense)   # (P, n), (P, 3)
+        self.Bt, self.offt = _check_point_maps(Bi, off, dense)  # (P, n), (P, 3)
         # The terrain's bend: near the starting path (refine()), else over the whole box.
         kappa = s.curvature_bound if kappa is None else float(kappa)
         if terrain_margin is None:
             # The terrain's bend between two check points here, plus a reserve for the
             # give of the penalty; ``strict`` adds the margin that the objective itself
             # asks of its own check points (pieces of at most check_spacing).
-            h = (step_hint if step_hint is not None else
-                 np.linalg.norm(cost.goal - cost.start) / (M - 1) * 2.0) / dense
+            h = (
+                step_hint
+                if step_hint is not None
+                else np.linalg.norm(cost.goal - cost.start) / (M - 1) * 2.0
+            ) / dense
             piece = min(cost.check_spacing, h * dense) if strict else 0.0
             terrain_margin = kappa * (h * h + piece * piece) / 8.0 + 0.05
         self.terrain_margin = float(terrain_margin)
         self.threat_margin = float(threat_margin)
         self._floor = s.clearance + self.terrain_margin
         # The ceiling's margin: the same, but never more than a quarter of the band.
-        self._ceiling = (s.max_height_agl - min(self.terrain_margin,
-                                                0.25 * (s.max_height_agl - s.clearance))
-                         if s.max_height_agl > 0 else None)
+        self._ceiling = (
+            s.max_height_agl - min(self.terrain_margin, 0.25 * (s.max_height_agl - s.clearance))
+            if s.max_height_agl > 0
+            else None
+        )
         self._gradient = s.terrain.gradient_function()
         # Every threat the cost sees: the explicit cylinders, then the hills' own.
-        self._Cx = s.effective_threats_x[:, None]                  # (Kt, 1)
-        self._Cy = s.effective_threats_y[:, None]                  # (Kt, 1)
+        self._Cx = s.effective_threats_x[:, None]  # (Kt, 1)
+        self._Cy = s.effective_threats_y[:, None]  # (Kt, 1)
         self._reach = s.effective_threats_radius + s.uav_diameter  # (Kt,)
         self._band = self._reach + s.safety_margin
         self._reach_col, self._band_col = self._reach[:, None], self._band[:, None]
@@ -112,26 +126,26 @@ class SmoothObjective:
         """J_s(w) and dJ_s/dw for one decision vector w (3n,)."""
         self.evaluations += 1
         W = np.asarray(w, dtype=float).reshape(self.n, 3)
-        Q = self.Bi @ W + self.off                             # (M, 3)
-        G = np.zeros_like(Q)                                   # dJ/dQ
-        dQ = np.diff(Q, axis=0)                                # (M-1, 3)
-        seg = np.sqrt((dQ * dQ).sum(axis=1))                   # (M-1,)
+        Q = self.Bi @ W + self.off  # (M, 3)
+        G = np.zeros_like(Q)  # dJ/dQ
+        dQ = np.diff(Q, axis=0)  # (M-1, 3)
+        seg = np.sqrt((dQ * dQ).sum(axis=1))  # (M-1,)
         seg_safe = np.maximum(seg, 1e-12)
-        U = dQ / seg_safe[:, None]                             # d seg / d Q_{m+1}
+        U = dQ / seg_safe[:, None]  # d seg / d Q_{m+1}
         J = seg.sum()
         # d len / dQ: +U to the segment's end, -U to its start (weights added below).
-        wl = np.ones_like(seg)                                 # weight of each length
+        wl = np.ones_like(seg)  # weight of each length
         if self._reach.size:
             # x and y planes of (Kt, S) arrays: numpy is slow on a trailing axis of 2.
-            Dx, Dy = dQ[:, 0], dQ[:, 1]                        # (S,)
+            Dx, Dy = dQ[:, 0], dQ[:, 1]  # (S,)
             inv = 1.0 / np.maximum(Dx * Dx + Dy * Dy, 1e-300)
-            PCx = self._Cx - Q[:-1, 0]                         # (Kt, S): C - A
+            PCx = self._Cx - Q[:-1, 0]  # (Kt, S): C - A
             PCy = self._Cy - Q[:-1, 1]
             t = (PCx * Dx + PCy * Dy) * inv
             np.clip(t, 0.0, 1.0, out=t)
-            Rx = PCx - t * Dx                                  # C - p(t)
+            Rx = PCx - t * Dx  # C - p(t)
             Ry = PCy - t * Dy
-            d = np.sqrt(Rx * Rx + Ry * Ry)                     # (Kt, S)
+            d = np.sqrt(Rx * Rx + Ry * Ry)  # (Kt, S)
             # Band: b = clip(band - d, 0, S) times the segment's length, its corner at the
             # band's edge rounded over eps (b = x^2 / (2 eps) for x = band - d < eps).
             bd = self._band_col - d
@@ -142,7 +156,7 @@ class SmoothObjective:
             tw = self.threat_weight
             J += tw * float(b.sum(axis=0) @ seg)
             wl = wl + tw * b.sum(axis=0)
-            db = np.minimum(lo * (1.0 / eps), 1.0)            # -d b / d d
+            db = np.minimum(lo * (1.0 / eps), 1.0)  # -d b / d d
             db[bd > self._S] = 0.0
             # Collision penalty: mu max(0, reach + margin - d)^2.
             ep = np.maximum(self._reach_col + self.threat_margin - d, 0.0)
@@ -150,7 +164,7 @@ class SmoothObjective:
             # d J / d d, divided by d: d d / d A = -(1 - t) R / d, d d / d B = -t R / d.
             f = -(tw * db * seg + 2.0 * self.mu * ep) / np.maximum(d, 1e-12)
             gx, gy = f * Rx, f * Ry
-            sx, sy = gx.sum(axis=0), gy.sum(axis=0)            # (S,)
+            sx, sy = gx.sum(axis=0), gy.sum(axis=0)  # (S,)
             tx, ty = (t * gx).sum(axis=0), (t * gy).sum(axis=0)
             G[:-1, 0] -= sx - tx
             G[:-1, 1] -= sy - ty
@@ -160,7 +174,7 @@ class SmoothObjective:
         G[1:] += WU
         G[:-1] -= WU
         # Terrain penalty at the check points.
-        P = self.Bt @ W + self.offt                            # (p, 3)
+        P = self.Bt @ W + self.offt  # (p, 3)
         h, hx, hy = self._terrain_grad(P)
         g = h + self._floor - P[:, 2]
         gp = np.maximum(g, 0.0)
@@ -171,13 +185,13 @@ class SmoothObjective:
         else:
             J += self.mu * gq.sum()
             c = 2.0 * self.mu * gp
-        GP = np.stack([c * hx, c * hy, -c], axis=1)            # (p, 3)
-        if self._ceiling is not None:                          # above ground + H: down
+        GP = np.stack([c * hx, c * hy, -c], axis=1)  # (p, 3)
+        if self._ceiling is not None:  # above ground + H: down
             q = np.maximum(P[:, 2] - h - self._ceiling, 0.0)
             J += self.mu * float((q * q).sum())
             cq = 2.0 * self.mu * q
             GP += np.stack([-cq * hx, -cq * hy, cq], axis=1)
-        grad = self.Bi.T @ G + self.Bt.T @ GP                  # (n, 3)
+        grad = self.Bi.T @ G + self.Bt.T @ GP  # (n, 3)
         return float(J), grad.ravel()
 
 
@@ -196,24 +210,30 @@ def _check_point_maps(Bi: np.ndarray, off: np.ndarray, dense: int):
     Each entry is the same two-term sum either way (here, at 100 samples, the same bits).
     """
     M = Bi.shape[0]
-    f = np.arange(1, dense) / dense                           # (dense-1,)
+    f = np.arange(1, dense) / dense  # (dense-1,)
     rb = SEGMENT_BLOCK
-    A = np.zeros((rb * (dense - 1), rb + 1))                  # one block of A
+    A = np.zeros((rb * (dense - 1), rb + 1))  # one block of A
     r = np.arange(rb)
     for j, fj in enumerate(f):
         A[r * (dense - 1) + j, r] = 1.0 - fj
         A[r * (dense - 1) + j, r + 1] = fj
-    maps, offsets = [Bi[1:-1]], [off[1:-1]]                   # start, goal fixed and valid
+    maps, offsets = [Bi[1:-1]], [off[1:-1]]  # start, goal fixed and valid
     for r0 in range(0, M - 1, rb):
-        k = min(rb, M - 1 - r0)                               # segments r0 .. r0 + k - 1
-        Ab = A[:k * (dense - 1), :k + 1]
-        maps.append(Ab @ Bi[r0:r0 + k + 1])
-        offsets.append(Ab @ off[r0:r0 + k + 1])
+        k = min(rb, M - 1 - r0)  # segments r0 .. r0 + k - 1
+        Ab = A[: k * (dense - 1), : k + 1]
+        r1 = r0 + k + 1
+        maps.append(Ab @ Bi[r0:r1])
+        offsets.append(Ab @ off[r0:r1])
     return np.vstack(maps), np.vstack(offsets)
 
 
-def refine(cost: PathCost, x0: np.ndarray, max_iter: int = 60,
-           should_stop: Optional[Callable[[], bool]] = None, **options):
+def refine(
+    cost: PathCost,
+    x0: np.ndarray,
+    max_iter: int = 60,
+    should_stop: Optional[Callable[[], bool]] = None,
+    **options,
+):
     """
     L-BFGS-B from x0 (3n,) on J_s; return (x, J_s(x), L-BFGS-B iterations, stopped).
 
@@ -222,9 +242,9 @@ def refine(cost: PathCost, x0: np.ndarray, max_iter: int = 60,
     ``SmoothObjective``.
     """
     Q = cost.path(np.asarray(x0, dtype=float))
-    if 'step_hint' not in options:      # the terrain margin: from x0's longest step
+    if 'step_hint' not in options:  # the terrain margin: from x0's longest step
         options['step_hint'] = 1.25 * float(np.hypot(*np.diff(Q[:, :2], axis=0).T).max())
-    if 'kappa' not in options and cost.local_margin:   # and the terrain's bend near x0
+    if 'kappa' not in options and cost.local_margin:  # and the terrain's bend near x0
         options['kappa'] = cost.scenario.terrain.path_curvature(Q)
     obj = SmoothObjective(cost, **options)
     best = {'f': math.inf, 'x': np.array(x0, dtype=float)}
@@ -240,9 +260,14 @@ def refine(cost: PathCost, x0: np.ndarray, max_iter: int = 60,
     bounds = list(zip(cost.lb, cost.ub))
     x0 = np.minimum(np.maximum(np.asarray(x0, dtype=float), cost.lb), cost.ub)
     try:
-        res = minimize(fun, x0, jac=True, method='L-BFGS-B', bounds=bounds,
-                       options={'maxiter': int(max_iter), 'ftol': FTOL, 'gtol': 1e-5,
-                                'maxcor': 10})
+        res = minimize(
+            fun,
+            x0,
+            jac=True,
+            method='L-BFGS-B',
+            bounds=bounds,
+            options={'maxiter': int(max_iter), 'ftol': FTOL, 'gtol': 1e-5, 'maxcor': 10},
+        )
     except Stopped:
         return best['x'], best['f'], 0, True, obj.evaluations
     return best['x'], best['f'], int(res.nit), False, obj.evaluations

@@ -38,8 +38,9 @@ class Stopped(Exception):
     """Raised inside an evaluation (an optimiser's or the refinement's) to stop it."""
 
 
-def chunk_rows(samples: int, hills: int, threats: int, work: int = CHUNK_WORK,
-               check_points: int = 0) -> int:
+def chunk_rows(
+    samples: int, hills: int, threats: int, work: int = CHUNK_WORK, check_points: int = 0
+) -> int:
     """
     Rows per chunk so that one chunk computes about ``work`` terrain/threat terms.
 
@@ -58,8 +59,12 @@ def chunk_rows(samples: int, hills: int, threats: int, work: int = CHUNK_WORK,
 class StoppableObjective:
     """Wrap ``objective`` (N, D) -> (N,): evaluate in chunks, stop between them."""
 
-    def __init__(self, objective: Callable[[np.ndarray], np.ndarray],
-                 should_stop: Callable[[], bool], rows: int):
+    def __init__(
+        self,
+        objective: Callable[[np.ndarray], np.ndarray],
+        should_stop: Callable[[], bool],
+        rows: int,
+    ):
         self.objective = objective
         self.should_stop = should_stop
         self.rows = max(1, int(rows))
@@ -74,7 +79,8 @@ class StoppableObjective:
         for i in range(0, n, self.rows):
             if i and self.should_stop():
                 raise Stopped()
-            out[i:i + self.rows] = self.objective(X[i:i + self.rows])
+            rows = slice(i, i + self.rows)
+            out[rows] = self.objective(X[rows])
         return out
 
 
@@ -83,6 +89,11 @@ def stopped_result(optimizer, lb: np.ndarray, ub: np.ndarray) -> OptimizeResult:
     best = getattr(optimizer, 'best_x', None)
     x = best.copy() if best is not None else (np.asarray(lb) + np.asarray(ub)) / 2.0
     best_f = float(getattr(optimizer, 'best_f', np.inf))
-    return OptimizeResult(x=x, fun=best_f, history=np.array([best_f]),
-                          evaluations=int(getattr(optimizer, 'evaluations', 0)),
-                          iterations=0, stopped=True)
+    return OptimizeResult(
+        x=x,
+        fun=best_f,
+        history=np.array([best_f]),
+        evaluations=int(getattr(optimizer, 'evaluations', 0)),
+        iterations=0,
+        stopped=True,
+    )

@@ -39,11 +39,9 @@ from typing import Callable, Iterator, List, Optional, Sequence, Tuple
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from grkoa_msgs_py import contract
-from grkoa_msgs_py.convert import (FAILED, msg_to_path, parse_status, PREEMPTED, REJECTED,
-                                   SUCCEEDED)
+from grkoa_msgs_py.convert import FAILED, msg_to_path, parse_status, PREEMPTED, REJECTED, SUCCEEDED
 from lifecycle_msgs.msg import Transition, TransitionEvent
-from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetAvailableTransitions, \
-    GetState
+from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetAvailableTransitions, GetState
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 import numpy as np
@@ -58,10 +56,10 @@ from std_msgs.msg import Float64
 from .launching import wait_until
 
 READY_TIMEOUT = 20.0
-PROBE_FRAME = 'readiness_probe'    # goals in this frame are refused: a harmless round trip
+PROBE_FRAME = 'readiness_probe'  # goals in this frame are refused: a harmless round trip
 
 TERMINAL_STATES = (SUCCEEDED, FAILED, PREEMPTED)
-Mark = Tuple[int, int]             # (statuses seen, paths seen), from PlannerClient.mark()
+Mark = Tuple[int, int]  # (statuses seen, paths seen), from PlannerClient.mark()
 
 
 def pose(xyz: Sequence[float], frame_id: str = 'map') -> PoseStamped:
@@ -80,6 +78,7 @@ def ends_at(goal: Sequence[float], atol: float = 1e-9) -> Callable[[Path], bool]
     def check(msg: Path) -> bool:
         points = msg_to_path(msg)
         return len(points) > 0 and bool(np.allclose(points[-1], target, rtol=0.0, atol=atol))
+
     return check
 
 
@@ -91,9 +90,14 @@ class PlannerClient:
     ``lifecycle``: also make the lifecycle clients and record ``~/transition_event``.
     """
 
-    def __init__(self, domain_id: Optional[int] = None, namespace: str = '',
-                 name: str = 'grkoa_client', node_name: str = contract.NODE_NAME,
-                 lifecycle: bool = False):
+    def __init__(
+        self,
+        domain_id: Optional[int] = None,
+        namespace: str = '',
+        name: str = 'grkoa_client',
+        node_name: str = contract.NODE_NAME,
+        lifecycle: bool = False,
+    ):
         self.namespace = '/' + namespace.strip('/')
         self.node_name = node_name
         self.context = rclpy.Context()
@@ -109,41 +113,56 @@ class PlannerClient:
             self.context.try_shutdown()
             raise
         self._lock = threading.Lock()
-        self.paths: List[Tuple[float, Path]] = []   # (receive time.time(), Path)
-        self.statuses: List[dict] = []              # parsed ~/status, with 'received'
-        self.transitions: List[Tuple[str, str]] = []   # (start, goal) of each event
+        self.paths: List[Tuple[float, Path]] = []  # (receive time.time(), Path)
+        self.statuses: List[dict] = []  # parsed ~/status, with 'received'
+        self.transitions: List[Tuple[str, str]] = []  # (start, goal) of each event
         n = self.node
         self._lifecycle = []
         if lifecycle:
             # First of all the endpoints: the events are volatile, and the readiness probe
             # (wait_for_planner) then also covers this reader's discovery by the node.
             self.transition_sub = n.create_subscription(
-                TransitionEvent, self.name(contract.TRANSITION_EVENT_TOPIC),
-                self._on_transition, contract.TRANSITION_EVENT_QOS)
-            self._lifecycle = [n.create_client(srv, self.name(name)) for srv, name in (
-                (ChangeState, contract.CHANGE_STATE_SERVICE),
-                (GetState, contract.GET_STATE_SERVICE),
-                (GetAvailableStates, contract.GET_AVAILABLE_STATES_SERVICE),
-                (GetAvailableTransitions, contract.GET_AVAILABLE_TRANSITIONS_SERVICE))]
-        self.goal_pub = n.create_publisher(PoseStamped, self.name(contract.GOAL_TOPIC),
-                                           contract.POSE_QOS)
-        self.start_pub = n.create_publisher(PoseStamped, self.name(contract.START_TOPIC),
-                                            contract.POSE_QOS)
-        self.path_sub = n.create_subscription(Path, self.name(contract.PATH_TOPIC),
-                                              self._on_path, contract.PATH_QOS)
+                TransitionEvent,
+                self.name(contract.TRANSITION_EVENT_TOPIC),
+                self._on_transition,
+                contract.TRANSITION_EVENT_QOS,
+            )
+            self._lifecycle = [
+                n.create_client(srv, self.name(name))
+                for srv, name in (
+                    (ChangeState, contract.CHANGE_STATE_SERVICE),
+                    (GetState, contract.GET_STATE_SERVICE),
+                    (GetAvailableStates, contract.GET_AVAILABLE_STATES_SERVICE),
+                    (GetAvailableTransitions, contract.GET_AVAILABLE_TRANSITIONS_SERVICE),
+                )
+            ]
+        self.goal_pub = n.create_publisher(
+            PoseStamped, self.name(contract.GOAL_TOPIC), contract.POSE_QOS
+        )
+        self.start_pub = n.create_publisher(
+            PoseStamped, self.name(contract.START_TOPIC), contract.POSE_QOS
+        )
+        self.path_sub = n.create_subscription(
+            Path, self.name(contract.PATH_TOPIC), self._on_path, contract.PATH_QOS
+        )
         self.status_sub = n.create_subscription(
-            DiagnosticStatus, self.name(contract.STATUS_TOPIC), self._on_status,
-            contract.STATUS_QOS)
+            DiagnosticStatus,
+            self.name(contract.STATUS_TOPIC),
+            self._on_status,
+            contract.STATUS_QOS,
+        )
         # The service's own depth: every client's reader sees every answer of the service,
         # and a depth of 10 (rclpy's default) loses its own under a crowd of callers.
-        self.get_plan_client = n.create_client(GetPlan, self.name(contract.GET_PLAN_SERVICE),
-                                               qos_profile=contract.GET_PLAN_QOS)
+        self.get_plan_client = n.create_client(
+            GetPlan, self.name(contract.GET_PLAN_SERVICE), qos_profile=contract.GET_PLAN_QOS
+        )
         self.set_client = n.create_client(SetParameters, self.name('~/set_parameters'))
-        self.set_atomic_client = n.create_client(SetParametersAtomically,
-                                                 self.name('~/set_parameters_atomically'))
+        self.set_atomic_client = n.create_client(
+            SetParametersAtomically, self.name('~/set_parameters_atomically')
+        )
         self.get_client = n.create_client(GetParameters, self.name('~/get_parameters'))
         self._closing = threading.Event()
-        self._spinning = threading.Lock()   # held by the spin thread around each spin_once
+        self._spinning = threading.Lock()  # held by the spin thread around each spin_once
         self._pause_wanted = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -161,7 +180,7 @@ class PlannerClient:
                 with self._spinning:
                     self.executor.spin_once(timeout_sec=0.1)
                 if self._pause_wanted.is_set():
-                    time.sleep(0.001)   # let paused() take the lock
+                    time.sleep(0.001)  # let paused() take the lock
             except Exception:  # noqa: BLE001 - see above; close() ends the loop
                 time.sleep(0.01)
 
@@ -211,20 +230,31 @@ class PlannerClient:
         them lands after a ``mark`` taken on return.
         """
         deadline = time.monotonic() + timeout
-        clients = (self.get_plan_client, self.set_client, self.set_atomic_client,
-                   self.get_client, *self._lifecycle)
+        clients = (
+            self.get_plan_client,
+            self.set_client,
+            self.set_atomic_client,
+            self.get_client,
+            *self._lifecycle,
+        )
         events = getattr(self, 'transition_sub', None)
-        if not wait_until(lambda: (self.goal_pub.get_subscription_count() > 0
-                                   and (events is None or events.get_publisher_count() > 0)
-                                   and self.start_pub.get_subscription_count() > 0
-                                   and self.path_sub.get_publisher_count() > 0
-                                   and self.status_sub.get_publisher_count() > 0
-                                   and all(c.service_is_ready() for c in clients)), timeout):
+        if not wait_until(
+            lambda: (
+                self.goal_pub.get_subscription_count() > 0
+                and (events is None or events.get_publisher_count() > 0)
+                and self.start_pub.get_subscription_count() > 0
+                and self.path_sub.get_publisher_count() > 0
+                and self.status_sub.get_publisher_count() > 0
+                and all(c.service_is_ready() for c in clients)
+            ),
+            timeout,
+        ):
             return False
         since, probes = self.mark(), 0
 
         def refusals() -> int:
             return sum(s.get('frame_id') == PROBE_FRAME for s in self.statuses_since(since))
+
         while time.monotonic() < deadline:
             self.publish_goal((0.0, 0.0, 0.0), PROBE_FRAME)
             probes += 1
@@ -241,41 +271,54 @@ class PlannerClient:
 
     def statuses_since(self, since: Mark) -> List[dict]:
         with self._lock:
-            return list(self.statuses[since[0]:])
+            first = since[0]
+            return list(self.statuses[first:])
 
     def paths_since(self, since: Mark) -> List[Tuple[float, Path]]:
         with self._lock:
-            return list(self.paths[since[1]:])
+            first = since[1]
+            return list(self.paths[first:])
 
-    def wait_status(self, predicate: Callable[[dict], bool], since: Mark,
-                    timeout: float = 10.0) -> Optional[dict]:
+    def wait_status(
+        self, predicate: Callable[[dict], bool], since: Mark, timeout: float = 10.0
+    ) -> Optional[dict]:
         """Return the first status since ``since`` that satisfies ``predicate`` (or None)."""
         found: List[dict] = []
 
         def check():
             found[:] = [s for s in self.statuses_since(since) if predicate(s)]
             return bool(found)
+
         return found[0] if wait_until(check, timeout) else None
 
-    def wait_path(self, predicate: Callable[[Path], bool], since: Mark,
-                  timeout: float = 10.0) -> Optional[Path]:
+    def wait_path(
+        self, predicate: Callable[[Path], bool], since: Mark, timeout: float = 10.0
+    ) -> Optional[Path]:
         """Return the first path since ``since`` that satisfies ``predicate`` (or None)."""
         found: List[Path] = []
 
         def check():
             found[:] = [m for _, m in self.paths_since(since) if predicate(m)]
             return bool(found)
+
         return found[0] if wait_until(check, timeout) else None
 
-    def wait_outcome(self, since: Mark, source: str = contract.GOAL_TOPIC,
-                     timeout: float = 60.0) -> Optional[dict]:
+    def wait_outcome(
+        self, since: Mark, source: str = contract.GOAL_TOPIC, timeout: float = 60.0
+    ) -> Optional[dict]:
         """
         Return the first terminal status of a request from ``source`` since ``since``.
 
         Terminal: succeeded, failed, preempted, or a refusal ('rejected'). None on timeout.
         """
-        return self.wait_status(lambda s: s.get('source') == source and (
-            s.get('state') in TERMINAL_STATES or s.get('state') == REJECTED), since, timeout)
+        return self.wait_status(
+            lambda s: (
+                s.get('source') == source
+                and (s.get('state') in TERMINAL_STATES or s.get('state') == REJECTED)
+            ),
+            since,
+            timeout,
+        )
 
     # ---- the lifecycle (lifecycle=True) ---------------------------------------------------
     def wait_for_lifecycle(self, timeout: float = READY_TIMEOUT) -> bool:
@@ -287,9 +330,13 @@ class PlannerClient:
         answer reached one, and the event reader was announced before it.
         """
         deadline = time.monotonic() + timeout
-        if not wait_until(lambda: (self.transition_sub.get_publisher_count() > 0
-                                   and all(c.service_is_ready() for c in self._lifecycle)),
-                          timeout):
+        if not wait_until(
+            lambda: (
+                self.transition_sub.get_publisher_count() > 0
+                and all(c.service_is_ready() for c in self._lifecycle)
+            ),
+            timeout,
+        ):
             return False
         while time.monotonic() < deadline:
             with contextlib.suppress(TimeoutError):
@@ -303,10 +350,12 @@ class PlannerClient:
 
         The shutdown transitions share the label 'shutdown'.
         """
-        msg = (Transition(label=transition) if isinstance(transition, str)
-               else Transition(id=int(transition)))
-        return self.call(self._lifecycle[0], ChangeState.Request(transition=msg),
-                         timeout).success
+        msg = (
+            Transition(label=transition)
+            if isinstance(transition, str)
+            else Transition(id=int(transition))
+        )
+        return self.call(self._lifecycle[0], ChangeState.Request(transition=msg), timeout).success
 
     def lifecycle_state(self, timeout: float = 30.0) -> str:
         """Return the label of the node's lifecycle state ('unconfigured', 'active' ...)."""
@@ -314,8 +363,12 @@ class PlannerClient:
 
     def available_states(self, timeout: float = 30.0) -> List[str]:
         """Return the labels of every state of the node's state machine."""
-        return [s.label for s in self.call(self._lifecycle[2], GetAvailableStates.Request(),
-                                           timeout).available_states]
+        return [
+            s.label
+            for s in self.call(
+                self._lifecycle[2], GetAvailableStates.Request(), timeout
+            ).available_states
+        ]
 
     def available_transitions(self, timeout: float = 30.0) -> List[Tuple[str, str]]:
         """Return the transitions possible now: (label, the primary state it aims at)."""
@@ -341,8 +394,9 @@ class PlannerClient:
         self.start_pub.publish(msg)
         return msg
 
-    def plan_to(self, goal: Sequence[float], frame_id: str = 'map',
-                timeout: float = 60.0) -> Optional[Path]:
+    def plan_to(
+        self, goal: Sequence[float], frame_id: str = 'map', timeout: float = 60.0
+    ) -> Optional[Path]:
         """Send a goal and wait for the path that ends there (None if none comes)."""
         since = self.mark()
         self.publish_goal(goal, frame_id)
@@ -356,8 +410,9 @@ class PlannerClient:
             raise TimeoutError(f'{client.srv_name} did not answer within {timeout} s')
         return future.result()
 
-    def get_plan(self, start: Optional[PoseStamped], goal: Optional[PoseStamped],
-                 timeout: float = 30.0) -> Path:
+    def get_plan(
+        self, start: Optional[PoseStamped], goal: Optional[PoseStamped], timeout: float = 30.0
+    ) -> Path:
         """Ask ~/get_plan for a path (None: the node's default start or goal); return it."""
         request = GetPlan.Request()
         if start is not None:
@@ -370,15 +425,18 @@ class PlannerClient:
         """Set parameters through the node's services; return the SetParametersResult(s)."""
         msgs = [p.to_parameter_msg() for p in parameters]
         if atomic:
-            return self.call(self.set_atomic_client,
-                             SetParametersAtomically.Request(parameters=msgs)).result
+            return self.call(
+                self.set_atomic_client, SetParametersAtomically.Request(parameters=msgs)
+            ).result
         return self.call(self.set_client, SetParameters.Request(parameters=msgs)).results
 
     def get_parameters(self, *names: str) -> list:
         """Return the values of the named parameters (None for one that is not set)."""
         values = self.call(self.get_client, GetParameters.Request(names=list(names))).values
-        return [Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
-                for n, v in zip(names, values)]
+        return [
+            Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
+            for n, v in zip(names, values)
+        ]
 
     @contextlib.contextmanager
     def cost_messages(self):
@@ -390,9 +448,9 @@ class PlannerClient:
         """
         values: List[float] = []
         topic = self.name(contract.COST_TOPIC)
-        sub = self.node.create_subscription(Float64, topic,
-                                            lambda m: values.append(m.data),
-                                            contract.COST_QOS)
+        sub = self.node.create_subscription(
+            Float64, topic, lambda m: values.append(m.data), contract.COST_QOS
+        )
         try:
             if not wait_until(lambda: sub.get_publisher_count() > 0, READY_TIMEOUT):
                 raise TimeoutError(f'no publisher on {topic}')

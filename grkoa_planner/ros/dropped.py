@@ -30,7 +30,7 @@ here: the node passes the numbers in.
 import threading
 from typing import List, Optional
 
-REPORT_PERIOD = 1.0    # seconds: at most one log line a second about dropped goals
+REPORT_PERIOD = 1.0  # seconds: at most one log line a second about dropped goals
 
 
 class DroppedGoals:
@@ -38,9 +38,9 @@ class DroppedGoals:
 
     def __init__(self, period: float = REPORT_PERIOD):
         self.period = float(period)
-        self.total = 0                  # goals dropped since the start
+        self.total = 0  # goals dropped since the start
         self._unreported = 0
-        self._streams: List[int] = []   # the last sequence number of each publisher seen
+        self._streams: List[int] = []  # the last sequence number of each publisher seen
         self._last_report = float('-inf')
         self._lock = threading.Lock()
 
@@ -58,7 +58,7 @@ class DroppedGoals:
                 k = max(below, key=lambda j: self._streams[j])
                 gap = seq - self._streams[k] - 1
                 self._streams[k] = seq
-            else:                           # a new publisher (or one that started again)
+            else:  # a new publisher (or one that started again)
                 gap = 0
                 if len(self._streams) >= max(1, publishers):
                     self._streams.remove(min(self._streams))
@@ -77,9 +77,11 @@ class DroppedGoals:
         with self._lock:
             if not self._unreported or (not force and now - self._last_report < self.period):
                 return ''
-            text = (f'{self._unreported} goals dropped unplanned before they reached the node '
-                    f'({self.total} since the start): goals came faster than it takes them '
-                    'and its goal queue keeps the last 10; the latest goal wins')
+            text = (
+                f'{self._unreported} goals dropped unplanned before they reached the node '
+                f'({self.total} since the start): goals came faster than it takes them '
+                'and its goal queue keeps the last 10; the latest goal wins'
+            )
             self._unreported = 0
             self._last_report = now
             return text

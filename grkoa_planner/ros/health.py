@@ -47,13 +47,16 @@ GOAL_SOURCES = frozenset({'goal_pose', 'plan_path', 'replan'})
 class Health:
     """Persistent conditions of one node; thread-safe."""
 
-    def __init__(self, scenario_given: bool,
-                 start_age: Optional[Callable[[], Tuple[Optional[float], float]]] = None,
-                 not_active: Optional[Callable[[], Optional[str]]] = None):
+    def __init__(
+        self,
+        scenario_given: bool,
+        start_age: Optional[Callable[[], Tuple[Optional[float], float]]] = None,
+        not_active: Optional[Callable[[], Optional[str]]] = None,
+    ):
         self._lock = threading.Lock()
         self._scenario_given = bool(scenario_given)
-        self._start_age = start_age        # () -> (age of the live start or None, timeout)
-        self._not_active = not_active      # () -> why the node does not plan, or None
+        self._start_age = start_age  # () -> (age of the live start or None, timeout)
+        self._not_active = not_active  # () -> why the node does not plan, or None
         self._failed: Optional[str] = None  # why the last goal failed
 
     def configured(self, scenario_given: bool) -> None:
@@ -84,8 +87,10 @@ class Health:
         if self._start_age is not None:
             age, timeout = self._start_age()
             if age is not None and timeout > 0 and age > timeout:
-                return WARN, (f'the start from ~/odom is {age:.1f} s old (planner.start_timeout'
-                              f'={timeout:g} s): goals are refused until odometry arrives')
+                return WARN, (
+                    f'the start from ~/odom is {age:.1f} s old (planner.start_timeout'
+                    f'={timeout:g} s): goals are refused until odometry arrives'
+                )
         if not self._scenario_given:
             return WARN, 'no scenario given: planning on the built-in complex forest'
         return OK, 'ready'

@@ -46,8 +46,13 @@ from typing import Optional
 
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from grkoa_msgs_py import contract
-from grkoa_msgs_py.convert import BLOCKED, goal_orientation_or_none, \
-    initial_pose_to_pose_stamped, pose_to_array, REJECTED
+from grkoa_msgs_py.convert import (
+    BLOCKED,
+    goal_orientation_or_none,
+    initial_pose_to_pose_stamped,
+    pose_to_array,
+    REJECTED,
+)
 from grkoa_msgs_py.trajectory import odometry_to_pose_stamped, stamp_text
 from nav_msgs.msg import Odometry
 from nav_msgs.srv import GetPlan
@@ -68,24 +73,35 @@ class Inputs:
 
     def __init__(self, node, status, plans, world_topics):
         self._node = node
-        self._status = status              # status.StatusTopic
-        self._plans = plans                # plans.Plans
+        self._status = status  # status.StatusTopic
+        self._plans = plans  # plans.Plans
         self._world_topics = world_topics  # world_topics.WorldTopics: shows the start
-        self._waiting = set()              # Futures of ~/get_plan calls not yet answered
-        self._goal_sub = node.create_subscription(PoseStamped, contract.GOAL_TOPIC,
-                                                  self._goal_received, contract.POSE_QOS)
+        self._waiting = set()  # Futures of ~/get_plan calls not yet answered
+        self._goal_sub = node.create_subscription(
+            PoseStamped, contract.GOAL_TOPIC, self._goal_received, contract.POSE_QOS
+        )
         self._subscriptions = (
             self._goal_sub,
-            node.create_subscription(PoseStamped, contract.START_TOPIC, self.on_start,
-                                     contract.POSE_QOS),
-            node.create_subscription(PoseWithCovarianceStamped, contract.INITIAL_POSE_TOPIC,
-                                     self._on_initial_pose, contract.INITIAL_POSE_QOS),
-            node.create_subscription(Odometry, contract.ODOM_TOPIC, self._on_odom,
-                                     contract.ODOM_QOS))
-        self._service = node.create_service(GetPlan, contract.GET_PLAN_SERVICE,
-                                            self._on_get_plan,
-                                            qos_profile=contract.GET_PLAN_QOS,
-                                            callback_group=ReentrantCallbackGroup())
+            node.create_subscription(
+                PoseStamped, contract.START_TOPIC, self.on_start, contract.POSE_QOS
+            ),
+            node.create_subscription(
+                PoseWithCovarianceStamped,
+                contract.INITIAL_POSE_TOPIC,
+                self._on_initial_pose,
+                contract.INITIAL_POSE_QOS,
+            ),
+            node.create_subscription(
+                Odometry, contract.ODOM_TOPIC, self._on_odom, contract.ODOM_QOS
+            ),
+        )
+        self._service = node.create_service(
+            GetPlan,
+            contract.GET_PLAN_SERVICE,
+            self._on_get_plan,
+            qos_profile=contract.GET_PLAN_QOS,
+            callback_group=ReentrantCallbackGroup(),
+        )
 
     def destroy(self) -> None:
         """Destroy the subscriptions and the service."""
@@ -111,7 +127,9 @@ class Inputs:
                 f'the current start {_fmt(start)} is not valid in the current world: '
                 f'{problem}; goals are refused until the start moves (start_pose, '
                 '/initialpose, the start parameter) or the world changes',
-                field='start', code=problem.code)
+                field='start',
+                code=problem.code,
+            )
         return start
 
     def report_blocked(self, settings: Settings, when: str = 'after a world change') -> None:
@@ -119,41 +137,58 @@ class Inputs:
         problems = []
         start = self._start_problem(settings.scenario)
         if start is not None:
-            problems.append((start, f'the current start {_fmt(self._node.start)} is not '
-                             f'valid: {start}; goals are refused until the start moves or '
-                             'the world changes'))
+            problems.append(
+                (
+                    start,
+                    f'the current start {_fmt(self._node.start)} is not '
+                    f'valid: {start}; goals are refused until the start moves or '
+                    'the world changes',
+                )
+            )
         try:
             requests.check_point('goal', settings.scenario.goal, settings.scenario)
         except PlanInputError as exc:
-            problems.append((exc, f'the default goal {_fmt(settings.scenario.goal)} is not '
-                             f'valid: {exc}; ~/get_plan without a goal is refused until it '
-                             'moves'))
+            problems.append(
+                (
+                    exc,
+                    f'the default goal {_fmt(settings.scenario.goal)} is not '
+                    f'valid: {exc}; ~/get_plan without a goal is refused until it '
+                    'moves',
+                )
+            )
         if not problems:
             return
         text = f'{when}: ' + '; and '.join(t for _, t in problems)
         self._node.log().warn(text)
         first = problems[0][0]
-        self._status.publish(BLOCKED, text, source='world', code=first.code,
-                             field=first.field or '')
+        self._status.publish(
+            BLOCKED, text, source='world', code=first.code, field=first.field or ''
+        )
 
     # ---- topics -------------------------------------------------------------------------
     def _checked(self, name: str, msg: PoseStamped, settings: Settings, lift: bool):
         """Check a pose message (requests.check_pose); log a lift at INFO."""
         if self._plans.stopping:
-            raise PlanInputError(f'{name} arrived during shutdown', field=name,
-                                 code=SHUTTING_DOWN)
+            raise PlanInputError(f'{name} arrived during shutdown', field=name, code=SHUTTING_DOWN)
         o = msg.pose.orientation
-        checked = requests.check_pose(name, msg.header.frame_id, pose_to_array(msg),
-                                      (o.x, o.y, o.z, o.w), settings.scenario,
-                                      settings.goal_height, lift)
+        checked = requests.check_pose(
+            name,
+            msg.header.frame_id,
+            pose_to_array(msg),
+            (o.x, o.y, o.z, o.w),
+            settings.scenario,
+            settings.goal_height,
+            lift,
+        )
         if checked.note:
             self._node.log().info(checked.note)
         return checked.point
 
     def _goal_received(self, msg: PoseStamped, info: dict) -> None:
         """Count the goals DDS dropped before this one (``dropped``), then take it."""
-        self._node.dropped.received(info.get('publication_sequence_number'),
-                                    self._goal_sub.get_publisher_count())
+        self._node.dropped.received(
+            info.get('publication_sequence_number'), self._goal_sub.get_publisher_count()
+        )
         self.on_goal(msg)
         self._node.report_dropped()
 
@@ -166,12 +201,18 @@ class Inputs:
             settings = node.settings
             goal = self._checked('goal_pose', msg, settings, lift=True)
             start = self._checked_start(settings)
-            node.live.check('goal_pose', start, time.monotonic(),
-                            settings.planner.start_timeout)
+            node.live.check('goal_pose', start, time.monotonic(), settings.planner.start_timeout)
             requests.check_distinct('goal_pose', start, goal)
-            request = Request(next(node.ids), 'goal_pose', start, goal, settings, node.world,
-                              orientation=goal_orientation_or_none(msg.pose.orientation),
-                              stamp=stamp_text(msg.header.stamp))
+            request = Request(
+                next(node.ids),
+                'goal_pose',
+                start,
+                goal,
+                settings,
+                node.world,
+                orientation=goal_orientation_or_none(msg.pose.orientation),
+                stamp=stamp_text(msg.header.stamp),
+            )
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
             self.reject('goal_pose', exc, msg)
             return
@@ -181,8 +222,7 @@ class Inputs:
         """Hand a goal (goal_pose, ~/plan_path) to the goal worker: the latest wins."""
         node = self._node
         with node.world_lock:
-            node.world_state.goal_requested(request.number, request.goal,
-                                            request.orientation)
+            node.world_state.goal_requested(request.number, request.goal, request.orientation)
             self._plans.submit(request)
 
     def plan_path_request(self, goal, tracker) -> Request:
@@ -191,16 +231,29 @@ class Inputs:
         if not node.active:
             raise not_active(current_state(node))
         settings = plan_action.with_options(node.settings, goal)
-        start = (self._checked_start(settings) if not goal.start.header.frame_id else
-                 self._checked('plan_path.start', goal.start, settings, lift=False))
+        start = (
+            self._checked_start(settings)
+            if not goal.start.header.frame_id
+            else self._checked('plan_path.start', goal.start, settings, lift=False)
+        )
         node.live.check('plan_path', start, time.monotonic(), settings.planner.start_timeout)
-        point = (requests.check_point('goal', settings.scenario.goal, settings.scenario)
-                 if not goal.goal.header.frame_id else
-                 self._checked('plan_path.goal', goal.goal, settings, lift=True))
+        point = (
+            requests.check_point('goal', settings.scenario.goal, settings.scenario)
+            if not goal.goal.header.frame_id
+            else self._checked('plan_path.goal', goal.goal, settings, lift=True)
+        )
         requests.check_distinct('plan_path.goal', start, point)
-        return Request(next(node.ids), 'plan_path', start, point, settings, node.world,
-                       orientation=goal_orientation_or_none(goal.goal.pose.orientation),
-                       stamp=stamp_text(goal.goal.header.stamp), action=tracker)
+        return Request(
+            next(node.ids),
+            'plan_path',
+            start,
+            point,
+            settings,
+            node.world,
+            orientation=goal_orientation_or_none(goal.goal.pose.orientation),
+            stamp=stamp_text(goal.goal.header.stamp),
+            action=tracker,
+        )
 
     def on_start(self, msg: PoseStamped, source: str = 'start_pose') -> None:
         """Take a start (start_pose, or ``source``): the start of later plans."""
@@ -209,8 +262,7 @@ class Inputs:
             # RViz's 2D Pose Estimate sends z = 0: lifted above the ground like a goal.
             start = self._checked(source, msg, node.settings, lift=source == 'initialpose')
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
-            if node.live.should_report(source, code_of(exc, INTERNAL_ERROR),
-                                       time.monotonic()):
+            if node.live.should_report(source, code_of(exc, INTERNAL_ERROR), time.monotonic()):
                 self.reject(source, exc, msg)
             return
         node.start = start
@@ -249,27 +301,39 @@ class Inputs:
                 raise PlanInputError('get_plan arrived during shutdown', code=SHUTTING_DOWN)
             if not node.active:
                 raise not_active(current_state(node))
-            start = (self._checked_start(settings) if not request.start.header.frame_id else
-                     self._checked('get_plan.start', request.start, settings, lift=False))
-            node.live.check('get_plan', start, time.monotonic(),
-                            settings.planner.start_timeout)
-            goal = (requests.check_point('goal', settings.scenario.goal, settings.scenario)
-                    if not request.goal.header.frame_id else
-                    self._checked('get_plan.goal', request.goal, settings, lift=True))
+            start = (
+                self._checked_start(settings)
+                if not request.start.header.frame_id
+                else self._checked('get_plan.start', request.start, settings, lift=False)
+            )
+            node.live.check('get_plan', start, time.monotonic(), settings.planner.start_timeout)
+            goal = (
+                requests.check_point('goal', settings.scenario.goal, settings.scenario)
+                if not request.goal.header.frame_id
+                else self._checked('get_plan.goal', request.goal, settings, lift=True)
+            )
             requests.check_distinct('get_plan.goal', start, goal)
             answer = Future()
-            job = Request(next(node.ids), 'get_plan', start, goal, settings, node.world,
-                          answer=answer,
-                          orientation=goal_orientation_or_none(request.goal.pose.orientation),
-                          stamp=stamp_text(request.goal.header.stamp))
+            job = Request(
+                next(node.ids),
+                'get_plan',
+                start,
+                goal,
+                settings,
+                node.world,
+                answer=answer,
+                orientation=goal_orientation_or_none(request.goal.pose.orientation),
+                stamp=stamp_text(request.goal.header.stamp),
+            )
             self._waiting.add(answer)
             if not queries.submit(job):
                 self._waiting.discard(answer)
                 if queries.stopping:
-                    raise PlanInputError('get_plan arrived during shutdown',
-                                         code=SHUTTING_DOWN)
-                raise PlanInputError(f'busy: {queries.depth} get_plan requests already '
-                                     'wait; try again later', code=BUSY)
+                    raise PlanInputError('get_plan arrived during shutdown', code=SHUTTING_DOWN)
+                raise PlanInputError(
+                    f'busy: {queries.depth} get_plan requests already wait; try again later',
+                    code=BUSY,
+                )
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
             self.reject('get_plan', exc, request.goal)
             response.plan = self._plans.empty_path(settings.frame_id)
@@ -285,9 +349,19 @@ class Inputs:
         """Log a refused request and publish it on ~/status (``rejected``, its code)."""
         position = pose_to_array(msg)
         code = code_of(exc) if isinstance(exc, ValueError) else INTERNAL_ERROR
-        text = str(exc) if isinstance(exc, ValueError) else \
-            f'internal error: {type(exc).__name__}: {exc}'
+        text = (
+            str(exc)
+            if isinstance(exc, ValueError)
+            else f'internal error: {type(exc).__name__}: {exc}'
+        )
         self._node.log().warn(f'{source} refused: {text}')
-        self._status.publish(REJECTED, text, source=source, code=code,
-                             field=field_of(exc) or '', frame_id=msg.header.frame_id,
-                             position=position, request_stamp=stamp_text(msg.header.stamp))
+        self._status.publish(
+            REJECTED,
+            text,
+            source=source,
+            code=code,
+            field=field_of(exc) or '',
+            frame_id=msg.header.frame_id,
+            position=position,
+            request_stamp=stamp_text(msg.header.stamp),
+        )

@@ -39,7 +39,7 @@ import time
 from typing import Callable, Dict, List, Mapping, Optional, Sequence
 
 NODE_MODULE = 'grkoa_planner.node'
-STOP_TIMEOUT = 5.0         # SIGINT -> exit, before SIGKILL
+STOP_TIMEOUT = 5.0  # SIGINT -> exit, before SIGKILL
 DOMAIN_IDS = range(1, 101)  # the ids tried; 0 (everyone's default) is left alone
 _PR_SET_PDEATHSIG = 1
 
@@ -75,11 +75,15 @@ def pick_domain_id(exclude: Sequence[int] = ()) -> int:
     start = os.getpid() % len(DOMAIN_IDS)
     for k in range(len(DOMAIN_IDS)):
         domain = DOMAIN_IDS[(start + k) % len(DOMAIN_IDS)]
-        if domain not in exclude and _port_free(7400 + 250 * domain) \
-                and _port_free(7410 + 250 * domain):
+        if (
+            domain not in exclude
+            and _port_free(7400 + 250 * domain)
+            and _port_free(7410 + 250 * domain)
+        ):
             return domain
-    raise LaunchError(f'no free ROS domain id in {DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1}; '
-                      'set ROS_DOMAIN_ID')
+    raise LaunchError(
+        f'no free ROS domain id in {DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1}; set ROS_DOMAIN_ID'
+    )
 
 
 def select_domain(domain: Optional[int] = None, reuse_ambient: bool = False) -> int:
@@ -99,8 +103,12 @@ def select_domain(domain: Optional[int] = None, reuse_ambient: bool = False) -> 
 
 def domain_environment(domain: int) -> Dict[str, str]:
     """Return the variables a process in ``domain`` needs: id, localhost discovery, logs."""
-    return {'ROS_DOMAIN_ID': str(int(domain)), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-            'PYTHONUNBUFFERED': '1', 'RCUTILS_COLORIZED_OUTPUT': '0'}
+    return {
+        'ROS_DOMAIN_ID': str(int(domain)),
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'PYTHONUNBUFFERED': '1',
+        'RCUTILS_COLORIZED_OUTPUT': '0',
+    }
 
 
 def use_private_domain(domain: Optional[int] = None, reuse_ambient: bool = False) -> int:
@@ -137,26 +145,37 @@ class NodeProcess:
     unbuffered, uncoloured output added.
     """
 
-    def __init__(self, ros_args: Sequence[str] = (), log_path: Optional[str] = None,
-                 module: str = NODE_MODULE, env: Optional[Mapping[str, str]] = None,
-                 command: Optional[Sequence[str]] = None):
+    def __init__(
+        self,
+        ros_args: Sequence[str] = (),
+        log_path: Optional[str] = None,
+        module: str = NODE_MODULE,
+        env: Optional[Mapping[str, str]] = None,
+        command: Optional[Sequence[str]] = None,
+    ):
         self.owns_log = log_path is None
         if log_path is None:
             fd, log_path = tempfile.mkstemp(prefix='grkoa_node_', suffix='.log')
             os.close(fd)
         self.log_path = str(log_path)
-        self.cmd = list(command or [sys.executable, '-m', module]) + ['--ros-args',
-                                                                      *ros_args]
+        self.cmd = list(command or [sys.executable, '-m', module]) + ['--ros-args', *ros_args]
         self.killed = False
         self._offset = 0
         self._partial = ''
-        environ = dict(os.environ if env is None else env, PYTHONUNBUFFERED='1',
-                       RCUTILS_COLORIZED_OUTPUT='0')
+        environ = dict(
+            os.environ if env is None else env, PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0'
+        )
         self._log = open(self.log_path, 'w', encoding='utf-8')
         try:
-            self.proc = subprocess.Popen(self.cmd, stdout=self._log, stderr=subprocess.STDOUT,
-                                         stdin=subprocess.DEVNULL, env=environ,
-                                         start_new_session=True, preexec_fn=die_with_parent)
+            self.proc = subprocess.Popen(
+                self.cmd,
+                stdout=self._log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=environ,
+                start_new_session=True,
+                preexec_fn=die_with_parent,
+            )
         except BaseException:
             self._log.close()
             raise
@@ -176,8 +195,10 @@ class NodeProcess:
     def check_alive(self) -> None:
         """Raise LaunchError (with the end of the log) if the process has exited."""
         if not self.alive():
-            raise LaunchError(f'the planner node exited with code {self.proc.returncode}; '
-                              f'its log ({self.log_path}) ends:\n{self.log_tail()}')
+            raise LaunchError(
+                f'the planner node exited with code {self.proc.returncode}; '
+                f'its log ({self.log_path}) ends:\n{self.log_tail()}'
+            )
 
     # ---- the log --------------------------------------------------------------------------
     def log(self) -> str:
@@ -216,6 +237,7 @@ class NodeProcess:
         def check():
             found.extend(line for line in self.new_lines() if text in line)
             return bool(found)
+
         return found[0] if wait_until(check, timeout, period=0.005) else None
 
     # ---- signals and the end ----------------------------------------------------------------
@@ -275,13 +297,15 @@ def node_in_process(domain: int, namespace: str, overrides: Sequence = ()):
     ``-p`` would give. Everything is shut down when the block ends.
     """
     import threading
+
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+
     from .node import PlannerNode
+
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
-    node = PlannerNode(context=context, namespace=namespace,
-                       parameter_overrides=list(overrides))
+    node = PlannerNode(context=context, namespace=namespace, parameter_overrides=list(overrides))
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     done = threading.Event()
@@ -289,6 +313,7 @@ def node_in_process(domain: int, namespace: str, overrides: Sequence = ()):
     def spin():
         while not done.is_set():
             executor.spin_once(timeout_sec=0.02)
+
     spinner = threading.Thread(target=spin, name='test_executor')
     spinner.start()
     try:

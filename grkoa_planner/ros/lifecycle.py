@@ -71,11 +71,12 @@ ERROR = TransitionCallbackReturn.ERROR
 AUTOSTART = 'autostart'
 AUTOSTART_DESCRIPTOR = ParameterDescriptor(
     description='Configure and activate the node at start-up (exit 1 if the world is bad), '
-                'so that it plans at once, as before it was a managed node. false: the node '
-                "waits unconfigured until a lifecycle manager (Nav2's lifecycle_manager, "
-                'bond_timeout 0.0) or the ~/change_state service configures and activates '
-                'it. Either way it answers the lifecycle services.',
-    read_only=True)
+    'so that it plans at once, as before it was a managed node. false: the node '
+    "waits unconfigured until a lifecycle manager (Nav2's lifecycle_manager, "
+    'bond_timeout 0.0) or the ~/change_state service configures and activates '
+    'it. Either way it answers the lifecycle services.',
+    read_only=True,
+)
 
 # Why a request is refused in each state that is not active (the rest of the sentence).
 _REFUSALS = {
@@ -138,11 +139,12 @@ def guard_change_state(node, log: Callable[[str], None]) -> None:
         if possible:
             try:
                 return handle(request, response)
-            except _rclpy.RCLError as exc:        # the state moved meanwhile
+            except _rclpy.RCLError as exc:  # the state moved meanwhile
                 refusal = str(exc)
         else:
             refusal = 'possible: ' + (', '.join(t[1] for t in offered) or 'none')
         log(f'transition {name} is not possible from {current_state(node)} ({refusal})')
         response.success = False
         return response
+
     service.callback = guarded

@@ -103,11 +103,11 @@ def started_as_node(argv: Optional[Sequence[str]] = None) -> bool:
             return k + 1 < len(argv) and argv[k + 1] in NODE_MODULES
         if arg.startswith('-m'):
             return arg[2:] in NODE_MODULES
-        if arg in ('-X', '-W'):              # options that take the next argument
+        if arg in ('-X', '-W'):  # options that take the next argument
             k += 2
             continue
         if arg.startswith('-c') or not arg.startswith('-'):
-            return False                     # a command or a script
+            return False  # a command or a script
         k += 1
     return False
 
@@ -140,8 +140,9 @@ def count_items(text: str) -> int:
     return text.count(',') + text.count('[') + block
 
 
-def check_params_files(argv: Sequence[str], limit: int = PARAMS_FILE_LIMIT,
-                       items: int = PARAMS_ITEMS_LIMIT) -> str:
+def check_params_files(
+    argv: Sequence[str], limit: int = PARAMS_FILE_LIMIT, items: int = PARAMS_ITEMS_LIMIT
+) -> str:
     """
     Say why a params file in ``argv`` is refused; '' if none is.
 
@@ -152,24 +153,35 @@ def check_params_files(argv: Sequence[str], limit: int = PARAMS_FILE_LIMIT,
         try:
             size = os.path.getsize(path)
             if size > limit:
-                return (f"params file '{path}' is {size} bytes, more than the limit of "
-                        f'{limit} bytes' + _WHY)
+                return (
+                    f"params file '{path}' is {size} bytes, more than the limit of "
+                    f'{limit} bytes' + _WHY
+                )
             with open(path, encoding='utf-8', errors='replace') as fh:
                 count = count_items(fh.read())
         except OSError:
             continue
         if count > items:
-            return (f"params file '{path}' ({size} bytes) holds {count} list items, more "
-                    f'than the limit of {items}' + _WHY)
+            return (
+                f"params file '{path}' ({size} bytes) holds {count} list items, more "
+                f'than the limit of {items}' + _WHY
+            )
     return ''
 
 
-_WHY = (" (rcl's parse time grows with the square of a list's length; see the README, "
-        '"Parameters files")')
+_WHY = (
+    " (rcl's parse time grows with the square of a list's length; see the README, "
+    '"Parameters files")'
+)
 
 
-def drain(spin_once: Callable[[float], None], gap: float, linger: float, bound: float,
-          clock: Callable[[], float] = time.monotonic) -> int:
+def drain(
+    spin_once: Callable[[float], None],
+    gap: float,
+    linger: float,
+    bound: float,
+    clock: Callable[[], float] = time.monotonic,
+) -> int:
     """
     Serve what is pending, then linger ``linger`` s serving whatever comes; return calls.
 
@@ -190,7 +202,7 @@ def drain(spin_once: Callable[[float], None], gap: float, linger: float, bound: 
         if clock() - t0 < 0.9 * timeout:
             worked += 1
         elif timeout >= gap:
-            break                            # nothing came for a whole gap: no backlog
+            break  # nothing came for a whole gap: no backlog
     end = clock() + (linger if worked else 0.0)
     while clock() < end:
         timeout = end - clock()
@@ -203,5 +215,6 @@ def drain(spin_once: Callable[[float], None], gap: float, linger: float, bound: 
 def main() -> int:
     """Run the node (the ``planner`` console script): the stop signals first, then rclpy."""
     hold_stop_signals()
-    from . import node                      # the heavy imports: numpy, scipy, rclpy
+    from . import node  # the heavy imports: numpy, scipy, rclpy
+
     return node.main()

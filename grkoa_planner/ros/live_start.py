@@ -41,7 +41,7 @@ from ..errors import PlanInputError, START_STALE
 
 ODOM = 'odom'
 INITIAL_POSE = 'initialpose'
-REPORT_PERIOD = 5.0      # seconds between two reports of the same odometry refusal
+REPORT_PERIOD = 5.0  # seconds between two reports of the same odometry refusal
 
 
 class LiveStart:
@@ -50,8 +50,8 @@ class LiveStart:
     def __init__(self):
         self._lock = threading.Lock()
         self._source: Optional[str] = None
-        self._odom: Optional[Tuple[np.ndarray, float]] = None     # (point, arrival)
-        self._reported: Dict[str, Tuple[str, float]] = {}         # source -> (code, when)
+        self._odom: Optional[Tuple[np.ndarray, float]] = None  # (point, arrival)
+        self._reported: Dict[str, Tuple[str, float]] = {}  # source -> (code, when)
 
     def started(self, point: np.ndarray, source: str, now: float) -> bool:
         """Record an accepted start; return whether to log it at INFO (else DEBUG)."""
@@ -78,7 +78,10 @@ class LiveStart:
         raise PlanInputError(
             f'{name} refused: the start from ~/odom is {age:.2f} s old, older than '
             f'planner.start_timeout={timeout:g} s (has the odometry stopped?); send a '
-            'fresh ~/odom or a start_pose', field='planner.start_timeout', code=START_STALE)
+            'fresh ~/odom or a start_pose',
+            field='planner.start_timeout',
+            code=START_STALE,
+        )
 
     def should_report(self, source: str, code: str, now: float) -> bool:
         """Whether to report a refusal from ``source`` (odometry: throttled per code)."""

@@ -65,12 +65,24 @@ from . import lifetime, plan_action
 from .dropped import DroppedGoals
 from .health import Health
 from .inputs import Inputs
-from .lifecycle import ACTIVE, current_state, ERROR, FAILURE, guard_change_state, \
-    INACTIVE, not_active_reason, SUCCESS, UNCONFIGURED
+from .lifecycle import (
+    ACTIVE,
+    current_state,
+    ERROR,
+    FAILURE,
+    guard_change_state,
+    INACTIVE,
+    not_active_reason,
+    SUCCESS,
+    UNCONFIGURED,
+)
 from .live_start import LiveStart
 from .parameter_handler import ParameterHandler
-from .parameter_service import expand_world_request, normalise_empty_arrays, \
-    TransactionalParameterService
+from .parameter_service import (
+    expand_world_request,
+    normalise_empty_arrays,
+    TransactionalParameterService,
+)
 from .parameters import default_values, HILLS, SCENARIO_NAMES, Settings, THREATS
 from .plans import Plans
 from .signal_watch import SignalWatch
@@ -82,14 +94,15 @@ from ..errors import code_of, INTERNAL_ERROR, INVALID_PARAMETER
 from ..world.scenario import DYNAMICS_NAMES, WORLD_NAMES
 
 WORKER_JOIN_SECONDS = 5.0
-SPIN_PERIOD = 0.05           # seconds; the longest the executor waits without work (and
+SPIN_PERIOD = 0.05  # seconds; the longest the executor waits without work (and
 #                              the longest a SIGINT waits to be seen)
-DRAIN_SECONDS = 2.0          # at shutdown, the longest the executor serves a backlog
-DRAIN_GAP_SECONDS = 0.05     # ... which is over when nothing comes for this long
+DRAIN_SECONDS = 2.0  # at shutdown, the longest the executor serves a backlog
+DRAIN_GAP_SECONDS = 0.05  # ... which is over when nothing comes for this long
 DRAIN_LINGER_SECONDS = 0.25  # ... then the answers get this long to leave
 STOP_SIGNALS = lifetime.STOP_SIGNALS
-CLEANED_UP = ('the node was cleaned up (lifecycle cleanup): it no longer checks the path '
-              'against the world')
+CLEANED_UP = (
+    'the node was cleaned up (lifecycle cleanup): it no longer checks the path against the world'
+)
 
 
 class PlannerNode(LifecycleNode):
@@ -103,11 +116,12 @@ class PlannerNode(LifecycleNode):
         self._console = rclpy.logging.get_logger(f'{self.get_logger().name}.shutdown')
         # ---- (a) made once, for the node's life ----------------------------------------
         # Where a relative terrain.grid.file is looked for: the parameters files' folders.
-        self._base_dirs = tuple(os.path.dirname(os.path.abspath(f))
-                                for f in lifetime.params_files(sys.argv))
-        self._declared = declare_parameters(self)       # ValueError when invalid
+        self._base_dirs = tuple(
+            os.path.dirname(os.path.abspath(f)) for f in lifetime.params_files(sys.argv)
+        )
+        self._declared = declare_parameters(self)  # ValueError when invalid
         self.scenario_given = False
-        self.start = None           # the start of the next plan (from configure on)
+        self.start = None  # the start of the next plan (from configure on)
         self.ids = itertools.count(1)
         # The world: bumped on every accepted change of WORLD_NAMES and every configure
         # after the first.
@@ -116,7 +130,7 @@ class PlannerNode(LifecycleNode):
         self.world = 0
         self._configured_before = False
         self.world_lock = threading.RLock()
-        self.active = False         # goals and queries are planned (lifecycle: active)
+        self.active = False  # goals and queries are planned (lifecycle: active)
         # What planned_path holds, the last goal and the re-planning decisions.
         self.world_state = WorldState()
         self.live = LiveStart()
@@ -126,28 +140,40 @@ class PlannerNode(LifecycleNode):
         normalise = normalise_empty_arrays(HILLS + THREATS)
         # The parameter transaction: validated, and a new world set up, on a thread of its
         # own; applied here (_apply_settings) in one step. No settings until configured.
-        self._params = ParameterHandler(self, self._declared.names, None,
-                                        self._apply_settings, normalise, self.wake,
-                                        self.world_lock, self._base_dirs)
+        self._params = ParameterHandler(
+            self,
+            self._declared.names,
+            None,
+            self._apply_settings,
+            normalise,
+            self.wake,
+            self.world_lock,
+            self._base_dirs,
+        )
         defaults = default_values()
         self._parameter_services = TransactionalParameterService(
-            self, lambda ps: expand_world_request(ps, HILLS, THREATS, SCENARIO_NAMES, defaults),
+            self,
+            lambda ps: expand_world_request(ps, HILLS, THREATS, SCENARIO_NAMES, defaults),
             on_refused=lambda names, reason: self._report_refusal(
-                names, reason, INVALID_PARAMETER, names),
-            prepare=self._params.prepare)
-        self.add_pre_set_parameters_callback(self._params.pre_set)   # normalise, box
+                names, reason, INVALID_PARAMETER, names
+            ),
+            prepare=self._params.prepare,
+        )
+        self.add_pre_set_parameters_callback(self._params.pre_set)  # normalise, box
         self.add_on_set_parameters_callback(self._params.on_set)
         self.add_post_set_parameters_callback(self._params.post_set)
         guard_change_state(self, lambda text: self.log().warn(text))
         self._has_interfaces = False
-        self._failure = None        # why the last transition failed (an exception)
+        self._failure = None  # why the last transition failed (an exception)
         self._autostarting = False
         # ---- (b) the lifecycle ---------------------------------------------------------
         if self._declared.autostart:
             self._autostart()
         else:
-            self.log().info('unconfigured (autostart is false): waiting to be configured '
-                            'and activated through ~/change_state')
+            self.log().info(
+                'unconfigured (autostart is false): waiting to be configured '
+                'and activated through ~/change_state'
+            )
 
     def _autostart(self) -> None:
         """Configure and activate at once; raise why if the world is bad (exit 1)."""
@@ -167,8 +193,11 @@ class PlannerNode(LifecycleNode):
         self._inputs = Inputs(self, self._status, self._plans, self._world_topics)
         # None without grkoa_interfaces (logged once at INFO): no ~/plan_path then.
         self._plan_path = plan_action.create(
-            self, self._inputs.plan_path_request, self._inputs.submit_goal,
-            lambda exc, goal: self._inputs.reject('plan_path', exc, goal.goal))
+            self,
+            self._inputs.plan_path_request,
+            self._inputs.submit_goal,
+            lambda exc, goal: self._inputs.reject('plan_path', exc, goal.goal),
+        )
         self._world_topics.world_changed(self.settings.scenario, self.start)
         self._has_interfaces = True
 
@@ -210,8 +239,10 @@ class PlannerNode(LifecycleNode):
         try:
             self._shut_down(state.label)
         except Exception as exc:  # noqa: BLE001 - FAILURE: rcl finalizes the node
-            self.log().error(f'could not recover from the failed transition: '
-                             f'{type(exc).__name__}: {exc}; the node is finalized')
+            self.log().error(
+                f'could not recover from the failed transition: '
+                f'{type(exc).__name__}: {exc}; the node is finalized'
+            )
             return FAILURE
         return SUCCESS
 
@@ -221,7 +252,7 @@ class PlannerNode(LifecycleNode):
             step()
         except (ValueError, ParameterException, MemoryError) as exc:
             self._failure = exc
-            if not self._autostarting:     # main says why, as it did before the lifecycle
+            if not self._autostarting:  # main says why, as it did before the lifecycle
                 code = code_of(exc, INVALID_PARAMETER)
                 self.log().error(f'{name} failed: [{code}] {exc}; the node stays {stays}')
             return FAILURE
@@ -232,18 +263,18 @@ class PlannerNode(LifecycleNode):
         return SUCCESS
 
     def _configure(self) -> None:
-        self._params.quiet = True          # the node's own filling of the arrays
+        self._params.quiet = True  # the node's own filling of the arrays
         try:
             loaded = load_world(self, self._declared, self._base_dirs)
         finally:
             self._params.quiet = False
         settings = loaded.settings
         with self.world_lock:
-            if self._configured_before:      # a new world; the first one is world 0
+            if self._configured_before:  # a new world; the first one is world 0
                 self.world += 1
             self._configured_before = True
             self.world_state = WorldState()
-            self.start = settings.scenario.start     # the last start_pose, or `start`
+            self.start = settings.scenario.start  # the last start_pose, or `start`
             self.scenario_given = loaded.scenario_given
             self._params.settings = settings
         self.live = LiveStart()
@@ -251,12 +282,15 @@ class PlannerNode(LifecycleNode):
         self._create_interfaces()
         # A world that puts the start (or the default goal) inside a threat or under the
         # ground is still accepted, so that any node's dump starts an identical node.
-        self._inputs.report_blocked(settings, 'at start-up' if self._autostarting else
-                                    'at configure')
+        self._inputs.report_blocked(
+            settings, 'at start-up' if self._autostarting else 'at configure'
+        )
         if not self._autostarting:
-            self.log().info(f'configured: {settings.scenario.terrain.describe()}, '
-                            f'{settings.scenario.n_threats} threats; inactive: goals are '
-                            'refused until the node is activated')
+            self.log().info(
+                f'configured: {settings.scenario.terrain.describe()}, '
+                f'{settings.scenario.n_threats} threats; inactive: goals are '
+                'refused until the node is activated'
+            )
 
     def _activate(self) -> None:
         with self.world_lock:
@@ -269,8 +303,7 @@ class PlannerNode(LifecycleNode):
         self._plans.cancel()
         if not self._plans.wait_idle(WORKER_JOIN_SECONDS):
             self.log().error('a plan did not stop on deactivation')
-        self.log().info('deactivated: goals and get_plan are refused until the node is '
-                        'activated')
+        self.log().info('deactivated: goals and get_plan are refused until the node is activated')
 
     def _cleanup(self) -> None:
         self._plans.withdraw(CLEANED_UP)
@@ -287,8 +320,10 @@ class PlannerNode(LifecycleNode):
             self._deactivate()
         if self._has_interfaces:
             self._cleanup()
-        self.log().info(f'shut down from {state}: finalized; the node plans no more (end '
-                        'the process with SIGINT or SIGTERM)')
+        self.log().info(
+            f'shut down from {state}: finalized; the node plans no more (end '
+            'the process with SIGINT or SIGTERM)'
+        )
 
     def _not_active(self):
         """Say why the node does not plan now (None when it is active)."""
@@ -346,16 +381,20 @@ class PlannerNode(LifecycleNode):
         except Exception as exc:  # noqa: BLE001 - e.g. a read-only parameter: refuse
             result = SetParametersResult(successful=False, reason=str(exc))
         if not result.successful:
-            reason, code, field = self._params.last_refusal or (result.reason,
-                                                                INVALID_PARAMETER, names)
+            reason, code, field = self._params.last_refusal or (
+                result.reason,
+                INVALID_PARAMETER,
+                names,
+            )
             self._report_refusal(names, result.reason, code, field)
         return result
 
     def _report_refusal(self, names: str, reason: str, code: str, field: str) -> None:
         self.log().warn(f'parameter change refused ({names}): {reason}')
-        if self._has_interfaces:        # unconfigured: no ~/status, the log says it
-            self._status.publish(REJECTED, f'parameters: {reason}', source='parameters',
-                                 code=code, field=field)
+        if self._has_interfaces:  # unconfigured: no ~/status, the log says it
+            self._status.publish(
+                REJECTED, f'parameters: {reason}', source='parameters', code=code, field=field
+            )
 
     def _apply_settings(self, settings: Settings, names: frozenset) -> None:
         """Apply validated settings (the handler holds the world lock and swapped them)."""
@@ -367,13 +406,16 @@ class PlannerNode(LifecycleNode):
             if world:
                 self.world += 1
                 withdrawn = self._plans.recheck_latched(
-                    f'parameters changed ({", ".join(sorted(names))})')
-            self.log().info(f'parameters set ({", ".join(sorted(names))}); they apply from '
-                            'the next plan')
+                    f'parameters changed ({", ".join(sorted(names))})'
+                )
+            self.log().info(
+                f'parameters set ({", ".join(sorted(names))}); they apply from the next plan'
+            )
             if world:
                 self._inputs.report_blocked(settings)
-                self._plans.replan(self.world_state.decide(settings.planner.replan_on_change,
-                                                           withdrawn), settings)
+                self._plans.replan(
+                    self.world_state.decide(settings.planner.replan_on_change, withdrawn), settings
+                )
         self._plans.queries.patience = settings.planner.get_plan_timeout
         if names & DYNAMICS_NAMES:
             self._plans.retime_latched(settings)
@@ -398,15 +440,15 @@ class PlannerNode(LifecycleNode):
     def shutdown(self) -> None:
         """Stop the plans in progress, join the workers and answer waiting service calls."""
         if self._has_interfaces:
-            for worker in self._plans.workers:     # told before the set-up thread is joined
+            for worker in self._plans.workers:  # told before the set-up thread is joined
                 worker.interrupt()
         set_ups = self._params.request_stop()
         if self._has_interfaces:
             self._stop_threads()
             if self._plan_path is not None:
-                self._plan_path.shutdown()   # goals not ended: aborted, SHUTTING_DOWN
+                self._plan_path.shutdown()  # goals not ended: aborted, SHUTTING_DOWN
         self._params.join(WORKER_JOIN_SECONDS)
-        self._params.abandon(set_ups)              # refused: the node is shutting down
+        self._params.abandon(set_ups)  # refused: the node is shutting down
         if self._params.is_alive():
             self.log().error('parameter set-up worker did not stop')
         # No more input: a pose now could only be refused, and a stream of them would keep
@@ -421,7 +463,7 @@ class PlannerNode(LifecycleNode):
         ``shutdown`` does the rest; nothing is answered or joined here.
         """
         plans = getattr(self, '_plans', None) if self._has_interfaces else None
-        for worker in (plans.workers if plans is not None else ()):
+        for worker in plans.workers if plans is not None else ():
             worker.interrupt()
 
     def destroy_node(self) -> None:
@@ -452,7 +494,7 @@ def main(args=None) -> int:
             logger.fatal(f'cannot start: {refusal}')
             return 1
         if stop.is_set():
-            return 0                 # stopped before it started: nothing to shut down
+            return 0  # stopped before it started: nothing to shut down
         try:
             rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
@@ -467,9 +509,12 @@ def main(args=None) -> int:
         # The plans in progress are told to stop the moment a signal arrives (a watcher
         # thread); the rest of the shutdown waits for the main thread.
         try:
-            watch = SignalWatch(STOP_SIGNALS, lambda _: (stop.set(), node.interrupt()),
-                                name='grkoa_planner_signals')
-        except ValueError:       # not the main thread (main() called by a test): no watch
+            watch = SignalWatch(
+                STOP_SIGNALS,
+                lambda _: (stop.set(), node.interrupt()),
+                name='grkoa_planner_signals',
+            )
+        except ValueError:  # not the main thread (main() called by a test): no watch
             watch = None
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -479,14 +524,18 @@ def main(args=None) -> int:
             while not stop.is_set() and node.context.ok():
                 executor.spin_once(timeout_sec=SPIN_PERIOD)
         finally:
-            node.shutdown()      # stops the plans in progress and joins the workers
+            node.shutdown()  # stops the plans in progress and joins the workers
             # Serve the backlog, then linger: the waiting ~/get_plan and set requests
             # resume and are answered, requests still in DDS are taken and refused ('the
             # node is shutting down'), and the answers have time to leave (rclpy cannot
             # say when a client has one).
             if node.context.ok():
-                lifetime.drain(lambda t: executor.spin_once(timeout_sec=t),
-                               DRAIN_GAP_SECONDS, DRAIN_LINGER_SECONDS, DRAIN_SECONDS)
+                lifetime.drain(
+                    lambda t: executor.spin_once(timeout_sec=t),
+                    DRAIN_GAP_SECONDS,
+                    DRAIN_LINGER_SECONDS,
+                    DRAIN_SECONDS,
+                )
             executor.shutdown()
             node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -499,7 +548,7 @@ def main(args=None) -> int:
             for s, handler in previous.items():
                 signal.signal(s, handler)
         else:
-            lifetime.release()       # the process ends now: a late signal changes nothing
+            lifetime.release()  # the process ends now: a late signal changes nothing
     return 0
 
 

@@ -62,49 +62,69 @@ from rclpy.task import Future
 from . import requests
 from .parameters import SCENARIO_NAMES, Settings, settings_from_parameters
 from .worker import QueueWorker
-from ..errors import code_of, field_of, INTERNAL_ERROR, INVALID_PARAMETER, PlanInputError, \
-                     RESOURCE_LIMIT
+from ..errors import (
+    code_of,
+    field_of,
+    INTERNAL_ERROR,
+    INVALID_PARAMETER,
+    PlanInputError,
+    RESOURCE_LIMIT,
+)
 from ..world.scenario import PARAMETERS, WORLD_NAMES
 
-Refusal = Tuple[str, str, str]     # (reason, code, field)
+Refusal = Tuple[str, str, str]  # (reason, code, field)
 BOX = ('bounds.min', 'bounds.max')
 # The parameters that make a raster: a change of any of them is a new raster.
-RASTER_NAMES = frozenset(p.name for p in PARAMETERS
-                         if p.name == 'terrain.source' or p.name.startswith('terrain.grid.'))
+RASTER_NAMES = frozenset(
+    p.name for p in PARAMETERS if p.name == 'terrain.source' or p.name.startswith('terrain.grid.')
+)
 
 
 def takes_raster_box(values: dict, names: Iterable[str]) -> bool:
     """Whether a change of ``names`` to ``values`` takes its box from the raster."""
     names = set(names)
-    return (values.get('terrain.source') == 'grid' and bool(names & RASTER_NAMES)
-            and not names & set(BOX))
+    return (
+        values.get('terrain.source') == 'grid'
+        and bool(names & RASTER_NAMES)
+        and not names & set(BOX)
+    )
 
 
 @dataclass(eq=False)
 class Change:
     """One parameter change on its way: what it sets, and the verdict once validated."""
 
-    names: frozenset               # the parameter names it sets
-    values: dict                   # every planner parameter's value after it
-    base: Optional[Settings]       # the settings it is validated against (None: none yet)
-    settings: Optional[Settings] = None   # the result, when accepted
-    refusal: Optional[Refusal] = None     # why not, when refused
+    names: frozenset  # the parameter names it sets
+    values: dict  # every planner parameter's value after it
+    base: Optional[Settings]  # the settings it is validated against (None: none yet)
+    settings: Optional[Settings] = None  # the result, when accepted
+    refusal: Optional[Refusal] = None  # why not, when refused
     validated: bool = False
-    box: Optional[Tuple[list, list]] = None   # the raster's box it took (then in names)
+    box: Optional[Tuple[list, list]] = None  # the raster's box it took (then in names)
 
     def same_as(self, other: 'Change') -> bool:
         """Whether ``other`` is this change, against the same settings."""
-        return (self.validated and self.names == other.names and self.base is other.base
-                and _same_values(self.values, other.values))
+        return (
+            self.validated
+            and self.names == other.names
+            and self.base is other.base
+            and _same_values(self.values, other.values)
+        )
 
     def asked_as(self, other: 'Change') -> bool:
         """Whether ``other`` is this change as it was asked, before it took its box."""
         if self.box is None:
             return self.same_as(other)
         skip = set(BOX)
-        return (self.validated and self.names - skip == other.names and self.base is other.base
-                and _same_values({k: v for k, v in self.values.items() if k not in skip},
-                                 {k: v for k, v in other.values.items() if k not in skip}))
+        return (
+            self.validated
+            and self.names - skip == other.names
+            and self.base is other.base
+            and _same_values(
+                {k: v for k, v in self.values.items() if k not in skip},
+                {k: v for k, v in other.values.items() if k not in skip},
+            )
+        )
 
     def validate(self, base_dirs: Sequence[str] = ()) -> 'Change':
         """
@@ -113,16 +133,18 @@ class Change:
         The box taken joins the change: ``names`` and ``values`` then hold it, as they will
         once ``pre_set`` has added it to the request.
         """
-        self.settings, self.refusal = check_change(self.values, self.names, self.base,
-                                                   base_dirs)
+        self.settings, self.refusal = check_change(self.values, self.names, self.base, base_dirs)
         self.validated = True
         self.take_box()
         return self
 
     def take_box(self) -> None:
         """Make the box in force part of the change, if it was taken from the raster."""
-        if self.settings is None or self.box is not None \
-                or not takes_raster_box(self.values, self.names):
+        if (
+            self.settings is None
+            or self.box is not None
+            or not takes_raster_box(self.values, self.names)
+        ):
             return
         sc = self.settings.scenario
         self.box = ([float(v) for v in sc.bounds_min], [float(v) for v in sc.bounds_max])
@@ -130,8 +152,9 @@ class Change:
         self.names = self.names | frozenset(BOX)
 
 
-def validate_change(values: dict, names: Iterable[str], current: Settings,
-                    base_dirs: Sequence[str] = ()) -> Settings:
+def validate_change(
+    values: dict, names: Iterable[str], current: Settings, base_dirs: Sequence[str] = ()
+) -> Settings:
     """
     Validate the parameter set ``values`` after a change of ``names``; return its Settings.
 
@@ -146,17 +169,18 @@ def validate_change(values: dict, names: Iterable[str], current: Settings,
     """
     names = set(names)
     if takes_raster_box(values, names):
-        values = {k: v for k, v in values.items() if k not in BOX}   # the raster's box
+        values = {k: v for k, v in values.items() if k not in BOX}  # the raster's box
     requests.check_budget(values)
     world_change = bool(names & WORLD_NAMES)
     scenario = None
     if not world_change and not (names & SCENARIO_NAMES):
-        scenario = current.scenario               # nothing of the world to set up again
+        scenario = current.scenario  # nothing of the world to set up again
     elif not world_change:
         # Only fields that are not the world (start, goal, the UAV's dynamics): the ground
         # and the threats, and their set-up, stay as they are.
-        scenario = current.scenario.replace(**{p.field: values[p.name] for p in PARAMETERS
-                                               if not p.world and p.name in values})
+        scenario = current.scenario.replace(
+            **{p.field: values[p.name] for p in PARAMETERS if not p.world and p.name in values}
+        )
     settings = settings_from_parameters(values, scenario=scenario, base_dirs=base_dirs)
     settings.scenario.adopt_setup(current.scenario)
     if not world_change:
@@ -165,8 +189,9 @@ def validate_change(values: dict, names: Iterable[str], current: Settings,
     return settings
 
 
-def check_change(values: dict, names: Iterable[str], current: Settings,
-                 base_dirs: Sequence[str] = ()):
+def check_change(
+    values: dict, names: Iterable[str], current: Settings, base_dirs: Sequence[str] = ()
+):
     """
     Run ``validate_change`` and never raise: return (Settings, None) or (None, refusal).
 
@@ -182,8 +207,11 @@ def check_change(values: dict, names: Iterable[str], current: Settings,
     except ValueError as exc:
         return None, (str(exc), code_of(exc), field_of(exc) or '')
     except Exception as exc:  # noqa: BLE001 - a callback must never raise
-        return None, (f'the change could not be checked: {type(exc).__name__}: {exc}',
-                      INTERNAL_ERROR, '')
+        return None, (
+            f'the change could not be checked: {type(exc).__name__}: {exc}',
+            INTERNAL_ERROR,
+            '',
+        )
 
 
 class ParameterHandler:
@@ -200,22 +228,29 @@ class ParameterHandler:
     world, then publish" is one step against a change.
     """
 
-    def __init__(self, node, names: Iterable[str], settings: Optional[Settings],
-                 apply: Callable[[Settings, frozenset], None],
-                 normalise: Callable[[List[Parameter]], List[Parameter]],
-                 wake: Callable[[], None], lock, base_dirs: Sequence[str] = ()):
+    def __init__(
+        self,
+        node,
+        names: Iterable[str],
+        settings: Optional[Settings],
+        apply: Callable[[Settings, frozenset], None],
+        normalise: Callable[[List[Parameter]], List[Parameter]],
+        wake: Callable[[], None],
+        lock,
+        base_dirs: Sequence[str] = (),
+    ):
         self._node = node
-        self._base_dirs = tuple(base_dirs)   # where a relative raster file is looked for
-        self._lock = lock                 # held while the settings swap and apply runs
+        self._base_dirs = tuple(base_dirs)  # where a relative raster file is looked for
+        self._lock = lock  # held while the settings swap and apply runs
         self.names = tuple(names)
         self._known = frozenset(self.names)
-        self.settings = settings          # the applied snapshot; one reference swap
+        self.settings = settings  # the applied snapshot; one reference swap
         self._apply = apply
         self._normalise = normalise
         self._wake = wake
-        self._pending: Optional[Change] = None      # the change being applied
+        self._pending: Optional[Change] = None  # the change being applied
         self.last_refusal: Optional[Refusal] = None
-        self.quiet = False                # the node's own sets while configuring: no log
+        self.quiet = False  # the node's own sets while configuring: no log
         self._setup = QueueWorker(self._set_up, 4, name='grkoa_planner_setup')
 
     # ---- values -------------------------------------------------------------------------
@@ -230,11 +265,13 @@ class ParameterHandler:
         for p in parameters:
             names.add(p.name)
             if p.name not in self._known:
-                continue                           # use_sim_time, require_scenario ...
+                continue  # use_sim_time, require_scenario ...
             if p.type_ == Parameter.Type.NOT_SET:
-                raise PlanInputError(f'{p.name} cannot be deleted: every parameter of this '
-                                     'node always has a value', field=p.name,
-                                     code=INVALID_PARAMETER)
+                raise PlanInputError(
+                    f'{p.name} cannot be deleted: every parameter of this node always has a value',
+                    field=p.name,
+                    code=INVALID_PARAMETER,
+                )
             values[p.name] = _plain(p.value)
         if not names & self._known:
             return None
@@ -253,7 +290,7 @@ class ParameterHandler:
         except Exception:  # noqa: BLE001 - on_set refuses it, with the reason
             return ''
         if change is None or change.base is None:
-            return ''                              # unconfigured: checked at configure
+            return ''  # unconfigured: checked at configure
         done = Future()
         if not self._setup.submit((change, done)):
             return 'the node is shutting down' if self._setup.stopping else ''
@@ -267,19 +304,31 @@ class ParameterHandler:
         """On the set-up thread: validate a change and compute its world's costly set-up."""
         change, done = job
         try:
-            settings, refusal = check_change(change.values, change.names, change.base,
-                                             self._base_dirs)
+            settings, refusal = check_change(
+                change.values, change.names, change.base, self._base_dirs
+            )
             if settings is not None and change.names & WORLD_NAMES:
                 try:
-                    settings.scenario.curvature_bound      # cached on the scenario
-                    settings.scenario.terrain.prepare()    # a raster's tables, cached on it
+                    settings.scenario.curvature_bound  # cached on the scenario
+                    settings.scenario.terrain.prepare()  # a raster's tables, cached on it
                 except MemoryError:
-                    settings, refusal = None, ('the terrain needs more memory than there is',
-                                               RESOURCE_LIMIT, 'terrain.hills.x')
+                    settings, refusal = (
+                        None,
+                        (
+                            'the terrain needs more memory than there is',
+                            RESOURCE_LIMIT,
+                            'terrain.hills.x',
+                        ),
+                    )
                 except Exception as exc:  # noqa: BLE001 - a world that cannot be checked
-                    settings, refusal = None, (
-                        f'the terrain cannot be set up: {type(exc).__name__}: {exc}',
-                        INTERNAL_ERROR, 'terrain.hills.x')
+                    settings, refusal = (
+                        None,
+                        (
+                            f'the terrain cannot be set up: {type(exc).__name__}: {exc}',
+                            INTERNAL_ERROR,
+                            'terrain.hills.x',
+                        ),
+                    )
             change.settings, change.refusal, change.validated = settings, refusal, True
             change.take_box()
         finally:
@@ -299,16 +348,21 @@ class ParameterHandler:
             change = self._change(parameters)
         except Exception:  # noqa: BLE001 - on_set refuses it, with the reason
             return parameters
-        if change is None or change.base is None \
-                or not takes_raster_box(change.values, change.names):
-            return parameters                      # unconfigured: the box at configure
+        if (
+            change is None
+            or change.base is None
+            or not takes_raster_box(change.values, change.names)
+        ):
+            return parameters  # unconfigured: the box at configure
         prepared = self._pending
         if prepared is None or not prepared.asked_as(change):
             prepared = self._pending = change.validate(self._base_dirs)
         if prepared.box is None:
-            return parameters                      # refused: on_set says why
-        return parameters + [Parameter(name, Parameter.Type.DOUBLE_ARRAY, value)
-                             for name, value in zip(BOX, prepared.box)]
+            return parameters  # refused: on_set says why
+        return parameters + [
+            Parameter(name, Parameter.Type.DOUBLE_ARRAY, value)
+            for name, value in zip(BOX, prepared.box)
+        ]
 
     # ---- 4. rclpy's on-set callback -----------------------------------------------------
     def on_set(self, parameters) -> SetParametersResult:
@@ -321,13 +375,16 @@ class ParameterHandler:
         except Exception as exc:  # noqa: BLE001 - a callback must never raise
             return self._refuse((f'the change could not be read: {exc}', INTERNAL_ERROR, ''))
         if change is None or change.base is None:
-            return SetParametersResult(successful=True)     # unconfigured: see the module
+            return SetParametersResult(successful=True)  # unconfigured: see the module
         if prepared is not None and prepared.same_as(change):
-            change = prepared                      # validated (and set up off the executor)
+            change = prepared  # validated (and set up off the executor)
         else:
             change.validate(self._base_dirs)
-            if change.settings is not None and prepared is not None \
-                    and prepared.settings is not None:
+            if (
+                change.settings is not None
+                and prepared is not None
+                and prepared.settings is not None
+            ):
                 change.settings.scenario.adopt_setup(prepared.settings.scenario)
         if change.refusal is not None:
             return self._refuse(change.refusal)
@@ -350,7 +407,8 @@ class ParameterHandler:
                 return
             self._node.get_logger().info(
                 f'parameters set ({", ".join(sorted(names))}); the node is unconfigured: '
-                'they are checked when it is configured')
+                'they are checked when it is configured'
+            )
             return
         if change is None or change.settings is None or change.names != names:
             # Not through on_set (cannot happen with rclpy's callbacks): validate once.
@@ -358,7 +416,8 @@ class ParameterHandler:
             if change.settings is None:
                 self._node.get_logger().error(
                     f'parameters set ({", ".join(sorted(names))}) but not applied: '
-                    f'{change.refusal[0]}')
+                    f'{change.refusal[0]}'
+                )
                 return
         with self._lock:
             self.settings = change.settings

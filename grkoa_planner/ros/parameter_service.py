@@ -56,8 +56,14 @@ from typing import Awaitable, Callable, Dict, Iterable, List, Mapping, Optional,
 import weakref
 
 from rcl_interfaces.msg import ParameterValue, SetParametersResult
-from rcl_interfaces.srv import DescribeParameters, GetParameters, GetParameterTypes, \
-    ListParameters, SetParameters, SetParametersAtomically
+from rcl_interfaces.srv import (
+    DescribeParameters,
+    GetParameters,
+    GetParameterTypes,
+    ListParameters,
+    SetParameters,
+    SetParametersAtomically,
+)
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import ParameterNotDeclaredException, ParameterUninitializedException
 from rclpy.parameter import Parameter
@@ -67,9 +73,16 @@ from rclpy.qos import qos_profile_parameters
 from ..settings import with_suggestion
 
 # Parameter types rclpy and rcl give an empty YAML list, depending on the tool.
-_EMPTY_TYPES = frozenset({Parameter.Type.NOT_SET, Parameter.Type.BYTE_ARRAY,
-                          Parameter.Type.BOOL_ARRAY, Parameter.Type.INTEGER_ARRAY,
-                          Parameter.Type.DOUBLE_ARRAY, Parameter.Type.STRING_ARRAY})
+_EMPTY_TYPES = frozenset(
+    {
+        Parameter.Type.NOT_SET,
+        Parameter.Type.BYTE_ARRAY,
+        Parameter.Type.BOOL_ARRAY,
+        Parameter.Type.INTEGER_ARRAY,
+        Parameter.Type.DOUBLE_ARRAY,
+        Parameter.Type.STRING_ARRAY,
+    }
+)
 REFUSED_WHOLE = 'refused with the whole request (nothing was changed): '
 
 
@@ -90,13 +103,22 @@ def normalise_empty_arrays(array_names: Iterable[str]) -> Callable:
     names = frozenset(array_names)
 
     def callback(parameters: List[Parameter]) -> List[Parameter]:
-        return [Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [])
-                if p.name in names and is_empty(p) else p for p in parameters]
+        return [
+            Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [])
+            if p.name in names and is_empty(p)
+            else p
+            for p in parameters
+        ]
+
     return callback
 
 
-def startup_arrays(given: Mapping[str, bool], hills: Sequence[str], threats: Sequence[str],
-                   defaults: Mapping[str, list]) -> Dict[str, list]:
+def startup_arrays(
+    given: Mapping[str, bool],
+    hills: Sequence[str],
+    threats: Sequence[str],
+    defaults: Mapping[str, list],
+) -> Dict[str, list]:
     """
     Return the values for the terrain and threat arrays a parameters file left out.
 
@@ -118,9 +140,13 @@ TERRAIN_SOURCE = 'terrain.source'
 GRID_KEPT = ('bounds.min', 'bounds.max', 'terrain.grid.file')
 
 
-def expand_world_request(parameters: Sequence[Parameter], hills: Sequence[str],
-                         threats: Sequence[str], scenario_names: Iterable[str],
-                         defaults: Mapping[str, object]) -> List[Parameter]:
+def expand_world_request(
+    parameters: Sequence[Parameter],
+    hills: Sequence[str],
+    threats: Sequence[str],
+    scenario_names: Iterable[str],
+    defaults: Mapping[str, object],
+) -> List[Parameter]:
     """
     Complete a request that replaces the world; return any other request unchanged.
 
@@ -133,7 +159,7 @@ def expand_world_request(parameters: Sequence[Parameter], hills: Sequence[str],
     terrain.grid.file`` then ``ros2 param set ... terrain.source grid`` switches. Later
     duplicates of a name win, as they would in a parameters file.
     """
-    by_name = {p.name: p for p in parameters}        # the last of each name wins
+    by_name = {p.name: p for p in parameters}  # the last of each name wins
     source = by_name.get(TERRAIN_SOURCE)
     if not (all(n in by_name for n in hills) or source is not None):
         return list(by_name.values())
@@ -147,8 +173,7 @@ def expand_world_request(parameters: Sequence[Parameter], hills: Sequence[str],
         value = [] if name in none else defaults.get(name)
         if value is None:
             continue
-        type_ = (Parameter.Type.DOUBLE_ARRAY if isinstance(value, (list, tuple))
-                 else None)
+        type_ = Parameter.Type.DOUBLE_ARRAY if isinstance(value, (list, tuple)) else None
         out[name] = Parameter(name, type_, list(value) if type_ else value)
     return list(out.values())
 
@@ -158,7 +183,7 @@ def undeclared(node, parameters: Sequence[Parameter]) -> str:
     names = sorted({p.name for p in parameters if not node.has_parameter(p.name)})
     if not names:
         return ''
-    declared = list(node.list_parameters([], 0).names)      # depth 0: every name
+    declared = list(node.list_parameters([], 0).names)  # depth 0: every name
     parts = [with_suggestion(name, declared) for name in names]
     return 'not parameters of this node: ' + ', '.join(parts)
 
@@ -184,28 +209,40 @@ class TransactionalParameterService(ParameterService):
     the node's whole-set validation, with what ``prepare`` found) and the change.
     """
 
-    def __init__(self, node, expand: Callable[[List[Parameter]], List[Parameter]],
-                 on_refused: Optional[Callable[[str, str], None]] = None,
-                 prepare: Optional[Callable[[List[Parameter]], Awaitable[str]]] = None):
+    def __init__(
+        self,
+        node,
+        expand: Callable[[List[Parameter]], List[Parameter]],
+        on_refused: Optional[Callable[[str, str], None]] = None,
+        prepare: Optional[Callable[[List[Parameter]], Awaitable[str]]] = None,
+    ):
         # rclpy's ParameterService.__init__ creates all six services in the node's default
         # callback group; here the set services get a group of their own.
         self._node_weak_ref = weakref.ref(node)
         self._expand = expand
-        self._on_refused = on_refused    # (names, reason) of a request refused here
+        self._on_refused = on_refused  # (names, reason) of a request refused here
         self._prepare = prepare
         sets = MutuallyExclusiveCallbackGroup()
         for srv_type, name, callback, group in (
-                (DescribeParameters, 'describe_parameters',
-                 self._describe_parameters_callback, None),
-                (GetParameters, 'get_parameters', self._get_parameters_callback, None),
-                (GetParameterTypes, 'get_parameter_types',
-                 self._get_parameter_types_callback, None),
-                (ListParameters, 'list_parameters', self._list_parameters_callback, None),
-                (SetParameters, 'set_parameters', self._set_parameters_callback, sets),
-                (SetParametersAtomically, 'set_parameters_atomically',
-                 self._set_parameters_atomically_callback, sets)):
-            node.create_service(srv_type, f'{node.get_name()}/{name}', callback,
-                                qos_profile=qos_profile_parameters, callback_group=group)
+            (DescribeParameters, 'describe_parameters', self._describe_parameters_callback, None),
+            (GetParameters, 'get_parameters', self._get_parameters_callback, None),
+            (GetParameterTypes, 'get_parameter_types', self._get_parameter_types_callback, None),
+            (ListParameters, 'list_parameters', self._list_parameters_callback, None),
+            (SetParameters, 'set_parameters', self._set_parameters_callback, sets),
+            (
+                SetParametersAtomically,
+                'set_parameters_atomically',
+                self._set_parameters_atomically_callback,
+                sets,
+            ),
+        ):
+            node.create_service(
+                srv_type,
+                f'{node.get_name()}/{name}',
+                callback,
+                qos_profile=qos_profile_parameters,
+                callback_group=group,
+            )
 
     async def _apply(self, messages) -> SetParametersResult:
         node = self._get_node()
@@ -240,17 +277,19 @@ class TransactionalParameterService(ParameterService):
             try:
                 response.values.append(node.get_parameter(name).get_parameter_value())
             except ParameterUninitializedException:
-                response.values.append(ParameterValue())          # NOT_SET
+                response.values.append(ParameterValue())  # NOT_SET
             except ParameterNotDeclaredException:
-                response.values = []                              # as rclpy answers
+                response.values = []  # as rclpy answers
                 return response
         return response
 
     async def _set_parameters_callback(self, request, response):
         result = await self._apply(request.parameters)
         reason = result.reason if result.successful else REFUSED_WHOLE + result.reason
-        response.results = [SetParametersResult(successful=result.successful, reason=reason)
-                            for _ in request.parameters]
+        response.results = [
+            SetParametersResult(successful=result.successful, reason=reason)
+            for _ in request.parameters
+        ]
         return response
 
     async def _set_parameters_atomically_callback(self, request, response):

@@ -42,14 +42,19 @@ from ..limits import PARAMETER_CAPS
 from ..planning.planner import build_problem
 from ..resources import config_path
 from ..settings import PlannerSettings, Spec, specs
-from ..world.scenario import HILL_ARRAYS, PARAMETERS as SCENARIO_PARAMETERS, Scenario, \
-                             SCENARIO_NAMES, THREAT_ARRAYS
+from ..world.scenario import (
+    HILL_ARRAYS,
+    PARAMETERS as SCENARIO_PARAMETERS,
+    Scenario,
+    SCENARIO_NAMES,
+    THREAT_ARRAYS,
+)
 
 HILLS = HILL_ARRAYS
 THREATS = THREAT_ARRAYS
 GOAL_HEIGHT = 'planner.goal_height_above_ground'
 
-_INT_MIN, _INT_MAX = -2 ** 63, 2 ** 63 - 1
+_INT_MIN, _INT_MAX = -(2**63), 2**63 - 1
 
 
 def _describe(description: str, lo=None, hi=None, constraints: str = '') -> ParameterDescriptor:
@@ -57,8 +62,9 @@ def _describe(description: str, lo=None, hi=None, constraints: str = '') -> Para
     if isinstance(lo, int) and isinstance(hi, int):
         d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
     elif lo is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
-                                                     step=0.0)]
+        d.floating_point_range = [
+            FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
+        ]
     return d
 
 
@@ -175,8 +181,9 @@ class Settings:
         return {'settings': self.planner}
 
 
-def settings_from_parameters(values: Mapping[str, Any], scenario: Scenario = None,
-                             base_dirs: Sequence[str] = ()) -> Settings:
+def settings_from_parameters(
+    values: Mapping[str, Any], scenario: Scenario = None, base_dirs: Sequence[str] = ()
+) -> Settings:
     """
     Validate a whole parameter set (name -> value, unset ones left out) together.
 
@@ -187,11 +194,13 @@ def settings_from_parameters(values: Mapping[str, Any], scenario: Scenario = Non
     parameter and its value.
     """
     if scenario is None:
-        scenario = Scenario.from_dict({k: v for k, v in values.items()
-                                       if k in SCENARIO_NAMES},
-                                      base_dir=grid_base_dir(values, base_dirs))
+        scenario = Scenario.from_dict(
+            {k: v for k, v in values.items() if k in SCENARIO_NAMES},
+            base_dir=grid_base_dir(values, base_dirs),
+        )
     planner = PlannerSettings.from_parameters(
-        {k: v for k, v in values.items() if k not in SCENARIO_NAMES})
+        {k: v for k, v in values.items() if k not in SCENARIO_NAMES}
+    )
     # Everything plan() checks before it optimises: sizes, options, the optimiser. Where
     # the default start and goal lie is not checked here: a world that puts them inside a
     # threat is still accepted (the node reports it, and refuses goals from such a start).
@@ -201,11 +210,14 @@ def settings_from_parameters(values: Mapping[str, Any], scenario: Scenario = Non
         if exc.code not in PLACEMENT_CODES or exc.field not in ('start', 'goal'):
             raise
     from ..planning.optimizers import OPTIMIZERS
-    for algo, cls in OPTIMIZERS.items():        # every algorithm's, not only the selected
+
+    for algo, cls in OPTIMIZERS.items():  # every algorithm's, not only the selected
         cls(getattr(planner, algo))
     goal_height = planner.goal_height_above_ground
     if not goal_height >= scenario.clearance:
-        raise PlanInputError(f'{GOAL_HEIGHT}={goal_height:g} must be >= uav.clearance='
-                             f'{scenario.clearance:g}, or a lifted goal would be refused',
-                             GOAL_HEIGHT)
+        raise PlanInputError(
+            f'{GOAL_HEIGHT}={goal_height:g} must be >= uav.clearance='
+            f'{scenario.clearance:g}, or a lifted goal would be refused',
+            GOAL_HEIGHT,
+        )
     return Settings(scenario=scenario, planner=planner)

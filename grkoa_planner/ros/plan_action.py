@@ -59,22 +59,29 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.task import Future
 
-from ..errors import CANCELED, INTERNAL_ERROR, PlanInputError, SHUTTING_DOWN
-from ..errors import PREEMPTED as PREEMPTED_CODE
+from ..errors import (
+    CANCELED,
+    INTERNAL_ERROR,
+    PlanInputError,
+    PREEMPTED as PREEMPTED_CODE,
+    SHUTTING_DOWN,
+)
 from ..settings import PlannerSettings
 
 try:
     from grkoa_interfaces.action import PlanPath
-except ImportError as exc:       # not built here: the node runs without the action
+except ImportError as exc:  # not built here: the node runs without the action
     PlanPath = None
     IMPORT_ERROR: Optional[ImportError] = exc
 else:
     IMPORT_ERROR = None
 
 # Which option of the goal sets which parameter, and the value that keeps the node's.
-OPTIONS = (('algorithm', 'planner.algorithm', ''),
-           ('iterations', 'planner.iterations', -1),
-           ('seed', 'planner.seed', -2))
+OPTIONS = (
+    ('algorithm', 'planner.algorithm', ''),
+    ('iterations', 'planner.iterations', -1),
+    ('seed', 'planner.seed', -2),
+)
 
 
 def available() -> bool:
@@ -101,8 +108,7 @@ def with_options(settings, goal) -> Any:
         planner = PlannerSettings.from_parameters(changes, base=settings.planner)
     except PlanInputError as exc:
         name = next((n for n, p, _ in OPTIONS if p == exc.field), exc.field)
-        raise PlanInputError(f'options: {exc}', field=f'options.{name}',
-                             code=exc.code) from None
+        raise PlanInputError(f'options: {exc}', field=f'options.{name}', code=exc.code) from None
     return replace(settings, planner=planner)
 
 
@@ -116,8 +122,8 @@ def duration(seconds: float) -> Duration:
 class Outcome:
     """How a goal ended: the terminal state to set and the result to send."""
 
-    status: str          # 'succeed' | 'abort' | 'canceled'
-    result: Any          # PlanPath.Result
+    status: str  # 'succeed' | 'abort' | 'canceled'
+    result: Any  # PlanPath.Result
 
 
 class GoalTracker:
@@ -130,8 +136,8 @@ class GoalTracker:
 
     def __init__(self, goal_handle, wake: Callable[[], None], name: str = ''):
         self.goal_handle = goal_handle
-        self.name = name                   # 'request 7', once the node numbered it
-        self.done = Future()               # resolved with an Outcome
+        self.name = name  # 'request 7', once the node numbered it
+        self.done = Future()  # resolved with an Outcome
         self._wake = wake
         self._lock = threading.Lock()
         self._cancel = threading.Event()
@@ -157,7 +163,8 @@ class GoalTracker:
             return
         try:
             self.goal_handle.publish_feedback(
-                PlanPath.Feedback(iteration=int(iteration), best_cost=float(best_cost)))
+                PlanPath.Feedback(iteration=int(iteration), best_cost=float(best_cost))
+            )
         except Exception:  # noqa: BLE001 - the context went down under a plan: no feedback
             pass
 
@@ -182,7 +189,7 @@ class GoalTracker:
         elif state == PREEMPTED:
             result.error_code = code or PREEMPTED_CODE
             status = 'abort'
-        else:           # failed, rejected
+        else:  # failed, rejected
             result.error_code = code or INTERNAL_ERROR
             status = 'abort'
         self._resolve(Outcome(status, result))
@@ -210,8 +217,13 @@ class PlanPathServer:
     - ``refused(exc, goal)``: report a refusal (log and ``~/status``), as for goal_pose.
     """
 
-    def __init__(self, node, make_request: Callable[[Any, GoalTracker], Any],
-                 submit: Callable[[Any], None], refused: Callable[[Exception, Any], None]):
+    def __init__(
+        self,
+        node,
+        make_request: Callable[[Any, GoalTracker], Any],
+        submit: Callable[[Any], None],
+        refused: Callable[[Exception, Any], None],
+    ):
         self._node = node
         self._make_request = make_request
         self._submit = submit
@@ -221,10 +233,16 @@ class PlanPathServer:
         self._stopping = False
         self._wake = node.create_guard_condition(lambda: None)
         self._server = ActionServer(
-            node, PlanPath, contract.PLAN_PATH_ACTION, self._execute,
-            callback_group=ReentrantCallbackGroup(), goal_callback=self._on_goal,
-            handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel,
-            feedback_pub_qos_profile=contract.PLAN_PATH_FEEDBACK_QOS)
+            node,
+            PlanPath,
+            contract.PLAN_PATH_ACTION,
+            self._execute,
+            callback_group=ReentrantCallbackGroup(),
+            goal_callback=self._on_goal,
+            handle_accepted_callback=self._on_accepted,
+            cancel_callback=self._on_cancel,
+            feedback_pub_qos_profile=contract.PLAN_PATH_FEEDBACK_QOS,
+        )
 
     # ---- the server's callbacks (executor) ----------------------------------------------
     def _on_goal(self, goal) -> GoalResponse:
@@ -236,15 +254,18 @@ class PlanPathServer:
         key = bytes(goal_handle.goal_id.uuid)
         with self._lock:
             self._trackers[key] = tracker
-        goal_handle.execute()            # schedules _execute, which awaits the outcome
+        goal_handle.execute()  # schedules _execute, which awaits the outcome
         goal = goal_handle.request
         try:
             request = self._make_request(goal, tracker)
         except Exception as exc:  # noqa: BLE001 - refuse; a callback must never raise
             self._refused(exc, goal)
             code = getattr(exc, 'code', '') or INTERNAL_ERROR
-            text = str(exc) if isinstance(exc, ValueError) else \
-                f'internal error: {type(exc).__name__}: {exc}'
+            text = (
+                str(exc)
+                if isinstance(exc, ValueError)
+                else f'internal error: {type(exc).__name__}: {exc}'
+            )
             tracker.finished(REJECTED, text, code)
             return
         tracker.name = f'request {request.number}'
@@ -258,14 +279,15 @@ class PlanPathServer:
         tracker.cancel()
         self._node.get_logger().info(
             f'plan_path: cancel of {tracker.name or "a goal"} accepted; it stops at its next '
-            'iteration')
+            'iteration'
+        )
         return CancelResponse.ACCEPT
 
     async def _execute(self, goal_handle):
         key = bytes(goal_handle.goal_id.uuid)
         with self._lock:
             tracker = self._trackers.get(key)
-        if tracker is None:           # cannot happen: _on_accepted registers it first
+        if tracker is None:  # cannot happen: _on_accepted registers it first
             goal_handle.abort()
             return PlanPath.Result(error_code=INTERNAL_ERROR, message='unknown goal')
         try:
@@ -280,14 +302,15 @@ class PlanPathServer:
             self._node.get_logger().info(
                 f'plan_path: {tracker.name} canceled '
                 f'{1e3 * (time.monotonic() - tracker.cancel_requested_at):.0f} ms after its '
-                'cancel request')
+                'cancel request'
+            )
         else:
             goal_handle.abort()
         return outcome.result
 
     def _trigger(self) -> None:
         if self._node.context.ok():
-            self._wake.trigger()      # the awaiting execute coroutine resumes
+            self._wake.trigger()  # the awaiting execute coroutine resumes
 
     # ---- lifetime -------------------------------------------------------------------------
     def shutdown(self) -> None:
@@ -304,7 +327,7 @@ class PlanPathServer:
         self._node.destroy_guard_condition(self._wake)
 
 
-_said_off = []       # the node logs the missing interface once, not at every configure
+_said_off = []  # the node logs the missing interface once, not at every configure
 
 
 def create(node, make_request, submit, refused) -> Optional[PlanPathServer]:
@@ -315,6 +338,7 @@ def create(node, make_request, submit, refused) -> Optional[PlanPathServer]:
         _said_off.append(True)
         node.get_logger().info(
             f'~/plan_path is off: grkoa_interfaces cannot be imported ({IMPORT_ERROR}); bash '
-            'run.sh builds it into the venv, colcon build on a ROS install')
+            'run.sh builds it into the venv, colcon build on a ROS install'
+        )
         return None
     return PlanPathServer(node, make_request, submit, refused)

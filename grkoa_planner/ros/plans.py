@@ -51,8 +51,7 @@ import time
 from typing import Any, Optional
 
 from grkoa_msgs_py import contract
-from grkoa_msgs_py.convert import FAILED, path_to_msg, PLANNING, PREEMPTED, SUCCEEDED, \
-    WITHDRAWN
+from grkoa_msgs_py.convert import FAILED, path_to_msg, PLANNING, PREEMPTED, SUCCEEDED, WITHDRAWN
 from nav_msgs.msg import Path
 import numpy as np
 from rclpy.duration import Duration
@@ -64,12 +63,20 @@ from .parameters import Settings
 from .requests import fmt as _fmt
 from .trajectory_topic import TrajectoryTopic
 from .worker import LatestRequestWorker, QueueWorker
-from ..errors import CANCELED, code_of, INTERNAL_ERROR, NO_FEASIBLE_PATH, NOT_ACTIVE, \
-    RESOURCE_LIMIT, SHUTTING_DOWN, WORLD_CHANGED
+from ..errors import (
+    CANCELED,
+    code_of,
+    INTERNAL_ERROR,
+    NO_FEASIBLE_PATH,
+    NOT_ACTIVE,
+    RESOURCE_LIMIT,
+    SHUTTING_DOWN,
+    WORLD_CHANGED,
+)
 from ..planning.planner import plan
 
 DEACTIVATED = 'the node was deactivated'
-ACK_SECONDS = 1.0      # at cleanup, the longest the withdrawal waits for its readers
+ACK_SECONDS = 1.0  # at cleanup, the longest the withdrawal waits for its readers
 
 
 @dataclass(eq=False)
@@ -77,16 +84,16 @@ class Request:
     """One plan request, from a goal_pose, a ~/plan_path goal or ~/get_plan."""
 
     number: int
-    source: str                    # 'goal_pose' | 'plan_path' | 'get_plan' | 'replan'
-    start: np.ndarray              # (3,)
-    goal: np.ndarray               # (3,)
-    settings: Settings             # the snapshot it is planned with
-    world: int                     # the world it is planned in (PlannerNode.world)
-    answer: Optional[Future] = None    # set to a Path (possibly empty) for ~/get_plan
-    orientation: Optional[np.ndarray] = None   # the goal's x, y, z, w; None: the identity
-    why: str = ''                  # a re-plan's trigger ('path crosses threat 4')
-    stamp: str = ''                # the goal's header stamp: how its sender knows it
-    action: Any = None             # a ~/plan_path goal's plan_action.GoalTracker
+    source: str  # 'goal_pose' | 'plan_path' | 'get_plan' | 'replan'
+    start: np.ndarray  # (3,)
+    goal: np.ndarray  # (3,)
+    settings: Settings  # the snapshot it is planned with
+    world: int  # the world it is planned in (PlannerNode.world)
+    answer: Optional[Future] = None  # set to a Path (possibly empty) for ~/get_plan
+    orientation: Optional[np.ndarray] = None  # the goal's x, y, z, w; None: the identity
+    why: str = ''  # a re-plan's trigger ('path crosses threat 4')
+    stamp: str = ''  # the goal's header stamp: how its sender knows it
+    action: Any = None  # a ~/plan_path goal's plan_action.GoalTracker
 
     @property
     def is_goal(self) -> bool:
@@ -103,18 +110,22 @@ class Plans:
 
     def __init__(self, node, status, world_topics):
         self._node = node
-        self._status = status              # status.StatusTopic
+        self._status = status  # status.StatusTopic
         self._world_topics = world_topics  # world_topics.WorldTopics
         self._path_pub = node.create_publisher(Path, contract.PATH_TOPIC, contract.PATH_QOS)
         self._cost_pub = node.create_publisher(Float64, contract.COST_TOPIC, contract.COST_QOS)
         self._trajectory = TrajectoryTopic(node)
         # Goals: the latest pre-empts the one in progress. Queries (~/get_plan): in turn, on
         # their own thread; nothing but shutdown stops one.
-        self.worker = LatestRequestWorker(self._plan_safely, self._superseded,
-                                          name='grkoa_planner_worker')
-        self.queries = QueueWorker(self._plan_safely, contract.GET_PLAN_QUEUE,
-                                   name='grkoa_planner_queries',
-                                   patience=node.settings.planner.get_plan_timeout)
+        self.worker = LatestRequestWorker(
+            self._plan_safely, self._superseded, name='grkoa_planner_worker'
+        )
+        self.queries = QueueWorker(
+            self._plan_safely,
+            contract.GET_PLAN_QUEUE,
+            name='grkoa_planner_queries',
+            patience=node.settings.planner.get_plan_timeout,
+        )
 
     @property
     def workers(self) -> tuple:
@@ -139,8 +150,7 @@ class Plans:
         Call with ``node.active`` false. The requests that waited are answered here.
         """
         for request in self.worker.cancel() + self.queries.cancel():
-            self._finish(request, PREEMPTED, f'{DEACTIVATED} before it started',
-                         code=NOT_ACTIVE)
+            self._finish(request, PREEMPTED, f'{DEACTIVATED} before it started', code=NOT_ACTIVE)
 
     def wait_idle(self, timeout: float) -> bool:
         """Wait until neither worker runs a plan (True), or ``timeout`` seconds pass."""
@@ -171,14 +181,15 @@ class Plans:
     # ---- hand-off to the workers --------------------------------------------------------
     def submit(self, request: Request) -> None:
         """Hand a goal (or a re-plan) to the goal worker; it pre-empts the one in progress."""
-        self._node.log().info(f'request {request.number} ({request.source}): '
-                              f'{_fmt(request.start)} -> {_fmt(request.goal)}')
+        self._node.log().info(
+            f'request {request.number} ({request.source}): '
+            f'{_fmt(request.start)} -> {_fmt(request.goal)}'
+        )
         if not self.worker.submit(request):
             self._finish(request, PREEMPTED, 'the node is shutting down', code=SHUTTING_DOWN)
 
     def _superseded(self, dropped: Request, newer: Request) -> None:
-        self._finish(dropped, PREEMPTED, f'superseded by request {newer.number} before it '
-                     'started')
+        self._finish(dropped, PREEMPTED, f'superseded by request {newer.number} before it started')
 
     def _worker_of(self, request: Request):
         return self.queries if request.source == 'get_plan' else self.worker
@@ -193,36 +204,55 @@ class Plans:
             if worker.stopping or not self._node.context.ok():
                 self._abandon(request)
             else:
-                self._node.log().error(f'request {request.number} failed: '
-                                       f'{type(exc).__name__}: {exc}')
-                self._finish(request, FAILED, f'internal error: {type(exc).__name__}: {exc}',
-                             code=INTERNAL_ERROR)
+                self._node.log().error(
+                    f'request {request.number} failed: {type(exc).__name__}: {exc}'
+                )
+                self._finish(
+                    request,
+                    FAILED,
+                    f'internal error: {type(exc).__name__}: {exc}',
+                    code=INTERNAL_ERROR,
+                )
         finally:
             self.answer(request, None)
 
     def _run(self, request: Request, worker) -> None:
         node = self._node
         settings = request.settings
-        self._status.publish(PLANNING, f're-planning: {request.why}' if request.why else '',
-                             request, algorithm=settings.algorithm,
-                             iterations_budget=settings.iterations)
-        on_iteration, should_stop = self._publish_cost if request.is_goal else None, \
-            worker.should_stop
-        tracker = request.action             # a ~/plan_path goal: feedback, cancel
+        self._status.publish(
+            PLANNING,
+            f're-planning: {request.why}' if request.why else '',
+            request,
+            algorithm=settings.algorithm,
+            iterations_budget=settings.iterations,
+        )
+        on_iteration, should_stop = (
+            self._publish_cost if request.is_goal else None,
+            worker.should_stop,
+        )
+        tracker = request.action  # a ~/plan_path goal: feedback, cancel
         if tracker is not None:
+
             def on_iteration(k, best):
                 self._publish_cost(k, best)
                 tracker.feedback(k, best)
 
             def should_stop():
                 return worker.should_stop() or tracker.should_stop()
+
         try:
-            result = plan(settings.scenario, start=request.start, goal=request.goal,
-                          on_iteration=on_iteration, should_stop=should_stop,
-                          **settings.plan_arguments())
+            result = plan(
+                settings.scenario,
+                start=request.start,
+                goal=request.goal,
+                on_iteration=on_iteration,
+                should_stop=should_stop,
+                **settings.plan_arguments(),
+            )
         except MemoryError:
-            self._finish(request, FAILED, 'the plan needs more memory than there is',
-                         code=RESOURCE_LIMIT)
+            self._finish(
+                request, FAILED, 'the plan needs more memory than there is', code=RESOURCE_LIMIT
+            )
             return
         except ValueError as exc:
             self._finish(request, FAILED, str(exc), code=code_of(exc))
@@ -230,63 +260,82 @@ class Plans:
         if worker.stopping:
             self._abandon(request)
             return
-        values = {'iteration': len(result.history) - 1, 'best_cost': result.cost,
-                  'length': result.length, 'feasible': result.feasible,
-                  'seconds': result.seconds, 'evaluations': result.evaluations,
-                  'seed': result.seed, 'algorithm': result.algorithm}
+        values = {
+            'iteration': len(result.history) - 1,
+            'best_cost': result.cost,
+            'length': result.length,
+            'feasible': result.feasible,
+            'seconds': result.seconds,
+            'evaluations': result.evaluations,
+            'seed': result.seed,
+            'algorithm': result.algorithm,
+        }
         path = None
         decision = world_state.Decision()
         with node.world_lock:
             world_reason = None
             changed = node.world != request.world
             if changed:
-                world_reason = requests.recheck(node.settings.scenario, result.path,
-                                                request.frame_id)
-            verdict = requests.classify(result.stopped, worker.superseded(), result.feasible,
-                                        result.reason, world_reason)
-            values['world'] = node.world     # the world it was judged (and published) in
-            if not node.active:            # deactivated as it ran: nothing is published
+                world_reason = requests.recheck(
+                    node.settings.scenario, result.path, request.frame_id
+                )
+            verdict = requests.classify(
+                result.stopped, worker.superseded(), result.feasible, result.reason, world_reason
+            )
+            values['world'] = node.world  # the world it was judged (and published) in
+            if not node.active:  # deactivated as it ran: nothing is published
                 verdict = requests.Verdict(PREEMPTED, f'stopped: {DEACTIVATED}', NOT_ACTIVE)
             elif verdict.state == PREEMPTED and request.source == 'get_plan':
                 verdict = requests.Verdict(
-                    PREEMPTED, f'stopped after planner.get_plan_timeout='
+                    PREEMPTED,
+                    f'stopped after planner.get_plan_timeout='
                     f'{self.queries.patience:g} s of planning while other get_plan requests '
-                    'waited')
+                    'waited',
+                )
             elif verdict.state == PREEMPTED and tracker is not None and tracker.should_stop():
-                verdict = requests.Verdict(PREEMPTED, 'canceled by its ~/plan_path client',
-                                           CANCELED)
+                verdict = requests.Verdict(
+                    PREEMPTED, 'canceled by its ~/plan_path client', CANCELED
+                )
             if verdict.publish:
                 # Timed under the current limits (a few ms; the verdict stands meanwhile).
-                path, trajectory = self._timed_messages(request, result,
-                                                        node.settings.scenario)
+                path, trajectory = self._timed_messages(request, result, node.settings.scenario)
                 if tracker is not None:
                     tracker.planned(path, trajectory)
                 if request.is_goal:
                     self._path_pub.publish(path)
-                    self._trajectory.publish(trajectory, request.start, result.waypoints,
-                                             request.goal, result.path, request.orientation)
-                    node.world_state.path_published(request.number, result.path,
-                                                    request.frame_id)
+                    self._trajectory.publish(
+                        trajectory,
+                        request.start,
+                        result.waypoints,
+                        request.goal,
+                        result.path,
+                        request.orientation,
+                    )
+                    node.world_state.path_published(request.number, result.path, request.frame_id)
             if changed and request.is_goal and verdict.state != PREEMPTED:
                 # The world changed while it ran: it was not restarted, and is judged (and
                 # published, if feasible) in the world of now; re-planned from it if not.
                 decision = node.world_state.plan_ended(
-                    request.number, verdict.publish, world_reason or '',
-                    node.settings.planner.replan_on_change)
+                    request.number,
+                    verdict.publish,
+                    world_reason or '',
+                    node.settings.planner.replan_on_change,
+                )
         if verdict.code == WORLD_CHANGED:
             values['feasible'] = False
         if path is not None:
             self.answer(request, path)
             if request.is_goal:
-                self._world_topics.plan_published(request.start, request.goal,
-                                                  result.waypoints, result.path)
+                self._world_topics.plan_published(
+                    request.start, request.goal, result.waypoints, result.path
+                )
         reason, code = verdict.reason, verdict.code
         if request.why and verdict.state == SUCCEEDED:
             reason = f're-planned: {request.why}'
         elif request.why and verdict.state == FAILED:
             reason = f'no feasible path to the goal any more ({request.why}): {reason}'
             code = code or NO_FEASIBLE_PATH
-        if getattr(result, 'notes', ''):       # e.g. corridor seeding fell back to random
+        if getattr(result, 'notes', ''):  # e.g. corridor seeding fell back to random
             reason = '; '.join(r for r in (reason, result.notes) if r)
         if decision.replan:
             reason = '; '.join(r for r in (reason, 're-planning from the current world') if r)
@@ -301,23 +350,34 @@ class Plans:
 
     def _timed_messages(self, request: Request, result, scenario) -> tuple:
         """Return the stamped Path and the trajectory of a result (not published)."""
-        return self._trajectory.messages(scenario, request.start, result.waypoints,
-                                         request.goal, result.path, request.frame_id,
-                                         self._node.get_clock().now().to_msg(),
-                                         request.orientation)
+        return self._trajectory.messages(
+            scenario,
+            request.start,
+            result.waypoints,
+            request.goal,
+            result.path,
+            request.frame_id,
+            self._node.get_clock().now().to_msg(),
+            request.orientation,
+        )
 
     def _abandon(self, request: Request) -> None:
         self._node.log().info(f'request {request.number} abandoned: shutting down')
 
-    def _finish(self, request: Request, state: str, reason: str, code: str = '',
-                **values) -> None:
+    def _finish(self, request: Request, state: str, reason: str, code: str = '', **values) -> None:
         node = self._node
-        summary = ', '.join(f'{k}={_fmt(v)}' for k, v in values.items()
-                            if k in ('iteration', 'best_cost', 'length', 'seconds'))
-        text = (f'request {request.number} {state}' + (f': {reason}' if reason else '')
-                + (f' ({summary})' if summary else ''))
+        summary = ', '.join(
+            f'{k}={_fmt(v)}'
+            for k, v in values.items()
+            if k in ('iteration', 'best_cost', 'length', 'seconds')
+        )
+        text = (
+            f'request {request.number} {state}'
+            + (f': {reason}' if reason else '')
+            + (f' ({summary})' if summary else '')
+        )
         # rclpy fixes a logging call site's severity at its first call: one site per level.
-        if state in (SUCCEEDED, PREEMPTED):    # a pre-empted goal is the normal case
+        if state in (SUCCEEDED, PREEMPTED):  # a pre-empted goal is the normal case
             node.log().info(text)
         else:
             node.log().warn(text)
@@ -326,7 +386,7 @@ class Plans:
             values.setdefault('goals_dropped', node.dropped.total)
         node.health.finished(request.source, state, reason)
         self._status.publish(state, reason, request, code=code, **values)
-        if code == CANCELED:            # its sender does not want it any more: no re-plan
+        if code == CANCELED:  # its sender does not want it any more: no re-plan
             node.world_state.canceled(request.number)
         node.world_state.finished(request.number)
         if request.action is not None:
@@ -337,9 +397,8 @@ class Plans:
         """Resolve a ~/get_plan answer once (an empty Path unless given one)."""
         if request.answer is None or request.answer.done():
             return
-        request.answer.set_result(path if path is not None else
-                                  self.empty_path(request.frame_id))
-        self._node.wake()          # the awaiting coroutine resumes on the executor
+        request.answer.set_result(path if path is not None else self.empty_path(request.frame_id))
+        self._node.wake()  # the awaiting coroutine resumes on the executor
 
     def _publish_cost(self, iteration: int, best: float) -> None:
         if not self.worker.stopping:
@@ -357,9 +416,11 @@ class Plans:
             if path is not None:
                 self._path_pub.publish(path)
         if path is not None:
-            node.log().info('planned_path and ~/trajectory re-timed for uav.max_speed='
-                            f'{_fmt(settings.scenario.max_speed)}, uav.max_acceleration='
-                            f'{_fmt(settings.scenario.max_acceleration)}')
+            node.log().info(
+                'planned_path and ~/trajectory re-timed for uav.max_speed='
+                f'{_fmt(settings.scenario.max_speed)}, uav.max_acceleration='
+                f'{_fmt(settings.scenario.max_acceleration)}'
+            )
 
     def recheck_latched(self, why: str) -> str:
         """
@@ -387,8 +448,9 @@ class Plans:
             return
         node = self._node
         if not node.active:
-            node.log().info(f'the last goal is not re-planned ({decision.reason}): the node '
-                            'is not active')
+            node.log().info(
+                f'the last goal is not re-planned ({decision.reason}): the node is not active'
+            )
             return
         try:
             start = requests.check_point('start', node.start, settings.scenario)
@@ -397,12 +459,20 @@ class Plans:
         except ValueError as exc:
             reason = f'cannot re-plan the last goal ({decision.reason}): {exc}'
             node.log().warn(reason)
-            self._status.publish(FAILED, reason, source='replan',
-                                 code=code_of(exc, NO_FEASIBLE_PATH))
+            self._status.publish(
+                FAILED, reason, source='replan', code=code_of(exc, NO_FEASIBLE_PATH)
+            )
             return
-        request = Request(next(node.ids), 'replan', start, goal, settings, node.world,
-                          orientation=decision.orientation, why=decision.reason)
+        request = Request(
+            next(node.ids),
+            'replan',
+            start,
+            goal,
+            settings,
+            node.world,
+            orientation=decision.orientation,
+            why=decision.reason,
+        )
         with node.world_lock:
-            node.world_state.goal_requested(request.number, goal, request.orientation,
-                                            replan=True)
+            node.world_state.goal_requested(request.number, goal, request.orientation, replan=True)
             self.submit(request)

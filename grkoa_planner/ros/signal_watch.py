@@ -40,15 +40,15 @@ class SignalWatch:
     Must be started from the main thread; ``close`` restores the previous wakeup fd.
     """
 
-    def __init__(self, signals: Iterable[int], on_signal: Callable[[int], None],
-                 name: str = 'signal_watch'):
+    def __init__(
+        self, signals: Iterable[int], on_signal: Callable[[int], None], name: str = 'signal_watch'
+    ):
         self._signals = frozenset(int(s) for s in signals)
         self._on_signal = on_signal
         self._reader, self._writer = socket.socketpair()
-        self._writer.setblocking(False)      # the C handler must never block
+        self._writer.setblocking(False)  # the C handler must never block
         try:
-            self._previous = signal.set_wakeup_fd(self._writer.fileno(),
-                                                  warn_on_full_buffer=False)
+            self._previous = signal.set_wakeup_fd(self._writer.fileno(), warn_on_full_buffer=False)
         except BaseException:
             self._reader.close()
             self._writer.close()
@@ -62,7 +62,7 @@ class SignalWatch:
                 data = self._reader.recv(64)
             except OSError:
                 return
-            if not data:                     # close() shut the pair down
+            if not data:  # close() shut the pair down
                 return
             for signum in data:
                 if signum in self._signals:

@@ -36,8 +36,14 @@ from . import requests
 from .lifecycle import AUTOSTART, AUTOSTART_DESCRIPTOR
 from .parameter_handler import read_value, read_values
 from .parameter_service import startup_arrays
-from .parameters import declarations, default_values, HILLS, Settings, \
-    settings_from_parameters, THREATS
+from .parameters import (
+    declarations,
+    default_values,
+    HILLS,
+    Settings,
+    settings_from_parameters,
+    THREATS,
+)
 from .requests import fmt as _fmt
 from ..errors import MISSING_PARAMETER, PlanInputError, RESOURCE_LIMIT
 from ..settings import unknown_keys_error
@@ -50,17 +56,17 @@ STRICT_PARAMETERS = 'strict_parameters'
 class Declared:
     """What the node's construction gave: the names, and the start-up switches."""
 
-    names: Tuple[str, ...]     # the declared planner and scenario parameters
-    autostart: bool            # configure and activate at once
-    require_scenario: bool     # refuse the built-in complex forest
+    names: Tuple[str, ...]  # the declared planner and scenario parameters
+    autostart: bool  # configure and activate at once
+    require_scenario: bool  # refuse the built-in complex forest
 
 
 @dataclass(frozen=True)
 class Startup:
     """What a configure loaded."""
 
-    settings: Settings         # the validated settings
-    scenario_given: bool       # a terrain came from the parameters (not the built-in one)
+    settings: Settings  # the validated settings
+    scenario_given: bool  # a terrain came from the parameters (not the built-in one)
 
 
 def declare_parameters(node) -> Declared:
@@ -68,17 +74,27 @@ def declare_parameters(node) -> Declared:
     table = declarations()
     names = tuple(name for name, _, _ in table)
     autostart = node.declare_parameter(AUTOSTART, True, AUTOSTART_DESCRIPTOR).value
-    require = node.declare_parameter(REQUIRE_SCENARIO, False, ParameterDescriptor(
-        description='Refuse to start unless the terrain (terrain.hills.*) comes from '
-                    'the parameters (a file or -p), instead of falling back to the '
-                    'built-in complex forest. The launch file sets it true.',
-        read_only=True)).value
-    strict = node.declare_parameter(STRICT_PARAMETERS, True, ParameterDescriptor(
-        description='Refuse to start (exit 1) when a parameter given at start-up (a '
-                    'parameters file or -p) matches no parameter of this node: a '
-                    'misspelt key would otherwise leave its default in force. false: '
-                    'log a warning and go on.',
-        read_only=True)).value
+    require = node.declare_parameter(
+        REQUIRE_SCENARIO,
+        False,
+        ParameterDescriptor(
+            description='Refuse to start unless the terrain (terrain.hills.*) comes from '
+            'the parameters (a file or -p), instead of falling back to the '
+            'built-in complex forest. The launch file sets it true.',
+            read_only=True,
+        ),
+    ).value
+    strict = node.declare_parameter(
+        STRICT_PARAMETERS,
+        True,
+        ParameterDescriptor(
+            description='Refuse to start (exit 1) when a parameter given at start-up (a '
+            'parameters file or -p) matches no parameter of this node: a '
+            'misspelt key would otherwise leave its default in force. false: '
+            'log a warning and go on.',
+            read_only=True,
+        ),
+    ).value
     for name, default, descriptor in table:
         node.declare_parameter(name, default, descriptor)
     unknown = unknown_overrides(node)
@@ -87,9 +103,12 @@ def declare_parameters(node) -> Declared:
         if strict is not False:
             raise PlanInputError(
                 f'{error} (strict_parameters:=false ignores them with a warning)',
-                field=error.field, code=error.code)
-        node.log().warn(f'{error}: ignored, and their defaults are in force '
-                        '(strict_parameters is false)')
+                field=error.field,
+                code=error.code,
+            )
+        node.log().warn(
+            f'{error}: ignored, and their defaults are in force (strict_parameters is false)'
+        )
     return Declared(names, autostart is not False, require is True)
 
 
@@ -111,31 +130,38 @@ def load_world(node, declared: Declared, base_dirs: Sequence[str] = ()) -> Start
             f'{REQUIRE_SCENARIO} is true but no terrain was given: terrain.hills.* (or '
             'terrain.source: grid) are not among the parameters (is the parameters file '
             f"keyed to this node's name '{node.get_fully_qualified_name()}' or to "
-            "'/**'?)", field='terrain.hills.x', code=MISSING_PARAMETER)
-    if grid:          # a raster given: hills and threats left out mean none
+            "'/**'?)",
+            field='terrain.hills.x',
+            code=MISSING_PARAMETER,
+        )
+    if grid:  # a raster given: hills and threats left out mean none
         defaults = dict(defaults, **{n: [] for n in HILLS + THREATS})
     fill = startup_arrays(given, HILLS, THREATS, defaults)
-    fill.update({n: [] for n in HILLS + THREATS
-                 if given[n] and read_value(node, n) is None})
+    fill.update({n: [] for n in HILLS + THREATS if given[n] and read_value(node, n) is None})
     if fill:
-        node.set_parameters([Parameter(n, Parameter.Type.DOUBLE_ARRAY, v)
-                             for n, v in fill.items()])
+        node.set_parameters(
+            [Parameter(n, Parameter.Type.DOUBLE_ARRAY, v) for n, v in fill.items()]
+        )
     values = read_values(node, declared.names)
     box = ('bounds.min', 'bounds.max')
     if grid and not any(n in overrides for n in box):
-        for name in box:           # a raster's own extent (Scenario fills them in)
+        for name in box:  # a raster's own extent (Scenario fills them in)
             values.pop(name)
     try:
         requests.check_budget(values)
         settings = settings_from_parameters(values, base_dirs=base_dirs)
     except MemoryError:
-        raise PlanInputError('the parameters need more memory than there is',
-                             code=RESOURCE_LIMIT) from None
+        raise PlanInputError(
+            'the parameters need more memory than there is', code=RESOURCE_LIMIT
+        ) from None
     if grid and not any(n in overrides for n in box):
-        sc = settings.scenario           # every parameter holds what is in force
-        node.set_parameters([Parameter(n, Parameter.Type.DOUBLE_ARRAY,
-                                       [float(v) for v in getattr(sc, f)])
-                             for n, f in zip(box, ('bounds_min', 'bounds_max'))])
+        sc = settings.scenario  # every parameter holds what is in force
+        node.set_parameters(
+            [
+                Parameter(n, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in getattr(sc, f)])
+                for n, f in zip(box, ('bounds_min', 'bounds_max'))
+            ]
+        )
     return Startup(settings, scenario_given)
 
 
@@ -144,21 +170,25 @@ def unknown_overrides(node) -> list:
     overrides = getattr(node, '_parameter_overrides', {}) or {}
     declared = set(node._parameters)
     # rclpy's QoS overrides are declared only where a publisher allows them.
-    return sorted(n for n in overrides
-                  if n not in declared and not n.startswith('qos_overrides.'))
+    return sorted(n for n in overrides if n not in declared and not n.startswith('qos_overrides.'))
 
 
 def report_startup(node, settings: Settings, start, scenario_given: bool) -> None:
     """Log that the node is ready, and what it plans on (a warning on the built-in world)."""
     s = settings
     hill_threats = s.scenario.n_effective_threats - s.scenario.n_threats
-    text = (f'ready: {s.scenario.terrain.describe()}, {s.scenario.n_threats} threats'
-            + (f' (+{hill_threats} hill threats)' if hill_threats else '') + ', frame '
-            f"'{s.frame_id}', {s.algorithm} N={s.population} K={s.iterations}; start "
-            f'{_fmt(start)}; goals on {node.resolve_topic_name(contract.GOAL_TOPIC)}')
+    text = (
+        f'ready: {s.scenario.terrain.describe()}, {s.scenario.n_threats} threats'
+        + (f' (+{hill_threats} hill threats)' if hill_threats else '')
+        + ', frame '
+        f"'{s.frame_id}', {s.algorithm} N={s.population} K={s.iterations}; start "
+        f'{_fmt(start)}; goals on {node.resolve_topic_name(contract.GOAL_TOPIC)}'
+    )
     if scenario_given:
         node.log().info(text)
     else:
-        node.log().warn(text + '; NO SCENARIO GIVEN: planning on the built-in complex '
-                        'forest (pass --params-file keyed to this node, or set '
-                        f'{REQUIRE_SCENARIO}:=true to refuse to start without one)')
+        node.log().warn(
+            text + '; NO SCENARIO GIVEN: planning on the built-in complex '
+            'forest (pass --params-file keyed to this node, or set '
+            f'{REQUIRE_SCENARIO}:=true to refuse to start without one)'
+        )

@@ -45,35 +45,41 @@ class StatusTopic:
         self._node = node
         self._world_topics = world_topics
         self._stopping = stopping
-        self._pub = node.create_publisher(DiagnosticStatus, contract.STATUS_TOPIC,
-                                          contract.STATUS_LATCHED_QOS)
+        self._pub = node.create_publisher(
+            DiagnosticStatus, contract.STATUS_TOPIC, contract.STATUS_LATCHED_QOS
+        )
 
     def destroy(self) -> None:
         self._node.destroy_publisher(self._pub)
 
-    def publish(self, state: str, reason: str, request=None, source: str = '',
-                **values) -> None:
+    def publish(self, state: str, reason: str, request=None, source: str = '', **values) -> None:
         """Publish one status: of ``request`` (a ``plans.Request``), or from ``source``."""
         node = self._node
         if self._stopping() or not node.context.ok():
             return
-        base = {'source': request.source if request else source,
-                'request_id': request.number if request else -1,
-                'code': '', 'iteration': 0, 'best_cost': float('nan'),
-                'length': float('nan'), 'feasible': False, 'seconds': 0.0,
-                # The ground in force: '12 hills', or a raster's file, size, cells and hash.
-                'terrain': node.settings.scenario.terrain.describe()}
+        base = {
+            'source': request.source if request else source,
+            'request_id': request.number if request else -1,
+            'code': '',
+            'iteration': 0,
+            'best_cost': float('nan'),
+            'length': float('nan'),
+            'feasible': False,
+            'seconds': 0.0,
+            # The ground in force: '12 hills', or a raster's file, size, cells and hash.
+            'terrain': node.settings.scenario.terrain.describe(),
+        }
         if request is not None:
             base.update(start=request.start, goal=request.goal, request_stamp=request.stamp)
         base.update(values)
         # Echoed text is cut (requests.clip): a goal's frame_id is the caller's, of any size.
         for key, value in base.items():
             if isinstance(value, str):
-                base[key] = requests.clip(value, ECHO_LIMIT if key == 'frame_id'
-                                          else TEXT_LIMIT)
+                base[key] = requests.clip(value, ECHO_LIMIT if key == 'frame_id' else TEXT_LIMIT)
         try:
-            msg = status_msg(state, requests.clip(reason, TEXT_LIMIT),
-                             name=node.get_name(), **base)
+            msg = status_msg(
+                state, requests.clip(reason, TEXT_LIMIT), name=node.get_name(), **base
+            )
             self._pub.publish(msg)
             self._world_topics.status_published(msg)
         except Exception:  # noqa: BLE001 - the context went down between check and publish

@@ -48,19 +48,24 @@ from ..path.timing import time_waypoints, TimedPath
 class _Latched:
     """What ``planned_path`` holds, enough to time it again."""
 
-    control: np.ndarray            # (n + 2, 3): start, waypoints, goal
-    path: np.ndarray               # (M, 3): the published points
+    control: np.ndarray  # (n + 2, 3): start, waypoints, goal
+    path: np.ndarray  # (M, 3): the published points
     frame_id: str
     orientation: Optional[np.ndarray]
 
 
-def timed_plan(scenario, start, waypoints, goal, path: np.ndarray,
-               orientation=None) -> TimedPath:
+def timed_plan(scenario, start, waypoints, goal, path: np.ndarray, orientation=None) -> TimedPath:
     """Time a plan's spline under the scenario's limits; the samples are ``path``'s."""
     final = goal_orientation_or_none(orientation)
-    timed = time_waypoints(start, waypoints, goal, scenario.max_speed,
-                           scenario.max_acceleration, samples=len(path),
-                           goal_yaw=None if final is None else yaw_of(final))
+    timed = time_waypoints(
+        start,
+        waypoints,
+        goal,
+        scenario.max_speed,
+        scenario.max_acceleration,
+        samples=len(path),
+        goal_yaw=None if final is None else yaw_of(final),
+    )
     gap = float(np.max(np.abs(timed.position - path)))
     if not gap <= 1e-6 * max(1.0, float(np.max(np.abs(path)))):
         raise ValueError(f'the timed spline is {gap:.3g} away from the path it times')
@@ -74,8 +79,9 @@ class TrajectoryTopic:
         self._node = node
         self._lock = threading.Lock()
         self._latched: Optional[_Latched] = None
-        self._pub = node.create_publisher(MultiDOFJointTrajectory, contract.TRAJECTORY_TOPIC,
-                                          contract.TRAJECTORY_QOS)
+        self._pub = node.create_publisher(
+            MultiDOFJointTrajectory, contract.TRAJECTORY_TOPIC, contract.TRAJECTORY_QOS
+        )
 
     @property
     def publisher(self):
@@ -84,22 +90,42 @@ class TrajectoryTopic:
     def destroy(self) -> None:
         self._node.destroy_publisher(self._pub)
 
-    def messages(self, scenario, start, waypoints, goal, path: np.ndarray, frame_id: str,
-                 stamp, orientation=None) -> Tuple[Path, MultiDOFJointTrajectory]:
+    def messages(
+        self,
+        scenario,
+        start,
+        waypoints,
+        goal,
+        path: np.ndarray,
+        frame_id: str,
+        stamp,
+        orientation=None,
+    ) -> Tuple[Path, MultiDOFJointTrajectory]:
         """Return the stamped Path and the trajectory of a plan (nothing is published)."""
         timed = timed_plan(scenario, start, waypoints, goal, path, orientation)
         msg = path_to_msg(path, frame_id, stamp, goal_orientation=orientation, times=timed.t)
         return msg, trajectory_to_msg(timed, frame_id, stamp)
 
-    def publish(self, trajectory: MultiDOFJointTrajectory, start, waypoints, goal,
-                path: np.ndarray, orientation=None) -> None:
+    def publish(
+        self,
+        trajectory: MultiDOFJointTrajectory,
+        start,
+        waypoints,
+        goal,
+        path: np.ndarray,
+        orientation=None,
+    ) -> None:
         """Publish the trajectory of a path just put on planned_path; keep it to re-time."""
-        control = np.vstack([np.reshape(start, (1, 3)), np.reshape(waypoints, (-1, 3)),
-                             np.reshape(goal, (1, 3))]).astype(float)
+        control = np.vstack(
+            [np.reshape(start, (1, 3)), np.reshape(waypoints, (-1, 3)), np.reshape(goal, (1, 3))]
+        ).astype(float)
         with self._lock:
-            self._latched = _Latched(control, np.array(path, dtype=float),
-                                     trajectory.header.frame_id,
-                                     None if orientation is None else np.array(orientation))
+            self._latched = _Latched(
+                control,
+                np.array(path, dtype=float),
+                trajectory.header.frame_id,
+                None if orientation is None else np.array(orientation),
+            )
         self._pub.publish(trajectory)
 
     def withdraw(self, frame_id: str, stamp) -> None:
@@ -119,7 +145,15 @@ class TrajectoryTopic:
         if latched is None:
             return None
         c = latched.control
-        path, trajectory = self.messages(scenario, c[0], c[1:-1], c[-1], latched.path,
-                                         latched.frame_id, stamp, latched.orientation)
+        path, trajectory = self.messages(
+            scenario,
+            c[0],
+            c[1:-1],
+            c[-1],
+            latched.path,
+            latched.frame_id,
+            stamp,
+            latched.orientation,
+        )
         self._pub.publish(trajectory)
         return path

@@ -40,8 +40,8 @@ class _Thread:
     def _start(self, run: Callable[[Any], None], name: str) -> None:
         self._run = run
         self._lock = threading.Lock()
-        self._current: Optional[Any] = None     # the job being run
-        self._wakeup = threading.Event()         # a job waits, or stop
+        self._current: Optional[Any] = None  # the job being run
+        self._wakeup = threading.Event()  # a job waits, or stop
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
@@ -124,11 +124,15 @@ class LatestRequestWorker(_Thread):
     them anyway.
     """
 
-    def __init__(self, run: Callable[[Any], None],
-                 on_superseded: Callable[[Any, Any], None], name: str = 'worker'):
+    def __init__(
+        self,
+        run: Callable[[Any], None],
+        on_superseded: Callable[[Any, Any], None],
+        name: str = 'worker',
+    ):
         self._on_superseded = on_superseded
-        self._pending: Optional[Any] = None     # the next job; a newer one replaces it
-        self._preempt = threading.Event()        # the current job must stop
+        self._pending: Optional[Any] = None  # the next job; a newer one replaces it
+        self._preempt = threading.Event()  # the current job must stop
         self._start(run, name)
 
     def submit(self, job: Any) -> bool:
@@ -191,13 +195,18 @@ class QueueWorker(_Thread):
     the queue for ever.
     """
 
-    def __init__(self, run: Callable[[Any], None], depth: int, name: str = 'queue_worker',
-                 patience: float = float('inf')):
+    def __init__(
+        self,
+        run: Callable[[Any], None],
+        depth: int,
+        name: str = 'queue_worker',
+        patience: float = float('inf'),
+    ):
         self.depth = int(depth)
         self.patience = float(patience)
         self._started = 0.0
         self._queue: List[Any] = []
-        self._cancelled = threading.Event()     # the current job must stop (cancel)
+        self._cancelled = threading.Event()  # the current job must stop (cancel)
         self._start(run, name)
 
     def submit(self, job: Any) -> bool:

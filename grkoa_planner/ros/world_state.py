@@ -72,9 +72,9 @@ class Decision:
     """What to do now: withdraw the latched path, plan the last goal again."""
 
     withdraw: bool = False  # publish an empty path now: the latched one is infeasible
-    replan: bool = False    # plan the last goal again from the current start
-    reason: str = ''        # why, for ~/status and the log ('path crosses threat 4')
-    goal: Optional[np.ndarray] = None         # the goal to plan to (when replan)
+    replan: bool = False  # plan the last goal again from the current start
+    reason: str = ''  # why, for ~/status and the log ('path crosses threat 4')
+    goal: Optional[np.ndarray] = None  # the goal to plan to (when replan)
     orientation: Optional[np.ndarray] = None  # its x, y, z, w (None: the identity)
 
 
@@ -86,12 +86,12 @@ class WorldState:
         self._state = READY
         self._goal: Optional[np.ndarray] = None
         self._orientation: Optional[np.ndarray] = None
-        self._path: Optional[np.ndarray] = None    # the latched path (M, 3), if any
-        self._frame = ''                           # ... and its frame
-        self._running: Optional[int] = None        # number of the goal plan in progress
-        self._last = 0                             # number of the last goal request
-        self._served = False                       # the last goal has a latched path
-        self._withdrawn = False                    # a world change withdrew the path
+        self._path: Optional[np.ndarray] = None  # the latched path (M, 3), if any
+        self._frame = ''  # ... and its frame
+        self._running: Optional[int] = None  # number of the goal plan in progress
+        self._last = 0  # number of the last goal request
+        self._served = False  # the last goal has a latched path
+        self._withdrawn = False  # a world change withdrew the path
 
     # ---- what the node reads ------------------------------------------------------------
     @property
@@ -122,8 +122,7 @@ class WorldState:
             return self._last
 
     # ---- what the node reports ----------------------------------------------------------
-    def goal_requested(self, number: int, goal, orientation=None,
-                       replan: bool = False) -> None:
+    def goal_requested(self, number: int, goal, orientation=None, replan: bool = False) -> None:
         """Request ``number`` plans to ``goal``: a new goal, or (``replan``) the last one."""
         with self._lock:
             self._goal = np.array(goal, dtype=float)
@@ -161,8 +160,9 @@ class WorldState:
             if self._running != number:
                 return
             self._running = None
-            self._state = (LATCHED if self._path is not None else
-                           WITHDRAWN if self._withdrawn else READY)
+            self._state = (
+                LATCHED if self._path is not None else WITHDRAWN if self._withdrawn else READY
+            )
 
     # ---- what the node asks -------------------------------------------------------------
     def recheck(self, scenario: Scenario) -> str:
@@ -208,8 +208,7 @@ class WorldState:
             return Decision()
         return Decision(bool(withdrawn), True, why, goal, orientation)
 
-    def plan_ended(self, number: int, published: bool, world_reason: str,
-                   mode: str) -> Decision:
+    def plan_ended(self, number: int, published: bool, world_reason: str, mode: str) -> Decision:
         """
         Say what to do after goal plan ``number`` ended in a world that changed as it ran.
 
@@ -227,6 +226,7 @@ class WorldState:
                 return Decision()
             why = 'the world changed while the last goal was planned'
         else:
-            why = world_reason or ('the world changed while the last goal was planned, and '
-                                   'it had no feasible path')
+            why = world_reason or (
+                'the world changed while the last goal was planned, and it had no feasible path'
+            )
         return Decision(False, True, why, goal, orientation)

@@ -45,8 +45,8 @@ from grkoa_msgs_py.markers import plan_markers, world_markers
 import numpy as np
 from visualization_msgs.msg import MarkerArray
 
-DIAGNOSTICS_PERIOD = 1.0    # seconds between repeats of the last status on /diagnostics
-MARKERS_MIN_PERIOD = 0.25   # seconds between two ~/markers arrays at least
+DIAGNOSTICS_PERIOD = 1.0  # seconds between repeats of the last status on /diagnostics
+MARKERS_MIN_PERIOD = 0.25  # seconds between two ~/markers arrays at least
 
 
 class WorldTopics:
@@ -54,7 +54,7 @@ class WorldTopics:
 
     def __init__(self, node, scenario, health=None):
         self._node = node
-        self._health = health                 # health.Health, or None: mirror ~/status
+        self._health = health  # health.Health, or None: mirror ~/status
         self._lock = threading.Lock()
         self._scenario = scenario
         self._start: Optional[np.ndarray] = None
@@ -62,18 +62,22 @@ class WorldTopics:
         self._waypoints: Optional[np.ndarray] = None
         self._path: Optional[np.ndarray] = None
         self._last_status: Optional[DiagnosticStatus] = None
-        self._markers_pub = node.create_publisher(MarkerArray, contract.MARKERS_TOPIC,
-                                                  contract.MARKERS_QOS)
-        self._plan_pub = node.create_publisher(MarkerArray, contract.PLAN_MARKERS_TOPIC,
-                                               contract.PLAN_MARKERS_QOS)
-        self._world_dirty = True              # the world array is out of date
+        self._markers_pub = node.create_publisher(
+            MarkerArray, contract.MARKERS_TOPIC, contract.MARKERS_QOS
+        )
+        self._plan_pub = node.create_publisher(
+            MarkerArray, contract.PLAN_MARKERS_TOPIC, contract.PLAN_MARKERS_QOS
+        )
+        self._world_dirty = True  # the world array is out of date
         self._diagnostics_pub = node.create_publisher(
-            DiagnosticArray, contract.DIAGNOSTICS_TOPIC, contract.DIAGNOSTICS_QOS)
+            DiagnosticArray, contract.DIAGNOSTICS_TOPIC, contract.DIAGNOSTICS_QOS
+        )
         self._timer = node.create_timer(DIAGNOSTICS_PERIOD, self._repeat_status)
-        self._dirty = threading.Event()       # the markers are out of date
+        self._dirty = threading.Event()  # the markers are out of date
         self._stopping = threading.Event()
-        self._thread = threading.Thread(target=self._markers_loop, daemon=True,
-                                        name='grkoa_planner_markers')
+        self._thread = threading.Thread(
+            target=self._markers_loop, daemon=True, name='grkoa_planner_markers'
+        )
         self._thread.start()
 
     def stop(self, timeout: float) -> None:
@@ -93,7 +97,7 @@ class WorldTopics:
         """Republish the world for a new scenario (and the start to show)."""
         with self._lock:
             if not _same_drawing(self._scenario, scenario):
-                self._world_dirty = True      # not for a new start, goal or UAV limit
+                self._world_dirty = True  # not for a new start, goal or UAV limit
             self._scenario = scenario
             if start is not None:
                 self._start = np.asarray(start, dtype=float)
@@ -136,8 +140,9 @@ class WorldTopics:
                 # The world first: a viewer shows the plan over the terrain it belongs to.
                 if world and not self._stopping.is_set() and self._node.context.ok():
                     self._markers_pub.publish(world_markers(scenario))
-                msg = plan_markers(scenario, start=start, goal=goal, waypoints=waypoints,
-                                   path=path)
+                msg = plan_markers(
+                    scenario, start=start, goal=goal, waypoints=waypoints, path=path
+                )
                 if not self._stopping.is_set() and self._node.context.ok():
                     self._plan_pub.publish(msg)
             except Exception as exc:  # noqa: BLE001 - markers must never stop the node
@@ -165,17 +170,37 @@ class WorldTopics:
         if self._health is not None:
             level, message = self._health.report()
             values = [] if status is None else list(status.values)
-            status = DiagnosticStatus(level=bytes([level]), message=message,
-                                      values=[KeyValue(key='health', value=message)] + values)
-        self._diagnostics_pub.publish(diagnostics_array(
-            status, self._node.get_fully_qualified_name(),
-            self._node.get_clock().now().to_msg()))
+            status = DiagnosticStatus(
+                level=bytes([level]),
+                message=message,
+                values=[KeyValue(key='health', value=message)] + values,
+            )
+        self._diagnostics_pub.publish(
+            diagnostics_array(
+                status,
+                self._node.get_fully_qualified_name(),
+                self._node.get_clock().now().to_msg(),
+            )
+        )
 
 
 # What world_markers draws: the same values draw the same world array.
-_DRAWN = ('frame_id', 'bounds_min', 'bounds_max', 'hills_x', 'hills_y', 'hills_height',
-          'hills_spread_x', 'hills_spread_y', 'effective_threats_x', 'effective_threats_y',
-          'effective_threats_radius', 'uav_diameter', 'safety_margin', 'n_threats')
+_DRAWN = (
+    'frame_id',
+    'bounds_min',
+    'bounds_max',
+    'hills_x',
+    'hills_y',
+    'hills_height',
+    'hills_spread_x',
+    'hills_spread_y',
+    'effective_threats_x',
+    'effective_threats_y',
+    'effective_threats_radius',
+    'uav_diameter',
+    'safety_margin',
+    'n_threats',
+)
 
 
 def _same_drawing(a, b) -> bool:
@@ -183,7 +208,7 @@ def _same_drawing(a, b) -> bool:
     if a is b:
         return True
     if getattr(a.terrain, 'digest', None) != getattr(b.terrain, 'digest', None):
-        return False                          # another raster (its heights' sha256)
+        return False  # another raster (its heights' sha256)
     for name in _DRAWN:
         x, y = getattr(a, name), getattr(b, name)
         if isinstance(x, str) or isinstance(y, str):

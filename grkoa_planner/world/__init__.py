@@ -25,5 +25,4 @@ from .hills import HillTerrain
 from .raster import load_grid
 from .terrain import SegmentExtremes, Terrain, TOLERANCE
 
-__all__ = ['GridTerrain', 'HillTerrain', 'load_grid', 'SegmentExtremes', 'Terrain',
-           'TOLERANCE']
+__all__ = ['GridTerrain', 'HillTerrain', 'load_grid', 'SegmentExtremes', 'Terrain', 'TOLERANCE']

@@ -27,7 +27,7 @@ import numpy as np
 
 def segment_axis_distance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     """Exact 2-D distance from points C (K, 2) to segments A-B (..., 2): (K, ...)."""
-    A = np.moveaxis(np.asarray(A, dtype=float), -1, 0)                 # (2, ...)
+    A = np.moveaxis(np.asarray(A, dtype=float), -1, 0)  # (2, ...)
     B = np.moveaxis(np.asarray(B, dtype=float), -1, 0)
     C = np.asarray(C, dtype=float).T.reshape((2, -1) + (1,) * (A.ndim - 1))  # (2, K, 1..)
     return _segment_distance(A[:, None], (B - A)[:, None], C)
@@ -42,9 +42,9 @@ def _segment_distance(A, D, C):
     """
     DD = D * D
     inv = DD[0] + DD[1]
-    np.maximum(inv, 1e-300, out=inv)        # a zero-length segment gives t = 0: its start
+    np.maximum(inv, 1e-300, out=inv)  # a zero-length segment gives t = 0: its start
     np.divide(1.0, inv, out=inv)
-    P = C - A                                                   # (2, ...)
+    P = C - A  # (2, ...)
     PD = P * D
     t = PD[0] + PD[1]
     t *= inv
@@ -68,8 +68,9 @@ def segment_steps(Q: np.ndarray):
     return dQ, h2, np.sqrt(h2 + sq[2])
 
 
-def terrain_deficits(terrain, Q, dQ, h2, seg_len, clearance, spacing, kappa, points=False,
-                     local_kappa=None):
+def terrain_deficits(
+    terrain, Q, dQ, h2, seg_len, clearance, spacing, kappa, points=False, local_kappa=None
+):
     """
     Terrain deficits of N polylines, proven for every point of every segment.
 
@@ -92,38 +93,41 @@ def terrain_deficits(terrain, Q, dQ, h2, seg_len, clearance, spacing, kappa, poi
     fi (T,) their deficits with margins; and with ``points`` also their coordinates (T, 3).
     """
     N, M = Q.shape[1:]
-    f = terrain(Q[:2])                                                  # (N, M)
+    f = terrain(Q[:2])  # (N, M)
     f += clearance
     f -= Q[2]
-    m_full = h2 * (kappa / 8.0)       # == kappa h2 / 8 exactly: 8 is a power of two
+    m_full = h2 * (kappa / 8.0)  # == kappa h2 / 8 exactly: 8 is a power of two
     worst = np.maximum(f[:, :-1], f[:, 1:])
     worst += m_full
-    unsafe = np.flatnonzero(worst > 0)                                  # (U,) flat
+    unsafe = np.flatnonzero(worst > 0)  # (U,) flat
     if local_kappa is not None and unsafe.size:
         ends = np.maximum(f[:, :-1], f[:, 1:]).ravel()[unsafe]
         m_full.ravel()[unsafe] = h2.ravel()[unsafe] * (local_kappa(unsafe, -ends) / 8.0)
         unsafe = unsafe[ends + m_full.ravel()[unsafe] > 0]
-    p = np.maximum(np.ceil(seg_len.ravel()[unsafe] / spacing), 1.0)     # (U,) pieces
+    p = np.maximum(np.ceil(seg_len.ravel()[unsafe] / spacing), 1.0)  # (U,) pieces
     m_seg = m_full.copy()
-    m_seg.ravel()[unsafe] = m_full.ravel()[unsafe] / (p * p)            # (N, M-1)
+    m_seg.ravel()[unsafe] = m_full.ravel()[unsafe] / (p * p)  # (N, M-1)
     f[:, 1:-1] += np.maximum(m_seg[:, :-1], m_seg[:, 1:])
     split = p > 1
-    idx = unsafe[split]                                                 # segments to split
+    idx = unsafe[split]  # segments to split
     if not idx.size:
         empty = np.zeros(0)
         rows = np.zeros(0, dtype=np.intp)
         return (f, rows, empty, np.zeros((0, 3))) if points else (f, rows, empty)
     p = p[split]
-    inner = (p - 1).astype(np.intp)                                     # (S,) inner points
-    row = idx // (M - 1)                                                # (S,) polyline
-    per_seg = np.concatenate([
-        Q.reshape(3, -1)[:, idx + row],                                 # its start x, y, z
-        dQ.reshape(3, -1)[:, idx],                                      # its step
-        [m_seg.ravel()[idx], p, np.cumsum(inner) - p, row]])            # (10, S)
-    rep = np.repeat(per_seg, inner, axis=1)                             # (10, T)
-    frac = np.arange(rep.shape[1]) - rep[8]   # k in 1 .. p-1: base is the offset - 1
-    frac /= rep[7]                                                      # (T,) in (0, 1)
-    P = rep[3:6] * frac                                                 # (3, T) points
+    inner = (p - 1).astype(np.intp)  # (S,) inner points
+    row = idx // (M - 1)  # (S,) polyline
+    per_seg = np.concatenate(
+        [
+            Q.reshape(3, -1)[:, idx + row],  # its start x, y, z
+            dQ.reshape(3, -1)[:, idx],  # its step
+            [m_seg.ravel()[idx], p, np.cumsum(inner) - p, row],
+        ]
+    )  # (10, S)
+    rep = np.repeat(per_seg, inner, axis=1)  # (10, T)
+    frac = np.arange(rep.shape[1]) - rep[8]  # k in 1 .. p-1: base is the offset - 1
+    frac /= rep[7]  # (T,) in (0, 1)
+    P = rep[3:6] * frac  # (3, T) points
     P += rep[:3]
     fi = terrain(P[:2])
     fi += clearance

@@ -52,8 +52,7 @@ class GridTerrain(Terrain):
 
     kind = 'grid'
 
-    def __init__(self, Z: np.ndarray, origin, resolution, source: str = '',
-                 digest: str = ''):
+    def __init__(self, Z: np.ndarray, origin, resolution, source: str = '', digest: str = ''):
         Z = np.ascontiguousarray(Z, dtype=float)
         if Z.ndim != 2 or min(Z.shape) < 2:
             raise ValueError(f'a grid needs at least 2 x 2 cells, not {Z.shape}')
@@ -71,8 +70,12 @@ class GridTerrain(Terrain):
     @property
     def extent(self) -> Tuple[float, float, float, float]:
         """x_min, x_max, y_min, y_max of the raster (cell edges)."""
-        return (self.x0 - self.dx / 2, self.x0 + (self.nx - 0.5) * self.dx,
-                self.y0 - self.dy / 2, self.y0 + (self.ny - 0.5) * self.dy)
+        return (
+            self.x0 - self.dx / 2,
+            self.x0 + (self.nx - 0.5) * self.dx,
+            self.y0 - self.dy / 2,
+            self.y0 + (self.ny - 0.5) * self.dy,
+        )
 
     def height_range(self) -> Tuple[float, float]:
         return float(self.Z.min()), float(self.Z.max())
@@ -83,8 +86,9 @@ class GridTerrain(Terrain):
 
     def describe(self) -> str:
         name = self.source or 'array'
-        return (f'grid {name} {self.nx} x {self.ny} cells of {self.dx:g} x {self.dy:g}'
-                + (f' sha256 {self.digest[:12]}' if self.digest else ''))
+        return f'grid {name} {self.nx} x {self.ny} cells of {self.dx:g} x {self.dy:g}' + (
+            f' sha256 {self.digest[:12]}' if self.digest else ''
+        )
 
     def _cell(self, x, y):
         """Patch indices and the position inside it: ix, iy, u, v (u, v in [0, 1])."""
@@ -108,8 +112,9 @@ class GridTerrain(Terrain):
         if self._coefficients is None:
             Z = self.Z
             z00, z10, z01, z11 = Z[:-1, :-1], Z[:-1, 1:], Z[1:, :-1], Z[1:, 1:]
-            self._coefficients = np.stack([z00, z10 - z00, z01 - z00,
-                                           z00 - z10 - z01 + z11], axis=-1).reshape(-1, 4)
+            self._coefficients = np.stack(
+                [z00, z10 - z00, z01 - z00, z00 - z10 - z01 + z11], axis=-1
+            ).reshape(-1, 4)
         return self._coefficients
 
     def _block_pyramid(self):
@@ -190,9 +195,13 @@ class GridTerrain(Terrain):
         floor_bad = lo < floor - TOLERANCE
         ceiling_bad = (hi > ceiling + TOLERANCE) if ceiling > 0 else np.zeros(lo.shape, bool)
         return SegmentExtremes(
-            min_clearance=lo, max_agl=hi, floor_bad=floor_bad, ceiling_bad=ceiling_bad,
+            min_clearance=lo,
+            max_agl=hi,
+            floor_bad=floor_bad,
+            ceiling_bad=ceiling_bad,
             floor_points=A[floor_bad] + t_lo[floor_bad, None] * D[floor_bad],
-            ceiling_points=A[ceiling_bad] + t_hi[ceiling_bad, None] * D[ceiling_bad])
+            ceiling_points=A[ceiling_bad] + t_hi[ceiling_bad, None] * D[ceiling_bad],
+        )
 
     def clearance_extremes(self, A, B, where: bool = True):
         """
@@ -204,7 +213,7 @@ class GridTerrain(Terrain):
         """
         S = A.shape[0]
         D = B - A
-        n = self._crossings(A, D)[0]                                    # (S,)
+        n = self._crossings(A, D)[0]  # (S,)
         out = np.empty((4, S))
         a = 0
         while a < S:
@@ -218,8 +227,7 @@ class GridTerrain(Terrain):
     def _crossings(self, A, D):
         """Lines of centres crossed: count (S,), and the per-axis ranges (first, count)."""
         ranges = []
-        for j, (o, d, n) in enumerate(((self.x0, self.dx, self.nx),
-                                       (self.y0, self.dy, self.ny))):
+        for j, (o, d, n) in enumerate(((self.x0, self.dx, self.nx), (self.y0, self.dy, self.ny))):
             ua = (A[:, j] - o) / d
             ub = (A[:, j] + D[:, j] - o) / d
             first = np.maximum(np.ceil(np.minimum(ua, ub)), 0.0)
@@ -238,33 +246,32 @@ class GridTerrain(Terrain):
                 continue
             seg = np.repeat(np.arange(S), count)
             k = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
-            line = first[seg] + k                                        # (T,) line index
+            line = first[seg] + k  # (T,) line index
             t = (line - ua[seg]) / (D[seg, j] / (self.dx if j == 0 else self.dy))
             seg_parts.append(seg)
             t_parts.append(np.clip(t, 0.0, 1.0))
         seg = np.concatenate(seg_parts)
         t = np.concatenate(t_parts)
-        order = np.argsort(seg + 0.5 * t)       # by segment, then along it (t in [0, 1])
+        order = np.argsort(seg + 0.5 * t)  # by segment, then along it (t in [0, 1])
         seg, t = seg[order], t[order]
         same = seg[1:] == seg[:-1]
-        ps, ta, tb = seg[:-1][same], t[:-1][same], t[1:][same]         # (P,) pieces
+        ps, ta, tb = seg[:-1][same], t[:-1][same], t[1:][same]  # (P,) pieces
         # The patch of each piece, from its midpoint; u(t) = cu + bu t inside it.
         tm = 0.5 * (ta + tb)
         coef = []
-        for j, (o, d, n) in enumerate(((self.x0, self.dx, self.nx),
-                                       (self.y0, self.dy, self.ny))):
+        for j, (o, d, n) in enumerate(((self.x0, self.dx, self.nx), (self.y0, self.dy, self.ny))):
             U0 = ((A[:, j] - o) / d)[ps]
             dU = (D[:, j] / d)[ps]
             Um = U0 + tm * dU
             i = np.floor(Um)
             below, above = Um < 0, Um > n - 1
-            if below.any() or above.any():         # beyond the outermost centres: flat
+            if below.any() or above.any():  # beyond the outermost centres: flat
                 np.clip(i, 0, n - 2, out=i)
                 i = i.astype(np.intp)
                 cu = np.where(below, 0.0, np.where(above, 1.0, U0 - i))
                 bu = np.where(below | above, 0.0, dU)
             else:
-                i = np.minimum(i, n - 2).astype(np.intp)     # Um = n - 1: the last patch
+                i = np.minimum(i, n - 2).astype(np.intp)  # Um = n - 1: the last patch
                 cu, bu = U0 - i, dU
             coef.append((i, cu, bu))
         (ix, cu, bu), (iy, cv, bv) = coef
@@ -285,15 +292,16 @@ class GridTerrain(Terrain):
             out[2] = np.maximum.reduceat(np.maximum(np.maximum(ga, gb), gv), starts)
             out[1] = out[3] = np.nan
             return out
-        cand_t = np.stack([ta, tb, tv])                                  # (3, P)
+        cand_t = np.stack([ta, tb, tv])  # (3, P)
         cand_g = g0 + cand_t * (g1 + cand_t * g2)
         kmin = np.argmin(cand_g, axis=0)
         kmax = np.argmax(cand_g, axis=0)
         cols = np.arange(ps.size)
         pmin, pmax = cand_g[kmin, cols], cand_g[kmax, cols]
         # Reduce the pieces of each segment (every segment has at least one piece).
-        for r, (vals, ts, fn) in enumerate(((pmin, cand_t[kmin, cols], np.minimum),
-                                            (pmax, cand_t[kmax, cols], np.maximum))):
+        for r, (vals, ts, fn) in enumerate(
+            ((pmin, cand_t[kmin, cols], np.minimum), (pmax, cand_t[kmax, cols], np.maximum))
+        ):
             best = fn.reduceat(vals, starts)
             out[2 * r] = best
             hit = vals == np.repeat(best, np.diff(np.append(starts, vals.size)))
@@ -302,8 +310,9 @@ class GridTerrain(Terrain):
         return out
 
     # ---- the objective ------------------------------------------------------------------
-    def cost_deficits(self, heights, Q, dQ, h2, seg_len, floor, spacing, ceiling=0.0,
-                      paper=False, kappa=None):
+    def cost_deficits(
+        self, heights, Q, dQ, h2, seg_len, floor, spacing, ceiling=0.0, paper=False, kappa=None
+    ):
         """
         Exact deficits: at the samples, and each segment's worst point.
 
@@ -345,8 +354,9 @@ class GridTerrain(Terrain):
         """
         if not len(A):
             return np.zeros(0, dtype=bool)
-        low_g, high_g = self._box_ground(np.minimum(A[:, :2], B[:, :2]),
-                                         np.maximum(A[:, :2], B[:, :2]))
+        low_g, high_g = self._box_ground(
+            np.minimum(A[:, :2], B[:, :2]), np.maximum(A[:, :2], B[:, :2])
+        )
         ok = np.minimum(A[:, 2], B[:, 2]) - high_g >= floor
         if ceiling > 0:
             ok &= np.maximum(A[:, 2], B[:, 2]) - low_g <= ceiling
@@ -356,8 +366,7 @@ class GridTerrain(Terrain):
         """Lowest and highest centre of the patches under boxes lo-hi (S, 2): two (S,)."""
         mins, maxs, offsets, widths, heights = self._block_pyramid()
         j = []
-        for a, (o, d, n) in enumerate(((self.x0, self.dx, self.nx),
-                                       (self.y0, self.dy, self.ny))):
+        for a, (o, d, n) in enumerate(((self.x0, self.dx, self.nx), (self.y0, self.dy, self.ny))):
             j0 = np.clip(np.floor((lo[:, a] - o) / d), 0, n - 2).astype(np.intp)
             j1 = np.clip(np.floor((hi[:, a] - o) / d), 0, n - 2).astype(np.intp)
             j.append((j0, j1))
@@ -387,8 +396,8 @@ class GridTerrain(Terrain):
         cols = self._tile_ranges(hx, self.x0, self.dx, self.nx)
         out = []
         for fn in (np.maximum, np.minimum):
-            Zr = _window_reduce(fn, self.Z, rows, 0)                     # (b, nx)
-            out.append(_window_reduce(fn, Zr, cols, 1).T)                # (a, b)
+            Zr = _window_reduce(fn, self.Z, rows, 0)  # (b, nx)
+            out.append(_window_reduce(fn, Zr, cols, 1).T)  # (a, b)
         return out[0], out[1]
 
     @staticmethod
@@ -414,7 +423,7 @@ def _window_reduce(fn, a: np.ndarray, windows: np.ndarray, axis: int) -> np.ndar
     out = np.take(fn.reduceat(a, idx, axis=axis), np.arange(0, idx.size, 2), axis=axis)
     tail = np.flatnonzero(ends == n)
     if tail.size:
-        last = np.take(a, [n - 1], axis=axis)                  # keeps the axis, length 1
+        last = np.take(a, [n - 1], axis=axis)  # keeps the axis, length 1
         picked = np.take(out, tail, axis=axis)
         if axis == 0:
             out[tail] = fn(picked, last)
@@ -441,7 +450,9 @@ def _pyramid(Z: np.ndarray):
     mins, maxs = np.empty(sum(sizes), np.float32), np.empty(sum(sizes), np.float32)
 
     def level(flat, k):
-        return flat[offsets[k]:offsets[k] + sizes[k]].reshape(shapes[k])
+        first, size = offsets[k], sizes[k]
+        return flat[first:][:size].reshape(shapes[k])
+
     mx = np.maximum(np.maximum(Z[:-1, :-1], Z[:-1, 1:]), np.maximum(Z[1:, :-1], Z[1:, 1:]))
     level(maxs, 0)[...] = _outward(mx, np.inf)
     del mx
@@ -451,8 +462,13 @@ def _pyramid(Z: np.ndarray):
     for k in range(1, len(shapes)):
         level(maxs, k)[...] = _halve(level(maxs, k - 1), np.maximum, -np.inf)
         level(mins, k)[...] = _halve(level(mins, k - 1), np.minimum, np.inf)
-    return (mins, maxs, offsets, np.array([w for _, w in shapes], dtype=np.intp),
-            np.array([h for h, _ in shapes], dtype=np.intp))
+    return (
+        mins,
+        maxs,
+        offsets,
+        np.array([w for _, w in shapes], dtype=np.intp),
+        np.array([h for h, _ in shapes], dtype=np.intp),
+    )
 
 
 def _halve(a: np.ndarray, fn, pad: float) -> np.ndarray:

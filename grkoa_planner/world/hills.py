@@ -85,7 +85,7 @@ class HillTerrain(Terrain):
         self._curvature = None
         self._map = None
         smin = np.minimum(spread_x, spread_y)
-        self._weight = height / smin ** 2                               # (Kh,) h c
+        self._weight = height / smin**2  # (Kh,) h c
         self._smin = smin
 
     @property
@@ -113,9 +113,12 @@ class HillTerrain(Terrain):
         y = np.asarray(y, dtype=float)[..., None]
         u = (x - self.x) / self.sx
         v = (y - self.y) / self.sy
-        g = np.exp(-(u * u) - v * v)                                   # (..., Kh)
-        return (g @ self.h, (g * u) @ (-2.0 * self.h / self.sx),
-                (g * v) @ (-2.0 * self.h / self.sy))
+        g = np.exp(-(u * u) - v * v)  # (..., Kh)
+        return (
+            g @ self.h,
+            (g * u) @ (-2.0 * self.h / self.sx),
+            (g * v) @ (-2.0 * self.h / self.sy),
+        )
 
     def gradient_function(self):
         """
@@ -126,16 +129,18 @@ class HillTerrain(Terrain):
         products, (p, 5) @ (5, Kh) and (p, Kh) @ (Kh, 5). Faster than height_gradient, but
         it loses digits for a narrow hill far from the origin: for proposals, not verdicts.
         """
-        ax, ay = 1.0 / self.sx ** 2, 1.0 / self.sy ** 2
+        ax, ay = 1.0 / self.sx**2, 1.0 / self.sy**2
         hx, hy, hh = self.x, self.y, self.h
-        expo = np.stack([-ax, 2 * ax * hx, -ay, 2 * ay * hy,
-                         -(ax * hx ** 2 + ay * hy ** 2)])                  # (5, Kh)
+        expo = np.stack(
+            [-ax, 2 * ax * hx, -ay, 2 * ay * hy, -(ax * hx**2 + ay * hy**2)]
+        )  # (5, Kh)
         moments = np.stack([hh, hh * ax, hh * ax * hx, hh * ay, hh * ay * hy], axis=1)
 
         def gradient(x, y):
             F = np.stack([x * x, x, y * y, y, np.ones_like(x)], axis=1)  # (p, 5)
-            S = np.exp(F @ expo) @ moments                             # (p, 5)
+            S = np.exp(F @ expo) @ moments  # (p, 5)
             return S[:, 0], 2.0 * (S[:, 2] - x * S[:, 1]), 2.0 * (S[:, 4] - y * S[:, 3])
+
         return gradient
 
     def height_function(self):
@@ -185,15 +190,16 @@ class HillTerrain(Terrain):
         step = self.curvature_step()
         gx = np.arange(lo[0] + step / 2, hi[0] + step, step)
         gy = np.arange(lo[1] + step / 2, hi[1] + step, step)
-        smin = self._smin                                            # (Kh,)
-        weight = self.h / smin ** 2                                  # (Kh,)
+        smin = self._smin  # (Kh,)
+        weight = self.h / smin**2  # (Kh,)
         rows = max(1, CURVATURE_CHUNK // (gx.size * self.n_hills))
         best = -np.inf
         for a in range(0, gy.size, rows):
-            X, Y = np.meshgrid(gx, gy[a:a + rows])                   # cell centres
-            r = np.sqrt(((X[..., None] - self.x) / self.sx) ** 2
-                        + ((Y[..., None] - self.y) / self.sy) ** 2)
-            r = np.maximum(r - (step / np.sqrt(2)) / smin, 0.0)      # nearest in the cell
+            X, Y = np.meshgrid(gx, gy[a:][:rows])  # cell centres
+            r = np.sqrt(
+                ((X[..., None] - self.x) / self.sx) ** 2 + ((Y[..., None] - self.y) / self.sy) ** 2
+            )
+            r = np.maximum(r - (step / np.sqrt(2)) / smin, 0.0)  # nearest in the cell
             best = max(best, float((_psi_envelope(r) @ weight).max()))
         return best
 
@@ -214,12 +220,16 @@ class HillTerrain(Terrain):
             k = slice(a, a + block)
             sx, sy = self.sx[k, None], self.sy[k, None]
             Au = np.stack([(A[0] - self.x[k, None]) / sx, (A[1] - self.y[k, None]) / sy])
-            Du = np.stack([np.broadcast_to(D[0] / sx, Au.shape[1:]),
-                           np.broadcast_to(D[1] / sy, Au.shape[1:])])
+            Du = np.stack(
+                [
+                    np.broadcast_to(D[0] / sx, Au.shape[1:]),
+                    np.broadcast_to(D[1] / sy, Au.shape[1:]),
+                ]
+            )
             DD = Du[0] * Du[0] + Du[1] * Du[1]
             t = -(Au[0] * Du[0] + Au[1] * Du[1]) / np.maximum(DD, 1e-300)
             np.clip(t, 0.0, 1.0, out=t)
-            r = np.hypot(Au[0] + t * Du[0], Au[1] + t * Du[1])      # (k, S)
+            r = np.hypot(Au[0] + t * Du[0], Au[1] + t * Du[1])  # (k, S)
             out += self._weight[k] @ _psi_envelope(r)
         return out
 
@@ -231,8 +241,9 @@ class HillTerrain(Terrain):
         return float(self.local_curvature(P[:-1, :2].T, np.diff(P[:, :2], axis=0).T).max())
 
     # ---- the objective ------------------------------------------------------------------
-    def cost_deficits(self, heights, Q, dQ, h2, seg_len, floor, spacing, ceiling=0.0,
-                      paper=False, kappa=None):
+    def cost_deficits(
+        self, heights, Q, dQ, h2, seg_len, floor, spacing, ceiling=0.0, paper=False, kappa=None
+    ):
         """
         Margin-proven deficits (geometry.terrain_deficits) for the floor and the ceiling.
 
@@ -245,15 +256,24 @@ class HillTerrain(Terrain):
         kappa = self.curvature_bound if kappa is None else kappa
         local = None if paper else self._local_for(Q, dQ)
         if paper:
-            floor = floor + kappa * PAPER_VERDICT_SPACING ** 2 / 8.0
-        f, rows, fi = terrain_deficits(heights, Q, dQ, h2, seg_len, floor, spacing, kappa,
-                                       local_kappa=local)
+            floor = floor + kappa * PAPER_VERDICT_SPACING**2 / 8.0
+        f, rows, fi = terrain_deficits(
+            heights, Q, dQ, h2, seg_len, floor, spacing, kappa, local_kappa=local
+        )
         if ceiling > 0:
             flip = np.array([1.0, 1.0, -1.0])[:, None, None]
             Qc, dQc = Q * flip, dQ * flip
-            fc, rc, fic = terrain_deficits(lambda XY: -heights(XY), Qc, dQc, h2, seg_len,
-                                           -ceiling, spacing, kappa,
-                                           local_kappa=self._local_for(Qc, dQc))
+            fc, rc, fic = terrain_deficits(
+                lambda XY: -heights(XY),
+                Qc,
+                dQc,
+                h2,
+                seg_len,
+                -ceiling,
+                spacing,
+                kappa,
+                local_kappa=self._local_for(Qc, dQc),
+            )
             f = np.maximum(f, fc)
             rows, fi = np.concatenate([rows, rc]), np.concatenate([fi, fic])
         return f, rows, fi
@@ -277,6 +297,7 @@ class HillTerrain(Terrain):
             if need.any():
                 k[need] = self.local_curvature(A[:, need], D[:, need])
             return k
+
         return local
 
     def map_curvature(self, A: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -295,8 +316,12 @@ class HillTerrain(Terrain):
         for a, (o, c) in enumerate(((ox, cx), (oy, cy))):
             lo = np.minimum(A[a], A[a] + D[a])
             hi = np.maximum(A[a], A[a] + D[a])
-            j.append((np.clip(np.floor((lo - o) / c), 0, MAP_CELLS - 1).astype(np.intp),
-                      np.clip(np.floor((hi - o) / c), 0, MAP_CELLS - 1).astype(np.intp)))
+            j.append(
+                (
+                    np.clip(np.floor((lo - o) / c), 0, MAP_CELLS - 1).astype(np.intp),
+                    np.clip(np.floor((hi - o) / c), 0, MAP_CELLS - 1).astype(np.intp),
+                )
+            )
         (x0, x1), (y0, y1) = j
         span = np.maximum(x1 - x0, y1 - y0)
         # The level: the least k with 2^k >= span (0 for span 0 or 1), all levels at once.
@@ -304,21 +329,25 @@ class HillTerrain(Terrain):
         w, base = width[k], offset[k]
         a0, a1 = x0 >> k, np.minimum(x1 >> k, w - 1)
         b0, b1 = (y0 >> k) * w + base, np.minimum(y1 >> k, rows[k] - 1) * w + base
-        return np.maximum(np.maximum(flat[b0 + a0], flat[b0 + a1]),
-                          np.maximum(flat[b1 + a0], flat[b1 + a1]))
+        return np.maximum(
+            np.maximum(flat[b0 + a0], flat[b0 + a1]), np.maximum(flat[b1 + a0], flat[b1 + a1])
+        )
 
     def _build_map(self):
         lo, hi = self.bounds_min, self.bounds_max
         cx, cy = (hi[0] - lo[0]) / MAP_CELLS, (hi[1] - lo[1]) / MAP_CELLS
-        X, Y = np.meshgrid(lo[0] + (np.arange(MAP_CELLS) + 0.5) * cx,
-                           lo[1] + (np.arange(MAP_CELLS) + 0.5) * cy)    # rows = y
+        X, Y = np.meshgrid(
+            lo[0] + (np.arange(MAP_CELLS) + 0.5) * cx, lo[1] + (np.arange(MAP_CELLS) + 0.5) * cy
+        )  # rows = y
         cell = np.zeros(X.shape)
         half = 0.5 * float(np.hypot(cx, cy))
         for a in range(0, self.n_hills, 64):
             k = slice(a, a + 64)
-            r = np.sqrt(((X[..., None] - self.x[k]) / self.sx[k]) ** 2
-                        + ((Y[..., None] - self.y[k]) / self.sy[k]) ** 2)
-            r = np.maximum(r - half / self._smin[k], 0.0)                # nearest in it
+            r = np.sqrt(
+                ((X[..., None] - self.x[k]) / self.sx[k]) ** 2
+                + ((Y[..., None] - self.y[k]) / self.sy[k]) ** 2
+            )
+            r = np.maximum(r - half / self._smin[k], 0.0)  # nearest in it
             cell += _psi_envelope(r) @ self._weight[k]
         levels = [cell]
         while max(cell.shape) > 1:
@@ -327,8 +356,10 @@ class HillTerrain(Terrain):
                 pad = np.zeros((h + h % 2, w + w % 2))
                 pad[:h, :w] = cell
                 cell = pad
-            cell = np.maximum(np.maximum(cell[0::2, 0::2], cell[0::2, 1::2]),
-                              np.maximum(cell[1::2, 0::2], cell[1::2, 1::2]))
+            cell = np.maximum(
+                np.maximum(cell[0::2, 0::2], cell[0::2, 1::2]),
+                np.maximum(cell[1::2, 0::2], cell[1::2, 1::2]),
+            )
             levels.append(cell)
         # One flat array of every level, row-major, with each level's offset and shape.
         offset = np.cumsum([0] + [L.size for L in levels[:-1]]).astype(np.intp)
@@ -356,13 +387,18 @@ class HillTerrain(Terrain):
             lo = -self._extreme(A, B, 1.0)
             if ceiling > 0:
                 hi = self._extreme(A, B, -1.0)
-        return SegmentExtremes(min_clearance=lo, max_agl=hi, floor_bad=floor_bad,
-                               ceiling_bad=ceiling_bad, floor_points=w_floor,
-                               ceiling_points=w_ceiling)
+        return SegmentExtremes(
+            min_clearance=lo,
+            max_agl=hi,
+            floor_bad=floor_bad,
+            ceiling_bad=ceiling_bad,
+            floor_points=w_floor,
+            ceiling_points=w_ceiling,
+        )
 
     def _deficit(self, A, D, seg, t, sign, c, lo, hi):
         """Return g = sign (ground - z) + c and dg/dt at t of segments seg (and P)."""
-        P = A[seg] + t[:, None] * D[seg]                               # (p, 3)
+        P = A[seg] + t[:, None] * D[seg]  # (p, 3)
         z, gx, gy = self.height_gradient(P[:, 0], P[:, 1])
         agl = P[:, 2] - z
         np.minimum.at(lo, seg, agl)
@@ -374,7 +410,7 @@ class HillTerrain(Terrain):
         """Bisect until every piece is proven (g <= TOLERANCE) or violated: (bad (S,), w)."""
         S = A.shape[0]
         D = B - A
-        H2 = D[:, 0] ** 2 + D[:, 1] ** 2                                # (S,)
+        H2 = D[:, 0] ** 2 + D[:, 1] ** 2  # (S,)
         seg = np.arange(S)
         t0, t1 = np.zeros(S), np.ones(S)
         g0, d0, _ = self._deficit(A, D, seg, t0, sign, c, lo, hi)
@@ -385,9 +421,13 @@ class HillTerrain(Terrain):
             end_bad = (g0 > TOLERANCE) | (g1 > TOLERANCE)
             if end_bad.any():
                 bad[seg[end_bad]] = True
-                witnesses.append(np.where((g0[end_bad] > TOLERANCE)[:, None],
-                                          A[seg[end_bad]] + t0[end_bad, None] * D[seg[end_bad]],
-                                          A[seg[end_bad]] + t1[end_bad, None] * D[seg[end_bad]]))
+                witnesses.append(
+                    np.where(
+                        (g0[end_bad] > TOLERANCE)[:, None],
+                        A[seg[end_bad]] + t0[end_bad, None] * D[seg[end_bad]],
+                        A[seg[end_bad]] + t1[end_bad, None] * D[seg[end_bad]],
+                    )
+                )
             w = t1 - t0
             ub = self._piece_bound(A, D, H2, seg, t0, w, g0, g1, d0, d1)
             keep = ~(end_bad | (ub <= TOLERANCE) | bad[seg])
@@ -406,7 +446,7 @@ class HillTerrain(Terrain):
         else:
             keep = np.ones(seg.size, dtype=bool)
         open_ = keep & ~bad[seg] if seg.size else keep
-        if open_.any():                 # undecided after MAX_ROUNDS: fail closed
+        if open_.any():  # undecided after MAX_ROUNDS: fail closed
             bad[seg[open_]] = True
             tm = 0.5 * (t0[open_] + t1[open_])
             witnesses.append(A[seg[open_]] + tm[:, None] * D[seg[open_]])
@@ -463,11 +503,20 @@ class HillTerrain(Terrain):
         piece, K = kappa |D_xy|^2 w^2: the deficit is at most max(g0, g1) + K / 8, and at
         most each end's tangent line plus K / 2.
         """
-        K = self.local_curvature((A[seg, :2] + t0[:, None] * D[seg, :2]).T,
-                                 (w[:, None] * D[seg, :2]).T) * H2[seg] * w * w
-        return np.minimum(np.maximum(g0, g1) + K / 8.0,
-                          np.minimum(np.maximum(g0, g0 + d0 * w + K / 2.0),
-                                     np.maximum(g1, g1 - d1 * w + K / 2.0)))
+        K = (
+            self.local_curvature(
+                (A[seg, :2] + t0[:, None] * D[seg, :2]).T, (w[:, None] * D[seg, :2]).T
+            )
+            * H2[seg]
+            * w
+            * w
+        )
+        return np.minimum(
+            np.maximum(g0, g1) + K / 8.0,
+            np.minimum(
+                np.maximum(g0, g0 + d0 * w + K / 2.0), np.maximum(g1, g1 - d1 * w + K / 2.0)
+            ),
+        )
 
     def describe(self) -> str:
         return f'{self.n_hills} hills'
@@ -488,10 +537,10 @@ class _HillHeights:
 
     def __init__(self, terrain: HillTerrain):
         s = terrain
-        ax, ay = 1.0 / s.sx ** 2, 1.0 / s.sy ** 2
-        self._exponent_T = np.ascontiguousarray(np.stack(
-            [-ax, 2 * ax * s.x, -ay, 2 * ay * s.y,
-             -(ax * s.x ** 2 + ay * s.y ** 2)]).T)                     # (Kh, 5)
+        ax, ay = 1.0 / s.sx**2, 1.0 / s.sy**2
+        self._exponent_T = np.ascontiguousarray(
+            np.stack([-ax, 2 * ax * s.x, -ay, 2 * ay * s.y, -(ax * s.x**2 + ay * s.y**2)]).T
+        )  # (Kh, 5)
         self._heights = s.h
         self._work = None
 
@@ -504,14 +553,14 @@ class _HillHeights:
             # planner's working set in the core's cache (a whole batch at once touched
             # ~0.4 MB here, and the optimiser's own steps ran slower after it).
             F = np.empty((5, HEIGHT_CHUNK))
-            F[4] = 1.0                                      # the constant feature, once
+            F[4] = 1.0  # the constant feature, once
             self._work = (F, np.empty((self._exponent_T.shape[0], HEIGHT_CHUNK)))
         out = np.empty(T)
         for a in range(0, T, HEIGHT_CHUNK):
             b = min(a + HEIGHT_CHUNK, T)
-            F, E = self._work[0][:, :b - a], self._work[1][:, :b - a]  # (5, t), (Kh, t)
+            F, E = self._work[0][:, : b - a], self._work[1][:, : b - a]  # (5, t), (Kh, t)
             np.multiply(XY[:, a:b], XY[:, a:b], out=F[0:4:2])  # rows 0, 2: x^2, y^2
-            F[1:4:2] = XY[:, a:b]                           # rows 1, 3: x, y
+            F[1:4:2] = XY[:, a:b]  # rows 1, 3: x, y
             np.matmul(self._exponent_T, F, out=E)
             np.exp(E, out=E)
             np.matmul(self._heights, E, out=out[a:b])
@@ -540,8 +589,7 @@ def curvature_work(lo, hi, smallest_spread: float, n_hills: int) -> float:
 
 def _cells(lo, hi, step) -> float:
     """Count the curvature-grid cells over the box for a cell width ``step``."""
-    return (math.floor((hi[0] - lo[0]) / step) + 2.0) * (math.floor((hi[1] - lo[1]) / step)
-                                                         + 2.0)
+    return (math.floor((hi[0] - lo[0]) / step) + 2.0) * (math.floor((hi[1] - lo[1]) / step) + 2.0)
 
 
 def _psi_envelope(r: np.ndarray) -> np.ndarray:

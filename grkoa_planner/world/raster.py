@@ -56,16 +56,28 @@ _cache: 'OrderedDict[tuple, GridTerrain]' = OrderedDict()
 _cache_lock = threading.Lock()
 
 
-def load_grid(path: str, resolution: Optional[Sequence[float]] = None,
-              origin: Optional[Sequence[float]] = None, nodata: str = 'refuse',
-              offset: float = 0.0, canopy_file: str = '') -> GridTerrain:
+def load_grid(
+    path: str,
+    resolution: Optional[Sequence[float]] = None,
+    origin: Optional[Sequence[float]] = None,
+    nodata: str = 'refuse',
+    offset: float = 0.0,
+    canopy_file: str = '',
+) -> GridTerrain:
     """Load ``path`` (and ``canopy_file`` on top) as a GridTerrain; PlanInputError if bad."""
     if nodata not in NODATA_POLICIES:
-        raise PlanInputError(f'terrain.grid.nodata={nodata!r} must be one of '
-                             f'{", ".join(NODATA_POLICIES)}', 'terrain.grid.nodata')
-    key = (_stamp(FILE, path), _stamp(CANOPY, canopy_file) if canopy_file else None,
-           None if resolution is None else tuple(map(float, resolution)),
-           None if origin is None else tuple(map(float, origin)), nodata, float(offset))
+        raise PlanInputError(
+            f'terrain.grid.nodata={nodata!r} must be one of {", ".join(NODATA_POLICIES)}',
+            'terrain.grid.nodata',
+        )
+    key = (
+        _stamp(FILE, path),
+        _stamp(CANOPY, canopy_file) if canopy_file else None,
+        None if resolution is None else tuple(map(float, resolution)),
+        None if origin is None else tuple(map(float, origin)),
+        nodata,
+        float(offset),
+    )
     with _cache_lock:
         if key in _cache:
             _cache.move_to_end(key)
@@ -78,13 +90,15 @@ def load_grid(path: str, resolution: Optional[Sequence[float]] = None,
                 f'{CANOPY}={canopy_file!r} is on another grid ({C.shape[1]} x {C.shape[0]} '
                 f'cells of {cdx:g} x {cdy:g} at ({cx0:g}, {cy0:g})) than {FILE}={path!r} '
                 f'({Z.shape[1]} x {Z.shape[0]} of {dx:g} x {dy:g} at ({x0:g}, {y0:g}))',
-                CANOPY)
+                CANOPY,
+            )
         Z = Z + C
     if offset:
         Z = Z + float(offset)
     digest = hashlib.sha256(np.ascontiguousarray(Z).tobytes()).hexdigest()
-    grid = GridTerrain(Z, (x0, y0), (dx, dy), source=os.path.basename(str(path)) + note,
-                       digest=digest)
+    grid = GridTerrain(
+        Z, (x0, y0), (dx, dy), source=os.path.basename(str(path)) + note, digest=digest
+    )
     with _cache_lock:
         _cache[key] = grid
         while len(_cache) > CACHE_SIZE:
@@ -108,59 +122,81 @@ def _read(field, path, resolution, origin, nodata):
         Z, x0, y0, dx, dy = _read_npy(field, name, resolution, origin)
         note = ''
     else:
-        for key, value in (('terrain.grid.resolution', resolution),
-                           ('terrain.grid.origin', origin)):
+        for key, value in (
+            ('terrain.grid.resolution', resolution),
+            ('terrain.grid.origin', origin),
+        ):
             if value is not None and any(float(v) != 0.0 for v in value):
                 raise PlanInputError(
                     f'{key}={list(value)!r} is for .npy only: a GeoTIFF ({name!r}) is placed '
-                    'by its own transform; leave it at [0.0, 0.0]', key)
+                    'by its own transform; leave it at [0.0, 0.0]',
+                    key,
+                )
         Z, x0, y0, dx, dy, note = _read_geotiff(field, name)
     bad = ~np.isfinite(Z)
     if bad.any():
         if nodata == 'refuse':
             rows, cols = np.nonzero(bad)
-            where = ', '.join(f'({x0 + c * dx:.6g}, {y0 + r * dy:.6g})'
-                              for r, c in zip(rows[:3], cols[:3]))
+            where = ', '.join(
+                f'({x0 + c * dx:.6g}, {y0 + r * dy:.6g})' for r, c in zip(rows[:3], cols[:3])
+            )
             raise PlanInputError(
                 f'{field}={name!r} has {int(bad.sum())} nodata cells (of {Z.size}), first '
                 f'at x, y = {where}; fill them with terrain.grid.nodata: fill, or fix the '
-                'raster', field)
+                'raster',
+                field,
+            )
         if bad.all():
             raise PlanInputError(f'{field}={name!r} has no valid cell', field)
         from scipy.ndimage import distance_transform_edt
+
         idx = distance_transform_edt(bad, return_distances=False, return_indices=True)
         Z = Z[tuple(idx)]
     if min(Z.shape) < 2:
-        raise PlanInputError(f'{field}={name!r} has {Z.shape[1]} x {Z.shape[0]} cells; a '
-                             'grid needs at least 2 x 2', field)
+        raise PlanInputError(
+            f'{field}={name!r} has {Z.shape[1]} x {Z.shape[0]} cells; a grid needs at least 2 x 2',
+            field,
+        )
     return Z, x0, y0, dx, dy, note
 
 
 def _check_cells(field, name, shape):
     cells = math.prod(int(s) for s in shape)
     if cells > MAX_CELLS:
-        raise PlanInputError(f'{field}={name!r} has {cells} cells; the limit is {MAX_CELLS} '
-                             '(crop or resample the raster)', field, RESOURCE_LIMIT)
+        raise PlanInputError(
+            f'{field}={name!r} has {cells} cells; the limit is {MAX_CELLS} '
+            '(crop or resample the raster)',
+            field,
+            RESOURCE_LIMIT,
+        )
 
 
 def _read_npy(field, name, resolution, origin):
     try:
         raw = np.load(name, mmap_mode='r', allow_pickle=False)
     except (OSError, ValueError) as exc:
-        raise PlanInputError(f'{field}={name!r} is not a readable .npy array: {exc}',
-                             field) from None
+        raise PlanInputError(
+            f'{field}={name!r} is not a readable .npy array: {exc}', field
+        ) from None
     if raw.ndim != 2 or raw.dtype.kind not in 'biuf':
-        raise PlanInputError(f'{field}={name!r} holds a {raw.ndim}-D {raw.dtype} array; an '
-                             'elevation grid is a 2-D array of numbers', field)
+        raise PlanInputError(
+            f'{field}={name!r} holds a {raw.ndim}-D {raw.dtype} array; an '
+            'elevation grid is a 2-D array of numbers',
+            field,
+        )
     _check_cells(field, name, raw.shape)
     res = [0.0, 0.0] if resolution is None else [float(v) for v in resolution]
     if len(res) != 2 or not all(math.isfinite(v) and v > 0 for v in res):
-        raise PlanInputError(f'terrain.grid.resolution={res!r} must be two numbers > 0 '
-                             f'[dx, dy] for a .npy grid ({name!r})', 'terrain.grid.resolution')
+        raise PlanInputError(
+            f'terrain.grid.resolution={res!r} must be two numbers > 0 '
+            f'[dx, dy] for a .npy grid ({name!r})',
+            'terrain.grid.resolution',
+        )
     org = [0.0, 0.0] if origin is None else [float(v) for v in origin]
     if len(org) != 2 or not all(math.isfinite(v) for v in org):
-        raise PlanInputError(f'terrain.grid.origin={org!r} must be two finite numbers [x, y]',
-                             'terrain.grid.origin')
+        raise PlanInputError(
+            f'terrain.grid.origin={org!r} must be two finite numbers [x, y]', 'terrain.grid.origin'
+        )
     return np.array(raw, dtype=float), org[0], org[1], res[0], res[1]
 
 
@@ -168,10 +204,12 @@ def _read_geotiff(field, name):
     try:
         import rasterio
         from rasterio.errors import RasterioError
-    except ImportError:             # pragma: no cover - a declared dependency
-        raise PlanInputError(f'{field}={name!r}: reading a GeoTIFF needs rasterio '
-                             '(pip install rasterio, or apt install python3-rasterio)',
-                             field) from None
+    except ImportError:  # pragma: no cover - a declared dependency
+        raise PlanInputError(
+            f'{field}={name!r}: reading a GeoTIFF needs rasterio '
+            '(pip install rasterio, or apt install python3-rasterio)',
+            field,
+        ) from None
     try:
         with rasterio.open(name) as ds:
             _check_cells(field, name, (ds.height, ds.width))
@@ -180,10 +218,15 @@ def _read_geotiff(field, name):
                 raise PlanInputError(
                     f'{field}={name!r} has no CRS: give it one (e.g. gdal_edit.py -a_srs '
                     'EPSG:32633), or save the heights as .npy with terrain.grid.resolution '
-                    'and terrain.grid.origin', field)
+                    'and terrain.grid.origin',
+                    field,
+                )
             if T.b != 0 or T.d != 0:
-                raise PlanInputError(f'{field}={name!r} is rotated (transform {tuple(T)[:6]});'
-                                     ' warp it north-up first (gdalwarp)', field)
+                raise PlanInputError(
+                    f'{field}={name!r} is rotated (transform {tuple(T)[:6]});'
+                    ' warp it north-up first (gdalwarp)',
+                    field,
+                )
             band = ds.read(1, masked=True)
             Z = np.ma.filled(band.astype(float), np.nan)
             if crs.is_geographic:
@@ -195,11 +238,11 @@ def _read_geotiff(field, name):
                     raise PlanInputError(
                         f'{field}={name!r} is in {crs.to_string()}, whose unit is {unit}, not '
                         'metres: reproject it to a metric CRS (gdalwarp -t_srs EPSG:326zz)',
-                        field)
+                        field,
+                    )
                 note = f' ({crs.to_string()})'
     except RasterioError as exc:
-        raise PlanInputError(f'{field}={name!r} is not a readable GeoTIFF: {exc}',
-                             field) from None
+        raise PlanInputError(f'{field}={name!r} is not a readable GeoTIFF: {exc}', field) from None
     dx, dy = T.a, T.e
     if dx < 0:
         Z, dx = Z[:, ::-1], -dx
@@ -212,28 +255,56 @@ def _read_geotiff(field, name):
 def _to_utm(ds, Z):
     """Reproject a geographic raster to the UTM zone of its centre; trim the border."""
     from rasterio.crs import CRS
-    from rasterio.warp import calculate_default_transform, reproject, Resampling, \
-        transform as warp_points
+    from rasterio.warp import (
+        calculate_default_transform,
+        reproject,
+        Resampling,
+        transform as warp_points,
+    )
+
     left, bottom, right, top = ds.bounds
-    lon, lat = warp_points(ds.crs, CRS.from_epsg(4326), [(left + right) / 2],
-                           [(bottom + top) / 2])
+    lon, lat = warp_points(ds.crs, CRS.from_epsg(4326), [(left + right) / 2], [(bottom + top) / 2])
     zone = int(math.floor((lon[0] + 180.0) / 6.0)) % 60 + 1
     dst_crs = CRS.from_epsg((32600 if lat[0] >= 0 else 32700) + zone)
-    T, w, h = calculate_default_transform(ds.crs, dst_crs, ds.width, ds.height,
-                                          left, bottom, right, top)
+    T, w, h = calculate_default_transform(
+        ds.crs, dst_crs, ds.width, ds.height, left, bottom, right, top
+    )
     _check_cells(FILE, ds.name, (h, w))
     out = np.full((h, w), np.nan)
-    reproject(Z, out, src_transform=ds.transform, src_crs=ds.crs, dst_transform=T,
-              dst_crs=dst_crs, resampling=Resampling.bilinear, src_nodata=np.nan,
-              dst_nodata=np.nan)
+    reproject(
+        Z,
+        out,
+        src_transform=ds.transform,
+        src_crs=ds.crs,
+        dst_transform=T,
+        dst_crs=dst_crs,
+        resampling=Resampling.bilinear,
+        src_nodata=np.nan,
+        dst_nodata=np.nan,
+    )
     cover = np.zeros((h, w), dtype=np.uint8)
-    reproject(np.ones(Z.shape, dtype=np.uint8), cover, src_transform=ds.transform,
-              src_crs=ds.crs, dst_transform=T, dst_crs=dst_crs,
-              resampling=Resampling.nearest, src_nodata=0, dst_nodata=0)
+    reproject(
+        np.ones(Z.shape, dtype=np.uint8),
+        cover,
+        src_transform=ds.transform,
+        src_crs=ds.crs,
+        dst_transform=T,
+        dst_crs=dst_crs,
+        resampling=Resampling.nearest,
+        src_nodata=0,
+        dst_nodata=0,
+    )
     r0, r1, c0, c1 = _trim(cover.astype(bool))
-    from rasterio.transform import Affine     # the window's own corner (no operator: the
-    T = Affine(T.a, T.b, T.c + c0 * T.a + r0 * T.b,   # affine versions disagree on * and @)
-               T.d, T.e, T.f + c0 * T.d + r0 * T.e)
+    from rasterio.transform import Affine  # the window's own corner (no operator: the
+
+    T = Affine(
+        T.a,
+        T.b,
+        T.c + c0 * T.a + r0 * T.b,  # affine versions disagree on * and @)
+        T.d,
+        T.e,
+        T.f + c0 * T.d + r0 * T.e,
+    )
     return out[r0:r1, c0:c1], T, dst_crs
 
 
@@ -241,8 +312,12 @@ def _trim(cover: np.ndarray):
     """Shrink the window [r0, r1) x [c0, c1) until every cell of it is covered."""
     r0, r1, c0, c1 = 0, cover.shape[0], 0, cover.shape[1]
     while r1 - r0 > 1 and c1 - c0 > 1:
-        edges = {'r0': (~cover[r0, c0:c1]).mean(), 'r1': (~cover[r1 - 1, c0:c1]).mean(),
-                 'c0': (~cover[r0:r1, c0]).mean(), 'c1': (~cover[r0:r1, c1 - 1]).mean()}
+        edges = {
+            'r0': (~cover[r0, c0:c1]).mean(),
+            'r1': (~cover[r1 - 1, c0:c1]).mean(),
+            'c0': (~cover[r0:r1, c0]).mean(),
+            'c1': (~cover[r0:r1, c1 - 1]).mean(),
+        }
         side = max(edges, key=edges.get)
         if edges[side] == 0:
             break

@@ -43,12 +43,22 @@ import numpy as np
 from .hills import HillTerrain
 from .raster import load_grid
 from .terrain import Terrain
-from ..errors import (BAD_CONFIG_FILE, INCONSISTENT_PARAMETERS, MISSING_PARAMETER,
-                      NOT_FINITE, PlanInputError, point_code, RESOURCE_LIMIT)
-from ..limits import MAX_CONFIG_BYTES, MAX_COORDINATE, MAX_HILLS, MAX_THREATS, MIN_SPREAD, \
-    show
-from ..settings import check_number, PARAMETER_NAMES as SETTINGS_NAMES, PlannerSettings, \
-                       unknown_keys_error
+from ..errors import (
+    BAD_CONFIG_FILE,
+    INCONSISTENT_PARAMETERS,
+    MISSING_PARAMETER,
+    NOT_FINITE,
+    PlanInputError,
+    point_code,
+    RESOURCE_LIMIT,
+)
+from ..limits import MAX_CONFIG_BYTES, MAX_COORDINATE, MAX_HILLS, MAX_THREATS, MIN_SPREAD, show
+from ..settings import (
+    check_number,
+    PARAMETER_NAMES as SETTINGS_NAMES,
+    PlannerSettings,
+    unknown_keys_error,
+)
 
 NODE_KEYS = ('grkoa_planner', '/**/grkoa_planner', '/grkoa_planner', '/**')
 
@@ -70,13 +80,21 @@ _NODE_ONLY_PREFIXES = ('qos_overrides.',)
 # Not part of the world a path is checked against: changing them re-times the path only.
 # field -> (parameter name, default, upper limit, description); each must be > 0.
 DYNAMICS = {
-    'max_speed': ('uav.max_speed', 5.0, 1e3,
-                  'Largest speed |v| of the timed trajectory (~/trajectory, the stamps of '
-                  'planned_path), in frame units per second.'),
-    'max_acceleration': ('uav.max_acceleration', 2.0, 1e3,
-                         'Largest acceleration |a| of the timed trajectory, along and across '
-                         'the path together (curvature included), in frame units per '
-                         'second squared.'),
+    'max_speed': (
+        'uav.max_speed',
+        5.0,
+        1e3,
+        'Largest speed |v| of the timed trajectory (~/trajectory, the stamps of '
+        'planned_path), in frame units per second.',
+    ),
+    'max_acceleration': (
+        'uav.max_acceleration',
+        2.0,
+        1e3,
+        'Largest acceleration |a| of the timed trajectory, along and across '
+        'the path together (curvature included), in frame units per '
+        'second squared.',
+    ),
 }
 
 
@@ -98,108 +116,246 @@ class ScenarioParameter:
     kind: str
     description: str
     constraints: str = ''
-    lo: Optional[float] = None      # numbers: the declared range
+    lo: Optional[float] = None  # numbers: the declared range
     hi: Optional[float] = None
-    group: str = ''                 # arrays: 'terrain.hills' or 'threats'
+    group: str = ''  # arrays: 'terrain.hills' or 'threats'
     world: bool = True
 
 
-_HILL_WORDS = ('one entry per hill, all terrain.hills.* of equal length; spreads >= '
-               f'{show(MIN_SPREAD)}, heights >= 0, |values| <= {show(MAX_COORDINATE)}')
-_THREAT_WORDS = ("Left out: no threats when the terrain is given, the complex forest's "
-                 'threats when nothing is.')
+_HILL_WORDS = (
+    'one entry per hill, all terrain.hills.* of equal length; spreads >= '
+    f'{show(MIN_SPREAD)}, heights >= 0, |values| <= {show(MAX_COORDINATE)}'
+)
+_THREAT_WORDS = (
+    "Left out: no threats when the terrain is given, the complex forest's threats when nothing is."
+)
 _HILL = 'Terrain z = sum h exp(-((x-x0)/sx)^2 - ((y-y0)/sy)^2): '
 _POINT = 'three numbers x, y, z inside bounds.min..bounds.max, above terrain + clearance'
 
 PARAMETERS: Tuple[ScenarioParameter, ...] = (
-    ScenarioParameter('frame_id', 'frame_id', 'text',
-                      'Frame of every pose and path. Poses in another frame are refused (no '
-                      'TF).', 'non-empty'),
-    ScenarioParameter('bounds.min', 'bounds_min', 'point',
-                      'Lower corner x, y, z of the planning box.', 'three numbers, < max'),
-    ScenarioParameter('bounds.max', 'bounds_max', 'point',
-                      'Upper corner x, y, z of the planning box.', 'three numbers, > min'),
-    ScenarioParameter('terrain.hills.x', 'hills_x', 'array', _HILL + 'x of each hill centre.',
-                      _HILL_WORDS, group='terrain.hills'),
-    ScenarioParameter('terrain.hills.y', 'hills_y', 'array', _HILL + 'y of each hill centre.',
-                      _HILL_WORDS, group='terrain.hills'),
-    ScenarioParameter('terrain.hills.height', 'hills_height', 'array',
-                      _HILL + 'height h of each hill.', _HILL_WORDS, group='terrain.hills'),
-    ScenarioParameter('terrain.hills.spread_x', 'hills_spread_x', 'array',
-                      _HILL + 'spread sx of each hill along x.', _HILL_WORDS,
-                      group='terrain.hills'),
-    ScenarioParameter('terrain.hills.spread_y', 'hills_spread_y', 'array',
-                      _HILL + 'spread sy of each hill along y.', _HILL_WORDS,
-                      group='terrain.hills'),
-    ScenarioParameter('threats.x', 'threats_x', 'array',
-                      'Vertical threat cylinders: x of each threat cylinder axis. '
-                      + _THREAT_WORDS, 'all threats.* of equal length; radii > 0',
-                      group='threats'),
-    ScenarioParameter('threats.y', 'threats_y', 'array',
-                      'Vertical threat cylinders: y of each threat cylinder axis. '
-                      + _THREAT_WORDS, 'all threats.* of equal length; radii > 0',
-                      group='threats'),
-    ScenarioParameter('threats.radius', 'threats_radius', 'array',
-                      'Vertical threat cylinders: radius R of each threat cylinder. '
-                      + _THREAT_WORDS, 'all threats.* of equal length; radii > 0',
-                      group='threats'),
-    ScenarioParameter('threats.from_hills', 'threats_from_hills', 'flag',
-                      "The GRKOA paper's threat model: every hill is also a threat cylinder "
-                      'around its centre, of radius threats.hill_radius_scale * max(spread_x, '
-                      'spread_y), beside the threats.* cylinders.', 'true or false'),
-    ScenarioParameter('threats.hill_radius_scale', 'hill_radius_scale', 'number',
-                      'Radius of each hill threat (threats.from_hills) as a multiple of the '
-                      'larger spread of its hill; the paper does not define the hill radius '
-                      '(1.0 and 0.5 are compared in docs/RESULTS.md).', '> 0', 0.0,
-                      MAX_COORDINATE),
-    ScenarioParameter('uav.diameter', 'uav_diameter', 'number',
-                      'UAV diameter D: a path must stay farther than R + D from a threat '
-                      'axis.', '> 0', 0.0, MAX_COORDINATE),
-    ScenarioParameter('uav.safety_margin', 'safety_margin', 'number',
-                      'Safety margin S: width of the threat-cost band beyond R + D.', '', 0.0,
-                      MAX_COORDINATE),
-    ScenarioParameter('uav.clearance', 'clearance', 'number',
-                      'Minimum height of the path above the terrain.', '', 0.0,
-                      MAX_COORDINATE),
-    ScenarioParameter('start', 'start', 'point',
-                      'Default start, used until a start_pose arrives (setting it replaces '
-                      'the current start). Accepted wherever it lies: a start inside a threat '
-                      'or under the terrain is reported, and goals are refused until it '
-                      'moves.', _POINT, world=False),
-    ScenarioParameter('goal', 'goal', 'point',
-                      'Default goal: what ~/get_plan plans to when its goal has an empty '
-                      'frame_id.', _POINT, world=False),
-    *(ScenarioParameter(name, f, 'number', doc, f'> 0 and <= {hi:g}', 0.0, hi, world=False)
-      for f, (name, _, hi, doc) in DYNAMICS.items()),
+    ScenarioParameter(
+        'frame_id',
+        'frame_id',
+        'text',
+        'Frame of every pose and path. Poses in another frame are refused (no TF).',
+        'non-empty',
+    ),
+    ScenarioParameter(
+        'bounds.min',
+        'bounds_min',
+        'point',
+        'Lower corner x, y, z of the planning box.',
+        'three numbers, < max',
+    ),
+    ScenarioParameter(
+        'bounds.max',
+        'bounds_max',
+        'point',
+        'Upper corner x, y, z of the planning box.',
+        'three numbers, > min',
+    ),
+    ScenarioParameter(
+        'terrain.hills.x',
+        'hills_x',
+        'array',
+        _HILL + 'x of each hill centre.',
+        _HILL_WORDS,
+        group='terrain.hills',
+    ),
+    ScenarioParameter(
+        'terrain.hills.y',
+        'hills_y',
+        'array',
+        _HILL + 'y of each hill centre.',
+        _HILL_WORDS,
+        group='terrain.hills',
+    ),
+    ScenarioParameter(
+        'terrain.hills.height',
+        'hills_height',
+        'array',
+        _HILL + 'height h of each hill.',
+        _HILL_WORDS,
+        group='terrain.hills',
+    ),
+    ScenarioParameter(
+        'terrain.hills.spread_x',
+        'hills_spread_x',
+        'array',
+        _HILL + 'spread sx of each hill along x.',
+        _HILL_WORDS,
+        group='terrain.hills',
+    ),
+    ScenarioParameter(
+        'terrain.hills.spread_y',
+        'hills_spread_y',
+        'array',
+        _HILL + 'spread sy of each hill along y.',
+        _HILL_WORDS,
+        group='terrain.hills',
+    ),
+    ScenarioParameter(
+        'threats.x',
+        'threats_x',
+        'array',
+        'Vertical threat cylinders: x of each threat cylinder axis. ' + _THREAT_WORDS,
+        'all threats.* of equal length; radii > 0',
+        group='threats',
+    ),
+    ScenarioParameter(
+        'threats.y',
+        'threats_y',
+        'array',
+        'Vertical threat cylinders: y of each threat cylinder axis. ' + _THREAT_WORDS,
+        'all threats.* of equal length; radii > 0',
+        group='threats',
+    ),
+    ScenarioParameter(
+        'threats.radius',
+        'threats_radius',
+        'array',
+        'Vertical threat cylinders: radius R of each threat cylinder. ' + _THREAT_WORDS,
+        'all threats.* of equal length; radii > 0',
+        group='threats',
+    ),
+    ScenarioParameter(
+        'threats.from_hills',
+        'threats_from_hills',
+        'flag',
+        "The GRKOA paper's threat model: every hill is also a threat cylinder "
+        'around its centre, of radius threats.hill_radius_scale * max(spread_x, '
+        'spread_y), beside the threats.* cylinders.',
+        'true or false',
+    ),
+    ScenarioParameter(
+        'threats.hill_radius_scale',
+        'hill_radius_scale',
+        'number',
+        'Radius of each hill threat (threats.from_hills) as a multiple of the '
+        'larger spread of its hill; the paper does not define the hill radius '
+        '(1.0 and 0.5 are compared in docs/RESULTS.md).',
+        '> 0',
+        0.0,
+        MAX_COORDINATE,
+    ),
+    ScenarioParameter(
+        'uav.diameter',
+        'uav_diameter',
+        'number',
+        'UAV diameter D: a path must stay farther than R + D from a threat axis.',
+        '> 0',
+        0.0,
+        MAX_COORDINATE,
+    ),
+    ScenarioParameter(
+        'uav.safety_margin',
+        'safety_margin',
+        'number',
+        'Safety margin S: width of the threat-cost band beyond R + D.',
+        '',
+        0.0,
+        MAX_COORDINATE,
+    ),
+    ScenarioParameter(
+        'uav.clearance',
+        'clearance',
+        'number',
+        'Minimum height of the path above the terrain.',
+        '',
+        0.0,
+        MAX_COORDINATE,
+    ),
+    ScenarioParameter(
+        'start',
+        'start',
+        'point',
+        'Default start, used until a start_pose arrives (setting it replaces '
+        'the current start). Accepted wherever it lies: a start inside a threat '
+        'or under the terrain is reported, and goals are refused until it '
+        'moves.',
+        _POINT,
+        world=False,
+    ),
+    ScenarioParameter(
+        'goal',
+        'goal',
+        'point',
+        'Default goal: what ~/get_plan plans to when its goal has an empty frame_id.',
+        _POINT,
+        world=False,
+    ),
+    *(
+        ScenarioParameter(name, f, 'number', doc, f'> 0 and <= {hi:g}', 0.0, hi, world=False)
+        for f, (name, _, hi, doc) in DYNAMICS.items()
+    ),
     # Terrain kinds (world/): hills (the arrays above) or an elevation raster; the ceiling.
-    ScenarioParameter('terrain.source', 'terrain_source', 'text',
-                      'Kind of terrain: hills (terrain.hills.*) or grid (an elevation raster, '
-                      'terrain.grid.file; terrain.hills.* must then be empty).',
-                      'hills or grid'),
-    ScenarioParameter('terrain.grid.file', 'grid_file', 'text',
-                      'Elevation raster of terrain.source grid: a GeoTIFF (its transform and '
-                      'CRS; EPSG:4326 is reprojected to the UTM zone of its centre) or a .npy '
-                      'array (rows = y, columns = x). Relative paths are taken from the '
-                      "parameters file's folder, then the working directory.",
-                      "a readable .tif/.tiff or .npy file ('' with hills)"),
-    ScenarioParameter('terrain.grid.resolution', 'grid_resolution', 'pair',
-                      '.npy only: cell size [dx, dy] of the raster, in frame units.',
-                      'two numbers > 0 for a .npy grid'),
-    ScenarioParameter('terrain.grid.origin', 'grid_origin', 'pair',
-                      '.npy only: world [x, y] of the centre of cell [0, 0].', 'two numbers'),
-    ScenarioParameter('terrain.grid.nodata', 'grid_nodata', 'text',
-                      'Cells without data: refuse (the raster is refused, naming where they '
-                      'are) or fill (from their neighbours).', 'refuse or fill'),
-    ScenarioParameter('terrain.grid.offset', 'grid_offset', 'number',
-                      'Added to every height of the raster (a datum change).', '',
-                      -MAX_COORDINATE, MAX_COORDINATE),
-    ScenarioParameter('terrain.grid.canopy_file', 'grid_canopy_file', 'text',
-                      'Optional second raster added on top of terrain.grid.file (a canopy '
-                      'height model over a DTM), on the same grid.', "a file, or ''"),
-    ScenarioParameter('uav.max_height_agl', 'max_height_agl', 'number',
-                      'Ceiling above ground on every point of every segment (120 m is the '
-                      'usual regulatory limit); 0: none.', '>= 0; 0 or > uav.clearance',
-                      0.0, MAX_COORDINATE),
+    ScenarioParameter(
+        'terrain.source',
+        'terrain_source',
+        'text',
+        'Kind of terrain: hills (terrain.hills.*) or grid (an elevation raster, '
+        'terrain.grid.file; terrain.hills.* must then be empty).',
+        'hills or grid',
+    ),
+    ScenarioParameter(
+        'terrain.grid.file',
+        'grid_file',
+        'text',
+        'Elevation raster of terrain.source grid: a GeoTIFF (its transform and '
+        'CRS; EPSG:4326 is reprojected to the UTM zone of its centre) or a .npy '
+        'array (rows = y, columns = x). Relative paths are taken from the '
+        "parameters file's folder, then the working directory.",
+        "a readable .tif/.tiff or .npy file ('' with hills)",
+    ),
+    ScenarioParameter(
+        'terrain.grid.resolution',
+        'grid_resolution',
+        'pair',
+        '.npy only: cell size [dx, dy] of the raster, in frame units.',
+        'two numbers > 0 for a .npy grid',
+    ),
+    ScenarioParameter(
+        'terrain.grid.origin',
+        'grid_origin',
+        'pair',
+        '.npy only: world [x, y] of the centre of cell [0, 0].',
+        'two numbers',
+    ),
+    ScenarioParameter(
+        'terrain.grid.nodata',
+        'grid_nodata',
+        'text',
+        'Cells without data: refuse (the raster is refused, naming where they '
+        'are) or fill (from their neighbours).',
+        'refuse or fill',
+    ),
+    ScenarioParameter(
+        'terrain.grid.offset',
+        'grid_offset',
+        'number',
+        'Added to every height of the raster (a datum change).',
+        '',
+        -MAX_COORDINATE,
+        MAX_COORDINATE,
+    ),
+    ScenarioParameter(
+        'terrain.grid.canopy_file',
+        'grid_canopy_file',
+        'text',
+        'Optional second raster added on top of terrain.grid.file (a canopy '
+        'height model over a DTM), on the same grid.',
+        "a file, or ''",
+    ),
+    ScenarioParameter(
+        'uav.max_height_agl',
+        'max_height_agl',
+        'number',
+        'Ceiling above ground on every point of every segment (120 m is the '
+        'usual regulatory limit); 0: none.',
+        '>= 0; 0 or > uav.clearance',
+        0.0,
+        MAX_COORDINATE,
+    ),
 )
 PARAMETERS_BY_NAME = {p.name: p for p in PARAMETERS}
 # Scenario field -> dotted parameter name, for every scenario parameter.
@@ -211,9 +367,22 @@ HILL_ARRAYS = tuple(p.name for p in PARAMETERS if p.group == 'terrain.hills')
 THREAT_ARRAYS = tuple(p.name for p in PARAMETERS if p.group == 'threats')
 _ARRAY_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'array'}
 # What the ground (the terrain and the box it is bounded by) is made of.
-GROUND_FIELDS = ('hills_x', 'hills_y', 'hills_height', 'hills_spread_x', 'hills_spread_y',
-                 'bounds_min', 'bounds_max', 'terrain_source', 'grid_file', 'grid_resolution',
-                 'grid_origin', 'grid_nodata', 'grid_offset', 'grid_canopy_file')
+GROUND_FIELDS = (
+    'hills_x',
+    'hills_y',
+    'hills_height',
+    'hills_spread_x',
+    'hills_spread_y',
+    'bounds_min',
+    'bounds_max',
+    'terrain_source',
+    'grid_file',
+    'grid_resolution',
+    'grid_origin',
+    'grid_nodata',
+    'grid_offset',
+    'grid_canopy_file',
+)
 _POINT_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'point'}
 _NUMBER_KEYS = {p.field: p.name for p in PARAMETERS if p.kind == 'number'}
 _DYNAMICS_KEYS = {f: spec[0] for f, spec in DYNAMICS.items()}
@@ -227,14 +396,14 @@ def _vec(name: str, value: Any, size: Optional[int] = None, limit: bool = True) 
     except (TypeError, ValueError, OverflowError):
         raise PlanInputError(f'{name}={value!r} is not a list of numbers', name) from None
     if size is not None and a.size != size:
-        raise PlanInputError(f'{name}={value!r} must have {size} numbers, not {a.size}',
-                             name)
+        raise PlanInputError(f'{name}={value!r} must have {size} numbers, not {a.size}', name)
     if not np.all(np.isfinite(a)):
         raise PlanInputError(f'{name}={value!r} has a non-finite number', name, NOT_FINITE)
     if limit and np.any(np.abs(a) > MAX_COORDINATE):
         i = int(np.argmax(np.abs(a) > MAX_COORDINATE))
-        raise PlanInputError(f'{name}[{i}]={a[i]:g} is beyond the limit of +-'
-                             f'{MAX_COORDINATE:g}', name)
+        raise PlanInputError(
+            f'{name}[{i}]={a[i]:g} is beyond the limit of +-{MAX_COORDINATE:g}', name
+        )
     a.setflags(write=False)
     return a
 
@@ -255,78 +424,97 @@ class Scenario:
     threats_x: Any = ()
     threats_y: Any = ()
     threats_radius: Any = ()
-    bounds_min: Any = None           # None: (0, 0, 0), or a grid's own extent
-    bounds_max: Any = None           # None: (100, 100, 250), or a grid's own extent
-    uav_diameter: float = 1.0        # D: a threat axis must be farther than R_k + D
-    safety_margin: float = 5.0       # S: width of the threat-cost band beyond R_k + D
-    clearance: float = 2.0           # minimum height above the terrain
+    bounds_min: Any = None  # None: (0, 0, 0), or a grid's own extent
+    bounds_max: Any = None  # None: (100, 100, 250), or a grid's own extent
+    uav_diameter: float = 1.0  # D: a threat axis must be farther than R_k + D
+    safety_margin: float = 5.0  # S: width of the threat-cost band beyond R_k + D
+    clearance: float = 2.0  # minimum height above the terrain
     start: Any = (10.0, 10.0, 50.0)
     goal: Any = (94.0, 89.0, 150.0)
     frame_id: str = 'map'
     threats_from_hills: bool = False  # every hill is also a threat cylinder
-    hill_radius_scale: float = 1.0    # its radius: scale * max(sx, sy)
-    max_speed: float = DYNAMICS['max_speed'][1]                 # uav.max_speed
-    max_acceleration: float = DYNAMICS['max_acceleration'][1]   # uav.max_acceleration
+    hill_radius_scale: float = 1.0  # its radius: scale * max(sx, sy)
+    max_speed: float = DYNAMICS['max_speed'][1]  # uav.max_speed
+    max_acceleration: float = DYNAMICS['max_acceleration'][1]  # uav.max_acceleration
     extra: Mapping[str, Any] = field(default_factory=dict)  # other params (planner.*)
-    terrain_source: str = 'hills'     # hills | grid (terrain.grid.*)
+    terrain_source: str = 'hills'  # hills | grid (terrain.grid.*)
     grid_file: str = ''
     grid_resolution: Any = (0.0, 0.0)
     grid_origin: Any = (0.0, 0.0)
     grid_nodata: str = 'refuse'
     grid_offset: float = 0.0
     grid_canopy_file: str = ''
-    max_height_agl: float = 0.0       # ceiling above ground, every point (0: none)
+    max_height_agl: float = 0.0  # ceiling above ground, every point (0: none)
 
     def __post_init__(self):
         set_ = object.__setattr__
         for f in _ARRAY_KEYS:
             set_(self, f, _vec(PARAMETER_NAMES[f], getattr(self, f)))
-        self._set_terrain()                 # a grid's raster, and the box it fills in
+        self._set_terrain()  # a grid's raster, and the box it fills in
         for f in _POINT_KEYS:
             set_(self, f, _vec(PARAMETER_NAMES[f], getattr(self, f), 3))
         for f in _NUMBER_KEYS:
             set_(self, f, _num(PARAMETER_NAMES[f], getattr(self, f)))
-        self._check_lengths('terrain.hills', ('hills_x', 'hills_y', 'hills_height',
-                                              'hills_spread_x', 'hills_spread_y'))
+        self._check_lengths(
+            'terrain.hills',
+            ('hills_x', 'hills_y', 'hills_height', 'hills_spread_x', 'hills_spread_y'),
+        )
         self._check_lengths('threats', ('threats_x', 'threats_y', 'threats_radius'))
         spread = f'> 0, and at least {MIN_SPREAD:g} (a narrower hill is a needle, not terrain)'
-        for f, low, words in (('hills_spread_x', MIN_SPREAD, spread),
-                              ('hills_spread_y', MIN_SPREAD, spread),
-                              ('threats_radius', 0.0, '> 0'),
-                              ('hills_height', 0.0, '>= 0')):
+        for f, low, words in (
+            ('hills_spread_x', MIN_SPREAD, spread),
+            ('hills_spread_y', MIN_SPREAD, spread),
+            ('threats_radius', 0.0, '> 0'),
+            ('hills_height', 0.0, '>= 0'),
+        ):
             a = getattr(self, f)
-            bad = a < low if f in ('hills_height', 'hills_spread_x', 'hills_spread_y') \
-                else a <= low
+            bad = (
+                a < low if f in ('hills_height', 'hills_spread_x', 'hills_spread_y') else a <= low
+            )
             if np.any(bad):
                 i = int(np.argmax(bad))
-                raise PlanInputError(f'{PARAMETER_NAMES[f]}[{i}]={a[i]} must be {words}',
-                                     PARAMETER_NAMES[f])
-        for group, n, limit in (('terrain.hills', self.n_hills, MAX_HILLS),
-                                ('threats', self.n_threats, MAX_THREATS)):
+                raise PlanInputError(
+                    f'{PARAMETER_NAMES[f]}[{i}]={a[i]} must be {words}', PARAMETER_NAMES[f]
+                )
+        for group, n, limit in (
+            ('terrain.hills', self.n_hills, MAX_HILLS),
+            ('threats', self.n_threats, MAX_THREATS),
+        ):
             if n > limit:
-                raise PlanInputError(f'{group}: {n} entries; the limit is {limit}',
-                                     f'{group}.x', RESOURCE_LIMIT)
+                raise PlanInputError(
+                    f'{group}: {n} entries; the limit is {limit}', f'{group}.x', RESOURCE_LIMIT
+                )
         lo, hi = self.bounds_min, self.bounds_max
         for j, axis in enumerate('xyz'):
             if not lo[j] < hi[j]:
-                raise PlanInputError(f'bounds.min {axis}={lo[j]} must be below '
-                                     f'bounds.max {axis}={hi[j]}', 'bounds.min')
-        for f, lo_, lo_open in (('uav_diameter', 0.0, True), ('safety_margin', 0.0, False),
-                                ('clearance', 0.0, False)):
+                raise PlanInputError(
+                    f'bounds.min {axis}={lo[j]} must be below bounds.max {axis}={hi[j]}',
+                    'bounds.min',
+                )
+        for f, lo_, lo_open in (
+            ('uav_diameter', 0.0, True),
+            ('safety_margin', 0.0, False),
+            ('clearance', 0.0, False),
+        ):
             check_number(PARAMETER_NAMES[f], getattr(self, f), lo_, MAX_COORDINATE, lo_open)
         if not isinstance(self.threats_from_hills, (bool, np.bool_)):
-            raise PlanInputError(f'threats.from_hills={self.threats_from_hills!r} must be '
-                                 'true or false', field='threats.from_hills')
+            raise PlanInputError(
+                f'threats.from_hills={self.threats_from_hills!r} must be true or false',
+                field='threats.from_hills',
+            )
         set_(self, 'threats_from_hills', bool(self.threats_from_hills))
         if not self.hill_radius_scale > 0:
-            raise PlanInputError(f'threats.hill_radius_scale={self.hill_radius_scale:g} must '
-                                 'be > 0', field='threats.hill_radius_scale')
+            raise PlanInputError(
+                f'threats.hill_radius_scale={self.hill_radius_scale:g} must be > 0',
+                field='threats.hill_radius_scale',
+            )
         self._set_effective_threats()
         for f, (name, _, hi, _) in DYNAMICS.items():
             set_(self, f, check_number(name, getattr(self, f), 0.0, hi, lo_open=True))
         if not isinstance(self.frame_id, str) or not self.frame_id:
-            raise PlanInputError(f'frame_id={self.frame_id!r} must be a non-empty string',
-                                 'frame_id')
+            raise PlanInputError(
+                f'frame_id={self.frame_id!r} must be a non-empty string', 'frame_id'
+            )
         if not isinstance(self.extra, Mapping):
             raise PlanInputError(f'extra={self.extra!r} must be a mapping', 'extra')
         set_(self, 'extra', dict(self.extra))
@@ -340,35 +528,53 @@ class Scenario:
         """Validate terrain.source, terrain.grid.* and the ceiling; load a grid; fill bounds."""
         set_ = object.__setattr__
         if self.terrain_source not in TERRAIN_SOURCES:
-            raise PlanInputError(f'terrain.source={self.terrain_source!r} must be one of '
-                                 f'{", ".join(TERRAIN_SOURCES)}', 'terrain.source')
+            raise PlanInputError(
+                f'terrain.source={self.terrain_source!r} must be one of '
+                f'{", ".join(TERRAIN_SOURCES)}',
+                'terrain.source',
+            )
         set_(self, 'max_height_agl', _num('uav.max_height_agl', self.max_height_agl))
         set_(self, 'grid_offset', _num('terrain.grid.offset', self.grid_offset))
         for f in ('grid_resolution', 'grid_origin'):
             set_(self, f, _vec(PARAMETER_NAMES[f], getattr(self, f), 2))
         for f in ('grid_file', 'grid_canopy_file', 'grid_nodata'):
             if not isinstance(getattr(self, f), str):
-                raise PlanInputError(f'{PARAMETER_NAMES[f]}={getattr(self, f)!r} must be a '
-                                     'string', PARAMETER_NAMES[f])
+                raise PlanInputError(
+                    f'{PARAMETER_NAMES[f]}={getattr(self, f)!r} must be a string',
+                    PARAMETER_NAMES[f],
+                )
         if self.max_height_agl < 0:
-            raise PlanInputError(f'uav.max_height_agl={self.max_height_agl:g} must be >= 0 '
-                                 '(0: no ceiling)', 'uav.max_height_agl')
+            raise PlanInputError(
+                f'uav.max_height_agl={self.max_height_agl:g} must be >= 0 (0: no ceiling)',
+                'uav.max_height_agl',
+            )
         if self.terrain_source == 'hills':
             terrain = None
             defaults = ((0.0, 0.0, 0.0), (100.0, 100.0, 250.0))
         else:
             if self.hills_x.size:
-                raise PlanInputError(f'terrain.hills.x has {self.hills_x.size} hills but '
-                                     'terrain.source is grid: leave terrain.hills.* out',
-                                     'terrain.hills.x', INCONSISTENT_PARAMETERS)
+                raise PlanInputError(
+                    f'terrain.hills.x has {self.hills_x.size} hills but '
+                    'terrain.source is grid: leave terrain.hills.* out',
+                    'terrain.hills.x',
+                    INCONSISTENT_PARAMETERS,
+                )
             if not self.grid_file:
-                raise PlanInputError("terrain.grid.file='' must name a GeoTIFF or .npy file "
-                                     'with terrain.source: grid', 'terrain.grid.file',
-                                     MISSING_PARAMETER)
+                raise PlanInputError(
+                    "terrain.grid.file='' must name a GeoTIFF or .npy file "
+                    'with terrain.source: grid',
+                    'terrain.grid.file',
+                    MISSING_PARAMETER,
+                )
             npy = self.grid_file.lower().endswith('.npy')
-            terrain = load_grid(self.grid_file, self.grid_resolution if npy else None,
-                                self.grid_origin if npy else None, self.grid_nodata,
-                                self.grid_offset, self.grid_canopy_file)
+            terrain = load_grid(
+                self.grid_file,
+                self.grid_resolution if npy else None,
+                self.grid_origin if npy else None,
+                self.grid_nodata,
+                self.grid_offset,
+                self.grid_canopy_file,
+            )
             x0, x1, y0, y1 = terrain.extent
             low, high = terrain.height_range()
             top = high + (self.max_height_agl if self.max_height_agl > 0 else GRID_HEADROOM)
@@ -381,23 +587,41 @@ class Scenario:
     def _finish_terrain(self):
         """Build the hill terrain (once the box is known); check the box against a grid."""
         if self.terrain_source == 'hills':
-            object.__setattr__(self, '_terrain', HillTerrain(
-                self.hills_x, self.hills_y, self.hills_height, self.hills_spread_x,
-                self.hills_spread_y, self.bounds_min, self.bounds_max))
+            object.__setattr__(
+                self,
+                '_terrain',
+                HillTerrain(
+                    self.hills_x,
+                    self.hills_y,
+                    self.hills_height,
+                    self.hills_spread_x,
+                    self.hills_spread_y,
+                    self.bounds_min,
+                    self.bounds_max,
+                ),
+            )
         else:
             x0, x1, y0, y1 = self._terrain.extent
             lo, hi = self.bounds_min, self.bounds_max
             slack = 1e-9 * max(1.0, abs(x1), abs(y1))
             if lo[0] < x0 - slack or lo[1] < y0 - slack:
-                raise PlanInputError(f'bounds.min={lo.tolist()} is outside the raster, which '
-                                     f'spans x {x0:g}..{x1:g}, y {y0:g}..{y1:g}', 'bounds.min')
+                raise PlanInputError(
+                    f'bounds.min={lo.tolist()} is outside the raster, which '
+                    f'spans x {x0:g}..{x1:g}, y {y0:g}..{y1:g}',
+                    'bounds.min',
+                )
             if hi[0] > x1 + slack or hi[1] > y1 + slack:
-                raise PlanInputError(f'bounds.max={hi.tolist()} is outside the raster, which '
-                                     f'spans x {x0:g}..{x1:g}, y {y0:g}..{y1:g}', 'bounds.max')
+                raise PlanInputError(
+                    f'bounds.max={hi.tolist()} is outside the raster, which '
+                    f'spans x {x0:g}..{x1:g}, y {y0:g}..{y1:g}',
+                    'bounds.max',
+                )
         if 0 < self.max_height_agl <= self.clearance:
-            raise PlanInputError(f'uav.max_height_agl={self.max_height_agl:g} must be above '
-                                 f'uav.clearance={self.clearance:g} (or 0: no ceiling)',
-                                 'uav.max_height_agl')
+            raise PlanInputError(
+                f'uav.max_height_agl={self.max_height_agl:g} must be above '
+                f'uav.clearance={self.clearance:g} (or 0: no ceiling)',
+                'uav.max_height_agl',
+            )
 
     @property
     def terrain(self) -> Terrain:
@@ -408,8 +632,11 @@ class Scenario:
         sizes = {PARAMETER_NAMES[f]: getattr(self, f).size for f in fields}
         if len(set(sizes.values())) > 1:
             listed = ', '.join(f'{k} has {v}' for k, v in sizes.items())
-            raise PlanInputError(f'{group} arrays must have equal lengths: {listed}',
-                                 f'{group}.x', INCONSISTENT_PARAMETERS)
+            raise PlanInputError(
+                f'{group} arrays must have equal lengths: {listed}',
+                f'{group}.x',
+                INCONSISTENT_PARAMETERS,
+            )
 
     def _set_effective_threats(self):
         """Explicit threats, then one per hill if threats.from_hills: read-only arrays."""
@@ -417,8 +644,9 @@ class Scenario:
         if self.threats_from_hills and self.n_hills:
             x = np.concatenate([x, self.hills_x])
             y = np.concatenate([y, self.hills_y])
-            r = np.concatenate([r, self.hill_radius_scale
-                                * np.maximum(self.hills_spread_x, self.hills_spread_y)])
+            r = np.concatenate(
+                [r, self.hill_radius_scale * np.maximum(self.hills_spread_x, self.hills_spread_y)]
+            )
             for a in (x, y, r):
                 a.setflags(write=False)
         object.__setattr__(self, 'effective_threats_x', x)
@@ -466,21 +694,30 @@ class Scenario:
         is not finite, the point lies outside the bounds, below the terrain plus clearance,
         or within R_k + D of a threat axis.
         """
-        p = _vec(name, point, 3, limit=False)           # the bounds check below limits it
+        p = _vec(name, point, 3, limit=False)  # the bounds check below limits it
         for j, axis in enumerate('xyz'):
             if not self.bounds_min[j] <= p[j] <= self.bounds_max[j]:
-                raise PlanInputError(f'{name} {axis}={p[j]:g} is outside the bounds '
-                                     f'[{self.bounds_min[j]:g}, {self.bounds_max[j]:g}]',
-                                     name, point_code(name, 'bounds'))
+                raise PlanInputError(
+                    f'{name} {axis}={p[j]:g} is outside the bounds '
+                    f'[{self.bounds_min[j]:g}, {self.bounds_max[j]:g}]',
+                    name,
+                    point_code(name, 'bounds'),
+                )
         ground = float(self.terrain_height(p[0], p[1]))
         if not p[2] >= ground + self.clearance:
-            raise PlanInputError(f'{name} z={p[2]:g} is below the terrain ({ground:.2f}) plus '
-                                 f'clearance {self.clearance:g}', name,
-                                 point_code(name, 'terrain'))
+            raise PlanInputError(
+                f'{name} z={p[2]:g} is below the terrain ({ground:.2f}) plus '
+                f'clearance {self.clearance:g}',
+                name,
+                point_code(name, 'terrain'),
+            )
         if self.max_height_agl > 0 and not p[2] <= ground + self.max_height_agl:
-            raise PlanInputError(f'{name} z={p[2]:g} is above the terrain ({ground:.2f}) plus '
-                                 f'the ceiling uav.max_height_agl {self.max_height_agl:g}',
-                                 name, point_code(name, 'ceiling'))
+            raise PlanInputError(
+                f'{name} z={p[2]:g} is above the terrain ({ground:.2f}) plus '
+                f'the ceiling uav.max_height_agl {self.max_height_agl:g}',
+                name,
+                point_code(name, 'ceiling'),
+            )
         if self.n_threats:
             d = np.hypot(p[0] - self.threats_x, p[1] - self.threats_y)
             reach = self.threats_radius + self.uav_diameter
@@ -490,11 +727,15 @@ class Scenario:
                     f'{name} ({p[0]:g}, {p[1]:g}) is inside threat {k} at '
                     f'({self.threats_x[k]:g}, {self.threats_y[k]:g}): distance {d[k]:.2f} '
                     f'<= radius {self.threats_radius[k]:g} + UAV diameter '
-                    f'{self.uav_diameter:g}', name, point_code(name, 'threat'))
+                    f'{self.uav_diameter:g}',
+                    name,
+                    point_code(name, 'threat'),
+                )
         if self.n_effective_threats > self.n_threats:
             k0 = self.n_threats
-            d = np.hypot(p[0] - self.effective_threats_x[k0:],
-                         p[1] - self.effective_threats_y[k0:])
+            d = np.hypot(
+                p[0] - self.effective_threats_x[k0:], p[1] - self.effective_threats_y[k0:]
+            )
             radius = self.effective_threats_radius[k0:]
             inside = d <= radius + self.uav_diameter
             if np.any(inside):
@@ -505,7 +746,9 @@ class Scenario:
                     f'distance {d[i]:.2f} <= radius {radius[i]:g} '
                     f'(threats.hill_radius_scale {self.hill_radius_scale:g} x max spread) '
                     f'+ UAV diameter {self.uav_diameter:g}',
-                    field=name, code=point_code(name, 'threat'))
+                    field=name,
+                    code=point_code(name, 'threat'),
+                )
         return p
 
     # ---- loading ------------------------------------------------------------------------
@@ -523,23 +766,34 @@ class Scenario:
         hills = flat.get('terrain.source', 'hills') == 'hills'
         missing = [name for name in HILL_ARRAYS if hills and name not in flat]
         if missing:
-            raise PlanInputError(f'scenario is missing {", ".join(missing)}', missing[0],
-                                 MISSING_PARAMETER)
+            raise PlanInputError(
+                f'scenario is missing {", ".join(missing)}', missing[0], MISSING_PARAMETER
+            )
         known = set(SCENARIO_NAMES) | set(SETTINGS_NAMES)
-        unknown = [k for k in flat if k not in known and k not in NODE_ONLY_PARAMETERS
-                   and not str(k).startswith(_NODE_ONLY_PREFIXES)]
+        unknown = [
+            k
+            for k in flat
+            if k not in known
+            and k not in NODE_ONLY_PARAMETERS
+            and not str(k).startswith(_NODE_ONLY_PREFIXES)
+        ]
         if unknown:
             raise unknown_keys_error(map(str, unknown), sorted(known))
         kwargs = {}
         for f, key in PARAMETER_NAMES.items():
             if key in flat:
                 kwargs[f] = flat.pop(key)
-        for f in ('grid_file', 'grid_canopy_file'):     # relative to the parameters file
+        for f in ('grid_file', 'grid_canopy_file'):  # relative to the parameters file
             v = kwargs.get(f)
-            if (base_dir and isinstance(v, str) and v and not os.path.isabs(v)
-                    and os.path.exists(os.path.join(base_dir, v))):
+            if (
+                base_dir
+                and isinstance(v, str)
+                and v
+                and not os.path.isabs(v)
+                and os.path.exists(os.path.join(base_dir, v))
+            ):
                 kwargs[f] = os.path.join(base_dir, v)
-        PlannerSettings.from_parameters(flat)          # refuse bad planner values here
+        PlannerSettings.from_parameters(flat)  # refuse bad planner values here
         return cls(**kwargs, extra=flat)
 
     @classmethod
@@ -555,6 +809,7 @@ class Scenario:
 
         def bad(why: str) -> PlanInputError:
             return PlanInputError(f'config file {name!r} {why}', 'config', BAD_CONFIG_FILE)
+
         try:
             with open(path, 'rb') as fh:
                 raw = fh.read(MAX_CONFIG_BYTES + 1)
@@ -608,12 +863,13 @@ class Scenario:
         raster is the same ground only if its heights are (the same sha256): a file
         rewritten in place and named again is read again, and used.
         """
-        if other is self or not all(np.array_equal(getattr(self, f), getattr(other, f))
-                                    for f in GROUND_FIELDS):
+        if other is self or not all(
+            np.array_equal(getattr(self, f), getattr(other, f)) for f in GROUND_FIELDS
+        ):
             return
         if getattr(self._terrain, 'digest', None) != getattr(other._terrain, 'digest', None):
             return
-        object.__setattr__(self, '_terrain', other._terrain)   # its caches come along
+        object.__setattr__(self, '_terrain', other._terrain)  # its caches come along
         cached = other.__dict__.get('curvature_bound')
         if cached is not None and 'curvature_bound' not in self.__dict__:
             self.__dict__['curvature_bound'] = cached
@@ -628,9 +884,11 @@ def _load_yaml(text: str, bad):
             event = self.peek_event()
             if isinstance(event, yaml.AliasEvent) or getattr(event, 'anchor', None):
                 mark = event.start_mark
-                raise bad(f'uses a YAML anchor or alias (line {mark.line + 1}); '
-                          'they are not allowed')
+                raise bad(
+                    f'uses a YAML anchor or alias (line {mark.line + 1}); they are not allowed'
+                )
             return super().compose_node(parent, index)
+
     try:
         return yaml.load(text, Loader=_NoAliasLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
@@ -655,5 +913,6 @@ def flatten_parameters(params: Mapping[str, Any]) -> dict:
                 walk(name, v)
             else:
                 flat[name] = v
+
     walk('', params)
     return flat

@@ -53,11 +53,11 @@ TOLERANCE = 1e-9
 class SegmentExtremes:
     """What ``Terrain.segment_extremes`` found along S segments."""
 
-    min_clearance: np.ndarray   # (S,) least z - ground found (exact for the grid)
-    max_agl: np.ndarray         # (S,) greatest z - ground found (exact for the grid)
-    floor_bad: np.ndarray       # (S,) bool: some point is below ground + floor
-    ceiling_bad: np.ndarray     # (S,) bool: some point is above ground + ceiling
-    floor_points: np.ndarray    # (q, 3) a point of each floor violation (or undecided piece)
+    min_clearance: np.ndarray  # (S,) least z - ground found (exact for the grid)
+    max_agl: np.ndarray  # (S,) greatest z - ground found (exact for the grid)
+    floor_bad: np.ndarray  # (S,) bool: some point is below ground + floor
+    ceiling_bad: np.ndarray  # (S,) bool: some point is above ground + ceiling
+    floor_points: np.ndarray  # (q, 3) a point of each floor violation (or undecided piece)
     ceiling_points: np.ndarray  # (r, 3) a point of each ceiling violation (or undecided piece)
 
 
@@ -106,8 +106,9 @@ class Terrain(ABC):
         return self.curvature_bound
 
     @abstractmethod
-    def segment_extremes(self, A: np.ndarray, B: np.ndarray, floor: float,
-                         ceiling: float = 0.0, report: bool = True) -> SegmentExtremes:
+    def segment_extremes(
+        self, A: np.ndarray, B: np.ndarray, floor: float, ceiling: float = 0.0, report: bool = True
+    ) -> SegmentExtremes:
         """
         Check every point of segments A-B (S, 3): clearance >= floor, AGL <= ceiling.
 
@@ -116,8 +117,9 @@ class Terrain(ABC):
         """
 
     @abstractmethod
-    def cost_deficits(self, heights, Q, dQ, h2, seg_len, floor, spacing, ceiling=0.0,
-                      paper=False, kappa=None):
+    def cost_deficits(
+        self, heights, Q, dQ, h2, seg_len, floor, spacing, ceiling=0.0, paper=False, kappa=None
+    ):
         """
         Deficits of N polylines for the objective: (f (N, M), rows (T,), fi (T,)).
 

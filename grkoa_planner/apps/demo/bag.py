@@ -30,12 +30,18 @@ import threading
 import time
 from typing import Dict, List, Mapping, Optional, Tuple
 
-from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                QosReliability, QosTime)
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
-Record = Tuple[int, bytes]      # (receive time in ns since the epoch, CDR bytes)
+Record = Tuple[int, bytes]  # (receive time in ns since the epoch, CDR bytes)
 
 
 class RecordError(RuntimeError):
@@ -68,7 +74,8 @@ class Recorder:
         self._records: Dict[str, List[Record]] = {topic: [] for topic in self.topics}
         self.subscriptions = {
             topic: node.create_subscription(cls, topic, self._keeper(topic), qos, raw=True)
-            for topic, (cls, qos) in self.topics.items()}
+            for topic, (cls, qos) in self.topics.items()
+        }
 
     def _keeper(self, topic: str):
         def keep(data: bytes) -> None:
@@ -78,6 +85,7 @@ class Recorder:
                     self._records[topic].append((t, bytes(data)))
                 elif topic in self._keep_latched:
                     self._latched[topic] = (t, bytes(data))
+
         return keep
 
     def matched(self) -> bool:
@@ -112,13 +120,17 @@ def offered_qos(node, topics, own: Optional[str] = None) -> dict:
         if topic == own:
             infos = [i for i in infos if i.node_name == node.get_name()]
         if len(infos) != 1:
-            raise RecordError(f'{topic} has {len(infos)} publishers, expected 1 (another '
-                              'planner in this ROS domain?)')
+            raise RecordError(
+                f'{topic} has {len(infos)} publishers, expected 1 (another '
+                'planner in this ROS domain?)'
+            )
         qos = infos[0].qos_profile
         if (qos.reliability, qos.durability) != (declared.reliability, declared.durability):
-            raise RecordError(f'{topic} is offered {qos.reliability.name} / '
-                              f'{qos.durability.name}; the contract says '
-                              f'{declared.reliability.name} / {declared.durability.name}')
+            raise RecordError(
+                f'{topic} is offered {qos.reliability.name} / '
+                f'{qos.durability.name}; the contract says '
+                f'{declared.reliability.name} / {declared.durability.name}'
+            )
         out[topic] = (qos, str(infos[0].topic_type_hash))
     return out
 
@@ -130,17 +142,22 @@ def to_rosbags_qos(profile, depth: int) -> Qos:
     DDS discovery carries neither history nor depth (the graph says UNKNOWN, 0), so they
     come from the publisher's declared profile (grkoa_msgs_py.contract).
     """
+
     def duration(d):
         ns = d.nanoseconds
         return QosTime(sec=ns // 10**9, nsec=ns % 10**9)
 
-    return Qos(history=QosHistory.KEEP_LAST, depth=int(depth),
-               reliability=QosReliability(int(profile.reliability)),
-               durability=QosDurability(int(profile.durability)),
-               deadline=duration(profile.deadline), lifespan=duration(profile.lifespan),
-               liveliness=QosLiveliness(int(profile.liveliness)),
-               liveliness_lease_duration=duration(profile.liveliness_lease_duration),
-               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+    return Qos(
+        history=QosHistory.KEEP_LAST,
+        depth=int(depth),
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline=duration(profile.deadline),
+        lifespan=duration(profile.lifespan),
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 def write_bag(path, topics, records, offered) -> Dict[str, int]:
@@ -156,9 +173,9 @@ def write_bag(path, topics, records, offered) -> Dict[str, int]:
         connections = {}
         for topic, (cls, declared) in topics.items():
             qos = to_rosbags_qos(offered[topic][0], declared.depth)
-            connections[topic] = writer.add_connection(topic, type_name(cls),
-                                                       typestore=typestore,
-                                                       offered_qos_profiles=[qos])
+            connections[topic] = writer.add_connection(
+                topic, type_name(cls), typestore=typestore, offered_qos_profiles=[qos]
+            )
         for t, topic, data in rows:
             writer.write(connections[topic], t, data)
     return {topic: len(records[topic]) for topic in topics}
@@ -166,10 +183,19 @@ def write_bag(path, topics, records, offered) -> Dict[str, int]:
 
 def write_received(path, topics, records, offered, meta) -> None:
     """received.json: ``meta``, then per topic its type, type hash and each message's CDR."""
-    doc = dict(meta, topics={
-        topic: {'type': type_name(cls), 'type_hash': offered[topic][1],
-                'messages': [{'t_ns': t, 'cdr': base64.b64encode(data).decode('ascii')}
-                             for t, data in records[topic]]}
-        for topic, (cls, _) in topics.items()})
+    doc = dict(
+        meta,
+        topics={
+            topic: {
+                'type': type_name(cls),
+                'type_hash': offered[topic][1],
+                'messages': [
+                    {'t_ns': t, 'cdr': base64.b64encode(data).decode('ascii')}
+                    for t, data in records[topic]
+                ],
+            }
+            for topic, (cls, _) in topics.items()
+        },
+    )
     with open(path, 'w', encoding='utf-8') as fh:
         json.dump(doc, fh, indent=1)

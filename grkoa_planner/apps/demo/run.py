@@ -43,9 +43,9 @@ from ...ros.launching import LaunchError, NodeProcess, use_private_domain, wait_
 from ...world.scenario import Scenario
 
 DEFAULT_OUT = os.path.join('out', 'demo')
-DEFAULT_SEED = 42         # any fixed seed; this one plans a clean path round the hills
-READY_TIMEOUT = 30.0       # discovery: the node's endpoints match the client's
-STOP_TIMEOUT = 10.0        # SIGINT -> exit
+DEFAULT_SEED = 42  # any fixed seed; this one plans a clean path round the hills
+READY_TIMEOUT = 30.0  # discovery: the node's endpoints match the client's
+STOP_TIMEOUT = 10.0  # SIGINT -> exit
 
 BAG_DIR = 'bag'
 OUTPUTS = ('summary.txt', 'planned_path.png', 'received.json', 'node.log')
@@ -60,16 +60,26 @@ def _parser():
     p = argparse.ArgumentParser(
         prog='grkoa-demo',
         description='Start the grkoa_planner ROS 2 node, send it a goal from this process, '
-                    'receive the path, record a rosbag2 (MCAP) bag, print a summary, plot.')
-    p.add_argument('--out', default=DEFAULT_OUT,
-                   help=f'output directory (default: {DEFAULT_OUT})')
-    p.add_argument('--config', default='complex_forest.yaml',
-                   help='ROS parameters file of the scenario (default: the bundled complex '
-                        'forest)')
-    p.add_argument('--seed', type=int, default=DEFAULT_SEED,
-                   help=f'planner.seed of the node (default: {DEFAULT_SEED}, repeatable)')
-    p.add_argument('--timeout', type=float, default=60.0,
-                   help='seconds to wait for the plan after sending the goal (default: 60)')
+        'receive the path, record a rosbag2 (MCAP) bag, print a summary, plot.',
+    )
+    p.add_argument('--out', default=DEFAULT_OUT, help=f'output directory (default: {DEFAULT_OUT})')
+    p.add_argument(
+        '--config',
+        default='complex_forest.yaml',
+        help='ROS parameters file of the scenario (default: the bundled complex forest)',
+    )
+    p.add_argument(
+        '--seed',
+        type=int,
+        default=DEFAULT_SEED,
+        help=f'planner.seed of the node (default: {DEFAULT_SEED}, repeatable)',
+    )
+    p.add_argument(
+        '--timeout',
+        type=float,
+        default=60.0,
+        help='seconds to wait for the plan after sending the goal (default: 60)',
+    )
     return p
 
 
@@ -100,19 +110,23 @@ def _recorded_topics(client) -> dict:
     from std_msgs.msg import Float64
     from visualization_msgs.msg import MarkerArray
 
-    return {client.name(contract.PATH_TOPIC): (Path, contract.PATH_QOS),
-            client.name(contract.COST_TOPIC): (Float64, contract.COST_QOS),
-            client.name(contract.STATUS_TOPIC): (DiagnosticStatus, contract.STATUS_LATCHED_QOS),
-            client.name(contract.GOAL_TOPIC): (PoseStamped, contract.POSE_QOS),
-            client.name(contract.MARKERS_TOPIC): (MarkerArray, contract.MARKERS_QOS),
-            client.name(contract.PLAN_MARKERS_TOPIC): (MarkerArray, contract.PLAN_MARKERS_QOS)}
+    return {
+        client.name(contract.PATH_TOPIC): (Path, contract.PATH_QOS),
+        client.name(contract.COST_TOPIC): (Float64, contract.COST_QOS),
+        client.name(contract.STATUS_TOPIC): (DiagnosticStatus, contract.STATUS_LATCHED_QOS),
+        client.name(contract.GOAL_TOPIC): (PoseStamped, contract.POSE_QOS),
+        client.name(contract.MARKERS_TOPIC): (MarkerArray, contract.MARKERS_QOS),
+        client.name(contract.PLAN_MARKERS_TOPIC): (MarkerArray, contract.PLAN_MARKERS_QOS),
+    }
 
 
 def _wait(predicate, timeout: float, node: NodeProcess) -> bool:
     """Wait for ``predicate`` (True) or ``timeout`` (False); LaunchError if the node dies."""
+
     def check():
         node.check_alive()
         return predicate()
+
     return wait_until(check, timeout)
 
 
@@ -126,37 +140,44 @@ def _wait_outcome(client, recorder, node, since, timeout):
     def outcome() -> bool:
         found[:] = [client.wait_outcome(since, timeout=0.0)]
         return found[0] is not None
+
     status_topic = client.name(contract.STATUS_TOPIC)
     if not _wait(outcome, timeout, node):
         seen = [s.get('state') for s in client.statuses_since(since)]
-        raise DemoError(f'no outcome on {status_topic} within {timeout:g} s of the goal '
-                        f'(statuses so far: {seen or "none"}); node log ({node.log_path}) '
-                        f'ends:\n{node.log_tail()}')
+        raise DemoError(
+            f'no outcome on {status_topic} within {timeout:g} s of the goal '
+            f'(statuses so far: {seen or "none"}); node log ({node.log_path}) '
+            f'ends:\n{node.log_tail()}'
+        )
     status = found[0]
     if status['state'] != SUCCEEDED:
         raise DemoError(f'the plan {status["state"]}: {status.get("reason") or "no reason"}')
     path_topic = client.name(contract.PATH_TOPIC)
-    if not _wait(lambda: recorder.count(path_topic) > 0 and client.paths_since(since), 5.0,
-                 node):
+    if not _wait(lambda: recorder.count(path_topic) > 0 and client.paths_since(since), 5.0, node):
         raise DemoError(f'the plan succeeded but no path arrived on {path_topic}')
     # ~/cost carries one value after initialisation and one per iteration; they travel on
     # their own topic, so the last ones may land just after the status.
     cost_topic = client.name(contract.COST_TOPIC)
     expected = int(status['iteration']) + 1
     if not _wait(lambda: recorder.count(cost_topic) >= expected, 5.0, node):
-        print(f'demo: warning: {recorder.count(cost_topic)} of {expected} cost messages '
-              'arrived', file=sys.stderr)
+        print(
+            f'demo: warning: {recorder.count(cost_topic)} of {expected} cost messages arrived',
+            file=sys.stderr,
+        )
     # The world's markers (latched, once), and the plan's: the latched ones from before the
     # goal, then the node's update with the plan's start, goal, waypoints and path (it
     # republishes at most every 0.25 s).
     markers_topic = client.name(contract.MARKERS_TOPIC)
     plan_topic = client.name(contract.PLAN_MARKERS_TOPIC)
-    if not _wait(lambda: recorder.count(markers_topic) >= 1
-                 and recorder.count(plan_topic) >= 2, 5.0, node):
-        print(f'demo: warning: {recorder.count(markers_topic)} world and '
-              f'{recorder.count(plan_topic)} plan marker arrays arrived, not 1 and 2',
-              file=sys.stderr)
-    time.sleep(0.2)                    # anything still in flight
+    if not _wait(
+        lambda: recorder.count(markers_topic) >= 1 and recorder.count(plan_topic) >= 2, 5.0, node
+    ):
+        print(
+            f'demo: warning: {recorder.count(markers_topic)} world and '
+            f'{recorder.count(plan_topic)} plan marker arrays arrived, not 1 and 2',
+            file=sys.stderr,
+        )
+    time.sleep(0.2)  # anything still in flight
     return status, client.paths_since(since)[-1][1]
 
 
@@ -166,8 +187,10 @@ def run(args) -> str:
         import rclpy  # noqa: F401 - only to say what is missing, before starting anything
         import rosbags  # noqa: F401
     except ImportError as exc:
-        raise DemoError(f'{exc.name} is not installed: run "bash run.sh demo", which sets up '
-                        ".venv, or pip install -e '.[ros]'") from None
+        raise DemoError(
+            f'{exc.name} is not installed: run "bash run.sh demo", which sets up '
+            ".venv, or pip install -e '.[ros]'"
+        ) from None
     from grkoa_msgs_py import contract
     from grkoa_msgs_py.convert import msg_to_path
 
@@ -184,22 +207,37 @@ def run(args) -> str:
     bag = _prepare_out(out)
     log_path = os.path.join(out, 'node.log')
     ros_args = ['--params-file', config, '-p', f'planner.seed:={args.seed}']
-    print(f'demo: ROS_DOMAIN_ID={domain}, discovery '
-          f'{os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]}; starting the planner node on '
-          f'{os.path.basename(config)} (seed {args.seed}), log {log_path}', flush=True)
-    with NodeProcess(ros_args, log_path) as node, \
-            PlannerClient(domain, name='grkoa_demo_client') as client:
+    print(
+        f'demo: ROS_DOMAIN_ID={domain}, discovery '
+        f'{os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]}; starting the planner node on '
+        f'{os.path.basename(config)} (seed {args.seed}), log {log_path}',
+        flush=True,
+    )
+    with (
+        NodeProcess(ros_args, log_path) as node,
+        PlannerClient(domain, name='grkoa_demo_client') as client,
+    ):
         topics = _recorded_topics(client)
-        recorder = recording.Recorder(client.node, topics,
-                                      keep_latched=[client.name(contract.MARKERS_TOPIC),
-                                                    client.name(contract.PLAN_MARKERS_TOPIC)])
-        if not (node.wait_log('ready:', READY_TIMEOUT) and client.wait_for_planner(READY_TIMEOUT)
-                and _wait(recorder.matched, READY_TIMEOUT, node)):
+        recorder = recording.Recorder(
+            client.node,
+            topics,
+            keep_latched=[
+                client.name(contract.MARKERS_TOPIC),
+                client.name(contract.PLAN_MARKERS_TOPIC),
+            ],
+        )
+        if not (
+            node.wait_log('ready:', READY_TIMEOUT)
+            and client.wait_for_planner(READY_TIMEOUT)
+            and _wait(recorder.matched, READY_TIMEOUT, node)
+        ):
             node.check_alive()
-            raise DemoError(f"the planner node's topics did not match within "
-                            f'{READY_TIMEOUT:g} s (DDS discovery); its log ({log_path}) ends:\n'
-                            f'{node.log_tail()}')
-        _wait(lambda: False, 0.3, node)   # let the node's side match ours too
+            raise DemoError(
+                f"the planner node's topics did not match within "
+                f'{READY_TIMEOUT:g} s (DDS discovery); its log ({log_path}) ends:\n'
+                f'{node.log_tail()}'
+            )
+        _wait(lambda: False, 0.3, node)  # let the node's side match ours too
         goal_topic = client.name(contract.GOAL_TOPIC)
         try:
             offered = recording.offered_qos(client.node, topics, own=goal_topic)
@@ -208,38 +246,66 @@ def run(args) -> str:
         recorder.start()
         since = client.mark()
         goal = client.publish_goal(scenario.goal, scenario.frame_id)
-        print(f'demo: goal {_fmt_point(scenario.goal)} in {scenario.frame_id!r} sent on '
-              f'{goal_topic}', flush=True)
+        print(
+            f'demo: goal {_fmt_point(scenario.goal)} in {scenario.frame_id!r} sent on '
+            f'{goal_topic}',
+            flush=True,
+        )
         status, path_msg = _wait_outcome(client, recorder, node, since, args.timeout)
         records = recorder.records()
         counts = recording.write_bag(bag, topics, records, offered)
         code = node.stop(STOP_TIMEOUT)
         if node.killed:
-            raise DemoError(f'the planner node did not exit within {STOP_TIMEOUT:g} s of '
-                            f'SIGINT; its log ({log_path}) ends:\n{node.log_tail()}')
+            raise DemoError(
+                f'the planner node did not exit within {STOP_TIMEOUT:g} s of '
+                f'SIGINT; its log ({log_path}) ends:\n{node.log_tail()}'
+            )
         if code != 0:
-            raise DemoError(f'the planner node exited with code {code} on SIGINT; its log '
-                            f'({log_path}) ends:\n{node.log_tail()}')
+            raise DemoError(
+                f'the planner node exited with code {code} on SIGINT; its log '
+                f'({log_path}) ends:\n{node.log_tail()}'
+            )
         recording.write_received(
-            os.path.join(out, 'received.json'), topics, records, offered,
-            {'config': config, 'seed': args.seed, 'domain_id': int(domain),
-             'goal': [goal.pose.position.x, goal.pose.position.y, goal.pose.position.z]})
+            os.path.join(out, 'received.json'),
+            topics,
+            records,
+            offered,
+            {
+                'config': config,
+                'seed': args.seed,
+                'domain_id': int(domain),
+                'goal': [goal.pose.position.x, goal.pose.position.y, goal.pose.position.z],
+            },
+        )
     points = msg_to_path(path_msg)
     png = os.path.join(out, 'planned_path.png')
-    plot_paths(scenario, {f'{status.get("algorithm", "grkoa").upper()} via '
-                          f'{contract.PATH_TOPIC}': points}, png,
-               title=f'{os.path.basename(config)}: length {status["length"]:.1f}, '
-                     f'seed {args.seed}')
-    summary = _summary(config, args.seed, domain, status, path_msg, points, bag,
-                       {topic: recording.type_name(cls) for topic, (cls, _) in topics.items()},
-                       counts, png, log_path)
+    plot_paths(
+        scenario,
+        {f'{status.get("algorithm", "grkoa").upper()} via {contract.PATH_TOPIC}': points},
+        png,
+        title=f'{os.path.basename(config)}: length {status["length"]:.1f}, seed {args.seed}',
+    )
+    summary = _summary(
+        config,
+        args.seed,
+        domain,
+        status,
+        path_msg,
+        points,
+        bag,
+        {topic: recording.type_name(cls) for topic, (cls, _) in topics.items()},
+        counts,
+        png,
+        log_path,
+    )
     with open(os.path.join(out, 'summary.txt'), 'w', encoding='utf-8') as fh:
         fh.write(summary + '\n')
     return summary
 
 
-def _summary(config, seed, domain, status, path_msg, points, bag, topics, counts, png,
-             log_path) -> str:
+def _summary(
+    config, seed, domain, status, path_msg, points, bag, topics, counts, png, log_path
+) -> str:
     lines = [
         f'grkoa_planner demo: {os.path.basename(config)}, {status.get("algorithm", "?")}, '
         f'seed {seed}, ROS_DOMAIN_ID {domain}',

@@ -82,13 +82,15 @@ from typing import Callable, Dict, Iterable, Iterator, List, Optional, Tuple
 from .progress import make_progress
 from ...errors import PlanInputError
 
-DASK_MISSING = ("--scheduler needs Dask's distributed scheduler, which is not installed: "
-                "pip install 'dask[distributed]' (this package's 'sweep' extra: "
-                "pip install 'grkoa_planner[sweep]'), or on Ubuntu: "
-                'sudo apt install python3-distributed')
-RETRIES = 2            # extra tries of a task that raises, on Dask
-IN_FLIGHT_PER_WORKER = 4   # tasks handed out ahead of the results, per worker
-DASK_WAVE = 256            # at least this many tasks sent to Dask at once
+DASK_MISSING = (
+    "--scheduler needs Dask's distributed scheduler, which is not installed: "
+    "pip install 'dask[distributed]' (this package's 'sweep' extra: "
+    "pip install 'grkoa_planner[sweep]'), or on Ubuntu: "
+    'sudo apt install python3-distributed'
+)
+RETRIES = 2  # extra tries of a task that raises, on Dask
+IN_FLIGHT_PER_WORKER = 4  # tasks handed out ahead of the results, per worker
+DASK_WAVE = 256  # at least this many tasks sent to Dask at once
 
 
 class TaskError(RuntimeError):
@@ -104,8 +106,9 @@ def task_key(task: dict) -> str:
     try:
         text = json.dumps(task, sort_keys=True, allow_nan=True)
     except (TypeError, ValueError) as exc:
-        raise PlanInputError(f'task {task.get("id")!r} is not plain JSON data: {exc}',
-                             'task') from None
+        raise PlanInputError(
+            f'task {task.get("id")!r} is not plain JSON data: {exc}', 'task'
+        ) from None
     return hashlib.sha256(text.encode('utf-8')).hexdigest()
 
 
@@ -128,7 +131,7 @@ class Journal:
     def __init__(self, path: str, resume: bool = False):
         """Open ``path``: read and keep its records if ``resume``, else start it empty."""
         self.path = path
-        self.records: Dict[str, Tuple[str, dict]] = {}   # id -> (key, record)
+        self.records: Dict[str, Tuple[str, dict]] = {}  # id -> (key, record)
         if resume and os.path.exists(path):
             self.records = read_journal(path)
         # Rewritten with the good lines only, so a torn last line is not appended to.
@@ -163,14 +166,21 @@ def read_journal(path: str) -> Dict[str, Tuple[str, dict]]:
                 item = json.loads(line)
                 out[item['id']] = (item['key'], item['record'])
             except (ValueError, KeyError, TypeError):
-                continue          # a line torn by a kill mid-write
+                continue  # a line torn by a kill mid-write
     return out
 
 
-def iter_batch(function: Callable[[dict], dict], tasks: Iterable[dict], *, jobs: int = 1,
-               scheduler: Optional[str] = None, journal: Optional[str] = None,
-               resume: bool = False, progress=None, retries: int = RETRIES
-               ) -> Iterator[Tuple[dict, dict]]:
+def iter_batch(
+    function: Callable[[dict], dict],
+    tasks: Iterable[dict],
+    *,
+    jobs: int = 1,
+    scheduler: Optional[str] = None,
+    journal: Optional[str] = None,
+    resume: bool = False,
+    progress=None,
+    retries: int = RETRIES,
+) -> Iterator[Tuple[dict, dict]]:
     """
     Yield ``(task, record)`` for every task, as they finish (resumed ones first).
 
@@ -215,8 +225,7 @@ def iter_batch(function: Callable[[dict], dict], tasks: Iterable[dict], *, jobs:
             book.close()
 
 
-def run_batch(function: Callable[[dict], dict], tasks: Iterable[dict], **options
-              ) -> List[dict]:
+def run_batch(function: Callable[[dict], dict], tasks: Iterable[dict], **options) -> List[dict]:
     """Run every task (options of ``iter_batch``); return the records in the task order."""
     tasks = list(tasks)
     got = {task['id']: record for task, record in iter_batch(function, tasks, **options)}
@@ -260,7 +269,7 @@ def _pool(function, tasks: List[dict], jobs: int) -> Iterator[Tuple[dict, dict]]
                     except Exception as exc:
                         raise TaskError(task['id'], exc) from exc
                     yield task, record
-        except BaseException:        # Ctrl-C, a failed task, or the caller stopped early
+        except BaseException:  # Ctrl-C, a failed task, or the caller stopped early
             for fut in pending:
                 fut.cancel()
             pool.shutdown(wait=True, cancel_futures=True)
@@ -291,20 +300,26 @@ def connect(scheduler: str, workers: int):
     if scheduler == 'local':
         # No dashboard, and the scheduler's small HTTP server (health, metrics) on a free
         # port rather than 8787, which another cluster may hold.
-        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
-                                           processes=True, dashboard_address=None,
-                                           scheduler_kwargs={'dashboard_address': ':0'},
-                                           silence_logs=logging.ERROR)
+        cluster = distributed.LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            scheduler_kwargs={'dashboard_address': ':0'},
+            silence_logs=logging.ERROR,
+        )
         return distributed.Client(cluster), cluster
     try:
         return distributed.Client(scheduler, timeout='10s'), None
     except (OSError, TimeoutError, ValueError) as exc:
-        raise PlanInputError(f'--scheduler {scheduler!r}: cannot reach a Dask scheduler '
-                             f'there ({exc})', 'scheduler') from None
+        raise PlanInputError(
+            f'--scheduler {scheduler!r}: cannot reach a Dask scheduler there ({exc})', 'scheduler'
+        ) from None
 
 
-def _dask(function, tasks: List[dict], scheduler: str, workers: int, retries: int
-          ) -> Iterator[Tuple[dict, dict]]:
+def _dask(
+    function, tasks: List[dict], scheduler: str, workers: int, retries: int
+) -> Iterator[Tuple[dict, dict]]:
     """
     Run ``tasks`` on a Dask cluster, in waves, collecting the results as they finish.
 
@@ -316,7 +331,7 @@ def _dask(function, tasks: List[dict], scheduler: str, workers: int, retries: in
     if not tasks:
         return
     client, cluster = connect(scheduler, workers)
-    pending = {}                  # future key -> (future, task)
+    pending = {}  # future key -> (future, task)
     try:
         threads = sum(client.nthreads().values())
         if not threads:
@@ -333,6 +348,7 @@ def _dask(function, tasks: List[dict], scheduler: str, workers: int, retries: in
                 futures = client.map(function, batch, pure=False, retries=retries)
                 pending.update((f.key, (f, t)) for f, t in zip(futures, batch))
                 finished.update(futures)
+
         send_wave()
         send_wave()
         for fut, result in finished:
@@ -346,7 +362,7 @@ def _dask(function, tasks: List[dict], scheduler: str, workers: int, retries: in
         try:
             if pending:
                 client.cancel([f for f, _ in pending.values()])
-        except Exception:     # the cluster may be gone already (Ctrl-C reached it too)
+        except Exception:  # the cluster may be gone already (Ctrl-C reached it too)
             pass
         if client is not scheduler:
             client.close()
@@ -356,17 +372,28 @@ def _dask(function, tasks: List[dict], scheduler: str, workers: int, retries: in
 
 def add_arguments(parser, what: str = 'tasks'):
     """Add ``--jobs``, ``--scheduler`` and ``--resume`` to an argparse parser."""
-    parser.add_argument('--jobs', type=int, default=None,
-                        help='worker processes, here or of --scheduler local (default, and '
-                             'at most: the cores this process may use)')
-    parser.add_argument('--scheduler', default=None, metavar='ADDRESS|local',
-                        help=f'run the {what} on a Dask cluster: the address of its scheduler '
-                             "(tcp://host:8786, started with 'dask scheduler'), or 'local' "
-                             'for a LocalCluster of --jobs workers on this machine; needs '
-                             "'dask[distributed]'")
-    parser.add_argument('--resume', action='store_true',
-                        help=f'keep the {what} an interrupted run of the same command '
-                             'finished, and run only the others')
+    parser.add_argument(
+        '--jobs',
+        type=int,
+        default=None,
+        help='worker processes, here or of --scheduler local (default, and '
+        'at most: the cores this process may use)',
+    )
+    parser.add_argument(
+        '--scheduler',
+        default=None,
+        metavar='ADDRESS|local',
+        help=f'run the {what} on a Dask cluster: the address of its scheduler '
+        "(tcp://host:8786, started with 'dask scheduler'), or 'local' "
+        'for a LocalCluster of --jobs workers on this machine; needs '
+        "'dask[distributed]'",
+    )
+    parser.add_argument(
+        '--resume',
+        action='store_true',
+        help=f'keep the {what} an interrupted run of the same command '
+        'finished, and run only the others',
+    )
 
 
 def cores() -> int:
@@ -383,8 +410,10 @@ def check_arguments(args) -> str:
     if args.scheduler is None:
         return ''
     if args.scheduler != 'local' and args.jobs is not None:
-        return (f'--jobs {args.jobs} does not apply to --scheduler {args.scheduler!r}: the '
-                "cluster's workers run the tasks (--jobs sizes --scheduler local)")
+        return (
+            f'--jobs {args.jobs} does not apply to --scheduler {args.scheduler!r}: the '
+            "cluster's workers run the tasks (--jobs sizes --scheduler local)"
+        )
     try:
         _distributed()
     except PlanInputError as exc:
@@ -405,8 +434,14 @@ def options(args, journal: Optional[str] = None, prog: str = '') -> dict:
         n = cores()
         jobs = args.jobs or n
         if jobs > n:
-            print(f'{prog}: --jobs {jobs} capped at {n}, the cores this process may use',
-                  file=sys.stderr)
+            print(
+                f'{prog}: --jobs {jobs} capped at {n}, the cores this process may use',
+                file=sys.stderr,
+            )
             jobs = n
-    return {'jobs': max(1, jobs), 'scheduler': args.scheduler, 'journal': journal,
-            'resume': bool(args.resume)}
+    return {
+        'jobs': max(1, jobs),
+        'scheduler': args.scheduler,
+        'journal': journal,
+        'resume': bool(args.resume),
+    }

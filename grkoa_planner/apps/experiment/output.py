@@ -41,8 +41,9 @@ JOURNAL = 'trials.jsonl'
 class OutputFolder:
     """One run's output folder ``path`` and its work folder ``path + '.partial'``."""
 
-    def __init__(self, path: str, flag: str = '--out',
-                 owns: Optional[Callable[[str], bool]] = None):
+    def __init__(
+        self, path: str, flag: str = '--out', owns: Optional[Callable[[str], bool]] = None
+    ):
         """``owns(path)``: True if an existing non-empty ``path`` is an earlier output."""
         self.given = path
         self.path = os.path.abspath(path)
@@ -66,13 +67,16 @@ class OutputFolder:
         tool did not write, or cannot be written (the journal is created to prove it).
         """
         from .batch import read_journal
+
         if os.path.exists(self.path):
             if not os.path.isdir(self.path):
                 raise self._refuse('is a file, not a folder')
             if os.listdir(self.path) and not self.owns(self.path):
-                raise self._refuse('holds files of something else; it would be replaced as '
-                                   'a whole: give a new or empty folder, or an earlier '
-                                   'output of this command')
+                raise self._refuse(
+                    'holds files of something else; it would be replaced as '
+                    'a whole: give a new or empty folder, or an earlier '
+                    'output of this command'
+                )
         if os.path.exists(self.work) and not os.path.isdir(self.work):
             raise self._refuse(f'cannot be written: its work folder {self.work!r} is a file')
         try:
@@ -80,14 +84,15 @@ class OutputFolder:
             for stale in (self.result, self._previous):
                 if os.path.isdir(stale):
                     shutil.rmtree(stale)
-            found = (len(read_journal(self.journal))
-                     if os.path.exists(self.journal) else 0)
+            found = len(read_journal(self.journal)) if os.path.exists(self.journal) else 0
             with open(self.journal, 'a' if resume else 'w', encoding='utf-8'):
                 pass
             os.makedirs(self.result)
         except OSError as exc:
-            raise self._refuse(f'cannot be written: {exc.strerror or exc}'
-                               + (f' ({exc.filename})' if exc.filename else '')) from None
+            raise self._refuse(
+                f'cannot be written: {exc.strerror or exc}'
+                + (f' ({exc.filename})' if exc.filename else '')
+            ) from None
         return found
 
     def commit(self):
@@ -101,11 +106,12 @@ class OutputFolder:
         try:
             os.rmdir(self.work)
         except OSError:
-            pass                  # someone put other files there: leave them
+            pass  # someone put other files there: leave them
 
     def abandon(self):
         """Remove the work folder if its journal holds nothing to resume (a failed start)."""
         from .batch import read_journal
+
         if os.path.exists(self.journal) and read_journal(self.journal):
             return
         if os.path.exists(self.journal):

@@ -43,8 +43,16 @@ def pooled(folders):
             tests = json.load(fh)
         for t in tests:
             overrides, columns = _columns(folder, t['forest'])
-            key = json.dumps([overrides, t['forest'], columns.get(t['a'], t['a']),
-                              columns.get(t['b'], t['b']), t['metric']], sort_keys=True)
+            key = json.dumps(
+                [
+                    overrides,
+                    t['forest'],
+                    columns.get(t['a'], t['a']),
+                    columns.get(t['b'], t['b']),
+                    t['metric'],
+                ],
+                sort_keys=True,
+            )
             if key not in seen:
                 seen.add(key)
                 rows.append({**t, 'run': os.path.basename(os.path.normpath(folder))})
@@ -55,19 +63,23 @@ def pooled(folders):
 
 def main(argv=None) -> int:
     """Print the pooled family's size and the tests whose verdict it changes."""
-    folders = (sys.argv[1:] if argv is None else argv)
+    folders = sys.argv[1:] if argv is None else argv
     if not folders:
         print('usage: python -m grkoa_planner.apps.experiment.pool DIR [DIR ...]', file=sys.stderr)
         return 2
     rows = pooled(folders)
     changed = [r for r in rows if (r['p_holm'] < 0.05) != (r['p_pooled'] < 0.05)]
-    print(f'{len(rows)} distinct tests in {len(folders)} runs; {len(changed)} change their '
-          'verdict at 5 % when Holm is applied over all of them:')
+    print(
+        f'{len(rows)} distinct tests in {len(folders)} runs; {len(changed)} change their '
+        'verdict at 5 % when Holm is applied over all of them:'
+    )
     print('| run | forest | A | B | metric | p | p (Holm, own run) | p (Holm, pooled) |')
     print('|---|---|---|---|---|---:|---:|---:|')
     for r in changed:
-        print(f"| {r['run']} | {r['forest']} | {r['a']} | {r['b']} | {r['metric']} "
-              f"| {r['p']:.2g} | {r['p_holm']:.2g} | {r['p_pooled']:.2g} |")
+        print(
+            f'| {r["run"]} | {r["forest"]} | {r["a"]} | {r["b"]} | {r["metric"]} '
+            f'| {r["p"]:.2g} | {r["p_holm"]:.2g} | {r["p_pooled"]:.2g} |'
+        )
     return 0
 
 

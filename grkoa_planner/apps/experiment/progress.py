@@ -36,8 +36,10 @@ class Progress:
         filled = int(self.width * done / total)
         bar = '#' * filled + '-' * (self.width - filled)
         end = '\n' if done == total else ''
-        self.stream.write(f'\r{self.label} [{bar}] {done:>{len(str(total))}}/{total} '
-                          f'{time.perf_counter() - self.t0:6.1f} s{end}')
+        self.stream.write(
+            f'\r{self.label} [{bar}] {done:>{len(str(total))}}/{total} '
+            f'{time.perf_counter() - self.t0:6.1f} s{end}'
+        )
         self.stream.flush()
 
 

@@ -38,18 +38,22 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-CONVERGED_LENGTH = 210.0   # the paper's "convergences <= 210" threshold
+CONVERGED_LENGTH = 210.0  # the paper's "convergences <= 210" threshold
 
 # The paper's Tables 2 (simple forest) and 3 (complex forest): MATLAB, pop 30, 50
 # iterations, 100 trials; values in the order of PAPER_METRICS.
 PAPER = {
     'simple': {
-        'pso': (158.08, 152.94, 22.77, 100, 100), 'woa': (171.78, 153.24, 325.78, 95, 99),
-        'koa': (170.99, 158.86, 62.22, 100, 100), 'grkoa': (158.45, 153.56, 11.51, 100, 100),
+        'pso': (158.08, 152.94, 22.77, 100, 100),
+        'woa': (171.78, 153.24, 325.78, 95, 99),
+        'koa': (170.99, 158.86, 62.22, 100, 100),
+        'grkoa': (158.45, 153.56, 11.51, 100, 100),
     },
     'complex': {
-        'pso': (169.44, 156.78, 124.73, 96, 98), 'woa': (195.54, 160.78, 820.84, 55, 76),
-        'koa': (196.88, 163.58, 464.37, 78, 100), 'grkoa': (168.92, 157.72, 76.92, 100, 100),
+        'pso': (169.44, 156.78, 124.73, 96, 98),
+        'woa': (195.54, 160.78, 820.84, 55, 76),
+        'koa': (196.88, 163.58, 464.37, 78, 100),
+        'grkoa': (168.92, 157.72, 76.92, 100, 100),
     },
 }
 PAPER_METRICS = ('mean_length', 'min_length', 'var_length', 'converged', 'effective_rate')
@@ -69,14 +73,28 @@ ROWS = (
     ('median_cost', 'median cost', '{:.2f}'),
     ('evaluations', 'evaluations per run', '{:d}'),
 )
-CSV_COLUMNS = ('forest', 'algorithm', 'seed', 'length', 'cost', 'feasible', 'seconds',
-               'evaluations', 'iterations', 'min_clearance', 'min_threat_distance',
-               'reason', 'waypoints')
-NOTE = ("Each cell: ours, then the paper's MATLAB value in parentheses where it has one. "
-        "The first five rows are the paper's; their length statistics cover **all** runs, "
-        'feasible or not (the effective-rate row says how many were feasible). Variances '
-        'are sample variances (ddof=1, MATLAB `var`). The rows below them cover the '
-        'feasible runs only, then cost, budget and wall time.')
+CSV_COLUMNS = (
+    'forest',
+    'algorithm',
+    'seed',
+    'length',
+    'cost',
+    'feasible',
+    'seconds',
+    'evaluations',
+    'iterations',
+    'min_clearance',
+    'min_threat_distance',
+    'reason',
+    'waypoints',
+)
+NOTE = (
+    "Each cell: ours, then the paper's MATLAB value in parentheses where it has one. "
+    "The first five rows are the paper's; their length statistics cover **all** runs, "
+    'feasible or not (the effective-rate row says how many were feasible). Variances '
+    'are sample variances (ddof=1, MATLAB `var`). The rows below them cover the '
+    'feasible runs only, then cost, budget and wall time.'
+)
 
 
 def compute_metrics(lengths, feasible, costs, threshold: float = CONVERGED_LENGTH) -> dict:
@@ -92,19 +110,29 @@ def compute_metrics(lengths, feasible, costs, threshold: float = CONVERGED_LENGT
     ok = np.asarray(feasible, dtype=bool)
     c = np.asarray(costs, dtype=float)
     if not (L.ndim == 1 and L.shape == ok.shape == c.shape and L.size):
-        raise ValueError(f'lengths {L.shape}, feasible {ok.shape} and costs {c.shape} '
-                         'must be equal, non-empty vectors')
+        raise ValueError(
+            f'lengths {L.shape}, feasible {ok.shape} and costs {c.shape} '
+            'must be equal, non-empty vectors'
+        )
 
     def stats(x, prefix):
-        return {prefix + 'mean_length': float(x.mean()) if x.size else None,
-                prefix + 'min_length': float(x.min()) if x.size else None,
-                prefix + 'var_length': float(x.var(ddof=1)) if x.size > 1 else None}
-    return {'runs': int(L.size), **stats(L, ''),
-            'converged': int(np.count_nonzero(L <= threshold)),
-            'effective_rate': float(100.0 * np.count_nonzero(ok) / L.size),
-            'feasible_runs': int(np.count_nonzero(ok)), **stats(L[ok], 'feasible_'),
-            'feasible_converged': int(np.count_nonzero(ok & (L <= threshold))),
-            'mean_cost': float(c.mean()), 'median_cost': float(np.median(c))}
+        return {
+            prefix + 'mean_length': float(x.mean()) if x.size else None,
+            prefix + 'min_length': float(x.min()) if x.size else None,
+            prefix + 'var_length': float(x.var(ddof=1)) if x.size > 1 else None,
+        }
+
+    return {
+        'runs': int(L.size),
+        **stats(L, ''),
+        'converged': int(np.count_nonzero(L <= threshold)),
+        'effective_rate': float(100.0 * np.count_nonzero(ok) / L.size),
+        'feasible_runs': int(np.count_nonzero(ok)),
+        **stats(L[ok], 'feasible_'),
+        'feasible_converged': int(np.count_nonzero(ok & (L <= threshold))),
+        'mean_cost': float(c.mean()),
+        'median_cost': float(np.median(c)),
+    }
 
 
 def paper_forest(name: str) -> Optional[str]:
@@ -129,32 +157,39 @@ def jsonable(x):
     return x if x is None or isinstance(x, str) else str(x)
 
 
-def summarize(forest: str, config: str, trials, algorithms: Sequence[str],
-              settings: dict, hyper: dict = None) -> dict:
+def summarize(
+    forest: str, config: str, trials, algorithms: Sequence[str], settings: dict, hyper: dict = None
+) -> dict:
     """
     Build summary.json of one forest; every key but ``run`` is independent of --jobs.
 
     ``hyper``: algorithm -> the hyper-parameters its trials used (default: the defaults).
     """
     from ...planning.optimizers import hyper_parameters
+
     table, seconds = {}, {}
     for a in algorithms:
         ts = [t for t in trials if t.algorithm == a]
-        table[a] = compute_metrics([t.length for t in ts], [t.feasible for t in ts],
-                                   [t.cost for t in ts])
+        table[a] = compute_metrics(
+            [t.length for t in ts], [t.feasible for t in ts], [t.cost for t in ts]
+        )
         table[a]['evaluations'] = int(round(np.mean([t.evaluations for t in ts])))
         seconds[a] = float(np.mean([t.seconds for t in ts]))
     key = paper_forest(forest)
-    return jsonable({
-        'forest': forest, 'config': os.path.basename(config), 'paper_forest': key,
-        'settings': settings,
-        'length_statistics_cover': 'mean/min/var_length and converged: all runs; '
-                                   'feasible_*: feasible runs only',
-        'algorithms': table,
-        'hyper_parameters': hyper or {a: hyper_parameters(a) for a in algorithms},
-        'paper': {a: dict(zip(PAPER_METRICS, v)) for a, v in PAPER.get(key, {}).items()},
-        'run': {'mean_seconds': seconds},   # timing-dependent: left out of comparisons
-    })
+    return jsonable(
+        {
+            'forest': forest,
+            'config': os.path.basename(config),
+            'paper_forest': key,
+            'settings': settings,
+            'length_statistics_cover': 'mean/min/var_length and converged: all runs; '
+            'feasible_*: feasible runs only',
+            'algorithms': table,
+            'hyper_parameters': hyper or {a: hyper_parameters(a) for a in algorithms},
+            'paper': {a: dict(zip(PAPER_METRICS, v)) for a, v in PAPER.get(key, {}).items()},
+            'run': {'mean_seconds': seconds},  # timing-dependent: left out of comparisons
+        }
+    )
 
 
 def markdown_table(summary: dict) -> str:
@@ -162,12 +197,18 @@ def markdown_table(summary: dict) -> str:
     algs = list(summary['algorithms'])
     paper = summary['paper']
     s = summary['settings']
-    lines = [f"## {summary['forest']} ({summary['config']})", '',
-             f"{s['trials']} trials per algorithm (seeds 0..{s['trials'] - 1}), population "
-             f"{s['population']}, {s['iterations']} iterations, {s['waypoints']} waypoints, "
-             f"{s['samples']} samples.", '', NOTE, '',
-             '| metric | ' + ' | '.join(a.upper() for a in algs) + ' |',
-             '|---|' + '---:|' * len(algs)]
+    lines = [
+        f'## {summary["forest"]} ({summary["config"]})',
+        '',
+        f'{s["trials"]} trials per algorithm (seeds 0..{s["trials"] - 1}), population '
+        f'{s["population"]}, {s["iterations"]} iterations, {s["waypoints"]} waypoints, '
+        f'{s["samples"]} samples.',
+        '',
+        NOTE,
+        '',
+        '| metric | ' + ' | '.join(a.upper() for a in algs) + ' |',
+        '|---|' + '---:|' * len(algs),
+    ]
     for key, label, fmt in ROWS:
         cells = []
         for a in algs:
@@ -178,8 +219,9 @@ def markdown_table(summary: dict) -> str:
             cells.append(cell)
         lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
     ms = summary['run']['mean_seconds']
-    lines.append('| mean wall time (ms) | ' + ' | '.join(f'{1e3 * ms[a]:.1f}' for a in algs)
-                 + ' |')
+    lines.append(
+        '| mean wall time (ms) | ' + ' | '.join(f'{1e3 * ms[a]:.1f}' for a in algs) + ' |'
+    )
     return '\n'.join(lines) + '\n'
 
 
@@ -190,9 +232,23 @@ def write_trials_csv(path: str, trials):
         w.writerow(CSV_COLUMNS)
         for t in trials:
             wp = '; '.join(' '.join(_full(v) for v in p) for p in t.waypoints)
-            w.writerow([t.forest, t.algorithm, t.seed, _full(t.length), _full(t.cost),
-                        bool(t.feasible), _full(t.seconds), t.evaluations, t.iterations,
-                        _full(t.min_clearance), _full(t.min_threat_distance), t.reason, wp])
+            w.writerow(
+                [
+                    t.forest,
+                    t.algorithm,
+                    t.seed,
+                    _full(t.length),
+                    _full(t.cost),
+                    bool(t.feasible),
+                    _full(t.seconds),
+                    t.evaluations,
+                    t.iterations,
+                    _full(t.min_clearance),
+                    _full(t.min_threat_distance),
+                    t.reason,
+                    wp,
+                ]
+            )
 
 
 def _full(x) -> str:
@@ -222,6 +278,7 @@ def paired_tests(trials, forests: Sequence[str], pairs, metrics=('length', 'cost
     p-value and its Holm adjustment over all rows. All-zero differences give p = 1.
     """
     from scipy.stats import wilcoxon
+
     rows = []
     for forest in forests:
         by = {}
@@ -237,11 +294,20 @@ def paired_tests(trials, forests: Sequence[str], pairs, metrics=('length', 'cost
                 y = np.array([getattr(by[b][s], metric) for s in seeds], dtype=float)
                 d = x - y
                 p = 1.0 if not np.any(d) else float(wilcoxon(x, y).pvalue)
-                rows.append({'forest': forest, 'a': a, 'b': b, 'metric': metric,
-                             'pairs': len(seeds), 'mean_diff': float(d.mean()),
-                             'median_diff': float(np.median(d)),
-                             'a_better': int(np.count_nonzero(d < 0)),
-                             'b_better': int(np.count_nonzero(d > 0)), 'p': p})
+                rows.append(
+                    {
+                        'forest': forest,
+                        'a': a,
+                        'b': b,
+                        'metric': metric,
+                        'pairs': len(seeds),
+                        'mean_diff': float(d.mean()),
+                        'median_diff': float(np.median(d)),
+                        'a_better': int(np.count_nonzero(d < 0)),
+                        'b_better': int(np.count_nonzero(d > 0)),
+                        'p': p,
+                    }
+                )
     for row, adj in zip(rows, holm([r['p'] for r in rows])):
         row['p_holm'] = adj
     return jsonable(rows)
@@ -253,31 +319,43 @@ def _p(x) -> str:
 
 def tests_markdown(rows) -> str:
     """The paired tests as a markdown table (A - B: negative means A is shorter/cheaper)."""
-    lines = ['## Paired tests', '',
-             'Two-sided Wilcoxon signed-rank tests on per-seed differences A - B (runs '
-             'paired by seed: the same seed gives every algorithm the same initial '
-             f'population); Holm-adjusted over the {len(rows)} tests of this table.', '',
-             '| forest | A | B | metric | pairs | mean A - B | median A - B | A better | '
-             'B better | p | p (Holm) |', '|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|']
+    lines = [
+        '## Paired tests',
+        '',
+        'Two-sided Wilcoxon signed-rank tests on per-seed differences A - B (runs '
+        'paired by seed: the same seed gives every algorithm the same initial '
+        f'population); Holm-adjusted over the {len(rows)} tests of this table.',
+        '',
+        '| forest | A | B | metric | pairs | mean A - B | median A - B | A better | '
+        'B better | p | p (Holm) |',
+        '|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|',
+    ]
     for r in rows:
-        lines.append(f"| {r['forest']} | {r['a']} | {r['b']} | {r['metric']} | {r['pairs']} "
-                     f"| {r['mean_diff']:+.2f} | {r['median_diff']:+.2f} | {r['a_better']} "
-                     f"| {r['b_better']} | {_p(r['p'])} | {_p(r['p_holm'])} |")
+        lines.append(
+            f'| {r["forest"]} | {r["a"]} | {r["b"]} | {r["metric"]} | {r["pairs"]} '
+            f'| {r["mean_diff"]:+.2f} | {r["median_diff"]:+.2f} | {r["a_better"]} '
+            f'| {r["b_better"]} | {_p(r["p"])} | {_p(r["p_holm"])} |'
+        )
     return '\n'.join(lines) + '\n'
 
 
 def compact_table(trials, forests: Sequence[str], columns: Sequence[str]) -> str:
     """One row per column: per forest its mean length, mean cost, effective rate (%)."""
-    head = '| column | ' + ' | '.join(f'{f}: mean length | mean cost | feasible %'
-                                      for f in forests) + ' |'
+    head = (
+        '| column | '
+        + ' | '.join(f'{f}: mean length | mean cost | feasible %' for f in forests)
+        + ' |'
+    )
     lines = ['## All columns', '', head, '|---|' + '---:|---:|---:|' * len(forests)]
     for c in columns:
         cells = []
         for f in forests:
             ts = [t for t in trials if t.forest == f and t.algorithm == c]
-            m = compute_metrics([t.length for t in ts], [t.feasible for t in ts],
-                                [t.cost for t in ts])
-            cells.append(f"{m['mean_length']:.2f} | {m['mean_cost']:.2f} | "
-                         f"{m['effective_rate']:.0f}")
+            m = compute_metrics(
+                [t.length for t in ts], [t.feasible for t in ts], [t.cost for t in ts]
+            )
+            cells.append(
+                f'{m["mean_length"]:.2f} | {m["mean_cost"]:.2f} | {m["effective_rate"]:.0f}'
+            )
         lines.append(f'| {c} | ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines) + '\n'

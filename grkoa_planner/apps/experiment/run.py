@@ -60,12 +60,23 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .batch import add_arguments as add_batch_arguments, \
-                   check_arguments as check_batch_arguments, options as batch_options, TaskError
+from .batch import (
+    add_arguments as add_batch_arguments,
+    check_arguments as check_batch_arguments,
+    options as batch_options,
+    TaskError,
+)
 from .output import OutputFolder
 from .progress import make_progress
-from .report import compact_table, CONVERGED_LENGTH, markdown_table, paired_tests, \
-                    summarize, tests_markdown, write_trials_csv
+from .report import (
+    compact_table,
+    CONVERGED_LENGTH,
+    markdown_table,
+    paired_tests,
+    summarize,
+    tests_markdown,
+    write_trials_csv,
+)
 from ...resources import config_path
 from ...settings import PAPER_MODE
 
@@ -90,9 +101,9 @@ class Trial:
     min_clearance: float
     min_threat_distance: float
     reason: str
-    history: np.ndarray     # (iterations + 1,) best cost after init and each iteration
-    path: np.ndarray        # (M, 3) smoothed path
-    waypoints: np.ndarray   # (n, 3) optimised waypoints
+    history: np.ndarray  # (iterations + 1,) best cost after init and each iteration
+    path: np.ndarray  # (M, 3) smoothed path
+    waypoints: np.ndarray  # (n, 3) optimised waypoints
 
 
 def column_algorithm(columns, column: str):
@@ -100,7 +111,7 @@ def column_algorithm(columns, column: str):
     if column in columns:
         return columns[column]
     if column.endswith(PIPELINE_SUFFIX):
-        return column[:-len(PIPELINE_SUFFIX)], {}
+        return column[: -len(PIPELINE_SUFFIX)], {}
     return column, {}
 
 
@@ -108,6 +119,7 @@ def column_algorithm(columns, column: str):
 def _scenario(path: str, overrides: Tuple[Tuple[str, Any], ...] = ()):
     """Load a scenario once per process, with the --set overrides (flat values)."""
     from ...world.scenario import Scenario
+
     scenario = Scenario.from_yaml(path)
     if overrides:
         scenario = Scenario.from_dict({**scenario.to_parameters(), **dict(overrides)})
@@ -118,13 +130,18 @@ def _scenario(path: str, overrides: Tuple[Tuple[str, Any], ...] = ()):
 def _scenario_from(parameters: str):
     """Build a scenario from its parameters' JSON once per worker process."""
     from ...world.scenario import Scenario
+
     return Scenario.from_dict(json.loads(parameters))
 
 
-def trial_tasks(forests: Mapping[str, Any], algorithms: Sequence[str], trials: int,
-                population: Optional[int], iterations: Optional[int],
-                columns: Optional[Mapping[str, Tuple[str, Dict[str, Any]]]] = None
-                ) -> List[dict]:
+def trial_tasks(
+    forests: Mapping[str, Any],
+    algorithms: Sequence[str],
+    trials: int,
+    population: Optional[int],
+    iterations: Optional[int],
+    columns: Optional[Mapping[str, Tuple[str, Dict[str, Any]]]] = None,
+) -> List[dict]:
     """
     Return one batch task per (forest, column, seed), in that order.
 
@@ -142,35 +159,60 @@ def trial_tasks(forests: Mapping[str, Any], algorithms: Sequence[str], trials: i
             name, hyper = column_algorithm(columns, column)
             # 'grkoa+pipeline' (--refine): the planning pipeline around the same algorithm;
             # every other column is the paper's algorithm alone, whatever the file says.
-            mode = ({'refine': True, 'seeding': 'corridors'}
-                    if column.endswith(PIPELINE_SUFFIX)
-                    else dict(PAPER_MODE))
+            mode = (
+                {'refine': True, 'seeding': 'corridors'}
+                if column.endswith(PIPELINE_SUFFIX)
+                else dict(PAPER_MODE)
+            )
             for seed in range(trials):
-                tasks.append({'id': f'{forest}/{column}/{seed}', 'forest': forest,
-                              'column': column, 'algorithm': name, 'hyper': dict(hyper),
-                              'mode': mode, 'population': population,
-                              'iterations': iterations, 'seed': seed,
-                              'scenario': parameters})
+                tasks.append(
+                    {
+                        'id': f'{forest}/{column}/{seed}',
+                        'forest': forest,
+                        'column': column,
+                        'algorithm': name,
+                        'hyper': dict(hyper),
+                        'mode': mode,
+                        'population': population,
+                        'iterations': iterations,
+                        'seed': seed,
+                        'scenario': parameters,
+                    }
+                )
     return tasks
 
 
 def run_trial(task: dict) -> dict:
     """Plan one task of ``trial_tasks``; return its record (plain data, see Trial)."""
     from ...planning.planner import plan, UNSET
+
     scenario = _scenario_from(json.dumps(task['scenario'], sort_keys=True))
-    r = plan(scenario, algorithm=task['algorithm'],
-             population=UNSET if task['population'] is None else task['population'],
-             iterations=UNSET if task['iterations'] is None else task['iterations'],
-             seed=task['seed'], hyper=task['hyper'] or None, **task['mode'])
-    return {'forest': task['forest'], 'algorithm': task['column'], 'seed': task['seed'],
-            'length': float(r.length), 'cost': float(r.cost), 'feasible': bool(r.feasible),
-            'seconds': float(r.seconds), 'evaluations': int(r.evaluations),
-            'iterations': len(r.history) - 1,
-            'min_clearance': float(r.check.min_clearance),
-            'min_threat_distance': float(r.check.min_threat_distance),
-            'reason': r.reason, 'history': np.asarray(r.history, dtype=float).tolist(),
-            'path': np.asarray(r.path, dtype=float).tolist(),
-            'waypoints': np.asarray(r.waypoints, dtype=float).tolist()}
+    r = plan(
+        scenario,
+        algorithm=task['algorithm'],
+        population=UNSET if task['population'] is None else task['population'],
+        iterations=UNSET if task['iterations'] is None else task['iterations'],
+        seed=task['seed'],
+        hyper=task['hyper'] or None,
+        **task['mode'],
+    )
+    return {
+        'forest': task['forest'],
+        'algorithm': task['column'],
+        'seed': task['seed'],
+        'length': float(r.length),
+        'cost': float(r.cost),
+        'feasible': bool(r.feasible),
+        'seconds': float(r.seconds),
+        'evaluations': int(r.evaluations),
+        'iterations': len(r.history) - 1,
+        'min_clearance': float(r.check.min_clearance),
+        'min_threat_distance': float(r.check.min_threat_distance),
+        'reason': r.reason,
+        'history': np.asarray(r.history, dtype=float).tolist(),
+        'path': np.asarray(r.path, dtype=float).tolist(),
+        'waypoints': np.asarray(r.waypoints, dtype=float).tolist(),
+    }
 
 
 def trial_of(record: dict) -> Trial:
@@ -182,10 +224,15 @@ def trial_of(record: dict) -> Trial:
     return Trial(**fields)
 
 
-def run_trials(forests: Mapping[str, Any], algorithms: Sequence[str], trials: int,
-               population: Optional[int], iterations: Optional[int],
-               columns: Optional[Mapping[str, Tuple[str, Dict[str, Any]]]] = None,
-               **batch) -> List[Trial]:
+def run_trials(
+    forests: Mapping[str, Any],
+    algorithms: Sequence[str],
+    trials: int,
+    population: Optional[int],
+    iterations: Optional[int],
+    columns: Optional[Mapping[str, Tuple[str, Dict[str, Any]]]] = None,
+    **batch,
+) -> List[Trial]:
     """
     Run every (forest, column, seed) and return the trials sorted by those three.
 
@@ -194,54 +241,93 @@ def run_trials(forests: Mapping[str, Any], algorithms: Sequence[str], trials: in
     where the trials run changes none of their numbers but ``seconds``.
     """
     from .batch import run_batch
-    records = run_batch(run_trial, trial_tasks(forests, algorithms, trials, population,
-                                               iterations, columns), **batch)
-    return [trial_of(r) for r in records]     # the tasks' order: forest, column, seed
+
+    records = run_batch(
+        run_trial,
+        trial_tasks(forests, algorithms, trials, population, iterations, columns),
+        **batch,
+    )
+    return [trial_of(r) for r in records]  # the tasks' order: forest, column, seed
 
 
 def _parser():
     p = argparse.ArgumentParser(
         prog='grkoa-experiment',
         description="The GRKOA paper's experiment: T trials of each algorithm on each "
-                    "forest, with the paper's tables, convergence curves and paths.",
+        "forest, with the paper's tables, convergence curves and paths.",
         epilog='Settings: a flag given here overrides the same planner.* key of each '
-               '--config file, which overrides the built-in default; every other planner.* '
-               'and cost.* key of the file applies as it does in the node. The algorithms '
-               'are --algorithms and the seeds 0..T-1, whatever the file says.')
-    p.add_argument('--config', action='append', metavar='FILE',
-                   help='scenario file, repeat for several forests; bundled names work '
-                        f'(default: {" and ".join(DEFAULT_CONFIGS)})')
+        '--config file, which overrides the built-in default; every other planner.* '
+        'and cost.* key of the file applies as it does in the node. The algorithms '
+        'are --algorithms and the seeds 0..T-1, whatever the file says.',
+    )
+    p.add_argument(
+        '--config',
+        action='append',
+        metavar='FILE',
+        help='scenario file, repeat for several forests; bundled names work '
+        f'(default: {" and ".join(DEFAULT_CONFIGS)})',
+    )
     p.add_argument('--trials', type=int, default=100, help='seeds 0..T-1 (default 100)')
-    p.add_argument('--algorithms', default=','.join(DEFAULT_ALGORITHMS),
-                   help='comma-separated; ablation variants allowed (default %(default)s)')
-    p.add_argument('--population', type=int, default=None,
-                   help="population N (default: each file's planner.population, else 30, "
-                        'the paper)')
-    p.add_argument('--iterations', type=int, default=None,
-                   help="iterations K (default: each file's planner.iterations, else 50, "
-                        'the paper)')
-    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                   dest='overrides',
-                   help='override a scenario parameter of every forest '
-                        '(threats.from_hills=true, threats.hill_radius_scale=0.5) or a '
-                        'hyper-parameter of every run of an algorithm and its variants '
-                        '(planner.grkoa.vmax_frac=0.05, planner.koa.update_order=sequential); '
-                        'VALUE is read as YAML; repeatable')
-    p.add_argument('--variant', action='append', default=[], metavar='LABEL=ALGO:K=V,...',
-                   help='add a column LABEL that runs ALGO with hyper-parameters K=V '
-                        '(e.g. grkoa-v0.05=grkoa:vmax_frac=0.05); repeatable; the columns '
-                        'follow --algorithms unless --algorithms names them')
-    p.add_argument('--pairs', default=None, metavar='A:B,...',
-                   help='column pairs for the paired tests (default: the first column '
-                        'against each other one)')
-    p.add_argument('--refine', action='store_true',
-                   help='add a column ALGO+pipeline per column for the planning pipeline '
-                        "(corridor seeding + gradient refinement, plan()'s default) around "
-                        "the same algorithm; the plain columns stay the paper's algorithms")
-    p.add_argument('--out', required=True, metavar='DIR',
-                   help='output folder, replaced as a whole when the run ends (new, empty, '
-                        'or an earlier output of grkoa-experiment); meanwhile DIR.partial '
-                        'holds the finished trials for --resume')
+    p.add_argument(
+        '--algorithms',
+        default=','.join(DEFAULT_ALGORITHMS),
+        help='comma-separated; ablation variants allowed (default %(default)s)',
+    )
+    p.add_argument(
+        '--population',
+        type=int,
+        default=None,
+        help="population N (default: each file's planner.population, else 30, the paper)",
+    )
+    p.add_argument(
+        '--iterations',
+        type=int,
+        default=None,
+        help="iterations K (default: each file's planner.iterations, else 50, the paper)",
+    )
+    p.add_argument(
+        '--set',
+        action='append',
+        default=[],
+        metavar='KEY=VALUE',
+        dest='overrides',
+        help='override a scenario parameter of every forest '
+        '(threats.from_hills=true, threats.hill_radius_scale=0.5) or a '
+        'hyper-parameter of every run of an algorithm and its variants '
+        '(planner.grkoa.vmax_frac=0.05, planner.koa.update_order=sequential); '
+        'VALUE is read as YAML; repeatable',
+    )
+    p.add_argument(
+        '--variant',
+        action='append',
+        default=[],
+        metavar='LABEL=ALGO:K=V,...',
+        help='add a column LABEL that runs ALGO with hyper-parameters K=V '
+        '(e.g. grkoa-v0.05=grkoa:vmax_frac=0.05); repeatable; the columns '
+        'follow --algorithms unless --algorithms names them',
+    )
+    p.add_argument(
+        '--pairs',
+        default=None,
+        metavar='A:B,...',
+        help='column pairs for the paired tests (default: the first column '
+        'against each other one)',
+    )
+    p.add_argument(
+        '--refine',
+        action='store_true',
+        help='add a column ALGO+pipeline per column for the planning pipeline '
+        "(corridor seeding + gradient refinement, plan()'s default) around "
+        "the same algorithm; the plain columns stay the paper's algorithms",
+    )
+    p.add_argument(
+        '--out',
+        required=True,
+        metavar='DIR',
+        help='output folder, replaced as a whole when the run ends (new, empty, '
+        'or an earlier output of grkoa-experiment); meanwhile DIR.partial '
+        'holds the finished trials for --resume',
+    )
     add_batch_arguments(p, 'trials')
     return p
 
@@ -253,6 +339,7 @@ def _fail(message: str) -> int:
 
 def _yaml_value(text: str):
     import yaml
+
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError:
@@ -287,9 +374,15 @@ def _check_options(args, algorithms):
     Return (columns, overrides, column mapping, pairs) or an error message: ``overrides``
     are the scenario keys of --set, the mapping gives every column its (algorithm, hyper).
     """
-    from ...planning.optimizers import ALGORITHM_NAMES, hyper_parameters, make_optimizer, \
-        OPTIMIZERS, VARIANTS
+    from ...planning.optimizers import (
+        ALGORITHM_NAMES,
+        hyper_parameters,
+        make_optimizer,
+        OPTIMIZERS,
+        VARIANTS,
+    )
     from ...world.scenario import PARAMETER_NAMES
+
     scenario_keys = set(PARAMETER_NAMES.values()) | {'frame_id'}
     overrides, planner = {}, {}
     for text in args.overrides:
@@ -300,19 +393,27 @@ def _check_options(args, algorithms):
         value = _yaml_value(value.strip())
         problem = _not_flat(value)
         if problem:
-            return f'--set {text!r}: {key} takes a number, a string, a boolean or a flat list ' \
-                   f'of them, not {problem}'
+            return (
+                f'--set {text!r}: {key} takes a number, a string, a boolean or a flat list '
+                f'of them, not {problem}'
+            )
         if key in scenario_keys:
             # A tuple, not a list: the overrides key the per-process scenario cache.
             overrides[key] = tuple(value) if isinstance(value, list) else value
             continue
         parts = key.split('.')
-        if (len(parts) == 3 and parts[0] == 'planner' and parts[1] in OPTIMIZERS
-                and parts[2] in hyper_parameters(parts[1])):
+        if (
+            len(parts) == 3
+            and parts[0] == 'planner'
+            and parts[1] in OPTIMIZERS
+            and parts[2] in hyper_parameters(parts[1])
+        ):
             planner.setdefault(parts[1], {})[parts[2]] = value
             continue
-        return (f'--set {text!r}: {key!r} is neither a scenario parameter nor '
-                'planner.<algorithm>.<hyper-parameter> of ' + ', '.join(OPTIMIZERS))
+        return (
+            f'--set {text!r}: {key!r} is neither a scenario parameter nor '
+            'planner.<algorithm>.<hyper-parameter> of ' + ', '.join(OPTIMIZERS)
+        )
     variants = {}
     for text in args.variant:
         label, eq, rest = text.partition('=')
@@ -320,8 +421,10 @@ def _check_options(args, algorithms):
         base, _, kv = rest.partition(':')
         base = base.strip()
         if not eq or not label or base not in ALGORITHM_NAMES:
-            return (f'--variant {text!r} must be LABEL=ALGO:KEY=VALUE,... with ALGO one of '
-                    f'{", ".join(ALGORITHM_NAMES)}')
+            return (
+                f'--variant {text!r} must be LABEL=ALGO:KEY=VALUE,... with ALGO one of '
+                f'{", ".join(ALGORITHM_NAMES)}'
+            )
         if label in ALGORITHM_NAMES or label in variants:
             return f'--variant {text!r}: the label {label!r} is already taken'
         try:
@@ -331,9 +434,11 @@ def _check_options(args, algorithms):
     columns = list(algorithms) + [v for v in variants if v not in algorithms]
     unknown = [a for a in columns if a not in ALGORITHM_NAMES and a not in variants]
     if unknown:
-        return (f'--algorithms {args.algorithms!r}: unknown name(s) '
-                f'{", ".join(map(repr, unknown))}; choose from '
-                f'{", ".join(ALGORITHM_NAMES)} or a --variant label')
+        return (
+            f'--algorithms {args.algorithms!r}: unknown name(s) '
+            f'{", ".join(map(repr, unknown))}; choose from '
+            f'{", ".join(ALGORITHM_NAMES)} or a --variant label'
+        )
     mapping = {}
     for col in columns:
         name, hyper = variants.get(col, (col, {}))
@@ -352,8 +457,10 @@ def _check_options(args, algorithms):
         for item in filter(None, (t.strip() for t in args.pairs.split(','))):
             a, colon, b = item.partition(':')
             if not colon or a not in columns or b not in columns or a == b:
-                return (f'--pairs {args.pairs!r}: {item!r} must be A:B with two different '
-                        f'columns of {", ".join(columns)}')
+                return (
+                    f'--pairs {args.pairs!r}: {item!r} must be A:B with two different '
+                    f'columns of {", ".join(columns)}'
+                )
             pairs.append((a, b))
     return columns, tuple(sorted(overrides.items(), key=lambda kv: kv[0])), mapping, pairs
 
@@ -361,15 +468,18 @@ def _check_options(args, algorithms):
 def _check_args(args):
     """Return (algorithms, {forest: (path, Scenario)}, options), or an error message."""
     from ...planning.optimizers import ALGORITHM_NAMES
+
     algorithms = [a.strip() for a in args.algorithms.split(',') if a.strip()]
     labels = set()
     for text in args.variant:
         labels.add(text.partition('=')[0].strip())
     bad = [a for a in algorithms if a not in ALGORITHM_NAMES and a not in labels]
     if bad or not algorithms:
-        return (f'--algorithms {args.algorithms!r}: unknown name(s) '
-                f'{", ".join(map(repr, bad)) or "(none given)"}; choose from '
-                f'{", ".join(ALGORITHM_NAMES)}')
+        return (
+            f'--algorithms {args.algorithms!r}: unknown name(s) '
+            f'{", ".join(map(repr, bad)) or "(none given)"}; choose from '
+            f'{", ".join(ALGORITHM_NAMES)}'
+        )
     if len(set(algorithms)) != len(algorithms):
         return f'--algorithms {args.algorithms!r} names an algorithm twice'
     for name, low in (('trials', 1), ('population', 2), ('iterations', 1)):
@@ -378,6 +488,7 @@ def _check_args(args):
             return f'--{name}={value} must be >= {low}'
     from ...errors import PlanInputError
     from ...resources import check_output_dir
+
     try:
         check_output_dir(args.out, '--out')
     except PlanInputError as exc:
@@ -396,8 +507,12 @@ def _check_args(args):
         for c, p in zip(columns, piped):
             if c in mapping:
                 mapping[p] = mapping[c]
-        options = (list(columns) + piped, overrides, mapping,
-                   list(pairs) + list(zip(columns, piped)))
+        options = (
+            list(columns) + piped,
+            overrides,
+            mapping,
+            list(pairs) + list(zip(columns, piped)),
+        )
     algorithms, overrides = options[0], options[1]
     forests = {}
     for name in args.config or DEFAULT_CONFIGS:
@@ -418,17 +533,20 @@ def _check_args(args):
 
 def _check_plannable(scenario, algorithms, args, columns=None) -> str:
     """Build every column's problem once (no optimisation): '' or the refusal."""
-    from ...planning.planner import build_problem, resolve_settings, UNSET
     from ...planning.optimizers import make_optimizer
+    from ...planning.planner import build_problem, resolve_settings, UNSET
+
     columns = columns or {}
     for a in algorithms:
         name, hyper = column_algorithm(columns, a)
         try:
-            s = resolve_settings(scenario, algorithm=name, seed=0,
-                                 population=UNSET if args.population is None
-                                 else args.population,
-                                 iterations=UNSET if args.iterations is None
-                                 else args.iterations)
+            s = resolve_settings(
+                scenario,
+                algorithm=name,
+                seed=0,
+                population=UNSET if args.population is None else args.population,
+                iterations=UNSET if args.iterations is None else args.iterations,
+            )
             problem = build_problem(scenario, settings=s, hyper=hyper or None)
             make_optimizer(name, problem.hyper)
         except ValueError as exc:
@@ -436,34 +554,47 @@ def _check_plannable(scenario, algorithms, args, columns=None) -> str:
     return ''
 
 
-def _write_forest(folder, forest, path, scenario, trials, algorithms, args, jobs,
-                  options=None) -> str:
+def _write_forest(
+    folder, forest, path, scenario, trials, algorithms, args, jobs, options=None
+) -> str:
     """Write one forest's summary.json, summary.md, trials.csv and plots; return the table."""
     from . import plots
+
     os.makedirs(folder, exist_ok=True)
     from ...planning.planner import resolve_settings, UNSET
-    s = resolve_settings(scenario, population=UNSET if args.population is None
-                         else args.population,
-                         iterations=UNSET if args.iterations is None else args.iterations)
-    settings = {'trials': args.trials, 'population': s.population,
-                'iterations': s.iterations, 'algorithms': algorithms,
-                'waypoints': s.waypoints, 'samples': s.samples,
-                'cost': s.cost.options(), 'converged_threshold': CONVERGED_LENGTH}
+
+    s = resolve_settings(
+        scenario,
+        population=UNSET if args.population is None else args.population,
+        iterations=UNSET if args.iterations is None else args.iterations,
+    )
+    settings = {
+        'trials': args.trials,
+        'population': s.population,
+        'iterations': s.iterations,
+        'algorithms': algorithms,
+        'waypoints': s.waypoints,
+        'samples': s.samples,
+        'cost': s.cost.options(),
+        'converged_threshold': CONVERGED_LENGTH,
+    }
     columns = {}
     if options is not None:
         _, overrides, columns, _ = options
         if overrides:
             settings['set'] = dict(overrides)
         if columns:
-            settings['columns'] = {c: {'algorithm': a, 'hyper': h}
-                                   for c, (a, h) in columns.items()}
+            settings['columns'] = {
+                c: {'algorithm': a, 'hyper': h} for c, (a, h) in columns.items()
+            }
     hyper = {}
     for a in algorithms:
         name, given = column_algorithm(columns, a)
         hyper[a] = {**s.hyper(name).to_dict(), **given}
     summary = summarize(forest, path, trials, algorithms, settings, hyper)
-    summary['run'].update({'jobs': jobs, 'python': sys.version.split()[0],
-                           'numpy': np.__version__})
+    summary['run'].update(
+        {'jobs': jobs, 'python': sys.version.split()[0], 'numpy': np.__version__}
+    )
     if args.scheduler is not None:
         summary['run']['scheduler'] = args.scheduler
     with open(os.path.join(folder, 'summary.json'), 'w', encoding='utf-8') as fh:
@@ -474,10 +605,12 @@ def _write_forest(folder, forest, path, scenario, trials, algorithms, args, jobs
         fh.write(table)
     write_trials_csv(os.path.join(folder, 'trials.csv'), trials)
     plots.convergence(trials, algorithms, os.path.join(folder, 'convergence.png'), forest)
-    plots.lengths(trials, algorithms, os.path.join(folder, 'lengths.png'), forest,
-                  CONVERGED_LENGTH)
-    plots.trajectories(scenario, trials, algorithms,
-                       os.path.join(folder, 'trajectories.png'), forest)
+    plots.lengths(
+        trials, algorithms, os.path.join(folder, 'lengths.png'), forest, CONVERGED_LENGTH
+    )
+    plots.trajectories(
+        scenario, trials, algorithms, os.path.join(folder, 'trajectories.png'), forest
+    )
     return table
 
 
@@ -493,10 +626,20 @@ def _is_output(path: str) -> bool:
 def _write_outputs(folder, forests, trials, algorithms, args, jobs, options):
     """Write every output into ``folder``; return (tables, compact table, tests table)."""
     pairs = options[3]
-    tables = [_write_forest(os.path.join(folder, forest), forest, path, scenario,
-                            [t for t in trials if t.forest == forest], algorithms, args, jobs,
-                            options)
-              for forest, (path, scenario) in forests.items()]
+    tables = [
+        _write_forest(
+            os.path.join(folder, forest),
+            forest,
+            path,
+            scenario,
+            [t for t in trials if t.forest == forest],
+            algorithms,
+            args,
+            jobs,
+            options,
+        )
+        for forest, (path, scenario) in forests.items()
+    ]
     with open(os.path.join(folder, 'summary.md'), 'w', encoding='utf-8') as fh:
         fh.write('# grkoa-experiment\n\n' + '\n'.join(tables))
     tests = paired_tests(trials, list(forests), pairs)
@@ -514,8 +657,9 @@ def _write_outputs(folder, forests, trials, algorithms, args, jobs, options):
 
 def main(argv=None) -> int:
     """Run ``grkoa-experiment``; return the exit status (2 bad arguments, 130 Ctrl-C)."""
-    from ...errors import PlanInputError
     from .batch import read_journal
+    from ...errors import PlanInputError
+
     args = _parser().parse_args(argv)
     t0 = time.perf_counter()
     checked = _check_args(args)
@@ -528,41 +672,64 @@ def main(argv=None) -> int:
     except PlanInputError as exc:
         return _fail(str(exc))
     if found:
-        print(f'grkoa-experiment: --resume: {found} finished trials in {out.journal}; those '
-              'with the same inputs are kept' if args.resume else
-              f'grkoa-experiment: starting over; the {found} finished trials of an earlier '
-              f'run in {out.journal} are dropped (--resume keeps them)', file=sys.stderr)
+        print(
+            f'grkoa-experiment: --resume: {found} finished trials in {out.journal}; those '
+            'with the same inputs are kept'
+            if args.resume
+            else f'grkoa-experiment: starting over; the {found} finished trials of an earlier '
+            f'run in {out.journal} are dropped (--resume keeps them)',
+            file=sys.stderr,
+        )
     batch = batch_options(args, out.journal, 'grkoa-experiment')
     jobs = batch['jobs'] if args.scheduler in (None, 'local') else 0
     total = len(forests) * len(algorithms) * args.trials
     try:
-        trials = run_trials({f: sc for f, (_, sc) in forests.items()}, algorithms,
-                            args.trials, args.population, args.iterations, options[2],
-                            progress=make_progress('trials'), **batch)
+        trials = run_trials(
+            {f: sc for f, (_, sc) in forests.items()},
+            algorithms,
+            args.trials,
+            args.population,
+            args.iterations,
+            options[2],
+            progress=make_progress('trials'),
+            **batch,
+        )
         t_trials = time.perf_counter() - t0
-        tables, compact, tests_md = _write_outputs(out.result, forests, trials, algorithms,
-                                                   args, jobs, options)
+        tables, compact, tests_md = _write_outputs(
+            out.result, forests, trials, algorithms, args, jobs, options
+        )
         out.commit()
     except KeyboardInterrupt:
         kept = len(read_journal(out.journal))
-        print(f'\ngrkoa-experiment: interrupted; {kept} of {total} trials are kept in '
-              f'{out.journal}, and {args.out} is as it was: run the same command with '
-              '--resume to run only the others', file=sys.stderr)
+        print(
+            f'\ngrkoa-experiment: interrupted; {kept} of {total} trials are kept in '
+            f'{out.journal}, and {args.out} is as it was: run the same command with '
+            '--resume to run only the others',
+            file=sys.stderr,
+        )
         return 130
-    except PlanInputError as exc:       # --scheduler: no Dask, or no scheduler there
+    except PlanInputError as exc:  # --scheduler: no Dask, or no scheduler there
         out.abandon()
         return _fail(str(exc))
     except TaskError as exc:
-        print(f'grkoa-experiment: error: {exc}; the finished trials are kept in '
-              f'{out.journal} (--resume)', file=sys.stderr)
+        print(
+            f'grkoa-experiment: error: {exc}; the finished trials are kept in '
+            f'{out.journal} (--resume)',
+            file=sys.stderr,
+        )
         return 1
     wall = time.perf_counter() - t0
     print('\n'.join(tables))
     print(compact)
     print(tests_md)
     print(f'wrote {", ".join(os.path.join(args.out, f) for f in forests)}')
-    where = (f'{jobs} job{"s" if jobs > 1 else ""}' if args.scheduler is None
-             else f'Dask scheduler {args.scheduler}')
-    print(f'total wall time {wall:.1f} s ({len(trials)} trials in {t_trials:.1f} s with '
-          f'{where}, outputs in {wall - t_trials:.1f} s)')
+    where = (
+        f'{jobs} job{"s" if jobs > 1 else ""}'
+        if args.scheduler is None
+        else f'Dask scheduler {args.scheduler}'
+    )
+    print(
+        f'total wall time {wall:.1f} s ({len(trials)} trials in {t_trials:.1f} s with '
+        f'{where}, outputs in {wall - t_trials:.1f} s)'
+    )
     return 0

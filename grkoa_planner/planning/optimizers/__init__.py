@@ -31,8 +31,19 @@ from ...settings import ALGORITHM_NAMES, base_algorithm, hyper_for, VARIANTS
 
 OPTIMIZERS = {'grkoa': GRKOA, 'koa': KOA, 'pso': PSO, 'woa': WOA}
 
-__all__ = ['ALGORITHM_NAMES', 'GRKOA', 'KOA', 'make_optimizer', 'hyper_parameters',
-           'Optimizer', 'OptimizeResult', 'OPTIMIZERS', 'PSO', 'VARIANTS', 'WOA']
+__all__ = [
+    'ALGORITHM_NAMES',
+    'GRKOA',
+    'KOA',
+    'make_optimizer',
+    'hyper_parameters',
+    'Optimizer',
+    'OptimizeResult',
+    'OPTIMIZERS',
+    'PSO',
+    'VARIANTS',
+    'WOA',
+]
 
 
 def make_optimizer(name: str, hyper=None, **overrides) -> Optimizer:
@@ -46,8 +57,9 @@ def make_optimizer(name: str, hyper=None, **overrides) -> Optimizer:
     cls = OPTIMIZERS[base]
     h = cls.Hyper() if hyper is None else hyper
     if type(h) is not cls.Hyper:
-        raise PlanInputError(f'{name}: hyper={h!r} must be a {cls.Hyper.__name__}',
-                             cls.Hyper.PREFIX.rstrip('.'))
+        raise PlanInputError(
+            f'{name}: hyper={h!r} must be a {cls.Hyper.__name__}', cls.Hyper.PREFIX.rstrip('.')
+        )
     changes = {**fixed, **overrides}
     optimizer = cls(h.replace(**changes) if changes else h)
     optimizer.name = name

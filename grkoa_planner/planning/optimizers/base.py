@@ -53,12 +53,12 @@ class _Interrupted(Exception):
 class OptimizeResult:
     """What a run returns, whatever the algorithm."""
 
-    x: np.ndarray            # (D,) best point found
-    fun: float               # objective at x
-    history: np.ndarray      # (iterations_done + 1,) best cost after init and each sweep
-    evaluations: int         # objective evaluations used (rows evaluated)
-    iterations: int          # sweeps completed
-    stopped: bool            # True if the callback or should_stop ended the run early
+    x: np.ndarray  # (D,) best point found
+    fun: float  # objective at x
+    history: np.ndarray  # (iterations_done + 1,) best cost after init and each sweep
+    evaluations: int  # objective evaluations used (rows evaluated)
+    iterations: int  # sweeps completed
+    stopped: bool  # True if the callback or should_stop ended the run early
 
 
 class Optimizer:
@@ -72,27 +72,39 @@ class Optimizer:
     """
 
     name = 'base'
-    Hyper: Any = None   # the settings dataclass of the hyper-parameters (settings.py)
+    Hyper: Any = None  # the settings dataclass of the hyper-parameters (settings.py)
 
     def __init__(self, hyper=None, **overrides):
         if self.Hyper is None:
             if hyper is not None or overrides:
-                raise PlanInputError(f'{self.name}: unknown hyper-parameter(s) '
-                                     f'{sorted(overrides)}', code=UNKNOWN_PARAMETER)
+                raise PlanInputError(
+                    f'{self.name}: unknown hyper-parameter(s) {sorted(overrides)}',
+                    code=UNKNOWN_PARAMETER,
+                )
             return
         h = self.Hyper() if hyper is None else hyper
         if type(h) is not self.Hyper:
-            raise PlanInputError(f'{self.name}: hyper={h!r} must be a {self.Hyper.__name__}',
-                                 self.Hyper.PREFIX.rstrip('.'))
+            raise PlanInputError(
+                f'{self.name}: hyper={h!r} must be a {self.Hyper.__name__}',
+                self.Hyper.PREFIX.rstrip('.'),
+            )
         self.hyper = h.replace(**overrides) if overrides else h
         for f in fields(self.hyper):
             setattr(self, f.name, getattr(self.hyper, f.name))
 
     # ---- the public entry point -------------------------------------------------------
-    def minimize(self, objective: Objective, lb, ub, population: int, iterations: int,
-                 rng: np.random.Generator, callback: Optional[Callback] = None,
-                 init: Optional[np.ndarray] = None,
-                 should_stop: Optional[Callable[[], bool]] = None) -> OptimizeResult:
+    def minimize(
+        self,
+        objective: Objective,
+        lb,
+        ub,
+        population: int,
+        iterations: int,
+        rng: np.random.Generator,
+        callback: Optional[Callback] = None,
+        init: Optional[np.ndarray] = None,
+        should_stop: Optional[Callable[[], bool]] = None,
+    ) -> OptimizeResult:
         """
         Minimise ``objective`` over the box; see the module docstring for the budget.
 
@@ -111,7 +123,7 @@ class Optimizer:
         _check_problem(lb, ub, population, iterations, rng)
         self._init = _check_init(init, lb, ub, population)
         self.f = objective
-        self.lb, self.ub = lb, ub                # (D,)
+        self.lb, self.ub = lb, ub  # (D,)
         self.N, self.D, self.K = int(population), lb.size, int(iterations)
         self.rng = rng
         self.evaluations = 0
@@ -133,9 +145,14 @@ class Optimizer:
         finally:
             self._should_stop = None
         # best_x is set by the first _evaluate (of the initial population).
-        return OptimizeResult(x=cast(np.ndarray, self.best_x).copy(), fun=float(self.best_f),
-                              history=np.asarray(history, dtype=float),
-                              evaluations=self.evaluations, iterations=k, stopped=stopped)
+        return OptimizeResult(
+            x=cast(np.ndarray, self.best_x).copy(),
+            fun=float(self.best_f),
+            history=np.asarray(history, dtype=float),
+            evaluations=self.evaluations,
+            iterations=k,
+            stopped=stopped,
+        )
 
     # ---- helpers for subclasses -------------------------------------------------------
     def _evaluate(self, X: np.ndarray) -> np.ndarray:
@@ -175,8 +192,9 @@ class Optimizer:
 
 def _check_problem(lb, ub, population, iterations, rng):
     if lb.ndim != 1 or lb.shape != ub.shape or lb.size == 0:
-        raise ValueError(f'bounds: lb shape {lb.shape} and ub shape {ub.shape} must be '
-                         'equal, non-empty vectors')
+        raise ValueError(
+            f'bounds: lb shape {lb.shape} and ub shape {ub.shape} must be equal, non-empty vectors'
+        )
     if not (np.all(np.isfinite(lb)) and np.all(np.isfinite(ub))):
         raise ValueError('bounds: lb and ub must be finite')
     if np.any(ub <= lb):

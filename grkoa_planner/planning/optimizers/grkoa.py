@@ -79,9 +79,9 @@ class GRKOA(KOA):
     def _initialize(self) -> None:
         """Initialise as KOA does, plus the PSO memory of G3 (§2.3)."""
         super()._initialize()
-        self.Vp = np.zeros_like(self.X)         # (N, D) persistent PSO velocity, zero at start
-        self.P = self.X.copy()                  # (N, D) historical best of each planet
-        self.fP = self.fit.copy()               # (N,)
+        self.Vp = np.zeros_like(self.X)  # (N, D) persistent PSO velocity, zero at start
+        self.P = self.X.copy()  # (N, D) historical best of each planet
+        self.fP = self.fit.copy()  # (N,)
         self._vmax = self.vmax_frac * self._span  # (D,)
 
     def _draw(self):
@@ -91,13 +91,13 @@ class GRKOA(KOA):
         if self.gravity:
             if self.partner_mode == 'single':
                 rnd.j = (self._rows + rng.integers(1, N, size=N)) % N  # (N,) j != i, §2.1-1
-                rnd.r2 = rng.random(N)                                 # (N,) §2.1-4
+                rnd.r2 = rng.random(N)  # (N,) §2.1-4
             else:
-                rnd.r2 = rng.random((N, N))                            # (N, N) one per pair
+                rnd.r2 = rng.random((N, N))  # (N, N) one per pair
         if self.levy:
-            rnd.levy_uv = rng.standard_normal((2, N, D))               # (2, N, D) §2.2
+            rnd.levy_uv = rng.standard_normal((2, N, D))  # (2, N, D) §2.2
         if self.pso:
-            rnd.r_pso = rng.random((2, N, D))                          # (2, N, D) §2.3
+            rnd.r_pso = rng.random((2, N, D))  # (2, N, D) §2.3
         return rnd
 
     # ---- G1: inter-planet gravity (§2.1) ----------------------------------------------
@@ -113,20 +113,20 @@ class GRKOA(KOA):
     def _partner_force(self, q, rnd) -> np.ndarray:
         """s_i Fgp_ij for one random partner j_i != i (§2.1-1..5): (N,)."""
         X, j = self.X, rnd.j
-        d = X - X[j]                                                   # (N, D)
+        d = X - X[j]  # (N, D)
         dn = np.sqrt(np.einsum('ij,ij->i', d, d)) / (_max_pair_distance(X) + EPS)  # §2.1-2
         # mu(t) of Eq. 12 (the MATLAB overwrite of §1.9-1 touches Eq. 15 only).
-        Fgp = (0.5 * (self.e + self.e[j]) * q.mu * q.mn * q.mn[j] / (dn ** 2 + EPS)
-               + rnd.r2)                                               # (N,)
+        Fgp = 0.5 * (self.e + self.e[j]) * q.mu * q.mn * q.mn[j] / (dn**2 + EPS) + rnd.r2  # (N,)
         return np.where(q.R[j] <= q.R, Fgp, -Fgp)  # + if the partner is nearer the sun
 
     def _mean_partner_force(self, q, rnd) -> np.ndarray:
         """(1 / (N - 1)) sum_{j != i} s_ij Fgp_ij, the 'extended' form as a mean (§2.1-7)."""
-        Dm = squareform(pdist(self.X))                                 # (N, N)
+        Dm = squareform(pdist(self.X))  # (N, N)
         dn = Dm / (Dm.max() + EPS)
-        Fgp = (0.5 * (self.e[:, None] + self.e) * q.mu * np.outer(q.mn, q.mn)
-               / (dn ** 2 + EPS) + rnd.r2)                             # (N, N)
-        sF = np.where(q.R <= q.R[:, None], Fgp, -Fgp)                  # row i, column j
+        Fgp = (
+            0.5 * (self.e[:, None] + self.e) * q.mu * np.outer(q.mn, q.mn) / (dn**2 + EPS) + rnd.r2
+        )  # (N, N)
+        sF = np.where(q.R <= q.R[:, None], Fgp, -Fgp)  # row i, column j
         np.fill_diagonal(sF, 0.0)
         return sF.sum(axis=1) / (self.N - 1)
 
@@ -139,10 +139,10 @@ class GRKOA(KOA):
         KOA (§2.2). Scale alternatives (not offered): the literal MATLAB 0.01 s is inert on
         a 0-100 box; Yang's 0.01 s (X - Xs) vanishes as the swarm converges.
         """
-        XA = super()._explore(q, rnd)                                  # before repair
+        XA = super()._explore(q, rnd)  # before repair
         if self.levy:
-            u, v = rnd.levy_uv                                         # (N, D) each
-            s = self.sigma_u * u / np.abs(v) ** (1 / self.levy_beta)   # Mantegna step
+            u, v = rnd.levy_uv  # (N, D) each
+            s = self.sigma_u * u / np.abs(v) ** (1 / self.levy_beta)  # Mantegna step
             XA += (self.levy_scale * self._span) * s
         return XA
 
@@ -151,7 +151,7 @@ class GRKOA(KOA):
         """Move as KOA's Eq. 26 (or the seed's literal brackets), plus the updated velocity Vp."""
         if self.literal_brackets:
             Xm, step = self._exploit_terms(q, rnd)
-            XB = np.where(rnd.U1, self.X, Xm) + step     # U1 X + (1 - U1) Xm + h (Xm - Xa)
+            XB = np.where(rnd.U1, self.X, Xm) + step  # U1 X + (1 - U1) Xm + h (Xm - Xa)
         else:
             XB = super()._exploit(q, rnd)
         if self.pso:
@@ -166,10 +166,20 @@ class GRKOA(KOA):
         the update stays right if that ever changes. Vp is kept even if the move is
         rejected, as in standard PSO.
         """
-        w = inertia(self.w_max, self.w_min, q.k, self.K)                 # ends at w_min
-        r1, r2 = rnd.r_pso                                               # (N, D) each
-        V = pso_velocity(self.Vp, self.X, self.P, q.diff, r1, r2, w,     # q.diff = Xs - X
-                         self.c1, self.c2, self._vmax)
+        w = inertia(self.w_max, self.w_min, q.k, self.K)  # ends at w_min
+        r1, r2 = rnd.r_pso  # (N, D) each
+        V = pso_velocity(
+            self.Vp,
+            self.X,
+            self.P,
+            q.diff,
+            r1,
+            r2,
+            w,  # q.diff = Xs - X
+            self.c1,
+            self.c2,
+            self._vmax,
+        )
         self.Vp = np.where(rnd.isB[:, None], V, self.Vp)
         return self.Vp
 
@@ -187,7 +197,7 @@ class GRKOA(KOA):
         """Select as KOA does; with G3 on, also update each planet's PSO memory P."""
         super()._select(Xc, fc)
         if self.pso:
-            better = fc < self.fP                                        # (N,)
+            better = fc < self.fP  # (N,)
             np.copyto(self.P, Xc, where=better[:, None])
             np.copyto(self.fP, fc, where=better)
 
@@ -200,6 +210,6 @@ def _max_pair_distance(X: np.ndarray) -> float:
     pdist, whose call overhead was a quarter of a GRKOA sweep. It differs from pdist's value
     by rounding only (final path lengths by <= 4e-13 over 600 runs).
     """
-    sq = np.einsum('ij,ij->i', X, X)                                   # (N,)
-    D2 = sq[:, None] + sq[None, :] - 2.0 * (X @ X.T)                   # (N, N)
+    sq = np.einsum('ij,ij->i', X, X)  # (N,)
+    D2 = sq[:, None] + sq[None, :] - 2.0 * (X @ X.T)  # (N, N)
     return float(np.sqrt(max(D2.max(), 0.0)))

@@ -45,9 +45,9 @@ import numpy as np
 from .base import Optimizer
 from ...settings import KOAHyper
 
-EPS = np.finfo(float).eps          # MATLAB's eps, 2.22e-16 (§1.1)
-_SCALARS = 18                      # (N,) uniform draws per sweep, see KOA._draw
-_VECTORS = 4                       # (N, D) uniform draws per sweep
+EPS = np.finfo(float).eps  # MATLAB's eps, 2.22e-16 (§1.1)
+_SCALARS = 18  # (N,) uniform draws per sweep, see KOA._draw
+_VECTORS = 4  # (N, D) uniform draws per sweep
 UPDATE_ORDERS = ('snapshot', 'sequential')
 
 
@@ -79,13 +79,13 @@ class KOA(Optimizer):
     def _initialize(self) -> None:
         """Planets, eccentricities and periods (§1.2); evaluate; the sun is the best."""
         N = self.N
-        self.X = self._uniform(N)                                 # (N, D) Eq. 3
-        self.e = self.rng.random(N)                               # (N,) Eq. 4
-        self.T = np.abs(self.rng.standard_normal(N))              # (N,) Eq. 5
-        self._T2 = self.T ** 2                                    # (N,) for Eq. 23
+        self.X = self._uniform(N)  # (N, D) Eq. 3
+        self.e = self.rng.random(N)  # (N,) Eq. 4
+        self.T = np.abs(self.rng.standard_normal(N))  # (N,) Eq. 5
+        self._T2 = self.T**2  # (N,) for Eq. 23
         self.fit = np.array(self._evaluate(self.X), dtype=float)  # (N,) own copy
-        self._rows = np.arange(N)                                 # (N,)
-        self._span = self.ub - self.lb                            # (D,)
+        self._rows = np.arange(N)  # (N,)
+        self._span = self.ub - self.lb  # (D,)
 
     def _iterate(self, k: int) -> None:
         """One synchronous sweep (§1.8): propose N candidates, evaluate, select."""
@@ -95,7 +95,7 @@ class KOA(Optimizer):
         rnd = self._draw()
         q = self._sun_quantities(k, rnd)
         Xc = np.where(rnd.isB[:, None], self._exploit(q, rnd), self._explore(q, rnd))
-        Xc = self._repair(Xc, rnd)                                # (N, D)
+        Xc = self._repair(Xc, rnd)  # (N, D)
         self._select(Xc, self._evaluate(Xc))
 
     def _iterate_sequential(self, k: int) -> None:
@@ -108,15 +108,15 @@ class KOA(Optimizer):
         selected. Simple rather than fast: every step computes all N rows.
         """
         rnd = self._draw()
-        q = self._sun_quantities(k, rnd)                          # sweep-start, as the code
+        q = self._sun_quantities(k, rnd)  # sweep-start, as the code
         fc = np.full(self.N, np.inf)
         for i in range(self.N):
-            self._poll()                                          # one step, not one sweep
-            q.diff = self.best_x - self.X                         # the current sun
-            q.Xa, q.Xb = self.X[rnd.a], self.X[rnd.b]             # current partners
-            Xc = self._repair(self._sequential_candidates(q, rnd, i), rnd)   # (N, D)
-            fc[i] = self._evaluate(Xc[i:i + 1])[0]                # updates the sun
-            self._select(Xc, fc)                                  # only row i is finite
+            self._poll()  # one step, not one sweep
+            q.diff = self.best_x - self.X  # the current sun
+            q.Xa, q.Xb = self.X[rnd.a], self.X[rnd.b]  # current partners
+            Xc = self._repair(self._sequential_candidates(q, rnd, i), rnd)  # (N, D)
+            fc[i] = self._evaluate(Xc[[i]])[0]  # updates the sun
+            self._select(Xc, fc)  # only row i is finite
             fc[i] = np.inf
 
     def _sequential_candidates(self, q, rnd, i: int) -> np.ndarray:
@@ -133,48 +133,78 @@ class KOA(Optimizer):
         """
         N, D, rng = self.N, self.D, self.rng
         u = rng.random(_SCALARS * N + _VECTORS * N * D)
-        (r_MS, r1, r_a1, r_eta, r, b1, b2, f1, r_Mr, r_Mv, u_s, g1, g2, u1, u2, f2,
-         p1, p2) = u[:_SCALARS * N].reshape(_SCALARS, N)              # each (N,)
-        rd, r_U, u_vec, u_box = u[_SCALARS * N:].reshape(_VECTORS, N, D)  # each (N, D)
-        n_h, n = rng.standard_normal((2, N))                        # each (N,)
-        a, b = rng.integers(N, size=(2, N))       # (N,) partners; may equal i or each other
+        scalars, vectors = np.split(u, [_SCALARS * N])
+        (r_MS, r1, r_a1, r_eta, r, b1, b2, f1, r_Mr, r_Mv, u_s, g1, g2, u1, u2, f2, p1, p2) = (
+            scalars.reshape(_SCALARS, N)
+        )  # each (N,)
+        rd, r_U, u_vec, u_box = vectors.reshape(_VECTORS, N, D)  # each (N, D)
+        n_h, n = rng.standard_normal((2, N))  # each (N,)
+        a, b = rng.integers(N, size=(2, N))  # (N,) partners; may equal i or each other
         return SimpleNamespace(
-            r_MS=r_MS, r1=r1, r_a1=r_a1, r_eta=r_eta, a=a, b=b, r=r, r_U=r_U,
-            rd=rd, U1=rd < r[:, None],                              # (N, D) Eq. 21
-            isB=b1 < b2,                                            # (N,) branch B, p = 0.5
-            F1=np.where(f1 < 0.5, 1.0, -1.0),                       # (N,) Eq. 18
-            Umask=rd > r_U,                                         # (N, D) Eq. 17, reuses rd
-            r_Mr=r_Mr, Mr=r_Mr * (1 - r) + r,                       # (N,) Eq. 16
-            r_Mv=r_Mv, u=u_s, U2=(g1 > g2).astype(float),           # (N,) Eq. 22
-            u1=u1, u2=u2, u_vec=u_vec,
-            F2=np.where(f2 < 0.5, 1.0, -1.0),                       # (N,) Eq. 18 again
-            n=n, n_h=n_h,
-            redraw=p1 < p2, u_box=u_box)                            # bound repair, §1.7
+            r_MS=r_MS,
+            r1=r1,
+            r_a1=r_a1,
+            r_eta=r_eta,
+            a=a,
+            b=b,
+            r=r,
+            r_U=r_U,
+            rd=rd,
+            U1=rd < r[:, None],  # (N, D) Eq. 21
+            isB=b1 < b2,  # (N,) branch B, p = 0.5
+            F1=np.where(f1 < 0.5, 1.0, -1.0),  # (N,) Eq. 18
+            Umask=rd > r_U,  # (N, D) Eq. 17, reuses rd
+            r_Mr=r_Mr,
+            Mr=r_Mr * (1 - r) + r,  # (N,) Eq. 16
+            r_Mv=r_Mv,
+            u=u_s,
+            U2=(g1 > g2).astype(float),  # (N,) Eq. 22
+            u1=u1,
+            u2=u2,
+            u_vec=u_vec,
+            F2=np.where(f2 < 0.5, 1.0, -1.0),  # (N,) Eq. 18 again
+            n=n,
+            n_h=n_h,
+            redraw=p1 < p2,
+            u_box=u_box,
+        )  # bound repair, §1.7
 
     def _sun_quantities(self, k: int, rnd) -> SimpleNamespace:
         """Per-sweep quantities from the sweep-start snapshot (§1.3) and clocks (§1.4)."""
         X, fit, Xs, fs = self.X, self.fit, self.best_x, self.best_f
         N, K = self.N, self.K
-        mu = self.mu0 * math.exp(-self.gamma * k / K)                # Eq. 12, t/Tmax = k/K
-        worst = fit.max()                                            # Eq. 11
-        diff = Xs - X                                                # (N, D)
-        R = np.sqrt(np.einsum('ij,ij->i', diff, diff))               # (N,) Eq. 7
-        below = fit - worst                                          # (N,) <= 0
-        S = below.sum()                                              # <= 0
-        if S == 0:                                                   # all costs equal
-            S = EPS                                                  # §1.9-3 guard
-        MS = rnd.r_MS * (fs - worst) / S                             # (N,) Eq. 8
-        m = below / S                                                # (N,) Eq. 9
-        Rn, MSn, mn = _minmax(np.array((R, MS, m)))                  # (N,) each, Eq. 24
-        Fg = self.e * mu * MSn * mn / (Rn ** 2 + EPS) + rnd.r1       # (N,) Eq. 6
-        MSm = MS + m                                                 # (N,) Eqs. 15, 23
-        a1 = rnd.r_a1 * np.cbrt(self._T2 * mu * MSm / (4 * math.pi ** 2))  # Eq. 23
+        mu = self.mu0 * math.exp(-self.gamma * k / K)  # Eq. 12, t/Tmax = k/K
+        worst = fit.max()  # Eq. 11
+        diff = Xs - X  # (N, D)
+        R = np.sqrt(np.einsum('ij,ij->i', diff, diff))  # (N,) Eq. 7
+        below = fit - worst  # (N,) <= 0
+        S = below.sum()  # <= 0
+        if S == 0:  # all costs equal
+            S = EPS  # §1.9-3 guard
+        MS = rnd.r_MS * (fs - worst) / S  # (N,) Eq. 8
+        m = below / S  # (N,) Eq. 9
+        Rn, MSn, mn = _minmax(np.array((R, MS, m)))  # (N,) each, Eq. 24
+        Fg = self.e * mu * MSn * mn / (Rn**2 + EPS) + rnd.r1  # (N,) Eq. 6
+        MSm = MS + m  # (N,) Eqs. 15, 23
+        a1 = rnd.r_a1 * np.cbrt(self._T2 * mu * MSm / (4 * math.pi**2))  # Eq. 23
         # Eq. 29 with the per-planet clock t_i = k N + i of the reference code (§1.4).
         period = K * N / self.Tc
-        a2 = -1 - ((k * N + self._rows) % period) / period           # (N,)
-        eta = (a2 - 1) * rnd.r_eta + 1                               # (N,) Eq. 28
-        return SimpleNamespace(k=k, mu=mu, R=R, Rn=Rn, MSm=MSm, mn=mn, Fg=Fg, a1=a1,
-                               eta=eta, diff=diff, Xa=X[rnd.a], Xb=X[rnd.b])
+        a2 = -1 - ((k * N + self._rows) % period) / period  # (N,)
+        eta = (a2 - 1) * rnd.r_eta + 1  # (N,) Eq. 28
+        return SimpleNamespace(
+            k=k,
+            mu=mu,
+            R=R,
+            Rn=Rn,
+            MSm=MSm,
+            mn=mn,
+            Fg=Fg,
+            a1=a1,
+            eta=eta,
+            diff=diff,
+            Xa=X[rnd.a],
+            Xb=X[rnd.b],
+        )
 
     def _orbital_speed(self, q, rnd) -> np.ndarray:
         """L of Eq. 15, (N,); with the reference code's overwritten mu if asked (§1.9-1)."""
@@ -188,9 +218,9 @@ class KOA(Optimizer):
         Planet i sees the Eq. 16 factor Mr of the last planet before it that took
         branch A with Rn < 0.5, or mu(t) if there was none.
         """
-        wrote = ~rnd.isB & (q.Rn < 0.5)                              # (N,)
+        wrote = ~rnd.isB & (q.Rn < 0.5)  # (N,)
         last = np.maximum.accumulate(np.where(wrote, self._rows, -1))  # (N,) last writer <= i
-        prev = np.concatenate(([-1], last[:-1]))                     # (N,) last writer < i
+        prev = np.concatenate(([-1], last[:-1]))  # (N,) last writer < i
         return np.where(prev >= 0, rnd.Mr[prev], q.mu)
 
     def _force(self, q, rnd) -> np.ndarray:
@@ -200,20 +230,24 @@ class KOA(Optimizer):
     def _explore(self, q, rnd) -> np.ndarray:
         """Branch A, the velocity and gravity move (Eqs. 13-22, 25): (N, D)."""
         X = self.X
-        L = self._orbital_speed(q, rnd)[:, None]                     # (N, 1) Eq. 15
-        Umask = rnd.Umask                                            # (N, D) Eq. 17
-        jitter = ((1 - q.Rn) * rnd.F1)[:, None] * rnd.u_vec          # (N, D)
+        L = self._orbital_speed(q, rnd)[:, None]  # (N, 1) Eq. 15
+        Umask = rnd.Umask  # (N, D) Eq. 17
+        jitter = ((1 - q.Rn) * rnd.F1)[:, None] * rnd.u_vec  # (N, D)
         # Eq. 13a, near the sun. The code tests Rn < 0.5 (the paper writes <= 0.5).
-        l_ = L * rnd.Mr[:, None] * Umask                             # (N, D) Eq. 14
-        Mv = rnd.r_Mv[:, None] * (1 - rnd.rd) + rnd.rd               # (N, D) Eq. 20
-        l1 = L * Mv * ~Umask                                         # (N, D) Eq. 19
-        V_near = (l_ * (2 * rnd.u[:, None] * X - q.Xa) + l1 * (q.Xb - q.Xa)
-                  + jitter * rnd.U1 * self._span)
+        l_ = L * rnd.Mr[:, None] * Umask  # (N, D) Eq. 14
+        Mv = rnd.r_Mv[:, None] * (1 - rnd.rd) + rnd.rd  # (N, D) Eq. 20
+        l1 = L * Mv * ~Umask  # (N, D) Eq. 19
+        V_near = (
+            l_ * (2 * rnd.u[:, None] * X - q.Xa)
+            + l1 * (q.Xb - q.Xa)
+            + jitter * rnd.U1 * self._span
+        )
         # Eq. 13b, far from the sun; (u2 ub - lb), not u2 (ub - lb): the code's form.
-        V_far = ((rnd.u1[:, None] * L) * (q.Xa - X)
-                 + jitter * rnd.U2[:, None] * (rnd.u2[:, None] * self.ub - self.lb))
-        V = np.where((q.Rn < 0.5)[:, None], V_near, V_far)           # (N, D) Eq. 13
-        F = self._force(q, rnd)                                      # (N,)
+        V_far = (rnd.u1[:, None] * L) * (q.Xa - X) + jitter * rnd.U2[:, None] * (
+            rnd.u2[:, None] * self.ub - self.lb
+        )
+        V = np.where((q.Rn < 0.5)[:, None], V_near, V_far)  # (N, D) Eq. 13
+        F = self._force(q, rnd)  # (N,)
         return X + rnd.F2[:, None] * V + (F + np.abs(rnd.n))[:, None] * Umask * q.diff  # Eq. 25
 
     def _exploit_terms(self, q, rnd):
@@ -222,26 +256,26 @@ class KOA(Optimizer):
 
         The code puts X_b in the mean and subtracts X_a; the paper swaps them (same law).
         """
-        h = np.exp(-q.eta * rnd.n_h)                                 # (N,) Eq. 27
-        Xm = (self.X + self.best_x + q.Xb) / 3                       # (N, D)
+        h = np.exp(-q.eta * rnd.n_h)  # (N,) Eq. 27
+        Xm = (self.X + self.best_x + q.Xb) / 3  # (N, D)
         return Xm, h[:, None] * (Xm - q.Xa)
 
     def _exploit(self, q, rnd) -> np.ndarray:
         """Branch B, the distance-to-sun update (Eq. 26): (N, D)."""
         Xm, step = self._exploit_terms(q, rnd)
-        return np.where(rnd.U1, self.X, Xm + step)          # U1 X + (1 - U1)(Xm + step)
+        return np.where(rnd.U1, self.X, Xm + step)  # U1 X + (1 - U1)(Xm + step)
 
     def _repair(self, Xc: np.ndarray, rnd) -> np.ndarray:
         """Per planet, a coin: re-draw out-of-range coordinates uniformly, else clip (§1.7)."""
         lb, ub = self.lb, self.ub
-        redraw = ((Xc < lb) | (Xc > ub)) & rnd.redraw[:, None]       # (N, D)
+        redraw = ((Xc < lb) | (Xc > ub)) & rnd.redraw[:, None]  # (N, D)
         Xc = np.minimum(np.maximum(Xc, lb), ub)
         np.copyto(Xc, lb + rnd.u_box * self._span, where=redraw)
         return Xc
 
     def _select(self, Xc: np.ndarray, fc: np.ndarray) -> None:
         """Strict elitism (Eq. 30): a planet moves only if its candidate is better."""
-        acc = fc < self.fit                                          # (N,)
+        acc = fc < self.fit  # (N,)
         np.copyto(self.X, Xc, where=acc[:, None])
         np.copyto(self.fit, fc, where=acc)
 

@@ -46,24 +46,25 @@ class PSO(Optimizer):
 
     def _initialize(self) -> None:
         """X uniform, V = 0 (as SPSO/Yarpiz), personal bests = the first positions."""
-        self.X = self._uniform(self.N)                             # (N, D)
-        self.V = np.zeros_like(self.X)                             # (N, D)
-        self.fP = np.array(self._evaluate(self.X), dtype=float)    # (N,) own copy
-        self.P = self.X.copy()                                     # (N, D) personal bests
-        self._vmax = self.vmax_frac * (self.ub - self.lb)          # (D,)
+        self.X = self._uniform(self.N)  # (N, D)
+        self.V = np.zeros_like(self.X)  # (N, D)
+        self.fP = np.array(self._evaluate(self.X), dtype=float)  # (N,) own copy
+        self.P = self.X.copy()  # (N, D) personal bests
+        self._vmax = self.vmax_frac * (self.ub - self.lb)  # (D,)
 
     def _iterate(self, k: int) -> None:
         """One sweep, steps 1-6 of §4."""
         X, lb, ub, vmax = self.X, self.lb, self.ub, self._vmax
-        w = inertia(self.w_max, self.w_min, k, self.K)                     # 1. ends at w_min
-        r1, r2 = self.rng.random((2, self.N, self.D))                      # (N, D) each
-        V = pso_velocity(self.V, X, self.P, self.best_x - X, r1, r2, w,
-                         self.c1, self.c2, vmax)                           # 2. and 3. clamp
-        X = X + V                                                          # 4. move
-        hit = (X < lb) | (X > ub)                                          # (N, D)
-        self.X = np.minimum(np.maximum(X, lb), ub)                         # 5. clip ...
-        self.V = np.where(hit, -V, V)                                      # ... and mirror V
-        f = self._evaluate(self.X)                                         # 6.
-        better = f < self.fP                                               # (N,)
+        w = inertia(self.w_max, self.w_min, k, self.K)  # 1. ends at w_min
+        r1, r2 = self.rng.random((2, self.N, self.D))  # (N, D) each
+        V = pso_velocity(
+            self.V, X, self.P, self.best_x - X, r1, r2, w, self.c1, self.c2, vmax
+        )  # 2. and 3. clamp
+        X = X + V  # 4. move
+        hit = (X < lb) | (X > ub)  # (N, D)
+        self.X = np.minimum(np.maximum(X, lb), ub)  # 5. clip ...
+        self.V = np.where(hit, -V, V)  # ... and mirror V
+        f = self._evaluate(self.X)  # 6.
+        better = f < self.fP  # (N,)
         self.P[better] = self.X[better]
         self.fP[better] = f[better]

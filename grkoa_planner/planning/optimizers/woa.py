@@ -49,30 +49,31 @@ class WOA(Optimizer):
 
     def _initialize(self) -> None:
         """Uniform pod, evaluated; the leader is kept by the base class (best_x)."""
-        self.X = self._uniform(self.N)                              # (N, D)
+        self.X = self._uniform(self.N)  # (N, D)
         self._evaluate(self.X)
-        self._cols = np.arange(self.D)                              # (D,)
+        self._cols = np.arange(self.D)  # (D,)
 
     def _iterate(self, it: int) -> None:
         """Move every whale (§3.1-3.2), clip to the box, evaluate."""
         X, Xs, N, K, rng = self.X, self.best_x, self.N, self.K, self.rng
-        a = 2 - 2 * it / K                                          # 2 -> 0, never 0
-        r1, r2, p, ul = rng.random((4, N))                          # (N,) each
-        A = (2 * a * r1 - a)[:, None]                               # (N, 1) Eq. 2.3
-        C = (2 * r2)[:, None]                                       # (N, 1) Eq. 2.4
+        a = 2 - 2 * it / K  # 2 -> 0, never 0
+        r1, r2, p, ul = rng.random((4, N))  # (N,) each
+        A = (2 * a * r1 - a)[:, None]  # (N, 1) Eq. 2.3
+        C = (2 * r2)[:, None]  # (N, 1) Eq. 2.4
         if self.l_mode == 'reference':
-            a2 = -1 - it / K                                        # -1 -> -2 (§3.2)
-            l_ = (a2 - 1) * ul + 1                                  # (N,) in [a2, 1]
+            a2 = -1 - it / K  # -1 -> -2 (§3.2)
+            l_ = (a2 - 1) * ul + 1  # (N,) in [a2, 1]
         else:
-            l_ = 2 * ul - 1                                         # U(-1, 1), the paper
+            l_ = 2 * ul - 1  # U(-1, 1), the paper
         if self.per_dim_random:
-            Xr = X[rng.integers(N, size=(N, self.D)), self._cols]   # (N, D) may be itself
+            Xr = X[rng.integers(N, size=(N, self.D)), self._cols]  # (N, D) may be itself
         else:
-            Xr = X[rng.integers(N, size=N)]                         # (N, D)
-        encircle = Xs - A * np.abs(C * Xs - X)                      # Eqs. 2.1-2.2
-        search = Xr - A * np.abs(C * Xr - X)                        # Eqs. 2.7-2.8
-        spiral = (np.abs(Xs - X) * (np.exp(self.b * l_) * np.cos(2 * math.pi * l_))[:, None]
-                  + Xs)                                             # Eq. 2.5
+            Xr = X[rng.integers(N, size=N)]  # (N, D)
+        encircle = Xs - A * np.abs(C * Xs - X)  # Eqs. 2.1-2.2
+        search = Xr - A * np.abs(C * Xr - X)  # Eqs. 2.7-2.8
+        spiral = (
+            np.abs(Xs - X) * (np.exp(self.b * l_) * np.cos(2 * math.pi * l_))[:, None] + Xs
+        )  # Eq. 2.5
         X = np.where((p < 0.5)[:, None], np.where(np.abs(A) < 1, encircle, search), spiral)
-        self.X = np.minimum(np.maximum(X, self.lb), self.ub)        # clip, as the code
+        self.X = np.minimum(np.maximum(X, self.lb), self.ub)  # clip, as the code
         self._evaluate(self.X)
