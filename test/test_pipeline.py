@@ -260,7 +260,9 @@ def test_more_waypoints_are_tried_after_the_refinement():
     assert more.feasible and len(more.waypoints) in (5, 10)
     assert more.cost <= five.cost
     if len(more.waypoints) == 10:
-        cost = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, 10, 100)
+        # The pipeline's own objective: the local terrain margin (planner.solve's
+        # cost_factory), which the whole box's bound may find violated near a hill.
+        cost = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, 10, 100, local_margin=True)
         assert np.array_equal(cost.path(more.waypoints.ravel()), more.path)
         assert more.cost == pytest.approx(cost(more.waypoints.ravel()[None])[0])
 

@@ -58,8 +58,12 @@ FINALISTS = 2
 # A second finalist is refined only if its screened objective is this close to the first's.
 FINALIST_BAND = 0.05
 FINAL_ITERATIONS = 40
-# The screening looks at a coarser curve (40 samples, one check point inside a segment).
+# The screening looks at a coarser curve (40 samples, one check point inside a segment),
+# and its line searches take at most 5 evaluations of the objective (L-BFGS-B's default
+# 20: a fifth fewer evaluations, no dearer paths on the named forests; not in the full runs,
+# whose line searches need the longer ones, docs/RESULTS.md "Speed").
 SCREEN_OPTIONS = {'samples': 40, 'dense': 2}
+SCREEN_LINE_SEARCH = 5
 # The lattice of the corridor search (corridors.find_corridors): its layers heights above
 # the ground (docs/RESULTS.md, "Topologically distinct corridors": better than absolute
 # layers on average and in the tail over 218 generated worlds).
@@ -99,8 +103,14 @@ class Archive:
     def __call__(self, X):
         fx = self.objective(X)
         worst = self.f[-1] if len(self.f) >= self.size else math.inf
-        for i in np.flatnonzero(fx < worst):
-            self._offer(X[i], float(fx[i]))
+        cand = np.flatnonzero(fx < worst)
+        # Cheapest first: once the archive is full, a point no cheaper than its worst entry
+        # can neither enter it nor replace an entry of its own corridor, nor can any dearer.
+        for i in cand[np.argsort(fx[cand], kind='stable')]:
+            f = float(fx[i])
+            if len(self.f) >= self.size and f >= self.f[-1]:
+                break
+            self._offer(X[i], f)
         return fx
 
     def _offer(self, x, f):
@@ -266,6 +276,7 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
             x0,
             max_iter=SCREEN_ITERATIONS,
             should_stop=should_stop,
+            maxls=SCREEN_LINE_SEARCH,
             **PENALTY,
             **SCREEN_OPTIONS,
         )

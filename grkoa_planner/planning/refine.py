@@ -39,7 +39,7 @@ A refined path is only a proposal: the caller accepts it only if ``check_path`` 
 """
 
 import math
-from typing import Callable, Optional
+from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 from scipy.optimize import minimize
@@ -106,8 +106,6 @@ class SmoothObjective:
         )
         self._gradient = s.terrain.gradient_function()
         # Every threat the cost sees: the explicit cylinders, then the hills' own.
-        self._Cx = s.effective_threats_x[:, None]  # (Kt, 1)
-        self._Cy = s.effective_threats_y[:, None]  # (Kt, 1)
         self._reach = s.effective_threats_radius + s.uav_diameter  # (Kt,)
         self._band = self._reach + s.safety_margin
         self._reach_col, self._band_col = self._reach[:, None], self._band[:, None]
@@ -116,6 +114,16 @@ class SmoothObjective:
         self.band_eps = float(band_eps)
         self.power = int(power)
         self.evaluations = 0
+        # The hot loop's constants (value_and_grad): the stacked maps of the samples and
+        # the check points, the threat axes as x + iy, the band's pieces.
+        self._M = M
+        self._map = np.vstack([Bi, self.Bt])  # (M + p, n)
+        self._map_T = np.ascontiguousarray(self._map.T)
+        self._map_off = np.vstack([off, self.offt])
+        self._C = (s.effective_threats_x + 1j * s.effective_threats_y)[:, None]  # (Kt, 1)
+        self._guard = self._reach_col + self.threat_margin
+        self._inv_eps = 1.0 / self.band_eps
+        self._cap = self._S - self.band_eps / 2
 
     # ---- pieces -------------------------------------------------------------------------
     def _terrain_grad(self, P):
@@ -123,76 +131,104 @@ class SmoothObjective:
         return self._gradient(P[:, 0], P[:, 1])
 
     def value_and_grad(self, w: np.ndarray):
-        """J_s(w) and dJ_s/dw for one decision vector w (3n,)."""
+        """
+        J_s(w) and dJ_s/dw for one decision vector w (3n,).
+
+        Overhead-bound (arrays of a few hundred numbers): the samples and the check points
+        come from one product with the stacked maps, and go back through its transpose;
+        the threats' horizontal geometry is in complex numbers (x + iy), one array where
+        the x and y planes took two.
+        """
         self.evaluations += 1
         W = np.asarray(w, dtype=float).reshape(self.n, 3)
-        Q = self.Bi @ W + self.off  # (M, 3)
-        G = np.zeros_like(Q)  # dJ/dQ
-        dQ = np.diff(Q, axis=0)  # (M-1, 3)
-        seg = np.sqrt((dQ * dQ).sum(axis=1))  # (M-1,)
-        seg_safe = np.maximum(seg, 1e-12)
-        U = dQ / seg_safe[:, None]  # d seg / d Q_{m+1}
-        J = seg.sum()
-        # d len / dQ: +U to the segment's end, -U to its start (weights added below).
-        wl = np.ones_like(seg)  # weight of each length
+        X = self._map @ W  # (M + p, 3): the samples, then the check points
+        X += self._map_off
+        M = self._M
+        Q, P = X[:M], X[M:]
+        GX = np.empty_like(X)  # dJ / dX
+        G = GX[:M]
+        dQ = Q[1:] - Q[:-1]  # (S, 3), S = M - 1
+        sq = dQ * dQ
+        h2 = sq[:, 0] + sq[:, 1]  # horizontal length^2
+        seg = np.sqrt(h2 + sq[:, 2])  # (S,)
+        J = float(seg.sum())
+        wl = None  # the weight of each segment's length, beyond 1
         if self._reach.size:
-            # x and y planes of (Kt, S) arrays: numpy is slow on a trailing axis of 2.
-            Dx, Dy = dQ[:, 0], dQ[:, 1]  # (S,)
-            inv = 1.0 / np.maximum(Dx * Dx + Dy * Dy, 1e-300)
-            PCx = self._Cx - Q[:-1, 0]  # (Kt, S): C - A
-            PCy = self._Cy - Q[:-1, 1]
-            t = (PCx * Dx + PCy * Dy) * inv
+            Z = Q[:, 0] + 1j * Q[:, 1]  # (M,)
+            Dz = Z[1:] - Z[:-1]  # (S,)
+            PC = self._C - Z[:-1]  # (Kt, S): C - A
+            t = (PC * Dz.conj()).real
+            t *= 1.0 / np.maximum(h2, 1e-300)
             np.clip(t, 0.0, 1.0, out=t)
-            Rx = PCx - t * Dx  # C - p(t)
-            Ry = PCy - t * Dy
-            d = np.sqrt(Rx * Rx + Ry * Ry)  # (Kt, S)
+            R = PC - t * Dz  # C - p(t)
+            d = np.abs(R)  # (Kt, S)
             # Band: b = clip(band - d, 0, S) times the segment's length, its corner at the
-            # band's edge rounded over eps (b = x^2 / (2 eps) for x = band - d < eps).
+            # band's edge rounded over eps (b = x^2 / (2 eps) for x = band - d < eps):
+            # with lo = max(x, 0) and m = min(lo, eps), b = m (lo - m / 2) / eps.
             bd = self._band_col - d
-            eps = self.band_eps
             lo = np.maximum(bd, 0.0)
-            b = np.where(bd < eps, lo * lo * (0.5 / eps), bd - eps / 2)
-            np.minimum(b, self._S - eps / 2, out=b)
+            m = np.minimum(lo, self.band_eps)
+            b = m * -0.5
+            b += lo
+            b *= m
+            b *= self._inv_eps
+            np.minimum(b, self._cap, out=b)
+            bs = b.sum(axis=0)  # (S,)
             tw = self.threat_weight
-            J += tw * float(b.sum(axis=0) @ seg)
-            wl = wl + tw * b.sum(axis=0)
-            db = np.minimum(lo * (1.0 / eps), 1.0)  # -d b / d d
+            J += tw * float(bs @ seg)
+            wl = tw * bs
+            db = m * self._inv_eps  # -d b / d d
             db[bd > self._S] = 0.0
             # Collision penalty: mu max(0, reach + margin - d)^2.
-            ep = np.maximum(self._reach_col + self.threat_margin - d, 0.0)
-            J += self.mu * float((ep * ep).sum())
+            ep = self._guard - d
+            np.maximum(ep, 0.0, out=ep)
+            J += self.mu * float(np.vdot(ep, ep))
             # d J / d d, divided by d: d d / d A = -(1 - t) R / d, d d / d B = -t R / d.
-            f = -(tw * db * seg + 2.0 * self.mu * ep) / np.maximum(d, 1e-12)
-            gx, gy = f * Rx, f * Ry
-            sx, sy = gx.sum(axis=0), gy.sum(axis=0)  # (S,)
-            tx, ty = (t * gx).sum(axis=0), (t * gy).sum(axis=0)
-            G[:-1, 0] -= sx - tx
-            G[:-1, 1] -= sy - ty
-            G[1:, 0] -= tx
-            G[1:, 1] -= ty
-        WU = U * wl[:, None]
+            f = db * (tw * seg)
+            f += (2.0 * self.mu) * ep
+            f /= np.maximum(d, 1e-12)
+            gz = f * R  # minus d J / d (x + iy) of the point p(t), per threat
+            tg = (t * gz).sum(axis=0)  # to the segment's end
+            sg = gz.sum(axis=0)
+            sg -= tg  # to its start
+            G[:-1, :2] = sg.view(float).reshape(-1, 2)
+            G[-1, :2] = 0.0
+            G[1:, :2] += tg.view(float).reshape(-1, 2)
+            G[:, 2] = 0.0
+        else:
+            G[:] = 0.0
+        # d len / dQ: +U to the segment's end, -U to its start, U = dQ / seg, times 1 + wl.
+        k = 1.0 / np.maximum(seg, 1e-12)
+        if wl is not None:
+            wl += 1.0
+            k *= wl
+        WU = dQ * k[:, None]
         G[1:] += WU
         G[:-1] -= WU
         # Terrain penalty at the check points.
-        P = self.Bt @ W + self.offt  # (p, 3)
-        h, hx, hy = self._terrain_grad(P)
-        g = h + self._floor - P[:, 2]
+        h, hx, hy = self._gradient(P[:, 0], P[:, 1])
+        g = h - P[:, 2]
+        g += self._floor
         gp = np.maximum(g, 0.0)
-        gq = gp * gp
+        GP = GX[M:]
         if self.power == 3:
-            J += self.mu * (gq * gp).sum()
-            c = 3.0 * self.mu * gq
+            gq = gp * gp
+            J += self.mu * float(gq @ gp)
+            c = (3.0 * self.mu) * gq
         else:
-            J += self.mu * gq.sum()
-            c = 2.0 * self.mu * gp
-        GP = np.stack([c * hx, c * hy, -c], axis=1)  # (p, 3)
+            J += self.mu * float(np.vdot(gp, gp))
+            c = (2.0 * self.mu) * gp
         if self._ceiling is not None:  # above ground + H: down
-            q = np.maximum(P[:, 2] - h - self._ceiling, 0.0)
-            J += self.mu * float((q * q).sum())
-            cq = 2.0 * self.mu * q
-            GP += np.stack([-cq * hx, -cq * hy, cq], axis=1)
-        grad = self.Bi.T @ G + self.Bt.T @ GP  # (n, 3)
-        return float(J), grad.ravel()
+            q = P[:, 2] - h
+            q -= self._ceiling
+            np.maximum(q, 0.0, out=q)
+            J += self.mu * float(np.vdot(q, q))
+            c -= (2.0 * self.mu) * q
+        np.multiply(c, hx, out=GP[:, 0])
+        np.multiply(c, hy, out=GP[:, 1])
+        np.negative(c, out=GP[:, 2])
+        grad = self._map_T @ GX  # (n, 3)
+        return J, grad.ravel()
 
 
 # Segments per block of the check-point map (_check_point_maps).
@@ -232,14 +268,18 @@ def refine(
     x0: np.ndarray,
     max_iter: int = 60,
     should_stop: Optional[Callable[[], bool]] = None,
+    stall: Optional[Tuple[int, float]] = None,
+    maxls: int = 20,
     **options,
 ):
     """
-    L-BFGS-B from x0 (3n,) on J_s; return (x, J_s(x), L-BFGS-B iterations, stopped).
+    L-BFGS-B from x0 (3n,) on J_s; return (x, J_s(x), iterations, stopped, evaluations).
 
     ``should_stop`` is polled at every evaluation of J_s; when it turns true the run ends
-    at once and the best point evaluated so far is returned. ``options`` go to
-    ``SmoothObjective``.
+    at once and the best point evaluated so far is returned. ``stall`` (k, tol): the run
+    also ends, converged, once its last k iterations together lowered J_s by less than
+    tol times J_s. ``maxls``: L-BFGS-B's evaluations per line search at most.
+    ``options`` go to ``SmoothObjective``.
     """
     Q = cost.path(np.asarray(x0, dtype=float))
     if 'step_hint' not in options:  # the terrain margin: from x0's longest step
@@ -248,6 +288,7 @@ def refine(
         options['kappa'] = cost.scenario.terrain.path_curvature(Q)
     obj = SmoothObjective(cost, **options)
     best = {'f': math.inf, 'x': np.array(x0, dtype=float)}
+    trail: List[float] = []  # the best J_s after each iteration
 
     def fun(w):
         if should_stop is not None and should_stop():
@@ -256,6 +297,13 @@ def refine(
         if f < best['f']:
             best['f'], best['x'] = f, np.array(w, dtype=float)
         return f, g
+
+    def callback(*_):
+        trail.append(best['f'])
+        if stall is not None:
+            k, tol = stall
+            if len(trail) > k and trail[-1 - k] - trail[-1] < tol * abs(trail[-1]):
+                raise _Converged()
 
     bounds = list(zip(cost.lb, cost.ub))
     x0 = np.minimum(np.maximum(np.asarray(x0, dtype=float), cost.lb), cost.ub)
@@ -266,8 +314,21 @@ def refine(
             jac=True,
             method='L-BFGS-B',
             bounds=bounds,
-            options={'maxiter': int(max_iter), 'ftol': FTOL, 'gtol': 1e-5, 'maxcor': 10},
+            callback=callback,
+            options={
+                'maxiter': int(max_iter),
+                'ftol': FTOL,
+                'gtol': 1e-5,
+                'maxcor': 10,
+                'maxls': int(maxls),
+            },
         )
     except Stopped:
         return best['x'], best['f'], 0, True, obj.evaluations
+    except _Converged:
+        return best['x'], best['f'], len(trail), False, obj.evaluations
     return best['x'], best['f'], int(res.nit), False, obj.evaluations
+
+
+class _Converged(Exception):
+    """Raised by refine()'s callback: the run has stalled (``stall``)."""
