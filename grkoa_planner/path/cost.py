@@ -141,6 +141,8 @@ class PathCost:
         self._band_col, self._reach_col = self._band[:, None], self._reach[:, None]  # (Kt, 1)
         self._triple_offsets = np.arange(3)
         self._group_cache = None
+        # What the users of this cost derive from it once (planning/refine.py's maps).
+        self.cache: dict = {}
 
     @property
     def dimension(self) -> int:

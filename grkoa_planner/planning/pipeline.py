@@ -58,12 +58,8 @@ FINALISTS = 2
 # A second finalist is refined only if its screened objective is this close to the first's.
 FINALIST_BAND = 0.05
 FINAL_ITERATIONS = 40
-# The screening looks at a coarser curve (40 samples, one check point inside a segment),
-# and its line searches take at most 5 evaluations of the objective (L-BFGS-B's default
-# 20: a fifth fewer evaluations, no dearer paths on the named forests; not in the full runs,
-# whose line searches need the longer ones, docs/RESULTS.md "Speed").
+# The screening looks at a coarser curve (40 samples, one check point inside a segment).
 SCREEN_OPTIONS = {'samples': 40, 'dense': 2}
-SCREEN_LINE_SEARCH = 5
 # The lattice of the corridor search (corridors.find_corridors): its layers heights above
 # the ground (docs/RESULTS.md, "Topologically distinct corridors": better than absolute
 # layers on average and in the tail over 218 generated worlds).
@@ -276,7 +272,6 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
             x0,
             max_iter=SCREEN_ITERATIONS,
             should_stop=should_stop,
-            maxls=SCREEN_LINE_SEARCH,
             **PENALTY,
             **SCREEN_OPTIONS,
         )

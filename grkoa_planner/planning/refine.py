@@ -39,7 +39,7 @@ A refined path is only a proposal: the caller accepts it only if ``check_path`` 
 """
 
 import math
-from typing import Callable, List, Optional, Tuple
+from typing import Callable, Optional
 
 import numpy as np
 from scipy.optimize import minimize
@@ -73,15 +73,11 @@ class SmoothObjective:
         self.cost = cost
         self.mu = float(mu)
         self.n = cost.trajectory.n
-        # ``samples`` other than the cost's: a coarser curve, for a cheap first look.
-        B = cost.trajectory.B if samples is None else basis_matrix(self.n, samples)
-        Bi = B[:, 1:-1]  # (M, n)
-        off = np.outer(B[:, 0], cost.start) + np.outer(B[:, -1], cost.goal)  # (M, 3)
+        maps = _maps(cost, samples, dense)
+        Bi, off = maps['Bi'], maps['off']
         M = Bi.shape[0]
         self.Bi, self.off = Bi, off
-        # Terrain check points: the samples and dense - 1 points inside each segment, all
-        # linear in the samples: P = A Q, so P = (A Bi) W + A off.
-        self.Bt, self.offt = _check_point_maps(Bi, off, dense)  # (P, n), (P, 3)
+        self.Bt, self.offt = maps['Bt'], maps['offt']  # (P, n), (P, 3)
         # The terrain's bend: near the starting path (refine()), else over the whole box.
         kappa = s.curvature_bound if kappa is None else float(kappa)
         if terrain_margin is None:
@@ -117,9 +113,7 @@ class SmoothObjective:
         # The hot loop's constants (value_and_grad): the stacked maps of the samples and
         # the check points, the threat axes as x + iy, the band's pieces.
         self._M = M
-        self._map = np.vstack([Bi, self.Bt])  # (M + p, n)
-        self._map_T = np.ascontiguousarray(self._map.T)
-        self._map_off = np.vstack([off, self.offt])
+        self._map, self._map_T, self._map_off = maps['map'], maps['map_T'], maps['map_off']
         self._C = (s.effective_threats_x + 1j * s.effective_threats_y)[:, None]  # (Kt, 1)
         self._guard = self._reach_col + self.threat_margin
         self._inv_eps = 1.0 / self.band_eps
@@ -231,6 +225,40 @@ class SmoothObjective:
         return J, grad.ravel()
 
 
+def _maps(cost: PathCost, samples: Optional[int], dense: int) -> dict:
+    """
+    Return the maps from the waypoints of ``cost`` to a curve's samples and check points.
+
+    ``samples`` other than the cost's (None): a coarser curve, for a cheap first look. The
+    terrain check points are the samples and ``dense - 1`` points inside each segment, all
+    linear in the samples: P = A Q, so P = (A Bi) W + A off. Read-only arrays, kept in
+    ``cost.cache`` and shared by every SmoothObjective of the same cost and curve: a plan
+    refines from several starts on one cost, each run needing the same maps.
+    """
+    per_cost = cost.cache.setdefault('refine.maps', {})
+    key = (samples, int(dense))
+    if key not in per_cost:
+        n = cost.trajectory.n
+        B = cost.trajectory.B if samples is None else basis_matrix(n, samples)
+        Bi = B[:, 1:-1]  # (M, n)
+        off = np.outer(B[:, 0], cost.start) + np.outer(B[:, -1], cost.goal)  # (M, 3)
+        Bt, offt = _check_point_maps(Bi, off, dense)  # (P, n), (P, 3)
+        stacked = np.vstack([Bi, Bt])  # (M + P, n): the samples, then the check points
+        maps = {
+            'Bi': Bi,
+            'off': off,
+            'Bt': Bt,
+            'offt': offt,
+            'map': stacked,
+            'map_T': np.ascontiguousarray(stacked.T),
+            'map_off': np.vstack([off, offt]),
+        }
+        for v in maps.values():
+            v.flags.writeable = False
+        per_cost[key] = maps
+    return per_cost[key]
+
+
 # Segments per block of the check-point map (_check_point_maps).
 SEGMENT_BLOCK = 64
 
@@ -268,18 +296,14 @@ def refine(
     x0: np.ndarray,
     max_iter: int = 60,
     should_stop: Optional[Callable[[], bool]] = None,
-    stall: Optional[Tuple[int, float]] = None,
-    maxls: int = 20,
     **options,
 ):
     """
     L-BFGS-B from x0 (3n,) on J_s; return (x, J_s(x), iterations, stopped, evaluations).
 
     ``should_stop`` is polled at every evaluation of J_s; when it turns true the run ends
-    at once and the best point evaluated so far is returned. ``stall`` (k, tol): the run
-    also ends, converged, once its last k iterations together lowered J_s by less than
-    tol times J_s. ``maxls``: L-BFGS-B's evaluations per line search at most.
-    ``options`` go to ``SmoothObjective``.
+    at once and the best point evaluated so far is returned. ``options`` go to
+    ``SmoothObjective``.
     """
     Q = cost.path(np.asarray(x0, dtype=float))
     if 'step_hint' not in options:  # the terrain margin: from x0's longest step
@@ -288,7 +312,6 @@ def refine(
         options['kappa'] = cost.scenario.terrain.path_curvature(Q)
     obj = SmoothObjective(cost, **options)
     best = {'f': math.inf, 'x': np.array(x0, dtype=float)}
-    trail: List[float] = []  # the best J_s after each iteration
 
     def fun(w):
         if should_stop is not None and should_stop():
@@ -297,13 +320,6 @@ def refine(
         if f < best['f']:
             best['f'], best['x'] = f, np.array(w, dtype=float)
         return f, g
-
-    def callback(*_):
-        trail.append(best['f'])
-        if stall is not None:
-            k, tol = stall
-            if len(trail) > k and trail[-1 - k] - trail[-1] < tol * abs(trail[-1]):
-                raise _Converged()
 
     bounds = list(zip(cost.lb, cost.ub))
     x0 = np.minimum(np.maximum(np.asarray(x0, dtype=float), cost.lb), cost.ub)
@@ -314,21 +330,8 @@ def refine(
             jac=True,
             method='L-BFGS-B',
             bounds=bounds,
-            callback=callback,
-            options={
-                'maxiter': int(max_iter),
-                'ftol': FTOL,
-                'gtol': 1e-5,
-                'maxcor': 10,
-                'maxls': int(maxls),
-            },
+            options={'maxiter': int(max_iter), 'ftol': FTOL, 'gtol': 1e-5, 'maxcor': 10},
         )
     except Stopped:
         return best['x'], best['f'], 0, True, obj.evaluations
-    except _Converged:
-        return best['x'], best['f'], len(trail), False, obj.evaluations
     return best['x'], best['f'], int(res.nit), False, obj.evaluations
-
-
-class _Converged(Exception):
-    """Raised by refine()'s callback: the run has stalled (``stall``)."""
