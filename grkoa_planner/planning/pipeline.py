@@ -229,12 +229,12 @@ def run(
         and more_waypoints > cost.trajectory.n
     ):
         fine = cost_factory(int(more_waypoints))
-        x1, n1, stopped = _refine_one(fine, fit_waypoints(fine, cost.path(best_x)), should_stop)
+        x1, f1, n1, stopped = _refine_one(
+            fine, fit_waypoints(fine, cost.path(best_x)), should_stop
+        )
         n_eval += n1
-        if x1 is not None:
-            f1, ok1 = verdict(fine, x1)
-            if ok1 and f1 < best_f:
-                best_x, best_f, used, refined = x1, f1, fine, True
+        if x1 is not None and f1 < best_f:  # x1 passed verdict
+            best_x, best_f, used, refined = x1, f1, fine, True
     return res, PipelineOutcome(
         x=best_x,
         fun=best_f,
@@ -283,20 +283,19 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
     lead = screened[0][0] if screened else 0.0
     finalists = [t for t in screened[:FINALISTS] if t[0] <= lead + FINALIST_BAND * abs(lead)]
     for _, _, x0 in finalists:
-        x, n, stopped = _refine_one(cost, x0, should_stop)
+        x, f, n, stopped = _refine_one(cost, x0, should_stop)
         n_eval += n
         if stopped:
             return best_x, best_f, improved, n_eval, True
-        if x is not None:
-            f, ok = verdict(cost, x)
-            if ok and (not best_ok or f < best_f):
+        if x is not None:  # x passed verdict
+            if not best_ok or f < best_f:
                 best_x, best_f, best_ok, improved = x, f, True, True
     return best_x, best_f, improved, n_eval, False
 
 
 def _refine_one(cost, x0, should_stop):
     """
-    Refine x0 until ``verdict`` accepts: (x or None, evaluations, stopped).
+    Refine x0 until ``verdict`` accepts: (x or None, its cost, evaluations, stopped).
 
     First with the small terrain margin (the terrain's bend between check points); if the
     objective's own terrain check or check_path rejects the result, again from there with
@@ -310,7 +309,8 @@ def _refine_one(cost, x0, should_stop):
         )
         n += k
         if stopped:
-            return None, n, True
-        if verdict(cost, x)[1]:
-            return x, n, False
-    return None, n, False
+            return None, math.inf, n, True
+        f, ok = verdict(cost, x)
+        if ok:
+            return x, f, n, False
+    return None, math.inf, n, False
