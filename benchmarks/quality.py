@@ -65,6 +65,9 @@ PLANNERS = {
     # The pipeline with absolute lattice layers (corridors.find_corridors(follow_terrain=
     # False)); plan()'s default has layers above the ground (pipeline.CORRIDOR_OPTIONS).
     'pipeline (absolute layers)': {'algorithm': 'grkoa', 'follow_terrain': False},
+    # The pipeline with a fifth of the global search (30 x 10): what the refinement and the
+    # corridors find without most of it (docs/RESULTS.md, "Speed, second pass").
+    'pipeline (10 iterations)': {'algorithm': 'grkoa', 'iterations': 10},
 }
 DEFAULT_PLANNERS = ('pipeline', 'paper GRKOA')
 WAYPOINTS, SAMPLES = references.WAYPOINTS, references.SAMPLES

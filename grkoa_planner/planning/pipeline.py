@@ -133,7 +133,7 @@ def corridor_seeds(cost: PathCost, population: int, seed: int):
     rng = np.random.default_rng([int(seed), 0x5EED])  # its own stream: the optimiser's
     span = cost.ub - cost.lb  # draws stay those of the seed
     n_seed = max(1, int(population * SEED_SHARE))
-    base = [_seed_waypoints(cost, c) for c in corridors]
+    base = _seed_waypoints(cost, corridors)
     rows = []
     for copy in range(COPIES):
         for w in base:
@@ -141,16 +141,21 @@ def corridor_seeds(cost: PathCost, population: int, seed: int):
     return np.clip(np.array(rows[:n_seed]), cost.lb, cost.ub), len(corridors)
 
 
-def _seed_waypoints(cost: PathCost, corridor):
-    """Return the corridor's waypoints: of its two fits (even, at its bends) the cheaper."""
+def _seed_waypoints(cost: PathCost, corridors):
+    """
+    Return each corridor's waypoints: of its two fits (even, at its bends) the cheaper.
+
+    The fits of all the corridors are costed in one call of the objective.
+    """
     if BENDS == 'only':
-        return corridor_waypoints(cost, corridor, bends=True)
-    even = corridor_waypoints(cost, corridor, bends=False)
+        return [corridor_waypoints(cost, c, bends=True) for c in corridors]
+    even = [corridor_waypoints(cost, c, bends=False) for c in corridors]
     if not BENDS:
         return even
-    bend = corridor_waypoints(cost, corridor, bends=True)
-    f = cost(np.stack([even, bend]))
-    return bend if f[1] < f[0] else even
+    bend = [corridor_waypoints(cost, c, bends=True) for c in corridors]
+    f = cost(np.stack(even + bend))
+    k = len(corridors)
+    return [b if f[k + i] < f[i] else e for i, (e, b) in enumerate(zip(even, bend))]
 
 
 def verdict(cost: PathCost, x):
