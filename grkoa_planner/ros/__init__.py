@@ -18,13 +18,15 @@ The ROS 2 boundary: the only part of ``grkoa_planner`` that imports rclpy.
 ``node`` is the node's wiring: what is made once (``startup``: the parameters;
 ``parameter_handler``; ``world_state``) apart from the ROS interfaces (``inputs``: goals,
 starts and ``~/get_plan``; ``plans``: the planning threads and what a plan publishes;
-``status``; ``world_topics``; ``trajectory_topic``). ``parameters`` are its ROS parameters
+``status``; ``world_topics``; ``trajectory_topic``); ``lifecycle`` its managed states and
+``transitions`` what each transition does to those parts. ``parameters`` are its ROS parameters
 (descriptors made from the core's settings); ``worker`` the planning threads; ``requests``
 the pure checks of requested poses and finished plans; ``launching`` runs the node as a
 process in a private ROS domain;
 ``client`` is the one client facade for scripts, the demo, the tests and the stress suite;
 ``lifetime`` the process around the node (signals from the first moment, params files, the
-drain of answers at shutdown).
+drain of answers at shutdown) and ``spin`` the node's ``main`` (the executor's loop, the
+shutdown in order).
 
 A process started as the node (``python -m grkoa_planner.node``) holds its stop signals
 from here on, before ``node`` imports numpy and rclpy (see ``lifetime``).

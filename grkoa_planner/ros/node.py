@@ -15,28 +15,28 @@
 """
 The ROS 2 node ``grkoa_planner``: wiring only.
 
-A managed node (``rclpy.lifecycle``; the states, the transitions and ``autostart`` are
-``lifecycle``). What is made once, for the node's life (``__init__``): the parameters
-(``startup.declare_parameters``), their transaction (``parameter_handler``,
-``parameter_service``), the lifecycle services, the world's number and lock, the live
-start and the health. What a configure loads (``startup.load_world``): the settings, the
-start of the next plan and what is latched in the world (``world_state``); then the ROS
-interfaces (``_create_interfaces``, torn down by ``_destroy_interfaces`` at cleanup):
-``~/status`` (``status``), ``~/markers`` and ``/diagnostics`` (``world_topics``),
-``planned_path``, ``~/trajectory``, ``~/cost`` and the two planning threads (``plans``),
-the pose subscriptions and ``~/get_plan`` (``inputs``), the ``~/plan_path`` action when
-grkoa_interfaces is built (``plan_action``). ``active`` lets goals and queries in. The
-checks and verdicts are ``requests``, the planning is ``planner.plan``, the messages are
-``grkoa_msgs_py``.
+A managed node (``rclpy.lifecycle``; the states and ``autostart`` are ``lifecycle``, what
+each transition does is ``transitions``). What is made once, for the node's life
+(``__init__``): the parameters (``startup.declare_parameters``), their transaction
+(``parameter_handler``, ``parameter_service``), the lifecycle services, the world's number
+and lock, the live start and the health. What a configure loads (``startup.load_world``):
+the settings, the start of the next plan and what is latched in the world
+(``world_state``); then the ROS interfaces (``_create_interfaces``, torn down by
+``_destroy_interfaces`` at cleanup): ``~/status`` (``status``), ``~/markers`` and
+``/diagnostics`` (``world_topics``), ``planned_path``, ``~/trajectory``, ``~/cost`` and the
+two planning threads (``plans``), the pose subscriptions and ``~/get_plan`` (``inputs``),
+the ``~/plan_path`` action when grkoa_interfaces is built (``plan_action``). ``active``
+lets goals and queries in. The checks and verdicts are ``requests``, the planning is
+``planner.plan``, the messages are ``grkoa_msgs_py``; ``main`` is ``spin.run``.
 
 Threads. One SingleThreadedExecutor runs every callback: the pose subscriptions, the
 parameter and lifecycle services and ``~/get_plan``. Goals and queries are planned on two
 worker threads (``plans``). A parameter set request is validated, and a new world's costly
 set-up (the terrain curvature bound) computed, on a third thread (``grkoa_planner_setup``)
 while its coroutine waits; the executor then applies the prepared change in one step
-(``_apply_settings``), so it is never blocked by a world's set-up. SIGINT and SIGTERM
-reach the planning threads at once through ``signal_watch.SignalWatch``; the main thread
-then shuts the node down in order, from whatever lifecycle state it is in.
+(``_apply_settings``), so it is never blocked by a world's set-up. A stop signal reaches
+the planning threads at once (``interrupt``, from ``spin``'s signal watch); the main thread
+then calls ``shutdown``, from whatever lifecycle state the node is in.
 
 The world. Every accepted change of the world's parameters (``scenario.WORLD_NAMES``,
 derived from the scenario's parameter table) is a new world, numbered (``world``), and so
@@ -47,7 +47,6 @@ world, then publish" one step against a change or a deactivation.
 
 import itertools
 import os
-import signal
 import sys
 import threading
 import time
@@ -56,26 +55,14 @@ from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import REJECTED
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy.exceptions import ParameterException, ParameterNotDeclaredException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.lifecycle import LifecycleNode
-from rclpy.signals import SignalHandlerOptions
 
-from . import lifetime, plan_action
+from . import lifetime, plan_action, spin
 from .dropped import DroppedGoals
 from .health import Health
 from .inputs import Inputs
-from .lifecycle import (
-    ACTIVE,
-    current_state,
-    ERROR,
-    FAILURE,
-    guard_change_state,
-    INACTIVE,
-    not_active_reason,
-    SUCCESS,
-    UNCONFIGURED,
-)
+from .lifecycle import guard_change_state
 from .live_start import LiveStart
 from .parameter_handler import ParameterHandler
 from .parameter_service import (
@@ -85,27 +72,16 @@ from .parameter_service import (
 )
 from .parameters import default_values, HILLS, SCENARIO_NAMES, Settings, THREATS
 from .plans import Plans
-from .signal_watch import SignalWatch
-from .startup import declare_parameters, load_world, report_startup
+from .startup import declare_parameters
 from .status import ClippedLogger, StatusTopic
+from .transitions import Transitions, WORKER_JOIN_SECONDS
 from .world_state import WorldState
 from .world_topics import WorldTopics
-from ..errors import code_of, INTERNAL_ERROR, INVALID_PARAMETER
+from ..errors import INVALID_PARAMETER
 from ..world.scenario import DYNAMICS_NAMES, WORLD_NAMES
 
-WORKER_JOIN_SECONDS = 5.0
-SPIN_PERIOD = 0.05  # seconds; the longest the executor waits without work (and
-#                              the longest a SIGINT waits to be seen)
-DRAIN_SECONDS = 2.0  # at shutdown, the longest the executor serves a backlog
-DRAIN_GAP_SECONDS = 0.05  # ... which is over when nothing comes for this long
-DRAIN_LINGER_SECONDS = 0.25  # ... then the answers get this long to leave
-STOP_SIGNALS = lifetime.STOP_SIGNALS
-CLEANED_UP = (
-    'the node was cleaned up (lifecycle cleanup): it no longer checks the path against the world'
-)
 
-
-class PlannerNode(LifecycleNode):
+class PlannerNode(Transitions, LifecycleNode):
     """Plans start -> goal paths on request and publishes them (see the README)."""
 
     def __init__(self, **kwargs):
@@ -175,16 +151,6 @@ class PlannerNode(LifecycleNode):
                 'and activated through ~/change_state'
             )
 
-    def _autostart(self) -> None:
-        """Configure and activate at once; raise why if the world is bad (exit 1)."""
-        self._autostarting = True
-        try:
-            if self.trigger_configure() != SUCCESS or self.trigger_activate() != SUCCESS:
-                self._params.request_stop()
-                raise self._failure or RuntimeError('the node could not be started')
-        finally:
-            self._autostarting = False
-
     def _create_interfaces(self) -> None:
         """Create the publishers, subscriptions, service, timer and planning threads."""
         self._world_topics = WorldTopics(self, self.settings.scenario, self.health)
@@ -212,122 +178,6 @@ class PlannerNode(LifecycleNode):
         self._plans.destroy()
         self._status.destroy()
         self._world_topics.destroy()
-
-    # ---- the lifecycle's transitions (see lifecycle.py) -----------------------------------
-    def on_configure(self, state):
-        """Read and check the parameters, load the world, make the interfaces."""
-        return self._transition('configure', self._configure, UNCONFIGURED)
-
-    def on_activate(self, state):
-        """Take goals and queries."""
-        return self._transition('activate', self._activate, INACTIVE)
-
-    def on_deactivate(self, state):
-        """Stop the plans in progress and refuse goals and queries."""
-        return self._transition('deactivate', self._deactivate, ACTIVE)
-
-    def on_cleanup(self, state):
-        """Withdraw the latched path, release the world and the interfaces."""
-        return self._transition('cleanup', self._cleanup, INACTIVE)
-
-    def on_shutdown(self, state):
-        """Go down from ``state`` to nothing; the process stays until a signal."""
-        return self._transition('shutdown', lambda: self._shut_down(state.label), state.label)
-
-    def on_error(self, state):
-        """Release what a failed transition left, as far as possible: unconfigured."""
-        try:
-            self._shut_down(state.label)
-        except Exception as exc:  # noqa: BLE001 - FAILURE: rcl finalizes the node
-            self.log().error(
-                f'could not recover from the failed transition: '
-                f'{type(exc).__name__}: {exc}; the node is finalized'
-            )
-            return FAILURE
-        return SUCCESS
-
-    def _transition(self, name: str, step, stays: str):
-        """Run one transition's ``step``: SUCCESS, FAILURE on bad parameters, else ERROR."""
-        try:
-            step()
-        except (ValueError, ParameterException, MemoryError) as exc:
-            self._failure = exc
-            if not self._autostarting:  # main says why, as it did before the lifecycle
-                code = code_of(exc, INVALID_PARAMETER)
-                self.log().error(f'{name} failed: [{code}] {exc}; the node stays {stays}')
-            return FAILURE
-        except Exception as exc:  # noqa: BLE001 - rclpy would swallow it without a word
-            self._failure = exc
-            self.log().error(f'{name} failed: [{INTERNAL_ERROR}] {type(exc).__name__}: {exc}')
-            return ERROR
-        return SUCCESS
-
-    def _configure(self) -> None:
-        self._params.quiet = True  # the node's own filling of the arrays
-        try:
-            loaded = load_world(self, self._declared, self._base_dirs)
-        finally:
-            self._params.quiet = False
-        settings = loaded.settings
-        with self.world_lock:
-            if self._configured_before:  # a new world; the first one is world 0
-                self.world += 1
-            self._configured_before = True
-            self.world_state = WorldState()
-            self.start = settings.scenario.start  # the last start_pose, or `start`
-            self.scenario_given = loaded.scenario_given
-            self._params.settings = settings
-        self.live = LiveStart()
-        self.health.configured(loaded.scenario_given)
-        self._create_interfaces()
-        # A world that puts the start (or the default goal) inside a threat or under the
-        # ground is still accepted, so that any node's dump starts an identical node.
-        self._inputs.report_blocked(
-            settings, 'at start-up' if self._autostarting else 'at configure'
-        )
-        if not self._autostarting:
-            self.log().info(
-                f'configured: {settings.scenario.terrain.describe()}, '
-                f'{settings.scenario.n_threats} threats; inactive: goals are '
-                'refused until the node is activated'
-            )
-
-    def _activate(self) -> None:
-        with self.world_lock:
-            self.active = True
-        report_startup(self, self.settings, self.start, self.scenario_given)
-
-    def _deactivate(self) -> None:
-        with self.world_lock:
-            self.active = False
-        self._plans.cancel()
-        if not self._plans.wait_idle(WORKER_JOIN_SECONDS):
-            self.log().error('a plan did not stop on deactivation')
-        self.log().info('deactivated: goals and get_plan are refused until the node is activated')
-
-    def _cleanup(self) -> None:
-        self._plans.withdraw(CLEANED_UP)
-        self._stop_threads()
-        self._destroy_interfaces()
-        with self.world_lock:
-            self._params.settings = None
-            self.world_state = WorldState()
-        self.log().info('cleaned up: unconfigured, the world released')
-
-    def _shut_down(self, state: str) -> None:
-        """Take the steps down from ``state`` (a primary state) to unconfigured."""
-        if self.active:
-            self._deactivate()
-        if self._has_interfaces:
-            self._cleanup()
-        self.log().info(
-            f'shut down from {state}: finalized; the node plans no more (end '
-            'the process with SIGINT or SIGTERM)'
-        )
-
-    def _not_active(self):
-        """Say why the node does not plan now (None when it is active)."""
-        return None if self.active else not_active_reason(current_state(self))
 
     def _start_age(self):
         settings = self.settings
@@ -474,82 +324,7 @@ class PlannerNode(LifecycleNode):
 
 def main(args=None) -> int:
     """Run the node until Ctrl-C, SIGTERM or SIGHUP (exit 0); exit 1 on invalid parameters."""
-    logger = rclpy.logging.get_logger(contract.NODE_NAME)
-    # rclpy's own SIGINT/SIGTERM handler shuts the context down at once, from under the
-    # executor and the worker: it raced the executor's wait set (RCLError, exit 1) and the
-    # worker's last log lines ("Failed to publish log message to rosout") in about one
-    # busy run in thirty. So the signal only asks to stop; main then stops the worker,
-    # destroys the node and shuts rclpy down, in that order. A process started as the
-    # node holds its signals from before the imports to its exit (lifetime.py); main()
-    # called in another process (a test) installs its own handlers and restores them.
-    stop = lifetime.held()
-    previous = {}
-    if stop is None:
-        stop = threading.Event()
-        previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS}
-    watch = None
-    try:
-        refusal = lifetime.check_params_files(sys.argv if args is None else args)
-        if refusal:
-            logger.fatal(f'cannot start: {refusal}')
-            return 1
-        if stop.is_set():
-            return 0  # stopped before it started: nothing to shut down
-        try:
-            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
-            logger.fatal(f'cannot start: {exc}')
-            return 2
-        try:
-            node = PlannerNode()
-        except (ValueError, ParameterException, MemoryError) as exc:
-            code = getattr(exc, 'code', '') or INVALID_PARAMETER
-            logger.fatal(f'invalid parameters: [{code}] {exc}')
-            return 1
-        # The plans in progress are told to stop the moment a signal arrives (a watcher
-        # thread); the rest of the shutdown waits for the main thread.
-        try:
-            watch = SignalWatch(
-                STOP_SIGNALS,
-                lambda _: (stop.set(), node.interrupt()),
-                name='grkoa_planner_signals',
-            )
-        except ValueError:  # not the main thread (main() called by a test): no watch
-            watch = None
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            # A bounded wait: a Python signal handler runs only between waits, so the main
-            # thread sees a stop within SPIN_PERIOD (the plans stopped already).
-            while not stop.is_set() and node.context.ok():
-                executor.spin_once(timeout_sec=SPIN_PERIOD)
-        finally:
-            node.shutdown()  # stops the plans in progress and joins the workers
-            # Serve the backlog, then linger: the waiting ~/get_plan and set requests
-            # resume and are answered, requests still in DDS are taken and refused ('the
-            # node is shutting down'), and the answers have time to leave (rclpy cannot
-            # say when a client has one).
-            if node.context.ok():
-                lifetime.drain(
-                    lambda t: executor.spin_once(timeout_sec=t),
-                    DRAIN_GAP_SECONDS,
-                    DRAIN_LINGER_SECONDS,
-                    DRAIN_SECONDS,
-                )
-            executor.shutdown()
-            node.destroy_node()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if watch is not None:
-            watch.close()
-        rclpy.try_shutdown()
-        if previous:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
-        else:
-            lifetime.release()  # the process ends now: a late signal changes nothing
-    return 0
+    return spin.run(PlannerNode, args)
 
 
 if __name__ == '__main__':
