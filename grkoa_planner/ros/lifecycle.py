@@ -41,6 +41,8 @@ cleanup        the world goes; the latched path is withdrawn (the node can no lo
 shutdown       from any primary state: the steps down to unconfigured, then finalized
 =============  ===========================================================================
 
+The steps of each transition, on the node's parts, are ``transitions.Transitions``.
+
 ``autostart`` (read-only, default true): the node configures and activates itself at
 start-up, so ``ros2 run`` gives a node that plans at once (a bad world then stops it:
 exit 1), and it can still be driven afterwards. false: it waits unconfigured for a
