@@ -682,7 +682,7 @@ class Scenario:
         Return the terrain's bound on |d^2 z / ds^2| over the box (its curvature_bound).
 
         For hills it is the costly set-up of a world (world/hills.py), cached here so that
-        the node can hand it on to a scenario with the same terrain (ros/node.py).
+        the node can hand it on to a scenario with the same terrain (ros/parameter_handler.py).
         """
         return self._terrain.curvature_bound
 
