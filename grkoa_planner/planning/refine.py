@@ -181,7 +181,7 @@ class SmoothObjective:
             f = db * (tw * seg)
             f += (2.0 * self.mu) * ep
             f /= np.maximum(d, 1e-12)
-            gz = f * R  # minus d J / d (x + iy) of the point p(t), per threat
+            gz = f * R  # d J / d p(t), p = x + iy, per threat and segment
             tg = (t * gz).sum(axis=0)  # to the segment's end
             sg = gz.sum(axis=0)
             sg -= tg  # to its start
