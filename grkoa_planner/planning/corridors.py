@@ -463,7 +463,9 @@ def _chain(pred, src, v) -> list:
     return out[::-1]
 
 
-def corridor_waypoints(cost: PathCost, corridor: Corridor, bends: bool = True) -> np.ndarray:
+def corridor_waypoints(
+    cost: PathCost, corridor: Corridor, bends: bool = True, repair: bool = True
+) -> np.ndarray:
     """
     Return the waypoints (3n,) whose spline is closest (least squares) to the corridor.
 
@@ -471,7 +473,10 @@ def corridor_waypoints(cost: PathCost, corridor: Corridor, bends: bool = True) -
     default) through the piecewise-linear map of ``bend_anchors``, which puts each bend of
     the corridor at the parameter where one waypoint pulls hardest, so that the spline
     turns where the corridor does (a narrow diagonal gap stays within its reach); without,
-    evenly by arc length.
+    evenly by arc length. With ``repair`` (the default) the fit is then pushed clear of
+    what it cuts into (``repair_fit``): a spline of few waypoints cuts the corridor's
+    corners, and a corridor that hugs a ridge or threads a gap between hills is lost to the
+    search if its fit starts deep in the terrain.
     """
     traj = cost.trajectory
     P = corridor.points
@@ -487,7 +492,55 @@ def corridor_waypoints(cost: PathCost, corridor: Corridor, bends: bool = True) -
     Bi = traj.B[:, 1:-1]
     off = np.outer(traj.B[:, 0], cost.start) + np.outer(traj.B[:, -1], cost.goal)
     W, *_ = np.linalg.lstsq(Bi, Qc - off, rcond=None)
-    return np.minimum(np.maximum(W.ravel(), cost.lb), cost.ub)
+    W = np.minimum(np.maximum(W.ravel(), cost.lb), cost.ub)
+    return repair_fit(cost, W, Qc) if repair else W
+
+
+# repair_fit: at most this many refits; the clearance it aims for above the terrain +
+# clearance and outside R + D, in lattice margins (find_corridors' ``margin``, 1.0).
+REPAIR_ITERATIONS = 12
+REPAIR_LIFT = 1.0
+
+
+def repair_fit(cost: PathCost, W: np.ndarray, Qc: np.ndarray) -> np.ndarray:
+    """
+    Push a least-squares fit W (3n,) of targets Qc (M, 3) clear of terrain and threats.
+
+    Each round samples the fit's spline, moves the target of every sample that is below
+    terrain + clearance + REPAIR_LIFT up by its deficit, of one inside a threat's R + D +
+    REPAIR_LIFT out radially by its deficit, of one above the ceiling down, and fits
+    again; the targets keep what they were moved, so the fit is pushed out further where
+    it still cuts in (a projection onto the free space, in the spline's few degrees of
+    freedom). Returns the cheapest of the fits by ``cost`` (W itself if none is cheaper).
+    """
+    s = cost.scenario
+    B = cost.trajectory.B
+    pinv = np.linalg.pinv(B[:, 1:-1])
+    off = np.outer(B[:, 0], cost.start) + np.outer(B[:, -1], cost.goal)
+    reach = s.effective_threats_radius + s.uav_diameter + REPAIR_LIFT
+    T = np.array(Qc, dtype=float)
+    fits = [W]
+    for _ in range(REPAIR_ITERATIONS):
+        Q = B @ np.vstack([cost.start, fits[-1].reshape(-1, 3), cost.goal])
+        z = s.terrain_height(Q[:, 0], Q[:, 1])
+        push = np.zeros_like(Q)
+        push[:, 2] = np.maximum(z + s.clearance + REPAIR_LIFT - Q[:, 2], 0.0)
+        if s.max_height_agl > 0:
+            push[:, 2] -= np.maximum(Q[:, 2] - (z + s.max_height_agl - REPAIR_LIFT), 0.0)
+        if s.n_effective_threats:
+            dx = Q[:, 0, None] - s.effective_threats_x
+            dy = Q[:, 1, None] - s.effective_threats_y
+            d = np.hypot(dx, dy)
+            out = np.maximum(reach - d, 0.0) / np.maximum(d, 1e-9)
+            push[:, 0] += (out * dx).sum(axis=1)
+            push[:, 1] += (out * dy).sum(axis=1)
+        if not push.any():
+            break
+        T += push
+        fits.append(np.minimum(np.maximum((pinv @ (T - off)).ravel(), cost.lb), cost.ub))
+    if len(fits) == 1:
+        return W
+    return fits[int(np.argmin(cost(np.stack(fits))))]
 
 
 def greville(n_waypoints: int) -> np.ndarray:
