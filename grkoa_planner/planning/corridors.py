@@ -87,6 +87,9 @@ FILL_SEPARATION = 0.12
 # The corridors picked are pulled taut (_FreeSpace.shortcut) before they are fitted; if
 # that takes one into another class, it is pulled SHORTCUT_WINDOW vertices at a time.
 SHORTCUT_WINDOW = 6
+# The pulling takes a short cut only if it costs no more than the corridor it replaces,
+# threat band included (1), or whenever it is free (0).
+BAND_SHORTCUT = 1.0
 # Via paths looked at (built and tested) at most, per lattice.
 EXAMINE = 12
 # Lattice nodes within this many steps (each axis) of a path looked at are not via nodes.
@@ -157,7 +160,9 @@ def find_corridors(
             picked.append(Corridor(points=c.points, length=c.length, fill=True))
     if not shortcut:
         return picked
-    room = _FreeSpace(cost.scenario, -margin, threat_margin, margin)
+    room = _FreeSpace(
+        cost.scenario, -margin, threat_margin, margin, BAND_SHORTCUT * cost.threat_weight
+    )
     taut: List[Corridor] = []
     for c in picked:
         P = room.shortcut(c.points, step)
@@ -240,7 +245,12 @@ class _FreeSpace:
     """
 
     def __init__(
-        self, scenario, depth: float, threat_margin: float = 0.0, ceiling_margin: float = 0.0
+        self,
+        scenario,
+        depth: float,
+        threat_margin: float = 0.0,
+        ceiling_margin: float = 0.0,
+        band_weight: float = 0.0,
     ):
         self.s = scenario
         self.depth = float(depth)
@@ -251,6 +261,11 @@ class _FreeSpace:
             :, :, None
         ]  # (2, K, 1)
         self.reach = scenario.effective_threats_radius + scenario.uav_diameter + threat_margin
+        # The threat band of the cost (costs): its outer edge R + D + S, and its weight.
+        self.band_edge = (
+            scenario.effective_threats_radius + scenario.uav_diameter + scenario.safety_margin
+        )
+        self.band_weight = float(band_weight)
         self.cache = {}  # resampled polylines: one is compared with several
         self.heights = scenario.terrain.height_function()
 
@@ -268,6 +283,19 @@ class _FreeSpace:
 
     def free(self, A: np.ndarray, B: np.ndarray, step: float) -> np.ndarray:
         """Tell which segments A_i B_i (k, 3) are free, each sampled every ``step``: (k,)."""
+        return self._segments(A, B, step, False)[0]
+
+    def costs(self, A: np.ndarray, B: np.ndarray, step: float):
+        """
+        Tell which segments A_i B_i are free, and their costs: two (k,).
+
+        A segment's cost is its length times one plus the threat band (``band_weight``
+        times the band's depth, summed over the threats) averaged over its samples, as the
+        lattice's edges are weighted.
+        """
+        return self._segments(A, B, step, True)
+
+    def _segments(self, A, B, step, with_cost):
         ok = np.ones(len(A), dtype=bool)
         D = B - A
         if self.C.size:
@@ -283,7 +311,15 @@ class _FreeSpace:
         if self.ceiling is not None:
             bad |= X[2] > z + self.ceiling
         ok &= np.bincount(owner, weights=bad, minlength=len(A)) == 0
-        return ok
+        if not with_cost:
+            return ok, None
+        length = np.sqrt((D * D).sum(axis=1))
+        if not self.C.size or not self.band_weight:
+            return ok, length
+        d = np.hypot(X[0][:, None] - self.C[0, :, 0], X[1][:, None] - self.C[1, :, 0])
+        band = np.clip(self.band_edge - d, 0.0, self.s.safety_margin).sum(axis=1)
+        mean = np.bincount(owner, weights=band, minlength=len(A)) / (m + 1)
+        return ok, length * (1.0 + self.band_weight * mean)
 
     def shortcut(self, P: np.ndarray, step: float, window: int = 0) -> np.ndarray:
         """
@@ -296,13 +332,15 @@ class _FreeSpace:
         """
         keep = [0]
         i, last = 0, len(P) - 1
+        # The cost of P from its start to each vertex: a short cut must not cost more.
+        along = np.concatenate([[0.0], np.cumsum(self.costs(P[:-1], P[1:], step)[1])])
         while i < last:
             js = np.arange(min(last, i + window) if window else last, i + 1, -1)  # far first
-            ok = (
-                self.free(np.broadcast_to(P[i], (js.size, 3)), P[js], step)
-                if js.size
-                else np.zeros(0, dtype=bool)
-            )
+            if js.size:
+                ok, c = self.costs(np.broadcast_to(P[i], (js.size, 3)), P[js], step)
+                ok &= c <= (along[js] - along[i]) * (1.0 + 1e-9)
+            else:
+                ok = np.zeros(0, dtype=bool)
             i = int(js[np.argmax(ok)]) if ok.any() else i + 1
             keep.append(i)
         return P[keep]
@@ -432,7 +470,12 @@ def _lattice(
             near = near[okm]
         rows.append(np.full(near.size, node))
         cols.append(near)
-        wts.append(np.linalg.norm(coords[near] - p, axis=1))
+        # Length times (1 + the band at the ends and the midpoint), as the lattice's edges.
+        ends = (
+            _band(s, cost.threat_weight, coords[near]) + _band(s, cost.threat_weight, p[None])
+        ) / 4.0
+        mids = _band(s, cost.threat_weight, (coords[near] + p) / 2) / 2.0
+        wts.append(np.linalg.norm(coords[near] - p, axis=1) * (1.0 + ends + mids))
     r = np.concatenate(rows)
     c = np.concatenate(cols)
     w = np.concatenate(wts)
@@ -446,6 +489,15 @@ def _lattice(
         shape=(nx, ny, nz),
         cell=float(max(step[0], step[1])),
     )
+
+
+def _band(s, weight: float, X: np.ndarray) -> np.ndarray:
+    """Return the threat band (its depth summed over the threats, times weight) at X (k, 3)."""
+    if not s.n_effective_threats:
+        return np.zeros(len(X))
+    d = np.hypot(X[:, 0, None] - s.effective_threats_x, X[:, 1, None] - s.effective_threats_y)
+    reach = s.effective_threats_radius + s.uav_diameter
+    return weight * np.clip(reach + s.safety_margin - d, 0.0, s.safety_margin).sum(axis=1)
 
 
 def _near(coords, p, step, k, reach_z):
