@@ -431,3 +431,70 @@ def test_waypoints_placed_at_the_bends_follow_a_sharp_turn_closer():
         w = corridor_waypoints(cost, c, bends=bends)
         near[bends] = np.linalg.norm(cost.path(w) - corner, axis=1).min()
     assert near[True] < near[False]
+
+
+def _hill_world():
+    """Return the flat world's box with one tall hill between start and goal."""
+    sc = _flat_world()
+    return Scenario.from_dict(
+        {
+            'bounds.min': [0.0, 0.0, 0.0],
+            'bounds.max': [100.0, 100.0, 80.0],
+            'terrain.hills.x': [50.0],
+            'terrain.hills.y': [50.0],
+            'terrain.hills.height': [40.0],
+            'terrain.hills.spread_x': [10.0],
+            'terrain.hills.spread_y': [10.0],
+            'uav.diameter': sc.uav_diameter,
+            'uav.safety_margin': sc.safety_margin,
+            'uav.clearance': sc.clearance,
+            'start': [10.0, 50.0, 10.0],
+            'goal': [90.0, 50.0, 10.0],
+        }
+    )
+
+
+def test_a_fit_that_cuts_into_the_hill_is_pushed_clear():
+    """Over a hill's top: the spline cuts the corridor's crest; the repaired fit does not."""
+    from grkoa_planner.planning.corridors import Corridor
+
+    sc = _hill_world()
+    cost = PathCost(sc, sc.start, sc.goal, 5, 100)
+    top = 40.0 + sc.clearance + 1.0
+    P = np.array([sc.start, [50.0, 50.0, top], sc.goal])
+    c = Corridor(points=P, length=float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()))
+    for bends in (False, True):
+        plain = corridor_waypoints(cost, c, bends=bends, repair=False)
+        fixed = corridor_waypoints(cost, c, bends=bends)
+        t = cost.terms(np.stack([plain, fixed]))
+        assert t.violations[0] > 0 and t.violations[1] == 0
+        assert t.cost[1] < t.cost[0]
+        assert check_path(sc, cost.path(fixed), report=False).feasible
+
+
+def test_a_fit_that_is_clear_is_not_moved():
+    from grkoa_planner.planning.corridors import Corridor
+
+    sc = _flat_world()
+    cost = PathCost(sc, sc.start, sc.goal, 5, 100)
+    P = np.array([sc.start, [50.0, 60.0, 15.0], sc.goal])
+    c = Corridor(points=P, length=float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()))
+    np.testing.assert_array_equal(
+        corridor_waypoints(cost, c), corridor_waypoints(cost, c, repair=False)
+    )
+
+
+def test_the_pulling_does_not_cut_through_a_threat_band():
+    """A detour just outside a threat's band stays; without the band it is cut short."""
+    from grkoa_planner.planning.corridors import _FreeSpace
+
+    sc0 = _flat_world()
+    reach = 5.0 + sc0.uav_diameter
+    sc = _flat_world(
+        **{'threats.x': [50.0], 'threats.y': [50.0 - reach - 2.0], 'threats.radius': [5.0]}
+    )
+    P = np.array([[10.0, 50.0, 10.0], [50.0, 54.0, 10.0], [90.0, 50.0, 10.0]])
+    with_band = _FreeSpace(sc, -1.0, 0.3, 1.0, band_weight=1.0)
+    without = _FreeSpace(sc, -1.0, 0.3, 1.0)
+    assert len(with_band.shortcut(P, 1.0)) == 3  # through the band costs more
+    assert len(without.shortcut(P, 1.0)) == 2  # free: the core is 2 m away
