@@ -574,9 +574,13 @@ def repair_fit(cost: PathCost, W: np.ndarray, Qc: np.ndarray) -> np.ndarray:
     fits = [W]
     for _ in range(REPAIR_ITERATIONS):
         Q = B @ np.vstack([cost.start, fits[-1].reshape(-1, 3), cost.goal])
-        z = s.terrain_height(Q[:, 0], Q[:, 1])
-        push = np.zeros_like(Q)
-        push[:, 2] = np.maximum(z + s.clearance + REPAIR_LIFT - Q[:, 2], 0.0)
+        z, gx, gy = s.terrain.height_gradient(Q[:, 0], Q[:, 1])
+        # Below the ground: out along the terrain's normal (-gx, -gy, 1), by the distance
+        # to the surface at first order (deficit / (1 + |grad|^2) times the normal): up
+        # over a gentle crest, sideways off a steep valley wall.
+        deficit = np.maximum(z + s.clearance + REPAIR_LIFT - Q[:, 2], 0.0)
+        deficit /= 1.0 + gx * gx + gy * gy
+        push = np.stack([-gx * deficit, -gy * deficit, deficit], axis=1)
         if s.max_height_agl > 0:
             push[:, 2] -= np.maximum(Q[:, 2] - (z + s.max_height_agl - REPAIR_LIFT), 0.0)
         if s.n_effective_threats:
