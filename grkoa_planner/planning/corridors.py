@@ -88,8 +88,10 @@ FILL_SEPARATION = 0.12
 # that takes one into another class, it is pulled SHORTCUT_WINDOW vertices at a time.
 SHORTCUT_WINDOW = 6
 # The pulling takes a short cut only if it costs no more than the corridor it replaces,
-# threat band included (1), or whenever it is free (0).
-BAND_SHORTCUT = 1.0
+# threat band included (1), or whenever it is free (0). 1 was better on 5 threat worlds of
+# the population by 1-2 points but kept the lattice's zigzags in the band as bends, and so
+# lost a threat field's best corridor (+1.2 -> +19.8 %, docs/RESULTS.md): off.
+BAND_SHORTCUT = 0.0
 # Via paths looked at (built and tested) at most, per lattice.
 EXAMINE = 12
 # Lattice nodes within this many steps (each axis) of a path looked at are not via nodes.
