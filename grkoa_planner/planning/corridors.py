@@ -21,7 +21,7 @@ terrain (the terrain's ``lattice_heights``: for a grid the highest ground of the
 tile), under the ceiling if there is one, and farther than R_k + D + threat_margin from
 every threat axis; an edge of the 26-neighbour lattice is kept when both its ends and its
 midpoint are free. Its weight is its length times one plus the threat band (ends and
-midpoint), as in the path cost. The layers are absolute altitudes, or heights above the
+midpoint), as in the path cost; so are the links of start and goal to the lattice. The layers are absolute altitudes, or heights above the
 ground (``follow_terrain``), or both lattices searched side by side (``'both'``).
 
 Dijkstra's algorithm runs twice (scipy.sparse.csgraph), from the start's and the goal's
@@ -41,6 +41,11 @@ Each corridor is turned into the spline's n waypoints by least squares with the
 corridor's bends tied to the waypoints (``corridor_waypoints``): the spline's parameter is
 mapped onto the corridor so that each bend falls on a waypoint's Greville abscissa, where
 that control point pulls hardest, and the rest of the waypoints are spread along the legs.
+A fit of few waypoints cuts the corridor's corners, into the ridge it climbs over or the
+hills either side of a gap; so the fit is pushed clear (``repair_fit``: the samples that
+cut in move their targets out along the terrain's normal or away from the threat, and the
+spline is fitted again), and a corridor that hugs the terrain is not lost to the search
+because its start is deep in a penalty.
 """
 
 from dataclasses import dataclass
