@@ -21,8 +21,9 @@ terrain (the terrain's ``lattice_heights``: for a grid the highest ground of the
 tile), under the ceiling if there is one, and farther than R_k + D + threat_margin from
 every threat axis; an edge of the 26-neighbour lattice is kept when both its ends and its
 midpoint are free. Its weight is its length times one plus the threat band (ends and
-midpoint), as in the path cost; so are the links of start and goal to the lattice. The layers are absolute altitudes, or heights above the
-ground (``follow_terrain``), or both lattices searched side by side (``'both'``).
+midpoint), as in the path cost; so are the links of start and goal to the lattice. The
+layers are absolute altitudes, or heights above the ground (``follow_terrain``), or both
+lattices searched side by side (``'both'``).
 
 Dijkstra's algorithm runs twice (scipy.sparse.csgraph), from the start's and the goal's
 lattice nodes; every node v then has the length ``d_s(v) + d_g(v)`` of the shortest path
