@@ -12,4 +12,13 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The applications built on the library: grkoa-plan, grkoa-experiment, the demo, plotting."""
+"""
+The applications built on the library: grkoa-plan, grkoa-experiment, the demo, plotting.
+
+They are programs: importing this package before numpy sets the BLAS libraries to one
+thread unless the environment says otherwise (``grkoa_planner.blas``).
+"""
+
+from ..blas import prefer_one_thread
+
+prefer_one_thread()

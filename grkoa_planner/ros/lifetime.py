@@ -42,6 +42,7 @@ import threading
 import time
 from typing import Callable, List, Optional, Sequence
 
+from ..blas import prefer_one_thread
 from ..limits import PARAMS_FILE_LIMIT, PARAMS_ITEMS_LIMIT
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -215,6 +216,7 @@ def drain(
 def main() -> int:
     """Run the node (the ``planner`` console script): the stop signals first, then rclpy."""
     hold_stop_signals()
+    prefer_one_thread()
     from . import node  # the heavy imports: numpy, scipy, rclpy
 
     return node.main()
