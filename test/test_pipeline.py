@@ -500,3 +500,32 @@ def test_the_pulling_does_not_cut_through_a_threat_band():
     without = _FreeSpace(sc, -1.0, 0.3, 1.0)
     assert len(with_band.shortcut(P, 1.0)) == 3  # through the band costs more
     assert len(without.shortcut(P, 1.0)) == 2  # free: the core is 2 m away
+
+
+def test_the_polish_takes_the_path_to_the_band_edge(monkeypatch):
+    """Refined past a threat, the polished path keeps less of the band and costs less."""
+    start, goal = np.array([10.0, 50.0, 50.0]), np.array([90.0, 50.0, 50.0])
+    sc = Scenario(
+        hills_x=[0.0],
+        hills_y=[0.0],
+        hills_height=[0.0],
+        hills_spread_x=[1.0],
+        hills_spread_y=[1.0],
+        threats_x=[50.0],
+        threats_y=[55.0],  # the straight line runs 5 m from its axis: in its band
+        threats_radius=[2.0],
+        start=start,
+        goal=goal,
+    )
+    cost = PathCost(sc, start, goal, 5, 100, local_margin=True)
+    line = (start + (goal - start) * (np.arange(1, 6) / 6)[:, None]).ravel()
+    out = {}
+    for eps in (None, pipeline.POLISH_EPS):
+        monkeypatch.setattr(pipeline, 'POLISH_EPS', eps)
+        x, f, _, stopped = pipeline._refine_one(cost, line, None)
+        assert x is not None and not stopped
+        assert pipeline.verdict(cost, x) == (pytest.approx(f), True)
+        out[eps] = f, float(cost.terms(x[None]).threat[0])
+    (f0, t0), (f1, t1) = out[None], out[pipeline.POLISH_EPS]
+    assert t0 > 0.05 and t1 < 0.2 * t0
+    assert f1 < f0 - 0.03

@@ -29,7 +29,11 @@ The planning pipeline: informed start, the chosen optimiser as global search, re
    to convergence from the most promising ones. A refined path replaces the best one
    only if it costs less, the objective finds no violation and ``check_path`` accepts it;
    a refined path that either rejects is refined again with the objective's full terrain
-   margin, then with a stiffer penalty, and dropped if it still fails. So the pipeline
+   margin, then with a stiffer penalty, and dropped if it still fails. An accepted path is
+   polished once more with the threat band's corner rounded over a much shorter distance
+   (``POLISH_EPS``): the smooth objective's minimum sits a little inside a band's edge,
+   the exact cost's at it (up to 1.5 % on the threat fields); the polished path replaces
+   it only if it passes the same checks and costs less. So the pipeline
    never returns a path worse than the optimiser's, and never trades a feasible path for
    an infeasible one.
 """
@@ -69,6 +73,11 @@ CORRIDOR_OPTIONS = {'cells': 28, 'layers': 14, 'follow_terrain': True}
 BENDS: Union[bool, str] = True
 # The penalty of the refinement's objective (refine.SmoothObjective).
 PENALTY = {'mu': 10.0, 'power': 2}
+# The polish of an accepted refined path: L-BFGS-B again from it with the band's corner
+# rounded over POLISH_EPS instead of refine.SmoothObjective's default, so that its minimum
+# is the exact PathCost's where the path sits at a threat band's edge; None: no polish.
+POLISH_EPS: Optional[float] = 0.02
+POLISH_ITERATIONS = 40
 
 
 @dataclass
@@ -304,7 +313,9 @@ def _refine_one(cost, x0, should_stop):
 
     First with the small terrain margin (the terrain's bend between check points); if the
     objective's own terrain check or check_path rejects the result, again from there with
-    the objective's full margin, then once more with a stiffer penalty.
+    the objective's full margin, then once more with a stiffer penalty. The accepted point
+    is then polished with the band rounded over ``POLISH_EPS`` (same options otherwise),
+    and the polished point kept if ``verdict`` accepts it and it costs less.
     """
     n = 0
     x = x0
@@ -317,5 +328,20 @@ def _refine_one(cost, x0, should_stop):
             return None, math.inf, n, True
         f, ok = verdict(cost, x)
         if ok:
+            if POLISH_EPS is None:
+                return x, f, n, False
+            x1, _, _, stopped, k = refine(
+                cost,
+                x,
+                max_iter=POLISH_ITERATIONS,
+                should_stop=should_stop,
+                **{**PENALTY, **options, 'band_eps': POLISH_EPS},
+            )
+            n += k
+            if stopped:
+                return None, math.inf, n, True
+            f1, ok1 = verdict(cost, x1)
+            if ok1 and f1 < f:
+                return x1, f1, n, False
             return x, f, n, False
     return None, math.inf, n, False
