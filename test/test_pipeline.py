@@ -522,7 +522,7 @@ def test_the_polish_takes_the_path_to_the_band_edge(monkeypatch):
     out = {}
     for eps in (None, pipeline.POLISH_EPS):
         monkeypatch.setattr(pipeline, 'POLISH_EPS', eps)
-        x, f, _, stopped = pipeline._refine_one(cost, line, None)
+        x, f, _, stopped, _ = pipeline._refine_one(cost, line, None)
         assert x is not None and not stopped
         assert pipeline.verdict(cost, x) == (pytest.approx(f), True)
         out[eps] = f, float(cost.terms(x[None]).threat[0])

@@ -29,11 +29,11 @@ The planning pipeline: informed start, the chosen optimiser as global search, re
    to convergence from the most promising ones. A refined path replaces the best one
    only if it costs less, the objective finds no violation and ``check_path`` accepts it;
    a refined path that either rejects is refined again with the objective's full terrain
-   margin, then with a stiffer penalty, and dropped if it still fails. An accepted path is
-   polished once more with the threat band's corner rounded over a much shorter distance
-   (``POLISH_EPS``): the smooth objective's minimum sits a little inside a band's edge,
-   the exact cost's at it (up to 1.5 % on the threat fields); the polished path replaces
-   it only if it passes the same checks and costs less. So the pipeline
+   margin, then with a stiffer penalty, and dropped if it still fails. The best refined
+   path is polished once more with the threat band's corner rounded over a much shorter
+   distance (``POLISH_EPS``): the smooth objective's minimum sits a little inside a band's
+   edge, the exact cost's at it (up to 1.5 % on the threat fields); the polished path
+   replaces it only if it passes the same checks and costs less. So the pipeline
    never returns a path worse than the optimiser's, and never trades a feasible path for
    an infeasible one.
 """
@@ -243,7 +243,7 @@ def run(
         and more_waypoints > cost.trajectory.n
     ):
         fine = cost_factory(int(more_waypoints))
-        x1, f1, n1, stopped = _refine_one(
+        x1, f1, n1, stopped, _ = _refine_one(
             fine, fit_waypoints(fine, cost.path(best_x)), should_stop
         )
         n_eval += n1
@@ -275,7 +275,7 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
     Refine from every start briefly, then the most promising ones fully.
 
     Returns (x, cost, improved, evaluations, stopped): x is ``best_x`` unless a refined
-    point costs less and passes ``verdict``.
+    point costs less and passes ``verdict``; the best refined point is then polished.
     """
     best_f, best_ok = verdict(cost, best_x)
     improved, n_eval = False, 0
@@ -296,26 +296,34 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
     screened.sort(key=lambda t: t[:2])
     lead = screened[0][0] if screened else 0.0
     finalists = [t for t in screened[:FINALISTS] if t[0] <= lead + FINALIST_BAND * abs(lead)]
+    best_options = None
     for _, _, x0 in finalists:
-        x, f, n, stopped = _refine_one(cost, x0, should_stop)
+        x, f, n, stopped, options = _refine_one(cost, x0, should_stop, polish=False)
         n_eval += n
         if stopped:
             return best_x, best_f, improved, n_eval, True
         if x is not None:  # x passed verdict
             if not best_ok or f < best_f:
                 best_x, best_f, best_ok, improved = x, f, True, True
+                best_options = options
+    if best_options is not None:  # the winner alone is polished
+        x, f, n, stopped = _polish(cost, best_x, best_f, best_options, should_stop)
+        n_eval += n
+        if stopped:
+            return best_x, best_f, improved, n_eval, True
+        best_x, best_f = x, f
     return best_x, best_f, improved, n_eval, False
 
 
-def _refine_one(cost, x0, should_stop):
+def _refine_one(cost, x0, should_stop, polish=True):
     """
-    Refine x0 until ``verdict`` accepts: (x or None, its cost, evaluations, stopped).
+    Refine x0 until ``verdict`` accepts: (x or None, its cost, evaluations, stopped, options).
 
     First with the small terrain margin (the terrain's bend between check points); if the
     objective's own terrain check or check_path rejects the result, again from there with
-    the objective's full margin, then once more with a stiffer penalty. The accepted point
-    is then polished with the band rounded over ``POLISH_EPS`` (same options otherwise),
-    and the polished point kept if ``verdict`` accepts it and it costs less.
+    the objective's full margin, then once more with a stiffer penalty. ``options``: those
+    of the run that ``verdict`` accepted. With ``polish``, the accepted point is polished
+    (``_polish``).
     """
     n = 0
     x = x0
@@ -325,23 +333,37 @@ def _refine_one(cost, x0, should_stop):
         )
         n += k
         if stopped:
-            return None, math.inf, n, True
+            return None, math.inf, n, True, options
         f, ok = verdict(cost, x)
         if ok:
-            if POLISH_EPS is None:
-                return x, f, n, False
-            x1, _, _, stopped, k = refine(
-                cost,
-                x,
-                max_iter=POLISH_ITERATIONS,
-                should_stop=should_stop,
-                **{**PENALTY, **options, 'band_eps': POLISH_EPS},
-            )
-            n += k
-            if stopped:
-                return None, math.inf, n, True
-            f1, ok1 = verdict(cost, x1)
-            if ok1 and f1 < f:
-                return x1, f1, n, False
-            return x, f, n, False
-    return None, math.inf, n, False
+            if polish:
+                x, f, k, stopped = _polish(cost, x, f, options, should_stop)
+                n += k
+                if stopped:
+                    return None, math.inf, n, True, options
+            return x, f, n, False, options
+    return None, math.inf, n, False, {}
+
+
+def _polish(cost, x, f, options, should_stop):
+    """
+    Polish an accepted x (cost f) with the band rounded over POLISH_EPS: (x, f, evals, stopped).
+
+    The same options as the run that ``verdict`` accepted, the band's corner excepted; the
+    polished point is kept only if ``verdict`` accepts it and it costs less than f.
+    """
+    if POLISH_EPS is None:
+        return x, f, 0, False
+    x1, _, _, stopped, n = refine(
+        cost,
+        x,
+        max_iter=POLISH_ITERATIONS,
+        should_stop=should_stop,
+        **{**PENALTY, **options, 'band_eps': POLISH_EPS},
+    )
+    if stopped:
+        return x, f, n, True
+    f1, ok = verdict(cost, x1)
+    if ok and f1 < f:
+        return x1, f1, n, False
+    return x, f, n, False
