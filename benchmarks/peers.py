@@ -44,17 +44,25 @@ On both forests, in one run, pinned to one core (``--core``) with BLAS threads s
 
 ``--pipeline`` (needs only ompl): the pipeline (``plan()``'s default) beside OMPL's Informed
 RRT*, BIT* and AORRTC on the same objective, each given the pipeline's median wall time on
-that forest, over the named forests and ``--per-family`` generated worlds of each family.
-Every path, the pipeline's 100-sample spline and OMPL's interpolated polyline alike, is
-scored by one rule, ``ompl_world.path_objective`` (length + the band's trapezoid
-integral), and must pass ``check_path``. Per forest and planner: the ratio of the
-pipeline's mean objective to the planner's (below 1: the pipeline is cheaper), lengths
-beside; then the ratio's distribution over the forests.
+that forest (the whole ``plan()`` call; ``--scale`` multiplies it), over the named forests
+and ``--per-family`` generated worlds of each family (15: the whole population of
+benchmarks/worlds.py). Every path, the pipeline's 100-sample spline and OMPL's interpolated
+polyline alike, is scored by one rule, ``ompl_world.path_objective`` (length + the band's
+trapezoid integral), and must pass ``check_path``. Per world and planner: the ratio of the
+pipeline's mean objective to the planner's (below 1: the pipeline is cheaper), lengths and
+CPU times beside; then per planner the share of worlds where the pipeline is no costlier
+(a world where OMPL has no accepted path counts as one, a world where the pipeline has
+none as not), the ratio's p5, median, p95 and max, the worst worlds and OMPL's success.
+
+    bash run.sh python -m benchmarks.peers --pipeline --per-family 15 --runs 5 \
+        --ompl-runs 5 --core -1 --out rows.jsonl     # resumes from rows.jsonl
+    bash run.sh python -m benchmarks.peers --pipeline --rows rows.jsonl   # summary only
 """
 
 import argparse
 import dataclasses
 from dataclasses import dataclass, field
+import json
 import math
 import os
 import platform
@@ -377,9 +385,34 @@ def main(argv=None):
         help='--pipeline: generated worlds per family besides the named ones',
     )
     ap.add_argument('--worlds', default='', help='--pipeline: only these (comma-separated)')
+    ap.add_argument(
+        '--population-seed', type=int, default=0, help="--pipeline: benchmarks.worlds' seed"
+    )
+    ap.add_argument(
+        '--scale',
+        type=float,
+        default=1.0,
+        help="--pipeline: OMPL's limit in multiples of the pipeline's median wall time",
+    )
+    ap.add_argument('--chunk', default='', help='--pipeline: K/N, every N-th world from the K-th')
+    ap.add_argument(
+        '--out', default='', help='--pipeline: append one JSON line per world; resume from it'
+    )
+    ap.add_argument(
+        '--rows', default='', help='--pipeline: only summarise these --out files (comma-sep.)'
+    )
+    ap.add_argument('--no-per-world', action='store_true', help='--pipeline: no per-world table')
     args = ap.parse_args(argv)
     if args.runs < 1 or args.ompl_runs < 1:
         ap.error('--runs and --ompl-runs must be >= 1')
+    if not args.scale > 0:
+        ap.error(f'--scale must be > 0, not {args.scale}')
+    if args.chunk:
+        k, _, n = args.chunk.partition('/')
+        if not (k.isdigit() and n.isdigit() and 1 <= int(k) <= int(n)):
+            ap.error(f'--chunk must be K/N with 1 <= K <= N, not {args.chunk!r}')
+    if args.pipeline and args.rows:
+        return pipeline_main(args)  # a summary of files: no machine line, no pinning
     quiet(args.ompl_seed)  # before any OMPL object draws its own seed
     if args.core >= 0 and hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {args.core})
@@ -454,103 +487,331 @@ def pipeline_main(args) -> int:
     """
     Run the pipeline beside OMPL on the same objective at equal wall time (docstring, top).
 
-    Per forest: ``--runs`` seeds of ``plan()`` with its defaults (population 30 x 50
-    iterations); each OMPL planner then gets the pipeline's median wall time
-    (``PlanResult.seconds``) on that forest as its limit, ``--ompl-runs`` runs each.
+    Per world: ``--runs`` seeds of ``plan()`` with its defaults (population 30 x 50
+    iterations), each timed as the wall time of the whole call; each OMPL planner then gets
+    ``--scale`` x the pipeline's median wall time on that world as its limit, ``--ompl-runs``
+    runs each, in one child process kept for the whole run (started again after a crash).
+    With ``--out``, every world's record is appended to that file as one JSON line as soon
+    as it is done, and worlds already in the file are skipped: a run cut short loses
+    nothing, and a later one resumes it. ``--rows`` only summarises such files.
     """
-    specs = worlds.named() + worlds.population(args.per_family)
+    if args.rows:
+        records = _read_records(args.rows.split(','))
+        return _summary(records, per_world=not args.no_per_world)
+    specs = worlds.named() + worlds.population(args.per_family, args.population_seed)
     if args.worlds:
-        specs = [s for s in specs if s['name'] in args.worlds.split(',')]
-    lines, ratios = [], {name: [] for name in LIKE_FOR_LIKE}
-    for spec in specs:
-        scenario = worlds.scenario(spec)
-        scenario.curvature_bound  # the world's set-up, untimed
-        w = _threat_weight(scenario)
-        plan(scenario, seed=10_000)  # warm-up
-        st = Stats()
-        for seed in range(args.runs):
-            r = plan(scenario, seed=seed)
-            st.seconds.append(r.seconds)
-            st.lengths.append(r.length)
-            st.objectives.append(path_objective(scenario, w, r.path))
-            st.feasible.append(bool(r.feasible and check_path(scenario, r.path).feasible))
-        limit = float(np.median(st.seconds))
-        mine = st.good_objectives
-        lines.append(
-            f'| {spec["name"]} | pipeline (ours) | — | {st.median_ms:.1f} | '
-            f'{st.rate:.0%} | {st.objective_cell()} | {st.length_cell()} | 1.000 |'
+        wanted = args.worlds.split(',')
+        unknown = sorted(set(wanted) - {s['name'] for s in specs})
+        if unknown:
+            sys.exit(f'--worlds: no such world(s) {unknown} (see --per-family)')
+        specs = [s for s in specs if s['name'] in wanted]
+    if args.chunk:
+        k, n = (int(v) for v in args.chunk.split('/'))
+        first = k - 1
+        specs = specs[first::n]
+    done = set()
+    if args.out and os.path.exists(args.out):
+        done = {r['world'] for r in _read_records([args.out])}
+    records = []
+    worker = _OmplWorker()
+    try:
+        for spec in specs:
+            if spec['name'] in done:
+                continue
+            record = _pipeline_world(spec, args, worker)
+            records.append(record)
+            if args.out:
+                with open(args.out, 'a', encoding='utf-8') as fh:
+                    fh.write(json.dumps(record) + '\n')
+            print(_progress(record), file=sys.stderr, flush=True)
+    finally:
+        worker.close()
+    if args.out:
+        records = _read_records([args.out])
+    return _summary(records, per_world=not args.no_per_world)
+
+
+def _pipeline_world(spec: dict, args, worker: '_OmplWorker') -> dict:
+    """One world: the pipeline's runs, then each OMPL planner's at its median wall time."""
+    scenario = worlds.scenario(spec)
+    scenario.curvature_bound  # the world's set-up, untimed (OMPL's checker uses it too)
+    w = _threat_weight(scenario)
+    load = os.getloadavg()[0]
+    plan(scenario, seed=10_000)  # warm-up
+    mine = []
+    for seed in range(args.runs):
+        c0, t0 = time.process_time(), time.perf_counter()
+        r = plan(scenario, seed=seed)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        ok = bool(r.feasible and check_path(scenario, r.path).feasible)
+        mine.append(
+            {
+                'wall': wall,
+                'cpu': cpu,
+                'objective': path_objective(scenario, w, r.path),
+                'length': float(r.length),
+                'feasible': ok,
+                'outcome': 'ok' if ok else 'rejected',
+            }
         )
-        forest = OmplForest(scenario, w)
-        for name in LIKE_FOR_LIKE:
-            o = Stats()
-            for seconds, P in _isolated(spec, name, limit, args.ompl_runs, args.ompl_seed):
-                _record(o, scenario, forest, seconds, P)
-            theirs = o.good_objectives
-            ratio = float(mine.mean() / theirs.mean()) if theirs.size and mine.size else None
-            # A forest where OMPL finds no accepted path counts as one the pipeline wins,
-            # if the pipeline has a feasible path there.
-            ratios[name].append(ratio if ratio is not None else (0.0 if mine.size else math.inf))
-            lines.append(
-                f'| {spec["name"]} | OMPL {name} | {1e3 * limit:.1f} | '
-                f'{o.median_ms:.1f} | {o.rate:.0%} | {o.objective_cell()} | '
-                f'{o.length_cell()} | {"—" if ratio is None else f"{ratio:.3f}"} |'
+    limit = args.scale * float(np.median([m['wall'] for m in mine]))
+    record = {
+        'world': spec['name'],
+        'family': spec.get('family', 'named'),
+        'limit': limit,
+        'scale': args.scale,
+        'load': load,
+        'pipeline': mine,
+    }
+    forest = OmplForest(scenario, w)
+    for name in LIKE_FOR_LIKE:
+        task = {
+            'world': spec,
+            'planner': name,
+            'limit': limit,
+            'runs': args.ompl_runs,
+            'seed': args.ompl_seed,
+        }
+        runs = []
+        results, crashed = worker.run(task)
+        for wall, cpu, P in results:
+            if P is None:
+                outcome = 'crash' if crashed else 'none'
+                runs.append({'wall': wall, 'cpu': cpu, 'feasible': False, 'outcome': outcome})
+                continue
+            # The wheel's AORRTC, when the straight line is free, returns a zero-length path
+            # at the goal ('Zero-length path found'): an exact solution with the wrong ends.
+            ends = np.allclose(P[[0, -1]], [forest.start_xyz, forest.goal_xyz])
+            ok = bool(ends and check_path(scenario, P).feasible)
+            runs.append(
+                {
+                    'wall': wall,
+                    'cpu': cpu,
+                    'objective': path_objective(scenario, w, P),
+                    'length': float(polyline_length(P)),
+                    'feasible': ok,
+                    'outcome': 'ok' if ok else ('rejected' if ends else 'wrong ends'),
+                }
             )
-        last = -1 - len(LIKE_FOR_LIKE)
-        print('\n'.join(lines[last:]), file=sys.stderr, flush=True)
-    _table(
-        "The pipeline beside OMPL on length + threat band, at the pipeline's median wall "
-        'time (objective and lengths over runs accepted by check_path; ratio = the '
-        "pipeline's mean objective / theirs)",
-        '| forest | planner | time limit ms | median wall ms | feasible | best objective | '
-        'mean objective | best length | mean length | objective ratio |',
-        lines,
-    )
-    print('\nRatio distribution over the forests (pipeline / OMPL; <= 1: no costlier):\n')
-    print('| planner | forests | ratio <= 1 | median | p95 | max |')
-    print('|---|---|---|---|---|---|')
-    for name, r in ratios.items():
-        a = np.array(r, dtype=float)
-        print(
-            f'| OMPL {name} | {a.size} | {int(np.sum(a <= 1.0))} ({np.mean(a <= 1.0):.0%}) | '
-            f'{np.median(a):.3f} | {np.percentile(a, 95):.3f} | {np.max(a):.3f} |'
-        )
-    print(f'\nload average {os.getloadavg()[0]:.2f} at the end')
-    return 0
+        record[name] = runs
+    return record
 
 
 def ompl_runs(task: dict) -> list:
-    """Run one OMPL planner ``runs`` times on a world: [(seconds, polyline or None)]."""
-    quiet(task['seed'])
+    """
+    Run one OMPL planner ``runs`` times on a world: [(wall s, CPU s, polyline or None)].
+
+    The polyline is None when the run found no exact solution. OMPL's global generator is
+    seeded once per process (before its first draw; OMPL refuses a later seed), so the first
+    task of a child is seeded and the next ones go on from where it left off.
+    """
+    global _SEEDED
+    quiet(None if _SEEDED else task['seed'])
+    _SEEDED = True
     scenario = worlds.scenario(task['world'])
     forest = OmplForest(scenario, _threat_weight(scenario))
     cls = PLANNERS[task['planner']]
     forest.solve(cls, 0.01)  # warm-up
-    return [forest.solve(cls, task['limit']) for _ in range(task['runs'])]
+    out = []
+    for _ in range(task['runs']):
+        c0 = time.process_time()
+        wall, P = forest.solve(cls, task['limit'])
+        cpu = time.process_time() - c0
+        out.append((wall, cpu, P))
+    return out
 
 
-def _isolated(spec: dict, name: str, limit: float, runs: int, seed: int) -> list:
+_SEEDED = False  # ompl_runs: has this process seeded OMPL's generator?
+
+
+class _OmplWorker:
     """
-    ompl_runs in a child process: a planner that crashes counts as runs without a path.
+    Run ompl_runs in one child process, kept across worlds.
+
+    A planner that crashes the child counts as runs without a path, and the next task starts
+    a new child.
 
     The 2.0.1 wheel's AORRTC ends the process with a segmentation fault on some forests
-    (big_box, after 'Failed to find any neighbours for a state'); a child keeps the
+    (big_box, after 'Failed to find any neighbours for a state'); the child keeps the
     benchmark alive and the crash is reported.
     """
-    from concurrent.futures import ProcessPoolExecutor
-    from concurrent.futures.process import BrokenProcessPool
-    import multiprocessing
 
-    task = {'world': spec, 'planner': name, 'limit': limit, 'runs': runs, 'seed': seed}
-    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as pool:
+    def __init__(self):
+        self._pool = None
+
+    def run(self, task: dict):
+        """Return ompl_runs(task) and whether the child crashed (then: no paths)."""
+        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures.process import BrokenProcessPool
+        import multiprocessing
+
+        if self._pool is None:
+            ctx = multiprocessing.get_context('spawn')
+            self._pool = ProcessPoolExecutor(1, mp_context=ctx)
         try:
-            return pool.submit(ompl_runs, task).result()
+            return self._pool.submit(ompl_runs, task).result(), False
         except BrokenProcessPool:
+            self.close()
             print(
-                f'OMPL {name} crashed on {spec["name"]}: counted as {runs} runs without a path',
+                f'OMPL {task["planner"]} crashed on {task["world"]["name"]}: counted as '
+                f'{task["runs"]} runs without a path',
                 file=sys.stderr,
                 flush=True,
             )
-            return [(limit, None)] * runs
+            return [(task['limit'], None, None)] * task['runs'], True
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+def _read_records(paths: List[str]) -> List[dict]:
+    """Read the records of ``--out`` files, the last one of a world winning."""
+    out = {}
+    for path in paths:
+        with open(path, encoding='utf-8') as fh:
+            for line in fh:
+                if line.strip():
+                    r = json.loads(line)
+                    out[r['world']] = r
+    return list(out.values())
+
+
+def _mean_objective(runs: List[dict]) -> float:
+    """Mean objective over the runs check_path accepts; nan if none."""
+    good = [r['objective'] for r in runs if r['feasible']]
+    return float(np.mean(good)) if good else math.nan
+
+
+def world_ratio(record: dict, name: str):
+    """
+    Divide the pipeline's mean objective by OMPL planner ``name``'s, on one world's record.
+
+    Returns (ratio, no costlier): ratio nan when either side has no accepted path; a world
+    where OMPL has none and the pipeline has one counts as no costlier, one where the
+    pipeline has none as costlier.
+    """
+    mine, theirs = _mean_objective(record['pipeline']), _mean_objective(record[name])
+    if math.isnan(mine):
+        return math.nan, False
+    if math.isnan(theirs):
+        return math.nan, True
+    ratio = mine / theirs
+    return ratio, ratio <= 1.0
+
+
+def _cell(runs: List[dict], key: str) -> str:
+    good = [r[key] for r in runs if r['feasible']]
+    return f'{min(good):.2f} | {np.mean(good):.2f}' if good else '— | —'
+
+
+def _progress(record: dict) -> str:
+    """One line per world while the run goes: its limit and the ratio per planner."""
+    parts = []
+    for name in LIKE_FOR_LIKE:
+        ratio, ok = world_ratio(record, name)
+        rate = np.mean([r['feasible'] for r in record[name]])
+        parts.append(f'{name} {ratio:.4f} ({rate:.0%})')
+    return (
+        f'{record["world"]}: limit {1e3 * record["limit"]:.0f} ms, load {record["load"]:.1f}; '
+        + ', '.join(parts)
+    )
+
+
+OUTCOMES = ('none', 'wrong ends', 'rejected', 'crash')  # an OMPL run not accepted: why
+
+
+def _summary(records: List[dict], per_world: bool = True) -> int:
+    """Print the per-world table, then per planner the share no costlier and the ratios."""
+    if not records:
+        print('no worlds')
+        return 1
+    if per_world:
+        lines = []
+        for rec in records:
+            p = rec['pipeline']
+            lines.append(
+                f'| {rec["world"]} | pipeline (ours) | — | '
+                f'{_ms(p, "wall", "")} | {_ms(p, "cpu", "")} | '
+                f'{np.mean([r["feasible"] for r in p]):.0%} | {_cell(p, "objective")} | '
+                f'{_cell(p, "length")} | — |'
+            )
+            for name in LIKE_FOR_LIKE:
+                o = rec[name]
+                ratio, _ = world_ratio(rec, name)
+                lines.append(
+                    f'| {rec["world"]} | OMPL {name} | {1e3 * rec["limit"]:.1f} | '
+                    f'{_ms(o, "wall", "")} | {_ms(o, "cpu", "")} | '
+                    f'{np.mean([r["feasible"] for r in o]):.0%} | '
+                    f'{_cell(o, "objective")} | {_cell(o, "length")} | '
+                    f'{"—" if math.isnan(ratio) else f"{ratio:.4f}"} |'
+                )
+        _table(
+            "The pipeline beside OMPL on length + threat band, OMPL's limit = "
+            f"{records[0]['scale']:g} x the pipeline's median wall time (objective and "
+            'lengths over runs accepted by check_path; ratio = the pipeline mean objective / '
+            'theirs)',
+            '| world | planner | time limit ms | median wall ms | median CPU ms | accepted | '
+            'best objective | mean objective | best length | mean length | objective ratio |',
+            lines,
+        )
+    pipe = [r for rec in records for r in rec['pipeline']]
+    print(
+        f'\n{len(records)} worlds; the pipeline: {sum(r["feasible"] for r in pipe)}/'
+        f'{len(pipe)} plans accepted by check_path; median wall {_ms(pipe, "wall")}, '
+        f'CPU {_ms(pipe, "cpu")} per plan; load average at the start of a world: median '
+        f'{np.median([r["load"] for r in records]):.1f}, max '
+        f'{max(r["load"] for r in records):.1f}'
+    )
+    print('\nPer planner, over the worlds (ratio = pipeline / OMPL; <= 1: no costlier):\n')
+    print(
+        '| planner | worlds | pipeline no costlier | OMPL: no accepted path | '
+        'no costlier where both have one | ratio p5 | '
+        'median | p95 | max | OMPL runs accepted | ' + ' / '.join(OUTCOMES) + ' | '
+        'median CPU ms |'
+    )
+    print('|---|---|---|---|---|---|---|---|---|---|---|---|')
+    worst = {}
+    for name in LIKE_FOR_LIKE:
+        pairs = [(world_ratio(rec, name), rec['world']) for rec in records]
+        ok = sum(1 for (_, good), _ in pairs if good)
+        a = np.array([ratio for (ratio, _), _ in pairs if not math.isnan(ratio)])
+        missing = sum(1 for rec in records if math.isnan(_mean_objective(rec[name])))
+        runs = [r for rec in records for r in rec[name]]
+        counts = [sum(1 for r in runs if r['outcome'] == k) for k in OUTCOMES]
+        q = np.percentile(a, [5, 50, 95]) if a.size else [math.nan] * 3
+        print(
+            f'| OMPL {name} | {len(records)} | {ok} ({ok / len(records):.1%}) | {missing} | '
+            f'{int(np.sum(a <= 1.0))}/{a.size} | '
+            f'{q[0]:.4f} | {q[1]:.4f} | {q[2]:.4f} | {a.max() if a.size else math.nan:.4f} | '
+            f'{sum(r["feasible"] for r in runs)}/{len(runs)} '
+            f'({np.mean([r["feasible"] for r in runs]):.0%}) | '
+            f'{" / ".join(map(str, counts))} | {_ms(runs, "cpu")} |'
+        )
+        ranked = sorted(((ratio, w) for (ratio, _), w in pairs if not math.isnan(ratio)))
+        worst[name] = ranked[::-1][:5]
+    print('\nWorst worlds (highest ratio) per planner:')
+    for name, rows in worst.items():
+        print(f'- OMPL {name}: ' + ', '.join(f'{w} {ratio:.4f}' for ratio, w in rows))
+    print('\nBy family (worlds where the pipeline is no costlier / worlds; median ratio):')
+    families = sorted({rec['family'] for rec in records})
+    for name in LIKE_FOR_LIKE:
+        cells = []
+        for fam in families:
+            rs = [world_ratio(rec, name) for rec in records if rec['family'] == fam]
+            finite = [r for r, _ in rs if not math.isnan(r)]
+            med = float(np.median(finite)) if finite else math.nan
+            cells.append(f'{fam} {sum(g for _, g in rs)}/{len(rs)} ({med:.4f})')
+        print(f'- OMPL {name}: ' + ', '.join(cells))
+    print(f'\nload average {os.getloadavg()[0]:.2f} at the end')
+    return 0
+
+
+def _ms(runs: List[dict], key: str, unit: str = ' ms') -> str:
+    """Median of a time field in ms, over the runs where it is known."""
+    v = [r[key] for r in runs if r[key] is not None]
+    return f'{1e3 * np.median(v):.1f}{unit}' if v else '—'
 
 
 def _check_equivalence(scenario: Scenario):
