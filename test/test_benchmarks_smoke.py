@@ -24,6 +24,7 @@ Session.client of common runs client_proc). A new file without a run fails
 """
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -238,7 +239,47 @@ def test_ompl_reference_and_like_for_like_peers(capsys):
         )
         == 0
     )
-    assert 'Ratio distribution' in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert '| OMPL BIT* | 1 |' in out and '| simple | pipeline (ours) |' in out
+
+
+def test_peers_population_rows_resume_and_summary(tmp_path, capsys):
+    pytest.importorskip('ompl')
+    from benchmarks import peers
+
+    rows = tmp_path / 'rows.jsonl'
+    base = ['--pipeline', '--per-family', '1', '--runs', '1', '--ompl-runs', '1', '--core', '-1']
+    base += ['--scale', '0.2', '--out', str(rows)]
+    assert peers.main(base + ['--worlds', 'simple,ridge-00']) == 0
+    records = [json.loads(line) for line in rows.read_text().splitlines()]
+    assert [r['world'] for r in records] == ['simple', 'ridge-00']
+    for r in records:
+        assert r['scale'] == 0.2 and len(r['pipeline']) == 1
+        assert r['limit'] == pytest.approx(0.2 * r['pipeline'][0]['wall'])
+        for name in peers.LIKE_FOR_LIKE:
+            (run,) = r[name]
+            assert run['outcome'] in peers.OUTCOMES + ('ok',)
+            assert run['feasible'] == (run['outcome'] == 'ok')
+    capsys.readouterr()
+    # Worlds already in the file are skipped: only valley-00 is run, all three summarised.
+    assert peers.main(base + ['--worlds', 'simple,valley-00', '--no-per-world']) == 0
+    assert [json.loads(line)['world'] for line in rows.read_text().splitlines()][-1] == 'valley-00'
+    assert len(rows.read_text().splitlines()) == 3
+    assert peers.main(['--pipeline', '--rows', str(rows)]) == 0
+    out = capsys.readouterr().out
+    assert out.count('| valley-00 | OMPL ') == len(peers.LIKE_FOR_LIKE)
+    assert '3 worlds; the pipeline: ' in out and 'Worst worlds' in out
+    # The verdict of one world: the pipeline's mean objective over the planner's.
+    rec = {
+        'pipeline': [{'objective': 10.0, 'feasible': True}],
+        'BIT*': [{'objective': 8.0, 'feasible': True}, {'objective': 1.0, 'feasible': False}],
+        'AORRTC': [{'objective': 1.0, 'feasible': False}],
+    }
+    assert peers.world_ratio(rec, 'BIT*') == (1.25, False)
+    ratio, ok = peers.world_ratio(rec, 'AORRTC')
+    assert math.isnan(ratio) and ok  # OMPL found no accepted path: the pipeline is not costlier
+    with pytest.raises(SystemExit):
+        peers.main(['--pipeline', '--worlds', 'nowhere', '--core', '-1'])
 
 
 # ---- the other benchmarks, each on a tiny budget ---------------------------------------------
