@@ -402,6 +402,11 @@ def main(argv=None):
         '--rows', default='', help='--pipeline: only summarise these --out files (comma-sep.)'
     )
     ap.add_argument('--no-per-world', action='store_true', help='--pipeline: no per-world table')
+    ap.add_argument(
+        '--compact',
+        action='store_true',
+        help='--pipeline: the per-world table with one row per world (ratios, acceptance)',
+    )
     args = ap.parse_args(argv)
     if args.runs < 1 or args.ompl_runs < 1:
         ap.error('--runs and --ompl-runs must be >= 1')
@@ -497,7 +502,7 @@ def pipeline_main(args) -> int:
     """
     if args.rows:
         records = _read_records(args.rows.split(','))
-        return _summary(records, per_world=not args.no_per_world)
+        return _summary(records, per_world=not args.no_per_world, compact=args.compact)
     specs = worlds.named() + worlds.population(args.per_family, args.population_seed)
     if args.worlds:
         wanted = args.worlds.split(',')
@@ -528,7 +533,7 @@ def pipeline_main(args) -> int:
         worker.close()
     if args.out:
         records = _read_records([args.out])
-    return _summary(records, per_world=not args.no_per_world)
+    return _summary(records, per_world=not args.no_per_world, compact=args.compact)
 
 
 def _pipeline_world(spec: dict, args, worker: '_OmplWorker') -> dict:
@@ -722,12 +727,39 @@ def _progress(record: dict) -> str:
 OUTCOMES = ('none', 'wrong ends', 'rejected', 'crash')  # an OMPL run not accepted: why
 
 
-def _summary(records: List[dict], per_world: bool = True) -> int:
+def _summary(records: List[dict], per_world: bool = True, compact: bool = False) -> int:
     """Print the per-world table, then per planner the share no costlier and the ratios."""
     if not records:
         print('no worlds')
         return 1
-    if per_world:
+    if per_world and compact:
+        lines = []
+        for rec in records:
+            p = rec['pipeline']
+            cells = []
+            for name in LIKE_FOR_LIKE:
+                ratio, _ = world_ratio(rec, name)
+                runs = rec[name]
+                crashed = any(r['outcome'] == 'crash' for r in runs)
+                accepted = f'{sum(r["feasible"] for r in runs)}/{len(runs)}'
+                shown = 'crash' if crashed else accepted
+                cells.append(f'{"—" if math.isnan(ratio) else f"{ratio:.4f}"} ({shown})')
+            lines.append(
+                f'| {rec["world"]} | {1e3 * rec["limit"]:.0f} | {_ms(p, "cpu", "")} | '
+                f'{sum(r["feasible"] for r in p)}/{len(p)} | {_cell(p, "objective")} | '
+                + ' | '.join(cells)
+                + ' |'
+            )
+        _table(
+            "One row per world: OMPL's limit (ms), the pipeline's median CPU ms, plans "
+            'accepted, best and mean objective, then per planner the ratio of means '
+            '(runs accepted, or crash)',
+            '| world | limit ms | pipeline CPU ms | accepted | best objective | mean objective | '
+            + ' | '.join(f'{name} ratio' for name in LIKE_FOR_LIKE)
+            + ' |',
+            lines,
+        )
+    elif per_world:
         lines = []
         for rec in records:
             p = rec['pipeline']
