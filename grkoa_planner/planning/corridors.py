@@ -21,8 +21,9 @@ terrain (the terrain's ``lattice_heights``: for a grid the highest ground of the
 tile), under the ceiling if there is one, and farther than R_k + D + threat_margin from
 every threat axis; an edge of the 26-neighbour lattice is kept when both its ends and its
 midpoint are free. Its weight is its length times one plus the threat band (ends and
-midpoint), as in the path cost. The layers are absolute altitudes, or heights above the
-ground (``follow_terrain``), or both lattices searched side by side (``'both'``).
+midpoint), as in the path cost; so are the links of start and goal to the lattice. The
+layers are absolute altitudes, or heights above the ground (``follow_terrain``), or both
+lattices searched side by side (``'both'``).
 
 Dijkstra's algorithm runs twice (scipy.sparse.csgraph), from the start's and the goal's
 lattice nodes; every node v then has the length ``d_s(v) + d_g(v)`` of the shortest path
@@ -41,6 +42,11 @@ Each corridor is turned into the spline's n waypoints by least squares with the
 corridor's bends tied to the waypoints (``corridor_waypoints``): the spline's parameter is
 mapped onto the corridor so that each bend falls on a waypoint's Greville abscissa, where
 that control point pulls hardest, and the rest of the waypoints are spread along the legs.
+A fit of few waypoints cuts the corridor's corners, into the ridge it climbs over or the
+hills either side of a gap; so the fit is pushed clear (``repair_fit``: the samples that
+cut in move their targets out along the terrain's normal or away from the threat, and the
+spline is fitted again), and a corridor that hugs the terrain is not lost to the search
+because its start is deep in a penalty.
 """
 
 from dataclasses import dataclass
@@ -87,6 +93,11 @@ FILL_SEPARATION = 0.12
 # The corridors picked are pulled taut (_FreeSpace.shortcut) before they are fitted; if
 # that takes one into another class, it is pulled SHORTCUT_WINDOW vertices at a time.
 SHORTCUT_WINDOW = 6
+# The pulling takes a short cut only if it costs no more than the corridor it replaces,
+# threat band included (1), or whenever it is free (0). 1 was better on 5 threat worlds of
+# the population by 1-2 points but kept the lattice's zigzags in the band as bends, and so
+# lost a threat field's best corridor (+1.2 -> +19.8 %, docs/RESULTS.md): off.
+BAND_SHORTCUT = 0.0
 # Via paths looked at (built and tested) at most, per lattice.
 EXAMINE = 12
 # Lattice nodes within this many steps (each axis) of a path looked at are not via nodes.
@@ -157,7 +168,9 @@ def find_corridors(
             picked.append(Corridor(points=c.points, length=c.length, fill=True))
     if not shortcut:
         return picked
-    room = _FreeSpace(cost.scenario, -margin, threat_margin, margin)
+    room = _FreeSpace(
+        cost.scenario, -margin, threat_margin, margin, BAND_SHORTCUT * cost.threat_weight
+    )
     taut: List[Corridor] = []
     for c in picked:
         P = room.shortcut(c.points, step)
@@ -240,7 +253,12 @@ class _FreeSpace:
     """
 
     def __init__(
-        self, scenario, depth: float, threat_margin: float = 0.0, ceiling_margin: float = 0.0
+        self,
+        scenario,
+        depth: float,
+        threat_margin: float = 0.0,
+        ceiling_margin: float = 0.0,
+        band_weight: float = 0.0,
     ):
         self.s = scenario
         self.depth = float(depth)
@@ -251,6 +269,11 @@ class _FreeSpace:
             :, :, None
         ]  # (2, K, 1)
         self.reach = scenario.effective_threats_radius + scenario.uav_diameter + threat_margin
+        # The threat band of the cost (costs): its outer edge R + D + S, and its weight.
+        self.band_edge = (
+            scenario.effective_threats_radius + scenario.uav_diameter + scenario.safety_margin
+        )
+        self.band_weight = float(band_weight)
         self.cache = {}  # resampled polylines: one is compared with several
         self.heights = scenario.terrain.height_function()
 
@@ -268,6 +291,19 @@ class _FreeSpace:
 
     def free(self, A: np.ndarray, B: np.ndarray, step: float) -> np.ndarray:
         """Tell which segments A_i B_i (k, 3) are free, each sampled every ``step``: (k,)."""
+        return self._segments(A, B, step, False)[0]
+
+    def costs(self, A: np.ndarray, B: np.ndarray, step: float):
+        """
+        Tell which segments A_i B_i are free, and their costs: two (k,).
+
+        A segment's cost is its length times one plus the threat band (``band_weight``
+        times the band's depth, summed over the threats) averaged over its samples, as the
+        lattice's edges are weighted.
+        """
+        return self._segments(A, B, step, True)
+
+    def _segments(self, A, B, step, with_cost):
         ok = np.ones(len(A), dtype=bool)
         D = B - A
         if self.C.size:
@@ -283,7 +319,15 @@ class _FreeSpace:
         if self.ceiling is not None:
             bad |= X[2] > z + self.ceiling
         ok &= np.bincount(owner, weights=bad, minlength=len(A)) == 0
-        return ok
+        if not with_cost:
+            return ok, None
+        length = np.sqrt((D * D).sum(axis=1))
+        if not self.C.size or not self.band_weight:
+            return ok, length
+        d = np.hypot(X[0][:, None] - self.C[0, :, 0], X[1][:, None] - self.C[1, :, 0])
+        band = np.clip(self.band_edge - d, 0.0, self.s.safety_margin).sum(axis=1)
+        mean = np.bincount(owner, weights=band, minlength=len(A)) / (m + 1)
+        return ok, length * (1.0 + self.band_weight * mean)
 
     def shortcut(self, P: np.ndarray, step: float, window: int = 0) -> np.ndarray:
         """
@@ -296,13 +340,15 @@ class _FreeSpace:
         """
         keep = [0]
         i, last = 0, len(P) - 1
+        # The cost of P from its start to each vertex: a short cut must not cost more.
+        along = np.concatenate([[0.0], np.cumsum(self.costs(P[:-1], P[1:], step)[1])])
         while i < last:
             js = np.arange(min(last, i + window) if window else last, i + 1, -1)  # far first
-            ok = (
-                self.free(np.broadcast_to(P[i], (js.size, 3)), P[js], step)
-                if js.size
-                else np.zeros(0, dtype=bool)
-            )
+            if js.size:
+                ok, c = self.costs(np.broadcast_to(P[i], (js.size, 3)), P[js], step)
+                ok &= c <= (along[js] - along[i]) * (1.0 + 1e-9)
+            else:
+                ok = np.zeros(0, dtype=bool)
             i = int(js[np.argmax(ok)]) if ok.any() else i + 1
             keep.append(i)
         return P[keep]
@@ -432,7 +478,12 @@ def _lattice(
             near = near[okm]
         rows.append(np.full(near.size, node))
         cols.append(near)
-        wts.append(np.linalg.norm(coords[near] - p, axis=1))
+        # Length times (1 + the band at the ends and the midpoint), as the lattice's edges.
+        ends = (
+            _band(s, cost.threat_weight, coords[near]) + _band(s, cost.threat_weight, p[None])
+        ) / 4.0
+        mids = _band(s, cost.threat_weight, (coords[near] + p) / 2) / 2.0
+        wts.append(np.linalg.norm(coords[near] - p, axis=1) * (1.0 + ends + mids))
     r = np.concatenate(rows)
     c = np.concatenate(cols)
     w = np.concatenate(wts)
@@ -446,6 +497,15 @@ def _lattice(
         shape=(nx, ny, nz),
         cell=float(max(step[0], step[1])),
     )
+
+
+def _band(s, weight: float, X: np.ndarray) -> np.ndarray:
+    """Return the threat band (its depth summed over the threats, times weight) at X (k, 3)."""
+    if not s.n_effective_threats:
+        return np.zeros(len(X))
+    d = np.hypot(X[:, 0, None] - s.effective_threats_x, X[:, 1, None] - s.effective_threats_y)
+    reach = s.effective_threats_radius + s.uav_diameter
+    return weight * np.clip(reach + s.safety_margin - d, 0.0, s.safety_margin).sum(axis=1)
 
 
 def _near(coords, p, step, k, reach_z):
@@ -463,7 +523,9 @@ def _chain(pred, src, v) -> list:
     return out[::-1]
 
 
-def corridor_waypoints(cost: PathCost, corridor: Corridor, bends: bool = True) -> np.ndarray:
+def corridor_waypoints(
+    cost: PathCost, corridor: Corridor, bends: bool = True, repair: bool = True
+) -> np.ndarray:
     """
     Return the waypoints (3n,) whose spline is closest (least squares) to the corridor.
 
@@ -471,7 +533,10 @@ def corridor_waypoints(cost: PathCost, corridor: Corridor, bends: bool = True) -
     default) through the piecewise-linear map of ``bend_anchors``, which puts each bend of
     the corridor at the parameter where one waypoint pulls hardest, so that the spline
     turns where the corridor does (a narrow diagonal gap stays within its reach); without,
-    evenly by arc length.
+    evenly by arc length. With ``repair`` (the default) the fit is then pushed clear of
+    what it cuts into (``repair_fit``): a spline of few waypoints cuts the corridor's
+    corners, and a corridor that hugs a ridge or threads a gap between hills is lost to the
+    search if its fit starts deep in the terrain.
     """
     traj = cost.trajectory
     P = corridor.points
@@ -487,7 +552,59 @@ def corridor_waypoints(cost: PathCost, corridor: Corridor, bends: bool = True) -
     Bi = traj.B[:, 1:-1]
     off = np.outer(traj.B[:, 0], cost.start) + np.outer(traj.B[:, -1], cost.goal)
     W, *_ = np.linalg.lstsq(Bi, Qc - off, rcond=None)
-    return np.minimum(np.maximum(W.ravel(), cost.lb), cost.ub)
+    W = np.minimum(np.maximum(W.ravel(), cost.lb), cost.ub)
+    return repair_fit(cost, W, Qc) if repair else W
+
+
+# repair_fit: at most this many refits; the clearance it aims for above the terrain +
+# clearance and outside R + D, in lattice margins (find_corridors' ``margin``, 1.0).
+REPAIR_ITERATIONS = 12
+REPAIR_LIFT = 1.0
+
+
+def repair_fit(cost: PathCost, W: np.ndarray, Qc: np.ndarray) -> np.ndarray:
+    """
+    Push a least-squares fit W (3n,) of targets Qc (M, 3) clear of terrain and threats.
+
+    Each round samples the fit's spline, moves the target of every sample that is below
+    terrain + clearance + REPAIR_LIFT up by its deficit, of one inside a threat's R + D +
+    REPAIR_LIFT out radially by its deficit, of one above the ceiling down, and fits
+    again; the targets keep what they were moved, so the fit is pushed out further where
+    it still cuts in (a projection onto the free space, in the spline's few degrees of
+    freedom). Returns the cheapest of the fits by ``cost`` (W itself if none is cheaper).
+    """
+    s = cost.scenario
+    B = cost.trajectory.B
+    pinv = np.linalg.pinv(B[:, 1:-1])
+    off = np.outer(B[:, 0], cost.start) + np.outer(B[:, -1], cost.goal)
+    reach = s.effective_threats_radius + s.uav_diameter + REPAIR_LIFT
+    T = np.array(Qc, dtype=float)
+    fits = [W]
+    for _ in range(REPAIR_ITERATIONS):
+        Q = B @ np.vstack([cost.start, fits[-1].reshape(-1, 3), cost.goal])
+        z, gx, gy = s.terrain.height_gradient(Q[:, 0], Q[:, 1])
+        # Below the ground: out along the terrain's normal (-gx, -gy, 1), by the distance
+        # to the surface at first order (deficit / (1 + |grad|^2) times the normal): up
+        # over a gentle crest, sideways off a steep valley wall.
+        deficit = np.maximum(z + s.clearance + REPAIR_LIFT - Q[:, 2], 0.0)
+        deficit /= 1.0 + gx * gx + gy * gy
+        push = np.stack([-gx * deficit, -gy * deficit, deficit], axis=1)
+        if s.max_height_agl > 0:
+            push[:, 2] -= np.maximum(Q[:, 2] - (z + s.max_height_agl - REPAIR_LIFT), 0.0)
+        if s.n_effective_threats:
+            dx = Q[:, 0, None] - s.effective_threats_x
+            dy = Q[:, 1, None] - s.effective_threats_y
+            d = np.hypot(dx, dy)
+            out = np.maximum(reach - d, 0.0) / np.maximum(d, 1e-9)
+            push[:, 0] += (out * dx).sum(axis=1)
+            push[:, 1] += (out * dy).sum(axis=1)
+        if not push.any():
+            break
+        T += push
+        fits.append(np.minimum(np.maximum((pinv @ (T - off)).ravel(), cost.lb), cost.ub))
+    if len(fits) == 1:
+        return W
+    return fits[int(np.argmin(cost(np.stack(fits))))]
 
 
 def greville(n_waypoints: int) -> np.ndarray:
