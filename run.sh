@@ -77,7 +77,7 @@ case "$cmd" in
   # 20 s of CPU) are left to `bash run.sh lint` and CI: ruff checks the same rules here.
   test)       exec "$VENV/bin/python" -m pytest -n "${GRKOA_TEST_WORKERS:-4}" --dist loadfile \
                 -m 'not ament' "$@" ;;
-  test-fast)  exec "$VENV/bin/python" -m pytest -m 'not ros and not linter and not slow' "$@" ;;
+  test-fast)  exec "$VENV/bin/python" -m pytest -m 'not ros and not linter and not slow and not apps' "$@" ;;
   lint)       exec "$VENV/bin/python" -m pytest -m linter "$@" test/test_lint.py ;;
   plan)       exec "$VENV/bin/grkoa-plan" "$@" ;;
   experiment) exec "$VENV/bin/grkoa-experiment" "$@" ;;

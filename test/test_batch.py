@@ -34,6 +34,8 @@ from grkoa_planner.apps.experiment.batch import (
 from grkoa_planner.errors import PlanInputError
 import pytest
 
+pytestmark = pytest.mark.apps  # left out of bash run.sh test-fast
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SMALL = [
     '--config',

@@ -33,6 +33,8 @@ from grkoa_planner import Scenario
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.apps  # left out of bash run.sh test-fast
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STRESS_FAST = 'test/test_stress_fast.py'
 EVERY_MODULE = {

@@ -21,6 +21,9 @@ import sys
 
 from grkoa_planner.resources import config_path
 import numpy as np
+import pytest
+
+pytestmark = pytest.mark.apps  # left out of bash run.sh test-fast
 
 
 def run(*args):

@@ -24,6 +24,8 @@ from grkoa_planner.apps.experiment import main
 from grkoa_planner.apps.experiment.report import compute_metrics
 import pytest
 
+pytestmark = pytest.mark.apps  # left out of bash run.sh test-fast
+
 FORESTS = ('simple_forest', 'complex_forest')
 FILES = (
     'summary.md',
