@@ -99,8 +99,14 @@ class Archive:
     def __call__(self, X):
         fx = self.objective(X)
         worst = self.f[-1] if len(self.f) >= self.size else math.inf
-        for i in np.flatnonzero(fx < worst):
-            self._offer(X[i], float(fx[i]))
+        cand = np.flatnonzero(fx < worst)
+        # Cheapest first: once the archive is full, a point no cheaper than its worst entry
+        # can neither enter it nor replace an entry of its own corridor, nor can any dearer.
+        for i in cand[np.argsort(fx[cand], kind='stable')]:
+            f = float(fx[i])
+            if len(self.f) >= self.size and f >= self.f[-1]:
+                break
+            self._offer(X[i], f)
         return fx
 
     def _offer(self, x, f):
@@ -127,7 +133,7 @@ def corridor_seeds(cost: PathCost, population: int, seed: int):
     rng = np.random.default_rng([int(seed), 0x5EED])  # its own stream: the optimiser's
     span = cost.ub - cost.lb  # draws stay those of the seed
     n_seed = max(1, int(population * SEED_SHARE))
-    base = [_seed_waypoints(cost, c) for c in corridors]
+    base = _seed_waypoints(cost, corridors)
     rows = []
     for copy in range(COPIES):
         for w in base:
@@ -135,16 +141,21 @@ def corridor_seeds(cost: PathCost, population: int, seed: int):
     return np.clip(np.array(rows[:n_seed]), cost.lb, cost.ub), len(corridors)
 
 
-def _seed_waypoints(cost: PathCost, corridor):
-    """Return the corridor's waypoints: of its two fits (even, at its bends) the cheaper."""
+def _seed_waypoints(cost: PathCost, corridors):
+    """
+    Return each corridor's waypoints: of its two fits (even, at its bends) the cheaper.
+
+    The fits of all the corridors are costed in one call of the objective.
+    """
     if BENDS == 'only':
-        return corridor_waypoints(cost, corridor, bends=True)
-    even = corridor_waypoints(cost, corridor, bends=False)
+        return [corridor_waypoints(cost, c, bends=True) for c in corridors]
+    even = [corridor_waypoints(cost, c, bends=False) for c in corridors]
     if not BENDS:
         return even
-    bend = corridor_waypoints(cost, corridor, bends=True)
-    f = cost(np.stack([even, bend]))
-    return bend if f[1] < f[0] else even
+    bend = [corridor_waypoints(cost, c, bends=True) for c in corridors]
+    f = cost(np.stack(even + bend))
+    k = len(corridors)
+    return [b if f[k + i] < f[i] else e for i, (e, b) in enumerate(zip(even, bend))]
 
 
 def verdict(cost: PathCost, x):
@@ -223,12 +234,12 @@ def run(
         and more_waypoints > cost.trajectory.n
     ):
         fine = cost_factory(int(more_waypoints))
-        x1, n1, stopped = _refine_one(fine, fit_waypoints(fine, cost.path(best_x)), should_stop)
+        x1, f1, n1, stopped = _refine_one(
+            fine, fit_waypoints(fine, cost.path(best_x)), should_stop
+        )
         n_eval += n1
-        if x1 is not None:
-            f1, ok1 = verdict(fine, x1)
-            if ok1 and f1 < best_f:
-                best_x, best_f, used, refined = x1, f1, fine, True
+        if x1 is not None and f1 < best_f:  # x1 passed verdict
+            best_x, best_f, used, refined = x1, f1, fine, True
     return res, PipelineOutcome(
         x=best_x,
         fun=best_f,
@@ -277,20 +288,19 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
     lead = screened[0][0] if screened else 0.0
     finalists = [t for t in screened[:FINALISTS] if t[0] <= lead + FINALIST_BAND * abs(lead)]
     for _, _, x0 in finalists:
-        x, n, stopped = _refine_one(cost, x0, should_stop)
+        x, f, n, stopped = _refine_one(cost, x0, should_stop)
         n_eval += n
         if stopped:
             return best_x, best_f, improved, n_eval, True
-        if x is not None:
-            f, ok = verdict(cost, x)
-            if ok and (not best_ok or f < best_f):
+        if x is not None:  # x passed verdict
+            if not best_ok or f < best_f:
                 best_x, best_f, best_ok, improved = x, f, True, True
     return best_x, best_f, improved, n_eval, False
 
 
 def _refine_one(cost, x0, should_stop):
     """
-    Refine x0 until ``verdict`` accepts: (x or None, evaluations, stopped).
+    Refine x0 until ``verdict`` accepts: (x or None, its cost, evaluations, stopped).
 
     First with the small terrain margin (the terrain's bend between check points); if the
     objective's own terrain check or check_path rejects the result, again from there with
@@ -304,7 +314,8 @@ def _refine_one(cost, x0, should_stop):
         )
         n += k
         if stopped:
-            return None, n, True
-        if verdict(cost, x)[1]:
-            return x, n, False
-    return None, n, False
+            return None, math.inf, n, True
+        f, ok = verdict(cost, x)
+        if ok:
+            return x, f, n, False
+    return None, math.inf, n, False
