@@ -58,9 +58,11 @@ REFINE_CANDIDATES = 3
 SEPARATION = 0.1
 # L-BFGS-B iterations of the brief refinement of every start; starts refined in full.
 SCREEN_ITERATIONS = 8
-FINALISTS = 2
-# A second finalist is refined only if its screened objective is this close to the first's.
-FINALIST_BAND = 0.05
+FINALISTS = 3
+# A later finalist is refined only if its screened objective is this close to the first's
+# (the brief screening misranks corridors: threat_field-00, 7 % apart after it, 3 % after
+# the full refinement, the other way round).
+FINALIST_BAND = 0.15
 FINAL_ITERATIONS = 40
 # The screening looks at a coarser curve (40 samples, one check point inside a segment).
 SCREEN_OPTIONS = {'samples': 40, 'dense': 2}
