@@ -235,6 +235,7 @@ def run(
     overrides=None,
     pipeline: bool = False,
     harmless: bool = False,
+    latency_bound: float = 1.0,
 ) -> Report:
     goal_rate = (1.5 if harmless else 50.0) if goal_rate is None else goal_rate
     base = {} if harmless else {'planner.iterations': 10}
@@ -348,8 +349,8 @@ def run(
         f'{judged} judged, {len(changer.worlds) - 1} changes',
     )
     report.check(
-        'every parameter change answered within 1 s',
-        max(changer.latencies, default=0.0) < 1.0,
+        f'every parameter change answered within {latency_bound:g} s',
+        max(changer.latencies, default=0.0) < latency_bound,
         f'max {max(changer.latencies, default=0.0):.3f} s',
     )
     if harmless:

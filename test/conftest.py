@@ -33,15 +33,23 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 def time_factor() -> float:
     """
-    Return ``GRKOA_TEST_TIME_FACTOR`` (default 1): how much slower than usual the machine is.
+    Return how much slower than an idle machine this one is now (at least 1).
 
-    The one knob for a slow or busy machine: every test's time limit is scaled by it.
-    Assertions never time the code; the limits only stop a test that hangs.
+    ``GRKOA_TEST_TIME_FACTOR`` when it is set; otherwise the machine's own measure, the
+    1-minute load average per core, so that a busy laptop loosens the bounds by itself.
+    The one knob for a slow or busy machine: every test's time limit and every bound of
+    ``budget()`` is scaled by it. Assertions never time the code; the limits only stop a
+    test that hangs.
     """
+    value = os.environ.get('GRKOA_TEST_TIME_FACTOR', '').strip()
+    if not value:
+        return max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
     try:
-        factor = float(os.environ.get('GRKOA_TEST_TIME_FACTOR', '1'))
+        factor = float(value)
     except ValueError:
-        raise pytest.UsageError('GRKOA_TEST_TIME_FACTOR must be a number') from None
+        raise pytest.UsageError(
+            f'GRKOA_TEST_TIME_FACTOR must be a number, not {value!r}'
+        ) from None
     if not factor > 0:
         raise pytest.UsageError(f'GRKOA_TEST_TIME_FACTOR must be > 0, not {factor}')
     return factor

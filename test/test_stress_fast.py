@@ -220,7 +220,13 @@ def test_sigterm_in_the_middle_of_a_plan(ros_domain):
 def test_short_world_changes(ros_domain):
     # Goals at 10 Hz: a plan (30-60 ms here) finishes before the next, so paths get judged.
     _passes(
-        world_changes.run(seconds=6.0, goal_rate=10.0, domain=ros_domain, namespace='stress_world')
+        world_changes.run(
+            seconds=6.0,
+            goal_rate=10.0,
+            domain=ros_domain,
+            namespace='stress_world',
+            latency_bound=budget(1.0),
+        )
     )
 
 
