@@ -219,9 +219,10 @@ def test_sigterm_in_the_middle_of_a_plan(ros_domain):
 @pytest.mark.timeout(120)
 def test_short_world_changes(ros_domain):
     # Goals at 10 Hz: a plan (30-60 ms here) finishes before the next, so paths get judged.
+    # A busy machine plans fewer of them in the same time: it runs longer for as many.
     _passes(
         world_changes.run(
-            seconds=6.0,
+            seconds=budget(6.0),
             goal_rate=10.0,
             domain=ros_domain,
             namespace='stress_world',
