@@ -618,7 +618,8 @@ def reference_koa(f, lb, ub, n, K, seed, mu_bug=False, mu0=0.1, gamma=15.0, Tc=3
     history = [fs]
     for k in range(K):
         u = rng.random(18 * n + 4 * n * D)
-        scalars, vectors = np.split(u, [18 * n])
+        m = 18 * n  # the scalars' draws, then the vectors'
+        scalars, vectors = u[:m], u[m:]
         (r_MS, r1, r_a1, r_eta, r, b1, b2, f1, r_Mr, r_Mv, u_s, g1, g2, u1, u2, f2, p1, p2) = (
             scalars.reshape(18, n)
         )

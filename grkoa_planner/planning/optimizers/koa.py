@@ -133,7 +133,8 @@ class KOA(Optimizer):
         """
         N, D, rng = self.N, self.D, self.rng
         u = rng.random(_SCALARS * N + _VECTORS * N * D)
-        scalars, vectors = np.split(u, [_SCALARS * N])
+        m = _SCALARS * N  # the scalars' draws, then the vectors'
+        scalars, vectors = u[:m], u[m:]
         (r_MS, r1, r_a1, r_eta, r, b1, b2, f1, r_Mr, r_Mv, u_s, g1, g2, u1, u2, f2, p1, p2) = (
             scalars.reshape(_SCALARS, N)
         )  # each (N,)
