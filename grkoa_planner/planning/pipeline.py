@@ -63,6 +63,11 @@ FINALISTS = 3
 # (the brief screening misranks corridors: threat_field-00, 7 % apart after it, 3 % after
 # the full refinement, the other way round).
 FINALIST_BAND = 0.15
+# The finalists are distinct: a screened start this close (times the starts' separation,
+# SEPARATION; the largest distance of their waypoints) to a cheaper finalist is skipped,
+# so that a full refinement is not spent twice on one route (threat_field-08: of four
+# screened starts, the 2nd and 3rd 0.9 apart, both refined +5.1 %; the 4th +0.7 %).
+FINALIST_SEPARATION = 1.0
 FINAL_ITERATIONS = 40
 # The screening looks at a coarser curve (40 samples, one check point inside a segment).
 SCREEN_OPTIONS = {'samples': 40, 'dense': 2}
@@ -70,6 +75,24 @@ SCREEN_OPTIONS = {'samples': 40, 'dense': 2}
 # the ground (docs/RESULTS.md, "Topologically distinct corridors": better than absolute
 # layers on average and in the tail over 218 generated worlds).
 CORRIDOR_OPTIONS = {'cells': 28, 'layers': 14, 'follow_terrain': True}
+# Corridors kept as seeds and refinement starts: the lattice's first CORRIDORS (its
+# order: length times one plus the threat band, on a coarse grid), and of the next ones
+# up to CORRIDOR_POOL, at most EXTRA_CORRIDORS whose start (the fit of _seed_waypoints)
+# costs less by the objective than the dearest start of the first CORRIDORS. A dense
+# threat field has many classes of about the same length, and the lattice's band (cells as
+# wide as the band) misranks them: threat_field-00's best route, as long as the others
+# with a third of their exposure, was the lattice's fifth. Ranking by the starts' objective
+# alone drops good corridors (a start's cost says little of its refined cost; threat_field-02,
+# -20.6 -> +1.4 %), so the lattice's first are kept.
+CORRIDORS = 4
+CORRIDOR_POOL = 8
+EXTRA_CORRIDORS = 2
+# The other fit of a corridor (of the even one and the one at its bends, the dearer by the
+# objective) is a refinement start too, for the first ALTERNATE_STARTS corridors: the
+# cheaper fit is not always in the basin of the better route (threat_field-08: the fit at
+# the bends 214.0, refined +5.0 %; the even fit 235.6, refined +0.7 %). The screening
+# (SCREEN_ITERATIONS) then ranks them by the objective.
+ALTERNATE_STARTS = 8
 # Corridor waypoints (corridors.corridor_waypoints): True, the cheaper of the even fit and
 # the fit at the corridor's bends; False, the even fit; 'only', the fit at the bends.
 BENDS: Union[bool, str] = True
@@ -137,36 +160,53 @@ class Archive:
 
 
 def corridor_seeds(cost: PathCost, population: int, seed: int):
-    """Return initial points from corridors, (k, D) or None, and the number of corridors."""
-    corridors = find_corridors(cost, **CORRIDOR_OPTIONS)
+    """
+    Return initial points from corridors, (k, D) or None, the number of corridors, more starts.
+
+    The first rows are the corridors' starts (one per corridor); the more starts (a list)
+    are the other fits of the corridors (ALTERNATE_STARTS), for the refinement only.
+    """
+    corridors = find_corridors(cost, **{'count': CORRIDOR_POOL, **CORRIDOR_OPTIONS})
     if not corridors:
-        return None, 0
+        return None, 0, []
+    base, f, other = _seed_waypoints(cost, corridors)
+    k = min(CORRIDORS, len(base))
+    extra = [i for i in np.argsort(f, kind='stable') if i >= k and f[i] < f[:k].max()]
+    keep = list(range(k)) + extra[:EXTRA_CORRIDORS]
+    base = [base[i] for i in keep]
+    more = [] if other is None else [other[i] for i in keep[:ALTERNATE_STARTS]]
     rng = np.random.default_rng([int(seed), 0x5EED])  # its own stream: the optimiser's
     span = cost.ub - cost.lb  # draws stay those of the seed
     n_seed = max(1, int(population * SEED_SHARE))
-    base = _seed_waypoints(cost, corridors)
     rows = []
     for copy in range(COPIES):
         for w in base:
             rows.append(w if copy == 0 else w + rng.normal(0.0, JITTER, w.size) * span)
-    return np.clip(np.array(rows[:n_seed]), cost.lb, cost.ub), len(corridors)
+    return np.clip(np.array(rows[:n_seed]), cost.lb, cost.ub), len(base), more
 
 
 def _seed_waypoints(cost: PathCost, corridors):
     """
-    Return each corridor's waypoints: of its two fits (even, at its bends) the cheaper.
+    Return each corridor's waypoints (of its two fits, even and at its bends, the cheaper).
 
-    The fits of all the corridors are costed in one call of the objective.
+    And their objective values (k,), and the other fits (a list; None with one fit per
+    corridor): the fits of all the corridors are costed in one call of the objective.
     """
     if BENDS == 'only':
-        return [corridor_waypoints(cost, c, bends=True) for c in corridors]
+        fits = [corridor_waypoints(cost, c, bends=True) for c in corridors]
+        return fits, cost(np.stack(fits)), None
     even = [corridor_waypoints(cost, c, bends=False) for c in corridors]
     if not BENDS:
-        return even
+        return even, cost(np.stack(even)), None
     bend = [corridor_waypoints(cost, c, bends=True) for c in corridors]
     f = cost(np.stack(even + bend))
     k = len(corridors)
-    return [b if f[k + i] < f[i] else e for i, (e, b) in enumerate(zip(even, bend))]
+    pick = f[k:] < f[:k]
+    return (
+        [b if p else e for p, e, b in zip(pick, even, bend)],
+        np.where(pick, f[k:], f[:k]),
+        [e if p else b for p, e, b in zip(pick, even, bend)],
+    )
 
 
 def verdict(cost: PathCost, x):
@@ -205,8 +245,8 @@ def run(
     init, n_corr, notes, bases = None, 0, '', []
     seeding_used = 'random'
     if seeding == 'corridors':
-        init, n_corr = corridor_seeds(cost, population, seed)
-        bases = [] if init is None else list(init[:n_corr])
+        init, n_corr, more = corridor_seeds(cost, population, seed)
+        bases = [] if init is None else list(init[:n_corr]) + more
         if init is None:
             notes = (
                 'no free corridor found from start to goal (start or goal boxed in): '
@@ -281,6 +321,7 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
     """
     best_f, best_ok = verdict(cost, best_x)
     improved, n_eval = False, 0
+    sep = SEPARATION * float(np.linalg.norm(cost.goal - cost.start))
     screened = []
     for x0 in starts:
         x, f, _, stopped, n = refine(
@@ -297,7 +338,12 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
         screened.append((f, len(screened), x))
     screened.sort(key=lambda t: t[:2])
     lead = screened[0][0] if screened else 0.0
-    finalists = [t for t in screened[:FINALISTS] if t[0] <= lead + FINALIST_BAND * abs(lead)]
+    finalists = []
+    for t in screened:  # the cheapest, each FINALIST_SEPARATION from those before it
+        if len(finalists) >= FINALISTS or t[0] > lead + FINALIST_BAND * abs(lead):
+            break
+        if all(_apart(t[2], u[2]) > FINALIST_SEPARATION * sep for u in finalists):
+            finalists.append(t)
     best_options = None
     for _, _, x0 in finalists:
         x, f, n, stopped, options = _refine_one(cost, x0, should_stop, polish=False)
@@ -315,6 +361,13 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
             return best_x, best_f, improved, n_eval, True
         best_x, best_f = x, f
     return best_x, best_f, improved, n_eval, False
+
+
+def _apart(x, y) -> float:
+    """Return the largest distance between the waypoints of x and y (3n,)."""
+    return float(
+        np.sqrt(((np.reshape(x, (-1, 3)) - np.reshape(y, (-1, 3))) ** 2).sum(axis=1).max())
+    )
 
 
 def _refine_one(cost, x0, should_stop, polish=True):
