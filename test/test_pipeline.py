@@ -529,3 +529,70 @@ def test_the_polish_takes_the_path_to_the_band_edge(monkeypatch):
     (f0, t0), (f1, t1) = out[None], out[pipeline.POLISH_EPS]
     assert t0 > 0.05 and t1 < 0.2 * t0
     assert f1 < f0 - 0.03
+
+
+def test_a_later_corridor_whose_start_costs_less_is_kept():
+    """
+    On a dense threat field the lattice's fifth class is the cheap route: it is kept.
+
+    threat_field-00 of benchmarks/worlds.py: the reference (an independent DE) goes east
+    round the threats at x = 103-116; of the lattice's classes that route is the fifth,
+    and its start costs less than the dearest of the first four. Without the extra
+    corridors the plan is 6 % over the reference, with them within 3 %.
+    """
+    from benchmarks import quality, references, worlds
+
+    spec = {'name': 'threat_field-00', 'family': 'threat_field', 'index': 0, 'seed': 0}
+    _, cost = references.make_cost(spec)
+    init, n_corr, more = pipeline.corridor_seeds(cost, 30, 0)
+    assert n_corr > pipeline.CORRIDORS
+    east = [w for w in init[:n_corr] if w.reshape(-1, 3)[:, 0].max() > 105.0]
+    assert east, 'no start goes east of the threats'
+    sc = worlds.scenario(spec)
+    ref = quality.load_references()['threat_field-00']['cost']
+    r = plan(sc, seed=0, waypoints=5, samples=100)
+    assert r.feasible and r.cost < 1.03 * ref
+
+
+def test_the_finalists_are_distinct_routes(monkeypatch):
+    """Of two screened starts on one route, only the cheaper is refined in full."""
+    start, goal = np.array([10.0, 50.0, 50.0]), np.array([90.0, 50.0, 50.0])
+    sc = Scenario(
+        hills_x=[0.0],
+        hills_y=[0.0],
+        hills_height=[0.0],
+        hills_spread_x=[1.0],
+        hills_spread_y=[1.0],
+        threats_x=[50.0],
+        threats_y=[90.0],
+        threats_radius=[2.0],
+        start=start,
+        goal=goal,
+    )
+    cost = PathCost(sc, start, goal, 5, 100)
+    line = (start + (goal - start) * (np.arange(1, 6) / 6)[:, None]).ravel()
+    a = line + np.tile([0.0, 20.0, 0.0], 5)  # north of the line
+    b = a + 0.01  # a's route: screened a little dearer
+    c = line - np.tile([0.0, 20.0, 0.0], 5)  # south: another route, dearer still
+    screened = {0: 1.0, 1: 1.01, 2: 1.05}
+    starts = [a, b, c]
+
+    def fake_refine(cost, x0, **kwargs):
+        i = next(i for i, s in enumerate(starts) if np.array_equal(s, x0))
+        return x0, screened[i], None, False, 1
+
+    full = []
+
+    def fake_refine_one(cost, x0, should_stop, polish=True):
+        full.append(next(i for i, s in enumerate(starts) if np.array_equal(s, x0)))
+        return None, np.inf, 1, False, {}
+
+    monkeypatch.setattr(pipeline, 'refine', fake_refine)
+    monkeypatch.setattr(pipeline, '_refine_one', fake_refine_one)
+    monkeypatch.setattr(pipeline, 'FINALISTS', 2)
+    pipeline.refine_candidates(cost, line, starts)
+    assert full == [0, 2]
+    monkeypatch.setattr(pipeline, 'FINALIST_SEPARATION', -1.0)  # no test: a and b
+    full.clear()
+    pipeline.refine_candidates(cost, line, starts)
+    assert full == [0, 1]
