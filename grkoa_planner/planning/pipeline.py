@@ -169,7 +169,7 @@ def corridor_seeds(cost: PathCost, population: int, seed: int):
     corridors = find_corridors(cost, **{'count': CORRIDOR_POOL, **CORRIDOR_OPTIONS})
     if not corridors:
         return None, 0, []
-    base, f, other = _seed_waypoints(cost, corridors)
+    base, f, other, _ = _seed_waypoints(cost, corridors)
     k = min(CORRIDORS, len(base))
     extra = [i for i in np.argsort(f, kind='stable') if i >= k and f[i] < f[:k].max()]
     keep = list(range(k)) + extra[:EXTRA_CORRIDORS]
@@ -189,15 +189,15 @@ def _seed_waypoints(cost: PathCost, corridors):
     """
     Return each corridor's waypoints (of its two fits, even and at its bends, the cheaper).
 
-    And their objective values (k,), and the other fits (a list; None with one fit per
-    corridor): the fits of all the corridors are costed in one call of the objective.
+    And their objective values (k,), the other fits (a list) and theirs (k,), both None
+    with one fit per corridor: the fits of all the corridors are costed in one call.
     """
     if BENDS == 'only':
         fits = [corridor_waypoints(cost, c, bends=True) for c in corridors]
-        return fits, cost(np.stack(fits)), None
+        return fits, cost(np.stack(fits)), None, None
     even = [corridor_waypoints(cost, c, bends=False) for c in corridors]
     if not BENDS:
-        return even, cost(np.stack(even)), None
+        return even, cost(np.stack(even)), None, None
     bend = [corridor_waypoints(cost, c, bends=True) for c in corridors]
     f = cost(np.stack(even + bend))
     k = len(corridors)
@@ -206,6 +206,7 @@ def _seed_waypoints(cost: PathCost, corridors):
         [b if p else e for p, e, b in zip(pick, even, bend)],
         np.where(pick, f[k:], f[:k]),
         [e if p else b for p, e, b in zip(pick, even, bend)],
+        np.where(pick, f[:k], f[k:]),
     )
 
 
