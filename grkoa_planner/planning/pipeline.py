@@ -16,18 +16,21 @@
 The planning pipeline: informed start, the chosen optimiser as global search, refinement.
 
 1. Seeding (``seeding='corridors'``): the waypoints of a few topologically distinct
-   free-space corridors (corridors.py; of each corridor's two fits, evenly by arc length
-   and at its bends, the cheaper), each with jittered copies, replace part of the
-   optimiser's uniform initial population; the rest stays uniform. When the lattice
-   search finds no corridor (start or goal boxed in), the population is all uniform and
-   the result says so.
+   free-space corridors (corridors.py: the lattice's first CORRIDORS, and up to
+   EXTRA_CORRIDORS of the next ones whose start costs less by the objective than the
+   dearest of those; of each corridor's two fits, evenly by arc length and at its bends,
+   the cheaper), each with jittered copies, replace part of the optimiser's uniform
+   initial population; the rest stays uniform. When the lattice search finds no
+   corridor (start or goal boxed in), the population is all uniform and the result says
+   so.
 2. Global search: the optimiser, unchanged, on the planner's objective. An archive kept
    on the side records the best few *distinct* candidates it evaluated (waypoints farther
    apart than a separation), so that the refinement does not see one corridor only.
 3. Refinement (``refine=True``): L-BFGS-B with analytic gradients (refine.py) from each
-   archived candidate and from each corridor: a few iterations from every start, then
-   to convergence from the most promising ones. A refined path replaces the best one
-   only if it costs less, the objective finds no violation and ``check_path`` accepts it;
+   archived candidate and from each corridor (both its fits): a few iterations from every
+   start, then to convergence from the most promising ones that are apart (one full
+   refinement per route). A refined path replaces the best one only if it costs less,
+   the objective finds no violation and ``check_path`` accepts it;
    a refined path that either rejects is refined again with the objective's full terrain
    margin, then with a stiffer penalty, and dropped if it still fails. The best refined
    path is polished once more with the threat band's corner rounded over a much shorter
