@@ -134,6 +134,7 @@ class SmoothObjective:
         the x and y planes took two.
         """
         self.evaluations += 1
+        add = np.add.reduce  # ndarray.sum's own reduction, without its wrapper
         W = np.asarray(w, dtype=float).reshape(self.n, 3)
         X = self._map @ W  # (M + p, 3): the samples, then the check points
         X += self._map_off
@@ -144,16 +145,19 @@ class SmoothObjective:
         dQ = Q[1:] - Q[:-1]  # (S, 3), S = M - 1
         sq = dQ * dQ
         h2 = sq[:, 0] + sq[:, 1]  # horizontal length^2
-        seg = np.sqrt(h2 + sq[:, 2])  # (S,)
-        J = float(seg.sum())
+        seg = h2 + sq[:, 2]
+        np.sqrt(seg, out=seg)  # (S,)
+        J = add(seg)
         wl = None  # the weight of each segment's length, beyond 1
         if self._reach.size:
-            Z = Q[:, 0] + 1j * Q[:, 1]  # (M,)
-            Dz = Z[1:] - Z[:-1]  # (S,)
+            # x + iy of the samples and of the steps: views of X and dQ, no copies.
+            Z = Q[:, :2].view(complex)[:, 0]  # (M,)
+            Dz = dQ[:, :2].view(complex)[:, 0]  # (S,)
             PC = self._C - Z[:-1]  # (Kt, S): C - A
             t = (PC * Dz.conj()).real
             t *= 1.0 / np.maximum(h2, 1e-300)
-            np.clip(t, 0.0, 1.0, out=t)
+            np.maximum(t, 0.0, out=t)  # clipped to [0, 1]
+            np.minimum(t, 1.0, out=t)
             R = PC - t * Dz  # C - p(t)
             d = np.abs(R)  # (Kt, S)
             # Band: b = clip(band - d, 0, S) times the segment's length, its corner at the
@@ -167,27 +171,27 @@ class SmoothObjective:
             b *= m
             b *= self._inv_eps
             np.minimum(b, self._cap, out=b)
-            bs = b.sum(axis=0)  # (S,)
+            bs = add(b, axis=0)  # (S,)
             tw = self.threat_weight
-            J += tw * float(bs @ seg)
+            J += tw * (bs @ seg)
             wl = tw * bs
             db = m * self._inv_eps  # -d b / d d
             db[bd > self._S] = 0.0
             # Collision penalty: mu max(0, reach + margin - d)^2.
             ep = self._guard - d
             np.maximum(ep, 0.0, out=ep)
-            J += self.mu * float(np.vdot(ep, ep))
+            J += self.mu * np.vdot(ep, ep)
             # d J / d d, divided by d: d d / d A = -(1 - t) R / d, d d / d B = -t R / d.
             f = db * (tw * seg)
             f += (2.0 * self.mu) * ep
             f /= np.maximum(d, 1e-12)
-            gz = f * R  # d J / d p(t), p = x + iy, per threat and segment
-            tg = (t * gz).sum(axis=0)  # to the segment's end
-            sg = gz.sum(axis=0)
+            gz = (f * R).view(float).reshape(t.shape + (2,))  # d J / d p(t): (Kt, S, x y)
+            tg = add(gz * t[:, :, None], axis=0)  # (S, 2): to the segment's end
+            sg = add(gz, axis=0)
             sg -= tg  # to its start
-            G[:-1, :2] = sg.view(float).reshape(-1, 2)
+            G[:-1, :2] = sg
             G[-1, :2] = 0.0
-            G[1:, :2] += tg.view(float).reshape(-1, 2)
+            G[1:, :2] += tg
             G[:, 2] = 0.0
         else:
             G[:] = 0.0
@@ -207,22 +211,22 @@ class SmoothObjective:
         GP = GX[M:]
         if self.power == 3:
             gq = gp * gp
-            J += self.mu * float(gq @ gp)
+            J += self.mu * (gq @ gp)
             c = (3.0 * self.mu) * gq
         else:
-            J += self.mu * float(np.vdot(gp, gp))
+            J += self.mu * np.vdot(gp, gp)
             c = (2.0 * self.mu) * gp
         if self._ceiling is not None:  # above ground + H: down
             q = P[:, 2] - h
             q -= self._ceiling
             np.maximum(q, 0.0, out=q)
-            J += self.mu * float(np.vdot(q, q))
+            J += self.mu * np.vdot(q, q)
             c -= (2.0 * self.mu) * q
         np.multiply(c, hx, out=GP[:, 0])
         np.multiply(c, hy, out=GP[:, 1])
         np.negative(c, out=GP[:, 2])
         grad = self._map_T @ GX  # (n, 3)
-        return J, grad.ravel()
+        return float(J), grad.ravel()
 
 
 def _maps(cost: PathCost, samples: Optional[int], dense: int) -> dict:

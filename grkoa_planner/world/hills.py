@@ -128,6 +128,8 @@ class HillTerrain(Terrain):
         -2 a (x - x0) times the hill: so heights and both gradients are two small matrix
         products, (p, 5) @ (5, Kh) and (p, Kh) @ (Kh, 5). Faster than height_gradient, but
         it loses digits for a narrow hill far from the origin: for proposals, not verdicts.
+        The features (x^2, x, y^2, y, 1) go into a buffer of the returned function's own,
+        so the function is not to be shared between threads (each objective makes its own).
         """
         ax, ay = 1.0 / self.sx**2, 1.0 / self.sy**2
         hx, hy, hh = self.x, self.y, self.h
@@ -135,10 +137,19 @@ class HillTerrain(Terrain):
             [-ax, 2 * ax * hx, -ay, 2 * ay * hy, -(ax * hx**2 + ay * hy**2)]
         )  # (5, Kh)
         moments = np.stack([hh, hh * ax, hh * ax * hx, hh * ay, hh * ay * hy], axis=1)
+        features = {}  # (p, 5) work buffers by p, their last column ones: this closure's own
 
         def gradient(x, y):
-            F = np.stack([x * x, x, y * y, y, np.ones_like(x)], axis=1)  # (p, 5)
-            S = np.exp(F @ expo) @ moments  # (p, 5)
+            F = features.get(x.shape[0])
+            if F is None:
+                F = features[x.shape[0]] = np.ones((x.shape[0], 5))
+            np.multiply(x, x, out=F[:, 0])
+            F[:, 1] = x
+            np.multiply(y, y, out=F[:, 2])
+            F[:, 3] = y
+            E = F @ expo  # (p, Kh)
+            np.exp(E, out=E)
+            S = E @ moments  # (p, 5)
             return S[:, 0], 2.0 * (S[:, 2] - x * S[:, 1]), 2.0 * (S[:, 4] - y * S[:, 3])
 
         return gradient
