@@ -230,17 +230,22 @@ class HillTerrain(Terrain):
         for a in range(0, self.n_hills, block):
             k = slice(a, a + block)
             sx, sy = self.sx[k, None], self.sy[k, None]
-            Au = np.stack([(A[0] - self.x[k, None]) / sx, (A[1] - self.y[k, None]) / sy])
-            Du = np.stack(
-                [
-                    np.broadcast_to(D[0] / sx, Au.shape[1:]),
-                    np.broadcast_to(D[1] / sy, Au.shape[1:]),
-                ]
-            )
-            DD = Du[0] * Du[0] + Du[1] * Du[1]
-            t = -(Au[0] * Du[0] + Au[1] * Du[1]) / np.maximum(DD, 1e-300)
-            np.clip(t, 0.0, 1.0, out=t)
-            r = np.hypot(Au[0] + t * Du[0], Au[1] + t * Du[1])  # (k, S)
+            u = (A[0] - self.x[k, None]) / sx  # (k, S): the start, scaled per hill
+            v = (A[1] - self.y[k, None]) / sy
+            du, dv = D[0] / sx, D[1] / sy  # (k, S): the step
+            DD = du * du
+            DD += dv * dv
+            t = u * du
+            t += v * dv
+            np.negative(t, out=t)
+            t /= np.maximum(DD, 1e-300)
+            np.maximum(t, 0.0, out=t)  # clipped to [0, 1]
+            np.minimum(t, 1.0, out=t)
+            du *= t
+            u += du
+            dv *= t
+            v += dv
+            r = np.hypot(u, v, out=u)  # (k, S)
             out += self._weight[k] @ _psi_envelope(r)
         return out
 
@@ -328,10 +333,7 @@ class HillTerrain(Terrain):
             lo = np.minimum(A[a], A[a] + D[a])
             hi = np.maximum(A[a], A[a] + D[a])
             j.append(
-                (
-                    np.clip(np.floor((lo - o) / c), 0, MAP_CELLS - 1).astype(np.intp),
-                    np.clip(np.floor((hi - o) / c), 0, MAP_CELLS - 1).astype(np.intp),
-                )
+                (_cell(lo, o, c), _cell(hi, o, c))
             )
         (x0, x1), (y0, y1) = j
         span = np.maximum(x1 - x0, y1 - y0)
@@ -603,6 +605,16 @@ def _cells(lo, hi, step) -> float:
     return (math.floor((hi[0] - lo[0]) / step) + 2.0) * (math.floor((hi[1] - lo[1]) / step) + 2.0)
 
 
+def _cell(x: np.ndarray, origin: float, width: float) -> np.ndarray:
+    """Return the map cells (intp) of coordinates x: floor((x - origin) / width), clipped."""
+    j = x - origin
+    j /= width
+    np.floor(j, out=j)
+    np.maximum(j, 0, out=j)
+    np.minimum(j, MAP_CELLS - 1, out=j)
+    return j.astype(np.intp)
+
+
 def _psi_envelope(r: np.ndarray) -> np.ndarray:
     """
     Non-increasing envelope of psi(r) = exp(-r^2) max(2, 4 r^2 - 2), r >= 0.
@@ -611,5 +623,10 @@ def _psi_envelope(r: np.ndarray) -> np.ndarray:
     falls for good; the envelope holds that second maximum flat where psi dips below it.
     """
     r2 = r * r
-    psi = np.exp(-r2) * np.maximum(2.0, 4.0 * r2 - 2.0)
-    return np.where(r2 < 1.5, np.maximum(psi, 4.0 * math.exp(-1.5)), psi)
+    psi = np.negative(r2)
+    np.exp(psi, out=psi)
+    rise = r2 * 4.0
+    rise -= 2.0
+    psi *= np.maximum(rise, 2.0, out=rise)
+    np.maximum(psi, 4.0 * math.exp(-1.5), out=psi, where=r2 < 1.5)
+    return psi
