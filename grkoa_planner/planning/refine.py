@@ -50,10 +50,6 @@ from ..path.trajectory import basis_matrix
 
 # L-BFGS-B stops when an iteration lowers J_s by less than this fraction of it.
 FTOL = 1e-7
-# The terrain's exponentials in single precision (Terrain.gradient_function): about 1e-7
-# relative in the heights and slopes of J_s, a fifth less time per evaluation on the
-# complex forest (docs/RESULTS.md, "Speed, third pass"); False: double precision.
-SINGLE_EXP = True
 
 
 class SmoothObjective:
@@ -104,7 +100,7 @@ class SmoothObjective:
             if s.max_height_agl > 0
             else None
         )
-        self._gradient = s.terrain.gradient_function(single_exp=SINGLE_EXP)
+        self._gradient = s.terrain.gradient_function()
         # Every threat the cost sees: the explicit cylinders, then the hills' own.
         self._reach = s.effective_threats_radius + s.uav_diameter  # (Kt,)
         self._band = self._reach + s.safety_margin

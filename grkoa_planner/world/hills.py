@@ -120,7 +120,7 @@ class HillTerrain(Terrain):
             (g * v) @ (-2.0 * self.h / self.sy),
         )
 
-    def gradient_function(self, single_exp: bool = False):
+    def gradient_function(self):
         """
         Return the product form of heights and gradients (the refinement's hot loop).
 
@@ -130,10 +130,6 @@ class HillTerrain(Terrain):
         it loses digits for a narrow hill far from the origin: for proposals, not verdicts.
         The features (x^2, x, y^2, y, 1) go into a buffer of the returned function's own,
         so the function is not to be shared between threads (each objective makes its own).
-        ``single_exp``: the hills' exponentials in single precision (numpy's float32 exp is
-        vectorised where its float64 one calls libm per element: about half the time here),
-        relative error ~1e-7 near a hill, ~4e-6 where a hill is below 1e-40 of its peak;
-        sums and products stay in double precision.
         """
         ax, ay = 1.0 / self.sx**2, 1.0 / self.sy**2
         hx, hy, hh = self.x, self.y, self.h
@@ -152,10 +148,7 @@ class HillTerrain(Terrain):
             np.multiply(y, y, out=F[:, 2])
             F[:, 3] = y
             E = F @ expo  # (p, Kh)
-            if single_exp:
-                E = np.exp(E.astype(np.float32)).astype(float)
-            else:
-                np.exp(E, out=E)
+            np.exp(E, out=E)
             S = E @ moments  # (p, 5)
             return S[:, 0], 2.0 * (S[:, 2] - x * S[:, 1]), 2.0 * (S[:, 4] - y * S[:, 3])
 

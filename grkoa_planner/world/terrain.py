@@ -83,15 +83,12 @@ class Terrain(ABC):
         """
         return lambda XY: self.height(XY[0], XY[1])
 
-    def gradient_function(
-        self, single_exp: bool = False
-    ) -> Callable[[np.ndarray, np.ndarray], Tuple]:
+    def gradient_function(self) -> Callable[[np.ndarray, np.ndarray], Tuple]:
         """
         Return a (x, y) -> (z, dz/dx, dz/dy) function for one user's hot loop.
 
         The default is ``height_gradient``; a kind may return a faster, less precise one
-        (a refinement's proposal is checked exactly afterwards), with ``single_exp`` even
-        less precise (about 1e-7 relative) if that makes it faster; the default ignores it.
+        (a refinement's proposal is checked exactly afterwards).
         """
         return self.height_gradient
 
