@@ -19,7 +19,10 @@ Property-based fuzzing of the node's parameter validation (hypothesis, derandomi
 - In-process, 10 000 random changes to the node's parameters (sizes, NaN/inf, extreme
   magnitudes, inconsistent lengths), each of the declared type; those that rclpy's
   declared ranges let through reach the node's validation: it never raises, and every
-  refusal names a field it concerns (validation only: no planning).
+  refusal names a field it concerns (validation only: no planning). The 10 000 are drawn
+  by a seeded numpy sampler of the same values as the hypothesis strategies below, which
+  cost some 4 ms a case to draw (five times the validation); hypothesis itself draws
+  1000 more, for its bias to edge cases and its shrinking of a failure.
 - In-process, 300 plausible changes of the world (every world parameter of the scenario's
   table, hill threats and their radius scale included): each accepted one is planned in
   the paper's fast mode, and every path the planner calls feasible is feasible in the
@@ -115,19 +118,61 @@ def named(reason, names):
     return any(c in reason for c in candidates)
 
 
-@pytest.mark.slow
-@pytest.mark.timeout(900)  # some 60 s of CPU, much longer on a loaded machine
-@settings(
-    max_examples=10_000,
-    deadline=None,
-    derandomize=True,
-    database=None,
-    suppress_health_check=list(HealthCheck),
-)
-@given(CHANGES)
-def test_validation_never_raises_and_names_the_field(change):
+# The same values as FLOATS, INTS, ARRAYS and the strings of value_of, drawn by numpy.
+SPECIAL_FLOATS = [0.0, -0.0, 1e-300, 1e300, -1e300, 1e-154, 5e-324, 1.0, 2.0]
+SPECIAL_FLOATS += [math.nan, math.inf, -math.inf, 1.7976931348623157e308]
+SPECIAL_INTS = [0, 1, 2, 3, 20000, 10**6, 2**31, -(2**63), 2**63 - 1]
+WORDS = ['grkoa', 'koa', 'pso', 'woa', 'map', 'odom', '', 'mean', 'nearest', 'fitness']
+REPEATS = [0, 1, 3, 4, 5, 12, 13, 1001]
+
+
+def random_float(rng: np.random.Generator) -> float:
+    """Draw any double (random bits: every magnitude, NaN, inf), a special one or a plain one."""
+    kind = rng.integers(3)
+    if kind == 0:
+        return float(np.frombuffer(rng.bytes(8), dtype=np.float64)[0])
+    if kind == 1:
+        return SPECIAL_FLOATS[rng.integers(len(SPECIAL_FLOATS))]
+    return float(rng.uniform(-200.0, 1200.0))
+
+
+def random_value(name: str, rng: np.random.Generator):
+    """Draw a value of ``name``'s declared type, as ``value_of(name)`` does."""
+    default = DEFAULTS[name]
+    if isinstance(default, bool):
+        return bool(rng.integers(2))
+    if isinstance(default, int):
+        kind = rng.integers(3)
+        if kind == 0:
+            return int(rng.integers(-(2**63), 2**63 - 1, endpoint=True))
+        if kind == 1:
+            return int(rng.integers(-5, 2000, endpoint=True))
+        return SPECIAL_INTS[rng.integers(len(SPECIAL_INTS))]
+    if isinstance(default, float):
+        return random_float(rng)
+    if isinstance(default, str):
+        if rng.integers(2):
+            return WORDS[rng.integers(len(WORDS))]
+        points = rng.integers(0x20, 0xD7FF, size=rng.integers(9))
+        return ''.join(chr(c) for c in points)
+    kind = rng.integers(3)
+    if kind == 0:
+        return [random_float(rng) for _ in range(rng.integers(15))]
+    if kind == 1:
+        return [random_float(rng)] * REPEATS[rng.integers(len(REPEATS))]
+    return [float(v) for v in rng.uniform(0.0, 100.0, size=3)]
+
+
+def random_change(rng: np.random.Generator) -> dict:
+    """Draw one to four parameters, each with a value of its declared type."""
+    names = rng.choice(NAMES, size=int(rng.integers(1, 5)), replace=False)
+    return {str(n): random_value(str(n), rng) for n in names}
+
+
+def validates(change: dict) -> bool:
+    """Check one change as the node does; whether it reached the node's validation."""
     if not all(rclpy_passes(n, v) for n, v in change.items()):
-        return  # refused by rclpy before the node sees it
+        return False  # refused by rclpy before the node sees it
     values = dict(BASE, **change)
     result, refusal = check_change(values, set(change), CURRENT)
     if refusal is not None:
@@ -135,8 +180,31 @@ def test_validation_never_raises_and_names_the_field(change):
         assert reason and code, refusal
         assert named(reason, change), (change, refusal)
         assert 'array(' not in reason
-        return
+        return True
     assert result.scenario is not None and result.planner is not None
+    return True
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)  # some 10 s of CPU, longer on a loaded machine
+def test_validation_never_raises_and_names_the_field():
+    rng = np.random.default_rng(2026)
+    reached = sum(validates(random_change(rng)) for _ in range(10_000))
+    assert reached >= 5000, reached  # not vacuous: most get past rclpy's ranges
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+@settings(
+    max_examples=1000,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=list(HealthCheck),
+)
+@given(CHANGES)
+def test_validation_of_hypothesis_changes_never_raises_and_names_the_field(change):
+    validates(change)
 
 
 # ---- plausible changes of the world, planned and judged independently --------------------
