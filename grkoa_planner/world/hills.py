@@ -332,9 +332,7 @@ class HillTerrain(Terrain):
         for a, (o, c) in enumerate(((ox, cx), (oy, cy))):
             lo = np.minimum(A[a], A[a] + D[a])
             hi = np.maximum(A[a], A[a] + D[a])
-            j.append(
-                (_cell(lo, o, c), _cell(hi, o, c))
-            )
+            j.append((_cell(lo, o, c), _cell(hi, o, c)))
         (x0, x1), (y0, y1) = j
         span = np.maximum(x1 - x0, y1 - y0)
         # The level: the least k with 2^k >= span (0 for span 0 or 1), all levels at once.
