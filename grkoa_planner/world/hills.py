@@ -41,7 +41,7 @@ bound can; a piece neither proven nor violated is split in two.
 """
 
 import math
-from typing import Tuple
+from typing import Dict, Tuple
 
 import numpy as np
 
@@ -137,7 +137,7 @@ class HillTerrain(Terrain):
             [-ax, 2 * ax * hx, -ay, 2 * ay * hy, -(ax * hx**2 + ay * hy**2)]
         )  # (5, Kh)
         moments = np.stack([hh, hh * ax, hh * ax * hx, hh * ay, hh * ay * hy], axis=1)
-        features = {}  # (p, 5) work buffers by p, their last column ones: this closure's own
+        features: Dict[int, np.ndarray] = {}  # (p, 5) buffers by p, last column ones: its own
 
         def gradient(x, y):
             F = features.get(x.shape[0])
