@@ -41,7 +41,7 @@ bound can; a piece neither proven nor violated is split in two.
 """
 
 import math
-from typing import Tuple
+from typing import Dict, Tuple
 
 import numpy as np
 
@@ -128,6 +128,8 @@ class HillTerrain(Terrain):
         -2 a (x - x0) times the hill: so heights and both gradients are two small matrix
         products, (p, 5) @ (5, Kh) and (p, Kh) @ (Kh, 5). Faster than height_gradient, but
         it loses digits for a narrow hill far from the origin: for proposals, not verdicts.
+        The features (x^2, x, y^2, y, 1) go into a buffer of the returned function's own,
+        so the function is not to be shared between threads (each objective makes its own).
         """
         ax, ay = 1.0 / self.sx**2, 1.0 / self.sy**2
         hx, hy, hh = self.x, self.y, self.h
@@ -135,10 +137,19 @@ class HillTerrain(Terrain):
             [-ax, 2 * ax * hx, -ay, 2 * ay * hy, -(ax * hx**2 + ay * hy**2)]
         )  # (5, Kh)
         moments = np.stack([hh, hh * ax, hh * ax * hx, hh * ay, hh * ay * hy], axis=1)
+        features: Dict[int, np.ndarray] = {}  # (p, 5) buffers by p, last column ones: its own
 
         def gradient(x, y):
-            F = np.stack([x * x, x, y * y, y, np.ones_like(x)], axis=1)  # (p, 5)
-            S = np.exp(F @ expo) @ moments  # (p, 5)
+            F = features.get(x.shape[0])
+            if F is None:
+                F = features[x.shape[0]] = np.ones((x.shape[0], 5))
+            np.multiply(x, x, out=F[:, 0])
+            F[:, 1] = x
+            np.multiply(y, y, out=F[:, 2])
+            F[:, 3] = y
+            E = F @ expo  # (p, Kh)
+            np.exp(E, out=E)
+            S = E @ moments  # (p, 5)
             return S[:, 0], 2.0 * (S[:, 2] - x * S[:, 1]), 2.0 * (S[:, 4] - y * S[:, 3])
 
         return gradient
@@ -219,17 +230,22 @@ class HillTerrain(Terrain):
         for a in range(0, self.n_hills, block):
             k = slice(a, a + block)
             sx, sy = self.sx[k, None], self.sy[k, None]
-            Au = np.stack([(A[0] - self.x[k, None]) / sx, (A[1] - self.y[k, None]) / sy])
-            Du = np.stack(
-                [
-                    np.broadcast_to(D[0] / sx, Au.shape[1:]),
-                    np.broadcast_to(D[1] / sy, Au.shape[1:]),
-                ]
-            )
-            DD = Du[0] * Du[0] + Du[1] * Du[1]
-            t = -(Au[0] * Du[0] + Au[1] * Du[1]) / np.maximum(DD, 1e-300)
-            np.clip(t, 0.0, 1.0, out=t)
-            r = np.hypot(Au[0] + t * Du[0], Au[1] + t * Du[1])  # (k, S)
+            u = (A[0] - self.x[k, None]) / sx  # (k, S): the start, scaled per hill
+            v = (A[1] - self.y[k, None]) / sy
+            du, dv = D[0] / sx, D[1] / sy  # (k, S): the step
+            DD = du * du
+            DD += dv * dv
+            t = u * du
+            t += v * dv
+            np.negative(t, out=t)
+            t /= np.maximum(DD, 1e-300)
+            np.maximum(t, 0.0, out=t)  # clipped to [0, 1]
+            np.minimum(t, 1.0, out=t)
+            du *= t
+            u += du
+            dv *= t
+            v += dv
+            r = np.hypot(u, v, out=u)  # (k, S)
             out += self._weight[k] @ _psi_envelope(r)
         return out
 
@@ -316,12 +332,7 @@ class HillTerrain(Terrain):
         for a, (o, c) in enumerate(((ox, cx), (oy, cy))):
             lo = np.minimum(A[a], A[a] + D[a])
             hi = np.maximum(A[a], A[a] + D[a])
-            j.append(
-                (
-                    np.clip(np.floor((lo - o) / c), 0, MAP_CELLS - 1).astype(np.intp),
-                    np.clip(np.floor((hi - o) / c), 0, MAP_CELLS - 1).astype(np.intp),
-                )
-            )
+            j.append((_cell(lo, o, c), _cell(hi, o, c)))
         (x0, x1), (y0, y1) = j
         span = np.maximum(x1 - x0, y1 - y0)
         # The level: the least k with 2^k >= span (0 for span 0 or 1), all levels at once.
@@ -592,6 +603,16 @@ def _cells(lo, hi, step) -> float:
     return (math.floor((hi[0] - lo[0]) / step) + 2.0) * (math.floor((hi[1] - lo[1]) / step) + 2.0)
 
 
+def _cell(x: np.ndarray, origin: float, width: float) -> np.ndarray:
+    """Return the map cells (intp) of coordinates x: floor((x - origin) / width), clipped."""
+    j = x - origin
+    j /= width
+    np.floor(j, out=j)
+    np.maximum(j, 0, out=j)
+    np.minimum(j, MAP_CELLS - 1, out=j)
+    return j.astype(np.intp)
+
+
 def _psi_envelope(r: np.ndarray) -> np.ndarray:
     """
     Non-increasing envelope of psi(r) = exp(-r^2) max(2, 4 r^2 - 2), r >= 0.
@@ -600,5 +621,10 @@ def _psi_envelope(r: np.ndarray) -> np.ndarray:
     falls for good; the envelope holds that second maximum flat where psi dips below it.
     """
     r2 = r * r
-    psi = np.exp(-r2) * np.maximum(2.0, 4.0 * r2 - 2.0)
-    return np.where(r2 < 1.5, np.maximum(psi, 4.0 * math.exp(-1.5)), psi)
+    psi = np.negative(r2)
+    np.exp(psi, out=psi)
+    rise = r2 * 4.0
+    rise -= 2.0
+    psi *= np.maximum(rise, 2.0, out=rise)
+    np.maximum(psi, 4.0 * math.exp(-1.5), out=psi, where=r2 < 1.5)
+    return psi
