@@ -531,6 +531,36 @@ def test_the_polish_takes_the_path_to_the_band_edge(monkeypatch):
     assert f1 < f0 - 0.03
 
 
+def test_a_stop_during_the_polish_keeps_the_accepted_point(monkeypatch):
+    """``_refine_one`` (more_waypoints' refinement) stopped in the polish: the point stays."""
+    start, goal = np.array([10.0, 50.0, 50.0]), np.array([90.0, 50.0, 50.0])
+    sc = Scenario(
+        hills_x=[0.0],
+        hills_y=[0.0],
+        hills_height=[0.0],
+        hills_spread_x=[1.0],
+        hills_spread_y=[1.0],
+        threats_x=[50.0],
+        threats_y=[55.0],
+        threats_radius=[2.0],
+        start=start,
+        goal=goal,
+    )
+    cost = PathCost(sc, start, goal, 5, 100, local_margin=True)
+    line = (start + (goal - start) * (np.arange(1, 6) / 6)[:, None]).ravel()
+    polished = []
+    real = pipeline._polish
+
+    def polish(*args):  # the stop comes once the polish has begun
+        polished.append(True)
+        return real(*args)
+
+    monkeypatch.setattr(pipeline, '_polish', polish)
+    x, f, _, stopped, _ = pipeline._refine_one(cost, line, lambda: bool(polished))
+    assert polished and stopped
+    assert x is not None and pipeline.verdict(cost, x) == (pytest.approx(f), True)
+
+
 def test_a_later_corridor_whose_start_costs_less_is_kept():
     """
     On a dense threat field the lattice's fifth class is the cheap route: it is kept.

@@ -396,10 +396,10 @@ def _refine_one(cost, x0, should_stop, polish=True):
         f, ok = verdict(cost, x)
         if ok:
             if polish:
+                # A stop during the polish keeps the accepted point (_polish returns it).
                 x, f, k, stopped = _polish(cost, x, f, options, should_stop)
                 n += k
-                if stopped:
-                    return None, math.inf, n, True, options
+                return x, f, n, stopped, options
             return x, f, n, False, options
     return None, math.inf, n, False, {}
 
