@@ -502,8 +502,12 @@ def test_the_pulling_does_not_cut_through_a_threat_band():
     assert len(without.shortcut(P, 1.0)) == 2  # free: the core is 2 m away
 
 
-def test_the_polish_takes_the_path_to_the_band_edge(monkeypatch):
-    """Refined past a threat, the polished path keeps less of the band and costs less."""
+def _flat_line_past_a_threat(threat_y: float, **cost_options):
+    """
+    Return a cost on flat ground with one threat at (50, threat_y), and its straight line.
+
+    The line runs from (10, 50, 50) to (90, 50, 50): its 5 waypoints, evenly spaced.
+    """
     start, goal = np.array([10.0, 50.0, 50.0]), np.array([90.0, 50.0, 50.0])
     sc = Scenario(
         hills_x=[0.0],
@@ -512,13 +516,19 @@ def test_the_polish_takes_the_path_to_the_band_edge(monkeypatch):
         hills_spread_x=[1.0],
         hills_spread_y=[1.0],
         threats_x=[50.0],
-        threats_y=[55.0],  # the straight line runs 5 m from its axis: in its band
+        threats_y=[threat_y],
         threats_radius=[2.0],
         start=start,
         goal=goal,
     )
-    cost = PathCost(sc, start, goal, 5, 100, local_margin=True)
-    line = (start + (goal - start) * (np.arange(1, 6) / 6)[:, None]).ravel()
+    cost = PathCost(sc, start, goal, 5, 100, **cost_options)
+    return cost, (start + (goal - start) * (np.arange(1, 6) / 6)[:, None]).ravel()
+
+
+def test_the_polish_takes_the_path_to_the_band_edge(monkeypatch):
+    """Refined past a threat, the polished path keeps less of the band and costs less."""
+    # The straight line runs 5 m from the threat's axis: in its band.
+    cost, line = _flat_line_past_a_threat(55.0, local_margin=True)
     out = {}
     for eps in (None, pipeline.POLISH_EPS):
         monkeypatch.setattr(pipeline, 'POLISH_EPS', eps)
@@ -533,21 +543,7 @@ def test_the_polish_takes_the_path_to_the_band_edge(monkeypatch):
 
 def test_a_stop_during_the_polish_keeps_the_accepted_point(monkeypatch):
     """``_refine_one`` (more_waypoints' refinement) stopped in the polish: the point stays."""
-    start, goal = np.array([10.0, 50.0, 50.0]), np.array([90.0, 50.0, 50.0])
-    sc = Scenario(
-        hills_x=[0.0],
-        hills_y=[0.0],
-        hills_height=[0.0],
-        hills_spread_x=[1.0],
-        hills_spread_y=[1.0],
-        threats_x=[50.0],
-        threats_y=[55.0],
-        threats_radius=[2.0],
-        start=start,
-        goal=goal,
-    )
-    cost = PathCost(sc, start, goal, 5, 100, local_margin=True)
-    line = (start + (goal - start) * (np.arange(1, 6) / 6)[:, None]).ravel()
+    cost, line = _flat_line_past_a_threat(55.0, local_margin=True)
     polished = []
     real = pipeline._polish
 
@@ -586,21 +582,7 @@ def test_a_later_corridor_whose_start_costs_less_is_kept():
 
 def test_the_finalists_are_distinct_routes(monkeypatch):
     """Of two screened starts on one route, only the cheaper is refined in full."""
-    start, goal = np.array([10.0, 50.0, 50.0]), np.array([90.0, 50.0, 50.0])
-    sc = Scenario(
-        hills_x=[0.0],
-        hills_y=[0.0],
-        hills_height=[0.0],
-        hills_spread_x=[1.0],
-        hills_spread_y=[1.0],
-        threats_x=[50.0],
-        threats_y=[90.0],
-        threats_radius=[2.0],
-        start=start,
-        goal=goal,
-    )
-    cost = PathCost(sc, start, goal, 5, 100)
-    line = (start + (goal - start) * (np.arange(1, 6) / 6)[:, None]).ravel()
+    cost, line = _flat_line_past_a_threat(90.0)
     a = line + np.tile([0.0, 20.0, 0.0], 5)  # north of the line
     b = a + 0.01  # a's route: screened a little dearer
     c = line - np.tile([0.0, 20.0, 0.0], 5)  # south: another route, dearer still

@@ -147,10 +147,8 @@ class Archive:
         return fx
 
     def _offer(self, x, f):
-        W = x.reshape(-1, 3)
         for j, y in enumerate(self.X):
-            d = W - y.reshape(-1, 3)
-            if (d * d).sum(axis=1).max() <= self.sep2:  # same corridor as y
+            if _spread2(x, y) <= self.sep2:  # same corridor as y
                 if f < self.f[j]:
                     del self.X[j], self.f[j]
                     break
@@ -346,7 +344,7 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
     for t in screened:  # the cheapest, each FINALIST_SEPARATION from those before it
         if len(finalists) >= FINALISTS or t[0] > lead + FINALIST_BAND * abs(lead):
             break
-        if all(_apart(t[2], u[2]) > FINALIST_SEPARATION * sep for u in finalists):
+        if all(math.sqrt(_spread2(t[2], u[2])) > FINALIST_SEPARATION * sep for u in finalists):
             finalists.append(t)
     best_options = None
     for _, _, x0 in finalists:
@@ -367,11 +365,10 @@ def refine_candidates(cost: PathCost, best_x, starts, should_stop=None):
     return best_x, best_f, improved, n_eval, False
 
 
-def _apart(x, y) -> float:
-    """Return the largest distance between the waypoints of x and y (3n,)."""
-    return float(
-        np.sqrt(((np.reshape(x, (-1, 3)) - np.reshape(y, (-1, 3))) ** 2).sum(axis=1).max())
-    )
+def _spread2(x, y) -> float:
+    """Return the largest squared distance between the waypoints of x and y (3n,)."""
+    d = np.reshape(x, (-1, 3)) - np.reshape(y, (-1, 3))
+    return float((d * d).sum(axis=1).max())
 
 
 def _refine_one(cost, x0, should_stop, polish=True):

@@ -74,10 +74,7 @@ class SmoothObjective:
         self.mu = float(mu)
         self.n = cost.trajectory.n
         maps = _maps(cost, samples, dense)
-        Bi, off = maps['Bi'], maps['off']
-        M = Bi.shape[0]
-        self.Bi, self.off = Bi, off
-        self.Bt, self.offt = maps['Bt'], maps['offt']  # (P, n), (P, 3)
+        M = maps['samples']
         # The terrain's bend: near the starting path (refine()), else over the whole box.
         kappa = s.curvature_bound if kappa is None else float(kappa)
         if terrain_margin is None:
@@ -118,11 +115,6 @@ class SmoothObjective:
         self._guard = self._reach_col + self.threat_margin
         self._inv_eps = 1.0 / self.band_eps
         self._cap = self._S - self.band_eps / 2
-
-    # ---- pieces -------------------------------------------------------------------------
-    def _terrain_grad(self, P):
-        """Terrain height and its x, y gradient at points P (p, 3): (p,), (p,), (p,)."""
-        return self._gradient(P[:, 0], P[:, 1])
 
     def value_and_grad(self, w: np.ndarray):
         """
@@ -249,15 +241,12 @@ def _maps(cost: PathCost, samples: Optional[int], dense: int) -> dict:
         Bt, offt = _check_point_maps(Bi, off, dense)  # (P, n), (P, 3)
         stacked = np.vstack([Bi, Bt])  # (M + P, n): the samples, then the check points
         maps = {
-            'Bi': Bi,
-            'off': off,
-            'Bt': Bt,
-            'offt': offt,
+            'samples': Bi.shape[0],
             'map': stacked,
             'map_T': np.ascontiguousarray(stacked.T),
             'map_off': np.vstack([off, offt]),
         }
-        for v in maps.values():
+        for v in (maps['map'], maps['map_T'], maps['map_off']):
             v.flags.writeable = False
         per_cost[key] = maps
     return per_cost[key]
