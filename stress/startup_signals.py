@@ -51,7 +51,7 @@ def _caught(pid: int) -> set:
 
 def _one(sig: int, moment) -> dict:
     row = {'signal': signal.Signals(sig).name, 'moment': moment}
-    with NodeProcess(['-r', '__ns:=/startup_signals']) as proc:
+    with NodeProcess(['-r', '__ns:=/startup_signals'], fork=False) as proc:
         t0 = time.monotonic()
         if moment == 'ready':
             wait_until(lambda: 'ready:' in proc.log() or not proc.alive(), 60.0)

@@ -29,6 +29,13 @@ import pytest
 # 2-core machine under load). Set before numpy is imported; inherited by every process the
 # tests start. A caller's own setting is kept.
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+# The suite starts about a hundred nodes: each is forked from a server that has imported
+# the node once (``launching.NodeProcess``, fork mode), not a new interpreter that imports
+# numpy, scipy and rclpy again (0.5 s of CPU a node instead of 2 s). The node's code, its
+# arguments, environment, log, process group, signals and exit code are the same. The
+# tests of the start-up itself start real interpreters (``fork=False``). A caller's own
+# setting is kept: GRKOA_NODE_FORKSERVER=0 starts every node as its own interpreter.
+os.environ.setdefault('GRKOA_NODE_FORKSERVER', '1')
 
 
 def time_factor() -> float:

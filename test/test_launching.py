@@ -160,3 +160,51 @@ def test_the_client_expands_the_planners_private_names_by_rclpys_rules(ros_domai
     with PlannerClient(ros_domain, node_name='other') as client:
         assert client.name('~/get_plan') == '/other/get_plan'
         assert client.name('goal_pose') == '/goal_pose'
+
+
+# ---- a node forked from the server that has imported it -----------------------------------
+@pytest.mark.ros
+def test_a_forked_node_runs_as_its_own_process_with_the_given_environment(ros_domain):
+    from grkoa_planner.ros.client import PlannerClient
+
+    # The node's logger reads this variable when rclpy starts, in the child.
+    env = dict(os.environ, RCUTILS_CONSOLE_OUTPUT_FORMAT='forked: {message}')
+    with NodeProcess(['-r', '__ns:=/forked'], env=env, fork=True) as proc:
+        assert proc.forked
+        assert proc.wait_log('forked: ready:', 60.0), proc.log()
+        assert os.getpgid(proc.pid) == proc.pid  # a process group of its own
+        with open(f'/proc/{proc.pid}/status', encoding='ascii') as fh:
+            parent = int(next(line for line in fh if line.startswith('PPid:')).split()[1])
+        assert parent == launching._server.pid  # forked by the server, not by us
+        with PlannerClient(ros_domain, namespace='forked') as client:  # in our domain
+            assert client.wait_for_planner(), proc.log()
+        assert proc.stop() == 0 and not proc.killed
+        assert 'Traceback' not in proc.log(), proc.log()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize(
+    'args, code',
+    [(['-p', 'planner.algorithm:=nope'], 1), (['--no-such-ros-option'], 2)],
+    ids=['invalid parameter', 'bad ros args'],
+)
+def test_a_forked_node_exits_with_the_code_an_interpreter_gives(ros_domain, args, code):
+    with NodeProcess(args, fork=False) as started, NodeProcess(args, fork=True) as forked:
+        assert started.wait(60.0) == code, started.log()
+        assert forked.wait(60.0) == code, forked.log()
+        # the same refusal, word for word, after the time stamps
+        assert started.log().split(']: ')[-1] == forked.log().split(']: ')[-1]
+
+
+@pytest.mark.ros
+def test_the_fork_servers_end_is_its_nodes_end(ros_domain):
+    with NodeProcess(['-r', '__ns:=/orphan'], fork=True) as proc:
+        assert proc.wait_log('ready:', 60.0), proc.log()
+        server = launching._server
+        server.kill()
+        server.wait(10.0)
+        assert proc.wait(10.0) is not None  # PDEATHSIG: the node does not outlive it
+        assert not proc.alive()
+    with NodeProcess(['-r', '__ns:=/after'], fork=True) as proc:  # a new server
+        assert launching._server is not server
+        assert proc.wait_log('ready:', 60.0), proc.log()

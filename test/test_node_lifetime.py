@@ -93,7 +93,7 @@ def test_a_stop_signal_during_the_start_up_exits_0_without_a_traceback(ros_domai
     # ms later, and its imports, rclpy.init and set-up take a second or more after that.
     # The signal waits for that hold (at most 1 s more), so that a slow machine does not
     # send it while the interpreter is still starting, which no Python code can guard.
-    with NodeProcess(['-r', '__ns:=/early']) as proc:
+    with NodeProcess(['-r', '__ns:=/early'], fork=False) as proc:  # the real start-up
         assert wait_until(
             lambda: signal.SIGINT in (_caught(proc.pid) or {signal.SIGINT}), 30.0, period=0.002
         )

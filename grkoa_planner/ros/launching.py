@@ -21,24 +21,40 @@ The planner node as a process of its own, in a ROS domain of its own.
 - ``NodeProcess``: ``python -m grkoa_planner.node --ros-args ...`` with its output in a log
   file; wait for a log line, send a signal to its process group (as Ctrl-C in a terminal
   does), stop it (SIGINT, then SIGKILL; always reaped). A context manager; killed by the
-  kernel if the process that started it dies.
+  kernel if the process that started it dies. With ``fork=True`` (or
+  ``GRKOA_NODE_FORKSERVER=1`` in the environment) the process is forked from a server that
+  has imported the node once, instead of a new
+  interpreter importing numpy, scipy and rclpy again (about 1.5 s of CPU each time). What
+  runs in it is the same ``python -m`` module with the same arguments, environment, log,
+  process group and signals; only the imports are shared. The test suite starts about a
+  hundred nodes this way.
 - ``wait_until``: poll a predicate until it holds or a timeout passes.
 
 Used by the demo, the tests and the stress suite; ``client.PlannerClient`` talks to it.
 """
 
+import atexit
 import contextlib
 import ctypes
 import os
+import runpy
+import select
+import shutil
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from typing import Callable, Dict, List, Mapping, Optional, Sequence
 
+from .. import blas
+
 NODE_MODULE = 'grkoa_planner.node'
+FORK_ENV = 'GRKOA_NODE_FORKSERVER'  # '1': NodeProcess forks the node by default
+PRELOAD = ('grkoa_planner.ros.node',)  # what the fork server imports once
 STOP_TIMEOUT = 5.0  # SIGINT -> exit, before SIGKILL
 DOMAIN_IDS = range(1, 101)  # the ids tried; 0 (everyone's default) is left alone
 _PR_SET_PDEATHSIG = 1
@@ -136,13 +152,241 @@ def wait_until(predicate: Callable[[], bool], timeout: float, period: float = 0.
         time.sleep(period)
 
 
+# ---- a node forked from a server that has imported it --------------------------------------
+# One server per process that starts nodes: ``python -c`` that imports PRELOAD, then forks a
+# child per request on a Unix socket. Single-threaded (fork and threads do not mix): one
+# loop over the listening socket, SIGCHLD (through a wake-up pipe) and its stdin, whose end
+# (the process that started it has gone) ends it and, by PDEATHSIG, its children. Each
+# request is a connection of its own: the server answers the child's pid, then its exit
+# code when it ends, as ``os.waitstatus_to_exitcode`` gives it (negative: a signal).
+_INT = struct.Struct('!i')
+_server_lock = threading.Lock()
+_server: Optional[subprocess.Popen] = None
+_server_path = ''
+
+
+def _recv_exact(conn: socket.socket, size: int) -> bytes:
+    data = b''
+    while len(data) < size:
+        chunk = conn.recv(size - len(data))
+        if not chunk:
+            break
+        data += chunk
+    return data
+
+
+def _start_server() -> str:
+    """Start this process's fork server if it is not running; return its socket's path."""
+    global _server, _server_path
+    with _server_lock:
+        if _server is not None and _server.poll() is None:
+            return _server_path
+        folder = tempfile.mkdtemp(prefix='grkoa_fork_')
+        path = os.path.join(folder, 'socket')
+        listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        listener.bind(path)
+        listener.listen(64)
+        env = dict(os.environ)
+        for name in blas.VARIABLES:  # no BLAS threads in a process that forks
+            env.setdefault(name, '1')
+        try:
+            server = subprocess.Popen(
+                [
+                    sys.executable,
+                    '-c',
+                    f'from grkoa_planner.ros.launching import _serve; _serve({listener.fileno()})',
+                ],
+                stdin=subprocess.PIPE,
+                pass_fds=(listener.fileno(),),
+                env=env,
+            )
+        finally:
+            listener.close()
+
+        def stop(server=server, folder=folder):
+            with contextlib.suppress(OSError):
+                server.stdin.close()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                server.wait(5.0)
+            shutil.rmtree(folder, ignore_errors=True)
+
+        atexit.register(stop)
+        _server, _server_path = server, path
+        return path
+
+
+def _serve(listen_fd: int) -> None:  # pragma: no cover - the fork server's process
+    """Import PRELOAD, then fork a node per request until stdin ends (see above)."""
+    import importlib
+    import pickle
+    import selectors
+
+    for name in PRELOAD:
+        importlib.import_module(name)
+    listener = socket.socket(fileno=listen_fd)
+    wake_r, wake_w = os.pipe()
+    os.set_blocking(wake_w, False)
+    signal.set_wakeup_fd(wake_w)
+    signal.signal(signal.SIGCHLD, lambda *_: None)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C is for the test run, not us
+    children: Dict[int, socket.socket] = {}
+    selector = selectors.DefaultSelector()
+    selector.register(listener, selectors.EVENT_READ, 'request')
+    selector.register(wake_r, selectors.EVENT_READ, 'child')
+    selector.register(sys.stdin.fileno(), selectors.EVENT_READ, 'parent')
+    while True:
+        for key, _ in selector.select():
+            if key.data == 'parent' and not os.read(sys.stdin.fileno(), 4096):
+                for pid in children:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.killpg(pid, signal.SIGKILL)
+                return
+            if key.data == 'child':
+                with contextlib.suppress(BlockingIOError):
+                    os.read(wake_r, 4096)
+                while children:
+                    try:
+                        pid, status = os.waitpid(-1, os.WNOHANG)
+                    except ChildProcessError:
+                        break
+                    if pid == 0:
+                        break
+                    conn = children.pop(pid, None)
+                    if conn is not None:
+                        with contextlib.suppress(OSError):
+                            conn.sendall(_INT.pack(os.waitstatus_to_exitcode(status)))
+                        conn.close()
+            if key.data == 'request':
+                conn, _ = listener.accept()
+                size = _recv_exact(conn, _INT.size)
+                body = _recv_exact(conn, _INT.unpack(size)[0]) if len(size) == _INT.size else b''
+                if not body:
+                    conn.close()
+                    continue
+                module, args, env, log_path = pickle.loads(body)
+                pid = os.fork()
+                if pid == 0:
+                    selector.close()
+                    listener.close()
+                    signal.set_wakeup_fd(-1)
+                    os.close(wake_r)
+                    os.close(wake_w)
+                    for sig in (signal.SIGCHLD, signal.SIGINT):
+                        signal.signal(sig, signal.SIG_DFL)
+                    signal.signal(signal.SIGINT, signal.default_int_handler)
+                    conn.close()
+                    _run_forked(module, args, env, log_path)
+                children[pid] = conn
+                with contextlib.suppress(OSError):
+                    conn.sendall(_INT.pack(pid))
+
+
+def _run_forked(module: str, args: List[str], env: Dict[str, str], log_path: str) -> None:
+    """Be ``python -m module *args`` in this forked child; never return."""
+    code = 1
+    try:
+        os.setsid()  # a process group of its own, as start_new_session gives
+        die_with_parent()  # the server's end is this process's end
+        null = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(null, 0)
+        os.close(null)
+        fd = os.open(log_path, os.O_WRONLY | os.O_APPEND)
+        for target in (1, 2):
+            os.dup2(fd, target)
+        os.close(fd)
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(AttributeError, ValueError):
+                stream.reconfigure(line_buffering=True, write_through=True)  # unbuffered
+        os.environ.clear()
+        os.environ.update(env)
+        sys.argv = [module, *args]
+        sys.orig_argv = [sys.executable, '-m', module, *args]
+        from . import lifetime  # what importing grkoa_planner.ros does in a node's process
+
+        if lifetime.started_as_node():
+            lifetime.hold_stop_signals()
+        try:
+            runpy.run_module(module, run_name='__main__', alter_sys=True)
+            code = 0
+        except SystemExit as exc:
+            if exc.code is None:
+                code = 0
+            elif isinstance(exc.code, int):
+                code = exc.code
+            else:
+                print(exc.code, file=sys.stderr)
+        finally:
+            atexit._run_exitfuncs()  # an interpreter's exit runs them; os._exit does not
+    except BaseException:  # noqa: BLE001 - as the interpreter would: a traceback, exit 1
+        import traceback
+
+        traceback.print_exc()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(code)
+
+
+class _Forked:
+    """The part of ``subprocess.Popen`` that NodeProcess uses, for a node forked by the server."""
+
+    def __init__(self, module: str, args: List[str], env: Dict[str, str], log_path: str):
+        import pickle
+
+        self.args = [sys.executable, '-m', module, *args]
+        self.returncode: Optional[int] = None
+        self._conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        try:
+            self._conn.connect(_start_server())
+            body = pickle.dumps((module, list(args), dict(env), log_path))
+            self._conn.sendall(_INT.pack(len(body)) + body)
+            answer = _recv_exact(self._conn, _INT.size)
+        except OSError as exc:
+            self._conn.close()
+            raise LaunchError(f'the fork server did not answer: {exc}') from exc
+        if len(answer) != _INT.size:
+            self._conn.close()
+            raise LaunchError('the fork server could not start the node')
+        self.pid = _INT.unpack(answer)[0]
+
+    def _read_code(self) -> None:
+        answer = _recv_exact(self._conn, _INT.size)
+        # No answer: the server itself has gone, and the node with it (PDEATHSIG).
+        self.returncode = _INT.unpack(answer)[0] if len(answer) == _INT.size else -9
+        self._conn.close()
+
+    def poll(self) -> Optional[int]:
+        if self.returncode is None and select.select([self._conn], [], [], 0)[0]:
+            self._read_code()
+        return self.returncode
+
+    def wait(self, timeout: Optional[float] = None) -> int:
+        if self.returncode is None:
+            if not select.select([self._conn], [], [], timeout)[0]:
+                raise subprocess.TimeoutExpired(self.args, timeout or 0.0)
+            self._read_code()
+        assert self.returncode is not None
+        return self.returncode
+
+    def send_signal(self, sig: int) -> None:
+        if self.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, sig)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
 class NodeProcess:
     """
     ``python -m MODULE --ros-args ROS_ARGS`` in a session of its own, output in a log file.
 
     ``log_path``: where the output goes; None makes a temporary file that ``close`` (and
     the context manager) removes. ``env``: the environment (default: os.environ) with
-    unbuffered, uncoloured output added.
+    unbuffered, uncoloured output added. ``fork``: fork ``module`` from the fork server
+    (see the module's docstring) instead of starting an interpreter; None: as
+    ``GRKOA_NODE_FORKSERVER`` says. A ``command`` is always started as it is.
     """
 
     def __init__(
@@ -152,6 +396,7 @@ class NodeProcess:
         module: str = NODE_MODULE,
         env: Optional[Mapping[str, str]] = None,
         command: Optional[Sequence[str]] = None,
+        fork: Optional[bool] = None,
     ):
         self.owns_log = log_path is None
         if log_path is None:
@@ -165,17 +410,23 @@ class NodeProcess:
         environ = dict(
             os.environ if env is None else env, PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0'
         )
+        if fork is None:
+            fork = os.environ.get(FORK_ENV, '').strip() == '1'
+        self.forked = bool(fork) and command is None
         self._log = open(self.log_path, 'w', encoding='utf-8')
         try:
-            self.proc = subprocess.Popen(
-                self.cmd,
-                stdout=self._log,
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL,
-                env=environ,
-                start_new_session=True,
-                preexec_fn=die_with_parent,
-            )
+            if self.forked:
+                self.proc = _Forked(module, self.cmd[3:], environ, self.log_path)
+            else:
+                self.proc = subprocess.Popen(
+                    self.cmd,
+                    stdout=self._log,
+                    stderr=subprocess.STDOUT,
+                    stdin=subprocess.DEVNULL,
+                    env=environ,
+                    start_new_session=True,
+                    preexec_fn=die_with_parent,
+                )
         except BaseException:
             self._log.close()
             raise
@@ -268,7 +519,7 @@ class NodeProcess:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.kill()
-                self.proc.wait()
+                self.proc.wait()  # no timeout: SIGKILL cannot be refused
         self._log.close()
         return self.proc.returncode
 
