@@ -208,3 +208,17 @@ def test_the_fork_servers_end_is_its_nodes_end(ros_domain):
     with NodeProcess(['-r', '__ns:=/after'], fork=True) as proc:  # a new server
         assert launching._server is not server
         assert proc.wait_log('ready:', 60.0), proc.log()
+
+
+@pytest.mark.ros
+def test_an_environment_that_changes_the_interpreter_gets_an_interpreter(ros_domain, tmp_path):
+    launching._start_server()
+    same = dict(os.environ, RCUTILS_CONSOLE_OUTPUT_FORMAT='{message}')
+    other = dict(os.environ, PYTHONPATH=str(tmp_path))
+    threads = dict(os.environ, OPENBLAS_NUM_THREADS='2')
+    with NodeProcess(['-p', 'planner.algorithm:=nope'], env=same, fork=True) as proc:
+        assert proc.forked
+    for env in (other, threads):
+        with NodeProcess(['-p', 'planner.algorithm:=nope'], env=env, fork=True) as proc:
+            assert not proc.forked
+            assert proc.wait(60.0) == 1, proc.log()

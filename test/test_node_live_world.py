@@ -136,7 +136,13 @@ def in_process_node(ros_domain, namespace, overrides, monkeypatch):
 
 
 def test_every_world_parameter_changed_at_run_time_reaches_the_next_plan(ros_domain, monkeypatch):
-    overrides = [Parameter('planner.seed', value=SEED), Parameter('planner.iterations', value=5)]
+    # The paper's planner at a tiny budget: what is checked is the world each plan gets.
+    overrides = [
+        Parameter('planner.seed', value=SEED),
+        Parameter('planner.iterations', value=5),
+        Parameter('planner.refine', value=False),
+        Parameter('planner.seeding', value='random'),
+    ]
     with in_process_node(ros_domain, 'every_world', overrides, monkeypatch) as (c, seen):
         for name, value in CHANGES:
             before = len(seen)

@@ -14,14 +14,16 @@
 
 """settings.py and the entry points that take it: plan(), grkoa-plan, grkoa-experiment."""
 
+import contextlib
 import csv
 import dataclasses
+import io
 import json
 import os
 import subprocess
-import sys
 
 from grkoa_planner import errors, plan, Scenario
+from grkoa_planner.apps.cli import experiment_main, plan_main
 from grkoa_planner.path.cost import check_path
 from grkoa_planner.planning.planner import build_problem, solve
 from grkoa_planner.resources import config_path
@@ -49,16 +51,23 @@ def forest_file(tmp_path, name='forest.yaml', **changes):
     return str(out)
 
 
-def cli(*args, module='grkoa_planner.apps.cli'):
-    if module == 'experiment':
-        code = (
-            'import sys; from grkoa_planner.apps.cli import experiment_main; '
-            'sys.exit(experiment_main(sys.argv[1:]))'
-        )
-        cmd = [sys.executable, '-c', code, *args]
-    else:
-        cmd = [sys.executable, '-m', module, *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+def cli(*args, module='plan'):
+    """
+    Run grkoa-plan (or, ``module='experiment'``, grkoa-experiment) on ``args``.
+
+    In this process, through the entry point's function, its output captured: what a shell
+    gets (exit code, stdout, stderr) without a new interpreter per call. test_cli runs the
+    installed programs themselves.
+    """
+    out, err = io.StringIO(), io.StringIO()
+    main = experiment_main if module == 'experiment' else plan_main
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        except SystemExit as exc:  # argparse's refusals and --help
+            code = exc.code
+    code = 0 if code is None else code
+    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())
 
 
 def one_line_error(p):

@@ -163,6 +163,7 @@ _INT = struct.Struct('!i')
 _server_lock = threading.Lock()
 _server: Optional[subprocess.Popen] = None
 _server_path = ''
+_server_start: Dict[str, str] = {}  # the server's start_variables
 
 
 def _recv_exact(conn: socket.socket, size: int) -> bytes:
@@ -187,8 +188,6 @@ def _start_server() -> str:
         listener.bind(path)
         listener.listen(64)
         env = dict(os.environ)
-        for name in blas.VARIABLES:  # no BLAS threads in a process that forks
-            env.setdefault(name, '1')
         try:
             server = subprocess.Popen(
                 [
@@ -212,7 +211,32 @@ def _start_server() -> str:
 
         atexit.register(stop)
         _server, _server_path = server, path
+        _server_start.clear()
+        _server_start.update(start_variables(env))
         return path
+
+
+def start_variables(env: Mapping[str, str]) -> Dict[str, str]:
+    """
+    Return what in ``env`` only an interpreter's start reads: PYTHON* and the BLAS threads.
+
+    A node forked from the server has the server's (PYTHONPATH decided what it imported);
+    NodeProcess starts an interpreter instead when a node's environment asks for others.
+    PYTHONUNBUFFERED is left out: the fork does what it says.
+    """
+    return {
+        k: v
+        for k, v in env.items()
+        if (k.startswith('PYTHON') and k != 'PYTHONUNBUFFERED') or k in blas.VARIABLES
+    }
+
+
+def _forkable(env: Mapping[str, str]) -> bool:
+    """Whether a node with ``env`` may be forked from the server (``start_variables``)."""
+    with _server_lock:
+        running = _server is not None and _server.poll() is None
+        server = dict(_server_start) if running else start_variables(os.environ)
+    return start_variables(env) == server
 
 
 def _serve(listen_fd: int) -> None:  # pragma: no cover - the fork server's process
@@ -386,7 +410,9 @@ class NodeProcess:
     the context manager) removes. ``env``: the environment (default: os.environ) with
     unbuffered, uncoloured output added. ``fork``: fork ``module`` from the fork server
     (see the module's docstring) instead of starting an interpreter; None: as
-    ``GRKOA_NODE_FORKSERVER`` says. A ``command`` is always started as it is.
+    ``GRKOA_NODE_FORKSERVER`` says. A ``command``, and an environment whose interpreter
+    variables differ from the server's (``start_variables``), always get an interpreter;
+    ``forked`` tells which it was.
     """
 
     def __init__(
@@ -412,7 +438,7 @@ class NodeProcess:
         )
         if fork is None:
             fork = os.environ.get(FORK_ENV, '').strip() == '1'
-        self.forked = bool(fork) and command is None
+        self.forked = bool(fork) and command is None and _forkable(environ)
         self._log = open(self.log_path, 'w', encoding='utf-8')
         try:
             if self.forked:

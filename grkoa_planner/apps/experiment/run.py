@@ -52,6 +52,7 @@ or ``--scheduler``, and after a ``--resume``.
 import argparse
 from dataclasses import dataclass
 import functools
+import hashlib
 import json
 import os
 import sys
@@ -115,9 +116,23 @@ def column_algorithm(columns, column: str):
     return column, {}
 
 
-@functools.lru_cache(maxsize=None)
 def _scenario(path: str, overrides: Tuple[Tuple[str, Any], ...] = ()):
-    """Load a scenario once per process, with the --set overrides (flat values)."""
+    """
+    Load a scenario with the --set overrides (flat values), once per file content.
+
+    Keyed by what the file holds, not by its name alone: a process that runs the
+    experiment again after the file changed (a script, a test) reads the new one.
+    """
+    try:
+        with open(path, 'rb') as fh:
+            digest = hashlib.sha256(fh.read()).hexdigest()
+    except OSError:
+        digest = ''  # Scenario.from_yaml says what is wrong with the path
+    return _scenario_of(path, digest, overrides)
+
+
+@functools.lru_cache(maxsize=16)
+def _scenario_of(path: str, digest: str, overrides: Tuple[Tuple[str, Any], ...]):
     from ...world.scenario import Scenario
 
     scenario = Scenario.from_yaml(path)
