@@ -247,6 +247,7 @@ def _serve(listen_fd: int) -> None:  # pragma: no cover - the fork server's proc
 
     for name in PRELOAD:
         importlib.import_module(name)
+    _warm()
     listener = socket.socket(fileno=listen_fd)
     wake_r, wake_w = os.pipe()
     os.set_blocking(wake_w, False)
@@ -303,6 +304,29 @@ def _serve(listen_fd: int) -> None:  # pragma: no cover - the fork server's proc
                 children[pid] = conn
                 with contextlib.suppress(OSError):
                     conn.sendall(_INT.pack(pid))
+
+
+def _warm() -> None:  # pragma: no cover - the fork server's process
+    """
+    Do once, before any fork, the first-time work that every node repeats at start-up.
+
+    rclpy loads a message type's C support when a node first uses the type; the Jazzy
+    wheels' loader imports rosidl's IDL parser (lark) on the way. rclpy's logger finds its
+    caller's module with ``inspect``, whose first look scans every loaded module (a
+    quarter of a second with the node's 1100). Neither needs a ROS context.
+    """
+    import inspect
+
+    from rclpy.type_support import check_for_type_support
+
+    for name, module in list(sys.modules.items()):
+        if module is None or name.rsplit('.', 1)[-1] not in ('msg', 'srv', 'action'):
+            continue
+        for value in list(vars(module).values()):
+            if isinstance(value, type) and hasattr(value, '__import_type_support__'):
+                with contextlib.suppress(Exception):
+                    check_for_type_support(value)
+    inspect.getframeinfo(sys._getframe())
 
 
 def _run_forked(module: str, args: List[str], env: Dict[str, str], log_path: str) -> None:
