@@ -133,13 +133,15 @@ def test_more_signals_during_the_shutdown_change_nothing(ros_domain):
         c.publish_goal(GOAL)
         assert c.wait_status(lambda s: s['state'] == 'planning', since, 30.0)
         c.close()
-        # A SIGINT, then a SIGINT or SIGTERM every 10 ms until the process is gone: some
-        # land in the shutdown, some in the last steps of the exit.
+        # A SIGINT, then SIGINTs and SIGTERMs: six at once (the shutdown takes a quarter
+        # of a second at least, so these land in it however slow this process is), then
+        # one every 10 ms until the process is gone: some land in the last steps of the exit.
         sent = 0
         while proc.alive() and sent < 3000:
             proc.signal(signal.SIGINT if sent % 2 == 0 else signal.SIGTERM)
             sent += 1
-            time.sleep(0.01)
+            if sent > 5:
+                time.sleep(0.01)
         code = proc.wait(30.0)
         log = proc.log()
     assert sent > 5, 'the node exited before a second signal could be sent'
