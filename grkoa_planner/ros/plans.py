@@ -61,6 +61,7 @@ from std_msgs.msg import Float64
 from . import requests, world_state
 from .parameters import Settings
 from .requests import fmt as _fmt
+from .status import ACK_SECONDS  # at cleanup, the longest a withdrawal waits
 from .trajectory_topic import TrajectoryTopic
 from .worker import LatestRequestWorker, QueueWorker
 from ..errors import (
@@ -76,7 +77,6 @@ from ..errors import (
 from ..planning.planner import plan
 
 DEACTIVATED = 'the node was deactivated'
-ACK_SECONDS = 1.0  # at cleanup, the longest the withdrawal waits for its readers
 
 
 @dataclass(eq=False)

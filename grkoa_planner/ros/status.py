@@ -28,9 +28,12 @@ from typing import Callable
 from diagnostic_msgs.msg import DiagnosticStatus
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import status_msg
+from rclpy.duration import Duration
 
 from . import requests
 from ..limits import ECHO_LIMIT, TEXT_LIMIT
+
+ACK_SECONDS = 1.0  # at cleanup, the longest the last status waits for its readers
 
 
 class StatusTopic:
@@ -50,6 +53,9 @@ class StatusTopic:
         )
 
     def destroy(self) -> None:
+        """Destroy the publisher once its readers have the last status (at most 1 s)."""
+        if self._node.context.ok():  # a cleanup's 'withdrawn' must not die with it
+            self._pub.wait_for_all_acked(Duration(seconds=ACK_SECONDS))
         self._node.destroy_publisher(self._pub)
 
     def publish(self, state: str, reason: str, request=None, source: str = '', **values) -> None:
