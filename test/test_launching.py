@@ -164,14 +164,18 @@ def test_the_client_expands_the_planners_private_names_by_rclpys_rules(ros_domai
 
 # ---- a node forked from the server that has imported it -----------------------------------
 @pytest.mark.ros
-def test_a_forked_node_runs_as_its_own_process_with_the_given_environment(ros_domain):
+def test_a_forked_node_runs_as_its_own_process_with_the_given_environment(ros_domain, monkeypatch):
     from grkoa_planner.ros.client import PlannerClient
 
     # The node's logger reads this variable when rclpy starts, in the child.
     env = dict(os.environ, RCUTILS_CONSOLE_OUTPUT_FORMAT='forked: {message}')
-    with NodeProcess(['-r', '__ns:=/forked'], env=env, fork=True) as proc:
+    config = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config')
+    monkeypatch.chdir(config)  # a relative params file is the caller's, as for Popen
+    args = ['-r', '__ns:=/forked', '--params-file', 'simple_forest.yaml']
+    with NodeProcess(args, env=env, fork=True) as proc:
         assert proc.forked
         assert proc.wait_log('forked: ready:', 60.0), proc.log()
+        assert 'ready: 5 hills, 0 threats' in proc.log(), proc.log()  # the simple forest
         assert os.getpgid(proc.pid) == proc.pid  # a process group of its own
         with open(f'/proc/{proc.pid}/status', encoding='ascii') as fh:
             parent = int(next(line for line in fh if line.startswith('PPid:')).split()[1])

@@ -288,7 +288,7 @@ def _serve(listen_fd: int) -> None:  # pragma: no cover - the fork server's proc
                 if not body:
                     conn.close()
                     continue
-                module, args, env, log_path = pickle.loads(body)
+                module, args, env, log_path, cwd = pickle.loads(body)
                 pid = os.fork()
                 if pid == 0:
                     selector.close()
@@ -300,7 +300,7 @@ def _serve(listen_fd: int) -> None:  # pragma: no cover - the fork server's proc
                         signal.signal(sig, signal.SIG_DFL)
                     signal.signal(signal.SIGINT, signal.default_int_handler)
                     conn.close()
-                    _run_forked(module, args, env, log_path)
+                    _run_forked(module, args, env, log_path, cwd)
                 children[pid] = conn
                 with contextlib.suppress(OSError):
                     conn.sendall(_INT.pack(pid))
@@ -329,7 +329,9 @@ def _warm() -> None:  # pragma: no cover - the fork server's process
     inspect.getframeinfo(sys._getframe())
 
 
-def _run_forked(module: str, args: List[str], env: Dict[str, str], log_path: str) -> None:
+def _run_forked(
+    module: str, args: List[str], env: Dict[str, str], log_path: str, cwd: str
+) -> None:
     """Be ``python -m module *args`` in this forked child; never return."""
     code = 1
     try:
@@ -345,6 +347,7 @@ def _run_forked(module: str, args: List[str], env: Dict[str, str], log_path: str
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(AttributeError, ValueError):
                 stream.reconfigure(line_buffering=True, write_through=True)  # unbuffered
+        os.chdir(cwd)  # the caller's, as a new interpreter would have it
         os.environ.clear()
         os.environ.update(env)
         sys.argv = [module, *args]
@@ -387,7 +390,7 @@ class _Forked:
         self._conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         try:
             self._conn.connect(_start_server())
-            body = pickle.dumps((module, list(args), dict(env), log_path))
+            body = pickle.dumps((module, list(args), dict(env), log_path, os.getcwd()))
             self._conn.sendall(_INT.pack(len(body)) + body)
             answer = _recv_exact(self._conn, _INT.size)
         except OSError as exc:
