@@ -167,8 +167,13 @@ class Changer:
             self._stop.wait(max(0.0, next_t - time.monotonic()))
 
 
-def _judge(changer: Changer, observer, since, world: World):
-    """Check every non-empty path against the world it was published in."""
+def _judge(changer: Changer, observer, since, world: World, window: float = 1.0):
+    """
+    Check every non-empty path against the world it was published in.
+
+    A path whose status gives no world number is judged against every world current in the
+    ``window`` seconds before it was received (the time a message may take here).
+    """
     statuses = [
         s
         for s in observer.statuses_since(since)
@@ -191,17 +196,19 @@ def _judge(changer: Changer, observer, since, world: World):
                 break
         if match is None or not 0 <= statuses[match].get('world', -1) < len(changer.worlds):
             unmatched += 1
-            # No number: judge against every world current in the second before receipt.
-            k = max(0, int(np.searchsorted(changer.times, received - 1.0)) - 1)
+            # No number: judge against every world current in the window before receipt.
+            k = max(0, int(np.searchsorted(changer.times, received - window)) - 1)
             last = int(np.searchsorted(changer.times, received)) + 1
             candidates = changer.worlds[k:last]
+            which = f'no world number: worlds {k}-{last - 1} of the {window:g} s before receipt'
         else:
             used.add(match)
             candidates = [changer.worlds[statuses[match]['world']]]
+            which = f'world {statuses[match]["world"]}'
         judged += 1
         verdicts = [path_problems(w, msg) for w in candidates]
         if all(verdicts):
-            bad.append(verdicts[0])
+            bad.append([which, *verdicts[0]])
     return bad, unmatched, withdrawals, judged
 
 
@@ -299,7 +306,9 @@ def run(
         end = planner.probe()
         peak = planner.peak()
         alive = planner.alive()
-        bad, unmatched, withdrawals, judged = _judge(changer, observer, since, world)
+        bad, unmatched, withdrawals, judged = _judge(
+            changer, observer, since, world, max(1.0, latency_bound)
+        )
         # The latched path a late subscriber gets must be feasible in the final world.
         late = session.observer(name='grkoa_stress_late')
         last = late.wait_path(lambda m: True, late.mark(), 10.0)
