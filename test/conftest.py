@@ -31,7 +31,7 @@ import pytest
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 # The suite starts about a hundred nodes: each is forked from a server that has imported
 # the node once (``launching.NodeProcess``, fork mode), not a new interpreter that imports
-# numpy, scipy and rclpy again (0.5 s of CPU a node instead of 2 s). The node's code, its
+# numpy, scipy and rclpy again (0.3 s of CPU a node instead of 2 s). The node's code, its
 # arguments, environment, log, process group, signals and exit code are the same. The
 # tests of the start-up itself start real interpreters (``fork=False``). A caller's own
 # setting is kept: GRKOA_NODE_FORKSERVER=0 starts every node as its own interpreter.

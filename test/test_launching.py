@@ -200,6 +200,15 @@ def test_a_forked_node_exits_with_the_code_an_interpreter_gives(ros_domain, args
         assert started.log().split(']: ')[-1] == forked.log().split(']: ')[-1]
 
 
+def _gone(pid: int) -> bool:
+    """Whether ``pid`` has ended (no such process, or a zombie left for init to reap)."""
+    try:
+        with open(f'/proc/{pid}/stat', encoding='ascii') as fh:
+            return fh.read().rsplit(')', 1)[1].split()[0] in ('Z', 'X')
+    except OSError:
+        return True
+
+
 @pytest.mark.ros
 def test_the_fork_servers_end_is_its_nodes_end(ros_domain):
     with NodeProcess(['-r', '__ns:=/orphan'], fork=True) as proc:
@@ -209,6 +218,8 @@ def test_the_fork_servers_end_is_its_nodes_end(ros_domain):
         server.wait(10.0)
         assert proc.wait(10.0) is not None  # PDEATHSIG: the node does not outlive it
         assert not proc.alive()
+        # The handle only knows the server has gone; the process itself must be gone too.
+        assert launching.wait_until(lambda: _gone(proc.pid), 10.0), f'node {proc.pid} lives'
     with NodeProcess(['-r', '__ns:=/after'], fork=True) as proc:  # a new server
         assert launching._server is not server
         assert proc.wait_log('ready:', 60.0), proc.log()

@@ -296,8 +296,7 @@ def _serve(listen_fd: int) -> None:  # pragma: no cover - the fork server's proc
                     signal.set_wakeup_fd(-1)
                     os.close(wake_r)
                     os.close(wake_w)
-                    for sig in (signal.SIGCHLD, signal.SIGINT):
-                        signal.signal(sig, signal.SIG_DFL)
+                    signal.signal(signal.SIGCHLD, signal.SIG_DFL)
                     signal.signal(signal.SIGINT, signal.default_int_handler)
                     conn.close()
                     _run_forked(module, args, env, log_path, cwd)
