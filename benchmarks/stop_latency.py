@@ -29,7 +29,8 @@ as tracemalloc sees numpy's allocations), then stopped at
 refinement, the more-waypoints step. Over DDS (``ros``, unless ``--no-ros``): a node at
 the slowest iteration (GRKOA's mean partner force; snapshot and sequential order) pre-empted
 by a second goal (time from publishing it to the first plan's ``preempted`` status) and
-stopped by SIGINT mid-plan (time to the plan stopping, and to exit); then the executor
+stopped by SIGINT mid-plan (time to the plan stopping, and to exit); an idle node's CPU
+share over ``--idle-seconds`` and its exit after SIGINT; then the executor
 during a world's costly set-up: a change to the largest terrain set-up the budget allows
 (a 499 x 499 box, 0.5-unit lattice, 2 hills: 2e6 cell-hill pairs for the curvature bound)
 while ``~/get_parameters`` is called again and again; it prints when the change was
@@ -271,6 +272,41 @@ def over_dds(runs, size):
     return pre, sig, stopped
 
 
+def _cpu_seconds(pid: int) -> float:
+    """Return the user + system CPU time of process ``pid`` so far (Linux /proc)."""
+    fields = open(f'/proc/{pid}/stat', encoding='ascii').read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def idle(runs, seconds):
+    """
+    Per run: (CPU share of an idle node over ``seconds``, SIGINT -> exit in s).
+
+    The node at its defaults, ready and without goals: its executor waits, and only the
+    periodic repeats (/diagnostics) and DDS's own traffic wake it.
+    """
+    from grkoa_planner.ros.client import PlannerClient
+    from grkoa_planner.ros.launching import NodeProcess
+
+    shares, exits = [], []
+    for _ in range(runs):
+        with NodeProcess([]) as proc:
+            c = PlannerClient(int(os.environ['ROS_DOMAIN_ID']))
+            try:
+                assert c.wait_for_planner(), proc.log()
+            finally:
+                c.close()
+            time.sleep(1.0)  # the start-up's last work done
+            cpu, t = _cpu_seconds(proc.pid), time.monotonic()
+            time.sleep(seconds)
+            shares.append((_cpu_seconds(proc.pid) - cpu) / (time.monotonic() - t))
+            t0 = time.monotonic()
+            proc.signal(signal.SIGINT)
+            proc.wait(60.0)
+            exits.append(time.monotonic() - t0)
+    return shares, exits
+
+
 def forest_world():
     """Parameters that put the complex forest back (a small set-up): all its arrays."""
     from rclpy.parameter import Parameter
@@ -381,6 +417,9 @@ def main(argv=None) -> int:
         default=('optimiser', 'pipeline', 'ros'),
     )
     parser.add_argument('--no-ros', action='store_true')
+    parser.add_argument(
+        '--idle-seconds', type=float, default=10.0, help='ros: how long an idle node is watched'
+    )
     args = parser.parse_args(argv)
     parts = set(args.only) - ({'ros'} if args.no_ros else set())
     print(
@@ -418,6 +457,13 @@ def main(argv=None) -> int:
             print(f'\nnode at {at}: new goal -> preempted status: {_fmt(pre)}')
             print(f'node at {at}: SIGINT mid-plan -> plan stopped: {_fmt(stopped)}')
             print(f'node at {at}: SIGINT mid-plan -> process exit: {_fmt(sig)}', flush=True)
+        shares, exits = idle(args.runs, args.idle_seconds)
+        print(
+            f'\nnode idle at its defaults: CPU {100 * np.median(shares):.1f} % of a core '
+            f'(median over {len(shares)} runs of {args.idle_seconds:g} s, max '
+            f'{100 * max(shares):.1f} %); SIGINT -> process exit: {_fmt(exits)}',
+            flush=True,
+        )
         runs = set_up_while_serving(args.runs)
         waits = [w for _, w in runs for w in w]
         print(

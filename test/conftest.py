@@ -20,6 +20,7 @@ it through ``grkoa_planner.ros.client.PlannerClient``, as users do.
 """
 
 import os
+import signal
 
 import pytest
 
@@ -36,6 +37,18 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 # tests of the start-up itself start real interpreters (``fork=False``). A caller's own
 # setting is kept: GRKOA_NODE_FORKSERVER=0 starts every node as its own interpreter.
 os.environ.setdefault('GRKOA_NODE_FORKSERVER', '1')
+# A suite started as a background job of a script (``bash run.sh test &``) inherits
+# SIGINT and SIGQUIT ignored, as POSIX shells do for such jobs, and so would every process
+# its tests start: a plain interpreter then never raises KeyboardInterrupt, and the tests
+# that stop a program with SIGINT, as Ctrl-C does, failed (the stop tests of
+# test_launching, test_batch and test_node_lifetime, every time). Here, in pytest's own
+# process and in each worker before it starts anything, the defaults are taken back.
+for _sig, _handler in (
+    (signal.SIGINT, signal.default_int_handler),
+    (signal.SIGQUIT, signal.SIG_DFL),
+):
+    if signal.getsignal(_sig) == signal.SIG_IGN:
+        signal.signal(_sig, _handler)
 
 
 def time_factor() -> float:

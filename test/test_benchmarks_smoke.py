@@ -402,13 +402,16 @@ def test_stop_latency_runs(ros_domain, monkeypatch, capsys):
     monkeypatch.setattr(stop_latency, 'big_world', lambda height: stop_latency.forest_world())
     assert (
         stop_latency.main(
-            ['--runs', '1', '--delay', '0.05', '--fractions', '0.5', '--iterations', '1']
+            [
+                *('--runs', '1', '--delay', '0.05', '--fractions', '0.5', '--iterations', '1'),
+                *('--idle-seconds', '0.5'),
+            ]
         )
         == 0
     )
     out = capsys.readouterr().out
     assert 'stop -> plan() returns' in out and 'SIGINT mid-plan -> process exit' in out, out
-    assert 'change answered' in out
+    assert 'change answered' in out and 'node idle at its defaults: CPU' in out
 
 
 # ---- the other stress scenarios, each small -------------------------------------------------

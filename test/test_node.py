@@ -644,6 +644,24 @@ def _ros_args(namespace, *extra):
     return ['-r', f'__ns:=/{namespace}', *extra]
 
 
+def test_signal_to_an_idle_node_exits_0_within_2_s(ros_domain):
+    # An idle node's executor waits up to spin.IDLE_SPIN_PERIOD (5 s) at a time; the signal
+    # ends the wait (a guard condition), else the next /diagnostics repeat (1 s) would.
+    with NodeProcess(_ros_args('idle')) as proc:
+        c = PlannerClient(ros_domain, namespace='idle')
+        try:
+            assert c.wait_for_planner(), proc.log()
+        finally:
+            c.close()
+        time.sleep(0.3)
+        t0 = time.monotonic()
+        proc.signal(signal.SIGINT)
+        code = proc.wait(10.0)
+        elapsed = time.monotonic() - t0
+        assert code == 0, proc.log()
+        assert elapsed < budget(2.0), f'{elapsed:.2f} s'
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_signal_during_a_plan_exits_0_within_2_s(ros_domain, sig):
     ns = f'sig{int(sig)}'

@@ -241,9 +241,21 @@ def test_a_harmless_world_change_does_not_restart_a_running_plan(ros_domain):
             c.close()
 
 
+# Iterations of a plan long enough (about a second here) for a parameter change to land
+# while it runs; it runs three times.
+LONG = 800
+
+
 def test_a_blocking_world_change_is_judged_when_the_plan_ends_and_replanned(ros_domain):
     with NodeProcess(
-        ['-r', '__ns:=/blocking', '-p', f'planner.seed:={SEED}', '-p', 'planner.iterations:=1500']
+        [
+            '-r',
+            '__ns:=/blocking',
+            '-p',
+            f'planner.seed:={SEED}',
+            '-p',
+            f'planner.iterations:={LONG}',
+        ]
     ) as proc:
         c = PlannerClient(ros_domain, namespace='blocking')
         try:
@@ -278,7 +290,7 @@ def test_a_blocking_world_change_is_judged_when_the_plan_ends_and_replanned(ros_
             assert ended is not None, c.statuses_since(since)
             # It ran to its end (not pre-empted), and was judged in the new world.
             assert ended['state'] == 'failed' and ended['code'] == 'WORLD_CHANGED', ended
-            assert ended['iteration'] >= 1500 and 're-planning' in ended['reason']
+            assert ended['iteration'] >= LONG and 're-planning' in ended['reason']
             replanned = c.wait_status(
                 lambda s: s['source'] == 'replan' and s['state'] in ('succeeded', 'failed'),
                 since,

@@ -206,7 +206,9 @@ def test_a_waiting_get_plan_is_answered_at_sigint(ros_domain):
 
 def test_every_get_plan_is_answered_busy_beyond_the_queue(ros_domain):
     n = 3 * contract.GET_PLAN_QUEUE
-    with own_node(ros_domain, 'busy', '-p', 'planner.iterations:=100') as (proc, c):
+    # The queue is what is tested, not the plans: the paper's mode, a tenth of the CPU.
+    paper = ('-p', 'planner.refine:=false', '-p', 'planner.seeding:=random')
+    with own_node(ros_domain, 'busy', '-p', 'planner.iterations:=100', *paper) as (proc, c):
         since = c.mark()
         futures = [
             c.get_plan_client.call_async(GetPlan.Request(goal=pose(GOAL))) for _ in range(n)

@@ -17,13 +17,13 @@ React to a stop signal at once, on a thread of its own, not when the main thread
 
 A Python signal handler runs in the main thread, between two bytecodes. The node's main
 thread spends its time inside ``executor.spin_once``, a C wait of up to
-``spin.SPIN_PERIOD``, so a SIGINT used to reach the planning worker up to that long after
-it arrived. Python's C-level handler also writes the signal's number to the *wakeup fd*
-(``signal.set_wakeup_fd``) the moment the signal arrives, from whichever thread the kernel
-picked. ``SignalWatch`` makes that fd one end of a socket pair and reads the other end on
-a thread, which calls ``on_signal`` at once: the node uses it to tell the plans in
-progress to stop, while the main thread does the orderly shutdown when it gets there.
-No ROS here.
+``spin.IDLE_SPIN_PERIOD``, so a SIGINT would reach the planning worker up to that long
+after it arrived. Python's C-level handler also writes the signal's number to the *wakeup
+fd* (``signal.set_wakeup_fd``) the moment the signal arrives, from whichever thread the
+kernel picked. ``SignalWatch`` makes that fd one end of a socket pair and reads the other
+end on a thread, which calls ``on_signal`` at once: the node uses it to tell the plans in
+progress to stop and to end the executor's wait (a guard condition), and the main thread
+then does the orderly shutdown. No ROS here.
 """
 
 import signal

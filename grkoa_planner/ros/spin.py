@@ -46,8 +46,13 @@ from . import lifetime
 from .signal_watch import SignalWatch
 from ..errors import INVALID_PARAMETER
 
-SPIN_PERIOD = 0.05  # seconds; the longest the executor waits without work (and
-#                              the longest a SIGINT waits to be seen)
+# The longest the executor waits without work. A stop signal wakes it at once through a
+# guard condition that the signal watch triggers; without a watch (``run`` called from a
+# thread other than the main one) the main thread only sees a stop when a wait ends, so it
+# waits SPIN_PERIOD. Every wait of the loop costs the node about 1.3 ms of CPU (rclpy
+# builds its wait set anew), so SPIN_PERIOD waits kept an idle node at 3 % of a core.
+IDLE_SPIN_PERIOD = 5.0  # seconds
+SPIN_PERIOD = 0.05  # seconds
 DRAIN_SECONDS = 2.0  # at shutdown, the longest the executor serves a backlog
 DRAIN_GAP_SECONDS = 0.05  # ... which is over when nothing comes for this long
 DRAIN_LINGER_SECONDS = 0.25  # ... then the answers get this long to leave
@@ -82,22 +87,23 @@ def run(make_node, args=None) -> int:
             logger.fatal(f'invalid parameters: [{code}] {exc}')
             return 1
         # The plans in progress are told to stop the moment a signal arrives (a watcher
-        # thread); the rest of the shutdown waits for the main thread.
+        # thread), and the executor's wait ends then (a guard condition with no work of
+        # its own); the rest of the shutdown is the main thread's.
+        stopping = node.create_guard_condition(lambda: None)
         try:
             watch = SignalWatch(
                 STOP_SIGNALS,
-                lambda _: (stop.set(), node.interrupt()),
+                lambda _: (stop.set(), node.interrupt(), stopping.trigger()),
                 name='grkoa_planner_signals',
             )
         except ValueError:  # not the main thread (main() called by a test): no watch
             watch = None
+        period = SPIN_PERIOD if watch is None else IDLE_SPIN_PERIOD
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
-            # A bounded wait: a Python signal handler runs only between waits, so the main
-            # thread sees a stop within SPIN_PERIOD (the plans stopped already).
             while not stop.is_set() and node.context.ok():
-                executor.spin_once(timeout_sec=SPIN_PERIOD)
+                executor.spin_once(timeout_sec=period)
         finally:
             node.shutdown()  # stops the plans in progress and joins the workers
             # Serve the backlog, then linger: the waiting ~/get_plan and set requests
