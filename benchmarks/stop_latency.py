@@ -16,7 +16,7 @@
 """
 How fast a stop takes effect at the largest sizes the node accepts (its resource budget).
 
-    bash run.sh python -m benchmarks.stop_latency [--runs 5] [--no-ros] [--only optimiser]
+    bash run.sh python -m benchmarks.stop_latency [--runs 5] [--no-ros] [--only idle ...]
 
 In-process, the optimisers (``optimiser``): ``plan(should_stop=...)`` with the stop set
 ``--delay`` s after the first progress report of an endless plan (so that it lands in a
@@ -29,12 +29,12 @@ as tracemalloc sees numpy's allocations), then stopped at
 refinement, the more-waypoints step. Over DDS (``ros``, unless ``--no-ros``): a node at
 the slowest iteration (GRKOA's mean partner force; snapshot and sequential order) pre-empted
 by a second goal (time from publishing it to the first plan's ``preempted`` status) and
-stopped by SIGINT mid-plan (time to the plan stopping, and to exit); an idle node's CPU
-share over ``--idle-seconds`` and its exit after SIGINT; then the executor
+stopped by SIGINT mid-plan (time to the plan stopping, and to exit); then the executor
 during a world's costly set-up: a change to the largest terrain set-up the budget allows
 (a 499 x 499 box, 0.5-unit lattice, 2 hills: 2e6 cell-hill pairs for the curvature bound)
 while ``~/get_parameters`` is called again and again; it prints when the change was
-answered and how long each query waited meanwhile.
+answered and how long each query waited meanwhile. An idle node (``idle``, over DDS too):
+its share of a core over ``--idle-seconds`` at its defaults, and its exit after SIGINT.
 
 The sizes are the corners of the budget, found by asking the node's own checks
 (``requests.check_budget``, then the settings' validation): the largest number of samples
@@ -413,15 +413,15 @@ def main(argv=None) -> int:
     parser.add_argument(
         '--only',
         nargs='+',
-        choices=('optimiser', 'pipeline', 'ros'),
-        default=('optimiser', 'pipeline', 'ros'),
+        choices=('optimiser', 'pipeline', 'ros', 'idle'),
+        default=('optimiser', 'pipeline', 'ros', 'idle'),
     )
     parser.add_argument('--no-ros', action='store_true')
     parser.add_argument(
-        '--idle-seconds', type=float, default=10.0, help='ros: how long an idle node is watched'
+        '--idle-seconds', type=float, default=10.0, help='idle: how long an idle node is watched'
     )
     args = parser.parse_args(argv)
-    parts = set(args.only) - ({'ros'} if args.no_ros else set())
+    parts = set(args.only) - ({'ros', 'idle'} if args.no_ros else set())
     print(
         f'machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start; '
         f'OPENBLAS_NUM_THREADS={os.environ["OPENBLAS_NUM_THREADS"]}',
@@ -443,11 +443,20 @@ def main(argv=None) -> int:
         for size in map(corner, PIPELINE_SIZES):
             total, peak, lat = pipeline_run(size, args.fractions, args.iterations)
             print(f'| {size.label()} | {total:.1f} s | {peak:.0f} MB | {_fmt(lat)} |', flush=True)
-    if 'ros' in parts:
+    if parts & {'ros', 'idle'}:
         from grkoa_planner.ros.launching import pick_domain_id
 
         os.environ.setdefault('ROS_DOMAIN_ID', str(pick_domain_id([])))
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if 'idle' in parts:
+        shares, exits = idle(args.runs, args.idle_seconds)
+        print(
+            f'\nnode idle at its defaults: CPU {100 * np.median(shares):.1f} % of a core '
+            f'(median over {len(shares)} runs of {args.idle_seconds:g} s, max '
+            f'{100 * max(shares):.1f} %); SIGINT -> process exit: {_fmt(exits)}',
+            flush=True,
+        )
+    if 'ros' in parts:
         for size in map(corner, NODE_SIZES):
             pre, sig, stopped = over_dds(args.runs, size)
             at = (
@@ -457,13 +466,6 @@ def main(argv=None) -> int:
             print(f'\nnode at {at}: new goal -> preempted status: {_fmt(pre)}')
             print(f'node at {at}: SIGINT mid-plan -> plan stopped: {_fmt(stopped)}')
             print(f'node at {at}: SIGINT mid-plan -> process exit: {_fmt(sig)}', flush=True)
-        shares, exits = idle(args.runs, args.idle_seconds)
-        print(
-            f'\nnode idle at its defaults: CPU {100 * np.median(shares):.1f} % of a core '
-            f'(median over {len(shares)} runs of {args.idle_seconds:g} s, max '
-            f'{100 * max(shares):.1f} %); SIGINT -> process exit: {_fmt(exits)}',
-            flush=True,
-        )
         runs = set_up_while_serving(args.runs)
         waits = [w for _, w in runs for w in w]
         print(
