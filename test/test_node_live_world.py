@@ -241,7 +241,7 @@ def test_a_harmless_world_change_does_not_restart_a_running_plan(ros_domain):
             c.close()
 
 
-# Iterations of a plan long enough (about a second here) for a parameter change to land
+# Iterations of a plan long enough (1.7 s of CPU here) for a parameter change to land
 # while it runs; it runs three times.
 LONG = 800
 
