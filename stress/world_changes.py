@@ -171,13 +171,18 @@ def _judge(changer: Changer, observer, since, world: World, window: float = 1.0)
     """
     Check every non-empty path against the world it was published in.
 
-    A path whose status gives no world number is judged against every world current in the
-    ``window`` seconds before it was received (the time a message may take here).
+    A path is matched to the succeeded status (of a goal or of a re-plan) for its goal that
+    was received nearest to it: the node publishes the path, then the status. The nearest,
+    not the first: /planned_path keeps one message, so under load a path can be replaced
+    before it is delivered (a goal's path, by the withdrawal and the re-plan's path for the
+    same goal), and its status must not then claim the next path. A path whose status
+    gives no world number is judged against every world current in the ``window`` seconds
+    before it was received (the time a message may take here).
     """
     statuses = [
         s
         for s in observer.statuses_since(since)
-        if s['state'] == 'succeeded' and s['source'] == 'goal_pose'
+        if s['state'] == 'succeeded' and s['source'] in ('goal_pose', 'replan')
     ]
     used = set()
     bad, unmatched, withdrawals, judged = [], 0, 0, 0
@@ -189,11 +194,16 @@ def _judge(changer: Changer, observer, since, world: World, window: float = 1.0)
                 bad.append(problems)
             continue
         P = msg_to_path(msg)
-        match = None
-        for i, s in enumerate(statuses):
-            if i not in used and np.allclose(s['goal'], P[-1], atol=1e-9):
-                match = i
-                break
+        same_goal = [
+            i
+            for i, s in enumerate(statuses)
+            if i not in used and np.allclose(s['goal'], P[-1], atol=1e-9)
+        ]
+        match = min(
+            same_goal,
+            key=lambda i: abs(statuses[i].get('received', received) - received),
+            default=None,
+        )
         if match is None or not 0 <= statuses[match].get('world', -1) < len(changer.worlds):
             unmatched += 1
             # No number: judge against every world current in the window before receipt.

@@ -256,3 +256,21 @@ def test_world_changes_judge_flags_a_path_infeasible_in_its_world():
         status = {'state': 'succeeded', 'source': 'goal_pose', 'goal': P[-1], 'world': world}
         bad, *_ = world_changes._judge(changer, Fake([(2.0, msg)], [status]), None, open_sky)
         assert len(bad) == expected
+    # A goal's path lost under load (/planned_path keeps one message), then the re-plan's
+    # path for the same goal: that path is the re-plan's, judged in the re-plan's world,
+    # not in the goal's (seen once in a busy run: a false 'infeasible in its world').
+    around = np.array([(10.0, 60.0, 150.0), (50.0, 70.0, 150.0), (90.0, 60.0, 150.0)])
+    Q = np.vstack([np.linspace(around[0], around[1], 25), np.linspace(around[1], around[2], 25)])
+    replanned = path_to_msg(Q, 'map', Time(sec=2), times=0.5 * np.arange(len(Q)))
+    goal_status = {'state': 'succeeded', 'source': 'goal_pose', 'goal': P[-1], 'world': 0}
+    replan_status = {'state': 'succeeded', 'source': 'replan', 'goal': Q[-1], 'world': 1}
+    changer.worlds = [
+        world_changes._world_with(WORLD, [(50.0, 70.0, 5.0)]),  # Q crosses this one
+        blocked,
+    ]
+    received = [dict(goal_status, received=1.0), dict(replan_status, received=3.01)]
+    bad, *_ = world_changes._judge(changer, Fake([(3.0, replanned)], received), None, open_sky)
+    assert bad == []
+    received[1]['world'] = 0  # and the judge still fails a path infeasible in its world
+    bad, *_ = world_changes._judge(changer, Fake([(3.0, replanned)], received), None, open_sky)
+    assert len(bad) == 1
