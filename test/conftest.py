@@ -19,6 +19,8 @@ The ROS tests start the node with ``grkoa_planner.ros.launching.NodeProcess`` an
 it through ``grkoa_planner.ros.client.PlannerClient``, as users do.
 """
 
+import functools
+import inspect
 import os
 import signal
 
@@ -105,6 +107,7 @@ def ros_domain():
     those equal to k modulo n, so no two workers can choose the same one. Imported lazily:
     the ROS-free tests run without rclpy.
     """
+    from grkoa_planner.ros.client import PlannerClient
     from grkoa_planner.ros.launching import domain_environment, DOMAIN_IDS, pick_domain_id
 
     index, count = _worker()
@@ -116,7 +119,23 @@ def ros_domain():
     with pytest.MonkeyPatch.context() as mp:
         for key, value in domain_environment(domain).items():
             mp.setenv(key, value)
+        # DDS discovery is a time limit too: a busy machine (load average 9 here) took
+        # longer than the client's 20 s to match a ready node's endpoints. The waits for
+        # a node are scaled by time_factor() at the moment they start.
+        for name in ('wait_for_planner', 'wait_for_lifecycle'):
+            mp.setattr(PlannerClient, name, _scaled_wait(getattr(PlannerClient, name)))
         yield domain
+
+
+def _scaled_wait(wait):
+    """Return ``wait(self, timeout)`` with its timeout (given or default) times time_factor()."""
+    default = inspect.signature(wait).parameters['timeout'].default
+
+    @functools.wraps(wait)
+    def scaled(self, timeout: float = default) -> bool:
+        return wait(self, timeout * time_factor())
+
+    return scaled
 
 
 def pytest_collection_modifyitems(config, items):
