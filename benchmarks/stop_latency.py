@@ -274,7 +274,8 @@ def over_dds(runs, size):
 
 def _cpu_seconds(pid: int) -> float:
     """Return the user + system CPU time of process ``pid`` so far (Linux /proc)."""
-    fields = open(f'/proc/{pid}/stat', encoding='ascii').read().rsplit(')', 1)[1].split()
+    with open(f'/proc/{pid}/stat', encoding='ascii') as fh:
+        fields = fh.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 

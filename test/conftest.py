@@ -20,7 +20,6 @@ it through ``grkoa_planner.ros.client.PlannerClient``, as users do.
 """
 
 import functools
-import inspect
 import os
 import signal
 
@@ -129,10 +128,10 @@ def ros_domain():
 
 def _scaled_wait(wait):
     """Return ``wait(self, timeout)`` with its timeout (given or default) times time_factor()."""
-    default = inspect.signature(wait).parameters['timeout'].default
+    from grkoa_planner.ros.client import READY_TIMEOUT  # both waits' default
 
     @functools.wraps(wait)
-    def scaled(self, timeout: float = default) -> bool:
+    def scaled(self, timeout: float = READY_TIMEOUT) -> bool:
         return wait(self, timeout * time_factor())
 
     return scaled
