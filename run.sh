@@ -70,6 +70,15 @@ cmd=${1:-demo}
 bootstrap
 export PATH="$PWD/$VENV/bin:$PATH"
 case "$cmd" in
+  test|test-fast|lint)
+    # The suite starts some two hundred interpreters (pytest's workers, nodes, command
+    # lines, pool workers). Where PYTHONDONTWRITEBYTECODE is set (container images and CI
+    # runners often set it), each of them compiled the package, the tests and the stress
+    # programs from source again, and pytest rewrote the asserts of every test module in
+    # each worker. The tests write their bytecode (__pycache__, ignored by git) instead.
+    unset PYTHONDONTWRITEBYTECODE ;;
+esac
+case "$cmd" in
   demo)       exec "$VENV/bin/python" -m grkoa_planner.apps.demo "$@" ;;
   # Workers: most DDS tests wait on discovery and answers, not on the CPU, so 4 on 2 cores.
   # --dist loadfile keeps a module on one worker, where its module-scoped node is shared;
