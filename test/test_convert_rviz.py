@@ -62,6 +62,20 @@ def orientations(msg):
     )
 
 
+def pose_bits(msg):
+    """Every number of every pose of ``msg``, as bytes (-0.0 and 0.0 differ)."""
+    return np.array(
+        [
+            [
+                *(p.pose.position.x, p.pose.position.y, p.pose.position.z),
+                *(p.pose.orientation.x, p.pose.orientation.y),
+                *(p.pose.orientation.z, p.pose.orientation.w),
+            ]
+            for p in msg.poses
+        ]
+    ).tobytes()
+
+
 def test_initial_pose_gives_the_position_and_keeps_the_frame():
     msg = initial_pose((12.5, -3.0, 0.0), frame_id='odom')
     np.testing.assert_array_equal(pose_to_array(msg), [12.5, -3.0, 0.0])
@@ -84,7 +98,10 @@ def test_without_a_goal_orientation_the_path_is_what_it_was():
         (math.nan, 0.0, 0.0, 1.0),
     ):
         msg = path_to_msg(PATH, 'map', STAMP, goal_orientation=identity)
-        assert serialize_message(msg) == serialize_message(base), identity
+        # Messages and every pose's bits, not serialised bytes: CDR's alignment padding
+        # is whatever the serialiser's buffer held, so two equal messages may differ there.
+        assert msg == base, identity
+        assert pose_bits(msg) == pose_bits(base), identity
 
 
 def test_a_goal_orientation_is_kept_on_the_last_pose_only():
