@@ -120,9 +120,12 @@ def offered_qos(node, topics, own: Optional[str] = None) -> dict:
         if topic == own:
             infos = [i for i in infos if i.node_name == node.get_name()]
         if len(infos) != 1:
+            nodes = ', '.join(
+                sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos)
+            )
             raise RecordError(
                 f'{topic} has {len(infos)} publishers, expected 1 (another '
-                'planner in this ROS domain?)'
+                f'planner in this ROS domain?): {nodes or "none"}'
             )
         qos = infos[0].qos_profile
         if (qos.reliability, qos.durability) != (declared.reliability, declared.durability):
