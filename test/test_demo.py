@@ -37,19 +37,23 @@ import subprocess
 import sys
 import time
 
+from conftest import budget
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import parse_status, path_to_msg, PLANNING, SUCCEEDED
+from grkoa_planner.apps.demo.bag import offered_qos, RecordError
 from grkoa_planner.apps.demo.run import DEFAULT_SEED
 from grkoa_planner.planning.planner import plan
 from grkoa_planner.resources import config_path
+from grkoa_planner.ros.launching import wait_until
 from grkoa_planner.ros.parameters import default_values, settings_from_parameters
 from grkoa_planner.ros.trajectory_topic import timed_plan
 from grkoa_planner.world.scenario import Scenario
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
+import rclpy
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.serialization import deserialize_message
 from rosbags.interfaces import QosDurability, QosHistory, QosReliability
@@ -392,3 +396,26 @@ def test_an_mcap_reader_no_one_here_wrote_reads_the_demo_bag(demo, bag):
     assert len(messages[PLAN_MARKERS]) >= 1
     path = messages[PATH][0][1]
     assert len(path.poses) == 100
+
+
+def test_a_topic_with_two_publishers_is_refused_naming_both(ros_domain):
+    """Before recording, the demo refuses a topic that another node also publishes."""
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_domain)
+    try:
+        a = rclpy.create_node('pub_a', namespace='/one', context=context)
+        b = rclpy.create_node('pub_b', namespace='/two', context=context)
+        topic = '/test_two_publishers/planned_path'
+        for node in (a, b):
+            node.create_publisher(Path, topic, contract.PATH_QOS)
+        topics = {topic: (Path, contract.PATH_QOS)}
+        assert wait_until(lambda: len(a.get_publishers_info_by_topic(topic)) == 2, budget(10))
+        with pytest.raises(RecordError, match=r'has 2 publishers, expected 1') as err:
+            offered_qos(a, topics)
+        assert str(err.value).endswith(': /one/pub_a, /two/pub_b')
+        b.destroy_node()
+        assert wait_until(lambda: len(a.get_publishers_info_by_topic(topic)) == 1, budget(10))
+        ((qos, _),) = offered_qos(a, topics).values()
+        assert qos.reliability == contract.PATH_QOS.reliability
+    finally:
+        rclpy.shutdown(context=context)
