@@ -22,6 +22,7 @@ it through ``grkoa_planner.ros.client.PlannerClient``, as users do.
 import functools
 import os
 import signal
+import time
 
 import pytest
 
@@ -132,7 +133,11 @@ def _scaled_wait(wait):
 
     @functools.wraps(wait)
     def scaled(self, timeout: float = READY_TIMEOUT) -> bool:
-        return wait(self, timeout * time_factor())
+        t0, ok = time.monotonic(), wait(self, timeout * time_factor())
+        if not ok:  # printed: pytest shows it with the failure
+            why = getattr(self, 'not_ready', '') or 'no reason recorded'
+            print(f'{wait.__name__} gave up after {time.monotonic() - t0:.1f} s: {why}')
+        return ok
 
     return scaled
 

@@ -20,6 +20,7 @@ The process tests run small Python programs in place of the node, so that each b
 """
 
 import os
+import re
 import signal
 import socket
 import sys
@@ -160,6 +161,18 @@ def test_the_client_expands_the_planners_private_names_by_rclpys_rules(ros_domai
     with PlannerClient(ros_domain, node_name='other') as client:
         assert client.name('~/get_plan') == '/other/get_plan'
         assert client.name('goal_pose') == '/goal_pose'
+
+
+def test_a_client_that_finds_no_planner_says_what_it_missed(ros_domain):
+    from grkoa_planner.ros.client import PlannerClient
+
+    with PlannerClient(ros_domain, namespace='nobody_here') as client:
+        assert client.not_ready == ''
+        ready = client.readiness()
+        assert 'goal subscriber' in ready and not any(ready.values())
+        assert not client.wait_for_planner(0.2)
+        assert re.match(r'not matched within [0-9.]+ s: goal subscriber, ', client.not_ready)
+        assert 'service /nobody_here/grkoa_planner/get_plan' in client.not_ready
 
 
 # ---- a node forked from the server that has imported it -----------------------------------

@@ -34,7 +34,7 @@ namespace, so a namespaced planner (one per UAV) is addressed by its namespace a
 import contextlib
 import threading
 import time
-from typing import Callable, Iterator, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
@@ -113,6 +113,7 @@ class PlannerClient:
             self.context.try_shutdown()
             raise
         self._lock = threading.Lock()
+        self.not_ready = ''  # why the last wait_for_planner gave up ('' if it did not)
         self.paths: List[Tuple[float, Path]] = []  # (receive time.time(), Path)
         self.statuses: List[dict] = []  # parsed ~/status, with 'received'
         self.transitions: List[Tuple[str, str]] = []  # (start, goal) of each event
@@ -218,6 +219,31 @@ class PlannerClient:
             self.statuses.append(status)
 
     # ---- readiness --------------------------------------------------------------------
+    def readiness(self) -> Dict[str, bool]:
+        """
+        Say, per endpoint of the planner that this client needs, whether it is matched now.
+
+        ``wait_for_planner`` waits for all of them; when it gives up, this names the missing.
+        """
+        ready = {
+            'goal subscriber': self.goal_pub.get_subscription_count() > 0,
+            'start subscriber': self.start_pub.get_subscription_count() > 0,
+            'path publisher': self.path_sub.get_publisher_count() > 0,
+            'status publisher': self.status_sub.get_publisher_count() > 0,
+        }
+        events = getattr(self, 'transition_sub', None)
+        if events is not None:
+            ready['transition event publisher'] = events.get_publisher_count() > 0
+        for c in (
+            self.get_plan_client,
+            self.set_client,
+            self.set_atomic_client,
+            self.get_client,
+            *self._lifecycle,
+        ):
+            ready[f'service {c.srv_name}'] = c.service_is_ready()
+        return ready
+
     def wait_for_planner(self, timeout: float = READY_TIMEOUT) -> bool:
         """
         Wait until the planner's endpoints match and ~/status reaches this client.
@@ -230,25 +256,9 @@ class PlannerClient:
         them lands after a ``mark`` taken on return.
         """
         deadline = time.monotonic() + timeout
-        clients = (
-            self.get_plan_client,
-            self.set_client,
-            self.set_atomic_client,
-            self.get_client,
-            *self._lifecycle,
-        )
-        events = getattr(self, 'transition_sub', None)
-        if not wait_until(
-            lambda: (
-                self.goal_pub.get_subscription_count() > 0
-                and (events is None or events.get_publisher_count() > 0)
-                and self.start_pub.get_subscription_count() > 0
-                and self.path_sub.get_publisher_count() > 0
-                and self.status_sub.get_publisher_count() > 0
-                and all(c.service_is_ready() for c in clients)
-            ),
-            timeout,
-        ):
+        if not wait_until(lambda: all(self.readiness().values()), timeout):
+            missing = [name for name, ok in self.readiness().items() if not ok]
+            self.not_ready = f'not matched within {timeout:.3g} s: {", ".join(missing)}'
             return False
         since, probes = self.mark(), 0
 
@@ -260,7 +270,12 @@ class PlannerClient:
             probes += 1
             if wait_until(lambda: refusals() > 0, 0.5):
                 wait_until(lambda: refusals() >= probes, 1.0)
+                self.not_ready = ''
                 return True
+        self.not_ready = (
+            f'every endpoint matched, but none of {probes} probe goals was refused on '
+            f'~/status within {timeout:.3g} s'
+        )
         return False
 
     # ---- records ----------------------------------------------------------------------
@@ -337,11 +352,14 @@ class PlannerClient:
             ),
             timeout,
         ):
+            self.not_ready = f'the lifecycle endpoints not matched within {timeout:.3g} s'
             return False
         while time.monotonic() < deadline:
             with contextlib.suppress(TimeoutError):
                 self.lifecycle_state(timeout=1.0)
+                self.not_ready = ''
                 return True
+        self.not_ready = f'~/get_state not answered within {timeout:.3g} s'
         return False
 
     def change_state(self, transition, timeout: float = 30.0) -> bool:

@@ -226,16 +226,23 @@ def run(args) -> str:
                 client.name(contract.PLAN_MARKERS_TOPIC),
             ],
         )
-        if not (
-            node.wait_log('ready:', READY_TIMEOUT)
-            and client.wait_for_planner(READY_TIMEOUT)
-            and _wait(recorder.matched, READY_TIMEOUT, node)
-        ):
+        if not node.wait_log('ready:', READY_TIMEOUT):
             node.check_alive()
             raise DemoError(
-                f"the planner node's topics did not match within "
-                f'{READY_TIMEOUT:g} s (DDS discovery); its log ({log_path}) ends:\n'
-                f'{node.log_tail()}'
+                f'the planner node did not say ready within {READY_TIMEOUT:g} s; its log '
+                f'({log_path}) ends:\n{node.log_tail()}'
+            )
+        if not client.wait_for_planner(READY_TIMEOUT):
+            missing = client.not_ready
+        elif not _wait(recorder.matched, READY_TIMEOUT, node):
+            missing = "the recorder's topics not matched"
+        else:
+            missing = ''
+        if missing:
+            node.check_alive()
+            raise DemoError(
+                f"the planner node's topics did not match (DDS discovery; {missing}); its "
+                f'log ({log_path}) ends:\n{node.log_tail()}'
             )
         _wait(lambda: False, 0.3, node)  # let the node's side match ours too
         goal_topic = client.name(contract.GOAL_TOPIC)
