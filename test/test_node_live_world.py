@@ -29,7 +29,7 @@ import os
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.path.cost import check_path
 from grkoa_planner.resources import config_path
-from grkoa_planner.ros.client import PlannerClient
+from grkoa_planner.ros.client import PlannerClient, TERMINAL_STATES
 from grkoa_planner.ros.launching import node_in_process, NodeProcess, wait_until
 from grkoa_planner.world.scenario import PARAMETERS_BY_NAME, Scenario, WORLD_NAMES
 import numpy as np
@@ -304,3 +304,76 @@ def test_a_blocking_world_change_is_judged_when_the_plan_ends_and_replanned(ros_
                     assert check_path(world, msg_to_path(msg)).feasible
         finally:
             c.close()
+
+
+def test_a_world_change_during_a_goals_checks_is_not_lost(ros_domain, monkeypatch):
+    """
+    A goal carries the settings and the world number of one moment.
+
+    The change is made to land between the goal's read of the settings and its request
+    (inside ``check_distinct``, the goal's last check), as it may on any busy node: the
+    parameter service runs on another thread. The request must then be of the old world,
+    so that its plan is judged again in the new one when it ends; with the settings of the
+    old world and the number of the new, its path would be published unchecked.
+    """
+    from grkoa_planner.ros import plans as plans_module, requests as requests_module
+
+    submitted = []
+    real_submit, real_distinct = plans_module.Plans.submit, requests_module.check_distinct
+    monkeypatch.setattr(
+        plans_module.Plans, 'submit', lambda self, r: (submitted.append(r), real_submit(self, r))
+    )
+    overrides = [Parameter('planner.seed', value=SEED)]  # the pipeline: it finds a way
+    # A wide threat across the middle of the forest: the old world's path crosses it.
+    wall = (
+        [*map(float, FOREST.threats_x), 50.0],
+        [*map(float, FOREST.threats_y), 50.0],
+        [*map(float, FOREST.threats_radius), 25.0],
+    )
+    with node_in_process(ros_domain, 'mid_check', overrides) as node:
+        client = PlannerClient(ros_domain, namespace='mid_check')
+        try:
+            assert client.wait_for_planner()
+            before, changed = node.world, []
+
+            def distinct_then_change(name, start, goal):
+                real_distinct(name, start, goal)
+                if name == 'goal_pose' and not changed:
+                    result = node.set_parameters_atomically(
+                        [Parameter(n, ARR, v) for n, v in zip(THREAT_NAMES, wall)]
+                    )
+                    changed.append(result.successful)
+
+            monkeypatch.setattr(requests_module, 'check_distinct', distinct_then_change)
+            since = client.mark()
+            client.publish_goal(GOAL)
+            assert wait_until(lambda: changed, 30.0) and changed == [True]
+            (goal,) = [r for r in submitted if r.source == 'goal_pose']
+            assert goal.world == before and node.world == before + 1
+            np.testing.assert_array_equal(goal.settings.scenario.threats_x, FOREST.threats_x)
+            done = client.wait_status(
+                lambda s: (
+                    s['source'] in ('goal_pose', 'replan')
+                    and s['state'] in ('succeeded', 'failed')
+                ),
+                since,
+                60.0,
+            )
+            assert done is not None, client.statuses_since(since)
+
+            # Every request (the goal, and its re-plan if there is one) has ended.
+            def ended():
+                states = {s['request_id']: s['state'] for s in client.statuses_since(since)}
+                return all(states.get(r.number) in TERMINAL_STATES for r in submitted)
+
+            assert wait_until(ended, 60.0), client.statuses_since(since)
+            now = node.settings.scenario
+            paths = [msg_to_path(m) for _, m in client.paths_since(since) if m.poses]
+            assert paths, client.statuses_since(since)  # not vacuous: a path came
+            for path in paths:
+                assert check_path(now, path).feasible
+        finally:
+            client.close()
+
+
+THREAT_NAMES = ('threats.x', 'threats.y', 'threats.radius')

@@ -198,7 +198,7 @@ class Inputs:
         try:
             if not node.active:
                 raise not_active(current_state(node))
-            settings = node.settings
+            settings, world = node.world_snapshot()
             goal = self._checked('goal_pose', msg, settings, lift=True)
             start = self._checked_start(settings)
             node.live.check('goal_pose', start, time.monotonic(), settings.planner.start_timeout)
@@ -209,7 +209,7 @@ class Inputs:
                 start,
                 goal,
                 settings,
-                node.world,
+                world,
                 orientation=goal_orientation_or_none(msg.pose.orientation),
                 stamp=stamp_text(msg.header.stamp),
             )
@@ -230,7 +230,8 @@ class Inputs:
         node = self._node
         if not node.active:
             raise not_active(current_state(node))
-        settings = plan_action.with_options(node.settings, goal)
+        applied, world = node.world_snapshot()
+        settings = plan_action.with_options(applied, goal)
         start = (
             self._checked_start(settings)
             if not goal.start.header.frame_id
@@ -249,7 +250,7 @@ class Inputs:
             start,
             point,
             settings,
-            node.world,
+            world,
             orientation=goal_orientation_or_none(goal.goal.pose.orientation),
             stamp=stamp_text(goal.goal.header.stamp),
             action=tracker,
@@ -295,7 +296,7 @@ class Inputs:
         """
         node = self._node
         queries = self._plans.queries
-        settings = node.settings
+        settings, world = node.world_snapshot()
         try:
             if queries.stopping:
                 raise PlanInputError('get_plan arrived during shutdown', code=SHUTTING_DOWN)
@@ -320,7 +321,7 @@ class Inputs:
                 start,
                 goal,
                 settings,
-                node.world,
+                world,
                 answer=answer,
                 orientation=goal_orientation_or_none(request.goal.pose.orientation),
                 stamp=stamp_text(request.goal.header.stamp),

@@ -50,6 +50,7 @@ import os
 import sys
 import threading
 import time
+from typing import Tuple
 
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import REJECTED
@@ -190,6 +191,16 @@ class PlannerNode(Transitions, LifecycleNode):
     def settings(self) -> Settings:
         """Return the applied settings: one snapshot, owned by the parameter handler."""
         return self._params.settings
+
+    def world_snapshot(self) -> Tuple[Settings, int]:
+        """
+        Return the applied settings and the number of their world, read together.
+
+        A request must carry both from one moment: with settings of one world and the
+        number of the next, its plan would be judged in a world it was not planned in.
+        """
+        with self.world_lock:  # held while the handler swaps settings and counts the world
+            return self._params.settings, self.world
 
     def log(self):
         """
