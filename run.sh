@@ -71,7 +71,7 @@ bootstrap
 export PATH="$PWD/$VENV/bin:$PATH"
 case "$cmd" in
   test|test-fast|lint)
-    # The suite starts some two hundred interpreters (pytest's workers, nodes, command
+    # The suite starts a hundred-odd interpreters (pytest's workers, nodes, command
     # lines, pool workers). Where PYTHONDONTWRITEBYTECODE is set (container images and CI
     # runners often set it), each of them compiled the package, the tests and the stress
     # programs from source again, and pytest rewrote the asserts of every test module in
