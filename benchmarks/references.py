@@ -525,6 +525,14 @@ def main(argv=None) -> int:
         'wall_seconds': round(time.perf_counter() - t0, 1),
         'worlds': {**previous, **merged},
     }
+    if args.merge_only:  # the runs merged had budgets of their own, not this command's
+        ratios = [e['budget_ratio'] for e in doc['worlds'].values() if e.get('budget_ratio')]
+        doc['budget'] = {
+            'merged': 'every logged run of each world: its runs and budget_ratio say what it had',
+            'paper_budget': PAPER_BUDGET,
+            'budget_ratio_min': round(min(ratios), 1) if ratios else None,
+            'budget_ratio_median': round(float(np.median(ratios)), 1) if ratios else None,
+        }
     with open(out_file, 'w', encoding='utf-8') as fh:
         json.dump(doc, fh, indent=1)
     missing = [n for n, e in merged.items() if e['cost'] is None]

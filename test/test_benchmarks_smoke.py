@@ -177,7 +177,7 @@ def test_independent_band_is_at_most_the_planners_bound():
 
 
 def test_references_module_writes_a_file(tmp_path):
-    out = tmp_path / 'refs.json'
+    out, log = tmp_path / 'refs.json', tmp_path / 'runs.jsonl'
     assert (
         references.main(
             [
@@ -190,6 +190,8 @@ def test_references_module_writes_a_file(tmp_path):
                 '2',
                 '--ompl-seconds',
                 '0',
+                '--runs-log',
+                str(log),
                 '--out',
                 str(out),
             ]
@@ -201,6 +203,15 @@ def test_references_module_writes_a_file(tmp_path):
     assert entry['cost'] is not None and entry['check_path'] and entry['independent_checker']
     assert [r['seed'] for r in entry['runs']] == [0, 1]
     assert 'de_spread_percent' in entry and doc['budget']['de_seeds'] == 2
+    # Merged from the log: the same reference, and a budget that is the runs', not the
+    # merging command's default.
+    merged = tmp_path / 'merged.json'
+    args = ['--named', '--worlds', 'simple', '--merge-only', '--runs-log', str(log)]
+    assert references.main(args + ['--out', str(merged)]) == 0
+    again = json.loads(merged.read_text())
+    assert again['worlds']['simple']['cost'] == entry['cost']
+    assert 'merged' in again['budget']
+    assert again['budget']['budget_ratio_min'] == entry['budget_ratio']
 
 
 def test_quality_module_runs(capsys):
