@@ -238,6 +238,25 @@ def test_the_fork_servers_end_is_its_nodes_end(ros_domain):
         assert proc.wait_log('ready:', 60.0), proc.log()
 
 
+def _dds_segments(pid):
+    """Return the Fast DDS shared-memory segments (not ports) that process ``pid`` maps."""
+    with open(f'/proc/{pid}/maps', encoding='utf-8') as fh:
+        paths = {line.split()[-1] for line in fh if '/dev/shm/fastrtps_' in line}
+    return {p for p in paths if re.fullmatch(r'/dev/shm/fastrtps_[0-9a-f]{16}', p)}
+
+
+@pytest.mark.ros
+def test_a_forked_node_that_exits_leaves_no_shared_memory_behind(ros_domain):
+    # A forked child ends without the interpreter's exit; its DDS participant's segment
+    # must go all the same, or every forked node leaves one in /dev/shm (RAM).
+    with NodeProcess(['-r', '__ns:=/shm'], fork=True) as proc:
+        assert proc.wait_log('ready:', 60.0), proc.log()
+        own = _dds_segments(proc.pid)
+        assert own, 'the node maps no Fast DDS segment: is shared memory in use?'
+        assert proc.stop(10.0) == 0, proc.log()
+    assert launching.wait_until(lambda: not any(map(os.path.exists, own)), 5.0), own
+
+
 @pytest.mark.ros
 def test_an_environment_that_changes_the_interpreter_gets_an_interpreter(ros_domain, tmp_path):
     launching._start_server()

@@ -375,7 +375,21 @@ def _run_forked(
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(Exception):
                 stream.flush()
-        os._exit(code)
+        _exit_as_a_process(code)
+
+
+def _exit_as_a_process(code: int) -> None:  # pragma: no cover - a forked child's end
+    """
+    End this forked child by libc's ``exit``: its C and C++ exit handlers run.
+
+    ``os._exit`` would skip them, and with them Fast DDS's release of the shared-memory
+    segment that each participant has in /dev/shm: every forked node would leave one behind
+    (half a megabyte or more each, until the machine restarts). The interpreter's own
+    finalisation is not run here: the child is a copy of the server's interpreter.
+    """
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).exit(int(code) & 0xFF)
+    os._exit(code)
 
 
 class _Forked:
