@@ -113,7 +113,7 @@ class PlannerClient:
             self.context.try_shutdown()
             raise
         self._lock = threading.Lock()
-        self.not_ready = ''  # why the last wait_for_planner gave up ('' if it did not)
+        self.not_ready = ''  # why the last wait for the planner gave up ('' if it did not)
         self.paths: List[Tuple[float, Path]] = []  # (receive time.time(), Path)
         self.statuses: List[dict] = []  # parsed ~/status, with 'received'
         self.transitions: List[Tuple[str, str]] = []  # (start, goal) of each event
