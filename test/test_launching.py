@@ -25,6 +25,7 @@ import signal
 import socket
 import sys
 
+from conftest import budget
 from grkoa_planner.ros import launching
 from grkoa_planner.ros.launching import (
     domain_environment,
@@ -249,12 +250,15 @@ def _dds_segments(pid):
 def test_a_forked_node_that_exits_leaves_no_shared_memory_behind(ros_domain):
     # A forked child ends without the interpreter's exit; its DDS participant's segment
     # must go all the same, or every forked node leaves one in /dev/shm (RAM).
+    # It maps the segments of the participants it hears as well: those that were there
+    # before it started are not its own.
+    before = {f'/dev/shm/{name}' for name in os.listdir('/dev/shm')}
     with NodeProcess(['-r', '__ns:=/shm'], fork=True) as proc:
         assert proc.wait_log('ready:', 60.0), proc.log()
-        own = _dds_segments(proc.pid)
-        assert own, 'the node maps no Fast DDS segment: is shared memory in use?'
-        assert proc.stop(10.0) == 0, proc.log()
-    assert launching.wait_until(lambda: not any(map(os.path.exists, own)), 5.0), own
+        own = _dds_segments(proc.pid) - before
+        assert own, 'the node owns no Fast DDS segment: is shared memory in use?'
+        assert proc.stop(budget(10.0)) == 0, proc.log()
+    assert launching.wait_until(lambda: not any(map(os.path.exists, own)), budget(5.0)), own
 
 
 @pytest.mark.ros
