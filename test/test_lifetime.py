@@ -15,9 +15,11 @@
 """``ros/lifetime.py`` and ``ros/dropped.py`` without ROS: arguments, limits, the drain."""
 
 import os
+import signal
 import subprocess
 import sys
 
+from conftest import budget
 from grkoa_planner.ros import lifetime
 from grkoa_planner.ros.dropped import DroppedGoals
 import pytest
@@ -198,3 +200,42 @@ def test_dropped_goals_are_reported_at_most_once_a_period_unless_forced():
     assert d.report(10.5) == ''  # within the period
     assert d.report(10.6, force=True).startswith('2 goals dropped unplanned')
     assert d.report(20.0, force=True) == ''  # all said
+
+
+_HOLDER = """
+import sys, time
+from grkoa_planner.ros import lifetime
+stop = lifetime.hold_stop_signals()
+print("held", flush=True)
+# Python work between the handlers' runs, until the parent's storm is over (stdin closes).
+import select
+while not select.select([sys.stdin], [], [], 0)[0]:
+    sum(range(200))
+sys.stdin.read()
+print("set" if stop.is_set() else "not set", flush=True)
+"""
+
+
+def test_a_storm_of_stop_signals_neither_hangs_nor_overflows_the_handler():
+    # A stop signal that lands while the handler of the last one runs, runs a handler
+    # inside it. Event.set takes a lock that is not reentrant: a nested set waited for its
+    # own caller, each further signal nested one more (RecursionError, exit 1), and the
+    # last one hung the main thread for good.
+    child = subprocess.Popen(
+        [sys.executable, '-c', _HOLDER],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert child.stdout.readline().strip() == 'held'
+        for k in range(60000):
+            os.kill(child.pid, signal.SIGINT if k % 2 else signal.SIGTERM)
+        out, err = child.communicate(timeout=budget(20.0))  # closes stdin first: the storm is over
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == 0, err[-2000:]
+    assert out.strip() == 'set', (out, err[-2000:])

@@ -36,6 +36,7 @@ Used by the demo, the tests and the stress suite; ``client.PlannerClient`` talks
 import atexit
 import contextlib
 import ctypes
+import gc
 import os
 import runpy
 import select
@@ -367,6 +368,10 @@ def _run_forked(
                 print(exc.code, file=sys.stderr)
         finally:
             atexit._run_exitfuncs()  # an interpreter's exit runs them; os._exit does not
+            # and it frees the objects: here those of the node, which are cycles. The
+            # last of them frees the node's DDS participant, and Fast DDS then removes the
+            # participant's shared-memory segment from /dev/shm.
+            gc.collect()
     except BaseException:  # noqa: BLE001 - as the interpreter would: a traceback, exit 1
         import traceback
 
@@ -375,21 +380,10 @@ def _run_forked(
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(Exception):
                 stream.flush()
-        _exit_as_a_process(code)
-
-
-def _exit_as_a_process(code: int) -> None:  # pragma: no cover - a forked child's end
-    """
-    End this forked child by libc's ``exit``: its C and C++ exit handlers run.
-
-    ``os._exit`` would skip them, and with them Fast DDS's release of the shared-memory
-    segment that each participant has in /dev/shm: every forked node would leave one behind
-    (half a megabyte or more each, until the machine restarts). The interpreter's own
-    finalisation is not run here: the child is a copy of the server's interpreter.
-    """
-    with contextlib.suppress(Exception):
-        ctypes.CDLL(None).exit(int(code) & 0xFF)
-    os._exit(code)
+        # Not libc's exit: the C++ static destructors it runs (Fast DDS's among them) are
+        # those of the server's libraries, copied into this child, and they crashed it
+        # now and then (SIGSEGV, 2 exits in 405 in a storm of stop signals).
+        os._exit(code)
 
 
 class _Forked:

@@ -23,7 +23,8 @@ the heavy imports (numpy, scipy, rclpy take a second or more to import on a busy
   the imports printed a KeyboardInterrupt traceback, a SIGTERM before ``main`` killed
   the process (exit -15), a second SIGINT after ``main`` had restored the default
   handlers killed it (-2), and SIGHUP (the terminal closing) killed it with no shutdown
-  at all. ``release`` ignores them for the last steps of the exit.
+  at all. ``release`` ignores them for the last steps of the exit. The handler
+  (``stop_handler``) stays safe when a signal lands while it runs.
   ``grkoa_planner.ros`` calls ``hold_stop_signals`` on import when the process was
   started as the node (``python -m grkoa_planner.node`` or ``-m grkoa_planner.ros.node``);
   the ``planner`` console script starts in ``main`` here.
@@ -59,6 +60,28 @@ NODE_MODULES = ('grkoa_planner.node', 'grkoa_planner.ros.node')
 _held: Optional[threading.Event] = None
 
 
+def stop_handler(event: threading.Event) -> Callable[[int, object], None]:
+    """
+    Return a signal handler that sets ``event``, safe when a signal interrupts it.
+
+    Python runs a handler in the main thread between two bytecodes, and so between two
+    bytecodes of a handler already running. ``Event.set`` holds a lock that is not
+    reentrant: a second ``set`` nested in the first waited, in the same thread, for the
+    lock its own caller held. The main thread hung there for good, and in a burst of
+    signals each one nested one more handler, up to a RecursionError. This handler calls
+    ``set`` at most once and marks it before the call, so a nested run returns at once.
+    """
+    called: List[int] = []
+
+    def handler(signum: int, _frame: object) -> None:
+        if called:
+            return
+        called.append(signum)
+        event.set()
+
+    return handler
+
+
 def hold_stop_signals() -> threading.Event:
     """
     Make the stop signals set one Event from now until the process exits; return it.
@@ -68,8 +91,9 @@ def hold_stop_signals() -> threading.Event:
     global _held
     if _held is None:
         event = threading.Event()
+        handler = stop_handler(event)
         for sig in STOP_SIGNALS:
-            signal.signal(sig, lambda *_: event.set())
+            signal.signal(sig, handler)
         _held = event
     return _held
 

@@ -66,7 +66,8 @@ def run(make_node, args=None) -> int:
     previous = {}
     if stop is None:
         stop = threading.Event()
-        previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS}
+        handler = lifetime.stop_handler(stop)
+        previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
     watch = None
     try:
         refusal = lifetime.check_params_files(sys.argv if args is None else args)
