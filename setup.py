@@ -50,6 +50,10 @@ INTERFACES = [
 # Sweeps on a Dask cluster (grkoa-experiment --scheduler; experiment/batch.py). Ubuntu 24.04
 # packages 2023.12 as python3-distributed.
 SWEEP = ['dask[distributed]>=2023.12']
+# The compiled refinement objective (planning/kernels.py); optional: without it the same
+# objective runs in numpy. Ubuntu 24.04 packages 0.58 as python3-numba, but rosdep's key of
+# that name has no rule for noble yet, so package.xml does not list it.
+FAST = ['numba>=0.58']
 
 setup(
     name=package_name,
@@ -80,11 +84,13 @@ setup(
     extras_require={
         'ros': ROS_JAZZY + ['rosbags>=0.10'],
         'sweep': SWEEP,
+        'fast': FAST,
         'interfaces': INTERFACES,
         # pytest-xdist: bash run.sh test runs the DDS tests on parallel workers. ruff and
         # mypy: the suite's lint and type check (pyproject.toml).
         'test': [
             *SWEEP,
+            *FAST,
             'pytest',
             'pytest-timeout',
             'pytest-xdist>=3.5',

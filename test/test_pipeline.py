@@ -19,7 +19,7 @@ import os
 from grkoa_planner import PAPER_MODE, plan, Scenario
 from grkoa_planner.errors import PlanInputError
 from grkoa_planner.path.cost import check_path, PathCost
-from grkoa_planner.planning import pipeline
+from grkoa_planner.planning import kernels, pipeline
 from grkoa_planner.planning.corridors import corridor_waypoints, find_corridors
 from grkoa_planner.planning.optimizers import make_optimizer
 from grkoa_planner.planning.refine import SmoothObjective
@@ -608,3 +608,43 @@ def test_the_finalists_are_distinct_routes(monkeypatch):
     full.clear()
     pipeline.refine_candidates(cost, line, starts)
     assert full == [0, 1]
+
+
+@pytest.mark.skipif(not kernels.AVAILABLE, reason='numba is not installed (pip install numba)')
+@pytest.mark.parametrize('options', [{}, {'power': 3}, {'samples': 40}, {'strict': True}])
+def test_the_compiled_objective_agrees_with_the_numpy_one(options):
+    # Same formulas, other order of the sums: equal to rounding, on forests with and
+    # without threats and a ceiling, at random points and at the paper's plan.
+    forests = [COMPLEX, Scenario.from_yaml(config_path('simple_forest.yaml'))]
+    forests.append(
+        Scenario.from_yaml(os.path.join(ROOT, 'benchmarks', 'forests', 'dense_threats.yaml'))
+    )
+    forests.append(COMPLEX.replace(max_height_agl=160.0))
+    rng = np.random.default_rng(3)
+    for sc in forests:
+        cost = PathCost(sc, sc.start, sc.goal, 5, 100)
+        ours = SmoothObjective(cost, compiled=False, **options)
+        compiled = SmoothObjective(cost, compiled=True, **options)
+        assert ours._kernel_args is None and compiled._kernel_args is not None
+        points = [cost.lb + rng.random(cost.dimension) * (cost.ub - cost.lb) for _ in range(10)]
+        points.append(plan(sc, seed=0, **PAPER).waypoints.ravel())
+        for w in points:
+            f, g = ours.value_and_grad(w)
+            fc, gc = compiled.value_and_grad(w)
+            assert abs(fc - f) <= 1e-10 * max(abs(f), 1.0), (f, fc)
+            assert np.abs(gc - g).max() <= 1e-9 * max(np.abs(g).max(), 1.0)
+
+
+@pytest.mark.skipif(not kernels.AVAILABLE, reason='numba is not installed (pip install numba)')
+def test_the_compiled_objective_passes_the_finite_difference_check():
+    cost = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, 5, 100)
+    obj = SmoothObjective(cost, compiled=True)
+    w = plan(COMPLEX, seed=0, **PAPER).waypoints.copy()
+    for d in (8.5, 10.0, 6.5):  # waypoint 2 in threat 0's band, and inside it
+        near = w.copy()
+        near[2, :2] = [COMPLEX.threats_x[0] + d, COMPLEX.threats_y[0]]
+        assert _fd_check(obj, near.ravel()) < 1e-5
+    ground = COMPLEX.terrain_height(w[:, 0], w[:, 1])
+    low = w.copy()
+    low[:, 2] = ground + 1.0  # the terrain penalty active
+    assert _fd_check(obj, low.ravel()) < 1e-5

@@ -44,6 +44,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.optimize import minimize
 
+from . import kernels
 from .stoppable import Stopped
 from ..path.cost import PathCost
 from ..path.trajectory import basis_matrix
@@ -68,6 +69,7 @@ class SmoothObjective:
         strict: bool = False,
         samples: Optional[int] = None,
         kappa: Optional[float] = None,
+        compiled: Optional[bool] = None,
     ):
         s = cost.scenario
         self.cost = cost
@@ -115,6 +117,34 @@ class SmoothObjective:
         self._guard = self._reach_col + self.threat_margin
         self._inv_eps = 1.0 / self.band_eps
         self._cap = self._S - self.band_eps / 2
+        # The compiled kernel (kernels.smooth_objective), on hill terrain when numba is
+        # there (compiled None) or asked for; its arguments, in its order.
+        product_form = getattr(s.terrain, 'product_form', None)
+        if compiled is None:
+            compiled = kernels.AVAILABLE
+        self._kernel_args = None
+        if compiled and kernels.AVAILABLE and product_form is not None:
+            expo, moments = product_form()
+            self._kernel_args = (
+                np.ascontiguousarray(self._map),
+                self._map_T,
+                np.ascontiguousarray(self._map_off),
+                M,
+                np.ascontiguousarray(s.effective_threats_x, dtype=np.float64),
+                np.ascontiguousarray(s.effective_threats_y, dtype=np.float64),
+                np.ascontiguousarray(self._band, dtype=np.float64),
+                np.ascontiguousarray(self._reach + self.threat_margin, dtype=np.float64),
+                float(self._S),
+                self.band_eps,
+                float(self._cap),
+                float(self.threat_weight),
+                self.mu,
+                np.ascontiguousarray(expo),
+                np.ascontiguousarray(moments),
+                float(self._floor),
+                math.inf if self._ceiling is None else float(self._ceiling),
+                self.power,
+            )
 
     def value_and_grad(self, w: np.ndarray):
         """
@@ -126,6 +156,10 @@ class SmoothObjective:
         the x and y planes took two.
         """
         self.evaluations += 1
+        if self._kernel_args is not None:
+            W = np.ascontiguousarray(w, dtype=float).reshape(self.n, 3)
+            J, grad = kernels.smooth_objective(W, *self._kernel_args)
+            return float(J), grad.ravel()
         add = np.add.reduce  # ndarray.sum's own reduction, without its wrapper
         W = np.asarray(w, dtype=float).reshape(self.n, 3)
         X = self._map @ W  # (M + p, 3): the samples, then the check points

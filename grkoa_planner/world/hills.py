@@ -120,6 +120,22 @@ class HillTerrain(Terrain):
             (g * v) @ (-2.0 * self.h / self.sy),
         )
 
+    def product_form(self):
+        """
+        Return (expo (5, Kh), moments (Kh, 5)): the hills as two small matrices.
+
+        Hill j at (x, y) is exp(F expo[:, j]) with F = (x^2, x, y^2, y, 1); the height is
+        the sum of these times moments[:, 0], and with moments' other columns, the
+        gradient is 2 (S_2 - x S_1, S_4 - y S_3) (``gradient_function``).
+        """
+        ax, ay = 1.0 / self.sx**2, 1.0 / self.sy**2
+        hx, hy, hh = self.x, self.y, self.h
+        expo = np.stack(
+            [-ax, 2 * ax * hx, -ay, 2 * ay * hy, -(ax * hx**2 + ay * hy**2)]
+        )  # (5, Kh)
+        moments = np.stack([hh, hh * ax, hh * ax * hx, hh * ay, hh * ay * hy], axis=1)
+        return expo, moments
+
     def gradient_function(self):
         """
         Return the product form of heights and gradients (the refinement's hot loop).
@@ -131,12 +147,7 @@ class HillTerrain(Terrain):
         The features (x^2, x, y^2, y, 1) go into a buffer of the returned function's own,
         so the function is not to be shared between threads (each objective makes its own).
         """
-        ax, ay = 1.0 / self.sx**2, 1.0 / self.sy**2
-        hx, hy, hh = self.x, self.y, self.h
-        expo = np.stack(
-            [-ax, 2 * ax * hx, -ay, 2 * ay * hy, -(ax * hx**2 + ay * hy**2)]
-        )  # (5, Kh)
-        moments = np.stack([hh, hh * ax, hh * ax * hx, hh * ay, hh * ay * hy], axis=1)
+        expo, moments = self.product_form()
         features: Dict[int, np.ndarray] = {}  # (p, 5) buffers by p, last column ones: its own
 
         def gradient(x, y):
