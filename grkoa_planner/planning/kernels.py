@@ -22,27 +22,31 @@ overhead; here one evaluation is one call. The sums run in another order, so the
 agree with numpy's to rounding, not bit for bit: the kernel is used by the default
 pipeline's refinement only, never by the paper's modes, whose results stay as they were.
 
-numba is optional. Without it, or with ``GRKOA_NUMBA=0`` in the environment, ``AVAILABLE``
-is False and the callers use their numpy code. Compiled functions are cached on disk
-(numba's ``cache=True``), so only the first process on a machine pays the compilation.
+numba is optional, and imported only when a refinement first asks for the kernel
+(``smooth_objective``): importing it costs about 0.8 s of CPU, and the kernel's first call
+in a process as much again to load it from numba's disk cache (``cache=True``; the first
+process on a machine compiles it, a few seconds). So programs that never refine (the
+paper's experiment) never pay it; a long-lived process (the node, the tests' fork server)
+calls ``warm`` at its start. Whether the kernel is used depends only on the installation:
+``AVAILABLE`` is whether numba can be imported and ``GRKOA_NUMBA=0`` is not set; the
+first call waits for the load, so a plan never falls back to numpy because it came early.
 """
 
+import importlib.util
 import math
 import os
-from typing import Any, Optional
+import threading
+from typing import Any
 
 import numpy as np
 
-try:  # pragma: no cover - which branch runs depends on the installation
-    if os.environ.get('GRKOA_NUMBA', '1').strip() == '0':
-        raise ImportError('GRKOA_NUMBA=0')
-    import numba as _numba
+AVAILABLE = (
+    os.environ.get('GRKOA_NUMBA', '1').strip() != '0'
+    and importlib.util.find_spec('numba') is not None
+)
+_lock = threading.Lock()
+_compiled: Any = None
 
-    numba: Optional[Any] = _numba
-except ImportError:  # pragma: no cover
-    numba = None
-
-AVAILABLE = numba is not None
 
 # A hill whose exponent at a point is below FAR is left out of the sums there: it would
 # add less than e^-40 (4e-18) of its height, against the path's metres.
@@ -203,6 +207,46 @@ def _smooth_objective(
     return J, grad
 
 
-smooth_objective: Any = None
-if numba is not None:  # pragma: no cover - compiled
-    smooth_objective = numba.njit(cache=True, nogil=True)(_smooth_objective)
+def smooth_objective(*args):
+    """Call the compiled ``_smooth_objective`` (compiled or loaded on first use)."""
+    kernel = _compiled if _compiled is not None else _load()
+    return kernel(*args)
+
+
+def _load() -> Any:
+    global _compiled
+    with _lock:
+        if _compiled is None:
+            import numba
+
+            _compiled = numba.njit(cache=True, nogil=True)(_smooth_objective)
+        return _compiled
+
+
+def warm() -> None:
+    """Import numba and load (or compile) the kernel now, if it is to be used at all."""
+    if not AVAILABLE:
+        return
+    e = np.zeros(0)
+    W = np.zeros((2, 3))
+    smooth_objective(  # the types of refine.SmoothObjective's call: one signature
+        W,
+        np.zeros((3, 2)),
+        np.zeros((2, 3)),
+        np.zeros((3, 3)),
+        2,
+        e,
+        e,
+        e,
+        e,
+        1.0,
+        0.5,
+        0.75,
+        1.0,
+        10.0,
+        np.zeros((5, 0)),
+        np.zeros((0, 5)),
+        2.0,
+        math.inf,
+        2,
+    )

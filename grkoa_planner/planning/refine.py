@@ -125,25 +125,29 @@ class SmoothObjective:
         self._kernel_args = None
         if compiled and kernels.AVAILABLE and product_form is not None:
             expo, moments = product_form()
+
+            def own(a):  # a writable C-ordered copy: one numba signature for every call
+                return np.array(a, dtype=np.float64, order='C')
+
             self._kernel_args = (
-                np.ascontiguousarray(self._map),
-                self._map_T,
-                np.ascontiguousarray(self._map_off),
-                M,
-                np.ascontiguousarray(s.effective_threats_x, dtype=np.float64),
-                np.ascontiguousarray(s.effective_threats_y, dtype=np.float64),
-                np.ascontiguousarray(self._band, dtype=np.float64),
-                np.ascontiguousarray(self._reach + self.threat_margin, dtype=np.float64),
+                own(self._map),
+                own(self._map_T),
+                own(self._map_off),
+                int(M),
+                own(s.effective_threats_x),
+                own(s.effective_threats_y),
+                own(self._band),
+                own(self._reach + self.threat_margin),
                 float(self._S),
-                self.band_eps,
+                float(self.band_eps),
                 float(self._cap),
                 float(self.threat_weight),
-                self.mu,
-                np.ascontiguousarray(expo),
-                np.ascontiguousarray(moments),
+                float(self.mu),
+                own(expo),
+                own(moments),
                 float(self._floor),
                 math.inf if self._ceiling is None else float(self._ceiling),
-                self.power,
+                int(self.power),
             )
 
     def value_and_grad(self, w: np.ndarray):

@@ -47,6 +47,7 @@ number), ``world_lock``, ``world_state``, ``start``, ``ids``, ``health``, ``drop
 """
 
 from dataclasses import dataclass
+import threading
 import time
 from typing import Any, Optional
 
@@ -74,6 +75,7 @@ from ..errors import (
     SHUTTING_DOWN,
     WORLD_CHANGED,
 )
+from ..planning import kernels
 from ..planning.planner import plan
 
 DEACTIVATED = 'the node was deactivated'
@@ -126,6 +128,11 @@ class Plans:
             name='grkoa_planner_queries',
             patience=node.settings.planner.get_plan_timeout,
         )
+        # The refinement's compiled kernel loads now, beside the node's start, not in its
+        # first plan (about 1.6 s of CPU; a plan that comes first waits for it). Not for a
+        # node without refinement: a change to refine:=true loads it in its first plan.
+        if kernels.AVAILABLE and node.settings.planner.refine:
+            threading.Thread(target=kernels.warm, name='grkoa_planner_warm', daemon=True).start()
 
     @property
     def workers(self) -> tuple:
