@@ -610,7 +610,9 @@ def test_the_finalists_are_distinct_routes(monkeypatch):
     assert full == [0, 1]
 
 
-@pytest.mark.skipif(not kernels.AVAILABLE, reason='numba is not installed (pip install numba)')
+@pytest.mark.skipif(
+    not kernels.AVAILABLE, reason='numba is not installed (pip install numba), or GRKOA_NUMBA=0'
+)
 @pytest.mark.parametrize('options', [{}, {'power': 3}, {'samples': 40}, {'strict': True}])
 def test_the_compiled_objective_agrees_with_the_numpy_one(options):
     # Same formulas, other order of the sums: equal to rounding, on forests with and
@@ -635,7 +637,9 @@ def test_the_compiled_objective_agrees_with_the_numpy_one(options):
             assert np.abs(gc - g).max() <= 1e-9 * max(np.abs(g).max(), 1.0)
 
 
-@pytest.mark.skipif(not kernels.AVAILABLE, reason='numba is not installed (pip install numba)')
+@pytest.mark.skipif(
+    not kernels.AVAILABLE, reason='numba is not installed (pip install numba), or GRKOA_NUMBA=0'
+)
 def test_the_compiled_objective_passes_the_finite_difference_check():
     cost = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, 5, 100)
     obj = SmoothObjective(cost, compiled=True)
@@ -648,3 +652,18 @@ def test_the_compiled_objective_passes_the_finite_difference_check():
     low = w.copy()
     low[:, 2] = ground + 1.0  # the terrain penalty active
     assert _fd_check(obj, low.ravel()) < 1e-5
+
+
+def test_a_numba_that_fails_leaves_the_numpy_objective_with_a_warning(monkeypatch):
+    def broken(*args):
+        raise RuntimeError('no LLVM here')
+
+    monkeypatch.setattr(kernels, 'AVAILABLE', True)
+    monkeypatch.setattr(kernels, '_usable', None)
+    monkeypatch.setattr(kernels, 'smooth_objective', broken)
+    cost = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, 5, 100)
+    with pytest.warns(UserWarning, match=r'not used \(numpy instead\): no LLVM here'):
+        obj = SmoothObjective(cost)
+    assert obj._kernel_args is None
+    w = plan(COMPLEX, seed=0, **PAPER).waypoints.ravel()
+    assert np.isfinite(obj.value_and_grad(w)[0])

@@ -36,7 +36,8 @@ import importlib.util
 import math
 import os
 import threading
-from typing import Any
+from typing import Any, Optional
+import warnings
 
 import numpy as np
 
@@ -46,6 +47,8 @@ AVAILABLE = (
 )
 _lock = threading.Lock()
 _compiled: Any = None
+_usable_lock = threading.Lock()
+_usable: Optional[bool] = None  # warm's verdict, once
 
 
 # A hill whose exponent at a point is below FAR is left out of the sums there: it would
@@ -223,30 +226,51 @@ def _load() -> Any:
         return _compiled
 
 
-def warm() -> None:
-    """Import numba and load (or compile) the kernel now, if it is to be used at all."""
-    if not AVAILABLE:
-        return
+def warm() -> bool:
+    """
+    Load (or compile) the kernel now; return whether the refinement is to use it.
+
+    False without numba or with ``GRKOA_NUMBA=0``, and also when numba is there but its
+    import or the kernel's first call fails (a numba too old or broken): then a warning
+    says why, and the numpy code runs, in this process from its first refinement on.
+    """
+    global _usable
+    with _usable_lock:
+        if _usable is None:
+            _usable = AVAILABLE and _first_call()
+        return _usable
+
+
+def usable() -> bool:
+    """Whether the refinement uses the kernel (``warm`` on the first call)."""
+    return _usable if _usable is not None else warm()
+
+
+def _first_call() -> bool:
     e = np.zeros(0)
-    W = np.zeros((2, 3))
-    smooth_objective(  # the types of refine.SmoothObjective's call: one signature
-        W,
-        np.zeros((3, 2)),
-        np.zeros((2, 3)),
-        np.zeros((3, 3)),
-        2,
-        e,
-        e,
-        e,
-        e,
-        1.0,
-        0.5,
-        0.75,
-        1.0,
-        10.0,
-        np.zeros((5, 0)),
-        np.zeros((0, 5)),
-        2.0,
-        math.inf,
-        2,
-    )
+    try:
+        smooth_objective(  # the types of refine.SmoothObjective's call: one signature
+            np.zeros((2, 3)),
+            np.zeros((3, 2)),
+            np.zeros((2, 3)),
+            np.zeros((3, 3)),
+            2,
+            e,
+            e,
+            e,
+            e,
+            1.0,
+            0.5,
+            0.75,
+            1.0,
+            10.0,
+            np.zeros((5, 0)),
+            np.zeros((0, 5)),
+            2.0,
+            math.inf,
+            2,
+        )
+    except Exception as exc:  # noqa: BLE001 - any failure: the numpy code instead
+        warnings.warn(f'the compiled refinement kernel is not used (numpy instead): {exc}')
+        return False
+    return True

@@ -123,7 +123,7 @@ class SmoothObjective:
         if compiled is None:
             compiled = kernels.AVAILABLE
         self._kernel_args = None
-        if compiled and kernels.AVAILABLE and product_form is not None:
+        if compiled and product_form is not None and kernels.usable():
             expo, moments = product_form()
 
             def own(a):  # a writable C-ordered copy: one numba signature for every call
