@@ -627,7 +627,7 @@ def test_the_compiled_objective_agrees_with_the_numpy_one(options):
         cost = PathCost(sc, sc.start, sc.goal, 5, 100)
         ours = SmoothObjective(cost, compiled=False, **options)
         compiled = SmoothObjective(cost, compiled=True, **options)
-        assert ours._kernel_args is None and compiled._kernel_args is not None
+        assert ours._kernel is None and compiled._kernel is not None
         points = [cost.lb + rng.random(cost.dimension) * (cost.ub - cost.lb) for _ in range(10)]
         points.append(plan(sc, seed=0, **PAPER).waypoints.ravel())
         for w in points:
@@ -655,15 +655,17 @@ def test_the_compiled_objective_passes_the_finite_difference_check():
 
 
 def test_a_numba_that_fails_leaves_the_numpy_objective_with_a_warning(monkeypatch):
+    numba = pytest.importorskip('numba')
+
     def broken(*args):
         raise RuntimeError('no LLVM here')
 
     monkeypatch.setattr(kernels, 'AVAILABLE', True)
-    monkeypatch.setattr(kernels, '_usable', None)
-    monkeypatch.setattr(kernels, 'smooth_objective', broken)
+    monkeypatch.setattr(kernels, '_kernel', None)
+    monkeypatch.setattr(numba, 'njit', lambda **options: lambda f: broken)
     cost = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, 5, 100)
     with pytest.warns(UserWarning, match=r'not used \(numpy instead\): no LLVM here'):
         obj = SmoothObjective(cost)
-    assert obj._kernel_args is None
+    assert obj._kernel is None
     w = plan(COMPLEX, seed=0, **PAPER).waypoints.ravel()
     assert np.isfinite(obj.value_and_grad(w)[0])

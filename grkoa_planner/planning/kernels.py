@@ -15,7 +15,7 @@
 """
 Compiled kernels (numba) for the default pipeline's hot loops, with numpy as the fallback.
 
-``smooth_objective``: the refinement's J_s and its gradient (``refine.SmoothObjective``)
+``compiled()``: the refinement's J_s and its gradient (``refine.SmoothObjective``)
 on hill terrain, in one pass of plain loops. The numpy code computes the same formulas
 with about 95 calls on arrays of a few hundred numbers, so its time is the calls'
 overhead; here one evaluation is one call. The sums run in another order, so the values
@@ -23,7 +23,7 @@ agree with numpy's to rounding, not bit for bit: the kernel is used by the defau
 pipeline's refinement only, never by the paper's modes, whose results stay as they were.
 
 numba is optional, and imported only when a refinement first asks for the kernel
-(``smooth_objective``): importing it costs about 0.8 s of CPU, and the kernel's first call
+(``compiled``): importing it costs about 0.8 s of CPU, and the kernel's first call
 in a process as much again to load it from numba's disk cache (``cache=True``; the first
 process on a machine compiles it, a few seconds). So programs that never refine (the
 paper's experiment) never pay it; a long-lived process (the node, the tests' fork server)
@@ -36,7 +36,7 @@ import importlib.util
 import math
 import os
 import threading
-from typing import Any, Optional
+from typing import Any
 import warnings
 
 import numpy as np
@@ -46,9 +46,7 @@ AVAILABLE = (
     and importlib.util.find_spec('numba') is not None
 )
 _lock = threading.Lock()
-_compiled: Any = None
-_usable_lock = threading.Lock()
-_usable: Optional[bool] = None  # warm's verdict, once
+_kernel: Any = None  # compiled()'s verdict, once: the dispatcher, or False
 
 
 # A hill whose exponent at a point is below FAR is left out of the sums there: it would
@@ -59,7 +57,6 @@ FAR = -40.0
 def _smooth_objective(
     W,
     MAP,
-    MAP_T,
     OFF,
     M,
     Cx,
@@ -80,7 +77,8 @@ def _smooth_objective(
     """
     Return (J_s, dJ_s/dW) for waypoints W (n, 3): ``refine.SmoothObjective.value_and_grad``.
 
-    MAP (M + P, n), OFF (M + P, 3): the samples then the check points, from W.
+    MAP (M + P, n), OFF (M + P, 3): the samples then the check points, from W; the
+    gradient goes back through MAP's transpose.
     Cx, Cy, band, guard (Kt,): the threat axes, band edges (reach + S) and collision
     guards (reach + margin). expo (5, Kh), moments (Kh, 5): the hills' product form
     (``HillTerrain.product_form``). ceiling: inf for none. power: 2 or 3.
@@ -203,56 +201,43 @@ def _smooth_objective(
     grad = np.zeros((n, 3))
     for j in range(n):
         for r in range(rows):
-            w = MAP_T[j, r]
+            w = MAP[r, j]
             grad[j, 0] += w * GX[r, 0]
             grad[j, 1] += w * GX[r, 1]
             grad[j, 2] += w * GX[r, 2]
     return J, grad
 
 
-def smooth_objective(*args):
-    """Call the compiled ``_smooth_objective`` (compiled or loaded on first use)."""
-    kernel = _compiled if _compiled is not None else _load()
-    return kernel(*args)
-
-
-def _load() -> Any:
-    global _compiled
-    with _lock:
-        if _compiled is None:
-            import numba
-
-            _compiled = numba.njit(cache=True, nogil=True)(_smooth_objective)
-        return _compiled
-
-
-def warm() -> bool:
+def compiled() -> Any:
     """
-    Load (or compile) the kernel now; return whether the refinement is to use it.
+    Return the compiled ``_smooth_objective``, or None when the refinement is not to use it.
 
-    False without numba or with ``GRKOA_NUMBA=0``, and also when numba is there but its
+    None without numba or with ``GRKOA_NUMBA=0``, and also when numba is there but its
     import or the kernel's first call fails (a numba too old or broken): then a warning
-    says why, and the numpy code runs, in this process from its first refinement on.
+    says why, and the numpy code runs in this process. The first call imports numba and
+    loads (or compiles) the kernel; a concurrent one waits for it.
     """
-    global _usable
-    with _usable_lock:
-        if _usable is None:
-            _usable = AVAILABLE and _first_call()
-        return _usable
+    global _kernel
+    with _lock:
+        if _kernel is None:
+            _kernel = _first_load() if AVAILABLE else False
+        return _kernel or None
 
 
-def usable() -> bool:
-    """Whether the refinement uses the kernel (``warm`` on the first call)."""
-    return _usable if _usable is not None else warm()
+def warm() -> None:
+    """Import numba and load the kernel now (``compiled``), if it is to be used at all."""
+    compiled()
 
 
-def _first_call() -> bool:
+def _first_load() -> Any:
     e = np.zeros(0)
     try:
-        smooth_objective(  # the types of refine.SmoothObjective's call: one signature
+        import numba
+
+        kernel = numba.njit(cache=True, nogil=True)(_smooth_objective)
+        kernel(  # the types of refine.SmoothObjective's call: one signature
             np.zeros((2, 3)),
             np.zeros((3, 2)),
-            np.zeros((2, 3)),
             np.zeros((3, 3)),
             2,
             e,
@@ -273,4 +258,4 @@ def _first_call() -> bool:
     except Exception as exc:  # noqa: BLE001 - any failure: the numpy code instead
         warnings.warn(f'the compiled refinement kernel is not used (numpy instead): {exc}')
         return False
-    return True
+    return kernel

@@ -39,7 +39,7 @@ A refined path is only a proposal: the caller accepts it only if ``check_path`` 
 """
 
 import math
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 from scipy.optimize import minimize
@@ -117,13 +117,14 @@ class SmoothObjective:
         self._guard = self._reach_col + self.threat_margin
         self._inv_eps = 1.0 / self.band_eps
         self._cap = self._S - self.band_eps / 2
-        # The compiled kernel (kernels.smooth_objective), on hill terrain when numba is
-        # there (compiled None) or asked for; its arguments, in its order.
+        # The compiled kernel (kernels.compiled), on hill terrain when numba works, unless
+        # compiled is False; its arguments, in its order.
         product_form = getattr(s.terrain, 'product_form', None)
-        if compiled is None:
-            compiled = kernels.AVAILABLE
-        self._kernel_args = None
-        if compiled and product_form is not None and kernels.usable():
+        self._kernel: Any = None
+        self._kernel_args: tuple = ()
+        if compiled is not False and product_form is not None:
+            self._kernel = kernels.compiled()
+        if self._kernel is not None and product_form is not None:
             expo, moments = product_form()
 
             def own(a):  # a writable C-ordered copy: one numba signature for every call
@@ -131,7 +132,6 @@ class SmoothObjective:
 
             self._kernel_args = (
                 own(self._map),
-                own(self._map_T),
                 own(self._map_off),
                 int(M),
                 own(s.effective_threats_x),
@@ -160,9 +160,9 @@ class SmoothObjective:
         the x and y planes took two.
         """
         self.evaluations += 1
-        if self._kernel_args is not None:
+        if self._kernel is not None:
             W = np.ascontiguousarray(w, dtype=float).reshape(self.n, 3)
-            J, grad = kernels.smooth_objective(W, *self._kernel_args)
+            J, grad = self._kernel(W, *self._kernel_args)
             return float(J), grad.ravel()
         add = np.add.reduce  # ndarray.sum's own reduction, without its wrapper
         W = np.asarray(w, dtype=float).reshape(self.n, 3)
