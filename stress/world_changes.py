@@ -171,8 +171,9 @@ def _judge(changer: Changer, observer, since, world: World, window: float = 1.0)
     """
     Check every non-empty path against the world it was published in.
 
-    A path is matched to the succeeded status (of a goal or of a re-plan) for its goal that
-    was received nearest to it: the node publishes the path, then the status. The nearest,
+    A path is matched to the succeeded status (of a goal or of a re-plan) for its goal and of
+    its length (the status gives the path's) that was received nearest to it: the node
+    publishes the path, then the status. The nearest,
     not the first: /planned_path keeps one message, so under load a path can be replaced
     before it is delivered (a goal's path, by the withdrawal and the re-plan's path for the
     same goal), and its status must not then claim the next path. A path whose status
@@ -199,6 +200,15 @@ def _judge(changer: Changer, observer, since, world: World, window: float = 1.0)
             for i, s in enumerate(statuses)
             if i not in used and np.allclose(s['goal'], P[-1], atol=1e-9)
         ]
+        # A status gives its path's length: of the same goal's, those of this path's
+        # length, if any (a path delivered late can be nearer to the next plan's status).
+        length = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+        same_length = [
+            i
+            for i in same_goal
+            if np.isclose(statuses[i].get('length', np.nan), length, rtol=1e-9, atol=1e-9)
+        ]
+        same_goal = same_length or same_goal
         match = min(
             same_goal,
             key=lambda i: abs(statuses[i].get('received', received) - received),

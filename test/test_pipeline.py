@@ -654,6 +654,74 @@ def test_the_compiled_objective_passes_the_finite_difference_check():
     assert _fd_check(obj, low.ravel()) < 1e-5
 
 
+def _cost_worlds():
+    """Forests for the compiled cost: threats, none, many, a ceiling, hill threats, km-size."""
+    from benchmarks import worlds
+
+    out = [COMPLEX, Scenario.from_yaml(config_path('simple_forest.yaml'))]
+    out.append(
+        Scenario.from_yaml(os.path.join(ROOT, 'benchmarks', 'forests', 'dense_threats.yaml'))
+    )
+    out.append(COMPLEX.replace(max_height_agl=160.0))
+    out.append(Scenario.from_yaml(config_path('complex_forest_paper_threats.yaml')))
+    out.append(worlds.scenario({'family': 'mixed_scale', 'index': 3}))
+    out.append(worlds.scenario({'family': 'ridge', 'index': 2}))
+    return out
+
+
+@pytest.mark.skipif(
+    not kernels.AVAILABLE, reason='numba is not installed (pip install numba), or GRKOA_NUMBA=0'
+)
+@pytest.mark.parametrize('spacing', [None, 0.3])
+def test_the_compiled_cost_agrees_with_the_numpy_one(spacing):
+    # The pipeline's PathCost.terms (local margins) compiled: the same counts of
+    # violations, the same sums to rounding, on rows inside the box and leaving it, near
+    # a plan (the terrain's margins and check points busy) and at random.
+    rng = np.random.default_rng(11)
+    options = {} if spacing is None else {'check_spacing': spacing}
+    for sc in _cost_worlds():
+        numpy_cost = PathCost(sc, sc.start, sc.goal, 5, 100, local_margin=True, **options)
+        compiled = PathCost(
+            sc,
+            sc.start,
+            sc.goal,
+            5,
+            100,
+            local_margin=True,
+            compiled=kernels.path_terms,
+            **options,
+        )
+        span = numpy_cost.ub - numpy_cost.lb
+        w = plan(sc, seed=0, **PAPER).waypoints.ravel()
+        X = np.concatenate(
+            [
+                numpy_cost.lb + rng.random((40, w.size)) * span,
+                w + rng.normal(0.0, 0.02, (40, w.size)) * span,
+                numpy_cost.lb - 0.05 * span + rng.random((10, w.size)) * 1.1 * span,
+                w[None],
+            ]
+        )
+        a, b = numpy_cost.terms(X), compiled.terms(X)
+        assert compiled._compiled is not None and numpy_cost._compiled is None
+        assert np.array_equal(a.violations, b.violations), (sc.bounds_max, spacing)
+        assert (a.violations > 0).any() and (a.violations == 0).any()
+        for name in ('length', 'threat', 'penalty', 'cost'):
+            u, v = getattr(a, name), getattr(b, name)
+            assert np.allclose(v, u, rtol=1e-10, atol=1e-9), (name, np.abs(u - v).max())
+
+
+def test_the_paper_modes_cost_is_never_compiled():
+    from grkoa_planner.planning.planner import build_problem, resolve_settings
+
+    paper = build_problem(COMPLEX, settings=resolve_settings(COMPLEX, **PAPER)).cost
+    paper(paper.lb[None])
+    assert paper._compile is None and paper._compiled is None
+    default = build_problem(COMPLEX, settings=resolve_settings(COMPLEX)).cost
+    assert default._compile is kernels.path_terms
+    default(default.lb[None])
+    assert (default._compiled is not None) == kernels.AVAILABLE
+
+
 def test_a_numba_that_fails_leaves_the_numpy_objective_with_a_warning(monkeypatch):
     numba = pytest.importorskip('numba')
 
@@ -669,3 +737,16 @@ def test_a_numba_that_fails_leaves_the_numpy_objective_with_a_warning(monkeypatc
     assert obj._kernel is None
     w = plan(COMPLEX, seed=0, **PAPER).waypoints.ravel()
     assert np.isfinite(obj.value_and_grad(w)[0])
+    # The pipeline's cost too: its numpy terms, the same as a cost never compiled.
+    pipeline_cost = PathCost(
+        COMPLEX,
+        COMPLEX.start,
+        COMPLEX.goal,
+        5,
+        100,
+        local_margin=True,
+        compiled=kernels.path_terms,
+    )
+    plain = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, 5, 100, local_margin=True)
+    assert np.array_equal(pipeline_cost(w[None]), plain(w[None]))
+    assert pipeline_cost._compiled is None

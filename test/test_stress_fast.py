@@ -274,3 +274,20 @@ def test_world_changes_judge_flags_a_path_infeasible_in_its_world():
     received[1]['world'] = 0  # and the judge still fails a path infeasible in its world
     bad, *_ = world_changes._judge(changer, Fake([(3.0, replanned)], received), None, open_sky)
     assert len(bad) == 1
+    # A goal's path delivered late, nearer to the next plan's status (the re-plan of the
+    # same goal, in a world where the goal's path is blocked): matched by its length to
+    # its own status, it is judged in its own world, where it is clear.
+    straight = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+    goal_status = dict(goal_status, received=1.0, length=straight)
+    replan_status = dict(replan_status, received=3.01, world=1, length=straight + 3.0)
+    changer.worlds = [open_sky, blocked]
+    late = [(3.0, msg)]
+    bad, *_ = world_changes._judge(
+        changer, Fake(late, [goal_status, replan_status]), None, open_sky
+    )
+    assert bad == []
+    del goal_status['length'], replan_status['length']  # without lengths: the nearest
+    bad, *_ = world_changes._judge(
+        changer, Fake(late, [goal_status, replan_status]), None, open_sky
+    )
+    assert len(bad) == 1

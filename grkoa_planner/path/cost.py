@@ -37,6 +37,8 @@ vectorised over the population, ``(N, 3n) -> (N,)``::
   By default the whole box's kappa is used, as the published experiment did (the paper's
   mode keeps it, bit for bit); with ``local_margin`` (the pipeline) each segment that kappa
   cannot prove takes the bound of the hills near it, so a narrow hill costs only near it.
+  The pipeline passes ``compiled`` (planning/kernels.py's ``path_terms``): these terms,
+  compiled by numba when it is installed, equal to rounding; the paper's mode never does.
 
 ``check_path`` is the independent, exact verdict on one path, used for ``feasible``: threats
 and bounds are exact for a polyline, and the terrain's ``segment_extremes`` holds the floor
@@ -45,7 +47,7 @@ exact least clearance of each bilinear piece; hills: a bisection that proves eac
 """
 
 from dataclasses import dataclass, field
-from typing import Tuple
+from typing import Any, Callable, Optional, Tuple
 
 import numpy as np
 
@@ -104,6 +106,7 @@ class PathCost:
         threat_weight: float = CostSettings.threat_weight,
         penalty: float = CostSettings.penalty,
         local_margin: bool = False,
+        compiled: Optional[Callable[['PathCost'], Any]] = None,
     ):
         # Validated by the one declaration of the cost options (settings.CostSettings).
         options = CostSettings(
@@ -143,6 +146,11 @@ class PathCost:
         self._group_cache = None
         # What the users of this cost derive from it once (planning/refine.py's maps).
         self.cache: dict = {}
+        # ``compiled``: a function of this cost that returns its terms compiled (X ->
+        # length, threat, violations, penalty sum) or None (planning/kernels.py's
+        # path_terms); called at the first evaluation, as building a cost stays cheap.
+        self._compile: Optional[Callable[['PathCost'], Any]] = compiled
+        self._compiled: Any = None
 
     @property
     def dimension(self) -> int:
@@ -167,6 +175,15 @@ class PathCost:
 
     def terms(self, X: np.ndarray) -> CostTerms:
         """All terms of the objective for a population X (N, 3n)."""
+        if self._compile is not None:
+            self._compiled, self._compile = self._compile(self), None
+        if self._compiled is not None:
+            length, threat, n_viol, pen = self._compiled(X)
+            penalty = self.penalty_weight * pen
+            cost = length + self.threat_weight * threat + penalty
+            return CostTerms(
+                length=length, threat=threat, violations=n_viol, penalty=penalty, cost=cost
+            )
         X = np.asarray(X, dtype=float)
         Q = self.trajectory.sample_xyz(X)  # (3, N, M)
         x, y, z = Q

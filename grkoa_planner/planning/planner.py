@@ -26,7 +26,7 @@ from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
-from . import pipeline
+from . import kernels, pipeline
 from .optimizers import make_optimizer
 from .stoppable import chunk_rows, StoppableObjective, Stopped, stopped_result
 from ..errors import GOAL_EQUALS_START, PlanInputError
@@ -205,6 +205,7 @@ def build_problem(
         n_waypoints=s.waypoints,
         samples=s.samples,
         local_margin=not is_paper_mode(s),
+        compiled=None if is_paper_mode(s) else kernels.path_terms,
         **s.cost.options(),
     )
     if np.allclose(cost.start, cost.goal):
@@ -269,6 +270,7 @@ def solve(
                     n_waypoints=k,
                     samples=s.samples,
                     local_margin=True,
+                    compiled=kernels.path_terms,
                     **s.cost.options(),
                 ),
                 objective=objective,

@@ -76,7 +76,7 @@ from ..errors import (
     WORLD_CHANGED,
 )
 from ..planning import kernels
-from ..planning.planner import plan
+from ..planning.planner import is_paper_mode, plan
 
 DEACTIVATED = 'the node was deactivated'
 
@@ -128,10 +128,11 @@ class Plans:
             name='grkoa_planner_queries',
             patience=node.settings.planner.get_plan_timeout,
         )
-        # The refinement's compiled kernel loads now, beside the node's start, not in its
+        # The pipeline's compiled kernels load now, beside the node's start, not in its
         # first plan (about 1.6 s of CPU; a plan that comes first waits for it). Not for a
-        # node without refinement: a change to refine:=true loads it in its first plan.
-        if kernels.AVAILABLE and node.settings.planner.refine:
+        # node in the paper's mode, which never uses them: a change out of it loads them
+        # in its first plan.
+        if kernels.AVAILABLE and not is_paper_mode(node.settings.planner):
             threading.Thread(target=kernels.warm, name='grkoa_planner_warm', daemon=True).start()
 
     @property

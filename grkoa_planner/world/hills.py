@@ -336,9 +336,7 @@ class HillTerrain(Terrain):
         pyramid of block maxima gives the bound over a segment's bounding box in four
         look-ups. Looser than local_curvature, far cheaper; still an upper bound.
         """
-        if self._map is None:
-            self._map = self._build_map()
-        flat, offset, width, rows, (ox, oy, cx, cy) = self._map
+        flat, offset, width, rows, (ox, oy, cx, cy) = self.curvature_map()
         j = []
         for a, (o, c) in enumerate(((ox, cx), (oy, cy))):
             lo = np.minimum(A[a], A[a] + D[a])
@@ -354,6 +352,22 @@ class HillTerrain(Terrain):
         return np.maximum(
             np.maximum(flat[b0 + a0], flat[b0 + a1]), np.maximum(flat[b1 + a0], flat[b1 + a1])
         )
+
+    def curvature_map(self):
+        """
+        Return the coarse curvature map of ``map_curvature``, built at the first call.
+
+        (flat, offset, width, rows, (ox, oy, cx, cy)): every level of the pyramid in one
+        flat array, row-major, with each level's offset, width and rows (intp), and the
+        finest level's origin and cell size; MAP_CELLS cells a side at the finest.
+        """
+        if self._map is None:
+            self._map = self._build_map()
+        return self._map
+
+    def curvature_weights(self) -> np.ndarray:
+        """Return each hill's h / min(sx, sy)^2 (Kh,): its weight in ``local_curvature``."""
+        return self._weight
 
     def _build_map(self):
         lo, hi = self.bounds_min, self.bounds_max
