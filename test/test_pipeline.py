@@ -708,6 +708,13 @@ def test_the_compiled_cost_agrees_with_the_numpy_one(spacing):
         for name in ('length', 'threat', 'penalty', 'cost'):
             u, v = getattr(a, name), getattr(b, name)
             assert np.allclose(v, u, rtol=1e-10, atol=1e-9), (name, np.abs(u - v).max())
+    # A row that is not a number costs no number, as in numpy; it neither crashes nor loops.
+    bad = np.vstack([w, w])
+    bad[1, 4] = np.nan
+    with np.errstate(invalid='ignore'):
+        plain = numpy_cost(bad)
+    assert np.isnan(plain[1]) and np.isnan(compiled(bad)[1])
+    assert compiled(bad)[0] == pytest.approx(plain[0], rel=1e-10)
 
 
 def test_the_paper_modes_cost_is_never_compiled():

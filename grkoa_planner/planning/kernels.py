@@ -273,8 +273,9 @@ def _path_terms(
 
     def cell(v, origin, width):  # world/hills.py's _cell, one v
         j = (v - origin) / width
-        j = 0.0 if j < 0.0 else float(math.floor(j))
-        return int(min(j, cells - 1.0))
+        if not j >= 0.0:  # below the map (or not a number): its first cell
+            return 0
+        return int(cells - 1.0) if j >= cells - 1.0 else int(math.floor(j))
 
     def height(x, y):  # the product form, far hills skipped (FAR)
         f0 = x * x
@@ -338,6 +339,12 @@ def _path_terms(
     Kt = Cx.shape[0]
     k8 = kappa / 8.0
     for i in range(N):
+        finite = True
+        for j in range(X.shape[1]):
+            finite = finite and math.isfinite(X[i, j])
+        if not finite:  # as numpy's terms of such a row: no number (and no loop on it)
+            length[i] = threat[i] = pen[i] = math.nan
+            continue
         for m in range(M):
             for c in range(3):
                 acc = 0.0
