@@ -361,10 +361,21 @@ def test_a_world_change_during_a_goals_checks_is_not_lost(ros_domain, monkeypatc
             )
             assert done is not None, client.statuses_since(since)
 
-            # Every request (the goal, and its re-plan if there is one) has ended.
+            # Every request (the goal, and its re-plan if there is one) has ended. A goal
+            # that failed in the new world says it is re-planned, and the re-plan is
+            # submitted just after that status: wait for the re-plan too.
             def ended():
-                states = {s['request_id']: s['state'] for s in client.statuses_since(since)}
-                return all(states.get(r.number) in TERMINAL_STATES for r in submitted)
+                statuses = client.statuses_since(since)
+                states = {s['request_id']: s['state'] for s in statuses}
+                announced = sum(
+                    s['state'] in TERMINAL_STATES
+                    and 're-planning from the current world' in s.get('reason', '')
+                    for s in statuses
+                )
+                replans = sum(r.source == 'replan' for r in submitted)
+                return replans >= announced and all(
+                    states.get(r.number) in TERMINAL_STATES for r in submitted
+                )
 
             assert wait_until(ended, 60.0), client.statuses_since(since)
             now = node.settings.scenario
