@@ -28,8 +28,9 @@ batches spend their time in the hills' exponentials at every sample and check po
 hill far from a point, exponent below FAR, is skipped here) and in many small calls.
 
 The sums run in another order, so the values agree with numpy's to rounding, not bit for
-bit (the violation counts are the same): the kernels are used by the default pipeline
-only, never by the paper's modes, whose results stay as they were.
+bit (the tests find the same violation counts; a point exactly at a limit could fall
+either way): the kernels are used by the default pipeline only, never by the paper's
+modes, whose results stay as they were.
 
 numba is optional, and imported only when the pipeline first asks for a kernel
 (``compiled``, ``path_terms``): importing it costs about 0.8 s of CPU, and the kernels'
