@@ -30,7 +30,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-rasterio</exec_depend>
   <!-- numba (setup.py's 'fast' extra) is optional and not listed: rosdep's python3-numba
-       key has no rule for Ubuntu 24.04 yet. Without it the refinement runs in numpy. -->
+       key has no rule for Ubuntu 24.04 yet. Without it the pipeline's kernels run in numpy. -->
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>

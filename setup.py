@@ -50,9 +50,10 @@ INTERFACES = [
 # Sweeps on a Dask cluster (grkoa-experiment --scheduler; experiment/batch.py). Ubuntu 24.04
 # packages 2023.12 as python3-distributed.
 SWEEP = ['dask[distributed]>=2023.12']
-# The compiled refinement objective (planning/kernels.py); optional: without it the same
-# objective runs in numpy. Ubuntu 24.04 packages 0.58 as python3-numba, but rosdep's key of
-# that name has no rule for noble yet, so package.xml does not list it.
+# The pipeline's compiled kernels (planning/kernels.py: the refinement's objective and the
+# path cost); optional: without it the same formulas run in numpy. Ubuntu 24.04 packages
+# 0.58 as python3-numba, but rosdep's key of that name has no rule for noble yet, so
+# package.xml does not list it.
 FAST = ['numba>=0.58']
 
 setup(

@@ -54,6 +54,7 @@ from typing import Optional
 
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner import PAPER_MODE
+from grkoa_planner.path.trajectory import polyline_length
 import numpy as np
 from rclpy.parameter import Parameter
 from stress.common import CONFIG, path_problems, Session, warm_up
@@ -202,7 +203,7 @@ def _judge(changer: Changer, observer, since, world: World, window: float = 1.0)
         ]
         # A status gives its path's length: of the same goal's, those of this path's
         # length, if any (a path delivered late can be nearer to the next plan's status).
-        length = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+        length = float(polyline_length(P))
         same_length = [
             i
             for i in same_goal

@@ -26,6 +26,7 @@ import signal
 
 from conftest import budget
 from grkoa_planner import plan, Scenario
+from grkoa_planner.path.trajectory import polyline_length
 import numpy as np
 import pytest
 from stress import bad_input, client_faults, goal_flood, random_soak, signals, world_changes
@@ -277,7 +278,7 @@ def test_world_changes_judge_flags_a_path_infeasible_in_its_world():
     # A goal's path delivered late, nearer to the next plan's status (the re-plan of the
     # same goal, in a world where the goal's path is blocked): matched by its length to
     # its own status, it is judged in its own world, where it is clear.
-    straight = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+    straight = float(polyline_length(P))
     goal_status = dict(goal_status, received=1.0, length=straight)
     replan_status = dict(replan_status, received=3.01, world=1, length=straight + 3.0)
     changer.worlds = [open_sky, blocked]

@@ -94,10 +94,22 @@ class Trajectory:
         )  # (M, 3)
         self._B_inner_T = np.ascontiguousarray(self._B_inner.T)  # (n, M)
         self._offset_T = np.ascontiguousarray(self._offset.T)[:, None, :]  # (3, 1, M)
+        self._B_inner.flags.writeable = False
+        self._offset.flags.writeable = False
 
     @property
     def samples(self) -> int:
         return self.B.shape[0]
+
+    @property
+    def inner_basis(self) -> np.ndarray:
+        """(M, n): each sample's weights on the waypoints (B without its end columns)."""
+        return self._B_inner
+
+    @property
+    def offset(self) -> np.ndarray:
+        """(M, 3): each sample's part from the fixed start and goal."""
+        return self._offset
 
     def control_points(self, X: np.ndarray) -> np.ndarray:
         """(N, 3n) -> (N, n + 2, 3) control polygons."""

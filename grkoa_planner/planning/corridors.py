@@ -549,9 +549,7 @@ def corridor_waypoints(
     else:
         su = u * s[-1]
     Qc = np.stack([np.interp(su, s, P[:, j]) for j in range(3)], axis=1)  # (M, 3)
-    Bi = traj.B[:, 1:-1]
-    off = np.outer(traj.B[:, 0], cost.start) + np.outer(traj.B[:, -1], cost.goal)
-    W, *_ = np.linalg.lstsq(Bi, Qc - off, rcond=None)
+    W, *_ = np.linalg.lstsq(traj.inner_basis, Qc - traj.offset, rcond=None)
     W = np.minimum(np.maximum(W.ravel(), cost.lb), cost.ub)
     return repair_fit(cost, W, Qc) if repair else W
 
@@ -575,8 +573,8 @@ def repair_fit(cost: PathCost, W: np.ndarray, Qc: np.ndarray) -> np.ndarray:
     """
     s = cost.scenario
     B = cost.trajectory.B
-    pinv = np.linalg.pinv(B[:, 1:-1])
-    off = np.outer(B[:, 0], cost.start) + np.outer(B[:, -1], cost.goal)
+    pinv = np.linalg.pinv(cost.trajectory.inner_basis)
+    off = cost.trajectory.offset
     reach = s.effective_threats_radius + s.uav_diameter + REPAIR_LIFT
     T = np.array(Qc, dtype=float)
     fits = [W]

@@ -488,8 +488,8 @@ def path_terms(cost) -> Any:
         return np.array(a, dtype=dtype, order='C')
 
     args = (
-        own(traj.B[:, 1:-1]),
-        own(np.outer(traj.B[:, 0], cost.start) + np.outer(traj.B[:, -1], cost.goal)),
+        own(traj.inner_basis),
+        own(traj.offset),
         own(expo),
         own(moments[:, 0]),
         own(t.x),
@@ -505,7 +505,7 @@ def path_terms(cost) -> Any:
         float(MAP_CELLS),
         float(s.clearance),
         float(cost.check_spacing),
-        float(cost._kappa),
+        float(s.curvature_bound),
         float(s.max_height_agl),
         own(s.bounds_min),
         own(s.bounds_max),

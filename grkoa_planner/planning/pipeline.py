@@ -308,9 +308,8 @@ def run(
 
 def fit_waypoints(cost: PathCost, path: np.ndarray) -> np.ndarray:
     """Return the waypoints (3n,) of ``cost`` whose samples are closest to ``path`` (M, 3)."""
-    B = cost.trajectory.B
-    off = np.outer(B[:, 0], cost.start) + np.outer(B[:, -1], cost.goal)
-    W, *_ = np.linalg.lstsq(B[:, 1:-1], np.asarray(path) - off, rcond=None)
+    traj = cost.trajectory
+    W, *_ = np.linalg.lstsq(traj.inner_basis, np.asarray(path) - traj.offset, rcond=None)
     return np.minimum(np.maximum(W.ravel(), cost.lb), cost.ub)
 
 

@@ -124,7 +124,7 @@ class SmoothObjective:
         self._kernel_args: tuple = ()
         if compiled is not False and product_form is not None:
             self._kernel = kernels.compiled()
-        if self._kernel is not None and product_form is not None:
+        if self._kernel is not None and product_form is not None:  # (both: for mypy)
             expo, moments = product_form()
 
             def own(a):  # a writable C-ordered copy: one numba signature for every call

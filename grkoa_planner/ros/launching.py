@@ -313,8 +313,8 @@ def _warm() -> None:  # pragma: no cover - the fork server's process
     rclpy loads a message type's C support when a node first uses the type; the Jazzy
     wheels' loader imports rosidl's IDL parser (lark) on the way. rclpy's logger finds its
     caller's module with ``inspect``, whose first look scans every loaded module (a
-    quarter of a second with the node's 1100). The refinement's compiled kernel loads
-    (numba, about 1.6 s of CPU). None of it needs a ROS context.
+    quarter of a second with the node's 1100). The pipeline's compiled kernels load
+    (numba, about a second of CPU). None of it needs a ROS context.
     """
     import inspect
 
@@ -330,7 +330,7 @@ def _warm() -> None:  # pragma: no cover - the fork server's process
     inspect.getframeinfo(sys._getframe())
     from ..planning import kernels
 
-    kernels.warm()  # numba's import and the kernel's load, once for every node
+    kernels.warm()  # numba's import and the kernels' load, once for every node
 
 
 def _run_forked(

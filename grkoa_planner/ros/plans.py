@@ -129,7 +129,7 @@ class Plans:
             patience=node.settings.planner.get_plan_timeout,
         )
         # The pipeline's compiled kernels load now, beside the node's start, not in its
-        # first plan (about 1.6 s of CPU; a plan that comes first waits for it). Not for a
+        # first plan (about a second of CPU; a plan that comes first waits for it). Not for a
         # node in the paper's mode, which never uses them: a change out of it loads them
         # in its first plan.
         if kernels.AVAILABLE and not is_paper_mode(node.settings.planner):
