@@ -18,10 +18,11 @@ How many of a plan's ``~/cost`` messages a subscriber of a given depth receives.
 
     bash run.sh python -m benchmarks.cost_burst [--plans 5] [--depths 1 5 10 25 50 100]
 
-A plan publishes K + 2 values on ``~/cost`` (after initialisation, after each of the K
-iterations and after the refinement) as fast as it computes them: a burst of tens of
-messages within a plan's tens of milliseconds. This starts the real node (bundled complex
-forest) and, for every depth, two reliable volatile subscribers in this process:
+A plan publishes up to K + 2 values on ``~/cost`` (after initialisation, after each of the
+K iterations and after the refinement; fewer when the global search ends at its stall, so
+the node runs here with ``planner.stall_iterations`` 0) as fast as it computes them: a
+burst of tens of messages within a plan's tens of milliseconds. This starts the real node
+(bundled complex forest) and, for every depth, two reliable volatile subscribers in this process:
 
 - *prompt*: its executor spins all the time in a thread of its own (the best case);
 - *late*: its executor is spun only after the plan has finished, as a subscriber busy with
@@ -100,7 +101,10 @@ def main(argv=None) -> int:
         return cb
 
     statuses = []
-    with NodeProcess(['--params-file', config, '-p', 'planner.seed:=1'], log) as planner:
+    # Every iteration (no stall end, planner.stall_iterations 0): the longest burst, K + 2.
+    node_args = ['--params-file', config, '-p', 'planner.seed:=1']
+    node_args += ['-p', 'planner.stall_iterations:=0']
+    with NodeProcess(node_args, log) as planner:
         prompt_ctx, prompt, prompt_ex = make('grkoa_cost_prompt')
         late_ctx, late, late_ex = make('grkoa_cost_late')
         try:

@@ -68,6 +68,9 @@ PLANNERS = {
     # The pipeline with a fifth of the global search (30 x 10): what the refinement and the
     # corridors find without most of it (docs/RESULTS.md, "Speed, second pass").
     'pipeline (10 iterations)': {'algorithm': 'grkoa', 'iterations': 10},
+    # The pipeline whose global search runs all its iterations, as before the stall end
+    # (planner.stall_iterations 0; docs/RESULTS.md, "Speed, sixth pass").
+    'pipeline (no stall)': {'algorithm': 'grkoa', 'stall_iterations': 0},
 }
 DEFAULT_PLANNERS = ('pipeline', 'paper GRKOA')
 WAYPOINTS, SAMPLES = references.WAYPOINTS, references.SAMPLES

@@ -201,6 +201,7 @@ def stopped_after(
             on_iteration=lambda k, best: begin.set(),
             hyper=size.hyper(),
             seed=0,
+            stall_iterations=0,  # every iteration: a long plan, not one ended at its stall
         )
     finally:
         done = time.perf_counter()
@@ -225,6 +226,7 @@ def pipeline_run(size: Size, fractions, iterations: int):
             more_waypoints=size.more_waypoints,
             hyper=size.hyper(),
             seed=0,
+            stall_iterations=0,  # every iteration: a long plan, not one ended at its stall
         )
         total = time.perf_counter() - t0
         peak = tracemalloc.get_traced_memory()[1] / 2**20
@@ -244,7 +246,8 @@ def over_dds(runs, size):
 
     pre, sig, stopped = [], [], []
     args = [a for k, v in size.values().items() for a in ('-p', f'{k}:={v}')]
-    args += ['-p', 'planner.iterations:=10000000']
+    # All of the iterations: the global search's stall end off (planner.stall_iterations).
+    args += ['-p', 'planner.iterations:=10000000', '-p', 'planner.stall_iterations:=0']
     for _ in range(runs):
         with NodeProcess(args) as proc:
             c = PlannerClient(int(os.environ['ROS_DOMAIN_ID']))

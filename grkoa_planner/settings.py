@@ -420,6 +420,14 @@ class PlannerSettings(_Validated):
         "rest uniform; 'random', all uniform in the box (the paper).",
         SEEDINGS,
     )
+    stall_iterations: int = integer(
+        5,
+        'With refine: the global search ends once this many iterations in a row have not '
+        'lowered its best by more than 0.01 %, and the refinement goes on from there '
+        '(0: never; all planner.iterations are run).',
+        lo=0,
+        hi=10_000_000,
+    )
     more_waypoints: int = integer(
         0,
         'With refine: after the refinement, try the path again '

@@ -232,7 +232,9 @@ class Session:
 
     def params_file(self, overrides: Optional[dict] = None) -> str:
         """Write the scenario file under the wildcard node key, with overrides; return its path."""
-        params = dict(self.world.params)
+        # Every plan runs all of planner.iterations (no stall end of the global search), so
+        # that the checks' "endless" plans (planner.iterations 10^7) stay endless.
+        params = {**self.world.params, 'planner.stall_iterations': 0}
         params.update(overrides or {})
         fh = tempfile.NamedTemporaryFile('w', prefix='grkoa_stress_', suffix='.yaml', delete=False)
         with fh:

@@ -77,6 +77,13 @@ def time_factor() -> float:
     return factor
 
 
+# The node's arguments for plans that run all of planner.iterations: without them the global
+# search ends at its stall (planner.stall_iterations), so a large planner.iterations no
+# longer makes a long plan. For the tests of the node's mechanics (pre-emption, stops,
+# signals during a plan, one ~/cost message per iteration).
+EVERY_ITERATION = ('-p', 'planner.stall_iterations:=0')
+
+
 def budget(seconds: float) -> float:
     """
     Return a time bound of the contract (``seconds`` on an idle machine) for this machine.

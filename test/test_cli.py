@@ -58,7 +58,8 @@ def test_plan_json_parses_and_matches_the_contract(tmp_path):
     d = json.loads(p.stdout)
     for key in ('length', 'cost', 'feasible', 'seconds', 'evaluations', 'waypoints', 'path'):
         assert key in d
-    assert d['feasible'] is True and d['evaluations'] == 30 * 51
+    # N per iteration done, after the initial N; at most 50 (the stall can end it first).
+    assert d['feasible'] is True and d['evaluations'] == 30 * len(d['history']) <= 30 * 51
     path = np.array(d['path'])
     assert path.shape == (100, 3)
     np.testing.assert_allclose(path[0], [10, 10, 50])

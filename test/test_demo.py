@@ -86,8 +86,14 @@ TYPES = {
 }
 DEMO_TIMEOUT = 120
 # Exactly one message each on these topics (on ~/plan_markers the node sends the newest state
-# at most every MARKERS_MIN_PERIOD s: the goal's markers and the plan's may come as one).
-COUNTS = {PATH: 1, COST: 52, STATUS: 2, GOAL: 1, MARKERS: 1}
+# at most every MARKERS_MIN_PERIOD s: the goal's markers and the plan's may come as one),
+# and on ~/cost one per iteration done and one after the refinement (counts()).
+COUNTS = {PATH: 1, STATUS: 2, GOAL: 1, MARKERS: 1}
+
+
+def counts(oracle) -> dict:
+    """Return the messages per topic of the demo's bag: COUNTS, and ~/cost's of the plan."""
+    return {**COUNTS, COST: oracle.history.size + 1}
 
 
 def _planner_nodes_in(domain):
@@ -164,7 +170,7 @@ def _received_messages(received, topic):
 
 
 # ---- the run ------------------------------------------------------------------------------
-def test_demo_exits_0_writes_its_files_and_ends_the_node(demo, ros_domain):
+def test_demo_exits_0_writes_its_files_and_ends_the_node(demo, ros_domain, oracle):
     out, proc = demo
     assert proc.returncode == 0, proc.stderr
     assert 'Traceback' not in proc.stderr
@@ -184,7 +190,7 @@ def test_demo_exits_0_writes_its_files_and_ends_the_node(demo, ros_domain):
     for word in (
         'length',
         'feasible    true',
-        'iterations  50',
+        f'iterations  {oracle.history.size - 1}',  # the global search's, to its stall
         'best cost',
         'plan time',
         str(out / 'bag'),
@@ -198,7 +204,7 @@ def test_demo_exits_0_writes_its_files_and_ends_the_node(demo, ros_domain):
     assert _planner_nodes_in(ros_domain) == []
 
 
-def test_a_rerun_replaces_the_old_outputs_and_is_repeatable(demo, bag, tmp_path):
+def test_a_rerun_replaces_the_old_outputs_and_is_repeatable(demo, bag, tmp_path, oracle):
     """An out dir with an old run in it: the old bag goes, the fixed seed plans the same."""
     out = tmp_path / 'again'
     (out / 'bag').mkdir(parents=True)
@@ -211,8 +217,9 @@ def test_a_rerun_replaces_the_old_outputs_and_is_repeatable(demo, bag, tmp_path)
     assert (out / 'summary.txt').read_text() != 'old'
     assert (out / 'keep.txt').read_text() == 'not from the demo'
     with Reader(out / 'bag') as reader:
-        counts = {c.topic: c.msgcount for c in reader.connections}
-        assert {t: counts[t] for t in COUNTS} == COUNTS and counts[PLAN_MARKERS] >= 1
+        counts_ = {c.topic: c.msgcount for c in reader.connections}
+        expect = counts(oracle)
+        assert {t: counts_[t] for t in expect} == expect and counts_[PLAN_MARKERS] >= 1
         (conn,) = [c for c in reader.connections if c.topic == PATH]
         ((_, _, data),) = list(reader.messages(connections=[conn]))
     again, first = deserialize_message(bytes(data), Path), _bag_messages(bag, PATH)[0]
@@ -229,7 +236,7 @@ def test_an_error_is_explained_and_ends_the_node(ros_domain, tmp_path):
 
 
 # ---- the bag as rosbag2 -------------------------------------------------------------------
-def test_the_bag_is_rosbag2_v9_mcap_with_the_five_topics(demo, bag, received):
+def test_the_bag_is_rosbag2_v9_mcap_with_the_five_topics(demo, bag, received, oracle):
     out, _ = demo
     conns, raw = bag
     with open(out / 'bag' / 'metadata.yaml', encoding='utf-8') as fh:
@@ -242,11 +249,12 @@ def test_the_bag_is_rosbag2_v9_mcap_with_the_five_topics(demo, bag, received):
         # The hash the node (or the client, for goal_pose) announced on the ROS graph.
         assert conns[topic].digest == received['topics'][topic]['type_hash']
         assert conns[topic].digest.startswith('RIHS01_')
-    counts = {topic: len(v) for topic, v in raw.items()}
-    assert {t: counts[t] for t in COUNTS} == COUNTS and 1 <= counts[PLAN_MARKERS] <= 2
+    counts_ = {topic: len(v) for topic, v in raw.items()}
+    expect = counts(oracle)
+    assert {t: counts_[t] for t in expect} == expect and 1 <= counts_[PLAN_MARKERS] <= 2
     assert {
         t['topic_metadata']['name']: t['message_count'] for t in meta['topics_with_message_count']
-    } == counts
+    } == counts_
 
 
 def test_the_bag_records_each_publishers_offered_qos(bag):
@@ -355,7 +363,8 @@ def test_the_statuses_are_planning_then_succeeded(bag, oracle, received):
     planning, done = [parse_status(m) for m in _bag_messages(bag, STATUS)]
     assert planning['state'] == PLANNING and done['state'] == SUCCEEDED
     assert done['source'] == contract.GOAL_TOPIC and done['feasible'] is True
-    assert done['iteration'] == len(oracle.history) - 1 == 50
+    # The global search ended at its stall (planner.stall_iterations), in both.
+    assert done['iteration'] == len(oracle.history) - 1 < 50
     assert done['best_cost'] == oracle.cost and done['length'] == oracle.length
     assert done['seed'] == DEFAULT_SEED
     assert list(done['goal']) == received['goal']
@@ -382,7 +391,7 @@ def test_the_bag_shows_the_world_and_the_plan(bag, oracle):
     assert np.allclose([[p.x, p.y, p.z] for p in line.points], oracle.path)
 
 
-def test_an_mcap_reader_no_one_here_wrote_reads_the_demo_bag(demo, bag):
+def test_an_mcap_reader_no_one_here_wrote_reads_the_demo_bag(demo, bag, oracle):
     """The mcap packages (not rosbags, which wrote it) decode every message of the bag."""
     from test_bag_mcap import read_bag
 
@@ -392,7 +401,7 @@ def test_an_mcap_reader_no_one_here_wrote_reads_the_demo_bag(demo, bag):
     for topic, (typename, _) in TYPES.items():
         assert channels[topic][0] == typename
         assert len(messages[topic]) == len(bag[1][topic]), topic
-    assert len(messages[COST]) == 52 and len(messages[MARKERS]) == 1
+    assert len(messages[COST]) == oracle.history.size + 1 and len(messages[MARKERS]) == 1
     assert len(messages[PLAN_MARKERS]) >= 1
     path = messages[PATH][0][1]
     assert len(path.poses) == 100

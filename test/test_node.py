@@ -29,7 +29,7 @@ import sys
 import tempfile
 import time
 
-from conftest import budget
+from conftest import budget, EVERY_ITERATION
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.path.cost import check_path
@@ -59,7 +59,7 @@ FOREST = Scenario.from_yaml(config_path('complex_forest.yaml'))
 @pytest.fixture(scope='module')
 def planner(ros_domain):
     """Run the node under test: default (complex forest) parameters, a fixed seed."""
-    with NodeProcess(['-p', f'planner.seed:={SEED}']) as proc:
+    with NodeProcess(['-p', f'planner.seed:={SEED}', *EVERY_ITERATION]) as proc:
         yield proc
 
 
@@ -665,7 +665,7 @@ def test_signal_to_an_idle_node_exits_0_within_2_s(ros_domain):
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_signal_during_a_plan_exits_0_within_2_s(ros_domain, sig):
     ns = f'sig{int(sig)}'
-    with NodeProcess(_ros_args(ns, '-p', f'planner.iterations:={SLOW}')) as proc:
+    with NodeProcess(_ros_args(ns, '-p', f'planner.iterations:={SLOW}', *EVERY_ITERATION)) as proc:
         c = PlannerClient(ros_domain, namespace=ns)
         try:
             assert c.wait_for_planner(), proc.log()

@@ -36,6 +36,7 @@ Every node runs in its own process (``NodeProcess``); a client node here calls t
 
 import signal
 
+from conftest import EVERY_ITERATION
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import PREEMPTED, REJECTED, SUCCEEDED
 from grkoa_planner import errors
@@ -53,6 +54,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 FOREST = Scenario.from_yaml(config_path('complex_forest.yaml'))
 GOAL = tuple(float(v) for v in FOREST.goal)
 FAST = ['-p', 'planner.seed:=3', '-p', 'planner.population:=20', '-p', 'planner.iterations:=20']
+FAST += EVERY_ITERATION  # a plan of planner.iterations 5000 is long
 MANAGED = ['-p', 'autostart:=false']
 PRIMARY = ('unconfigured', 'inactive', 'active', 'finalized')
 # (transition label, the events it gives: (start, goal) state labels)

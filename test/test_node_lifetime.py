@@ -29,6 +29,7 @@ import re
 import signal
 import time
 
+from conftest import EVERY_ITERATION
 from geometry_msgs.msg import PoseStamped
 from grkoa_msgs_py import contract
 from grkoa_planner.limits import ECHO_LIMIT
@@ -50,7 +51,9 @@ ENDLESS = '10000000'
 @contextlib.contextmanager
 def own_node(ros_domain, ns, *args):
     """Run a planner process in namespace ``ns``; yield it and a client of it."""
-    with NodeProcess(['-r', f'__ns:=/{ns}', '-p', 'planner.seed:=7', *args]) as proc:
+    with NodeProcess(
+        ['-r', f'__ns:=/{ns}', '-p', 'planner.seed:=7', *EVERY_ITERATION, *args]
+    ) as proc:
         c = PlannerClient(ros_domain, namespace=ns)
         try:
             assert c.wait_for_planner(), proc.log()

@@ -26,6 +26,7 @@ The node in a live world, over real Fast DDS.
 import contextlib
 import os
 
+from conftest import EVERY_ITERATION
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.path.cost import check_path
 from grkoa_planner.resources import config_path
@@ -210,6 +211,7 @@ def test_hill_threats_switched_on_at_run_time_keep_the_next_path_out(ros_domain)
 def test_a_harmless_world_change_does_not_restart_a_running_plan(ros_domain):
     with NodeProcess(
         ['-r', '__ns:=/harmless', '-p', f'planner.seed:={SEED}', '-p', 'planner.iterations:=2000']
+        + list(EVERY_ITERATION)
     ) as proc:
         c = PlannerClient(ros_domain, namespace='harmless')
         try:
@@ -255,6 +257,7 @@ def test_a_blocking_world_change_is_judged_when_the_plan_ends_and_replanned(ros_
             f'planner.seed:={SEED}',
             '-p',
             f'planner.iterations:={LONG}',
+            *EVERY_ITERATION,
         ]
     ) as proc:
         c = PlannerClient(ros_domain, namespace='blocking')

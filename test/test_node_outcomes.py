@@ -23,6 +23,7 @@ alike, refusals included.
 
 import itertools
 
+from conftest import EVERY_ITERATION
 from grkoa_msgs_py.trajectory import stamp_text
 from grkoa_planner.resources import config_path
 from grkoa_planner.ros.client import PlannerClient, pose
@@ -46,7 +47,7 @@ _NAMESPACES = itertools.count()
 def node(ros_domain):
     ns = f'outcomes{next(_NAMESPACES)}'
     with (
-        NodeProcess(['-r', f'__ns:=/{ns}', '-p', 'planner.seed:=3']) as proc,
+        NodeProcess(['-r', f'__ns:=/{ns}', '-p', 'planner.seed:=3', *EVERY_ITERATION]) as proc,
         PlannerClient(ros_domain, namespace=ns) as client,
     ):
         assert client.wait_for_planner(), proc.log()

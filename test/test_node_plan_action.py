@@ -29,7 +29,7 @@ import threading
 import time
 
 from action_msgs.msg import GoalStatus
-from conftest import budget
+from conftest import budget, EVERY_ITERATION
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner.path.cost import check_path
@@ -123,7 +123,7 @@ def node(ros_domain):
         )
     ns = f'action{next(_NAMESPACES)}'
     with (
-        NodeProcess(['-r', f'__ns:=/{ns}', '-p', 'planner.seed:=3']) as proc,
+        NodeProcess(['-r', f'__ns:=/{ns}', '-p', 'planner.seed:=3', *EVERY_ITERATION]) as proc,
         PlannerClient(ros_domain, namespace=ns) as client,
     ):
         assert client.wait_for_planner(), proc.log()
@@ -295,7 +295,15 @@ def test_a_managed_node_serves_goals_only_while_active(ros_domain):
     ns = f'action{next(_NAMESPACES)}'
     with (
         NodeProcess(
-            ['-r', f'__ns:=/{ns}', '-p', 'autostart:=false', '-p', 'planner.seed:=3']
+            [
+                '-r',
+                f'__ns:=/{ns}',
+                '-p',
+                'autostart:=false',
+                '-p',
+                'planner.seed:=3',
+                *EVERY_ITERATION,
+            ]
         ) as proc,
         PlannerClient(ros_domain, namespace=ns, lifecycle=True) as client,
     ):

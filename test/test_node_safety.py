@@ -33,7 +33,7 @@ import re
 import tempfile
 import time
 
-from conftest import budget
+from conftest import budget, EVERY_ITERATION
 from grkoa_msgs_py import contract
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner import errors
@@ -60,7 +60,9 @@ ARR = Parameter.Type.DOUBLE_ARRAY
 @contextlib.contextmanager
 def own_node(ros_domain, ns, *args):
     """Run a planner process in namespace ``ns``; yield it and a client of it."""
-    with NodeProcess(['-r', f'__ns:=/{ns}', '-p', f'planner.seed:={SEED}', *args]) as proc:
+    with NodeProcess(
+        ['-r', f'__ns:=/{ns}', '-p', f'planner.seed:={SEED}', *EVERY_ITERATION, *args]
+    ) as proc:
         c = PlannerClient(ros_domain, namespace=ns)
         try:
             assert c.wait_for_planner(), proc.log()

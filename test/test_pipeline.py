@@ -205,13 +205,57 @@ def test_should_stop_ends_the_refinement_at_once():
         seed=1,
         on_iteration=lambda k, best: done.append(k),
         should_stop=lambda: bool(done) and done[-1] >= 50,
+        stall_iterations=0,  # all 50 iterations
     )
     assert r.stopped and r.refine_evaluations == 0 and not r.refined
     assert done == list(range(51))
     # Unstopped, on_iteration hears once more: after the refinement.
     seen = []
-    r = plan(COMPLEX, seed=1, on_iteration=lambda k, best: seen.append((k, best)))
+    r = plan(
+        COMPLEX, seed=1, on_iteration=lambda k, best: seen.append((k, best)), stall_iterations=0
+    )
     assert [k for k, _ in seen] == list(range(52)) and seen[-1][1] == r.cost
+
+
+def test_the_stall_ends_the_run_only_without_progress_and_a_stop_comes_first():
+    tol = pipeline.STALL_TOLERANCE
+    st = pipeline.Stall(3, None)
+    # 10, then 9 (progress), then 9 and two gains below the tolerance: the third ends it.
+    steps = [10.0, 9.0, 9.0, 9.0 * (1 - tol / 2), 9.0 * (1 - tol / 2) ** 2]
+    assert [st(k, b) for k, b in enumerate(steps)] == [False] * 4 + [True] and st.ended
+    st = pipeline.Stall(2, None)  # a gain above the tolerance starts the count again
+    steps = [10.0, 10.0, 10.0 * (1 - 2 * tol), 10.0 * (1 - 2 * tol), 9.0, 9.0, 9.0]
+    assert [st(k, b) for k, b in enumerate(steps)] == [False] * 6 + [True]
+    st = pipeline.Stall(1, None)  # no finite best yet: no progress to measure, no end
+    assert [st(k, np.inf) for k in range(4)] == [False] * 4 and not st.ended
+    st = pipeline.Stall(1, lambda k, best: k == 1)  # the callback's stop comes first
+    assert st(0, 5.0) is False and st(1, 5.0) is True and not st.ended
+
+
+def test_the_global_search_ends_at_its_stall_and_the_refinement_goes_on():
+    seen = []
+    r = plan(COMPLEX, seed=1, on_iteration=lambda k, best: seen.append((k, best)))
+    K = r.history.size - 1
+    h, tol = r.history, pipeline.STALL_TOLERANCE
+    assert 5 <= K < 50 and not r.stopped and r.refined and r.refine_evaluations > 0
+    # Its last five iterations did not lower the best by more than the tolerance.
+    assert h[K] >= h[K - 5] - tol * h[K - 5]
+    assert [k for k, _ in seen] == list(range(K + 2)) and seen[-1][1] == r.cost
+    # Without the stall the same run goes on: the same random stream up to K.
+    full = plan(COMPLEX, seed=1, stall_iterations=0)
+    assert full.history.size == 51 and np.array_equal(full.history[: K + 1], h)
+    assert full.evaluations == 30 * 51 and r.evaluations == 30 * (K + 1)
+    # A stop asked during the global search is still a stop: no refinement.
+    r = plan(COMPLEX, seed=1, should_stop=lambda: True)
+    assert r.stopped and r.refine_evaluations == 0
+
+
+def test_the_paper_mode_runs_every_iteration_whatever_the_stall():
+    r = plan(COMPLEX, seed=1, iterations=30, stall_iterations=1, **PAPER)
+    h, tol = r.history, pipeline.STALL_TOLERANCE
+    assert h.size == 31 and not r.stopped
+    # ... though it had iterations without progress, where a stall of 1 would have ended it.
+    assert any(h[k] >= h[k - 1] - tol * h[k - 1] for k in range(1, 31))
 
 
 def test_boxed_in_start_falls_back_to_random_seeding():
@@ -717,6 +761,74 @@ def test_the_compiled_cost_agrees_with_the_numpy_one(spacing):
     assert compiled(bad)[0] == pytest.approx(plain[0], rel=1e-10)
 
 
+@pytest.mark.skipif(
+    not kernels.AVAILABLE, reason='numba is not installed (pip install numba), or GRKOA_NUMBA=0'
+)
+def test_the_compiled_lattice_has_numpys_edges_bit_for_bit(monkeypatch):
+    from grkoa_planner.planning.corridors import _lattice
+
+    for sc in _cost_worlds():
+        cost = PathCost(sc, sc.start, sc.goal, 5, 100, local_margin=True)
+        fast = _lattice(cost, 28, 14, 1.0, 0.3, True)
+        assert kernels.compiled_graph() is not None
+        with monkeypatch.context() as m:
+            m.setattr(kernels, 'compiled_graph', lambda: None)
+            slow = _lattice(cost, 28, 14, 1.0, 0.3, True)
+        assert fast.graph.nnz > 10_000
+        for part in ('indptr', 'indices', 'data'):  # the same edges, in the same order
+            assert np.array_equal(getattr(fast.graph, part), getattr(slow.graph, part))
+        assert np.array_equal(fast.coords, slow.coords)
+
+
+@pytest.mark.skipif(
+    not kernels.AVAILABLE, reason='numba is not installed (pip install numba), or GRKOA_NUMBA=0'
+)
+def test_the_compiled_corridor_tests_and_fits_agree_with_numpy(monkeypatch):
+    # The deformation tests' segments and the fits' repair, compiled: the same verdicts and
+    # costs to rounding on random segments, and the same fits, corridor by corridor.
+    from grkoa_planner.planning.corridors import _FreeSpace
+
+    rng = np.random.default_rng(5)
+    for sc in _cost_worlds():
+        lo, hi = sc.bounds_min, sc.bounds_max
+        A = lo + rng.random((300, 3)) * (hi - lo)
+        B = A + rng.normal(0.0, 0.2, (300, 3)) * (hi - lo)
+        for room in (_FreeSpace(sc, 5.0), _FreeSpace(sc, -1.0, 0.3, 1.0, 0.4)):
+            assert room._kernel is not None
+            ok, c = room.costs(A, B, 2.0)
+            ok_free, none = room._segments(A, B, 2.0, False)
+            room._kernel = None
+            ok_np, c_np = room.costs(A, B, 2.0)
+            assert np.array_equal(ok, ok_np) and np.array_equal(ok_free, ok_np) and none is None
+            assert ok.any() and not ok.all()
+            np.testing.assert_allclose(c, c_np, rtol=1e-12)
+        cost = PathCost(sc, sc.start, sc.goal, 5, 100, local_margin=True)
+        corridors = find_corridors(cost, **pipeline.CORRIDOR_OPTIONS)
+        fast = [corridor_waypoints(cost, c, bends=b) for c in corridors for b in (False, True)]
+        with monkeypatch.context() as m:
+            m.setattr(kernels, 'compiled_repair', lambda: None)
+            slow = [corridor_waypoints(cost, c, bends=b) for c in corridors for b in (False, True)]
+        assert corridors and len(fast) == len(slow)
+        np.testing.assert_allclose(np.array(fast), np.array(slow), rtol=0, atol=1e-9)
+
+
+def test_the_lattices_cover_is_scipys_maximum_filter():
+    from grkoa_planner.planning.corridors import _cover, COVER
+    from scipy.ndimage import maximum_filter
+
+    rng = np.random.default_rng(2)
+    shape = (28, 24, 14)
+    n = int(np.prod(shape))
+    covered = np.zeros(shape, dtype=bool)
+    for size in (1, 5, 30):
+        path = list(rng.integers(0, n, size)) + [n, n + 1]  # the start and goal: not nodes
+        mark = np.zeros(shape, dtype=bool)
+        mark.ravel()[path[:-2]] = True
+        expect = covered | maximum_filter(mark, size=2 * COVER + 1, mode='constant')
+        _cover(covered, path, n)
+        assert np.array_equal(covered, expect) and not covered.all()
+
+
 def test_the_paper_modes_cost_is_never_compiled():
     from grkoa_planner.planning.planner import build_problem, resolve_settings
 
@@ -757,3 +869,6 @@ def test_a_numba_that_fails_leaves_the_numpy_objective_with_a_warning(monkeypatc
     plain = PathCost(COMPLEX, COMPLEX.start, COMPLEX.goal, 5, 100, local_margin=True)
     assert np.array_equal(pipeline_cost(w[None]), plain(w[None]))
     assert pipeline_cost._compiled is None
+    # And the corridor search its numpy lattice, deformation tests and fit repairs.
+    assert kernels.compiled_graph() is None and kernels.compiled_segments() is None
+    assert kernels.compiled_repair() is None and find_corridors(plain)

@@ -23,6 +23,7 @@ matrix ``B``; a population's paths are then one matrix product ``B @ ctrl``.
 """
 
 import functools
+from typing import Optional
 
 import numpy as np
 from scipy.interpolate import BSpline
@@ -96,6 +97,7 @@ class Trajectory:
         self._offset_T = np.ascontiguousarray(self._offset.T)[:, None, :]  # (3, 1, M)
         self._B_inner.flags.writeable = False
         self._offset.flags.writeable = False
+        self._pinv: Optional[np.ndarray] = None  # inner_pinv's, when first asked for
 
     @property
     def samples(self) -> int:
@@ -110,6 +112,15 @@ class Trajectory:
     def offset(self) -> np.ndarray:
         """(M, 3): each sample's part from the fixed start and goal."""
         return self._offset
+
+    @property
+    def inner_pinv(self) -> np.ndarray:
+        """(n, M): the pseudo-inverse of ``inner_basis`` (least-squares fits), computed once."""
+        if self._pinv is None:
+            pinv = np.linalg.pinv(self._B_inner)
+            pinv.flags.writeable = False
+            self._pinv = pinv
+        return self._pinv
 
     def control_points(self, X: np.ndarray) -> np.ndarray:
         """(N, 3n) -> (N, n + 2, 3) control polygons."""

@@ -51,13 +51,14 @@ because its start is deep in a penalty.
 
 from dataclasses import dataclass
 import heapq
+import math
 from typing import List, NamedTuple, Tuple
 
 import numpy as np
-from scipy.ndimage import maximum_filter
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from . import kernels
 from ..path.cost import PathCost
 from ..path.trajectory import clamped_knots
 from ..world.geometry import _segment_distance
@@ -164,7 +165,7 @@ def find_corridors(
     for c in sorted(spare, key=lambda c: c.length) if FILL else ():
         if len(picked) >= count:
             break
-        if all(_apart(c.points, p.points, step) > sep for p in picked):
+        if all(_apart(c.points, p.points, step, free.cache) > sep for p in picked):
             picked.append(Corridor(points=c.points, length=c.length, fill=True))
     if not shortcut:
         return picked
@@ -178,15 +179,20 @@ def find_corridors(
             P = room.shortcut(c.points, step, window=SHORTCUT_WINDOW)  # a little at a time
             if not free.deformable(P, c.points, step):
                 P = c.points
-        if not any(_apart(P, t.points, step) < step for t in taut):  # pulled into one
+        if not any(_apart(P, t.points, step, free.cache) < step for t in taut):  # into one
             taut.append(Corridor(points=P, length=_length(P), fill=c.fill))
     return taut
 
 
-def _apart(P, Q, step) -> float:
-    """Return the largest distance between points of P and Q at equal length fractions."""
+def _apart(P, Q, step, cache=None) -> float:
+    """
+    Return the largest distance between points of P and Q at equal length fractions.
+
+    ``cache``: _resample's, shared with the deformation tests (a polyline is compared with
+    several others).
+    """
     k = _pairs(P, Q, step)
-    return float(np.linalg.norm(_resample(P, k) - _resample(Q, k), axis=1).max())
+    return float(np.linalg.norm(_resample(P, k, cache) - _resample(Q, k, cache), axis=1).max())
 
 
 def _pairs(P, Q, step) -> int:
@@ -232,13 +238,26 @@ def _candidates(lat: Lattice, stretch: float, examine: int):
 
 
 def _cover(covered, path, n_nodes):
-    """Mark the lattice nodes within COVER steps (each axis) of a path's nodes."""
+    """
+    Mark the lattice nodes within COVER steps (each axis) of a path's nodes.
+
+    The cube around each node, clipped to the lattice: scipy's ``maximum_filter`` of the
+    marked nodes (size 2 COVER + 1, zeros outside), but indexed from the path's few dozen
+    nodes instead of filtering all of the lattice's ~10,000.
+    """
     p = np.asarray([v for v in path if v < n_nodes], dtype=np.intp)
     if not p.size:
         return
-    mark = np.zeros(covered.shape, dtype=bool)
-    mark.ravel()[p] = True
-    covered |= maximum_filter(mark, size=2 * COVER + 1, mode='constant')
+    shape = np.array(covered.shape)
+    q = (np.stack(np.unravel_index(p, covered.shape), axis=1)[:, None, :] + _CUBE).reshape(-1, 3)
+    q = q[np.all((q >= 0) & (q < shape), axis=1)]
+    covered[q[:, 0], q[:, 1], q[:, 2]] = True
+
+
+# _cover's cube: the (2 COVER + 1)^3 offsets around a node.
+_CUBE = np.stack(np.meshgrid(*[np.arange(-COVER, COVER + 1)] * 3, indexing='ij'), axis=-1).reshape(
+    -1, 3
+)
 
 
 class _FreeSpace:
@@ -276,6 +295,21 @@ class _FreeSpace:
         self.band_weight = float(band_weight)
         self.cache = {}  # resampled polylines: one is compared with several
         self.heights = scenario.terrain.height_function()
+        # _segments compiled (kernels.compiled_segments), on hill terrain: its arguments.
+        self._kernel = kernels.compiled_segments() if scenario.terrain_source == 'hills' else None
+        if self._kernel is not None:
+            expo, moments = scenario.terrain.product_form()
+            self._args = (
+                np.ascontiguousarray(self.C[0, :, 0]),
+                np.ascontiguousarray(self.C[1, :, 0]),
+                np.asarray(self.reach, dtype=float),
+                np.ascontiguousarray(expo),
+                np.ascontiguousarray(moments[:, 0]),
+                self.s.clearance - self.depth,
+                math.inf if self.ceiling is None else float(self.ceiling),
+                np.asarray(self.band_edge, dtype=float),
+                float(self.s.safety_margin),
+            )
 
     def deformable(self, P: np.ndarray, Q: np.ndarray, step: float) -> bool:
         """
@@ -304,6 +338,18 @@ class _FreeSpace:
         return self._segments(A, B, step, True)
 
     def _segments(self, A, B, step, with_cost):
+        if self._kernel is not None:
+            weight = self.band_weight if with_cost and self.C.size else 0.0
+            ok, cost = self._kernel(
+                np.ascontiguousarray(A, dtype=float),
+                np.ascontiguousarray(B, dtype=float),
+                float(step),
+                *self._args[:-2],
+                self._args[-2],
+                self._args[-1],
+                weight,
+            )
+            return ok, (cost if with_cost else None)
         ok = np.ones(len(A), dtype=bool)
         D = B - A
         if self.C.size:
@@ -420,7 +466,10 @@ def _lattice(
     idx = np.arange(nx * ny * nz).reshape(nx, ny, nz)
     step = np.array([xs[1] - xs[0], ys[1] - ys[0], zs[1] - zs[0]])
     rows, cols, wts = [], [], []
-    for dx, dy, dz in OFFSETS:
+    # The loop below and the graph's assembly in one compiled pass (kernels.compiled_graph):
+    # the same graph, bit for bit.
+    compiled = kernels.compiled_graph() if follow_terrain else None
+    for dx, dy, dz in OFFSETS if compiled is None else ():
         sx = slice(max(0, -dx), nx - max(0, dx))
         sy = slice(max(0, -dy), ny - max(0, dy))
         sz = slice(max(0, -dz), nz - max(0, dz))
@@ -484,13 +533,36 @@ def _lattice(
         ) / 4.0
         mids = _band(s, cost.threat_weight, (coords[near] + p) / 2) / 2.0
         wts.append(np.linalg.norm(coords[near] - p, axis=1) * (1.0 + ends + mids))
-    r = np.concatenate(rows)
-    c = np.concatenate(cols)
-    w = np.concatenate(wts)
-    graph = coo_matrix(
-        (np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-        shape=(n_nodes + 2, n_nodes + 2),
-    ).tocsr()  # both directions
+    if compiled is not None:
+        # The 26 directions in the order of their index offsets: each row's columns sorted.
+        delta = OFFSETS @ np.array([ny * nz, nz, 1])
+        order = np.argsort(np.concatenate([delta, -delta]), kind='stable').astype(np.intp)
+        hs = np.array([np.hypot(step[0] * dx, step[1] * dy) for dx, dy, _ in OFFSETS])
+        links = []
+        for k in (-2, -1):  # the start's links, then the goal's: (n_nodes,), NaN for none
+            link = np.full(n_nodes, np.nan)
+            link[cols[k]] = wts[k]
+            links.append(link)
+        indptr, indices, data = compiled(
+            free,
+            Z,
+            ground,
+            blocked2,
+            band,
+            np.ascontiguousarray(OFFSETS, dtype=np.intp),
+            hs,
+            order,
+            *links,
+        )
+        graph = csr_matrix((data, indices, indptr), shape=(n_nodes + 2, n_nodes + 2))
+    else:
+        r = np.concatenate(rows)
+        c = np.concatenate(cols)
+        w = np.concatenate(wts)
+        graph = coo_matrix(
+            (np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+            shape=(n_nodes + 2, n_nodes + 2),
+        ).tocsr()  # both directions
     return Lattice(
         graph=graph,
         coords=np.vstack([coords, start, goal]),
@@ -573,12 +645,34 @@ def repair_fit(cost: PathCost, W: np.ndarray, Qc: np.ndarray) -> np.ndarray:
     """
     s = cost.scenario
     B = cost.trajectory.B
-    pinv = np.linalg.pinv(cost.trajectory.inner_basis)
+    pinv = cost.trajectory.inner_pinv
     off = cost.trajectory.offset
     reach = s.effective_threats_radius + s.uav_diameter + REPAIR_LIFT
     T = np.array(Qc, dtype=float)
     fits = [W]
-    for _ in range(REPAIR_ITERATIONS):
+    kernel = kernels.compiled_repair() if s.terrain_source == 'hills' else None
+    if kernel is not None:  # the loop below compiled: the same fits, to rounding
+        t = s.terrain
+        out, k = kernel(
+            B,
+            np.asarray(cost.start, dtype=float),
+            np.asarray(cost.goal, dtype=float),
+            np.asarray(W, dtype=float),
+            pinv,
+            off,
+            T,
+            *(np.asarray(a, dtype=float) for a in (t.x, t.y, t.sx, t.sy, t.h)),
+            s.clearance + REPAIR_LIFT,
+            s.max_height_agl - REPAIR_LIFT if s.max_height_agl > 0 else math.inf,
+            s.effective_threats_x,
+            s.effective_threats_y,
+            reach,
+            cost.lb,
+            cost.ub,
+            REPAIR_ITERATIONS,
+        )
+        fits = list(out[:k])
+    for _ in range(REPAIR_ITERATIONS if kernel is None else 0):
         Q = B @ np.vstack([cost.start, fits[-1].reshape(-1, 3), cost.goal])
         z, gx, gy = s.terrain.height_gradient(Q[:, 0], Q[:, 1])
         # Below the ground: out along the terrain's normal (-gx, -gy, 1), by the distance

@@ -27,15 +27,23 @@ search's batches, the corridor fits, the verdicts on refined paths. The numpy co
 batches spend their time in the hills' exponentials at every sample and check point (a
 hill far from a point, exponent below FAR, is skipped here) and in many small calls.
 
-The sums run in another order, so the values agree with numpy's to rounding, not bit for
-bit (the tests find the same violation counts; a point exactly at a limit could fall
-either way): the kernels are used by the default pipeline only, never by the paper's
-modes, whose results stay as they were.
+``compiled_graph()``: the corridor lattice's graph (``corridors._lattice``, layers above
+the ground), about 10,000 nodes and 200,000 entries, in one pass that writes the sparse
+matrix's arrays directly, where numpy spends some 15 masked array operations on each of
+the 13 offsets and scipy then sorts 400,000 pairs into a matrix. It computes the same
+values in the same order, so its graph is numpy's bit for bit, and the corridors found
+are the same.
+
+The other two kernels' sums run in another order, so the values agree with numpy's to
+rounding, not bit for bit (the tests find the same violation counts; a point exactly at a
+limit could fall either way). The kernels are used by the default pipeline only, never by
+the paper's modes, whose results stay as they were.
 
 numba is optional, and imported only when the pipeline first asks for a kernel
-(``compiled``, ``path_terms``): importing it costs about 0.8 s of CPU, and the kernels'
-first calls in a process as much again to load them from numba's disk cache
-(``cache=True``; the first process on a machine compiles them, several seconds). So
+(``compiled``, ``path_terms``, ``compiled_graph``): importing it costs about 0.8 s of
+CPU, and the kernels' first calls in a process as much again to load them from numba's
+disk cache (``cache=True``; the first process on a machine compiles them, several
+seconds). So
 programs that run only the paper's mode (its experiment) never pay it; a long-lived
 process (the node, the tests' fork server) calls ``warm`` at its start. Whether the
 kernels are used depends only on the installation: ``AVAILABLE`` is whether numba can be
@@ -59,7 +67,7 @@ AVAILABLE = (
     and importlib.util.find_spec('numba') is not None
 )
 _lock = threading.Lock()
-_kernel: Any = None  # _loaded()'s verdict, once: the two dispatchers, or False
+_kernel: Any = None  # _loaded()'s verdict, once: the five dispatchers, or False
 
 
 # A hill whose exponent at a point is below FAR is left out of the sums there: it would
@@ -446,6 +454,196 @@ def _path_terms(
     return length, threat, violations, pen
 
 
+def _lattice_graph(free, Z, ground, blocked2, band, offsets, hs, order, s_link, g_link):
+    """
+    Return the CSR arrays (indptr, indices, data) of the corridor lattice, both directions.
+
+    Terrain-following layers (``corridors._lattice``): the edge between node a = (i, j, k)
+    and a + offsets[o] exists where both are free, both clear the ground at the edge's
+    midpoint column and that column is outside every threat; its weight is the edge's
+    length times one plus the threat band of its ends and midpoint. Each row lists its
+    neighbours in the order of ``order`` (the 26 directions by their index offset, 13
+    offsets then their negatives, as 0..12 and 13..25), so its columns come sorted, then
+    the start (column n) and the goal (n + 1) where ``s_link`` or ``g_link`` (n,) has a
+    weight (not NaN); then the rows of the start and the goal. The same IEEE operations in
+    the same order as numpy's code, and an edge's weight is computed from its lower end in
+    both of its rows: numpy's graph (``coo_matrix(...).tocsr()``), bit for bit.
+    """
+    nx, ny, nz = free.shape
+    n = nx * ny * nz
+    n_off = offsets.shape[0]
+    s_count = 0
+    g_count = 0
+    for v in range(n):
+        if not math.isnan(s_link[v]):
+            s_count += 1
+        if not math.isnan(g_link[v]):
+            g_count += 1
+    cap = 2 * n_off * n + 2 * (s_count + g_count)
+    indptr = np.zeros(n + 3, dtype=np.intp)
+    indices = np.empty(cap, dtype=np.int32)
+    data = np.empty(cap)
+    m = 0
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                v = (i * ny + j) * nz + k
+                for q in range(2 * n_off):
+                    o = order[q]
+                    f = o if o < n_off else o - n_off
+                    dx, dy, dz = offsets[f, 0], offsets[f, 1], offsets[f, 2]
+                    if o < n_off:  # this node is the edge's lower end a
+                        ai, aj, ak = i, j, k
+                    else:  # ... its upper end: a is back along the offset
+                        ai, aj, ak = i - dx, j - dy, k - dz
+                    bi, bj, bk = ai + dx, aj + dy, ak + dz
+                    if min(ai, aj, ak, bi, bj, bk) < 0 or ai >= nx or bi >= nx:
+                        continue
+                    if aj >= ny or bj >= ny or ak >= nz or bk >= nz:
+                        continue
+                    mi, mj = 2 * ai + dx, 2 * aj + dy
+                    if blocked2[mi, mj] or not (free[ai, aj, ak] and free[bi, bj, bk]):
+                        continue
+                    za, zb = Z[ai, aj, ak], Z[bi, bj, bk]
+                    if min(za, zb) < ground[mi, mj]:
+                        continue
+                    expo = (band[2 * ai, 2 * aj] + 2.0 * band[mi, mj]) + band[2 * bi, 2 * bj]
+                    d = zb - za
+                    h = hs[f]
+                    indices[m] = (
+                        (bi * ny + bj) * nz + bk if o < n_off else (ai * ny + aj) * nz + ak
+                    )
+                    data[m] = math.sqrt(h * h + d * d) * (1.0 + expo / 4.0)
+                    m += 1
+                if not math.isnan(s_link[v]):
+                    indices[m] = n
+                    data[m] = s_link[v]
+                    m += 1
+                if not math.isnan(g_link[v]):
+                    indices[m] = n + 1
+                    data[m] = g_link[v]
+                    m += 1
+                indptr[v + 1] = m
+    for link, row in ((s_link, n), (g_link, n + 1)):
+        for v in range(n):
+            if not math.isnan(link[v]):
+                indices[m] = v
+                data[m] = link[v]
+                m += 1
+        indptr[row + 1] = m
+    return indptr, indices[:m], data[:m]
+
+
+def _repair_fits(
+    B, start, goal, W, pinv, off, T, hx, hy, hsx, hsy, hh, lift, agl, tx, ty, reach, lb, ub, rounds
+):
+    """
+    Return the fits of ``corridors.repair_fit`` (rounds + 1, 3n) and how many there are.
+
+    Its loop on hill terrain: each round samples the last fit's spline, pushes the
+    targets T (M, 3; updated in place) of the samples below the ground + lift (clearance +
+    REPAIR_LIFT), above the ground + agl (the ceiling less REPAIR_LIFT; inf for none) or
+    inside a threat's reach out, and fits again (pinv, clipped to the box), until nothing
+    is pushed. The same formulas as numpy's, summed in another order.
+    """
+    M, n2 = B.shape
+    n = n2 - 2
+    fits = np.empty((rounds + 1, 3 * n))
+    fits[0] = W
+    count = 1
+    Q = np.empty((M, 3))
+    for _ in range(rounds):
+        w = fits[count - 1]
+        for m in range(M):
+            for d in range(3):
+                q = B[m, 0] * start[d] + B[m, n + 1] * goal[d]
+                for j in range(n):
+                    q += B[m, j + 1] * w[3 * j + d]
+                Q[m, d] = q
+        pushed = False
+        for m in range(M):
+            x, y, z = Q[m, 0], Q[m, 1], Q[m, 2]
+            g0 = 0.0
+            gx = 0.0
+            gy = 0.0
+            for k in range(hx.size):
+                u = (x - hx[k]) / hsx[k]
+                v = (y - hy[k]) / hsy[k]
+                e = math.exp(-(u * u) - v * v)
+                g0 += e * hh[k]
+                gx += e * u * (-2.0 * hh[k] / hsx[k])
+                gy += e * v * (-2.0 * hh[k] / hsy[k])
+            deficit = max(g0 + lift - z, 0.0) / (1.0 + gx * gx + gy * gy)
+            px, py, pz = -gx * deficit, -gy * deficit, deficit
+            pz -= max(z - (g0 + agl), 0.0)  # agl inf: no ceiling, no push
+            for k in range(tx.size):
+                dx, dy = x - tx[k], y - ty[k]
+                dd = math.hypot(dx, dy)
+                out = max(reach[k] - dd, 0.0) / max(dd, 1e-9)
+                px += out * dx
+                py += out * dy
+            if px != 0.0 or py != 0.0 or pz != 0.0:
+                pushed = True
+            T[m, 0] += px
+            T[m, 1] += py
+            T[m, 2] += pz
+        if not pushed:
+            break
+        for j in range(n):
+            for d in range(3):
+                f = 0.0
+                for m in range(M):
+                    f += pinv[j, m] * (T[m, d] - off[m, d])
+                i = 3 * j + d
+                fits[count, i] = min(max(f, lb[i]), ub[i])
+        count += 1
+    return fits, count
+
+
+def _free_segments(A, B, step, tx, ty, reach, expo, hh, low, ceiling, band_edge, S, weight):
+    """
+    Return which segments A_i B_i (k, 3) are free, and their costs: two (k,).
+
+    ``corridors._FreeSpace._segments`` on hill terrain: a segment is free if its 2-D
+    distance to every threat's axis is above ``reach`` and none of its samples, every
+    ``step`` along it, is below the ground + ``low`` or above the ground + ``ceiling``
+    (inf: none); its cost is its length times one plus ``weight`` times the threat band
+    (depth under ``band_edge``, at most S, summed over the threats) averaged over its
+    samples (weight 0: the length). The same formulas as numpy's, summed in another order.
+    """
+    k = A.shape[0]
+    ok = np.ones(k, dtype=np.bool_)
+    cost = np.empty(k)
+    for i in range(k):
+        ax, ay, az = A[i, 0], A[i, 1], A[i, 2]
+        dx, dy, dz = B[i, 0] - ax, B[i, 1] - ay, B[i, 2] - az
+        inv = 1.0 / max(dx * dx + dy * dy, 1e-300)
+        for t in range(tx.size):
+            px, py = tx[t] - ax, ty[t] - ay
+            f = min(max((px * dx + py * dy) * inv, 0.0), 1.0)
+            px -= f * dx
+            py -= f * dy
+            if not math.sqrt(px * px + py * py) > reach[t]:
+                ok[i] = False
+        length = math.sqrt(dx * dx + dy * dy + dz * dz)
+        m = max(int(math.ceil(length / step)), 1)
+        band = 0.0
+        for p in range(m + 1):
+            f = p / m
+            x, y, z = ax + dx * f, ay + dy * f, az + dz * f
+            ground = 0.0
+            for h in range(hh.size):
+                e = x * x * expo[0, h] + x * expo[1, h] + y * y * expo[2, h] + y * expo[3, h]
+                ground += hh[h] * math.exp(e + expo[4, h])
+            if z < ground + low or z > ground + ceiling:
+                ok[i] = False
+            if weight != 0.0:
+                for t in range(tx.size):
+                    band += min(max(band_edge[t] - math.hypot(x - tx[t], y - ty[t]), 0.0), S)
+        cost[i] = length * (1.0 + weight * (band / (m + 1))) if weight != 0.0 else length
+    return ok, cost
+
+
 def compiled() -> Any:
     """
     Return the compiled ``_smooth_objective``, or None when the refinement is not to use it.
@@ -461,6 +659,21 @@ def compiled() -> Any:
 def compiled_terms() -> Any:
     """Return the compiled ``_path_terms``, or None: the same verdict as ``compiled``."""
     return _loaded()[1]
+
+
+def compiled_graph() -> Any:
+    """Return the compiled ``_lattice_graph``, or None: the same verdict as ``compiled``."""
+    return _loaded()[2]
+
+
+def compiled_repair() -> Any:
+    """Return the compiled ``_repair_fits``, or None: the same verdict as ``compiled``."""
+    return _loaded()[3]
+
+
+def compiled_segments() -> Any:
+    """Return the compiled ``_free_segments``, or None: the same verdict as ``compiled``."""
+    return _loaded()[4]
 
 
 def path_terms(cost) -> Any:
@@ -530,12 +743,12 @@ def warm() -> None:
 
 
 def _loaded():
-    """Return (the refinement's kernel, the cost's kernel), each a dispatcher or None."""
+    """Return the five kernels (``compiled``, ``compiled_terms`` ...), dispatchers or None."""
     global _kernel
     with _lock:
         if _kernel is None:
             _kernel = _first_load() if AVAILABLE else False
-        return _kernel or (None, None)
+        return _kernel or (None,) * 5
 
 
 def _first_load() -> Any:
@@ -597,7 +810,62 @@ def _first_load() -> Any:
             e,
             1.0,
         )
+        graph = numba.njit(cache=True, nogil=True)(_lattice_graph)
+        b = np.zeros((1, 1, 1), dtype=np.bool_)
+        f = np.zeros((1, 1, 1))
+        graph(  # the types of corridors._lattice's call: one signature
+            b,
+            f,
+            f[0],
+            b[0],
+            f[0],
+            np.zeros((1, 3), dtype=np.intp),
+            np.ones(1),
+            np.arange(2, dtype=np.intp),  # one offset and its negative
+            f[0, 0],
+            f[0, 0],
+        )
+        repair = numba.njit(cache=True, nogil=True)(_repair_fits)
+        e2 = np.zeros((1, 3))
+        repair(  # the types of corridors.repair_fit's call: one signature
+            np.ones((1, 3)),
+            np.zeros(3),
+            np.zeros(3),
+            np.zeros(3),
+            np.zeros((1, 1)),
+            e2,
+            e2.copy(),
+            e,
+            e,
+            e,
+            e,
+            e,
+            1.0,
+            0.0,
+            e,
+            e,
+            e,
+            np.zeros(3),
+            np.ones(3),
+            1,
+        )
+        segments = numba.njit(cache=True, nogil=True)(_free_segments)
+        segments(  # the types of corridors._FreeSpace's call: one signature
+            np.zeros((1, 3)),
+            np.ones((1, 3)),
+            1.0,
+            e,
+            e,
+            e,
+            np.zeros((5, 0)),
+            e,
+            0.0,
+            math.inf,
+            e,
+            1.0,
+            0.0,
+        )
     except Exception as exc:  # noqa: BLE001 - any failure: the numpy code instead
         warnings.warn(f'the compiled kernels are not used (numpy instead): {exc}')
         return False
-    return smooth, terms
+    return smooth, terms, graph, repair, segments

@@ -41,7 +41,7 @@ The planning pipeline: informed start, the chosen optimiser as global search, re
    an infeasible one.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from typing import Callable, List, Optional, Union
 
@@ -106,6 +106,9 @@ PENALTY = {'mu': 10.0, 'power': 2}
 # is the exact PathCost's where the path sits at a threat band's edge; None: no polish.
 POLISH_EPS: Optional[float] = 0.02
 POLISH_ITERATIONS = 40
+# The global search's stall (run's ``stall_iterations``): an iteration improves on the
+# best when it lowers it by more than this fraction of it.
+STALL_TOLERANCE = 1e-4
 
 
 @dataclass
@@ -158,6 +161,32 @@ class Archive:
         self.f.insert(k, f)
         size = self.size
         del self.X[size:], self.f[size:]
+
+
+class Stall:
+    """
+    The optimiser's callback that also ends the run after ``iterations`` without progress.
+
+    Wraps ``callback`` (k, best) -> stop?; a stop that it asks for comes first. ``ended``:
+    the run was ended by the stall.
+    """
+
+    def __init__(self, iterations: int, callback: Optional[Callable[[int, float], bool]]):
+        self.iterations = int(iterations)
+        self.callback = callback
+        self.ended = False
+        self._best = math.inf
+        self._since = 0
+
+    def __call__(self, k: int, best: float) -> bool:
+        if self.callback is not None and self.callback(k, best):
+            return True
+        if best < self._best - STALL_TOLERANCE * abs(self._best) or not math.isfinite(self._best):
+            self._best, self._since = best, 0
+            return False
+        self._since += 1
+        self.ended = self._since >= self.iterations
+        return self.ended
 
 
 def corridor_seeds(cost: PathCost, population: int, seed: int):
@@ -234,9 +263,15 @@ def run(
     more_waypoints: int = 0,
     cost_factory: Optional[Callable[[int], PathCost]] = None,
     objective: Optional[Callable[[np.ndarray], np.ndarray]] = None,
+    stall_iterations: int = 0,
 ):
     """
     Run the pipeline; return (the optimiser's OptimizeResult, PipelineOutcome).
+
+    With ``stall_iterations`` s > 0 and refinement on, the global search ends once s
+    iterations in a row have not improved on its best (by more than STALL_TOLERANCE of
+    it): the refinement takes over from there. Its OptimizeResult then has fewer
+    iterations and is not ``stopped``.
 
     With ``more_waypoints`` m > n and refinement on, the refined path is then fitted with
     m waypoints (least squares on the samples) and refined again on ``cost_factory(m)``;
@@ -258,6 +293,7 @@ def run(
             seeding_used = 'corridors'
     sep = SEPARATION * float(np.linalg.norm(cost.goal - cost.start))
     archive = Archive(cost if objective is None else objective, REFINE_CANDIDATES, sep)
+    stall = Stall(int(stall_iterations), callback) if refine_paths and stall_iterations else None
     res = optimizer.minimize(
         archive,
         cost.lb,
@@ -265,10 +301,12 @@ def run(
         population,
         iterations,
         np.random.default_rng(seed),
-        callback=callback,
+        callback=callback if stall is None else stall,
         init=init,
         should_stop=should_stop,
     )
+    if stall is not None and stall.ended:  # the search's own end, not a stop
+        res = replace(res, stopped=False)
     best_x, best_f = res.x.copy(), float(res.fun)
     refined, n_eval, stopped = False, 0, False
     if refine_paths and not res.stopped:

@@ -263,6 +263,7 @@ def solve(
                 s.seeding,
                 should_stop=should_stop,
                 more_waypoints=s.more_waypoints,
+                stall_iterations=s.stall_iterations,
                 cost_factory=lambda k: PathCost(
                     sc,
                     cost.start,
@@ -339,6 +340,7 @@ def plan(
     seeding: str = UNSET,
     settings: Optional[PlannerSettings] = None,
     more_waypoints: int = UNSET,
+    stall_iterations: int = UNSET,
 ) -> PlanResult:
     """
     Plan a smoothed path from start to goal.
@@ -371,6 +373,7 @@ def plan(
         refine=refine,
         seeding=seeding,
         more_waypoints=more_waypoints,
+        stall_iterations=stall_iterations,
         cost_options=UNSET if cost_options is None else cost_options,
     )
     return solve(build_problem(scenario, start, goal, s, hyper=hyper), on_iteration, should_stop)

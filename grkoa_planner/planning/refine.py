@@ -343,14 +343,23 @@ def refine(
         options['kappa'] = cost.scenario.terrain.path_curvature(Q)
     obj = SmoothObjective(cost, **options)
     best = {'f': math.inf, 'x': np.array(x0, dtype=float)}
+    last: dict = {'x': None, 'g': None}  # the gradient of fun's last point, for jac
 
     def fun(w):
         if should_stop is not None and should_stop():
             raise Stopped()
         f, g = obj.value_and_grad(w)
+        last['x'], last['g'] = np.array(w, dtype=float), g
         if f < best['f']:
-            best['f'], best['x'] = f, np.array(w, dtype=float)
-        return f, g
+            best['f'], best['x'] = f, last['x']
+        return f
+
+    def jac(w):
+        # L-BFGS-B asks for the gradient where it has just asked for the value: the one
+        # computed with it. (scipy's jac=True wrapper does the same, with more overhead.)
+        if last['x'] is not None and np.array_equal(w, last['x']):
+            return last['g']
+        return obj.value_and_grad(w)[1]
 
     bounds = list(zip(cost.lb, cost.ub))
     x0 = np.minimum(np.maximum(np.asarray(x0, dtype=float), cost.lb), cost.ub)
@@ -358,7 +367,7 @@ def refine(
         res = minimize(
             fun,
             x0,
-            jac=True,
+            jac=jac,
             method='L-BFGS-B',
             bounds=bounds,
             options={'maxiter': int(max_iter), 'ftol': FTOL, 'gtol': 1e-5, 'maxcor': 10},

@@ -31,8 +31,9 @@ Path, an empty trajectory) when it is no longer feasible (``recheck_latched``); 
 or acceleration limits re-time it (``retime_latched``).
 
 ``~/cost`` carries the best cost after initialisation and after every iteration of a goal
-plan, and once more after the refinement (iterations + 2 messages per plan; iterations + 1
-with ``planner.refine`` false). A ``~/plan_path`` goal's ``request.action`` (a
+plan, and once more after the refinement (iterations + 2 messages per plan at most, fewer
+when the global search ends at its stall, ``planner.stall_iterations``; iterations + 1 with
+``planner.refine`` false). A ``~/plan_path`` goal's ``request.action`` (a
 ``plan_action.GoalTracker``) gets the same values as feedback, adds its cancel to the
 plan's stop check, and is told the published messages and the outcome.
 
