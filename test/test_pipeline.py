@@ -812,21 +812,23 @@ def test_the_compiled_corridor_tests_and_fits_agree_with_numpy(monkeypatch):
         np.testing.assert_allclose(np.array(fast), np.array(slow), rtol=0, atol=1e-9)
 
 
-def test_the_lattices_cover_is_scipys_maximum_filter():
-    from grkoa_planner.planning.corridors import _cover, COVER
-    from scipy.ndimage import maximum_filter
+@pytest.mark.skipif(
+    not kernels.AVAILABLE, reason='numba is not installed (pip install numba), or GRKOA_NUMBA=0'
+)
+def test_the_compiled_cover_is_scipys_maximum_filter(monkeypatch):
+    from grkoa_planner.planning.corridors import _cover
 
     rng = np.random.default_rng(2)
     shape = (28, 24, 14)
     n = int(np.prod(shape))
-    covered = np.zeros(shape, dtype=bool)
-    for size in (1, 5, 30):
-        path = list(rng.integers(0, n, size)) + [n, n + 1]  # the start and goal: not nodes
-        mark = np.zeros(shape, dtype=bool)
-        mark.ravel()[path[:-2]] = True
-        expect = covered | maximum_filter(mark, size=2 * COVER + 1, mode='constant')
-        _cover(covered, path, n)
-        assert np.array_equal(covered, expect) and not covered.all()
+    fast, slow = np.zeros(shape, dtype=bool), np.zeros(shape, dtype=bool)
+    for size in (1, 5, 30, 0):
+        path = [n] + list(rng.integers(0, n, size)) + [n + 1]  # the start, nodes, the goal
+        _cover(fast, path, n)
+        with monkeypatch.context() as m:
+            m.setattr(kernels, 'compiled_cover', lambda: None)  # scipy's maximum_filter
+            _cover(slow, path, n)
+        assert np.array_equal(fast, slow) and fast.any() and not fast.all()
 
 
 def test_the_paper_modes_cost_is_never_compiled():
@@ -871,4 +873,5 @@ def test_a_numba_that_fails_leaves_the_numpy_objective_with_a_warning(monkeypatc
     assert pipeline_cost._compiled is None
     # And the corridor search its numpy lattice, deformation tests and fit repairs.
     assert kernels.compiled_graph() is None and kernels.compiled_segments() is None
-    assert kernels.compiled_repair() is None and find_corridors(plain)
+    assert kernels.compiled_repair() is None and kernels.compiled_cover() is None
+    assert find_corridors(plain)

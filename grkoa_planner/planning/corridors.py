@@ -55,6 +55,7 @@ import math
 from typing import List, NamedTuple, Tuple
 
 import numpy as np
+from scipy.ndimage import maximum_filter
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -238,26 +239,17 @@ def _candidates(lat: Lattice, stretch: float, examine: int):
 
 
 def _cover(covered, path, n_nodes):
-    """
-    Mark the lattice nodes within COVER steps (each axis) of a path's nodes.
-
-    The cube around each node, clipped to the lattice: scipy's ``maximum_filter`` of the
-    marked nodes (size 2 COVER + 1, zeros outside), but indexed from the path's few dozen
-    nodes instead of filtering all of the lattice's ~10,000.
-    """
+    """Mark the lattice nodes within COVER steps (each axis) of a path's nodes."""
     p = np.asarray([v for v in path if v < n_nodes], dtype=np.intp)
     if not p.size:
         return
-    shape = np.array(covered.shape)
-    q = (np.stack(np.unravel_index(p, covered.shape), axis=1)[:, None, :] + _CUBE).reshape(-1, 3)
-    q = q[np.all((q >= 0) & (q < shape), axis=1)]
-    covered[q[:, 0], q[:, 1], q[:, 2]] = True
-
-
-# _cover's cube: the (2 COVER + 1)^3 offsets around a node.
-_CUBE = np.stack(np.meshgrid(*[np.arange(-COVER, COVER + 1)] * 3, indexing='ij'), axis=-1).reshape(
-    -1, 3
-)
+    kernel = kernels.compiled_cover()
+    if kernel is not None:  # the same nodes, for a path's few dozen instead of the lattice
+        kernel(covered, p, COVER)
+        return
+    mark = np.zeros(covered.shape, dtype=bool)
+    mark.ravel()[p] = True
+    covered |= maximum_filter(mark, size=2 * COVER + 1, mode='constant')
 
 
 class _FreeSpace:

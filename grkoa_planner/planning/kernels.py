@@ -67,7 +67,7 @@ AVAILABLE = (
     and importlib.util.find_spec('numba') is not None
 )
 _lock = threading.Lock()
-_kernel: Any = None  # _loaded()'s verdict, once: the five dispatchers, or False
+_kernel: Any = None  # _loaded()'s verdict, once: the six dispatchers, or False
 
 
 # A hill whose exponent at a point is below FAR is left out of the sums there: it would
@@ -644,6 +644,23 @@ def _free_segments(A, B, step, tx, ty, reach, expo, hh, low, ceiling, band_edge,
     return ok, cost
 
 
+def _cover_nodes(covered, nodes, reach):
+    """
+    Set ``covered`` (nx, ny, nz) within ``reach`` steps (each axis) of flat ``nodes``.
+
+    ``corridors._cover``: scipy's ``maximum_filter`` of the marked nodes, size 2 reach + 1,
+    zeros outside, or-ed into ``covered``, for the few dozen nodes of a path.
+    """
+    nx, ny, nz = covered.shape
+    for v in nodes:
+        i, rest = divmod(v, ny * nz)
+        j, k = divmod(rest, nz)
+        for a in range(max(0, i - reach), min(nx, i + reach + 1)):
+            for b in range(max(0, j - reach), min(ny, j + reach + 1)):
+                for c in range(max(0, k - reach), min(nz, k + reach + 1)):
+                    covered[a, b, c] = True
+
+
 def compiled() -> Any:
     """
     Return the compiled ``_smooth_objective``, or None when the refinement is not to use it.
@@ -674,6 +691,11 @@ def compiled_repair() -> Any:
 def compiled_segments() -> Any:
     """Return the compiled ``_free_segments``, or None: the same verdict as ``compiled``."""
     return _loaded()[4]
+
+
+def compiled_cover() -> Any:
+    """Return the compiled ``_cover_nodes``, or None: the same verdict as ``compiled``."""
+    return _loaded()[5]
 
 
 def path_terms(cost) -> Any:
@@ -743,12 +765,12 @@ def warm() -> None:
 
 
 def _loaded():
-    """Return the five kernels (``compiled``, ``compiled_terms`` ...), dispatchers or None."""
+    """Return the six kernels (``compiled``, ``compiled_terms`` ...), dispatchers or None."""
     global _kernel
     with _lock:
         if _kernel is None:
             _kernel = _first_load() if AVAILABLE else False
-        return _kernel or (None,) * 5
+        return _kernel or (None,) * 6
 
 
 def _first_load() -> Any:
@@ -865,7 +887,9 @@ def _first_load() -> Any:
             1.0,
             0.0,
         )
+        cover = numba.njit(cache=True, nogil=True)(_cover_nodes)
+        cover(np.zeros((2, 2, 2), dtype=np.bool_), np.zeros(1, dtype=np.intp), 1)
     except Exception as exc:  # noqa: BLE001 - any failure: the numpy code instead
         warnings.warn(f'the compiled kernels are not used (numpy instead): {exc}')
         return False
-    return smooth, terms, graph, repair, segments
+    return smooth, terms, graph, repair, segments, cover
