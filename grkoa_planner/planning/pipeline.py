@@ -25,7 +25,11 @@ The planning pipeline: informed start, the chosen optimiser as global search, re
    so.
 2. Global search: the optimiser, unchanged, on the planner's objective. An archive kept
    on the side records the best few *distinct* candidates it evaluated (waypoints farther
-   apart than a separation), so that the refinement does not see one corridor only.
+   apart than a separation), so that the refinement does not see one corridor only. With
+   the refinement on, it ends at its stall (``stall_iterations`` iterations in a row
+   without progress; ``planner.stall_iterations``, default 5): seeded by the corridors its
+   best rarely moves, and the refinement does the rest (docs/RESULTS.md, "Speed, sixth
+   pass").
 3. Refinement (``refine=True``): L-BFGS-B with analytic gradients (refine.py) from each
    archived candidate and from each corridor (both its fits): a few iterations from every
    start, then to convergence from the most promising ones that are apart (one full

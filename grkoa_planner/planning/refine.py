@@ -343,21 +343,24 @@ def refine(
         options['kappa'] = cost.scenario.terrain.path_curvature(Q)
     obj = SmoothObjective(cost, **options)
     best = {'f': math.inf, 'x': np.array(x0, dtype=float)}
-    last: dict = {'x': None, 'g': None}  # the gradient of fun's last point, for jac
+    last: dict = {'x': b'', 'g': None}  # fun's last point (its bytes) and gradient, for jac
 
     def fun(w):
         if should_stop is not None and should_stop():
             raise Stopped()
+        w = np.array(w, dtype=float)
         f, g = obj.value_and_grad(w)
-        last['x'], last['g'] = np.array(w, dtype=float), g
+        last['x'], last['g'] = w.tobytes(), g
         if f < best['f']:
-            best['f'], best['x'] = f, last['x']
+            best['f'], best['x'] = f, w
         return f
 
     def jac(w):
         # L-BFGS-B asks for the gradient where it has just asked for the value: the one
-        # computed with it. (scipy's jac=True wrapper does the same, with more overhead.)
-        if last['x'] is not None and np.array_equal(w, last['x']):
+        # computed with it, for the same bits. (scipy's jac=True wrapper does the same,
+        # with more overhead.)
+        w = np.asarray(w, dtype=float)
+        if w.tobytes() == last['x']:
             return last['g']
         return obj.value_and_grad(w)[1]
 
