@@ -50,7 +50,7 @@ import sys
 import tempfile
 import threading
 import time
-from typing import Optional
+from typing import Callable, Optional, Union
 
 from grkoa_msgs_py.convert import msg_to_path
 from grkoa_planner import PAPER_MODE
@@ -263,7 +263,7 @@ def run(
     overrides=None,
     pipeline: bool = False,
     harmless: bool = False,
-    latency_bound: float = 1.0,
+    latency_bound: Union[float, Callable[[], float]] = 1.0,
 ) -> Report:
     goal_rate = (1.5 if harmless else 50.0) if goal_rate is None else goal_rate
     base = {} if harmless else {'planner.iterations': 10}
@@ -327,6 +327,10 @@ def run(
         end = planner.probe()
         peak = planner.peak()
         alive = planner.alive()
+        # A function gives the bound as of now, after the run: the machine's load may have
+        # grown while it ran (the load average lags it).
+        if callable(latency_bound):
+            latency_bound = float(latency_bound())
         bad, unmatched, withdrawals, judged = _judge(
             changer, observer, since, world, max(1.0, latency_bound)
         )

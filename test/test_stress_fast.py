@@ -227,7 +227,10 @@ def test_short_world_changes(ros_domain):
             goal_rate=10.0,
             domain=ros_domain,
             namespace='stress_world',
-            latency_bound=budget(1.0),
+            # The larger of the bound at the start and at the end: the load average lags
+            # the load (once, beside two busy loops and the suite: 3.49 s against the
+            # start's 2.89 s).
+            latency_bound=lambda start=budget(1.0): max(start, budget(1.0)),
         )
     )
 

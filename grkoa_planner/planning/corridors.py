@@ -336,9 +336,7 @@ class _FreeSpace:
                 np.ascontiguousarray(A, dtype=float),
                 np.ascontiguousarray(B, dtype=float),
                 float(step),
-                *self._args[:-2],
-                self._args[-2],
-                self._args[-1],
+                *self._args,
                 weight,
             )
             return ok, (cost if with_cost else None)
