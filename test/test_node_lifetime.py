@@ -29,7 +29,7 @@ import re
 import signal
 import time
 
-from conftest import EVERY_ITERATION
+from conftest import budget, EVERY_ITERATION
 from geometry_msgs.msg import PoseStamped
 from grkoa_msgs_py import contract
 from grkoa_planner.limits import ECHO_LIMIT
@@ -94,8 +94,10 @@ def test_a_stop_signal_during_the_start_up_exits_0_without_a_traceback(ros_domai
     # The moment counts from the interpreter's own SIGINT handler (Python is up and runs
     # its site hooks); the node's first line takes hold of the stop signals a few tens of
     # ms later, and its imports, rclpy.init and set-up take a second or more after that.
-    # The signal waits for that hold (at most 1 s more), so that a slow machine does not
-    # send it while the interpreter is still starting, which no Python code can guard.
+    # The signal waits for that hold, so that a slow machine does not send it while the
+    # interpreter is still starting, which no Python code can guard. (A node that never
+    # takes hold still fails, when the wait ends. It was 1 s, and a fresh clone's CI beside
+    # three more workers once sent SIGTERM before the hold: -15.)
     with NodeProcess(['-r', '__ns:=/early'], fork=False) as proc:  # the real start-up
         assert wait_until(
             lambda: signal.SIGINT in (_caught(proc.pid) or {signal.SIGINT}), 30.0, period=0.002
@@ -106,7 +108,7 @@ def test_a_stop_signal_during_the_start_up_exits_0_without_a_traceback(ros_domai
             lambda: (
                 (_caught(proc.pid) or set(lifetime.STOP_SIGNALS)) >= set(lifetime.STOP_SIGNALS)
             ),
-            1.0,
+            budget(10.0),
             period=0.002,
         )
         proc.signal(sig)
