@@ -258,6 +258,15 @@ def test_the_paper_mode_runs_every_iteration_whatever_the_stall():
     assert any(h[k] >= h[k - 1] - tol * h[k - 1] for k in range(1, 31))
 
 
+def test_without_the_refinement_the_corridor_seeded_search_runs_every_iteration():
+    # The pipeline's other mode without refinement (corridor seeding alone): no stall end.
+    r = plan(COMPLEX, seed=1, iterations=12, stall_iterations=1, refine=False)
+    h, tol = r.history, pipeline.STALL_TOLERANCE
+    assert r.seeding == 'corridors' and h.size == 13 and not r.stopped
+    # ... though its best did not move, where a stall of 1 would have ended it.
+    assert any(h[k] >= h[k - 1] - tol * h[k - 1] for k in range(1, 13))
+
+
 def test_boxed_in_start_falls_back_to_random_seeding():
     ring = np.linspace(0, 2 * np.pi, 10, endpoint=False)
     sc = COMPLEX.replace(

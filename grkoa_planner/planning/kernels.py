@@ -55,7 +55,7 @@ import importlib.util
 import math
 import os
 import threading
-from typing import Any
+from typing import Any, NamedTuple
 import warnings
 
 import numpy as np
@@ -67,7 +67,18 @@ AVAILABLE = (
     and importlib.util.find_spec('numba') is not None
 )
 _lock = threading.Lock()
-_kernel: Any = None  # _loaded()'s verdict, once: the six dispatchers, or False
+_kernel: Any = None  # _loaded()'s verdict, once: the Kernels, or False
+
+
+class Kernels(NamedTuple):
+    """The compiled kernels (numba dispatchers), each None where numpy is to run."""
+
+    smooth: Any = None  # _smooth_objective (compiled)
+    terms: Any = None  # _path_terms (compiled_terms)
+    graph: Any = None  # _lattice_graph (compiled_graph)
+    repair: Any = None  # _repair_fits (compiled_repair)
+    segments: Any = None  # _free_segments (compiled_segments)
+    cover: Any = None  # _cover_nodes (compiled_cover)
 
 
 # A hill whose exponent at a point is below FAR is left out of the sums there: it would
@@ -472,14 +483,7 @@ def _lattice_graph(free, Z, ground, blocked2, band, offsets, hs, order, s_link, 
     nx, ny, nz = free.shape
     n = nx * ny * nz
     n_off = offsets.shape[0]
-    s_count = 0
-    g_count = 0
-    for v in range(n):
-        if not math.isnan(s_link[v]):
-            s_count += 1
-        if not math.isnan(g_link[v]):
-            g_count += 1
-    cap = 2 * n_off * n + 2 * (s_count + g_count)
+    cap = 2 * n_off * n + 4 * n  # the 26 neighbours of each node, and its start and goal links
     indptr = np.zeros(n + 3, dtype=np.intp)
     indices = np.empty(cap, dtype=np.int32)
     data = np.empty(cap)
@@ -670,32 +674,32 @@ def compiled() -> Any:
     says why, and the numpy code runs in this process. The first call imports numba and
     loads (or compiles) the kernels; a concurrent one waits for it.
     """
-    return _loaded()[0]
+    return _loaded().smooth
 
 
 def compiled_terms() -> Any:
     """Return the compiled ``_path_terms``, or None: the same verdict as ``compiled``."""
-    return _loaded()[1]
+    return _loaded().terms
 
 
 def compiled_graph() -> Any:
     """Return the compiled ``_lattice_graph``, or None: the same verdict as ``compiled``."""
-    return _loaded()[2]
+    return _loaded().graph
 
 
 def compiled_repair() -> Any:
     """Return the compiled ``_repair_fits``, or None: the same verdict as ``compiled``."""
-    return _loaded()[3]
+    return _loaded().repair
 
 
 def compiled_segments() -> Any:
     """Return the compiled ``_free_segments``, or None: the same verdict as ``compiled``."""
-    return _loaded()[4]
+    return _loaded().segments
 
 
 def compiled_cover() -> Any:
     """Return the compiled ``_cover_nodes``, or None: the same verdict as ``compiled``."""
-    return _loaded()[5]
+    return _loaded().cover
 
 
 def path_terms(cost) -> Any:
@@ -764,13 +768,13 @@ def warm() -> None:
     _loaded()
 
 
-def _loaded():
-    """Return the six kernels (``compiled``, ``compiled_terms`` ...), dispatchers or None."""
+def _loaded() -> Kernels:
+    """Return the kernels, each a dispatcher, or None where numpy is to run."""
     global _kernel
     with _lock:
         if _kernel is None:
             _kernel = _first_load() if AVAILABLE else False
-        return _kernel or (None,) * 6
+        return _kernel or Kernels()
 
 
 def _first_load() -> Any:
@@ -892,4 +896,4 @@ def _first_load() -> Any:
     except Exception as exc:  # noqa: BLE001 - any failure: the numpy code instead
         warnings.warn(f'the compiled kernels are not used (numpy instead): {exc}')
         return False
-    return smooth, terms, graph, repair, segments, cover
+    return Kernels(smooth, terms, graph, repair, segments, cover)
